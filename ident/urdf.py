@@ -1,0 +1,152 @@
+"""URDF robots through Pinocchio's parser, and Pinocchio models of any :class:`Robot`.
+
+Pinocchio merges links attached by fixed joints into their parent body (inertias summed about
+the parent joint frame); continuous joints become revolute joints with one coordinate here.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ident.errors import RobotError
+from ident.robot import Joint, Robot, Sensor
+
+_AXIS_OF = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+
+def _joint_kind_and_axis(jmodel) -> tuple[str, np.ndarray]:
+    short = jmodel.shortname()
+    for prefix, kind in (("JointModelRUB", "revolute"), ("JointModelR", "revolute"), ("JointModelP", "prismatic")):
+        tail = short[len(prefix):]
+        if short.startswith(prefix) and tail in _AXIS_OF:
+            return kind, np.array(_AXIS_OF[tail])
+    if short in ("JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned"):
+        return "revolute", np.array(jmodel.extract().axis, dtype=float)
+    if short == "JointModelPrismaticUnaligned":
+        return "prismatic", np.array(jmodel.extract().axis, dtype=float)
+    raise RobotError(
+        f"joint type {short} is not supported: only revolute, continuous and prismatic joints"
+    )
+
+
+def from_urdf(
+    path: str | os.PathLike,
+    *,
+    sensor: Sensor | None = None,
+    gravity=(0.0, 0.0, -9.81),
+    name: str | None = None,
+) -> Robot:
+    """Read a fixed-base robot from a URDF file.
+
+    Parameters
+    ----------
+    path : path-like
+        The URDF file.
+    sensor : Sensor, optional
+        The base sensor (default: at the root link origin, all six axes).
+    gravity : array_like, shape (3,)
+        Gravity in the root frame, m/s².
+    name : str, optional
+        Robot name (default: the URDF's robot name).
+
+    Raises
+    ------
+    RobotError
+        If the file does not exist, does not parse, or uses unsupported joints.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RobotError(f"URDF file {str(path)!r} does not exist")
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with parser text
+        raise RobotError(f"URDF file {path.name!r} does not parse: {exc}") from None
+    if model.njoints < 2:
+        raise RobotError(f"URDF file {path.name!r} has no moving joints")
+    joints = []
+    nominal = []
+    for jid in range(1, model.njoints):
+        jmodel = model.joints[jid]
+        if jmodel.nq != 1 and not jmodel.shortname().startswith(("JointModelRUB", "JointModelRevoluteUnbounded")):
+            raise RobotError(
+                f"joint {model.names[jid]!r} of {path.name!r} has {jmodel.nv} degrees of freedom; "
+                "only 1-DOF revolute, continuous and prismatic joints are supported"
+            )
+        kind, axis = _joint_kind_and_axis(jmodel)
+        placement = model.jointPlacements[jid]
+        iv = jmodel.idx_v
+        iq = jmodel.idx_q
+        bounded = jmodel.nq == 1
+        joints.append(
+            Joint(
+                name=model.names[jid],
+                kind=kind,
+                parent=int(model.parents[jid]) - 1,
+                rotation=np.array(placement.rotation),
+                translation=np.array(placement.translation),
+                axis=axis,
+                lower=float(model.lowerPositionLimit[iq]) if bounded else -np.inf,
+                upper=float(model.upperPositionLimit[iq]) if bounded else np.inf,
+                velocity=float(model.velocityLimit[iv]),
+                effort=float(model.effortLimit[iv]),
+            )
+        )
+        nominal.append(np.array(model.inertias[jid].toDynamicParameters()))
+    link_names = []
+    for jid in range(1, model.njoints):
+        bodies = [f.name for f in model.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY]
+        link_names.append(bodies[0] if bodies else model.names[jid])
+    return Robot(
+        name=name or model.name or path.stem,
+        joints=tuple(joints),
+        gravity=gravity,
+        sensor=sensor or Sensor(),
+        nominal=np.concatenate(nominal),
+        link_names=tuple(link_names),
+    )
+
+
+def to_pinocchio(
+    robot: Robot, pi: np.ndarray | None = None, *, free_flyer: bool = False
+) -> pin.Model:
+    """A Pinocchio model of ``robot`` with standard parameters ``pi`` (default: nominal).
+
+    Parameters
+    ----------
+    robot : Robot
+    pi : ndarray, shape (robot.n_params,), optional
+    free_flyer : bool
+        Put a free-flyer joint (with a massless root body) between the world and the root
+        frame, so that the first 6 rows of inverse dynamics are the wrench on the root body.
+
+    Returns
+    -------
+    pinocchio.Model
+        With ``model.gravity`` set to ``robot.gravity``. Joint ``i`` of the robot is Pinocchio
+        joint ``i + 1`` (``i + 2`` with a free flyer).
+    """
+    if pi is None:
+        pi = robot.nominal if robot.nominal is not None else np.zeros(robot.n_params)
+    pi = np.asarray(pi, dtype=float).reshape(robot.n_joints, 10)
+    model = pin.Model()
+    model.name = robot.name
+    offset = 0
+    if free_flyer:
+        root = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root_joint")
+        model.appendBodyToJoint(root, pin.Inertia.Zero(), pin.SE3.Identity())
+        offset = root
+    for i, joint in enumerate(robot.joints):
+        if joint.kind == "revolute":
+            jmodel = pin.JointModelRevoluteUnaligned(np.array(joint.axis))
+        else:
+            jmodel = pin.JointModelPrismaticUnaligned(np.array(joint.axis))
+        parent = offset if joint.parent < 0 else joint.parent + 1 + offset
+        placement = pin.SE3(np.array(joint.rotation), np.array(joint.translation))
+        jid = model.addJoint(parent, jmodel, placement, joint.name)
+        model.appendBodyToJoint(jid, pin.Inertia.FromDynamicParameters(pi[i]), pin.SE3.Identity())
+    model.gravity = pin.Motion(np.concatenate([robot.gravity, np.zeros(3)]))
+    return model
