@@ -1,0 +1,1 @@
+"""Reports: plots (matplotlib, Agg backend) and text summaries. Writes files; no numerics."""
