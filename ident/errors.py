@@ -79,3 +79,7 @@ class TrajectoryError(InputError):
 
 class FeedforwardError(IdentError):
     """A feedforward table cannot be computed from the given estimate."""
+
+
+class PoorExcitationWarning(UserWarning):
+    """The data excite some parameter directions only weakly (identifiable but poorly)."""

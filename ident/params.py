@@ -19,7 +19,18 @@ from numpy.typing import ArrayLike, NDArray
 from ident.errors import InputError, ParameterError
 
 PARAMS_PER_LINK = 10
-LINK_PARAM_NAMES: tuple[str, ...] = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+LINK_PARAM_NAMES: tuple[str, ...] = (
+    "m",
+    "mx",
+    "my",
+    "mz",
+    "Ixx",
+    "Ixy",
+    "Iyy",
+    "Ixz",
+    "Iyz",
+    "Izz",
+)
 _NAME_RE = re.compile(r"^(m|mx|my|mz|Ixx|Ixy|Iyy|Ixz|Iyz|Izz)([1-9][0-9]*)$")
 
 

@@ -52,7 +52,9 @@ def _frozen_array(value: ArrayLike, shape: tuple[int, ...], what: str) -> NDArra
 
 def _check_rotation(rotation: NDArray[np.float64], what: str) -> None:
     if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-9) or np.linalg.det(rotation) < 0:
-        raise InputError(f"{what} must be a rotation matrix (orthonormal, det +1), got {rotation!r}")
+        raise InputError(
+            f"{what} must be a rotation matrix (orthonormal, det +1), got {rotation!r}"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,17 +161,23 @@ class Joint:
 
     def __post_init__(self) -> None:
         if self.kind not in JOINT_KINDS:
-            raise RobotError(f"joint {self.name!r}: kind must be one of {JOINT_KINDS}, got {self.kind!r}")
+            raise RobotError(
+                f"joint {self.name!r}: kind must be one of {JOINT_KINDS}, got {self.kind!r}"
+            )
         rotation = _frozen_array(self.rotation, (3, 3), f"joint {self.name!r} rotation")
         _check_rotation(rotation, f"joint {self.name!r} rotation")
         object.__setattr__(self, "rotation", rotation)
         object.__setattr__(
-            self, "translation", _frozen_array(self.translation, (3,), f"joint {self.name!r} translation")
+            self,
+            "translation",
+            _frozen_array(self.translation, (3,), f"joint {self.name!r} translation"),
         )
         axis = np.array(self.axis, dtype=float)
         norm = np.linalg.norm(axis) if axis.shape == (3,) else 0.0
         if not np.isfinite(norm) or norm < 1e-12:
-            raise RobotError(f"joint {self.name!r}: axis must be a non-zero 3-vector, got {self.axis!r}")
+            raise RobotError(
+                f"joint {self.name!r}: axis must be a non-zero 3-vector, got {self.axis!r}"
+            )
         object.__setattr__(self, "axis", _frozen_array(axis / norm, (3,), "axis"))
 
 
@@ -221,7 +229,9 @@ class Robot:
         object.__setattr__(self, "gravity", _frozen_array(self.gravity, (3,), "gravity"))
         if self.nominal is not None:
             object.__setattr__(
-                self, "nominal", _frozen_array(self.nominal, (PARAMS_PER_LINK * len(joints),), "nominal")
+                self,
+                "nominal",
+                _frozen_array(self.nominal, (PARAMS_PER_LINK * len(joints),), "nominal"),
             )
         known = {}
         for key, value in dict(self.known).items():
@@ -259,7 +269,8 @@ class Robot:
             return self.joint_names.index(name)
         except ValueError:
             raise UnknownJointError(
-                f"robot {self.name!r} has no joint {name!r}; its joints are {list(self.joint_names)}"
+                f"robot {self.name!r} has no joint {name!r}; "
+                f"its joints are {list(self.joint_names)}"
             ) from None
 
     def joint_order(self, names: Sequence[str]) -> NDArray[np.intp]:
@@ -340,7 +351,8 @@ class Robot:
 
     def __repr__(self) -> str:
         kinds = "".join("P" if j.kind == "prismatic" else "R" for j in self.joints)
-        return f"Robot({self.name!r}, {self.n_joints} joints {kinds}, axes={','.join(self.sensor.axes)})"
+        axes = ",".join(self.sensor.axes)
+        return f"Robot({self.name!r}, {self.n_joints} joints {kinds}, axes={axes})"
 
 
 # -- built-in robots -------------------------------------------------------------------------

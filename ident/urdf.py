@@ -20,8 +20,12 @@ _AXIS_OF = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 def _joint_kind_and_axis(jmodel) -> tuple[str, np.ndarray]:
     short = jmodel.shortname()
-    for prefix, kind in (("JointModelRUB", "revolute"), ("JointModelR", "revolute"), ("JointModelP", "prismatic")):
-        tail = short[len(prefix):]
+    for prefix, kind in (
+        ("JointModelRUB", "revolute"),
+        ("JointModelR", "revolute"),
+        ("JointModelP", "prismatic"),
+    ):
+        tail = short[len(prefix) :]
         if short.startswith(prefix) and tail in _AXIS_OF:
             return kind, np.array(_AXIS_OF[tail])
     if short in ("JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned"):
@@ -71,7 +75,9 @@ def from_urdf(
     nominal = []
     for jid in range(1, model.njoints):
         jmodel = model.joints[jid]
-        if jmodel.nq != 1 and not jmodel.shortname().startswith(("JointModelRUB", "JointModelRevoluteUnbounded")):
+        if jmodel.nq != 1 and not jmodel.shortname().startswith(
+            ("JointModelRUB", "JointModelRevoluteUnbounded")
+        ):
             raise RobotError(
                 f"joint {model.names[jid]!r} of {path.name!r} has {jmodel.nv} degrees of freedom; "
                 "only 1-DOF revolute, continuous and prismatic joints are supported"
@@ -98,7 +104,9 @@ def from_urdf(
         nominal.append(np.array(model.inertias[jid].toDynamicParameters()))
     link_names = []
     for jid in range(1, model.njoints):
-        bodies = [f.name for f in model.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY]
+        bodies = [
+            f.name for f in model.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY
+        ]
         link_names.append(bodies[0] if bodies else model.names[jid])
     return Robot(
         name=name or model.name or path.stem,

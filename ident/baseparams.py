@@ -1,0 +1,325 @@
+"""Base parameters: the identifiable combinations of the standard inertial parameters.
+
+The regressor is stacked at a few hundred random states; its columns are visited in a fixed
+preference order (rotational inertias first, then first moments, then masses; links from the
+base outwards) and a column is kept when it is independent of those kept before it
+(Gautier 1990, by QR). Each dependent column is a linear combination of the kept ones, so
+with ``X_dep = X_kept K``::
+
+    X pi = X_kept (pi_kept + K pi_dep) = X_kept beta
+
+and every base parameter is named by its expression, e.g. ``Izz2 + 1*m3``. The map is computed
+for the base-wrench model on the measured axes (beta), the joint-torque model (alpha), or both
+stacked, after known standard parameters are moved out (their columns go to the right-hand
+side).
+
+Examples
+--------
+>>> from ident.robot import planar3
+>>> bp = base_parameters(planar3())
+>>> bp.names[0]
+'Izz3'
+>>> [round(v, 3) for v in bp.values(planar3().nominal)]
+[0.333, 0.5, 1.333, 1.5, 2.333, 2.5]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Literal
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+
+from ident.errors import InputError
+from ident.regressors import base_wrench, joint_torque
+from ident.robot import WRENCH_AXES, Robot
+
+Array = NDArray[np.float64]
+Model = Literal["wrench", "torque", "combined"]
+MODELS: tuple[str, ...] = ("wrench", "torque", "combined")
+
+# Preference order of the parameter kinds: the first kept wins a name (the paper's grouping).
+_KIND_PREFERENCE = ("Izz", "Iyy", "Ixx", "Iyz", "Ixz", "Ixy", "mx", "my", "mz", "m")
+
+
+@dataclass(frozen=True, eq=False)
+class BaseParameters:
+    """A minimal parameterization ``beta = matrix @ pi`` of one regressor model.
+
+    Attributes
+    ----------
+    robot_name : str
+    model : {"wrench", "torque", "combined"}
+    axes : tuple of str
+        Measured wrench axes used (empty for the torque model).
+    columns : ndarray of int, shape (b,)
+        The standard parameter kept for each base parameter (the regressor's base columns).
+    matrix : ndarray, shape (b, p)
+        ``beta = matrix @ pi``; zero in the columns of known parameters.
+    names : tuple of str
+        Each base parameter as an expression of standard parameters.
+    known : mapping of int to float
+        Known standard parameters (column -> value), moved to the right-hand side.
+    unidentifiable : tuple of str
+        Standard parameters with no effect on the model at all.
+    standard_names : tuple of str
+    """
+
+    robot_name: str
+    model: str
+    axes: tuple[str, ...]
+    columns: NDArray[np.intp]
+    matrix: Array
+    names: tuple[str, ...]
+    known: Mapping[int, float]
+    unidentifiable: tuple[str, ...]
+    standard_names: tuple[str, ...]
+
+    @property
+    def n_base(self) -> int:
+        """Number of base parameters b."""
+        return len(self.columns)
+
+    @cached_property
+    def known_columns(self) -> NDArray[np.intp]:
+        return np.array(sorted(self.known), dtype=np.intp)
+
+    @cached_property
+    def known_values(self) -> Array:
+        return np.array([self.known[c] for c in self.known_columns], dtype=float)
+
+    def values(self, pi: ArrayLike) -> Array:
+        """Base parameters ``beta`` (b,) of standard parameters ``pi`` (p,)."""
+        p = np.asarray(pi, dtype=float)
+        if p.shape != (self.matrix.shape[1],):
+            raise InputError(f"pi must have shape ({self.matrix.shape[1]},), got {p.shape!r}")
+        return self.matrix @ p
+
+    def regressor(self, x: ArrayLike) -> Array:
+        """Base-parameter regressor: the kept columns of a standard regressor ``(..., p)``."""
+        x = np.asarray(x)
+        if x.shape[-1] != self.matrix.shape[1]:
+            raise InputError(
+                f"regressor must have {self.matrix.shape[1]} standard columns, got {x.shape[-1]}"
+            )
+        return x[..., self.columns]
+
+    def known_contribution(self, x: ArrayLike) -> Array:
+        """What the known parameters add to the model, ``x[..., known] @ values``, ``(...,)``."""
+        x = np.asarray(x)
+        if not self.known:
+            return np.zeros(x.shape[:-1])
+        return x[..., self.known_columns] @ self.known_values
+
+    def expression(self, j: int) -> str:
+        """Name of base parameter ``j`` (same as ``names[j]``)."""
+        return self.names[j]
+
+    def table(self, pi: ArrayLike | None = None) -> list[dict]:
+        """Rows ``{"index", "name", "column", "value"}`` for printing or JSON."""
+        values = self.values(pi) if pi is not None else [None] * self.n_base
+        return [
+            {
+                "index": j + 1,
+                "name": self.names[j],
+                "column": self.standard_names[c],
+                "value": None if values[j] is None else float(values[j]),
+            }
+            for j, c in enumerate(self.columns)
+        ]
+
+
+def _random_states(robot: Robot, n_samples: int, seed: int) -> tuple[Array, Array, Array]:
+    rng = np.random.default_rng(seed)
+    n = robot.n_joints
+    limits = robot.position_limits
+    lower = np.where(np.isfinite(limits[:, 0]), limits[:, 0], -np.pi)
+    upper = np.where(np.isfinite(limits[:, 1]), limits[:, 1], np.pi)
+    q = rng.uniform(lower, upper, size=(n_samples, n))
+    dq = rng.normal(size=(n_samples, n))
+    ddq = rng.normal(size=(n_samples, n))
+    return q, dq, ddq
+
+
+def stacked_regressor(
+    robot: Robot,
+    model: str,
+    q: Array,
+    dq: Array,
+    ddq: Array,
+    axes: Sequence[str] | None = None,
+) -> Array:
+    """The standard regressor of ``model`` at the given states, rows stacked, ``(N * rows, p)``.
+
+    Wrench rows are on ``axes`` of the sensor frame (default: the sensor's measured axes).
+    """
+    blocks = []
+    if model in ("wrench", "combined"):
+        axes = robot.sensor.axes if axes is None else tuple(axes)
+        sensor = robot.sensor.replace(axes=axes)
+        w = base_wrench(robot, q, dq, ddq)
+        blocks.append(np.einsum("ka,nap->nkp", sensor.matrix, w))
+    if model in ("torque", "combined"):
+        blocks.append(joint_torque(robot, q, dq, ddq))
+    if not blocks:
+        raise InputError(f"model must be one of {MODELS}, got {model!r}")
+    return np.concatenate(blocks, axis=1).reshape(-1, robot.n_params)
+
+
+def _format_coefficient(value: float) -> str:
+    text = f"{abs(value):.6g}"
+    return text
+
+
+def _expression(kept: str, deps: list[tuple[float, str]]) -> str:
+    parts = [kept]
+    for coef, name in deps:
+        sign = "-" if coef < 0 else "+"
+        parts.append(f"{sign} {_format_coefficient(coef)}*{name}")
+    return " ".join(parts)
+
+
+def base_parameters(
+    robot: Robot,
+    model: Model = "wrench",
+    *,
+    axes: Sequence[str] | None = None,
+    known: Mapping[str, float] | None = None,
+    n_samples: int = 300,
+    seed: int = 0,
+    tol: float = 1e-8,
+) -> BaseParameters:
+    """Compute the base parameters of ``robot`` for one model.
+
+    Parameters
+    ----------
+    robot : Robot
+    model : {"wrench", "torque", "combined"}
+        Base-wrench rows on the measured axes, joint-torque rows, or both stacked.
+    axes : sequence of str, optional
+        Measured wrench axes (default ``robot.sensor.axes``).
+    known : mapping of str to float, optional
+        Known standard parameters, e.g. ``{"my1": 0.0}`` (default ``robot.known``).
+    n_samples : int
+        Number of random states stacked.
+    seed : int
+        Seed of the random states (the result is deterministic).
+    tol : float
+        Relative tolerance of the independence test.
+
+    Returns
+    -------
+    BaseParameters
+
+    Raises
+    ------
+    InputError
+        For an unknown model or axis name.
+    ParameterError
+        For an unknown known-parameter name.
+    """
+    if model not in MODELS:
+        raise InputError(f"model must be one of {MODELS}, got {model!r}")
+    if axes is not None:
+        bad = [a for a in axes if a not in WRENCH_AXES]
+        if bad:
+            raise InputError(f"unknown wrench axes {bad}; expected names from {WRENCH_AXES}")
+    known_cols = robot.known_vector(known)
+    q, dq, ddq = _random_states(robot, n_samples, seed)
+    x = stacked_regressor(robot, model, q, dq, ddq, axes)
+    names = robot.param_names
+    p = robot.n_params
+    scale = np.abs(x).max() or 1.0
+
+    free = [c for c in range(p) if c not in known_cols]
+    kind_of = [name.rstrip("0123456789") for name in names]
+    order = sorted(free, key=lambda c: (_KIND_PREFERENCE.index(kind_of[c]), c))
+
+    kept: list[int] = []
+    basis = np.zeros((x.shape[0], 0))
+    for c in order:
+        col = x[:, c]
+        if np.linalg.norm(col) <= tol * scale:
+            continue
+        # orthogonalize twice against the kept columns (classical Gram-Schmidt, reorthogonalized)
+        resid = col - basis @ (basis.T @ col)
+        resid -= basis @ (basis.T @ resid)
+        if np.linalg.norm(resid) > np.sqrt(tol) * 1e-2 * np.linalg.norm(col):
+            kept.append(c)
+            basis = np.column_stack([basis, resid / np.linalg.norm(resid)])
+
+    kept_arr = np.array(sorted(kept, key=lambda c: -c), dtype=np.intp)  # tip link first
+    dependent = [c for c in free if c not in kept]
+    x_kept = x[:, kept_arr]
+    if dependent and kept:
+        k_matrix, *_ = scipy.linalg.lstsq(x_kept, x[:, dependent])
+    else:
+        k_matrix = np.zeros((len(kept), len(dependent)))
+    k_matrix[np.abs(k_matrix) < 1e-9] = 0.0
+    matrix = np.zeros((len(kept), p))
+    for j, c in enumerate(kept_arr):
+        matrix[j, c] = 1.0
+    for d_idx, c in enumerate(dependent):
+        matrix[:, c] = k_matrix[:, d_idx]
+    unident = tuple(names[c] for c in dependent if np.linalg.norm(x[:, c]) <= tol * scale)
+    expressions = []
+    for j, c in enumerate(kept_arr):
+        deps = [(matrix[j, d], names[d]) for d in dependent if matrix[j, d] != 0.0]
+        expressions.append(_expression(names[c], deps))
+    matrix.setflags(write=False)
+    kept_arr.setflags(write=False)
+    used_axes = tuple(robot.sensor.axes if axes is None else axes) if model != "torque" else ()
+    return BaseParameters(
+        robot_name=robot.name,
+        model=model,
+        axes=used_axes,
+        columns=kept_arr,
+        matrix=matrix,
+        names=tuple(expressions),
+        known=dict(known_cols),
+        unidentifiable=unident,
+        standard_names=names,
+    )
+
+
+def deduce(
+    target: BaseParameters, source: BaseParameters, *, tol: float = 1e-8
+) -> tuple[Array, float]:
+    """Whether and how ``target`` parameters follow from ``source`` ones: ``alpha = T beta``.
+
+    Parameters
+    ----------
+    target : BaseParameters
+        E.g. the torque model's (alpha).
+    source : BaseParameters
+        E.g. the wrench model's (beta).
+    tol : float
+        Relative residual below which the deduction is exact.
+
+    Returns
+    -------
+    T : ndarray, shape (target.n_base, source.n_base)
+        Least-squares map with ``target.matrix ~= T @ source.matrix``.
+    residual : float
+        ``||target.matrix - T source.matrix|| / ||target.matrix||``; near zero (below ``tol``)
+        when alpha is deducible from beta.
+
+    Raises
+    ------
+    InputError
+        If the two were computed for different robots or different known parameters.
+    """
+    if target.standard_names != source.standard_names:
+        raise InputError("target and source base parameters belong to different robots")
+    if dict(target.known) != dict(source.known):
+        raise InputError("target and source base parameters use different known parameters")
+    t, *_ = scipy.linalg.lstsq(source.matrix.T, target.matrix.T)
+    t = t.T
+    t[np.abs(t) < 1e-12] = 0.0
+    norm = np.linalg.norm(target.matrix) or 1.0
+    residual = float(np.linalg.norm(target.matrix - t @ source.matrix) / norm)
+    return t, residual

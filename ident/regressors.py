@@ -1,0 +1,227 @@
+"""Batched regressors of the base wrench and the joint torques, linear in the parameters.
+
+All functions take time-major arrays (``q`` of shape ``(N, robot.n_joints)``) and return
+``(N, rows, p)`` with ``p = 10 * robot.n_joints`` columns in the order of
+:mod:`ident.params`. The work runs in compiled kernels (:mod:`ident._kernels`), over the
+samples in parallel; nothing loops over samples in Python.
+
+The base wrench is the wrench the robot exerts on its mount, in the root frame B about B's
+origin (DESIGN.md section 4)::
+
+    F_B = W(q, dq, ddq) pi,     W = G(q) - d/dt H(q, dq)
+
+with ``H`` the spatial momentum and ``G`` the gravity wrench of the moving links. The joint
+torques are ``tau = Y(q, dq, ddq) pi``.
+
+Examples
+--------
+>>> import numpy as np
+>>> from ident.robot import planar3
+>>> from ident.regressors import base_wrench
+>>> robot = planar3()
+>>> q = np.zeros((1, 3)); dq = np.ones((1, 3)); ddq = np.zeros((1, 3))
+>>> base_wrench(robot, q, dq, ddq).shape
+(1, 6, 30)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident import _kernels
+from ident.errors import InputError
+from ident.robot import Robot
+
+Array = NDArray[np.float64]
+
+
+def joint_arrays(robot: Robot, *arrays: ArrayLike, names: tuple[str, ...] = ()) -> list[Array]:
+    """Validate time-major joint arrays: 2-D ``(N, robot.n_joints)``, equal N, finite.
+
+    Parameters
+    ----------
+    robot : Robot
+    *arrays : array_like, each of shape (N, n)
+    names : tuple of str
+        Argument names for the error messages (default ``q``, ``dq``, ...).
+
+    Returns
+    -------
+    list of ndarray
+        C-contiguous float64 copies (or views) of the inputs.
+
+    Raises
+    ------
+    InputError
+        On a wrong shape, mismatched sample counts, or a non-finite value.
+    """
+    names = names or ("q", "dq", "ddq", "dddq")[: len(arrays)]
+    out = []
+    n = robot.n_joints
+    for name, value in zip(names, arrays, strict=True):
+        array = np.ascontiguousarray(value, dtype=np.float64)
+        if array.ndim != 2 or array.shape[1] != n:
+            raise InputError(
+                f"{name} must have shape (N, {n}) for robot {robot.name!r} (time-major, one "
+                f"column per joint), got {array.shape!r}"
+            )
+        if out and array.shape[0] != out[0].shape[0]:
+            raise InputError(
+                f"{name} has {array.shape[0]} samples but {names[0]} has {out[0].shape[0]}"
+            )
+        if not np.all(np.isfinite(array)):
+            bad = np.argwhere(~np.isfinite(array))[0]
+            raise InputError(f"{name} has a non-finite value at sample {bad[0]}, joint {bad[1]}")
+        out.append(array)
+    return out
+
+
+def _tree(robot: Robot):
+    rot0, trans0, axes = robot.placements
+    return robot.parents.astype(np.int64), robot.is_prismatic, rot0, trans0, axes
+
+
+def base_wrench(robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> Array:
+    """Base-wrench regressor ``W`` with ``F_B = W pi``.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq, ddq : array_like, shape (N, robot.n_joints)
+        Joint positions (rad or m), velocities (/s) and accelerations (/s²).
+
+    Returns
+    -------
+    ndarray, shape (N, 6, robot.n_params)
+        Rows ``[Fx, Fy, Fz, Tx, Ty, Tz]`` of the wrench the robot exerts on its mount, in the
+        root frame about its origin (N, N·m), per unit of each standard parameter.
+    """
+    q, dq, ddq = joint_arrays(robot, q, dq, ddq)
+    out = np.empty((q.shape[0], 6, robot.n_params))
+    _kernels.wrench_regressor(*_tree(robot), q, dq, ddq, robot.gravity, out)
+    return out
+
+
+def gravity_wrench(robot: Robot, q: ArrayLike) -> Array:
+    """Gravity-wrench regressor ``G(q)``: the weight of the moving links on the mount.
+
+    Parameters
+    ----------
+    robot : Robot
+    q : array_like, shape (N, robot.n_joints)
+
+    Returns
+    -------
+    ndarray, shape (N, 6, robot.n_params)
+    """
+    (q,) = joint_arrays(robot, q)
+    zeros = np.zeros_like(q)
+    out = np.empty((q.shape[0], 6, robot.n_params))
+    _kernels.wrench_regressor(*_tree(robot), q, zeros, zeros, robot.gravity, out)
+    return out
+
+
+def momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> Array:
+    """Spatial-momentum regressor ``H(q, dq)`` of the moving links.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq : array_like, shape (N, robot.n_joints)
+
+    Returns
+    -------
+    ndarray, shape (N, 6, robot.n_params)
+        Linear momentum (kg·m/s) and angular momentum about the root origin (kg·m²/s), in
+        root axes, per unit of each standard parameter.
+    """
+    q, dq = joint_arrays(robot, q, dq)
+    out = np.empty((q.shape[0], 6, robot.n_params))
+    _kernels.momentum_regressor(*_tree(robot), q, dq, out)
+    return out
+
+
+def joint_torque(robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> Array:
+    """Joint-torque regressor ``Y`` with ``tau = M(q) ddq + C(q, dq) dq + g(q) = Y pi``.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq, ddq : array_like, shape (N, robot.n_joints)
+
+    Returns
+    -------
+    ndarray, shape (N, robot.n_joints, robot.n_params)
+        Torques (N·m) or forces (N) per unit of each standard parameter.
+    """
+    q, dq, ddq = joint_arrays(robot, q, dq, ddq)
+    out = np.empty((q.shape[0], robot.n_joints, robot.n_params))
+    _kernels.torque_regressor(
+        *_tree(robot), robot.ancestors, q, dq, dq, ddq, robot.gravity, False, out
+    )
+    return out
+
+
+def joint_torque_reference(
+    robot: Robot, q: ArrayLike, dq: ArrayLike, dq_r: ArrayLike, ddq_r: ArrayLike
+) -> Array:
+    """Slotine-Li regressor ``Y(q, dq, dq_r, ddq_r) pi = M ddq_r + C(q, dq) dq_r + g``.
+
+    ``C`` is the Christoffel-consistent factorization, so ``dM/dt - 2 C`` is skew-symmetric
+    (the property the adaptive controllers' Lyapunov proofs use). With ``dq_r = dq`` it
+    equals :func:`joint_torque`.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq, dq_r, ddq_r : array_like, shape (N, robot.n_joints)
+
+    Returns
+    -------
+    ndarray, shape (N, robot.n_joints, robot.n_params)
+    """
+    q, dq, dq_r, ddq_r = joint_arrays(robot, q, dq, dq_r, ddq_r, names=("q", "dq", "dq_r", "ddq_r"))
+    out = np.empty((q.shape[0], robot.n_joints, robot.n_params))
+    _kernels.torque_regressor(
+        *_tree(robot), robot.ancestors, q, dq, dq_r, ddq_r, robot.gravity, True, out
+    )
+    return out
+
+
+def sensor_rows(robot: Robot, wrench_regressor: ArrayLike, *, bias: bool = False) -> Array:
+    """Map a root-frame wrench regressor onto what the sensor reports.
+
+    ``F_S = sign * X_SB^* F_B (+ b)`` on the sensor's measured axes.
+
+    Parameters
+    ----------
+    robot : Robot
+        Its :attr:`Robot.sensor` gives mount pose, sign and measured axes (k of them).
+    wrench_regressor : array_like, shape (N, 6, p)
+        From :func:`base_wrench`, :func:`gravity_wrench` or :func:`momentum`.
+    bias : bool
+        Append k columns of ones on the diagonal for a constant sensor bias ``b`` (N, N·m),
+        which also lumps the weight of link 0.
+
+    Returns
+    -------
+    ndarray, shape (N, k, p) or (N, k, p + k)
+    """
+    x = np.asarray(wrench_regressor, dtype=np.float64)
+    if x.ndim != 3 or x.shape[1] != 6:
+        raise InputError(f"wrench_regressor must have shape (N, 6, p), got {x.shape!r}")
+    rows = np.einsum("ka,nap->nkp", robot.sensor.matrix, x, optimize=True)
+    if not bias:
+        return rows
+    k = rows.shape[1]
+    eye = np.broadcast_to(np.eye(k), (rows.shape[0], k, k))
+    return np.concatenate([rows, eye], axis=2)
+
+
+def sensor_wrench(robot: Robot, wrench: ArrayLike) -> Array:
+    """Root-frame wrenches ``(N, 6)`` to the sensor reading on its axes, ``(N, k)``."""
+    w = np.asarray(wrench, dtype=np.float64)
+    if w.ndim != 2 or w.shape[1] != 6:
+        raise InputError(f"wrench must have shape (N, 6), got {w.shape!r}")
+    return w @ robot.sensor.matrix.T
