@@ -1,0 +1,206 @@
+"""What every estimator shares: scikit-learn's contract, without scikit-learn.
+
+- ``__init__`` stores keyword-only hyperparameters and does nothing else;
+- :meth:`Estimator.fit` resets, then feeds the rows chunk by chunk through
+  :meth:`Estimator.partial_fit`; both return ``self``;
+- learned attributes end in ``_`` (``coef_``, ``covariance_``, ``n_samples_seen_``) and exist
+  only after fitting; reading one earlier raises :class:`~ident.errors.NotFittedError`;
+- the known/unknown partition (the paper's Eqs. 7-10) is the ``known`` hyperparameter,
+  ``{column: value}``: known columns move to the right-hand side and their values are returned
+  untouched in ``coef_``.
+
+Rows are time-major: ``A`` has shape ``(N, g, p)`` (sample, row group such as a measured axis,
+column) and ``y`` shape ``(N, g)``; 2-D input ``(N, p)``, ``(N,)`` is one group.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Iterator, Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.errors import InputError, NotFittedError
+from ident.estimation.accumulate import check_rows
+
+DEFAULT_CHUNK = 4096
+
+
+class Estimator:
+    """Base class: the fit/partial_fit contract and the known/unknown partition.
+
+    Subclasses implement ``_reset()``, ``_partial_fit(A_unknown, y_adjusted)`` on the unknown
+    columns with the known contribution already removed from ``y``, and ``_learned()``
+    returning the dictionary of learned attributes.
+    """
+
+    #: names of the learned attributes (documented per subclass)
+    learned_attributes: tuple[str, ...] = ("coef_", "n_samples_seen_")
+    #: whether partial_fit moves the known columns to the right-hand side (constrained
+    #: estimators keep every column and impose the known values as equality constraints)
+    _partitions_rows: bool = True
+
+    # -- scikit-learn style parameter access ---------------------------------------------------
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        sig = inspect.signature(cls.__init__)
+        return [n for n, p in sig.parameters.items() if p.kind is p.KEYWORD_ONLY]
+
+    def get_params(self) -> dict[str, Any]:
+        """The hyperparameters, as passed to ``__init__``."""
+        return {name: getattr(self, name) for name in self._param_names()}
+
+    def set_params(self, **params: Any) -> Estimator:
+        """Change hyperparameters; call :meth:`fit` again afterwards."""
+        valid = self._param_names()
+        for name, value in params.items():
+            if name not in valid:
+                raise InputError(f"{type(self).__name__} has no parameter {name!r}; valid: {valid}")
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+    # -- fitting ---------------------------------------------------------------------------------
+    def fit(self, A: ArrayLike, y: ArrayLike, *, chunk_size: int = DEFAULT_CHUNK) -> Estimator:
+        """Reset, then feed the rows through :meth:`partial_fit` in chunks of ``chunk_size``.
+
+        Parameters
+        ----------
+        A : array_like, shape (N, g, p)
+            Regressor rows.
+        y : array_like, shape (N, g)
+            Measurements.
+        chunk_size : int
+            Samples per chunk (the result does not depend on it).
+        """
+        A, y = check_rows(A, y)
+        self.reset()
+        for a_chunk, y_chunk in iter_chunks(A, y, chunk_size):
+            self.partial_fit(a_chunk, y_chunk)
+        self._finish()
+        return self
+
+    def partial_fit(self, A: ArrayLike, y: ArrayLike) -> Estimator:
+        """Update the estimate with a chunk of rows (see :meth:`fit` for shapes)."""
+        A, y = check_rows(A, y)
+        if not getattr(self, "_started", False):
+            self._start(A.shape[1], A.shape[2])
+        state = self._state
+        A, y = check_rows(A, y, state["n_groups"], state["n_params"])
+        known_idx, known_val, unknown_idx = state["known"]
+        if known_idx.size and self._partitions_rows:
+            y = y - A[:, :, known_idx] @ known_val
+            A = A[:, :, unknown_idx]
+        self._partial_fit(A, y)
+        state["n_samples"] += A.shape[0]
+        self._fitted = True
+        return self
+
+    def reset(self) -> Estimator:
+        """Forget the data; the next :meth:`partial_fit` starts afresh."""
+        self._started = False
+        self._fitted = False
+        self._state = None
+        self._cache = None
+        return self
+
+    def _start(self, n_groups: int, n_params: int) -> None:
+        known = partition(self.known, n_params)
+        self._state = {
+            "n_groups": n_groups,
+            "n_params": n_params,
+            "known": known,
+            "n_samples": 0,
+        }
+        self._started = True
+        self._init_state(n_groups, n_params, known[2].size if self._partitions_rows else n_params)
+
+    def _finish(self) -> None:
+        """Hook run at the end of :meth:`fit` (batch estimators solve eagerly here)."""
+
+    # -- learned attributes ----------------------------------------------------------------------
+    def _check_fitted(self) -> None:
+        if not getattr(self, "_fitted", False):
+            raise NotFittedError(
+                f"this {type(self).__name__} is not fitted yet: call fit or partial_fit first"
+            )
+
+    @property
+    def n_samples_seen_(self) -> int:
+        """Number of samples (time steps) fed so far."""
+        self._check_fitted()
+        return int(self._state["n_samples"])
+
+    @property
+    def n_features_in_(self) -> int:
+        """Number of regressor columns p (known ones included)."""
+        self._check_fitted()
+        return int(self._state["n_params"])
+
+    def predict(self, A: ArrayLike) -> NDArray[np.float64]:
+        """Predicted measurements ``A @ coef_``, shape (N, g) (or (N,) for 2-D ``A``)."""
+        coef = self.coef_
+        A = np.asarray(A, dtype=float)
+        if A.shape[-1] != coef.size:
+            raise InputError(f"A must have {coef.size} columns, got shape {A.shape!r}")
+        return A @ coef
+
+    def _full_coef(self, coef_unknown: NDArray[np.float64]) -> NDArray[np.float64]:
+        known_idx, known_val, unknown_idx = self._state["known"]
+        full = np.empty(self._state["n_params"])
+        full[known_idx] = known_val
+        full[unknown_idx] = coef_unknown
+        return full
+
+    def _full_cov(self, cov_unknown: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Covariance over all columns; known columns have zero variance."""
+        _, _, unknown_idx = self._state["known"]
+        p = self._state["n_params"]
+        full = np.zeros((p, p))
+        full[np.ix_(unknown_idx, unknown_idx)] = cov_unknown
+        return full
+
+    def __getattr__(self, name: str):
+        # Only reached when normal lookup fails: a learned attribute read before fitting.
+        if name.endswith("_") and not name.startswith("_") and name in self.learned_attributes:
+            raise NotFittedError(
+                f"this {type(self).__name__} is not fitted yet: {name} exists after fit"
+            )
+        raise AttributeError(name)
+
+
+def partition(
+    known: Mapping[int, float] | None, n_params: int
+) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.intp]]:
+    """Split columns into known and unknown: ``(known_idx, known_values, unknown_idx)``."""
+    known = dict(known or {})
+    idx = []
+    for key in known:
+        if isinstance(key, bool) or not isinstance(key, int | np.integer):
+            raise InputError(f"known columns must be integer indices, got {key!r}")
+        if not 0 <= int(key) < n_params:
+            raise InputError(f"known column {key} is out of range for {n_params} columns")
+        idx.append(int(key))
+    known_idx = np.array(sorted(idx), dtype=np.intp)
+    values = np.array([float(known[k]) for k in sorted(known, key=int)])
+    if not np.all(np.isfinite(values)):
+        raise InputError(f"known values must be finite, got {values!r}")
+    unknown_idx = np.setdiff1d(np.arange(n_params), known_idx).astype(np.intp)
+    if unknown_idx.size == 0:
+        raise InputError("every column is known: nothing to estimate")
+    return known_idx, values, unknown_idx
+
+
+def iter_chunks(
+    A: NDArray[np.float64], y: NDArray[np.float64], chunk_size: int
+) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """Consecutive chunks of ``chunk_size`` samples."""
+    if chunk_size < 1:
+        raise InputError(f"chunk_size must be >= 1, got {chunk_size}")
+    for start in range(0, A.shape[0], chunk_size):
+        yield A[start : start + chunk_size], y[start : start + chunk_size]
