@@ -1,0 +1,283 @@
+"""Acceleration-free regressor equations by filtering (the paper's ref. [14]).
+
+For any stable, strictly proper linear filter ``L`` applied to every signal, the base-wrench
+model ``F = G pi - dH/dt pi`` becomes::
+
+    L[F] = L[G] pi - (s L)[H] pi
+
+which needs only ``q`` and ``dq``. ``L`` and ``s L`` are discretized by the same bilinear
+(Tustin) transform, so the discrete identity holds to O(dt²). Two filters are offered: the
+first-order ``L = lam / (s + lam)`` and a Butterworth low-pass of any order.
+
+Causal filtering carries its state explicitly (like :func:`scipy.signal.sosfilt`'s ``zi``):
+processing a log in chunks gives exactly the one-shot result. The zero-phase form filters
+forward with ``L`` (``s L`` for ``H``) and then backward with ``L`` on both sides, which
+preserves the identity and has no phase lag; it is for offline use.
+
+Examples
+--------
+>>> import numpy as np
+>>> from ident.robot import planar3
+>>> robot = planar3()
+>>> t = np.arange(0, 1, 1e-3)[:, None]
+>>> q = np.sin(t) * np.ones((1, 3)); dq = np.cos(t) * np.ones((1, 3))
+>>> rows, target, state = filtered_regressor(robot, q, dq, np.zeros((1000, 3)), dt=1e-3)
+>>> rows.shape, target.shape
+((1000, 3, 30), (1000, 3))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+from numpy.typing import ArrayLike, NDArray
+
+from ident.errors import InputError
+from ident.regressors import gravity_wrench, joint_arrays, momentum, sensor_rows
+from ident.robot import Robot
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FirstOrder:
+    """``L = lam / (s + lam)`` with bandwidth ``lam`` in rad/s."""
+
+    bandwidth: float = 2 * np.pi * 5.0
+
+    def analog_zpk(self) -> tuple[Array, Array, float]:
+        if not self.bandwidth > 0:
+            raise InputError(f"filter bandwidth must be > 0 rad/s, got {self.bandwidth!r}")
+        return np.zeros(0), np.array([-float(self.bandwidth)]), float(self.bandwidth)
+
+
+@dataclass(frozen=True)
+class Butterworth:
+    """Butterworth low-pass of ``order`` with cutoff ``cutoff_hz`` (Hz)."""
+
+    order: int = 4
+    cutoff_hz: float = 5.0
+
+    def analog_zpk(self) -> tuple[Array, Array, float]:
+        if self.order < 1 or not self.cutoff_hz > 0:
+            raise InputError(
+                f"Butterworth needs order >= 1 and cutoff > 0 Hz, "
+                f"got {self.order}, {self.cutoff_hz}"
+            )
+        z, p, k = scipy.signal.butter(
+            self.order, 2 * np.pi * self.cutoff_hz, analog=True, output="zpk"
+        )
+        return z, p, float(k)
+
+
+FilterSpec = FirstOrder | Butterworth
+
+
+def parse_filter(text: str) -> FilterSpec:
+    """A filter from a short text: ``first:LAMBDA_RAD_S`` or ``butter:ORDER:CUTOFF_HZ``.
+
+    Examples
+    --------
+    >>> parse_filter("butter:4:5")
+    Butterworth(order=4, cutoff_hz=5.0)
+    """
+    parts = text.strip().lower().split(":")
+    try:
+        if parts[0] in ("first", "first-order", "firstorder") and len(parts) == 2:
+            return FirstOrder(bandwidth=float(parts[1]))
+        if parts[0] in ("butter", "butterworth") and len(parts) == 3:
+            return Butterworth(order=int(parts[1]), cutoff_hz=float(parts[2]))
+    except ValueError:
+        pass
+    raise InputError(
+        f"filter must be 'first:LAMBDA_RAD_S' or 'butter:ORDER:CUTOFF_HZ', got {text!r}"
+    )
+
+
+@dataclass(frozen=True)
+class FilterPair:
+    """Discrete second-order sections of ``L`` and of ``s L`` at sample spacing ``dt`` (s)."""
+
+    sos_l: Array
+    sos_sl: Array
+    dt: float
+
+
+def design(spec: FilterSpec, dt: float) -> FilterPair:
+    """Discretize ``L`` and ``s L`` with the same bilinear transform.
+
+    Parameters
+    ----------
+    spec : FirstOrder or Butterworth
+    dt : float
+        Sample spacing, s.
+    """
+    if not dt > 0 or not np.isfinite(dt):
+        raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
+    z, p, k = spec.analog_zpk()
+    if np.max(np.abs(p)) * dt > 2.0:
+        raise InputError(
+            f"filter poles up to {np.max(np.abs(p)):.3g} rad/s are too fast for dt = {dt} s "
+            f"(need |pole| * dt <= 2)"
+        )
+    fs = 1.0 / dt
+    zl, pl, kl = scipy.signal.bilinear_zpk(z, p, k, fs)
+    zs, ps, ks = scipy.signal.bilinear_zpk(np.append(z, 0.0), p, k, fs)
+    sos_l = scipy.signal.zpk2sos(zl, pl, kl)
+    sos_sl = scipy.signal.zpk2sos(zs, ps, ks)
+    return FilterPair(sos_l=sos_l, sos_sl=sos_sl, dt=float(dt))
+
+
+@dataclass(frozen=True)
+class FilterState:
+    """Causal filter state between chunks: ``zi`` of ``L[F]``, ``L[G]`` and ``(sL)[H]``.
+
+    Shapes ``(n_sections, 2, k)``, ``(n_sections, 2, k * p)``, ``(n_sections, 2, k * p)``
+    for k measured axes and p standard parameters.
+    """
+
+    zi_f: Array
+    zi_g: Array
+    zi_h: Array
+    n_samples_seen: int
+
+
+def _steady_zi(sos: Array, first: Array) -> Array:
+    """State of a filter at rest with constant input ``first`` (channels,)."""
+    return scipy.signal.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
+
+
+def filtered_regressor(
+    robot: Robot,
+    q: ArrayLike,
+    dq: ArrayLike,
+    wrench: ArrayLike,
+    *,
+    dt: float,
+    spec: FilterSpec = FirstOrder(),
+    state: FilterState | None = None,
+    bias: bool = False,
+) -> tuple[Array, Array, FilterState]:
+    """Causal filtered regressor rows and targets for one chunk of samples.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq : array_like, shape (N, robot.n_joints)
+        Joint positions and velocities at uniform spacing ``dt``.
+    wrench : array_like, shape (N, k)
+        Sensor reading on the robot's measured axes (N, N·m).
+    dt : float
+        Sample spacing, s.
+    spec : FirstOrder or Butterworth
+    state : FilterState, optional
+        State returned by the previous chunk; None starts at rest at the first sample
+        (steady state of every filter for its first input value).
+    bias : bool
+        Append k columns for a constant sensor bias (a constant passes ``L`` unchanged).
+
+    Returns
+    -------
+    rows : ndarray, shape (N, k, p) or (N, k, p + k)
+        ``L[G] - (sL)[H]`` on the measured axes.
+    target : ndarray, shape (N, k)
+        ``L[F]``.
+    state : FilterState
+    """
+    q, dq = joint_arrays(robot, q, dq)
+    f = np.ascontiguousarray(wrench, dtype=np.float64)
+    k = len(robot.sensor.axes)
+    if f.ndim != 2 or f.shape != (q.shape[0], k):
+        raise InputError(
+            f"wrench must have shape (N, {k}) for axes {robot.sensor.axes} with N = {q.shape[0]}, "
+            f"got {f.shape!r}"
+        )
+    if not np.all(np.isfinite(f)):
+        raise InputError("wrench has non-finite values")
+    n = q.shape[0]
+    p = robot.n_params
+    g = sensor_rows(robot, gravity_wrench(robot, q)).reshape(n, k * p)
+    h = sensor_rows(robot, momentum(robot, q, dq)).reshape(n, k * p)
+    pair = design(spec, dt)
+    if n == 0:
+        empty = np.zeros((0, k, p + (k if bias else 0)))
+        return (
+            empty,
+            np.zeros((0, k)),
+            state
+            or FilterState(
+                np.zeros((len(pair.sos_l), 2, k)),
+                np.zeros((len(pair.sos_l), 2, k * p)),
+                np.zeros((len(pair.sos_sl), 2, k * p)),
+                0,
+            ),
+        )
+    if state is None:
+        state = FilterState(
+            zi_f=_steady_zi(pair.sos_l, f[0]),
+            zi_g=_steady_zi(pair.sos_l, g[0]),
+            zi_h=_steady_zi(pair.sos_sl, h[0]),
+            n_samples_seen=0,
+        )
+    elif state.zi_f.shape != (len(pair.sos_l), 2, k) or state.zi_g.shape[2] != k * p:
+        raise InputError(
+            f"state does not fit this robot and filter: expected zi_f of shape "
+            f"{(len(pair.sos_l), 2, k)!r}, got {state.zi_f.shape!r}"
+        )
+    lf, zf = scipy.signal.sosfilt(pair.sos_l, f, axis=0, zi=state.zi_f)
+    lg, zg = scipy.signal.sosfilt(pair.sos_l, g, axis=0, zi=state.zi_g)
+    slh, zh = scipy.signal.sosfilt(pair.sos_sl, h, axis=0, zi=state.zi_h)
+    rows = (lg - slh).reshape(n, k, p)
+    if bias:
+        rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
+    return rows, lf, FilterState(zf, zg, zh, state.n_samples_seen + n)
+
+
+def _backward(sos: Array, x: Array) -> Array:
+    """Filter ``x`` (N, C) backward in time, starting at rest at its last sample."""
+    rev = x[::-1]
+    y, _ = scipy.signal.sosfilt(sos, rev, axis=0, zi=_steady_zi(sos, rev[0]))
+    return y[::-1]
+
+
+def zero_phase_regressor(
+    robot: Robot,
+    q: ArrayLike,
+    dq: ArrayLike,
+    wrench: ArrayLike,
+    *,
+    dt: float,
+    spec: FilterSpec = FirstOrder(),
+    bias: bool = False,
+) -> tuple[Array, Array]:
+    """Zero-phase (forward-backward) filtered rows and targets of a whole segment.
+
+    The forward pass is :func:`filtered_regressor`; the backward pass applies ``L`` to the
+    targets and to the rows alike, so the identity ``target = rows @ pi`` is kept. The
+    start-up transient of the forward pass remains at the beginning; trim it if the motion
+    did not start at rest.
+
+    Returns
+    -------
+    rows : ndarray, shape (N, k, p) or (N, k, p + k)
+    target : ndarray, shape (N, k)
+    """
+    rows, target, _ = filtered_regressor(robot, q, dq, wrench, dt=dt, spec=spec, bias=False)
+    n, k, p = rows.shape
+    if n == 0:
+        return rows, target
+    pair = design(spec, dt)
+    rows = _backward(pair.sos_l, rows.reshape(n, k * p)).reshape(n, k, p)
+    target = _backward(pair.sos_l, target)
+    if bias:
+        rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
+    return rows, target
+
+
+def transient_samples(spec: FilterSpec, dt: float, decades: float = 6.0) -> int:
+    """Samples after which the filter's start-up transient has decayed by ``10**-decades``."""
+    _, p, _ = spec.analog_zpk()
+    slowest = np.min(np.abs(np.real(p)))
+    return int(np.ceil(decades * np.log(10.0) / slowest / dt))
