@@ -124,8 +124,15 @@ PUMA_BASE_HEIGHT = 0.67183  # 26.45 in, mounting surface to shoulder axis (d1, C
 PUMA_ROWS = [
     (PUMA_BASE_HEIGHT, 0.0, math.pi / 2, 0.0, (0, 0, 0), (0.0, 0.35, 0.0), (-160, 160)),
     (0.0, 0.4318, 0.0, 17.4, (-0.3638, 0.006, 0.2275), (0.13, 0.524, 0.539), (-45, 225)),
-    (0.15005, 0.0203, -math.pi / 2, 4.8, (-0.0203, -0.0141, 0.070), (0.066, 0.086, 0.0125),
-     (-225, 45)),
+    (
+        0.15005,
+        0.0203,
+        -math.pi / 2,
+        4.8,
+        (-0.0203, -0.0141, 0.070),
+        (0.066, 0.086, 0.0125),
+        (-225, 45),
+    ),
     (0.4318, 0.0, math.pi / 2, 0.82, (0, 0.019, 0), (1.8e-3, 1.3e-3, 1.8e-3), (-110, 170)),
     (0.0, 0.0, -math.pi / 2, 0.34, (0, 0, 0), (0.3e-3, 0.4e-3, 0.3e-3), (-100, 100)),
     (0.0, 0.0, 0.0, 0.09, (0, 0, 0.032), (0.15e-3, 0.15e-3, 0.04e-3), (-266, 266)),
@@ -247,7 +254,13 @@ def rpr_urdf() -> str:
         + inertial_xml(6.0, (0.01, 0.005, 0.2), cylinder_inertia(6.0, 0.08, 0.4))
         + "  </link>\n",
         joint_xml(
-            "turret", "revolute", "base_link", "column", (0, 0, 0.25), (0, 0, 0), (0, 0, 1),
+            "turret",
+            "revolute",
+            "base_link",
+            "column",
+            (0, 0, 0.25),
+            (0, 0, 0),
+            (0, 0, 1),
             {"lower": -170 * DEG, "upper": 170 * DEG, "effort": 60.0, "velocity": 2.0},
         ),
         '  <link name="beam">\n'
@@ -256,7 +269,13 @@ def rpr_urdf() -> str:
         )
         + "  </link>\n",
         joint_xml(
-            "slide", "prismatic", "column", "beam", (0.05, 0, 0.4), (0, 0, 0), (1, 0, 0),
+            "slide",
+            "prismatic",
+            "column",
+            "beam",
+            (0.05, 0, 0.4),
+            (0, 0, 0),
+            (1, 0, 0),
             {"lower": 0.0, "upper": 0.4, "effort": 200.0, "velocity": 0.5},
         ),
         '  <link name="tool">\n'
@@ -265,7 +284,13 @@ def rpr_urdf() -> str:
         )
         + "  </link>\n",
         joint_xml(
-            "wrist", "revolute", "beam", "tool", (0.6, 0, 0), (0, 0, 0), (0, 1, 0),
+            "wrist",
+            "revolute",
+            "beam",
+            "tool",
+            (0.6, 0, 0),
+            (0, 0, 0),
+            (0, 1, 0),
             {"lower": -2.0, "upper": 2.0, "effort": 20.0, "velocity": 2.5},
         ),
         "</robot>\n",
