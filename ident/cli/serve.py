@@ -1,3 +1,49 @@
-"""CLI commands (to be filled in by its owner)."""
+"""``ident serve``: run the HTTP service (uvicorn) on a data directory."""
 
-from ident.cli.app import app  # noqa: F401
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from ident.cli.app import app
+
+
+@app.command()
+def serve(
+    host: str = typer.Option("127.0.0.1", help="Interface to listen on (0.0.0.0 for all)."),
+    port: int = typer.Option(8000, min=1, max=65535, help="TCP port."),
+    data_dir: Path | None = typer.Option(
+        None,
+        "--data-dir",
+        help="Stored files and database (default: $IDENT_DATA_DIR or ./ident-data).",
+    ),
+    workers: int | None = typer.Option(
+        None, min=1, help="Estimation worker processes ($IDENT_WORKERS)."
+    ),
+    log_level: str = typer.Option("info", help="uvicorn log level."),
+) -> None:
+    """Serve the REST API and the streaming websocket.
+
+    Settings come from the environment (IDENT_DATA_DIR, IDENT_DATABASE_URL, IDENT_API_KEY,
+    IDENT_MAX_UPLOAD_MB, IDENT_WORKERS); the options here override them.
+    """
+    # The service and its web stack are imported only here: the library never depends on them.
+    import uvicorn
+
+    from service.app import create_app
+    from service.settings import Settings
+
+    overrides = {}
+    if data_dir is not None:
+        overrides["data_dir"] = data_dir
+    if workers is not None:
+        overrides["workers"] = workers
+    settings = Settings(**overrides)
+    uvicorn.run(
+        create_app(settings),
+        host=host,
+        port=port,
+        log_level=log_level,
+        ws_max_size=64 * 1024 * 1024,
+    )

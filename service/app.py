@@ -1,0 +1,79 @@
+"""The FastAPI application factory.
+
+Examples
+--------
+>>> from service.app import create_app
+>>> from service.settings import Settings
+>>> app = create_app(Settings(data_dir="/tmp/ident-doc"))  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+import ident
+from service.errors import install_handlers
+from service.jobs import JobRunner
+from service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
+from service.routers import estimates, feedforward, health, logs, robots, stream
+from service.settings import Settings, get_settings
+from service.storage import Storage
+
+log = logging.getLogger("service")
+
+DESCRIPTION = """
+Identify the inertial parameters of fixed-base robots from the base reaction wrench.
+
+Upload logs (CSV or ROS 2 MCAP), start estimation jobs, fetch the estimates and PD+
+feedforward tables, or stream samples over the websocket `/stream/identify` and watch the
+parameters converge. When the service has an API key, send it as `X-API-Key` everywhere.
+"""
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """A new application for ``settings`` (default: :func:`get_settings`).
+
+    Storage and the worker pool are opened in the lifespan (start-up) and closed at shutdown;
+    jobs left queued or running by a previous process are marked ``interrupted``.
+    """
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        storage = Storage(settings.data_dir, settings.resolved_database_url)
+        storage.blobs.clean_tmp()
+        interrupted = storage.mark_interrupted()
+        if interrupted:
+            log.warning(
+                "marked %d unfinished jobs as interrupted: %s", len(interrupted), interrupted
+            )
+        app.state.storage = storage
+        app.state.runner = JobRunner(storage, settings.workers)
+        try:
+            yield
+        finally:
+            app.state.runner.shutdown()
+            storage.mark_interrupted()
+            storage.close()
+
+    app = FastAPI(
+        title="ident",
+        version=ident.__version__,
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        responses={401: {"description": "Missing or wrong X-API-Key (when a key is configured)."}},
+    )
+    app.state.settings = settings
+    app.dependency_overrides[get_settings] = lambda: settings
+    install_handlers(app)
+    for module in (health, robots, logs, estimates, feedforward):
+        app.include_router(module.router)
+    app.include_router(stream.router)
+    app.add_middleware(BodySizeLimitMiddleware, limit=settings.max_upload_bytes)
+    if settings.api_key is not None:
+        app.add_middleware(ApiKeyMiddleware, api_key=settings.api_key.get_secret_value())
+    return app

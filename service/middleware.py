@@ -1,0 +1,135 @@
+"""Pure ASGI middleware: API-key check on every route and the websocket, upload size limit.
+
+Both run before routing, so they cover every path (documentation and unknown paths
+included) and reject a too-large body while it streams in, before it reaches the disk.
+"""
+
+from __future__ import annotations
+
+import hmac
+import json
+
+from starlette.exceptions import HTTPException
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+API_KEY_HEADER = "x-api-key"
+WS_UNAUTHORIZED = 4401
+
+
+def _header(scope: Scope, name: bytes) -> bytes | None:
+    for key, value in scope.get("headers", ()):
+        if key == name:
+            return value
+    return None
+
+
+async def _send_json(send: Send, status: int, body: dict, *, websocket: bool = False) -> None:
+    payload = json.dumps(body).encode()
+    prefix = "websocket.http.response" if websocket else "http.response"
+    headers = [
+        (b"content-type", b"application/json"),
+        (b"content-length", str(len(payload)).encode()),
+    ]
+    if status == 401:
+        headers.append((b"www-authenticate", b"ApiKey header=X-API-Key"))
+    await send({"type": f"{prefix}.start", "status": status, "headers": headers})
+    await send({"type": f"{prefix}.body", "body": payload})
+
+
+class ApiKeyMiddleware:
+    """Require ``X-API-Key: <key>`` on every HTTP request and websocket handshake.
+
+    Websocket clients that cannot set headers may pass ``?api_key=`` instead. A denied
+    handshake gets an HTTP 401 where the server supports it, else the socket is accepted and
+    closed with code 4401.
+    """
+
+    def __init__(self, app: ASGIApp, api_key: str) -> None:
+        self.app = app
+        self.key = api_key.encode()
+
+    def _authorized(self, scope: Scope) -> bool:
+        given = _header(scope, API_KEY_HEADER.encode())
+        if given is None and scope["type"] == "websocket":
+            from urllib.parse import parse_qs
+
+            values = parse_qs(scope.get("query_string", b"").decode("latin-1")).get("api_key")
+            given = values[0].encode() if values else None
+        return given is not None and hmac.compare_digest(given, self.key)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] not in ("http", "websocket") or self._authorized(scope):
+            await self.app(scope, receive, send)
+            return
+        body = {
+            "detail": "missing or invalid API key: send the header X-API-Key",
+            "error": "Unauthorized",
+        }
+        if scope["type"] == "http":
+            await _send_json(send, 401, body)
+            return
+        await receive()  # websocket.connect
+        if "websocket.http.response" in scope.get("extensions", {}):
+            await _send_json(send, 401, body, websocket=True)
+        else:
+            await send({"type": "websocket.accept"})
+            await send(
+                {"type": "websocket.close", "code": WS_UNAUTHORIZED, "reason": body["detail"][:120]}
+            )
+
+
+class _TooLarge(HTTPException):
+    """Raised from ``receive``; an HTTPException so that FastAPI's body parsing re-raises it."""
+
+    def __init__(self, detail: str) -> None:
+        super().__init__(status_code=413, detail=detail)
+
+
+class BodySizeLimitMiddleware:
+    """Answer 413 as soon as a request body grows past ``limit`` bytes.
+
+    ``limit`` applies to the whole body; multipart framing adds a little to the file itself,
+    so the limit is the file limit plus ``slack`` bytes.
+    """
+
+    def __init__(self, app: ASGIApp, limit: int, slack: int = 64 * 1024) -> None:
+        self.app = app
+        self.limit = limit + slack
+        self.file_limit = limit
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        body = {
+            "detail": f"request body exceeds the upload limit of {self.file_limit} bytes "
+            "(IDENT_MAX_UPLOAD_MB)",
+            "error": "PayloadTooLarge",
+        }
+        length = _header(scope, b"content-length")
+        if length is not None and length.isdigit() and int(length) > self.limit:
+            await _send_json(send, 413, body)
+            return
+        seen = 0
+        started = False
+
+        async def counting_receive() -> Message:
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.limit:
+                    raise _TooLarge(body["detail"])
+            return message
+
+        async def tracking_send(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, counting_receive, tracking_send)
+        except _TooLarge:
+            if not started:
+                await _send_json(send, 413, body)

@@ -1,0 +1,238 @@
+"""``/estimates``: identification jobs run in worker processes; results and figures."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any
+
+from fastapi import APIRouter, File, Path, Query, UploadFile, status
+from fastapi.responses import FileResponse
+from sqlalchemy import func, select
+
+from service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
+from service.errors import BadRequest, Conflict, NotFound, PayloadTooLarge
+from service.robots import robot_spec
+from service.schemas import ID_PATTERN, Error, EstimateRequest, JobList, JobOut
+from service.storage import JobLogRow, JobRow, LogRow, Storage
+from service.storage.db import new_id
+from service.storage.tables import utcnow
+
+router = APIRouter(prefix="/estimates", tags=["estimates"], dependencies=[ApiKeyDep])
+ERRORS = {404: {"model": Error}, 409: {"model": Error}, 422: {"model": Error}}
+FIGURE_PATTERN = r"^[A-Za-z0-9_-]{1,64}\.png$"
+
+
+def job_out(row: JobRow, runner=None) -> JobOut:
+    status_ = row.status
+    if status_ == "queued" and runner is not None and runner.is_running(row.id):
+        status_ = "running"
+    return JobOut(
+        id=row.id,
+        status=status_,
+        request=row.request,
+        estimate=row.result,
+        error=row.error,
+        error_type=row.error_type,
+        figures=list(row.figures or []),
+        attempts=row.attempts,
+        created_at=row.created_at,
+        started_at=row.started_at,
+        finished_at=row.finished_at,
+        duration_s=row.duration_s,
+    )
+
+
+def _log_entry(storage: Storage, s, log_id: str) -> dict[str, Any]:
+    row = s.get(LogRow, log_id)
+    if row is None:
+        raise NotFound(f"no log {log_id!r}; upload it with POST /logs first")
+    return {
+        "id": row.id,
+        "format": row.format,
+        "path": str(storage.blobs.path(row.sha256, f".{row.format}")),
+    }
+
+
+def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str, Any]:
+    """Everything a worker needs, with paths made by the service (never by the user)."""
+    with storage.session() as s:
+        logs = [_log_entry(storage, s, log_id) for log_id in request["log_ids"]]
+        validate = (
+            _log_entry(storage, s, request["validate_log_id"])
+            if request.get("validate_log_id")
+            else None
+        )
+    return {
+        "job_id": job_id,
+        "robot": robot_spec(storage, request["robot"]),
+        "logs": logs,
+        "validate": validate,
+        "method": request["method"],
+        "filter": request.get("filter"),
+        "known": request.get("known") or {},
+        "physical": request.get("physical", False),
+        "report": request.get("report", True),
+        "figures_dir": str(storage.job_dir(job_id)),
+    }
+
+
+def _get_job(storage: Storage, job_id: str) -> JobRow:
+    with storage.session() as s:
+        row = s.get(JobRow, job_id)
+    if row is None:
+        raise NotFound(f"no estimate {job_id!r}; GET /estimates lists the jobs")
+    return row
+
+
+@router.post(
+    "",
+    response_model=JobOut,
+    status_code=status.HTTP_202_ACCEPTED,
+    responses=ERRORS,
+    summary="Start an identification job (runs in a worker process)",
+)
+def create_estimate(body: EstimateRequest, storage: StorageDep, runner: RunnerDep) -> JobOut:
+    request = body.model_dump()
+    job_id = new_id("est")
+    spec = job_spec(storage, job_id, request)  # 404 on unknown logs or robot, before any write
+    row = JobRow(id=job_id, status="queued", request=request, figures=[], attempts=1)
+    with storage.session() as s:
+        s.add(row)
+        s.flush()
+        for position, log_id in enumerate(body.log_ids):
+            s.add(JobLogRow(job_id=job_id, position=position, log_id=log_id))
+    runner.submit(job_id, spec)
+    return job_out(row, runner)
+
+
+@router.post(
+    "/import",
+    response_model=JobOut,
+    status_code=status.HTTP_201_CREATED,
+    responses={**ERRORS, 413: {"model": Error}},
+    summary="Store an estimate made elsewhere (the JSON of `ident identify --out`)",
+)
+def import_estimate(
+    storage: StorageDep,
+    settings: SettingsDep,
+    file: Annotated[UploadFile, File(description="An estimate JSON file.")],
+) -> JobOut:
+    from ident.estimation import Estimate
+
+    data = file.file.read(settings.max_upload_bytes + 1)
+    if len(data) > settings.max_upload_bytes:
+        raise PayloadTooLarge(
+            f"the estimate exceeds the upload limit of {settings.max_upload_bytes} bytes"
+        )
+    try:
+        text = data.decode("utf-8")
+        json.loads(text)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise BadRequest(f"the estimate must be a JSON document: {exc}") from None
+    estimate = Estimate.from_json(text)  # validates; raises an IdentError on bad content
+    robot_name = getattr(estimate, "robot", None)
+    robot_name = getattr(robot_name, "name", robot_name)
+    result = estimate.to_json()
+    if isinstance(result, str):
+        result = json.loads(result)
+    now = utcnow()
+    row = JobRow(
+        id=new_id("est"),
+        status="done",
+        request={"imported": True, "robot": str(robot_name) if robot_name else None},
+        result=result,
+        figures=[],
+        attempts=0,
+        started_at=now,
+        finished_at=now,
+        duration_s=0.0,
+    )
+    with storage.session() as s:
+        s.add(row)
+    return job_out(row)
+
+
+@router.get("", response_model=JobList, summary="Estimation jobs, newest first")
+def list_estimates(
+    storage: StorageDep,
+    runner: RunnerDep,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> JobList:
+    with storage.session() as s:
+        total = s.scalar(select(func.count()).select_from(JobRow)) or 0
+        rows = list(
+            s.scalars(select(JobRow).order_by(JobRow.created_at.desc()).offset(offset).limit(limit))
+        )
+    return JobList(items=[job_out(r, runner) for r in rows], total=total)
+
+
+@router.get(
+    "/{job_id}", response_model=JobOut, responses=ERRORS, summary="A job's status and estimate"
+)
+def read_estimate(
+    storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+) -> JobOut:
+    return job_out(_get_job(storage, job_id), runner)
+
+
+@router.post(
+    "/{job_id}/rerun",
+    response_model=JobOut,
+    status_code=status.HTTP_202_ACCEPTED,
+    responses=ERRORS,
+    summary="Run an interrupted or failed job again",
+)
+def rerun_estimate(
+    storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+) -> JobOut:
+    row = _get_job(storage, job_id)
+    if row.request.get("imported"):
+        raise Conflict(f"estimate {job_id!r} was imported, there is nothing to run")
+    if row.status not in ("interrupted", "failed"):
+        raise Conflict(
+            f"estimate {job_id!r} is {row.status}; only interrupted or failed jobs are re-run"
+        )
+    spec = job_spec(storage, job_id, row.request)
+    with storage.session() as s:
+        row = s.get(JobRow, job_id)
+        row.status = "queued"
+        row.error = row.error_type = None
+        row.result = None
+        row.started_at = row.finished_at = None
+        row.attempts = (row.attempts or 0) + 1
+    runner.submit(job_id, spec)
+    return job_out(row, runner)
+
+
+@router.get(
+    "/{job_id}/figures/{name}",
+    response_class=FileResponse,
+    responses={200: {"content": {"image/png": {}}, "description": "A report figure."}, **ERRORS},
+    summary="A report figure (PNG) of a finished job",
+)
+def read_figure(
+    storage: StorageDep,
+    settings: SettingsDep,
+    job_id: Annotated[str, Path(pattern=ID_PATTERN)],
+    name: Annotated[str, Path(pattern=FIGURE_PATTERN)],
+) -> FileResponse:
+    row = _get_job(storage, job_id)
+    if name not in (row.figures or []):
+        raise NotFound(
+            f"estimate {job_id!r} has no figure {name!r}; it has {list(row.figures or [])}"
+        )
+    path = storage.job_dir(row.id) / name  # name is one the worker recorded, checked above
+    if not path.is_file():
+        raise NotFound(f"figure {name!r} of {job_id!r} is missing on disk")
+    return FileResponse(path, media_type="image/png")
+
+
+def estimate_of(storage: Storage, job_id: str) -> dict[str, Any]:
+    """The estimate JSON of a finished job; 404 or 409 otherwise."""
+    row = _get_job(storage, job_id)
+    if row.status != "done" or row.result is None:
+        raise Conflict(
+            f"estimate {job_id!r} is {row.status}, not done: {row.error or 'no result yet'}"
+        )
+    return row.result

@@ -1,0 +1,81 @@
+"""``POST /estimates/{id}/feedforward``: the PD+ feedforward table of an estimate."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import numpy as np
+from fastapi import APIRouter, Path
+from fastapi.responses import JSONResponse, Response
+
+from ident import feedforward as ff
+from service.deps import ApiKeyDep, StorageDep
+from service.errors import BadRequest
+from service.robots import get_robot
+from service.routers.estimates import _get_job, estimate_of
+from service.schemas import ID_PATTERN, Error, FeedforwardOut, FeedforwardRequest
+
+router = APIRouter(prefix="/estimates", tags=["feedforward"], dependencies=[ApiKeyDep])
+MAX_ROWS = 200_000
+
+
+@router.post(
+    "/{job_id}/feedforward",
+    response_model=FeedforwardOut,
+    responses={
+        200: {
+            "content": {"text/csv": {}},
+            "description": "The table as JSON, or CSV with format=csv.",
+        },
+        404: {"model": Error},
+        409: {"model": Error},
+        422: {
+            "model": Error,
+            "description": "Invalid trajectory, or alpha not deducible from beta.",
+        },
+    },
+    summary="PD+ feedforward table tau_ff = M^ ddq_d + C^ dq_d + G^ along a trajectory",
+)
+def feedforward_table(
+    body: FeedforwardRequest, storage: StorageDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+) -> Response:
+    estimate = estimate_of(storage, job_id)
+    robot_id = body.robot or _get_job(storage, job_id).request.get("robot") or estimate.get("robot")
+    if isinstance(robot_id, dict):
+        robot_id = robot_id.get("name")
+    if not robot_id:
+        raise BadRequest("the estimate names no robot; pass 'robot' in the request")
+    robot = get_robot(storage, str(robot_id))
+    rate = body.rate
+    traj = body.trajectory
+    duration = {
+        "paper": 6.0 * getattr(traj, "repeats", 1),
+        "quintic": getattr(traj, "duration", 0.0),
+    }.get(traj.kind)
+    if duration is not None and duration * (rate or 1000.0) + 1 > MAX_ROWS:
+        raise BadRequest(f"the table would have more than {MAX_ROWS} rows; lower the rate")
+    if traj.kind == "paper":
+        desired = ff.paper_trajectory(robot.n_joints, rate=rate or 1000.0, repeats=traj.repeats)
+    elif traj.kind == "quintic":
+        desired = ff.quintic_trajectory(traj.q0, traj.q1, traj.duration, rate=rate or 1000.0)
+    else:
+        q = (
+            np.asarray(traj.q, dtype=float)
+            if all(len(r) == len(traj.q[0]) for r in traj.q)
+            else None
+        )
+        if q is None or q.shape[0] != len(traj.t):
+            raise BadRequest(f"table: q must be {len(traj.t)} rows of equal length, like t")
+        span = traj.t[-1] - traj.t[0]
+        if rate is not None and span > 0 and span * rate + 1 > MAX_ROWS:
+            raise BadRequest(f"the table would have more than {MAX_ROWS} rows; lower the rate")
+        desired = ff.table_trajectory(traj.t, q, rate=rate)
+    if desired.n_joints != robot.n_joints:
+        raise BadRequest(
+            f"the trajectory has {desired.n_joints} joints, robot {robot.name!r} has {robot.n_joints}"
+        )
+    model = ff.torque_model_from_estimate(robot, estimate)
+    table = ff.feedforward_table(robot, model, desired)
+    if body.format == "csv":
+        return Response(table.to_csv(), media_type="text/csv")
+    return JSONResponse(table.to_dict())

@@ -1,0 +1,22 @@
+"""``GET /health``."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+import ident
+from service.deps import ApiKeyDep, RunnerDep, StorageDep
+from service.schemas import Health
+
+router = APIRouter(tags=["health"], dependencies=[ApiKeyDep])
+
+
+@router.get("/health", response_model=Health, summary="Liveness and job counts")
+def health(storage: StorageDep, runner: RunnerDep) -> Health:
+    counts = runner.counts()
+    return Health(
+        version=ident.__version__,
+        database=storage.engine.dialect.name,
+        jobs_running=counts.get("running", 0),
+        jobs_queued=counts.get("queued", 0),
+    )

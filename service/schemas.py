@@ -1,0 +1,357 @@
+"""Request and response schemas of the HTTP API (separate from the library's types)."""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+ID_PATTERN = r"^[a-z]{3}-[0-9a-f]{16}$"
+ROBOT_ID_PATTERN = r"^[A-Za-z0-9_.-]{1,64}$"
+FloatList = list[float]
+
+
+def _finite(value: Any, what: str) -> Any:
+    flat = value
+    while isinstance(flat, list) and flat and isinstance(flat[0], list):
+        flat = [x for row in flat for x in row]
+    if isinstance(flat, list) and any(isinstance(x, float) and not math.isfinite(x) for x in flat):
+        raise ValueError(f"{what} must be finite numbers, got NaN or infinity")
+    if isinstance(flat, float) and not math.isfinite(flat):
+        raise ValueError(f"{what} must be a finite number, got {flat}")
+    return value
+
+
+class Error(BaseModel):
+    """Every 4xx answer."""
+
+    detail: str = Field(description="What was expected and what arrived.")
+    error: str = Field(description="Error class, e.g. LogError, NotFound.")
+
+
+class Health(BaseModel):
+    status: Literal["ok"] = "ok"
+    version: str
+    database: str = Field(description="Database dialect, e.g. sqlite.")
+    jobs_running: int
+    jobs_queued: int
+
+
+# -- robots ------------------------------------------------------------------------------------
+
+
+class SensorIn(BaseModel):
+    """The base force/torque sensor of a robot."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [{"axes": ["fx", "fy", "tz"], "translation": [0, 0, -0.05], "sign": 1}]
+        },
+    )
+
+    rotation: list[FloatList] = Field(
+        default_factory=lambda: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        description="Orientation of the sensor frame in the root frame (3x3, columns: S's axes in B).",
+        min_length=3,
+        max_length=3,
+    )
+    translation: FloatList = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0],
+        description="Sensor origin in the root frame, m.",
+        min_length=3,
+        max_length=3,
+    )
+    axes: list[Literal["fx", "fy", "fz", "tx", "ty", "tz"]] = Field(
+        default_factory=lambda: ["fx", "fy", "fz", "tx", "ty", "tz"],
+        min_length=1,
+        max_length=6,
+        description="Measured axes.",
+    )
+    sign: Literal[1, -1] = Field(
+        1, description="+1: the sensor reports the wrench the robot exerts on it."
+    )
+
+    @field_validator("rotation")
+    @classmethod
+    def _rows_of_three(cls, value):
+        if any(len(row) != 3 for row in value):
+            raise ValueError("rotation must be a 3x3 matrix")
+        return _finite(value, "rotation")
+
+    @field_validator("translation")
+    @classmethod
+    def _finite_translation(cls, value):
+        return _finite(value, "translation")
+
+
+class SensorOut(BaseModel):
+    rotation: list[FloatList]
+    translation: FloatList
+    axes: list[str]
+    sign: int
+
+
+class RobotOut(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "id": "planar3",
+                    "name": "planar3",
+                    "source": "builtin",
+                    "n_joints": 3,
+                    "joint_names": ["joint1", "joint2", "joint3"],
+                    "joint_kinds": ["revolute", "revolute", "revolute"],
+                    "gravity": [0, 0, -9.81],
+                    "sensor": {
+                        "rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+                        "translation": [0, 0, 0],
+                        "axes": ["fx", "fy", "tz"],
+                        "sign": 1,
+                    },
+                    "known": {"my1": 0.0, "my2": 0.0, "my3": 0.0},
+                    "has_nominal": True,
+                    "created_at": None,
+                }
+            ]
+        }
+    )
+
+    id: str
+    name: str
+    source: Literal["builtin", "bundled", "uploaded"]
+    n_joints: int
+    joint_names: list[str]
+    joint_kinds: list[str]
+    gravity: FloatList
+    sensor: SensorOut
+    known: dict[str, float]
+    has_nominal: bool
+    created_at: dt.datetime | None = None
+
+
+# -- logs --------------------------------------------------------------------------------------
+
+
+class LogOut(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "id": "log-3f9c2a1b7d4e5f60",
+                    "sha256": "9f" * 32,
+                    "format": "mcap",
+                    "filename": "planar3_excitation.mcap",
+                    "size": 812345,
+                    "summary": {"format": "mcap", "topics": []},
+                    "created_at": "2026-12-13T01:00:00Z",
+                }
+            ]
+        }
+    )
+
+    id: str
+    sha256: str
+    format: Literal["csv", "mcap"]
+    filename: str = Field(description="The uploaded file's name, for display only.")
+    size: int = Field(description="Bytes.")
+    summary: dict[str, Any] = Field(description="What `ident inspect` reports for the file.")
+    created_at: dt.datetime
+
+
+class LogList(BaseModel):
+    items: list[LogOut]
+    total: int
+
+
+# -- estimates ---------------------------------------------------------------------------------
+
+Method = Literal["ols", "wls", "constrained", "gradient", "rls", "kalman"]
+
+
+class EstimateRequest(BaseModel):
+    """An identification job: the same choices as ``ident identify``."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "log_ids": ["log-3f9c2a1b7d4e5f60"],
+                    "robot": "planar3",
+                    "method": "ols",
+                    "filter": None,
+                    "known": {"my1": 0.0},
+                    "physical": False,
+                    "report": True,
+                }
+            ]
+        },
+    )
+
+    log_ids: list[Annotated[str, Field(pattern=ID_PATTERN)]] = Field(min_length=1, max_length=32)
+    robot: str = Field(pattern=ROBOT_ID_PATTERN, description="A robot id from GET /robots.")
+    method: Method = "ols"
+    filter: str | None = Field(
+        None,
+        max_length=64,
+        description="Regressor form, as `ident identify --filter` takes it (default: the library's).",
+    )
+    known: dict[Annotated[str, Field(max_length=16)], float] = Field(
+        default_factory=dict, description='Known standard parameters, e.g. {"my1": 0}.'
+    )
+    physical: bool = Field(False, description="Physically consistent fit (cvxpy).")
+    validate_log_id: str | None = Field(
+        None, pattern=ID_PATTERN, description="Held-out log for the report."
+    )
+    report: bool = Field(True, description="Make the report's PNG figures.")
+
+    @field_validator("known")
+    @classmethod
+    def _finite_known(cls, value):
+        return _finite(list(value.values()), "known parameter values") and value
+
+
+JobStatus = Literal["queued", "running", "done", "failed", "interrupted"]
+
+
+class JobOut(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "id": "est-0a1b2c3d4e5f6071",
+                    "status": "done",
+                    "request": EstimateRequest.model_config["json_schema_extra"]["examples"][0],
+                    "estimate": {
+                        "robot": "planar3",
+                        "names": ["Izz3", "mx3"],
+                        "values": [0.333, 0.5],
+                    },
+                    "error": None,
+                    "error_type": None,
+                    "figures": ["wrench.png"],
+                    "attempts": 1,
+                    "created_at": "2026-12-13T01:00:00Z",
+                    "started_at": "2026-12-13T01:00:00Z",
+                    "finished_at": "2026-12-13T01:00:02Z",
+                    "duration_s": 1.9,
+                }
+            ]
+        }
+    )
+
+    id: str
+    status: JobStatus
+    request: dict[str, Any]
+    estimate: dict[str, Any] | None = Field(
+        None, description="The same JSON as `ident identify --out`."
+    )
+    error: str | None = None
+    error_type: str | None = None
+    figures: list[str] = Field(
+        default_factory=list, description="GET /estimates/{id}/figures/{name}."
+    )
+    attempts: int
+    created_at: dt.datetime
+    started_at: dt.datetime | None = None
+    finished_at: dt.datetime | None = None
+    duration_s: float | None = None
+
+
+class JobList(BaseModel):
+    items: list[JobOut]
+    total: int
+
+
+# -- feedforward ---------------------------------------------------------------------------------
+
+
+class PaperTrajectory(BaseModel):
+    """The paper's maneuver: all joints 0 -> pi/2 in 3 s and back, repeated."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["paper"] = "paper"
+    repeats: int = Field(2, ge=1, le=100)
+
+
+class QuinticTrajectory(BaseModel):
+    """A quintic (Eq. 22) from ``q0`` to ``q1`` in ``duration`` seconds, at rest at both ends."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["quintic"] = "quintic"
+    q0: FloatList = Field(description="Start positions, rad or m (one per joint).", max_length=64)
+    q1: FloatList = Field(description="End positions, rad or m.", max_length=64)
+    duration: float = Field(gt=0, le=3600, description="s.")
+
+    @field_validator("q0", "q1")
+    @classmethod
+    def _finite_q(cls, value):
+        return _finite(value, "positions")
+
+
+class TableTrajectory(BaseModel):
+    """Desired positions sampled in time; velocities and accelerations by smooth differentiation."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["table"] = "table"
+    t: FloatList = Field(min_length=2, max_length=1_000_000, description="Times, s, increasing.")
+    q: list[FloatList] = Field(min_length=2, max_length=1_000_000, description="Positions (N, n).")
+
+    @field_validator("t", "q")
+    @classmethod
+    def _finite_table(cls, value):
+        return _finite(value, "table values")
+
+
+class FeedforwardRequest(BaseModel):
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {"trajectory": {"kind": "paper", "repeats": 2}, "rate": 100.0, "format": "json"},
+                {
+                    "trajectory": {
+                        "kind": "quintic",
+                        "q0": [0, 0, 0],
+                        "q1": [1, 1, 1],
+                        "duration": 3,
+                    },
+                    "rate": 1000.0,
+                    "format": "csv",
+                },
+            ]
+        },
+    )
+
+    trajectory: PaperTrajectory | QuinticTrajectory | TableTrajectory = Field(discriminator="kind")
+    rate: float | None = Field(
+        None,
+        gt=0,
+        le=100_000,
+        description="Output rate, Hz (default 1000; tables keep their own times).",
+    )
+    format: Literal["json", "csv"] = "json"
+    robot: str | None = Field(
+        None,
+        pattern=ROBOT_ID_PATTERN,
+        description="Robot id (default: the robot of the estimation job, or the estimate's robot name).",
+    )
+
+
+class FeedforwardOut(BaseModel):
+    """The PD+ feedforward table; arrays are time-major, one column per joint."""
+
+    joint_names: list[str]
+    t: FloatList
+    q_d: list[FloatList]
+    dq_d: list[FloatList]
+    ddq_d: list[FloatList]
+    tau_ff: list[FloatList]
+    tau_ff_std: list[FloatList] | None = Field(
+        None, description="Std of tau_ff from the estimate's covariance."
+    )
+    parameters: dict[str, Any] = Field(description="The torque-model parameters used.")

@@ -1,0 +1,351 @@
+"""Online identification for one websocket connection: library calls, with their state.
+
+A :class:`StreamSession` holds what one connection needs between batches: the robot, its
+wrench base parameters, the causal filter state of :func:`ident.filtering.filtered_regressor`
+(or accelerations streamed by the client) and a recursive estimator from
+:mod:`ident.estimation` fed with ``partial_fit``. It does no numerics of its own beyond
+arranging arrays.
+
+Row layout of a sample (JSON ``rows`` or a binary frame of little-endian float64):
+``t, q_1..q_n, dq_1..dq_n, [ddq_1..ddq_n,] w_1..w_k`` with the wrench on the robot's
+measured axes in the sensor frame (N, N·m); ``ddq`` only when the configuration says
+``"filter": "none"`` (accelerations streamed by the client).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from ident.errors import InputError
+from ident.robot import Robot
+
+Array = NDArray[np.float64]
+MAX_BATCH_ROWS = 100_000
+
+
+class ProtocolError(Exception):
+    """A message breaks the protocol: the socket closes with ``code`` and ``reason``."""
+
+    def __init__(self, code: int, reason: str) -> None:
+        super().__init__(reason)
+        self.code = code
+        self.reason = reason
+
+
+# websocket close codes (RFC 6455 and the application range 4000-4999)
+CLOSE_NORMAL = 1000
+CLOSE_UNSUPPORTED = 1003  # a frame type or message type the protocol does not take
+CLOSE_INVALID = 1007  # malformed payload: not JSON, wrong row width, NaN
+CLOSE_TOO_BIG = 1009
+CLOSE_INTERNAL = 1011
+CLOSE_BAD_CONFIG = 4400  # the configuration names an unknown robot, estimator or parameter
+CLOSE_UNAUTHORIZED = 4401
+
+
+class StreamConfig(BaseModel):
+    """First message of a ``/stream/identify`` connection."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "type": "config",
+                    "robot": "planar3",
+                    "estimator": "rls",
+                    "options": {"forgetting": 1.0},
+                    "filter": "first:31.4",
+                    "known": {"my1": 0.0},
+                    "report_every": 500,
+                    "dt": 0.001,
+                }
+            ]
+        },
+    )
+
+    type: Literal["config"] = "config"
+    robot: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
+    estimator: Literal["rls", "kalman", "gradient"] = "rls"
+    options: dict[str, float | int | bool | list[float]] = Field(
+        default_factory=dict, description="Hyperparameters of the estimator (keyword arguments)."
+    )
+    filter: str | None = Field(
+        None,
+        max_length=64,
+        description="'first:LAMBDA', 'butter:ORDER:HZ', or 'none' (rows carry ddq).",
+    )
+    known: dict[str, float] | None = Field(
+        None, description="Known standard parameters (default: the robot's)."
+    )
+    report_every: int = Field(
+        100, ge=1, le=10_000_000, description="Samples between estimate messages."
+    )
+    dt: float | None = Field(
+        None, gt=0, le=10.0, description="Sample spacing, s (default: from the first samples)."
+    )
+    bias: bool = Field(False, description="Also estimate a constant sensor bias per axis.")
+
+    @field_validator("known")
+    @classmethod
+    def _finite(cls, value):
+        if value is not None and any(not math.isfinite(v) for v in value.values()):
+            raise ValueError("known parameter values must be finite")
+        return value
+
+
+def make_estimator(name: str, options: dict[str, Any]):
+    """A recursive estimator of :mod:`ident.estimation` by name, with keyword options."""
+    from ident import estimation
+
+    classes = {
+        "rls": estimation.RecursiveLeastSquares,
+        "kalman": estimation.KalmanFilter,
+        "gradient": estimation.GradientEstimator,
+    }
+    cls = classes[name]
+    try:
+        return cls(**options)
+    except TypeError as exc:
+        raise InputError(f"invalid options for estimator {name!r}: {exc}") from None
+
+
+@dataclass
+class StreamSession:
+    """State of one streaming identification.
+
+    Parameters
+    ----------
+    robot : Robot
+    config : StreamConfig
+    """
+
+    robot: Robot
+    config: StreamConfig
+    bp: Any = field(init=False)
+    estimator: Any = field(init=False)
+    spec: Any = field(init=False, default=None)
+    filter_state: Any = field(init=False, default=None)
+    dt: float | None = field(init=False, default=None)
+    n_samples: int = field(init=False, default=0)
+    since_report: int = field(init=False, default=0)
+    last_t: float = field(init=False, default=-math.inf)
+    err_sq: Array = field(init=False)
+    err_count: int = field(init=False, default=0)
+    last_error: Array = field(init=False)
+
+    def __post_init__(self) -> None:
+        from ident.baseparams import base_parameters
+
+        cfg = self.config
+        self.bp = base_parameters(self.robot, "wrench", known=cfg.known)
+        self.estimator = make_estimator(cfg.estimator, dict(cfg.options))
+        if cfg.filter not in (None, "none"):
+            from ident.filtering import parse_filter
+
+            self.spec = parse_filter(cfg.filter)
+        elif cfg.filter is None:
+            from ident.filtering import FirstOrder
+
+            self.spec = FirstOrder()
+        self.dt = cfg.dt
+        k = len(self.robot.sensor.axes)
+        self.err_sq = np.zeros(k)
+        self.last_error = np.zeros(k)
+
+    # -- layout --------------------------------------------------------------------------------
+    @property
+    def uses_ddq(self) -> bool:
+        return self.spec is None
+
+    @property
+    def columns(self) -> list[str]:
+        names = self.robot.joint_names
+        cols = ["t", *(f"q_{j}" for j in names), *(f"dq_{j}" for j in names)]
+        if self.uses_ddq:
+            cols += [f"ddq_{j}" for j in names]
+        return cols + list(self.robot.sensor.axes)
+
+    @property
+    def width(self) -> int:
+        return len(self.columns)
+
+    @property
+    def names(self) -> list[str]:
+        names = list(self.bp.names)
+        if self.config.bias:
+            names += [f"bias_{a}" for a in self.robot.sensor.axes]
+        return names
+
+    def ready_message(self) -> dict[str, Any]:
+        return {
+            "type": "ready",
+            "robot": self.robot.name,
+            "estimator": self.config.estimator,
+            "columns": self.columns,
+            "row_width": self.width,
+            "binary": "little-endian float64 rows of row_width values",
+            "names": self.names,
+            "axes": list(self.robot.sensor.axes),
+            "report_every": self.config.report_every,
+        }
+
+    # -- data ----------------------------------------------------------------------------------
+    def check_rows(self, rows: Array) -> Array:
+        """Validate a batch (M, width); :class:`ProtocolError` with the first bad cell."""
+        if rows.ndim != 2 or rows.shape[1] != self.width:
+            raise ProtocolError(
+                CLOSE_INVALID,
+                f"rows must have {self.width} values ({','.join(self.columns[:4])},...), got shape {rows.shape}",
+            )
+        if rows.shape[0] > MAX_BATCH_ROWS:
+            raise ProtocolError(
+                CLOSE_TOO_BIG, f"at most {MAX_BATCH_ROWS} rows per batch, got {rows.shape[0]}"
+            )
+        bad = np.argwhere(~np.isfinite(rows))
+        if bad.size:
+            i, j = bad[0]
+            raise ProtocolError(
+                CLOSE_INVALID,
+                f"row {i} column {self.columns[j]} is {rows[i, j]}; samples must be finite",
+            )
+        t = rows[:, 0]
+        if t[0] <= self.last_t or np.any(np.diff(t) <= 0):
+            raise ProtocolError(
+                CLOSE_INVALID, "sample times must be strictly increasing across batches"
+            )
+        return rows
+
+    def process(self, rows: Array) -> dict[str, Any] | None:
+        """Feed one validated batch; returns an estimate message when one is due."""
+        from ident.regressors import base_wrench, sensor_rows
+
+        n = self.robot.n_joints
+        k = len(self.robot.sensor.axes)
+        if rows.shape[0] == 0:
+            return None
+        t = rows[:, 0]
+        q = rows[:, 1 : 1 + n]
+        dq = rows[:, 1 + n : 1 + 2 * n]
+        wrench = rows[:, -k:]
+        if self.spec is None:
+            ddq = rows[:, 1 + 2 * n : 1 + 3 * n]
+            x = sensor_rows(self.robot, base_wrench(self.robot, q, dq, ddq), bias=self.config.bias)
+            target = wrench
+        else:
+            if self.dt is None:
+                if rows.shape[0] < 2:
+                    raise ProtocolError(
+                        CLOSE_INVALID,
+                        "the first batch needs 2 samples to infer dt, or set dt in the config",
+                    )
+                self.dt = float(np.median(np.diff(t)))
+            from ident.filtering import filtered_regressor
+
+            x, target, self.filter_state = filtered_regressor(
+                self.robot,
+                q,
+                dq,
+                wrench,
+                dt=self.dt,
+                spec=self.spec,
+                state=self.filter_state,
+                bias=self.config.bias,
+            )
+        p = self.robot.n_params
+        a = self.bp.regressor(x[..., :p])
+        y = target - self.bp.known_contribution(x[..., :p])
+        if self.config.bias:
+            a = np.concatenate([a, x[..., p:]], axis=2)
+        if self.n_samples:
+            error = y - self.estimator.predict(a)
+        else:
+            error = y
+        self.err_sq += np.sum(error**2, axis=0)
+        self.err_count += error.shape[0]
+        self.last_error = error[-1]
+        self.estimator.partial_fit(a, y)
+        self.n_samples += rows.shape[0]
+        self.since_report += rows.shape[0]
+        self.last_t = float(t[-1])
+        if self.since_report >= self.config.report_every:
+            return self.report()
+        return None
+
+    def report(self) -> dict[str, Any]:
+        """The current estimates, their std and the prediction error since the last report."""
+        self.since_report = 0
+        if not self.n_samples:
+            return {
+                "type": "estimate",
+                "n_samples": 0,
+                "names": self.names,
+                "values": None,
+                "std": None,
+            }
+        coef = np.asarray(self.estimator.coef_, dtype=float)
+        cov = getattr(self.estimator, "covariance_", None)
+        std = None if cov is None else np.sqrt(np.maximum(np.diag(np.asarray(cov)), 0.0))
+        rms = np.sqrt(self.err_sq / max(self.err_count, 1))
+        message = {
+            "type": "estimate",
+            "n_samples": self.n_samples,
+            "t": self.last_t,
+            "names": self.names,
+            "values": _clean(coef),
+            "std": None if std is None else _clean(std),
+            "prediction_error": {
+                "axes": list(self.robot.sensor.axes),
+                "rms": _clean(rms),
+                "last": _clean(self.last_error),
+                "n_samples": self.err_count,
+            },
+        }
+        self.err_sq[:] = 0.0
+        self.err_count = 0
+        return message
+
+
+def _clean(values: Array) -> list[float | None]:
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, dtype=float).ravel()]
+
+
+def decode_binary(data: bytes, width: int) -> Array:
+    """Rows from a binary frame of little-endian float64 values."""
+    if len(data) % (8 * width):
+        raise ProtocolError(
+            CLOSE_INVALID,
+            f"a binary frame must hold whole rows of {width} float64 values ({8 * width} bytes), got {len(data)} bytes",
+        )
+    return np.frombuffer(data, dtype="<f8").reshape(-1, width).astype(np.float64)
+
+
+def decode_json_rows(message: dict[str, Any], session: StreamSession) -> Array:
+    """Rows from a JSON ``samples`` message: ``rows`` or the arrays ``t, q, dq, [ddq,] wrench``."""
+    try:
+        if "rows" in message:
+            rows = np.asarray(message["rows"], dtype=np.float64)
+            if rows.ndim == 1 and rows.size == 0:
+                rows = rows.reshape(0, session.width)
+            return rows
+        parts = [np.asarray(message["t"], dtype=np.float64)[:, None]]
+        keys = ["q", "dq", *(["ddq"] if session.uses_ddq else []), "wrench"]
+        for key in keys:
+            a = np.asarray(message[key], dtype=np.float64)
+            if a.ndim == 1:
+                a = a[:, None]
+            parts.append(a)
+        return np.hstack(parts)
+    except KeyError as exc:
+        raise ProtocolError(
+            CLOSE_INVALID, f"a samples message needs 'rows' or t, q, dq, wrench; missing {exc}"
+        ) from None
+    except (TypeError, ValueError) as exc:
+        raise ProtocolError(
+            CLOSE_INVALID, f"samples must be arrays of numbers: {exc}"[:120]
+        ) from None

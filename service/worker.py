@@ -1,0 +1,73 @@
+"""What a worker process runs for one estimation job: the library, nothing else.
+
+:func:`run_job` never raises for bad input: library errors become a ``failed`` outcome with
+the message, so the job table always learns why.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+from ident.errors import IdentError
+
+
+def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    from service.robots import build_robot
+
+    robot = build_robot(spec["robot"])
+    from ident import estimation, ingest
+
+    logs = [ingest.read_log(Path(entry["path"]), robot=robot) for entry in spec["logs"]]
+    estimate = estimation.identify(
+        logs,
+        robot,
+        method=spec["method"],
+        filter=spec.get("filter"),
+        known=spec.get("known") or None,
+        physical=bool(spec.get("physical")),
+    )
+    figures: list[str] = []
+    if spec.get("report") and spec.get("figures_dir"):
+        figures = _figures(estimate, robot, logs, spec)
+    return estimate.to_json(), figures
+
+
+def _figures(estimate, robot, logs, spec) -> list[str]:
+    from ident import report
+
+    folder = Path(spec["figures_dir"])
+    folder.mkdir(parents=True, exist_ok=True)
+    validation = None
+    if spec.get("validate"):
+        from ident import ingest
+
+        validation = ingest.read_log(Path(spec["validate"]["path"]), robot=robot)
+    paths = report.write_report(estimate, robot, logs, folder, validation=validation)
+    return sorted(Path(p).name for p in paths if str(p).endswith(".png"))
+
+
+def run_job(spec: dict[str, Any]) -> dict[str, Any]:
+    """Run one job; returns ``{"status": "done"|"failed", ...}``."""
+    started = dt.datetime.now(dt.UTC)
+    t0 = time.perf_counter()
+    try:
+        estimate, figures = _estimate(spec)
+        outcome = {"status": "done", "estimate": estimate, "figures": figures}
+    except IdentError as exc:
+        outcome = {"status": "failed", "error": str(exc), "error_type": type(exc).__name__}
+    except MemoryError:
+        outcome = {"status": "failed", "error": "out of memory", "error_type": "MemoryError"}
+    except Exception as exc:  # a library bug: keep the traceback's last lines for the operator
+        tail = "".join(traceback.format_exception(exc)[-3:])
+        outcome = {
+            "status": "failed",
+            "error": f"internal error: {exc!r}\n{tail}",
+            "error_type": "InternalError",
+        }
+    outcome["started_at"] = started
+    outcome["duration_s"] = time.perf_counter() - t0
+    return outcome
