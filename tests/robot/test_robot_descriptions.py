@@ -374,29 +374,53 @@ def numerical_rank(y: np.ndarray) -> int:
     return rank
 
 
-def test_puma560_has_36_torque_and_41_base_wrench_base_parameters():
-    path = str(urdf_path("puma560"))
-    fixed, ff = (
-        pin.buildModelFromUrdf(path),
-        pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer()),
-    )
+def pinocchio_ranks(stem: str, n_states: int = 300) -> tuple[int, int, int]:
+    """Numerical ranks of Pinocchio's torque, base-wrench and stacked regressors.
+
+    The wrench rows come from a free-flyer model with the base at identity and still: rows 0-5
+    of its regressor are the root wrench (all six axes, gravity along -z); the root body's own
+    10 columns are dropped.
+    """
+    path = str(urdf_path(stem))
+    fixed = pin.buildModelFromUrdf(path)
+    ff = pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer())
     d_fixed, d_ff = fixed.createData(), ff.createData()
     rng = np.random.default_rng(3)
     robot = from_urdf(path)
     torque, wrench = [], []
-    for q in random_q(robot, rng, 300):
-        v, a = rng.normal(size=(2, 6))
-        torque.append(pin.computeJointTorqueRegressor(fixed, d_fixed, q, v, a).copy())
-        # Base at identity and still: rows 0-5 are the root wrench; drop the root body's columns.
-        y = pin.computeJointTorqueRegressor(
-            ff, d_ff, np.r_[0, 0, 0, 0, 0, 0, 1, q], np.r_[np.zeros(6), v], np.r_[np.zeros(6), a]
-        )
+    for q in random_q(robot, rng, n_states):
+        v, a = rng.normal(size=(2, robot.n_joints))
+        q_fixed = pin_configuration(fixed, robot, q)
+        torque.append(pin.computeJointTorqueRegressor(fixed, d_fixed, q_fixed, v, a).copy())
+        q_ff = np.r_[0, 0, 0, 0, 0, 0, 1, pin_configuration(ff, robot, q, first=2)]
+        zero = np.zeros(6)
+        y = pin.computeJointTorqueRegressor(ff, d_ff, q_ff, np.r_[zero, v], np.r_[zero, a])
         wrench.append(y[:6, 10:].copy())
     torque, wrench = np.vstack(torque), np.vstack(wrench)
-    assert numerical_rank(torque) == 36
-    assert numerical_rank(wrench) == 41
+    return (
+        numerical_rank(torque),
+        numerical_rank(wrench),
+        numerical_rank(np.vstack([torque, wrench])),
+    )
+
+
+def test_puma560_has_36_torque_and_41_base_wrench_base_parameters():
+    torque, wrench, combined = pinocchio_ranks("puma560")
+    assert (torque, wrench) == (36, 41)
     # The torque model's identifiable combinations lie inside the wrench model's.
-    assert numerical_rank(np.vstack([torque, wrench])) == 41
+    assert combined == wrench
+
+
+@pytest.mark.parametrize("stem", STEMS)
+def test_ident_base_parameters_agree_with_pinocchio_ranks(stem):
+    """ident.baseparams (own kernels, QR with pivoting) against Pinocchio's regressors."""
+    baseparams = pytest.importorskip("ident.baseparams")
+    robot = from_urdf(urdf_path(stem))
+    counts = tuple(
+        len(baseparams.base_parameters(robot, model, known={}).names)
+        for model in ("torque", "wrench", "combined")
+    )
+    assert counts == pinocchio_ranks(stem)
 
 
 # -- standard parameters <-> mass, com, inertia <-> pseudo-inertia -----------------------------
