@@ -4,7 +4,7 @@ Every URDF is checked against independent references: its own XML read here with
 (joints, limits, and the inertial parameters of each rigid body, fixed-joint children merged by
 hand), Pinocchio's own ``buildModelFromUrdf`` dynamics, and, for the paper's arm, the built-in
 ``planar3()``. The PUMA 560's base-parameter counts (36 torque, 41 base wrench) are measured on
-Pinocchio's regressors.
+Pinocchio's regressors, and ``ident.baseparams`` must give Pinocchio's counts for every robot.
 """
 
 from __future__ import annotations
@@ -132,18 +132,15 @@ def read_xml(path: Path) -> tuple[dict[str, np.ndarray], list[XmlJoint]]:
 def transform_params(pi: np.ndarray, rot: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Standard parameters of a body given in frame C, expressed in frame P where C = (rot, p)."""
     m = pi[0]
-    if m == 0.0:
-        inertia = np.array([[pi[4], pi[5], pi[7]], [pi[5], pi[6], pi[8]], [pi[7], pi[8], pi[9]]])
-        if not np.any(inertia):
-            return np.zeros(10)
-    c = pi[1:4] / m if m else np.zeros(3)
+    c = pi[1:4] / m if m else np.zeros(3)  # a massless link (PUMA link 1) has h = 0
     i_o = np.array([[pi[4], pi[5], pi[7]], [pi[5], pi[6], pi[8]], [pi[7], pi[8], pi[9]]])
     i_c = i_o - m * (c @ c * np.eye(3) - np.outer(c, c))
     return from_mass_com_inertia(m, rot @ c + p, rot @ i_c @ rot.T)
 
 
 def merged_bodies(path: Path):
-    """Moving joints by name -> (parent moving joint or None, placement, axis, body params).
+    """Moving joints by name -> dict of parent (moving joint or None), placement, axis, kind,
+    limits and ``pi``, the standard parameters of the rigid body the joint moves.
 
     Fixed joints are folded in: a moving joint's placement is taken relative to its nearest
     moving ancestor's frame, and links hanging on fixed joints are added to their moving body.
