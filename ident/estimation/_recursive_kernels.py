@@ -1,0 +1,201 @@
+"""Compiled per-sample loops of the recursive estimators (numba, no Python per sample).
+
+Every kernel updates ``coef`` (p,) and, where there is one, ``cov`` (p, p) in place over the
+samples of one chunk, writes the prior residual (innovation) of every row into ``innov``
+(N, g), and records ``coef`` into ``path`` every ``every`` samples counted from ``offset``
+(the samples seen before the chunk), so that chunked and one-pass runs record the same points.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+# Reassociation lets the dot products vectorize; results stay deterministic for a given build,
+# so chunked and one-pass runs still agree bit for bit.
+_JIT = {"cache": True, "fastmath": {"reassoc", "contract"}}
+
+
+@numba.njit(**_JIT)
+def _record(path, coef, i, offset, every, slot):
+    if every > 0 and (offset + i + 1) % every == 0:
+        path[slot, :] = coef
+        return slot + 1
+    return slot
+
+
+@numba.njit(**_JIT)
+def _update_row(coef, cov, a, y, r, u, m, ma, joseph):
+    """Scalar measurement ``y = a . coef + v``, ``Var v = r``: one Kalman/RLS update.
+
+    ``joseph``: ``P+ = (I - k a^T) P (I - k a^T)^T + r k k^T`` evaluated as products
+    (O(p^2) for one row); unlike the short form ``P+ = P - u u^T / s`` it stays positive
+    semidefinite under rounding even for very accurate measurements (``r << a^T P a``).
+    Both are computed on the upper triangle and mirrored, so P stays exactly symmetric.
+    Returns the innovation ``y - a . coef`` (prior).
+    """
+    p = coef.size
+    for i in range(p):
+        acc = 0.0
+        for j in range(p):
+            acc += cov[i, j] * a[j]
+        u[i] = acc
+    s = r
+    e = y
+    for i in range(p):
+        s += a[i] * u[i]
+        e -= a[i] * coef[i]
+    if s <= 0.0:
+        return e
+    for i in range(p):
+        coef[i] += u[i] / s * e
+    if not joseph:
+        for i in range(p):
+            ui = u[i] / s
+            for j in range(i, p):
+                v = cov[i, j] - ui * u[j]
+                cov[i, j] = v
+                cov[j, i] = v
+        return e
+    # M = (I - k a^T) P = P - k u^T  (k = u / s; a^T P = u^T as P is symmetric), and M a.
+    for i in range(p):
+        ki = u[i] / s
+        acc = 0.0
+        for j in range(p):
+            mij = cov[i, j] - ki * u[j]
+            m[i, j] = mij
+            acc += mij * a[j]
+        ma[i] = acc
+    # P+ = M - (M a) k^T + r k k^T, upper triangle, mirrored: symmetric by construction.
+    for i in range(p):
+        ki = u[i] / s
+        for j in range(i, p):
+            kj = u[j] / s
+            v = m[i, j] - ma[i] * kj + r * ki * kj
+            cov[i, j] = v
+            cov[j, i] = v
+    return e
+
+
+@numba.njit(**_JIT)
+def rls_chunk(
+    coef, cov, a, y, noise_var, forgetting, max_trace, joseph, innov, path, offset, every
+):  # pragma: no cover - compiled
+    """RLS with exponential forgetting and a trace bound on the covariance."""
+    n, g, p = a.shape
+    u = np.empty(p)
+    m = np.empty((p, p))
+    ma = np.empty(p)
+    slot = 0
+    for t in range(n):
+        if forgetting < 1.0:
+            for i in range(p):
+                for j in range(p):
+                    cov[i, j] /= forgetting
+        if max_trace > 0.0:
+            tr = 0.0
+            for i in range(p):
+                tr += cov[i, i]
+            if tr > max_trace:
+                f = max_trace / tr
+                for i in range(p):
+                    for j in range(p):
+                        cov[i, j] *= f
+        for k in range(g):
+            innov[t, k] = _update_row(coef, cov, a[t, k], y[t, k], noise_var[k], u, m, ma, joseph)
+        slot = _record(path, coef, t, offset, every, slot)
+
+
+@numba.njit(**_JIT)
+def kalman_chunk(
+    coef, cov, a, y, noise_var, process_cov, joseph, innov, path, offset, every
+):  # pragma: no cover - compiled
+    """Kalman filter on the random walk ``coef_{t+1} = coef_t + w``, ``Var w = process_cov``."""
+    n, g, p = a.shape
+    u = np.empty(p)
+    m = np.empty((p, p))
+    ma = np.empty(p)
+    slot = 0
+    diagonal = True
+    for i in range(p):
+        for j in range(p):
+            if i != j and process_cov[i, j] != 0.0:
+                diagonal = False
+    for t in range(n):
+        if diagonal:
+            for i in range(p):
+                cov[i, i] += process_cov[i, i]
+        else:
+            for i in range(p):
+                for j in range(p):
+                    cov[i, j] += process_cov[i, j]
+        for k in range(g):
+            innov[t, k] = _update_row(coef, cov, a[t, k], y[t, k], noise_var[k], u, m, ma, joseph)
+        slot = _record(path, coef, t, offset, every, slot)
+
+
+@numba.njit(**_JIT)
+def gradient_chunk(
+    coef, gain, a, y, dt, mode, innov, path, offset, every
+):  # pragma: no cover - compiled
+    """The paper's law ``dcoef/dt = -Gamma^-1 W^T (W coef - F)`` over one sample each.
+
+    With ``W``, ``F`` held over the step (zero-order hold) the law integrates exactly to
+    ``coef+ = coef - G W^T phi(W G W^T) e`` with ``G = Gamma^-1``, ``e = W coef - F`` and
+    ``phi(M) = (1 - exp(-M dt)) M^-1`` (mode 0, "exact": stable for any rate). Mode 1 is
+    backward Euler, ``phi = dt (1 + dt M)^-1`` (stable, first order); mode 2 forward Euler,
+    ``phi = dt`` (unstable once a rate of ``W G W^T`` exceeds 2 / dt).
+    """
+    n, g, p = a.shape
+    gw = np.empty((p, g))  # G W^T
+    mm = np.empty((g, g))
+    e = np.empty(g)
+    v = np.empty(g)
+    slot = 0
+    for t in range(n):
+        w = a[t]
+        for k in range(g):
+            acc = -y[t, k]
+            for i in range(p):
+                acc += w[k, i] * coef[i]
+            e[k] = acc
+            innov[t, k] = -acc
+        for i in range(p):
+            for k in range(g):
+                acc = 0.0
+                for j in range(p):
+                    acc += gain[i, j] * w[k, j]
+                gw[i, k] = acc
+        for k in range(g):
+            for l in range(g):
+                acc = 0.0
+                for i in range(p):
+                    acc += w[k, i] * gw[i, l]
+                mm[k, l] = acc
+        if mode == 2:
+            for k in range(g):
+                v[k] = dt * e[k]
+        elif mode == 1:
+            sys = np.eye(g) + dt * mm
+            sol = np.linalg.solve(sys, e)
+            for k in range(g):
+                v[k] = dt * sol[k]
+        else:
+            sym = 0.5 * (mm + mm.T)
+            lam, vec = np.linalg.eigh(sym)
+            proj = vec.T @ e
+            for k in range(g):
+                x = lam[k] * dt
+                if x > 1e-8:
+                    proj[k] *= -np.expm1(-x) / lam[k]
+                else:
+                    proj[k] *= dt * (1.0 - 0.5 * x)
+            res = vec @ proj
+            for k in range(g):
+                v[k] = res[k]
+        for i in range(p):
+            acc = 0.0
+            for k in range(g):
+                acc += gw[i, k] * v[k]
+            coef[i] -= acc
+        slot = _record(path, coef, t, offset, every, slot)

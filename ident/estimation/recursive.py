@@ -1,0 +1,579 @@
+"""Recursive estimators: the paper's gradient law, RLS with forgetting, a Kalman filter.
+
+Each estimator exists twice: as a pure step function on a frozen state,
+``step(state, A_chunk, y_chunk, ...) -> (state, path)`` (what the service keeps per
+connection), and as an estimator class with the scikit-learn contract (``fit``/``partial_fit``,
+``coef_``) that calls it. The per-sample loops are compiled (:mod:`._recursive_kernels`), so a
+chunk costs no Python per sample; feeding a log in any chunking gives bit-for-bit the result of
+one pass.
+
+- :func:`gradient_step` -- Eq. 6 (Eq. 10 with known parameters), ``dbeta/dt = -Gamma^-1 W^T
+  eps`` with ``eps = W beta - F``, integrated exactly over each sample interval for
+  signals held constant (zero-order hold), so the fast rates of ``Gamma^-1 W^T W`` (thousands
+  of 1/s in the paper's Section VI-A) cannot make it unstable.
+- :func:`rls_step` -- recursive least squares with forgetting factor ``lambda``
+  (``P <- P / lambda`` per sample) and a bound on ``trace(P)`` against covariance wind-up when
+  the excitation stops.
+- :func:`kalman_step` -- Kalman filter on the random-walk model ``beta_{t+1} = beta_t + w``,
+  ``Var w = Q``; ``y_t = A_t beta_t + v``, ``Var v = diag(noise_var)``.
+
+RLS and the Kalman filter process the rows of a sample one at a time (the noise is
+independent between axes) with the Joseph-form covariance update, which keeps the covariance
+symmetric positive semidefinite under rounding; no matrix is ever inverted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.errors import InputError
+from ident.estimation import _recursive_kernels as _k
+from ident.estimation.accumulate import check_rows
+from ident.estimation.base import Estimator
+
+Array = NDArray[np.float64]
+DISCRETIZATIONS: dict[str, int] = {"exact": 0, "implicit": 1, "euler": 2}
+
+
+@dataclass(frozen=True, eq=False)
+class RecursiveState:
+    """State of a recursive estimator between chunks (read-only arrays).
+
+    Attributes
+    ----------
+    coef : ndarray, shape (p,)
+        Current estimate.
+    covariance : ndarray, shape (p, p) or None
+        RLS/Kalman covariance (None for the gradient law).
+    n_samples : int
+        Samples processed.
+    innovation : ndarray, shape (g,)
+        Prior residual ``y - A coef`` of every row group at the last sample.
+    sum_sq_innovation : ndarray, shape (g,)
+        Running sum of squared prior residuals per group.
+    """
+
+    coef: Array
+    covariance: Array | None
+    n_samples: int
+    innovation: Array
+    sum_sq_innovation: Array
+
+
+def initial_state(
+    n_params: int,
+    n_groups: int,
+    *,
+    coef: ArrayLike | None = None,
+    covariance: ArrayLike | float | None = None,
+) -> RecursiveState:
+    """A state before any sample.
+
+    Parameters
+    ----------
+    n_params, n_groups : int
+    coef : array_like, shape (p,), optional
+        Initial estimate (default zeros).
+    covariance : float or array_like of shape (p,) or (p, p), optional
+        Initial covariance: a scalar times identity, a diagonal, or a full matrix; None for
+        the gradient law.
+    """
+    c = np.zeros(n_params) if coef is None else np.array(coef, dtype=float)
+    if c.shape != (n_params,) or not np.all(np.isfinite(c)):
+        raise InputError(f"initial coef must be {n_params} finite numbers, got shape {c.shape!r}")
+    cov = None if covariance is None else _as_matrix(covariance, n_params, "initial covariance")
+    return _freeze(c, cov, 0, np.zeros(n_groups), np.zeros(n_groups))
+
+
+def _freeze(coef, cov, n, innov, ssq) -> RecursiveState:
+    for arr in (coef, cov, innov, ssq):
+        if arr is not None:
+            arr.setflags(write=False)
+    return RecursiveState(coef, cov, int(n), innov, ssq)
+
+
+def _as_matrix(value: ArrayLike | float, p: int, what: str, *, psd: bool = True) -> Array:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        out = float(arr) * np.eye(p)
+    elif arr.shape == (p,):
+        out = np.diag(arr)
+    elif arr.shape == (p, p):
+        out = 0.5 * (arr + arr.T)
+    else:
+        raise InputError(f"{what} must be a scalar, shape ({p},) or ({p}, {p}), got {arr.shape!r}")
+    if not np.all(np.isfinite(out)):
+        raise InputError(f"{what} must be finite")
+    if psd and np.linalg.eigvalsh(out)[0] < -1e-12 * max(1.0, np.abs(out).max()):
+        raise InputError(f"{what} must be positive semidefinite")
+    return np.ascontiguousarray(out)
+
+
+UPDATES: tuple[str, ...] = ("joseph", "standard")
+
+
+def _joseph(update: str) -> bool:
+    if update not in UPDATES:
+        raise InputError(f"update must be one of {UPDATES}, got {update!r}")
+    return update == "joseph"
+
+
+def _as_noise(noise_var: ArrayLike | float, g: int) -> Array:
+    arr = np.broadcast_to(np.asarray(noise_var, dtype=float), (g,)).copy()
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise InputError(f"noise_var must be {g} positive numbers, got {noise_var!r}")
+    return arr
+
+
+def _prepare(state: RecursiveState, A: ArrayLike, y: ArrayLike, every: int):
+    A, y = check_rows(A, y, state.innovation.size, state.coef.size)
+    A = np.ascontiguousarray(A)
+    y = np.ascontiguousarray(y)
+    n = A.shape[0]
+    if every < 0:
+        raise InputError(f"record_every must be >= 0, got {every}")
+    n_rec = 0 if every == 0 else (state.n_samples + n) // every - state.n_samples // every
+    path = np.empty((n_rec, state.coef.size))
+    innov = np.empty_like(y)
+    return A, y, innov, path
+
+
+def _finish_step(state, coef, cov, A, innov, path):
+    n = A.shape[0]
+    last = innov[-1].copy() if n else state.innovation.copy()
+    ssq = state.sum_sq_innovation + np.sum(innov**2, axis=0)
+    return _freeze(coef, cov, state.n_samples + n, last, ssq), path
+
+
+def gradient_step(
+    state: RecursiveState,
+    A: ArrayLike,
+    y: ArrayLike,
+    *,
+    gain: ArrayLike,
+    dt: float,
+    discretization: str = "exact",
+    record_every: int = 0,
+) -> tuple[RecursiveState, Array]:
+    """Advance the gradient law (Eq. 6/10) over a chunk of samples.
+
+    Parameters
+    ----------
+    state : RecursiveState
+    A : array_like, shape (N, g, p)
+        Regressor rows ``W`` of each sample.
+    y : array_like, shape (N, g)
+        Measured wrench ``F``.
+    gain : array_like, shape (p,) or (p, p)
+        ``Gamma^-1`` (the paper's Section VI-A: ``diag(12, 3, 10, 3, 55, 15)``), units of
+        parameter² per (measurement² s).
+    dt : float
+        Sample spacing, s.
+    discretization : {"exact", "implicit", "euler"}
+        Zero-order-hold exact integration (default), backward Euler, or forward Euler.
+    record_every : int
+        Record the estimate every this many samples (0: never).
+
+    Returns
+    -------
+    state : RecursiveState
+    path : ndarray, shape (n_recorded, p)
+    """
+    if discretization not in DISCRETIZATIONS:
+        raise InputError(
+            f"discretization must be one of {tuple(DISCRETIZATIONS)}, got {discretization!r}"
+        )
+    if not np.isfinite(dt) or dt <= 0:
+        raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
+    p = state.coef.size
+    g = _as_matrix(gain, p, "gain")
+    A, y, innov, path = _prepare(state, A, y, record_every)
+    coef = state.coef.copy()
+    _k.gradient_chunk(
+        coef, g, A, y, float(dt), DISCRETIZATIONS[discretization], innov, path,
+        state.n_samples, record_every,
+    )  # fmt: skip
+    return _finish_step(state, coef, None, A, innov, path)
+
+
+def rls_step(
+    state: RecursiveState,
+    A: ArrayLike,
+    y: ArrayLike,
+    *,
+    noise_var: ArrayLike | float = 1.0,
+    forgetting: float = 1.0,
+    max_trace: float | None = None,
+    update: str = "joseph",
+    record_every: int = 0,
+) -> tuple[RecursiveState, Array]:
+    """Advance recursive least squares over a chunk.
+
+    Parameters
+    ----------
+    state : RecursiveState
+        Must carry a covariance.
+    A, y : see :func:`gradient_step`
+    noise_var : float or array_like, shape (g,)
+        Measurement noise variance of each row group (units of y²); relative values weight
+        the groups, absolute values make ``covariance`` the estimate's covariance.
+    forgetting : float
+        ``lambda`` in (0, 1]; the memory is about ``1 / (1 - lambda)`` samples.
+    max_trace : float, optional
+        Upper bound on ``trace(P)`` (rescaled when exceeded), against wind-up.
+    update : {"joseph", "standard"}
+        Covariance update: Joseph form (default, robust) or ``P - u u^T / s`` (about twice
+        as fast).
+    record_every : int
+    """
+    if state.covariance is None:
+        raise InputError("rls_step needs a state with a covariance (initial_state(covariance=...))")
+    if not 0.0 < forgetting <= 1.0:
+        raise InputError(f"forgetting must be in (0, 1], got {forgetting!r}")
+    if max_trace is not None and not max_trace > 0:
+        raise InputError(f"max_trace must be > 0, got {max_trace!r}")
+    A, y, innov, path = _prepare(state, A, y, record_every)
+    coef = state.coef.copy()
+    cov = state.covariance.copy()
+    r = _as_noise(noise_var, y.shape[1])
+    _k.rls_chunk(
+        coef, cov, A, y, r, float(forgetting), float(max_trace or 0.0), _joseph(update),
+        innov, path, state.n_samples, record_every,
+    )  # fmt: skip
+    return _finish_step(state, coef, cov, A, innov, path)
+
+
+def kalman_step(
+    state: RecursiveState,
+    A: ArrayLike,
+    y: ArrayLike,
+    *,
+    noise_var: ArrayLike | float = 1.0,
+    process_noise: ArrayLike | float = 0.0,
+    update: str = "joseph",
+    record_every: int = 0,
+) -> tuple[RecursiveState, Array]:
+    """Advance the random-walk Kalman filter over a chunk.
+
+    Parameters
+    ----------
+    state : RecursiveState
+        Must carry a covariance.
+    A, y : see :func:`gradient_step`
+    noise_var : float or array_like, shape (g,)
+        Measurement noise variance per group.
+    process_noise : float or array_like of shape (p,) or (p, p)
+        ``Q``, the parameter drift variance per sample (0: constant parameters, where the
+        filter equals RLS without forgetting).
+    update : {"joseph", "standard"}
+        See :func:`rls_step`.
+    record_every : int
+    """
+    if state.covariance is None:
+        raise InputError("kalman_step needs a state with a covariance")
+    p = state.coef.size
+    q = _as_matrix(process_noise, p, "process_noise")
+    A, y, innov, path = _prepare(state, A, y, record_every)
+    coef = state.coef.copy()
+    cov = state.covariance.copy()
+    r = _as_noise(noise_var, y.shape[1])
+    _k.kalman_chunk(
+        coef, cov, A, y, r, q, _joseph(update), innov, path, state.n_samples, record_every
+    )  # fmt: skip
+    return _finish_step(state, coef, cov, A, innov, path)
+
+
+# -- estimator classes --------------------------------------------------------------------------
+
+
+class _Recursive(Estimator):
+    learned_attributes = (
+        "coef_",
+        "covariance_",
+        "std_",
+        "state_",
+        "path_",
+        "path_samples_",
+        "innovation_",
+        "residual_rms_",
+        "n_samples_seen_",
+    )
+
+    def _init_state(self, n_groups: int, n_params: int, n_unknown: int) -> None:
+        unknown_idx = self._state["known"][2]
+        init = None if self.initial is None else np.asarray(self.initial, dtype=float)
+        if init is not None and init.shape != (n_params,):
+            raise InputError(f"initial must have shape ({n_params},), got {init.shape!r}")
+        cov = self._initial_covariance(n_params)
+        if cov is not None:
+            cov = _as_matrix(cov, n_params, "initial_covariance")[np.ix_(unknown_idx, unknown_idx)]
+        self._rstate = initial_state(
+            n_unknown,
+            n_groups,
+            coef=None if init is None else init[unknown_idx],
+            covariance=cov,
+        )
+        self._paths: list[Array] = []
+
+    def _initial_covariance(self, n_params: int):
+        return None
+
+    def _partial_fit(self, A: Array, y: Array) -> None:
+        self._rstate, path = self._step(self._rstate, A, y)
+        if path.size:
+            self._paths.append(path)
+
+    @property
+    def state_(self) -> RecursiveState:
+        """The frozen state (unknown columns only)."""
+        self._check_fitted()
+        return self._rstate
+
+    @property
+    def coef_(self) -> Array:
+        """Current estimate, shape (p,); known columns hold their values."""
+        self._check_fitted()
+        return self._full_coef(self._rstate.coef)
+
+    @property
+    def covariance_(self) -> Array | None:
+        """Covariance of ``coef_`` (p, p), or None for the gradient law."""
+        self._check_fitted()
+        if self._rstate.covariance is None:
+            return None
+        return self._full_cov(self._rstate.covariance)
+
+    @property
+    def std_(self) -> Array | None:
+        cov = self.covariance_
+        return None if cov is None else np.sqrt(np.clip(np.diag(cov), 0.0, None))
+
+    @property
+    def path_(self) -> Array:
+        """Recorded estimates, shape (n_recorded, p) (``record_every`` > 0)."""
+        self._check_fitted()
+        p = self._state["n_params"]
+        if not self._paths:
+            return np.zeros((0, p))
+        path_u = np.concatenate(self._paths)
+        known_idx, known_val, unknown_idx = self._state["known"]
+        out = np.empty((path_u.shape[0], p))
+        out[:, known_idx] = known_val
+        out[:, unknown_idx] = path_u
+        return out
+
+    @property
+    def path_samples_(self) -> NDArray[np.int64]:
+        """Sample count (1-based) at which each row of ``path_`` was recorded."""
+        n = self.path_.shape[0]
+        return (np.arange(n, dtype=np.int64) + 1) * max(int(self.record_every), 1)
+
+    @property
+    def innovation_(self) -> Array:
+        """Prior residual ``y - A coef`` of each group at the last sample, shape (g,)."""
+        self._check_fitted()
+        return np.asarray(self._rstate.innovation)
+
+    @property
+    def residual_rms_(self) -> Array:
+        """RMS of the prior residuals over all samples, per group, shape (g,)."""
+        self._check_fitted()
+        return np.sqrt(self._rstate.sum_sq_innovation / max(self._rstate.n_samples, 1))
+
+
+class GradientEstimator(_Recursive):
+    """The paper's gradient law, Eq. 6 (Eq. 10 with ``known``), sample by sample.
+
+    Parameters
+    ----------
+    gain : array_like, shape (p,) or (p, p)
+        ``Gamma^-1``, e.g. ``[12, 3, 10, 3, 55, 15]`` (the paper's Section VI-A).
+    dt : float
+        Sample spacing, s.
+    discretization : {"exact", "implicit", "euler"}
+        See :func:`gradient_step`.
+    initial : array_like, shape (p,), optional
+        Initial estimate (the paper starts from zero).
+    known : mapping of int to float, optional
+        Known columns (Eq. 10).
+    record_every : int
+        Record the estimate every this many samples into ``path_``.
+
+    Attributes
+    ----------
+    coef_ : ndarray, shape (p,)
+    covariance_ : None
+    path_ : ndarray, shape (n_recorded, p)
+    path_samples_ : ndarray of int
+    innovation_ : ndarray, shape (g,)
+    residual_rms_ : ndarray, shape (g,)
+    state_ : RecursiveState
+    n_samples_seen_ : int
+    """
+
+    def __init__(
+        self,
+        *,
+        gain: ArrayLike = 1.0,
+        dt: float = 1e-3,
+        discretization: str = "exact",
+        initial: ArrayLike | None = None,
+        known: Mapping[int, float] | None = None,
+        record_every: int = 0,
+    ) -> None:
+        self.gain = gain
+        self.dt = dt
+        self.discretization = discretization
+        self.initial = initial
+        self.known = known
+        self.record_every = record_every
+
+    def _step(self, state, A, y):
+        p = self._state["n_params"]
+        unknown = self._state["known"][2]
+        gain = _as_matrix(self.gain, p, "gain")[np.ix_(unknown, unknown)]
+        return gradient_step(
+            state,
+            A,
+            y,
+            gain=gain,
+            dt=self.dt,
+            discretization=self.discretization,
+            record_every=self.record_every,
+        )
+
+
+class RecursiveLeastSquares(_Recursive):
+    """Recursive least squares with forgetting and bounded covariance.
+
+    Parameters
+    ----------
+    forgetting : float
+        ``lambda`` in (0, 1] (1: no forgetting, converges to the batch solution).
+    noise_var : float or array_like, shape (g,)
+        Measurement noise variance per group.
+    initial_covariance : float or array_like
+        ``P_0``; large means an uninformative start (default 1e6).
+    max_trace : float, optional
+        Bound on ``trace(P)``.
+    update : {"joseph", "standard"}
+        Covariance update form (see :func:`rls_step`).
+    initial : array_like, shape (p,), optional
+    known : mapping of int to float, optional
+    record_every : int
+
+    Attributes
+    ----------
+    coef_, covariance_, std_, path_, path_samples_, innovation_, residual_rms_, state_,
+    n_samples_seen_ : see :class:`GradientEstimator`; ``covariance_`` is ``P`` (p, p).
+    """
+
+    def __init__(
+        self,
+        *,
+        forgetting: float = 1.0,
+        noise_var: ArrayLike | float = 1.0,
+        initial_covariance: ArrayLike | float = 1e6,
+        max_trace: float | None = None,
+        update: str = "joseph",
+        initial: ArrayLike | None = None,
+        known: Mapping[int, float] | None = None,
+        record_every: int = 0,
+    ) -> None:
+        self.forgetting = forgetting
+        self.noise_var = noise_var
+        self.initial_covariance = initial_covariance
+        self.max_trace = max_trace
+        self.update = update
+        self.initial = initial
+        self.known = known
+        self.record_every = record_every
+
+    def _initial_covariance(self, n_params):
+        return self.initial_covariance
+
+    def _step(self, state, A, y):
+        return rls_step(
+            state,
+            A,
+            y,
+            noise_var=self.noise_var,
+            forgetting=self.forgetting,
+            max_trace=self.max_trace,
+            update=self.update,
+            record_every=self.record_every,
+        )
+
+
+class KalmanFilter(_Recursive):
+    """Kalman filter on a random-walk parameter model.
+
+    Parameters
+    ----------
+    process_noise : float or array_like of shape (p,) or (p, p)
+        ``Q`` per sample (parameter units²); 0 for constant parameters.
+    noise_var : float or array_like, shape (g,)
+        Measurement noise variance per group.
+    initial_covariance : float or array_like
+        ``P_0`` (default 1e6).
+    update : {"joseph", "standard"}
+    initial : array_like, shape (p,), optional
+    known : mapping of int to float, optional
+    record_every : int
+
+    Attributes
+    ----------
+    See :class:`RecursiveLeastSquares`.
+    """
+
+    def __init__(
+        self,
+        *,
+        process_noise: ArrayLike | float = 0.0,
+        noise_var: ArrayLike | float = 1.0,
+        initial_covariance: ArrayLike | float = 1e6,
+        update: str = "joseph",
+        initial: ArrayLike | None = None,
+        known: Mapping[int, float] | None = None,
+        record_every: int = 0,
+    ) -> None:
+        self.process_noise = process_noise
+        self.noise_var = noise_var
+        self.initial_covariance = initial_covariance
+        self.update = update
+        self.initial = initial
+        self.known = known
+        self.record_every = record_every
+
+    def _initial_covariance(self, n_params):
+        return self.initial_covariance
+
+    def _step(self, state, A, y):
+        p = self._state["n_params"]
+        unknown = self._state["known"][2]
+        q = _as_matrix(self.process_noise, p, "process_noise")[np.ix_(unknown, unknown)]
+        return kalman_step(
+            state,
+            A,
+            y,
+            noise_var=self.noise_var,
+            process_noise=q,
+            update=self.update,
+            record_every=self.record_every,
+        )
+
+
+__all__: Sequence[str] = (
+    "GradientEstimator",
+    "KalmanFilter",
+    "RecursiveLeastSquares",
+    "RecursiveState",
+    "gradient_step",
+    "initial_state",
+    "kalman_step",
+    "rls_step",
+)
