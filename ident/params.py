@@ -84,8 +84,12 @@ def from_mass_com_inertia(
     ndarray, shape (10,)
         ``[m, mx, my, mz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]`` about the link origin.
     """
-    c = np.asarray(com, dtype=float).reshape(3)
-    ic = np.asarray(inertia_com, dtype=float).reshape(3, 3)
+    c = np.asarray(com, dtype=float)
+    ic = np.asarray(inertia_com, dtype=float)
+    if c.shape != (3,):
+        raise InputError(f"com must have shape (3,), got {c.shape!r}")
+    if ic.shape != (3, 3):
+        raise InputError(f"inertia_com must have shape (3, 3), got {ic.shape!r}")
     i_o = ic + mass * (c @ c * np.eye(3) - np.outer(c, c))
     return np.array(
         [mass, *(mass * c), i_o[0, 0], i_o[0, 1], i_o[1, 1], i_o[0, 2], i_o[1, 2], i_o[2, 2]]
@@ -127,6 +131,8 @@ def pseudo_inertia(pi_link: ArrayLike) -> NDArray[np.float64]:
 def from_pseudo_inertia(j: ArrayLike) -> NDArray[np.float64]:
     """Inverse of :func:`pseudo_inertia`: the 10 parameters from a 4x4 pseudo-inertia."""
     j = np.asarray(j, dtype=float)
+    if j.shape != (4, 4):
+        raise InputError(f"pseudo-inertia must have shape (4, 4), got {j.shape!r}")
     sigma = j[:3, :3]
     inertia = np.trace(sigma) * np.eye(3) - sigma
     return np.array(

@@ -179,6 +179,15 @@ class Joint:
                 f"joint {self.name!r}: axis must be a non-zero 3-vector, got {self.axis!r}"
             )
         object.__setattr__(self, "axis", _frozen_array(axis / norm, (3,), "axis"))
+        lower, upper = float(self.lower), float(self.upper)
+        if np.isnan(lower) or np.isnan(upper) or lower > upper:
+            raise RobotError(
+                f"joint {self.name!r}: limits must satisfy lower <= upper, got [{lower}, {upper}]"
+            )
+        for what in ("velocity", "effort"):
+            value = float(getattr(self, what))
+            if not value >= 0:
+                raise RobotError(f"joint {self.name!r}: {what} limit must be >= 0, got {value}")
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ident.errors import RobotError
+from ident.errors import InputError, RobotError
 from ident.robot import Joint, Robot, Sensor
 
 _AXIS_OF = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
@@ -118,6 +118,22 @@ def from_urdf(
     )
 
 
+def _inertia(pi_link: np.ndarray, name: str) -> pin.Inertia:
+    """Pinocchio inertia of one link's 10 parameters (massless links allowed if h = 0)."""
+    if pi_link[0] != 0:
+        return pin.Inertia.FromDynamicParameters(np.asarray(pi_link, dtype=float))
+    if np.any(pi_link[1:4] != 0):
+        raise RobotError(f"link of joint {name!r} has no mass but a non-zero first moment")
+    rotational = np.array(
+        [
+            [pi_link[4], pi_link[5], pi_link[7]],
+            [pi_link[5], pi_link[6], pi_link[8]],
+            [pi_link[7], pi_link[8], pi_link[9]],
+        ]
+    )
+    return pin.Inertia(0.0, np.zeros(3), rotational)
+
+
 def to_pinocchio(
     robot: Robot, pi: np.ndarray | None = None, *, free_flyer: bool = False
 ) -> pin.Model:
@@ -139,7 +155,12 @@ def to_pinocchio(
     """
     if pi is None:
         pi = robot.nominal if robot.nominal is not None else np.zeros(robot.n_params)
-    pi = np.asarray(pi, dtype=float).reshape(robot.n_joints, 10)
+    pi = np.asarray(pi, dtype=float)
+    if pi.shape != (robot.n_params,):
+        raise InputError(f"pi must have shape ({robot.n_params},), got {pi.shape!r}")
+    if not np.all(np.isfinite(pi)):
+        raise InputError("pi must be finite")
+    pi = pi.reshape(robot.n_joints, 10)
     model = pin.Model()
     model.name = robot.name
     offset = 0
@@ -155,6 +176,6 @@ def to_pinocchio(
         parent = offset if joint.parent < 0 else joint.parent + 1 + offset
         placement = pin.SE3(np.array(joint.rotation), np.array(joint.translation))
         jid = model.addJoint(parent, jmodel, placement, joint.name)
-        model.appendBodyToJoint(jid, pin.Inertia.FromDynamicParameters(pi[i]), pin.SE3.Identity())
+        model.appendBodyToJoint(jid, _inertia(pi[i], joint.name), pin.SE3.Identity())
     model.gravity = pin.Motion(np.concatenate([robot.gravity, np.zeros(3)]))
     return model

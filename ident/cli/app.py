@@ -6,9 +6,9 @@ exit code 1, never a traceback; usage errors keep click's exit code 2.
 
 from __future__ import annotations
 
-import click
 import typer
 from rich.console import Console
+from rich.text import Text
 from typer.core import TyperGroup
 
 from ident.errors import IdentError
@@ -16,25 +16,21 @@ from ident.errors import IdentError
 err_console = Console(stderr=True)
 
 
-class IdentError2Click(click.ClickException):
-    """An :class:`IdentError` shown the way click shows its own errors."""
-
-    exit_code = 1
-
-    def show(self, file=None) -> None:
-        err_console.print(f"[bold red]error:[/] {self.message}", highlight=False, markup=True)
+def _fail(message: str) -> typer.Exit:
+    err_console.print(Text("error: ", style="bold red") + Text(message), highlight=False)
+    return typer.Exit(code=1)
 
 
 class IdentGroup(TyperGroup):
     """Runs a command and turns an :class:`IdentError` into a clear message and exit 1."""
 
-    def invoke(self, ctx: click.Context):
+    def invoke(self, ctx):
         try:
             return super().invoke(ctx)
         except IdentError as exc:
-            raise IdentError2Click(str(exc).replace("[", r"\[")) from None
+            raise _fail(str(exc)) from None
         except FileNotFoundError as exc:
-            raise IdentError2Click(f"file not found: {exc.filename}") from None
+            raise _fail(f"file not found: {exc.filename}") from None
 
 
 app = typer.Typer(

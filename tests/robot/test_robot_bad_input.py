@@ -1,8 +1,4 @@
 """Bad robot descriptions and arguments raise the specific IdentError with a useful message.
-
-Tests marked ``xfail(strict=True)`` document bugs in the lead's code found while writing these
-tests; each says what should happen. When the bug is fixed the test passes and pytest reports
-the strict xfail as a failure: remove the mark then.
 """
 
 from __future__ import annotations
@@ -249,13 +245,11 @@ def test_parameter_helpers_check_shapes():
 # -- bugs found in the lead's code (see the module docstring) ----------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="to_pinocchio reshapes pi unchecked: numpy ValueError")
 def test_to_pinocchio_rejects_pi_of_the_wrong_shape():
     with pytest.raises(InputError, match=r"\(30,\)"):
         to_pinocchio(planar3(), np.zeros(29))
 
 
-@pytest.mark.xfail(strict=True, reason="to_pinocchio accepts NaN parameters: a NaN model")
 def test_to_pinocchio_rejects_nan_parameters():
     with pytest.raises(InputError, match="finite"):
         to_pinocchio(planar3(), np.full(30, np.nan))
@@ -271,7 +265,6 @@ def test_to_pinocchio_massless_link_is_finite():
     assert model.inertias[1].inertia[2, 2] == pytest.approx(pi[9])
 
 
-@pytest.mark.xfail(strict=True, reason="to_pinocchio replaces a negative mass (h = 0) by 0")
 def test_to_pinocchio_keeps_a_negative_mass():
     """Unconstrained estimates can have m < 0; the model must still be the linear one."""
     robot = planar3()
@@ -284,19 +277,16 @@ def test_to_pinocchio_keeps_a_negative_mass():
     np.testing.assert_allclose(pin.rnea(model, data, q, v, a), y @ pi, rtol=1e-10, atol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="from_pseudo_inertia does not check its input's shape")
 def test_from_pseudo_inertia_rejects_a_3x3_matrix():
     with pytest.raises(InputError, match=r"\(4, 4\)"):
         from_pseudo_inertia(np.eye(3))
 
 
-@pytest.mark.xfail(strict=True, reason="from_mass_com_inertia does not check its input's shapes")
 def test_from_mass_com_inertia_rejects_a_2d_com():
     with pytest.raises(InputError, match=r"\(3,\)"):
         from_mass_com_inertia(1.0, [0.0, 0.0], np.eye(3))
 
 
-@pytest.mark.xfail(strict=True, reason="Joint accepts lower > upper, NaN and negative limits")
 @pytest.mark.parametrize(
     "limits",
     [{"lower": 1.0, "upper": 0.0}, {"lower": np.nan}, {"velocity": -1.0}, {"effort": -5.0}],

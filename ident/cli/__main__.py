@@ -1,0 +1,5 @@
+"""``python -m ident.cli``."""
+
+from ident.cli import main
+
+main()

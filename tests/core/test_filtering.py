@@ -1,0 +1,127 @@
+"""The filtered (acceleration-free) regressor equation, streaming and zero-phase."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ident import filtering
+from ident.dynamics import base_wrench_value
+from ident.errors import InputError
+from ident.regressors import sensor_wrench
+from ident.robot import planar3
+from tests.conftest import bundled_robot
+
+SPECS = [filtering.FirstOrder(bandwidth=30.0), filtering.Butterworth(order=4, cutoff_hz=5.0)]
+
+
+def _smooth_log(robot, duration=6.0, dt=1e-3):
+    t = np.arange(0.0, duration, dt)
+    n = robot.n_joints
+    freq = 0.6 + 0.45 * np.arange(n)
+    arg = np.outer(t, freq)
+    q = 0.8 * np.sin(arg)
+    dq = 0.8 * np.cos(arg) * freq
+    ddq = -0.8 * np.sin(arg) * freq**2
+    wrench = sensor_wrench(robot, base_wrench_value(robot, robot.nominal, q, dq, ddq))
+    return q, dq, wrench, dt
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=["first-order", "butterworth"])
+@pytest.mark.parametrize("stem", ["planar3", "panda"])
+def test_filtered_identity_after_transient(spec, stem):
+    robot = planar3() if stem == "planar3" else bundled_robot(stem)
+    q, dq, wrench, dt = _smooth_log(robot)
+    rows, target, _ = filtering.filtered_regressor(robot, q, dq, wrench, dt=dt, spec=spec)
+    start = filtering.transient_samples(spec, dt)
+    residual = rows[start:] @ robot.nominal - target[start:]
+    assert np.linalg.norm(residual) / np.linalg.norm(target[start:]) <= 1e-4
+    # the identity is O(dt^2): halving dt shrinks the residual (about 2-4x, the transient tail
+    # and round-off set a floor)
+    q2, dq2, wrench2, dt2 = _smooth_log(robot, dt=dt / 2)
+    rows2, target2, _ = filtering.filtered_regressor(robot, q2, dq2, wrench2, dt=dt2, spec=spec)
+    start2 = filtering.transient_samples(spec, dt2)
+    r2 = np.linalg.norm(rows2[start2:] @ robot.nominal - target2[start2:]) / np.linalg.norm(
+        target2[start2:]
+    )
+    r1 = np.linalg.norm(residual) / np.linalg.norm(target[start:])
+    assert 1.8 < r1 / r2 < 6.0
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=["first-order", "butterworth"])
+def test_chunked_equals_one_shot(spec):
+    robot = planar3()
+    q, dq, wrench, dt = _smooth_log(robot, duration=2.0)
+    rows, target, final = filtering.filtered_regressor(
+        robot, q, dq, wrench, dt=dt, spec=spec, bias=True
+    )
+    state = None
+    parts_rows, parts_target = [], []
+    for start in range(0, len(q), 333):
+        stop = start + 333
+        r, t, state = filtering.filtered_regressor(
+            robot,
+            q[start:stop],
+            dq[start:stop],
+            wrench[start:stop],
+            dt=dt,
+            spec=spec,
+            state=state,
+            bias=True,
+        )
+        parts_rows.append(r)
+        parts_target.append(t)
+    np.testing.assert_array_equal(np.concatenate(parts_rows), rows)
+    np.testing.assert_array_equal(np.concatenate(parts_target), target)
+    assert state.n_samples_seen == final.n_samples_seen == len(q)
+
+
+def test_bias_columns_absorb_a_constant_offset():
+    robot = planar3()
+    q, dq, wrench, dt = _smooth_log(robot, duration=2.0)
+    bias = np.array([0.5, -1.0, 0.25])
+    spec = SPECS[0]
+    rows, target, _ = filtering.filtered_regressor(
+        robot, q, dq, wrench + bias, dt=dt, spec=spec, bias=True
+    )
+    start = filtering.transient_samples(spec, dt)
+    residual = rows[start:] @ np.r_[robot.nominal, bias] - target[start:]
+    assert np.linalg.norm(residual) / np.linalg.norm(target[start:]) <= 1e-4
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=["first-order", "butterworth"])
+def test_zero_phase_identity_and_no_lag(spec):
+    robot = planar3()
+    q, dq, wrench, dt = _smooth_log(robot)
+    rows, target = filtering.zero_phase_regressor(robot, q, dq, wrench, dt=dt, spec=spec)
+    edge = filtering.transient_samples(spec, dt)
+    inner = slice(edge, len(q) - edge)
+    residual = rows[inner] @ robot.nominal - target[inner]
+    assert np.linalg.norm(residual) / np.linalg.norm(target[inner]) <= 1e-4
+    # zero phase: the filtered wrench peaks where the raw one does (causal lags behind)
+    _, causal_target, _ = filtering.filtered_regressor(robot, q, dq, wrench, dt=dt, spec=spec)
+    assert abs(_best_lag(target[inner, 0], wrench[inner, 0])) <= 1
+    assert _best_lag(causal_target[inner, 0], wrench[inner, 0]) > 3
+
+
+def _best_lag(filtered, raw, max_lag=300):
+    """The shift (samples) by which ``filtered`` lags ``raw``: least squared difference."""
+    core = slice(max_lag, len(raw) - max_lag)
+    errors = [
+        np.sum((filtered[core] - raw[max_lag - lag : len(raw) - max_lag - lag]) ** 2)
+        for lag in range(-max_lag, max_lag)
+    ]
+    return int(np.argmin(errors)) - max_lag
+
+
+def test_parse_filter_and_errors():
+    assert filtering.parse_filter("first:25") == filtering.FirstOrder(25.0)
+    assert filtering.parse_filter("butter:2:3.5") == filtering.Butterworth(2, 3.5)
+    with pytest.raises(InputError, match="butter:ORDER:CUTOFF_HZ"):
+        filtering.parse_filter("lowpass")
+    robot = planar3()
+    z = np.zeros((10, 3))
+    with pytest.raises(InputError, match=r"wrench must have shape \(N, 3\)"):
+        filtering.filtered_regressor(robot, z, z, np.zeros((10, 6)), dt=1e-3)
+    with pytest.raises(InputError, match="too fast"):
+        filtering.filtered_regressor(robot, z, z, z, dt=1.0, spec=filtering.FirstOrder(100.0))
