@@ -129,7 +129,7 @@ def quintic_trajectory(
             f"q0 and q1 must have the same shape (n,), got {q0.shape} and {q1.shape}"
         )
     t = _times(duration, rate)
-    q, dq, ddq = quintic(t, q0, q1, duration)
+    q, dq, ddq = quintic(t, duration, q0, q1)
     return DesiredTrajectory(t=t, q=q, dq=dq, ddq=ddq)
 
 
@@ -142,8 +142,8 @@ def paper_trajectory(
     if repeats < 1:
         raise TrajectoryError(f"repeats must be >= 1, got {repeats}")
     maneuver = paper_maneuver(n_joints, repeats=repeats)
-    t = _times(maneuver.duration, rate)
-    q, dq, ddq = maneuver(t)
+    t = maneuver.start + _times(maneuver.duration, rate)
+    q, dq, ddq = maneuver.evaluate(t)
     return DesiredTrajectory(t=t, q=q, dq=dq, ddq=ddq)
 
 
