@@ -1,3 +1,92 @@
-"""CLI commands (to be filled in by its owner)."""
+"""``ident inspect FILE``: what a log file holds (topics or columns, types, counts, rates, gaps)."""
 
-from ident.cli.app import app  # noqa: F401
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from ident.cli.app import app
+from ident.ingest import inspect_file
+
+console = Console()
+
+
+def _num(value: Any, fmt: str = ".4g") -> str:
+    if value is None:
+        return "-"
+    return format(value, fmt) if isinstance(value, float) else str(value)
+
+
+def _gaps(info: dict[str, Any]) -> str:
+    gaps = info.get("gaps")
+    if not gaps or not gaps["count"]:
+        return "0"
+    return f"{gaps['count']} (longest {gaps['longest_s']:.3g} s)"
+
+
+def _print_mcap(summary: dict[str, Any]) -> None:
+    console.print(
+        f"[bold]{summary['path']}[/]: MCAP, profile {summary['profile'] or '-'!r}, written by "
+        f"{summary['library'] or '-'}, {summary['messages']} messages over "
+        f"{summary['duration_s']:.3f} s" + ("" if summary["complete"] else " [red](no footer)[/]"),
+        highlight=False,
+    )
+    table = Table()
+    for column in ("topic", "type", "encoding", "messages", "rate Hz", "duration s", "gaps", "role"):
+        table.add_column(column, overflow="fold")
+    for t in summary["topics"]:
+        table.add_row(
+            t["topic"], t["type"] or "-", f"{t['message_encoding']} / {t['schema_encoding'] or '-'}",
+            str(t["count"]), _num(t.get("rate_hz")), _num(t.get("duration_s"), ".3f"),
+            _gaps(t), t["role"] or "-",
+        )
+    console.print(table)
+    if summary["joint_topics"] and summary["wrench_topics"]:
+        console.print(
+            f"readable as a log: joints {summary['joint_topics']}, wrench {summary['wrench_topics']}",
+            highlight=False,
+        )
+    else:
+        console.print(
+            "[yellow]not readable as a log:[/] it needs a sensor_msgs/msg/JointState and a "
+            "geometry_msgs/msg/WrenchStamped topic", highlight=False,
+        )
+
+
+def _print_csv(summary: dict[str, Any]) -> None:
+    console.print(
+        f"[bold]{summary['path']}[/]: CSV, {summary['rows']} rows, layout {summary['layout']}",
+        highlight=False,
+    )
+    table = Table(show_header=False)
+    table.add_column("field")
+    table.add_column("value", overflow="fold")
+    table.add_row("columns", ", ".join(summary["columns"]))
+    table.add_row("time column", summary["time_column"] or "-")
+    table.add_row("joints", ", ".join(summary["joint_names"]) or "-")
+    table.add_row("joint columns", ", ".join(f"{k}: {v}" for k, v in summary["joint_columns"].items()) or "-")
+    table.add_row("axes", ", ".join(summary["axes"]) or "-")
+    table.add_row("rate Hz", _num(summary.get("rate_hz")))
+    table.add_row("duration s", _num(summary.get("duration_s"), ".3f"))
+    table.add_row("gaps", _gaps(summary))
+    console.print(table)
+
+
+@app.command()
+def inspect(
+    file: Annotated[Path, typer.Argument(help="A .mcap bag (or rosbag2 folder) or a .csv log.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Summarize a log file: topics or columns, message types, counts, rates, duration, gaps."""
+    summary = inspect_file(file)
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+    elif summary["format"] == "mcap":
+        _print_mcap(summary)
+    else:
+        _print_csv(summary)

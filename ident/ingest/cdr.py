@@ -1,0 +1,366 @@
+"""Vectorized decoding of raw MCAP records and ROS 2 CDR messages into numpy arrays.
+
+The kernels here run over a whole decompressed chunk at once (numba, compiled on first use and
+cached on disk): :func:`index_records` finds the records of a chunk, and
+:func:`decode_joint_states` / :func:`decode_wrench_stamped` decode the CDR payloads of
+``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped`` straight into
+preallocated arrays. They never raise: every message gets a status code, and the caller sends
+the messages that are not plain little-endian CDR of the expected layout to the general
+decoder (:mod:`mcap_ros2`).
+
+CDR layout (XCDR1, as rosidl/rmw write it): a 4-byte encapsulation header (``00 01`` for
+little-endian), then the fields, each aligned to its size counted from the end of the header;
+strings are a ``uint32`` length (including the terminating NUL) and the bytes; sequences a
+``uint32`` count and the elements.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+OK = 0
+"""Decoded on the fast path."""
+NOT_CDR_LE = 1
+"""Not little-endian plain CDR (big-endian, XCDR2, ...): use the general decoder."""
+OTHER_NAMES = 2
+"""The joint names differ from the reference message: use the general decoder."""
+OTHER_LAYOUT = 3
+"""Sequence lengths differ from the reference (e.g. no velocities): use the general decoder."""
+MALFORMED = 4
+"""The payload ends before its fields do."""
+
+RECORD_OK = 0
+RECORD_TRUNCATED = 1
+
+MESSAGE_HEADER_BYTES = 22  # channel_id u16, sequence u32, log_time u64, publish_time u64
+
+
+@nb.njit(cache=True, nogil=True)
+def _u32(buf, p):
+    return (
+        np.uint32(buf[p])
+        | (np.uint32(buf[p + 1]) << 8)
+        | (np.uint32(buf[p + 2]) << 16)
+        | (np.uint32(buf[p + 3]) << 24)
+    )
+
+
+@nb.njit(cache=True, nogil=True)
+def _u64(buf, p):
+    lo = np.uint64(_u32(buf, p))
+    hi = np.uint64(_u32(buf, p + 4))
+    return lo | (hi << np.uint64(32))
+
+
+@nb.njit(cache=True, nogil=True)
+def index_records(buf):
+    """Find the records of a chunk (or of a run of top-level records).
+
+    Parameters
+    ----------
+    buf : ndarray of uint8, shape (L,)
+        Concatenated records: opcode (1 byte), body length (uint64 LE), body.
+
+    Returns
+    -------
+    opcode : ndarray of uint8, shape (R,)
+    start : ndarray of int64, shape (R,)
+        Offset of each record's body in ``buf``.
+    length : ndarray of int64, shape (R,)
+        Body length, bytes.
+    channel : ndarray of int32, shape (R,)
+        Channel id of message records (opcode 5), -1 for others.
+    log_time : ndarray of int64, shape (R,)
+        Log time of message records, ns (0 for others).
+    status : int
+        ``RECORD_OK``, or ``RECORD_TRUNCATED`` when a record runs past the end of ``buf``.
+    bad_offset : int
+        Offset of the record that runs past the end (-1 when OK).
+    """
+    n = buf.shape[0]
+    count = 0
+    p = 0
+    status = RECORD_OK
+    bad = -1
+    while p < n:
+        if p + 9 > n:
+            status = RECORD_TRUNCATED
+            bad = p
+            break
+        length = _u64(buf, p + 1)
+        if length > np.uint64(n - p - 9):
+            status = RECORD_TRUNCATED
+            bad = p
+            break
+        count += 1
+        p += 9 + np.int64(length)
+    opcode = np.empty(count, np.uint8)
+    start = np.empty(count, np.int64)
+    size = np.empty(count, np.int64)
+    channel = np.full(count, -1, np.int32)
+    log_time = np.zeros(count, np.int64)
+    p = 0
+    for i in range(count):
+        opcode[i] = buf[p]
+        length = np.int64(_u64(buf, p + 1))
+        start[i] = p + 9
+        size[i] = length
+        if buf[p] == 5 and length >= MESSAGE_HEADER_BYTES:
+            channel[i] = np.int32(buf[p + 9]) | (np.int32(buf[p + 10]) << 8)
+            log_time[i] = np.int64(_u64(buf, p + 9 + 6))
+        p += 9 + length
+    return opcode, start, size, channel, log_time, status, bad
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _align(p, size):
+    # p is an offset from the start of the payload; alignment counts from after the header.
+    rel = (p - 4) % size
+    return p + (size - rel) % size
+
+
+@nb.njit(cache=True, nogil=True)
+def _copy_doubles(buf, src, count, scratch, scratch_f, out_row):
+    for b in range(8 * count):
+        scratch[b] = buf[src + b]
+    for j in range(count):
+        out_row[j] = scratch_f[j]
+
+
+@nb.njit(cache=True, nogil=True)
+def _header(buf, base, length):
+    """Stamp (ns) and the offset just past frame_id; (-1, -1) if the header is cut."""
+    if length < 16 or buf[base] != 0 or buf[base + 1] != 1:
+        return np.int64(0), np.int64(-1)
+    sec = np.int64(np.int32(_u32(buf, base + 4)))
+    nsec = np.int64(_u32(buf, base + 8))
+    size = np.int64(_u32(buf, base + 12))
+    p = 16 + size
+    if p > length:
+        return np.int64(0), np.int64(-2)
+    return sec * 1_000_000_000 + nsec, np.int64(p)
+
+
+@nb.njit(cache=True, nogil=True)
+def decode_joint_states(buf, starts, lengths, ref_names, n, stamp, q, dq, tau, status, counts):
+    """Decode ``sensor_msgs/msg/JointState`` CDR payloads.
+
+    Parameters
+    ----------
+    buf : ndarray of uint8
+        The decompressed chunk.
+    starts, lengths : ndarray of int64, shape (M,)
+        Payload offsets in ``buf`` and payload sizes, bytes.
+    ref_names : ndarray of uint8
+        The bytes of the reference message's ``name`` sequence (count and strings, from a
+        4-aligned start); a message whose bytes differ gets ``OTHER_NAMES``.
+    n : int
+        Number of joints of the reference message.
+    stamp : ndarray of int64, shape (M,)
+        Output: ``header.stamp`` in ns.
+    q, dq, tau : ndarray of float64, shape (M, n)
+        Output: position, velocity, effort.
+    status : ndarray of int8, shape (M,)
+        Output: ``OK`` or the reason for the general decoder.
+    counts : ndarray of int32, shape (M, 2)
+        Output: lengths of the velocity and effort sequences (0 or n on the fast path).
+    """
+    scratch = np.empty(8 * max(n, 1), np.uint8)
+    scratch_f = scratch.view(np.float64)
+    m_names = ref_names.shape[0]
+    for i in range(starts.shape[0]):
+        base = starts[i]
+        length = lengths[i]
+        st, p = _header(buf, base, length)
+        if p == -1:
+            status[i] = NOT_CDR_LE if length >= 4 else MALFORMED
+            continue
+        if p < 0:
+            status[i] = MALFORMED
+            continue
+        stamp[i] = st
+        p = _align(p, 4)
+        if p + m_names > length:
+            status[i] = OTHER_NAMES
+            continue
+        same = True
+        for b in range(m_names):
+            if buf[base + p + b] != ref_names[b]:
+                same = False
+                break
+        if not same:
+            status[i] = OTHER_NAMES
+            continue
+        p += m_names
+        code = OK
+        for field in range(3):
+            p = _align(p, 4)
+            if p + 4 > length:
+                code = MALFORMED
+                break
+            cnt = np.int64(_u32(buf, base + p))
+            p += 4
+            if cnt != n and not (field > 0 and cnt == 0):
+                code = OTHER_LAYOUT
+                break
+            if cnt > 0:
+                p = _align(p, 8)
+                if p + 8 * cnt > length:
+                    code = MALFORMED
+                    break
+                if field == 0:
+                    _copy_doubles(buf, base + p, n, scratch, scratch_f, q[i])
+                elif field == 1:
+                    _copy_doubles(buf, base + p, n, scratch, scratch_f, dq[i])
+                else:
+                    _copy_doubles(buf, base + p, n, scratch, scratch_f, tau[i])
+                p += 8 * cnt
+            if field > 0:
+                counts[i, field - 1] = cnt
+        status[i] = code
+
+
+@nb.njit(cache=True, nogil=True)
+def decode_wrench_stamped(buf, starts, lengths, stamp, values, status):
+    """Decode ``geometry_msgs/msg/WrenchStamped`` CDR payloads.
+
+    Parameters
+    ----------
+    buf : ndarray of uint8
+    starts, lengths : ndarray of int64, shape (M,)
+    stamp : ndarray of int64, shape (M,)
+        Output: ``header.stamp`` in ns.
+    values : ndarray of float64, shape (M, 6)
+        Output: ``[force.x, force.y, force.z, torque.x, torque.y, torque.z]``.
+    status : ndarray of int8, shape (M,)
+    """
+    scratch = np.empty(48, np.uint8)
+    scratch_f = scratch.view(np.float64)
+    for i in range(starts.shape[0]):
+        base = starts[i]
+        length = lengths[i]
+        st, p = _header(buf, base, length)
+        if p == -1:
+            status[i] = NOT_CDR_LE if length >= 4 else MALFORMED
+            continue
+        if p < 0:
+            status[i] = MALFORMED
+            continue
+        stamp[i] = st
+        p = _align(p, 8)
+        if p + 48 > length:
+            status[i] = MALFORMED
+            continue
+        _copy_doubles(buf, base + p, 6, scratch, scratch_f, values[i])
+        status[i] = OK
+
+
+def joint_names_le(data: bytes | memoryview) -> tuple[list[str], bytes] | None:
+    """Joint names of a little-endian CDR JointState payload and the raw bytes of the sequence.
+
+    Returns None when the payload is not little-endian CDR or is cut short (the general decoder
+    then decides).
+    """
+    try:
+        if len(data) < 16 or data[0] != 0 or data[1] != 1:
+            return None
+        (size,) = struct.unpack_from("<I", data, 12)
+        p = 16 + size
+        p += (-(p - 4)) % 4
+        begin = p
+        (count,) = struct.unpack_from("<I", data, p)
+        p += 4
+        names = []
+        for _ in range(count):
+            p += (-(p - 4)) % 4
+            (size,) = struct.unpack_from("<I", data, p)
+            p += 4
+            if size == 0 or p + size > len(data):
+                return None
+            names.append(bytes(data[p : p + size - 1]).decode("utf-8"))
+            p += size
+        return names, bytes(data[begin:p])
+    except (struct.error, UnicodeDecodeError):
+        return None
+
+
+def encode_joint_states(
+    stamp_ns: NDArray[np.int64],
+    names: tuple[str, ...],
+    q: NDArray[np.float64],
+    dq: NDArray[np.float64] | None,
+    tau: NDArray[np.float64] | None,
+    frame_id: str = "",
+) -> list[bytes]:
+    """Little-endian CDR payloads of JointState messages, all with the same layout.
+
+    Built with numpy for the whole batch: every message has the same names and sequence
+    lengths, hence the same byte layout; only the stamp and the doubles change.
+    """
+    m, n = q.shape
+    parts: list[tuple[str, object]] = []
+    prefix = bytearray(b"\x00\x01\x00\x00")
+
+    def pad(buf: bytearray, size: int) -> None:
+        buf.extend(b"\x00" * ((-(len(buf) - 4)) % size))
+
+    layout = bytearray(prefix)
+    layout.extend(b"\x00" * 8)  # stamp placeholder
+    frame = frame_id.encode() + b"\x00"
+    layout.extend(struct.pack("<I", len(frame)) + frame)
+    pad(layout, 4)
+    layout.extend(struct.pack("<I", n))
+    for name in names:
+        pad(layout, 4)
+        raw = name.encode() + b"\x00"
+        layout.extend(struct.pack("<I", len(raw)) + raw)
+    offsets = []
+    for values in (q, dq, tau):
+        pad(layout, 4)
+        count = 0 if values is None else n
+        layout.extend(struct.pack("<I", count))
+        if count:
+            pad(layout, 8)
+            offsets.append((len(layout), values))
+            layout.extend(b"\x00" * (8 * n))
+    width = len(layout)
+    out = np.empty((m, width), np.uint8)
+    out[:] = np.frombuffer(bytes(layout), np.uint8)
+    sec = np.floor_divide(stamp_ns, 1_000_000_000)
+    nsec = stamp_ns - sec * 1_000_000_000
+    out[:, 4:8] = sec.astype("<i4").view(np.uint8).reshape(m, 4)
+    out[:, 8:12] = nsec.astype("<u4").view(np.uint8).reshape(m, 4)
+    for offset, values in offsets:
+        out[:, offset : offset + 8 * n] = (
+            np.ascontiguousarray(values, dtype="<f8").view(np.uint8).reshape(m, 8 * n)
+        )
+    del parts
+    return [row.tobytes() for row in out]
+
+
+def encode_wrench_stamped(
+    stamp_ns: NDArray[np.int64], values: NDArray[np.float64], frame_id: str = ""
+) -> list[bytes]:
+    """Little-endian CDR payloads of WrenchStamped messages; ``values`` has shape (M, 6)."""
+    m = values.shape[0]
+    layout = bytearray(b"\x00\x01\x00\x00")
+    layout.extend(b"\x00" * 8)
+    frame = frame_id.encode() + b"\x00"
+    layout.extend(struct.pack("<I", len(frame)) + frame)
+    layout.extend(b"\x00" * ((-(len(layout) - 4)) % 8))
+    offset = len(layout)
+    layout.extend(b"\x00" * 48)
+    out = np.empty((m, len(layout)), np.uint8)
+    out[:] = np.frombuffer(bytes(layout), np.uint8)
+    sec = np.floor_divide(stamp_ns, 1_000_000_000)
+    nsec = stamp_ns - sec * 1_000_000_000
+    out[:, 4:8] = sec.astype("<i4").view(np.uint8).reshape(m, 4)
+    out[:, 8:12] = nsec.astype("<u4").view(np.uint8).reshape(m, 4)
+    out[:, offset : offset + 48] = (
+        np.ascontiguousarray(values, dtype="<f8").view(np.uint8).reshape(m, 48)
+    )
+    return [row.tobytes() for row in out]

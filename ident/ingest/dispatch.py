@@ -1,0 +1,120 @@
+"""``read_log`` and ``write_log``: pick the reader or writer from the file name."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ident.errors import LogError
+from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
+from ident.ingest.csv_io import read_csv, read_csv_pair, write_csv, write_csv_pair
+from ident.ingest.log import Log
+from ident.ingest.mcap_read import read_mcap
+from ident.ingest.mcap_write import write_mcap
+
+PathLike = str | os.PathLike
+FORMATS: tuple[str, ...] = (".csv", ".mcap")
+
+
+def resolve_bag(path: PathLike) -> Path:
+    """The ``.mcap`` file of ``path``: the path itself, or the one file of a rosbag2 folder."""
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob("*.mcap"))
+        if len(files) != 1:
+            raise LogError(
+                f"{path}: a rosbag2 folder must hold exactly one .mcap file to be read as one log, "
+                f"found {[f.name for f in files]}"
+            )
+        return files[0]
+    if not path.exists():
+        raise LogError(f"{path}: no such file")
+    return path
+
+
+def _pair(path: Any) -> tuple[PathLike, PathLike] | None:
+    if isinstance(path, Sequence) and not isinstance(path, str | bytes) and len(path) == 2:
+        return path[0], path[1]
+    return None
+
+
+def read_log(
+    path: PathLike | Sequence[PathLike],
+    *,
+    robot: Any = None,
+    joint_topic: str = "/joint_states",
+    wrench_topic: str = "/base_wrench",
+    column_map: Mapping[str, Any] | str | None = None,
+    time_source: str = "header",
+    align: str = "wrench_to_joints",
+    rate: float | None = None,
+    clock_offset: float = 0.0,
+    max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+) -> Log:
+    """Read a log from a ``.mcap`` bag (or rosbag2 folder), a wide ``.csv``, or a CSV pair.
+
+    Parameters
+    ----------
+    path : path-like, or a pair ``(joints_csv, wrench_csv)``
+    robot : Robot, optional
+        Joints matched to the robot's by name and put in its order; wrench on its sensor's axes.
+    joint_topic, wrench_topic : str
+        MCAP topics of ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``.
+    column_map : mapping or str, optional
+        CSV column names (see :mod:`ident.ingest.csv_io`).
+    time_source : {"header", "log"}
+        MCAP: ``header.stamp`` or the log time.
+    align : {"wrench_to_joints", "uniform"}
+        Interpolate the wrench onto the joint stamps, or both onto a grid at ``rate`` Hz.
+    rate : float, optional
+        Grid rate of ``align="uniform"``, Hz (default: the joint rate).
+    clock_offset : float
+        Added to the wrench stamps, s (MCAP and CSV pairs).
+    max_gap_periods : float
+        A step longer than this many median periods splits the log into segments.
+
+    Raises
+    ------
+    LogError
+        On an unknown format or any malformed input (the message names the file).
+    """
+    pair = _pair(path)
+    opts = dict(align_mode=align, rate=rate, max_gap_periods=max_gap_periods)
+    if pair is not None:
+        return read_csv_pair(pair[0], pair[1], robot=robot, column_map=column_map,
+                             clock_offset=clock_offset, **opts)
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        if clock_offset != 0.0:
+            raise LogError(
+                f"{path}: a wide CSV has one time column, a clock_offset needs two streams "
+                "(use the two-file layout)"
+            )
+        if not Path(path).exists():
+            raise LogError(f"{path}: no such file")
+        return read_csv(path, robot=robot, column_map=column_map, **opts)
+    if suffix == ".mcap" or Path(path).is_dir():
+        return read_mcap(resolve_bag(path), robot=robot, joint_topic=joint_topic,
+                         wrench_topic=wrench_topic, time_source=time_source,
+                         clock_offset=clock_offset, **opts)
+    raise LogError(f"{path}: unknown log format {suffix or '(no extension)'!r}; expected one of {FORMATS}")
+
+
+def write_log(log: Log, path: PathLike | Sequence[PathLike], **options: Any) -> None:
+    """Write ``log`` as ``.csv`` (wide), ``.mcap`` (ROS 2 bag), or a CSV pair.
+
+    Keyword options go to :func:`~ident.ingest.mcap_write.write_mcap` for MCAP files.
+    """
+    pair = _pair(path)
+    if pair is not None:
+        write_csv_pair(log, pair[0], pair[1])
+        return
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        write_csv(log, path)
+    elif suffix == ".mcap":
+        write_mcap(log, path, **options)
+    else:
+        raise LogError(f"{path}: unknown log format {suffix or '(no extension)'!r}; expected one of {FORMATS}")

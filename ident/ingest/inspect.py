@@ -1,0 +1,166 @@
+"""Summaries of log files as plain data (JSON-serializable dicts), for ``ident inspect`` and
+the HTTP service.
+
+MCAP: per topic the message type, encodings, count, rate, duration and gaps (from the log
+times), and whether it can serve as the joint or wrench stream of a log. CSV: the columns, the
+layout they form, rows, rate, duration and gaps of the time column.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.errors import LogError
+from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
+from ident.ingest.cdr import joint_names_le
+from ident.ingest.csv_io import JOINT_KINDS, _Columns, _Table
+from ident.ingest.log import WRENCH_AXES
+from ident.ingest.mcap_records import McapScanner
+from ident.ingest.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
+
+
+
+def timing(t: NDArray[np.float64], max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS) -> dict[str, Any]:
+    """Count, duration, median rate and gaps of a sequence of times in seconds."""
+    out: dict[str, Any] = {"count": int(t.size)}
+    if t.size == 0:
+        return out
+    out["start"] = float(t[0])
+    out["end"] = float(t[-1])
+    out["duration_s"] = float(t[-1] - t[0])
+    if t.size > 1:
+        steps = np.diff(t)
+        period = float(np.median(steps))
+        out["rate_hz"] = 1.0 / period if period > 0 else None
+        out["non_increasing_steps"] = int(np.count_nonzero(steps <= 0))
+        big = steps > max_gap_periods * period if period > 0 else np.zeros(steps.size, bool)
+        out["gaps"] = {
+            "count": int(np.count_nonzero(big)),
+            "longest_s": float(steps.max()) if big.any() else 0.0,
+            "threshold_s": max_gap_periods * period,
+        }
+    return out
+
+
+def _role(type_name: str, message_encoding: str) -> str | None:
+    if message_encoding not in ("cdr", "json"):
+        return None
+    return {JOINT_STATE: "joints", WRENCH_STAMPED: "wrench"}.get(type_name)
+
+
+def inspect_mcap(path: str | os.PathLike) -> dict[str, Any]:
+    """Summary of an MCAP file (streams the whole file once, one chunk at a time)."""
+    scanner = McapScanner(path)
+    times: dict[int, list[NDArray[np.int64]]] = {}
+    first: dict[int, bytes] = {}
+    blocks = 0
+    for block in scanner.blocks():
+        blocks += 1
+        for cid in np.unique(block.channel).tolist():
+            sel = block.channel == cid
+            times.setdefault(cid, []).append(block.log_time[sel])
+            if cid not in first:
+                i = int(np.flatnonzero(sel)[0])
+                a, n = int(block.starts[i]), int(block.lengths[i])
+                first[cid] = bytes(block.buf[a : a + n])
+    topics = []
+    all_times = []
+    for cid, channel in sorted(scanner.channels.items()):
+        schema = scanner.schemas.get(channel.schema_id)
+        type_name = normalize_type(schema.name) if schema else ""
+        t_ns = np.concatenate(times.get(cid, [np.zeros(0, np.int64)]))
+        all_times.append(t_ns)
+        t = (np.sort(t_ns) - (t_ns.min() if t_ns.size else 0)) / 1e9
+        info = {
+            "topic": channel.topic,
+            "channel_id": cid,
+            "type": schema.name if schema else None,
+            "schema_encoding": schema.encoding if schema else None,
+            "message_encoding": channel.message_encoding,
+            **timing(t),
+            "role": _role(type_name, channel.message_encoding),
+        }
+        info.pop("start", None)
+        info.pop("end", None)
+        if info["role"] == "joints" and cid in first and channel.message_encoding == "cdr":
+            found = joint_names_le(first[cid])
+            if found is not None:
+                info["joint_names"] = found[0]
+        topics.append(info)
+    stamps = np.concatenate(all_times) if all_times else np.zeros(0, np.int64)
+    return {
+        "path": os.fspath(path),
+        "format": "mcap",
+        "size_bytes": scanner.size,
+        "profile": scanner.profile,
+        "library": scanner.library,
+        "complete": scanner.complete,
+        "blocks": blocks,
+        "messages": int(stamps.size),
+        "start_ns": int(stamps.min()) if stamps.size else None,
+        "end_ns": int(stamps.max()) if stamps.size else None,
+        "duration_s": float(stamps.max() - stamps.min()) / 1e9 if stamps.size else 0.0,
+        "topics": topics,
+        "metadata": scanner.metadata,
+        "joint_topics": [t["topic"] for t in topics if t["role"] == "joints" and t["count"]],
+        "wrench_topics": [t["topic"] for t in topics if t["role"] == "wrench" and t["count"]],
+    }
+
+
+def inspect_csv(path: str | os.PathLike) -> dict[str, Any]:
+    """Summary of a CSV file: columns, recognized layout, rows and timing of the time column."""
+    table = _Table(path)
+    cols = _Columns(table, {}, None)
+    joints = {k: len(v) for k, v in cols.joints.items() if k in JOINT_KINDS}
+    axes = [a for a, _ in cols.axes]
+    if joints.get("q") and axes:
+        layout = "wide"
+    elif joints.get("q"):
+        layout = "joints"
+    elif axes:
+        layout = "wrench"
+    else:
+        layout = "unknown"
+    out: dict[str, Any] = {
+        "path": os.fspath(path),
+        "format": "csv",
+        "size_bytes": len(table.data),
+        "columns": table.columns,
+        "layout": layout,
+        "time_column": None if cols.t is None else table.columns[cols.t],
+        "joint_columns": joints,
+        "joint_names": list(cols.names),
+        "axes": [a for a in WRENCH_AXES if a in axes],
+    }
+    if cols.t is not None:
+        t = table.parse([cols.t])[:, 0]
+        out.update(timing(t))
+        out["rows"] = out.pop("count")
+    else:
+        out["rows"] = None
+    return out
+
+
+def inspect_file(path: str | os.PathLike) -> dict[str, Any]:
+    """A JSON-serializable summary of a log file (``.mcap`` or ``.csv``).
+
+    Raises
+    ------
+    LogError
+        If the file does not exist, has an unknown extension, or does not parse.
+    """
+    from ident.ingest.dispatch import resolve_bag
+
+    p = Path(path)
+    if p.is_dir() or p.suffix.lower() == ".mcap":
+        return inspect_mcap(resolve_bag(p))
+    if p.suffix.lower() == ".csv":
+        if not p.exists():
+            raise LogError(f"{p}: no such file")
+        return inspect_csv(p)
+    raise LogError(f"{p}: unknown log format {p.suffix or '(no extension)'!r}; expected .csv or .mcap")

@@ -1,0 +1,559 @@
+"""Read ROS 2 bags in MCAP (JointState + WrenchStamped) into a :class:`~ident.ingest.log.Log`.
+
+Two decoding paths, one result:
+
+* the fast path: the payloads of ``sensor_msgs/msg/JointState`` and
+  ``geometry_msgs/msg/WrenchStamped`` messages in little-endian CDR are decoded chunk by chunk
+  by the numba kernels of :mod:`ident.ingest.cdr`, straight into numpy arrays;
+* the general path: anything else the fast path declines (big-endian CDR, messages whose joint
+  names or sequence lengths differ from the first one, the same fields under another type
+  name) goes through mcap-ros2-support's decoder, and JSON-encoded channels through
+  :func:`json.loads`.
+
+The file is streamed: at most one chunk is held in memory besides the decoded arrays, and
+chunks holding none of the wanted topics are skipped when the summary says so.
+
+Wrench axes whose values are NaN in every message are taken as not measured and dropped
+(the writer stores unmeasured axes that way).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.errors import LogError
+from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS, JointStream, WrenchStream, align
+from ident.ingest.cdr import OK, decode_joint_states, decode_wrench_stamped, joint_names_le
+from ident.ingest.log import WRENCH_AXES, Log, LogWarning
+from ident.ingest.mcap_records import Block, ChannelInfo, McapScanner
+from ident.ingest.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
+
+TIME_SOURCES: tuple[str, ...] = ("header", "log")
+IDENT_METADATA = "ident"
+
+
+def describe_channels(scanner: McapScanner, counts: dict[int, int] | None) -> str:
+    """``"/chatter (std_msgs/msg/String, cdr, 10 messages), ..."`` for error messages."""
+    if not scanner.channels:
+        return "no topics at all"
+    items = []
+    for cid, channel in sorted(scanner.channels.items()):
+        schema = scanner.schemas.get(channel.schema_id)
+        kind = schema.name if schema else "no schema"
+        n = "" if counts is None else f", {counts.get(cid, 0)} messages"
+        items.append(f"{channel.topic} ({kind}, {channel.message_encoding}{n})")
+    return "; ".join(items)
+
+
+@dataclass
+class _Parts:
+    """Per-block decoded arrays of one stream, concatenated at the end."""
+
+    stamp: list[NDArray[np.int64]] = field(default_factory=list)
+    log_time: list[NDArray[np.int64]] = field(default_factory=list)
+    channel: list[NDArray[np.int32]] = field(default_factory=list)
+    values: dict[str, list[NDArray[np.float64]]] = field(default_factory=dict)
+
+    def add(self, name: str, array: NDArray[np.float64]) -> None:
+        self.values.setdefault(name, []).append(array)
+
+    def cat(self, name: str) -> NDArray:
+        return np.concatenate(self.values[name]) if name in self.values else None
+
+
+class _Stream:
+    """Collects the messages of one topic of one expected type."""
+
+    def __init__(self, scanner: McapScanner, topic: str, type_name: str) -> None:
+        self.scanner = scanner
+        self.topic = topic
+        self.type_name = type_name
+        self.modes: dict[int, str] = {}  # channel id -> "fast" | "cdr" | "json"
+        self.rejected: dict[int, str] = {}
+        self.decoders: dict[int, Any] = {}
+        self.parts = _Parts()
+        self.count = 0
+        self.fast = 0
+        self.skipped = 0
+        self.source = f"{scanner.path}:{topic}"
+
+    def resolve(self, channel: ChannelInfo) -> None:
+        if channel.id in self.modes or channel.id in self.rejected or channel.topic != self.topic:
+            return
+        schema = self.scanner.schemas.get(channel.schema_id)
+        name = normalize_type(schema.name) if schema else ""
+        encoding = channel.message_encoding
+        if encoding == "json":
+            if schema is None or name == self.type_name or schema.encoding in ("", "jsonschema"):
+                self.modes[channel.id] = "json"
+                return
+        if encoding == "cdr" and schema is not None and name == self.type_name:
+            if schema.encoding in ("ros2msg", "ros2idl"):
+                self.modes[channel.id] = "fast"
+                return
+        self.rejected[channel.id] = (
+            f"topic {self.topic!r} has type {schema.name if schema else 'unknown'!r} "
+            f"(schema encoding {schema.encoding if schema else 'none'!r}, message encoding "
+            f"{encoding!r}); expected {self.type_name} in cdr or json"
+        )
+
+    def wanted(self) -> set[int]:
+        return set(self.modes)
+
+    def general_decoder(self, cid: int):
+        decoder = self.decoders.get(cid)
+        if decoder is None:
+            from mcap.records import Schema
+            from mcap_ros2.decoder import DecoderFactory
+
+            info = self.scanner.schemas[self.scanner.channels[cid].schema_id]
+            if info.encoding != "ros2msg":
+                raise LogError(
+                    f"{self.source}: messages need the general decoder, which reads ros2msg "
+                    f"schemas only; this schema is {info.encoding!r}"
+                )
+            try:
+                decoder = DecoderFactory().decoder_for(
+                    "cdr", Schema(id=info.id, name=info.name, encoding=info.encoding, data=info.data)
+                )
+            except Exception as exc:  # the schema text is third-party input
+                raise LogError(f"{self.source}: cannot parse schema {info.name!r}: {exc}") from None
+            self.decoders[cid] = decoder
+        return decoder
+
+    def decode_one(self, cid: int, payload: bytes, index: int) -> Any:
+        """One message through the general path: a dict-like (json) or a decoded object."""
+        try:
+            if self.modes[cid] == "json":
+                return _Json(json.loads(payload))
+            return self.general_decoder(cid)(payload)
+        except LogError:
+            raise
+        except Exception as exc:  # corrupt payloads make the decoders raise anything
+            raise LogError(
+                f"{self.source}: message {index} does not decode as {self.type_name} "
+                f"({type(exc).__name__}: {exc})"
+            ) from None
+
+    def select(self, block: Block) -> NDArray[np.intp]:
+        ids = self.wanted()
+        if not ids:
+            return np.zeros(0, np.intp)
+        if len(ids) == 1:
+            return np.flatnonzero(block.channel == next(iter(ids)))
+        return np.flatnonzero(np.isin(block.channel, list(ids)))
+
+
+class _Json:
+    """Attribute access over a decoded JSON object, for the shared field extraction."""
+
+    def __init__(self, value: Any) -> None:
+        self._value = value
+
+    def __getattr__(self, name: str) -> Any:
+        value = self._value[name] if isinstance(self._value, dict) else None
+        if value is None:
+            raise KeyError(f"no field {name!r}")
+        return _Json(value) if isinstance(value, dict) else value
+
+
+def _stamp_ns(msg: Any) -> int:
+    stamp = msg.header.stamp
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _floats(values: Any) -> list[float]:
+    return [math.nan if v is None else float(v) for v in values]
+
+
+class _JointStates(_Stream):
+    def __init__(self, scanner: McapScanner, topic: str, robot_joints: Sequence[str] | None):
+        super().__init__(scanner, topic, JOINT_STATE)
+        self.robot_joints = None if robot_joints is None else list(robot_joints)
+        self.names: list[str] | None = None
+        self.ref = np.zeros(0, np.uint8)
+
+    def _accept(self, names: list[str]) -> bool:
+        return self.robot_joints is None or all(j in names for j in self.robot_joints)
+
+    def _find_reference(self, block: Block, idx: NDArray[np.intp]) -> None:
+        for i in idx[:1000]:
+            if self.modes[int(block.channel[i])] != "fast":
+                continue
+            a, n = int(block.starts[i]), int(block.lengths[i])
+            found = joint_names_le(block.buf[a : a + n])
+            if found is not None and self._accept(found[0]) and len(set(found[0])) == len(found[0]):
+                self.names, raw = found
+                self.ref = np.frombuffer(raw, np.uint8)
+                return
+
+    def add(self, block: Block) -> None:
+        idx = self.select(block)
+        if idx.size == 0:
+            return
+        if self.names is None:
+            self._find_reference(block, idx)
+        m = idx.size
+        n = len(self.names) if self.names is not None else 0
+        stamp = np.zeros(m, np.int64)
+        q, dq, tau = np.zeros((m, n)), np.zeros((m, n)), np.zeros((m, n))
+        counts = np.zeros((m, 2), np.int32)
+        status = np.full(m, -1, np.int8)
+        modes = np.array([self.modes[int(c)] == "fast" for c in np.unique(block.channel[idx])])
+        fast = idx if modes.all() else idx[[self.modes[int(c)] == "fast" for c in block.channel[idx]]]
+        if self.names is not None and fast.size:
+            where = np.searchsorted(idx, fast)
+            sub = [np.zeros(fast.size, np.int64), np.zeros((fast.size, n)), np.zeros((fast.size, n)),
+                   np.zeros((fast.size, n)), np.zeros(fast.size, np.int8), np.zeros((fast.size, 2), np.int32)]
+            if fast.size == m:
+                sub = [stamp, q, dq, tau, status, counts]
+            decode_joint_states(
+                block.buf, block.starts[fast], block.lengths[fast], self.ref, n, *sub
+            )
+            if fast.size != m:
+                stamp[where], q[where], dq[where], tau[where] = sub[0], sub[1], sub[2], sub[3]
+                status[where], counts[where] = sub[4], sub[5]
+        valid = np.ones(m, dtype=bool)
+        slow = np.flatnonzero(status != OK)
+        for j in slow:
+            i = idx[j]
+            a, size = int(block.starts[i]), int(block.lengths[i])
+            msg = self.decode_one(int(block.channel[i]), bytes(block.buf[a : a + size]),
+                                  self.count + int(j))
+            try:
+                names = [str(x) for x in msg.name]
+                position = _floats(msg.position)
+                velocity = _floats(getattr_or(msg, "velocity"))
+                effort = _floats(getattr_or(msg, "effort"))
+                stamp[j] = _stamp_ns(msg)
+            except (KeyError, TypeError, ValueError, AttributeError) as exc:
+                raise LogError(
+                    f"{self.source}: message {self.count + int(j)} is not a JointState "
+                    f"({type(exc).__name__}: {exc})"
+                ) from None
+            if len(position) != len(names) or len(velocity) not in (0, len(names)) or len(
+                effort
+            ) not in (0, len(names)):
+                raise LogError(
+                    f"{self.source}: message {self.count + int(j)} has {len(names)} names but "
+                    f"{len(position)} positions, {len(velocity)} velocities, {len(effort)} efforts"
+                )
+            if self.names is None:
+                if not self._accept(names):
+                    valid[j] = False
+                    continue
+                self.names = names
+                n = len(names)
+                q, dq, tau = np.zeros((m, n)), np.zeros((m, n)), np.zeros((m, n))
+            if not all(name in names for name in self.names):
+                valid[j] = False
+                continue
+            cols = [names.index(name) for name in self.names]
+            q[j] = np.asarray(position)[cols]
+            if velocity:
+                dq[j] = np.asarray(velocity)[cols]
+            if effort:
+                tau[j] = np.asarray(effort)[cols]
+            counts[j] = (len(velocity) and n, len(effort) and n)
+        self.fast += m - slow.size
+        self.skipped += int(m - np.count_nonzero(valid))
+        self.count += m
+        if self.names is None:
+            return
+        keep = idx[valid]
+        self.parts.stamp.append(stamp[valid])
+        self.parts.log_time.append(block.log_time[keep])
+        self.parts.channel.append(block.channel[keep])
+        for name, array in (("q", q), ("dq", dq), ("tau", tau)):
+            self.parts.add(name, array[valid])
+        self.parts.add("counts", counts[valid].astype(float))
+
+    def stream(self, time_ns: NDArray[np.int64], origin: int) -> JointStream:
+        q = self.parts.cat("q")
+        counts = self.parts.cat("counts")
+        dq, tau = self.parts.cat("dq"), self.parts.cat("tau")
+        n = q.shape[1]
+        has_vel, has_eff = counts[:, 0] == n, counts[:, 1] == n
+        if has_vel.all():
+            pass
+        elif not has_vel.any():
+            dq = None
+        else:
+            i = int(np.flatnonzero(~has_vel)[0])
+            raise LogError(
+                f"{self.source}: some messages carry joint velocities and others do not "
+                f"(message {i} has none); expected all or none"
+            )
+        if not has_eff.all():
+            if has_eff.any():
+                warnings.warn(f"{self.source}: efforts missing in some messages; ignoring them",
+                              LogWarning, stacklevel=3)
+            tau = None
+        for name, array in (("position", q), ("velocity", dq), ("effort", tau)):
+            if array is not None and not np.all(np.isfinite(array)):
+                i, j = np.argwhere(~np.isfinite(array))[0]
+                raise LogError(
+                    f"{self.source}: message {i} has {name} {array[i, j]!r} for joint "
+                    f"{self.names[j]!r}; expected finite values"
+                )
+        return JointStream(
+            t=(time_ns - origin) / 1e9, q=q, dq=dq, ddq=None, tau=tau,
+            names=tuple(self.names), source=self.source,
+        )
+
+
+def getattr_or(msg: Any, name: str) -> Any:
+    try:
+        value = getattr(msg, name)
+    except (AttributeError, KeyError):
+        return []
+    return [] if value is None else value
+
+
+class _Wrenches(_Stream):
+    def __init__(self, scanner: McapScanner, topic: str) -> None:
+        super().__init__(scanner, topic, WRENCH_STAMPED)
+        self.frame_id: str | None = None
+
+    def add(self, block: Block) -> None:
+        idx = self.select(block)
+        if idx.size == 0:
+            return
+        m = idx.size
+        stamp = np.zeros(m, np.int64)
+        values = np.zeros((m, 6))
+        status = np.full(m, -1, np.int8)
+        fast_mask = np.array([self.modes[int(c)] == "fast" for c in block.channel[idx]])
+        fast = idx[fast_mask]
+        if fast.size == m:
+            decode_wrench_stamped(block.buf, block.starts[idx], block.lengths[idx], stamp, values, status)
+        elif fast.size:
+            s, v, st = np.zeros(fast.size, np.int64), np.zeros((fast.size, 6)), np.zeros(fast.size, np.int8)
+            decode_wrench_stamped(block.buf, block.starts[fast], block.lengths[fast], s, v, st)
+            stamp[fast_mask], values[fast_mask], status[fast_mask] = s, v, st
+        slow = np.flatnonzero(status != OK)
+        if self.frame_id is None:
+            j = 0
+            i = idx[j]
+            a, size = int(block.starts[i]), int(block.lengths[i])
+            msg = self.decode_one(int(block.channel[i]), bytes(block.buf[a : a + size]), self.count)
+            try:
+                self.frame_id = str(msg.header.frame_id)
+            except (KeyError, AttributeError):
+                self.frame_id = ""
+        for j in slow:
+            i = idx[j]
+            a, size = int(block.starts[i]), int(block.lengths[i])
+            msg = self.decode_one(int(block.channel[i]), bytes(block.buf[a : a + size]),
+                                  self.count + int(j))
+            try:
+                w = msg.wrench
+                values[j] = _floats(
+                    [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
+                )
+                stamp[j] = _stamp_ns(msg)
+            except (KeyError, TypeError, ValueError, AttributeError) as exc:
+                raise LogError(
+                    f"{self.source}: message {self.count + int(j)} is not a WrenchStamped "
+                    f"({type(exc).__name__}: {exc})"
+                ) from None
+        self.fast += m - slow.size
+        self.count += m
+        self.parts.stamp.append(stamp)
+        self.parts.log_time.append(block.log_time[idx])
+        self.parts.channel.append(block.channel[idx])
+        self.parts.add("w", values)
+
+    def stream(self, time_ns: NDArray[np.int64], origin: int) -> WrenchStream:
+        values = self.parts.cat("w")
+        finite = np.isfinite(values)
+        measured = finite.any(axis=0)
+        partial = measured & ~finite.all(axis=0)
+        if partial.any():
+            j = int(np.flatnonzero(partial)[0])
+            i = int(np.flatnonzero(~finite[:, j])[0])
+            raise LogError(
+                f"{self.source}: message {i} has {WRENCH_AXES[j]} = {values[i, j]!r}; expected "
+                "finite values (an axis that is NaN in every message counts as not measured)"
+            )
+        if not measured.any():
+            raise LogError(f"{self.source}: every wrench value is NaN: no axis is measured")
+        axes = tuple(a for a, keep in zip(WRENCH_AXES, measured, strict=True) if keep)
+        return WrenchStream(
+            t=(time_ns - origin) / 1e9, values=values[:, measured], axes=axes, source=self.source
+        )
+
+
+def _times(stream: _Stream, time_source: str) -> NDArray[np.int64]:
+    parts = stream.parts.stamp if time_source == "header" else stream.parts.log_time
+    return np.concatenate(parts)
+
+
+def _sorted_if_merged(stream: _Stream, t_ns: NDArray[np.int64]) -> NDArray[np.intp] | None:
+    channels = np.concatenate(stream.parts.channel)
+    if np.unique(channels).size > 1:
+        return np.argsort(t_ns, kind="stable")
+    return None
+
+
+def read_mcap(
+    path: str | os.PathLike,
+    *,
+    robot: Any = None,
+    joint_topic: str = "/joint_states",
+    wrench_topic: str = "/base_wrench",
+    time_source: str = "header",
+    align_mode: str = "wrench_to_joints",
+    rate: float | None = None,
+    clock_offset: float = 0.0,
+    max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+) -> Log:
+    """Read a ROS 2 bag (one ``.mcap`` file) into a :class:`Log`.
+
+    Parameters
+    ----------
+    path : path-like
+    robot : Robot, optional
+        When given, the log's joints are matched to the robot's by name and put in its order,
+        and the wrench is restricted to the sensor's measured axes.
+    joint_topic, wrench_topic : str
+        Topics of the ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``
+        messages (CDR or JSON encoded).
+    time_source : {"header", "log"}
+        ``header.stamp`` of the messages, or the MCAP log time.
+    align_mode, rate, clock_offset, max_gap_periods
+        See :func:`ident.ingest.align.align`.
+
+    Raises
+    ------
+    LogError
+        If the file is not a readable MCAP file, lacks one of the topics (the message lists the
+        topics found with their types), holds other message types on them, or holds invalid
+        samples.
+    """
+    if time_source not in TIME_SOURCES:
+        raise LogError(f"time_source must be one of {TIME_SOURCES}, got {time_source!r}")
+    scanner = McapScanner(path)
+    summary = scanner.read_summary()
+    joints = _JointStates(scanner, joint_topic, None if robot is None else robot.joint_names)
+    wrenches = _Wrenches(scanner, wrench_topic)
+    streams = (joints, wrenches)
+    skip = None
+    if summary is not None:
+        scanner.schemas.update(summary.schemas)
+        scanner.channels.update(summary.channels)
+        for channel in summary.channels.values():
+            for s in streams:
+                s.resolve(channel)
+        _check_found(scanner, streams, summary.message_counts)
+        wanted = joints.wanted() | wrenches.wanted()
+
+        def skip(offset: int, length: int) -> bool:
+            ids = summary.chunk_channels.get(offset)
+            return (
+                ids is not None
+                and summary.chunk_lengths.get(offset) == length
+                and not ids & wanted
+            )
+
+    counts: dict[int, int] = {}
+    for block in scanner.blocks(skip):
+        for channel in scanner.channels.values():
+            for s in streams:
+                s.resolve(channel)
+        for s in streams:
+            s.add(block)
+        ids, n = np.unique(block.channel, return_counts=True)
+        for cid, c in zip(ids.tolist(), n.tolist(), strict=True):
+            counts[cid] = counts.get(cid, 0) + c
+    _check_found(scanner, streams, None if skip is not None else counts, final=True)
+    if not scanner.complete:
+        warnings.warn(f"{scanner.path}: no footer (an unfinished recording?); read what is there",
+                      LogWarning, stacklevel=2)
+    hint = "" if time_source == "log" else "; if the publisher leaves header.stamp unset, pass time_source='log'"
+    t_joint = _times(joints, time_source)
+    t_wrench = _times(wrenches, time_source)
+    origin = _origin(scanner, t_joint)
+    js = joints.stream(t_joint, origin)
+    ws = wrenches.stream(t_wrench, origin)
+    notes: dict[str, Any] = {}
+    for s, name in ((joints, "joint"), (wrenches, "wrench")):
+        order = _sorted_if_merged(s, _times(s, time_source))
+        if order is not None:
+            notes[f"{name}_channels_merged"] = True
+            if name == "joint":
+                js = JointStream(js.t[order], js.q[order], None if js.dq is None else js.dq[order],
+                                 None, None if js.tau is None else js.tau[order], js.names, js.source)
+            else:
+                ws = WrenchStream(ws.t[order], ws.values[order], ws.axes, ws.source)
+    try:
+        from ident.ingest.align import check_stamps
+
+        check_stamps(js.t, js.source, hint)
+        check_stamps(ws.t, ws.source, hint)
+    except LogError:
+        raise
+    if joints.skipped:
+        warnings.warn(
+            f"{joints.source}: skipped {joints.skipped} messages that lack joints "
+            f"{list(joints.names)}", LogWarning, stacklevel=2,
+        )
+    metadata = {
+        "source": os.fspath(path),
+        "format": "mcap",
+        "profile": scanner.profile,
+        "library": scanner.library,
+        "joint_topic": joint_topic,
+        "wrench_topic": wrench_topic,
+        "time_source": time_source,
+        "time_origin_ns": int(origin),
+        "wrench_frame_id": wrenches.frame_id or "",
+        "messages": {"joint": joints.count, "wrench": wrenches.count},
+        "fast_path_messages": joints.fast + wrenches.fast,
+        "skipped_joint_messages": joints.skipped,
+        **notes,
+    }
+    log = align(js, ws, mode=align_mode, rate=rate, clock_offset=clock_offset,
+                max_gap_periods=max_gap_periods, metadata=metadata)
+    return log if robot is None else log.for_robot(robot)
+
+
+def _origin(scanner: McapScanner, t_joint: NDArray[np.int64]) -> int:
+    meta = scanner.metadata.get(IDENT_METADATA, {})
+    try:
+        return int(meta["time_origin_ns"])
+    except (KeyError, ValueError):
+        return int(t_joint.min()) if t_joint.size else 0
+
+
+def _check_found(scanner: McapScanner, streams, counts, final: bool = False) -> None:
+    for s in streams:
+        if s.wanted() and not (final and s.count == 0):
+            continue
+        if s.wanted() and final and s.count == 0:
+            problem = f"topic {s.topic!r} has no {s.type_name} messages"
+        elif s.rejected:
+            problem = next(iter(s.rejected.values()))
+        elif not final and counts is None:
+            continue  # channels may still appear in the data section
+        else:
+            problem = f"no topic {s.topic!r} ({s.type_name})"
+        candidates = [
+            c.topic
+            for c in scanner.channels.values()
+            if (sch := scanner.schemas.get(c.schema_id)) and normalize_type(sch.name) == s.type_name
+        ]
+        suggestion = f"; {s.type_name} is on {candidates}, pass that topic" if candidates else ""
+        raise LogError(
+            f"{scanner.path}: {problem}{suggestion}. Topics found: "
+            f"{describe_channels(scanner, counts)}"
+        )

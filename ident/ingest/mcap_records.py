@@ -1,0 +1,391 @@
+"""A bounded-memory, bounds-checked streaming reader of MCAP records.
+
+It walks the file record by record, holding at most one chunk (compressed and decompressed)
+in memory, and hands each chunk (or each run of top-level messages) over as one byte block
+with the record index computed by :func:`ident.ingest.cdr.index_records`. Schemas, channels
+and metadata records are parsed as they appear. Every length is checked against what is
+left of the file before anything is read, so a corrupt length field is a
+:class:`~ident.errors.LogError`, never a huge allocation.
+
+See https://mcap.dev/spec for the format.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import zlib
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.errors import LogError
+from ident.ingest.cdr import MESSAGE_HEADER_BYTES, RECORD_OK, index_records
+
+MAGIC = b"\x89MCAP0\r\n"
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
+OP_CHUNK_INDEX, OP_STATISTICS, OP_METADATA, OP_DATA_END = 8, 0x0B, 0x0C, 0x0F
+_FOOTER_BYTES = 1 + 8 + 20
+_MESSAGE_BLOCK_BYTES = 4 << 20
+_MAX_CHUNK_BYTES = 1 << 32
+
+
+class Malformed(Exception):
+    """Internal: a record does not parse (turned into a LogError naming the file)."""
+
+
+@dataclass(frozen=True)
+class SchemaInfo:
+    """An MCAP schema record."""
+
+    id: int
+    name: str
+    encoding: str
+    data: bytes
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """An MCAP channel record."""
+
+    id: int
+    schema_id: int
+    topic: str
+    message_encoding: str
+    metadata: dict[str, str]
+
+
+@dataclass
+class Summary:
+    """What the summary section at the end of the file says (when it is there and parses)."""
+
+    schemas: dict[int, SchemaInfo] = field(default_factory=dict)
+    channels: dict[int, ChannelInfo] = field(default_factory=dict)
+    message_counts: dict[int, int] | None = None
+    chunk_channels: dict[int, set[int]] = field(default_factory=dict)
+    chunk_lengths: dict[int, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class Block:
+    """The messages of one chunk (or one run of top-level messages).
+
+    Attributes
+    ----------
+    buf : ndarray of uint8
+        The decompressed bytes.
+    starts, lengths : ndarray of int64, shape (M,)
+        Offset and size of each message payload (the CDR or JSON bytes) in ``buf``.
+    channel : ndarray of int32, shape (M,)
+    log_time : ndarray of int64, shape (M,)
+        Log times, ns.
+    offset : int
+        File offset of the chunk (for messages).
+    """
+
+    buf: NDArray[np.uint8]
+    starts: NDArray[np.int64]
+    lengths: NDArray[np.int64]
+    channel: NDArray[np.int32]
+    log_time: NDArray[np.int64]
+    offset: int
+
+
+class _Cursor:
+    """Bounds-checked little-endian reads from a bytes-like object."""
+
+    __slots__ = ("data", "end", "pos")
+
+    def __init__(self, data, pos: int = 0, end: int | None = None) -> None:
+        self.data = data
+        self.pos = pos
+        self.end = len(data) if end is None else end
+
+    def take(self, size: int) -> bytes:
+        if size < 0 or self.pos + size > self.end:
+            raise Malformed(f"a field of {size} bytes runs past the end of its record")
+        out = bytes(self.data[self.pos : self.pos + size])
+        self.pos += size
+        return out
+
+    def u16(self) -> int:
+        return struct.unpack("<H", self.take(2))[0]
+
+    def u32(self) -> int:
+        return struct.unpack("<I", self.take(4))[0]
+
+    def u64(self) -> int:
+        return struct.unpack("<Q", self.take(8))[0]
+
+    def string(self) -> str:
+        try:
+            return self.take(self.u32()).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise Malformed(f"a string is not UTF-8 ({exc})") from None
+
+    def string_map(self) -> dict[str, str]:
+        size = self.u32()
+        stop = self.pos + size
+        if stop > self.end:
+            raise Malformed("a string map runs past the end of its record")
+        out = {}
+        while self.pos < stop:
+            key = self.string()
+            out[key] = self.string()
+        return out
+
+
+def parse_schema(data) -> SchemaInfo:
+    c = _Cursor(data)
+    sid = c.u16()
+    name = c.string()
+    encoding = c.string()
+    return SchemaInfo(sid, name, encoding, c.take(c.u32()))
+
+
+def parse_channel(data) -> ChannelInfo:
+    c = _Cursor(data)
+    cid = c.u16()
+    sid = c.u16()
+    topic = c.string()
+    encoding = c.string()
+    return ChannelInfo(cid, sid, topic, encoding, c.string_map())
+
+
+def decompress(compression: str, data: bytes, size: int) -> bytes:
+    """Decompress one chunk's records; :class:`Malformed` on any failure."""
+    if compression == "":
+        out = data
+    elif compression == "zstd":
+        import zstandard
+
+        try:
+            out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        except zstandard.ZstdError as exc:
+            raise Malformed(f"zstd decompression failed ({exc})") from None
+    elif compression == "lz4":
+        import lz4.frame
+
+        try:
+            out = lz4.frame.decompress(data)
+        except RuntimeError as exc:
+            raise Malformed(f"lz4 decompression failed ({exc})") from None
+    else:
+        raise Malformed(f"unsupported chunk compression {compression!r} (expected '', zstd, lz4)")
+    if len(out) != size:
+        raise Malformed(f"a chunk decompressed to {len(out)} bytes, its header says {size}")
+    return out
+
+
+class McapScanner:
+    """Streams the records of an MCAP file.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Attributes
+    ----------
+    schemas : dict of int to SchemaInfo
+    channels : dict of int to ChannelInfo
+    metadata : dict of str to dict
+        Metadata records by name.
+    profile, library : str
+        From the header record.
+    complete : bool
+        False when the file ended without a footer (an unfinished recording).
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = os.fspath(path)
+        self.name = os.path.basename(self.path)
+        self.schemas: dict[int, SchemaInfo] = {}
+        self.channels: dict[int, ChannelInfo] = {}
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.profile = ""
+        self.library = ""
+        self.complete = True
+        self.size = os.path.getsize(self.path)
+
+    def error(self, what: str) -> LogError:
+        return LogError(f"{self.path}: not a readable MCAP file: {what}")
+
+    # -- summary -------------------------------------------------------------------------------
+    def read_summary(self) -> Summary | None:
+        """The summary section, or None if the file has none or it does not parse."""
+        if self.size < len(MAGIC) * 2 + _FOOTER_BYTES:
+            return None
+        with open(self.path, "rb") as fh:
+            fh.seek(self.size - len(MAGIC) - _FOOTER_BYTES)
+            tail = fh.read(_FOOTER_BYTES + len(MAGIC))
+            if tail[-len(MAGIC) :] != MAGIC or tail[0] != OP_FOOTER:
+                return None
+            summary_start = struct.unpack_from("<Q", tail, 9)[0]
+            footer_at = self.size - len(MAGIC) - _FOOTER_BYTES
+            if summary_start == 0 or not len(MAGIC) <= summary_start < footer_at:
+                return None
+            fh.seek(summary_start)
+            data = fh.read(footer_at - summary_start)
+        summary = Summary()
+        try:
+            c = _Cursor(data)
+            while c.pos < c.end:
+                op = c.take(1)[0]
+                body = _Cursor(c.take(c.u64()))
+                if op == OP_SCHEMA:
+                    s = parse_schema(body.data)
+                    summary.schemas[s.id] = s
+                elif op == OP_CHANNEL:
+                    ch = parse_channel(body.data)
+                    summary.channels[ch.id] = ch
+                elif op == OP_STATISTICS:
+                    body.take(8 + 2 + 4 * 4 + 16)
+                    counts = {}
+                    size = body.u32()
+                    stop = body.pos + size
+                    while body.pos < stop:
+                        cid = body.u16()
+                        counts[cid] = body.u64()
+                    summary.message_counts = counts
+                elif op == OP_CHUNK_INDEX:
+                    body.take(16)
+                    start, length = body.u64(), body.u64()
+                    size = body.u32()
+                    stop = body.pos + size
+                    ids = set()
+                    while body.pos < stop:
+                        ids.add(body.u16())
+                        body.u64()
+                    summary.chunk_channels[start] = ids
+                    summary.chunk_lengths[start] = length
+        except Malformed:
+            return None
+        return summary
+
+    # -- the data section ------------------------------------------------------------------------
+    def blocks(self, skip_chunk: Callable[[int, int], bool] | None = None) -> Iterator[Block]:
+        """Yield the messages of the file block by block, in file order.
+
+        Parameters
+        ----------
+        skip_chunk : callable ``(offset, record_length) -> bool``, optional
+            Chunks for which it returns True are not read (their channels are not wanted).
+
+        Raises
+        ------
+        LogError
+            On a bad magic, a truncated record, a corrupt chunk, or a failed CRC.
+        """
+        try:
+            yield from self._blocks(skip_chunk)
+        except Malformed as exc:
+            raise self.error(str(exc)) from None
+        except OSError as exc:
+            raise LogError(f"{self.path}: cannot read ({exc})") from None
+
+    def _blocks(self, skip_chunk) -> Iterator[Block]:
+        pending = bytearray()
+        pending_at = 0
+        with open(self.path, "rb") as fh:
+            magic = fh.read(len(MAGIC))
+            if magic != MAGIC:
+                raise Malformed(f"expected the MCAP magic {MAGIC!r} at the start, found {magic!r}")
+            pos = len(MAGIC)
+            self.complete = False
+            while True:
+                head = fh.read(9)
+                if not head:
+                    break
+                if len(head) < 9:
+                    raise Malformed(f"the file is truncated at offset {pos} (inside a record header)")
+                op = head[0]
+                length = struct.unpack_from("<Q", head, 1)[0]
+                left = self.size - pos - 9
+                if length > left:
+                    raise Malformed(
+                        f"the record at offset {pos} (opcode {op:#04x}) claims {length} bytes but "
+                        f"only {left} are left: the file is truncated or corrupt"
+                    )
+                if op == OP_MESSAGE:
+                    if not pending:
+                        pending_at = pos
+                    pending.extend(head)
+                    pending.extend(fh.read(length))
+                    if len(pending) >= _MESSAGE_BLOCK_BYTES:
+                        yield self._block(bytes(pending), pending_at)
+                        pending.clear()
+                    pos += 9 + length
+                    continue
+                if pending:
+                    yield self._block(bytes(pending), pending_at)
+                    pending.clear()
+                if op == OP_CHUNK:
+                    if skip_chunk is not None and skip_chunk(pos, 9 + length):
+                        fh.seek(length, os.SEEK_CUR)
+                    else:
+                        records = self._chunk(fh.read(length), pos)
+                        yield self._block(records, pos)
+                elif op in (OP_SCHEMA, OP_CHANNEL, OP_METADATA, OP_HEADER):
+                    self._meta_record(op, fh.read(length))
+                elif op in (OP_DATA_END, OP_FOOTER):
+                    self.complete = True
+                    break
+                else:
+                    fh.seek(length, os.SEEK_CUR)
+                pos += 9 + length
+        if pending:
+            yield self._block(bytes(pending), pending_at)
+
+    def _meta_record(self, op: int, body: bytes) -> None:
+        if op == OP_SCHEMA:
+            schema = parse_schema(body)
+            self.schemas[schema.id] = schema
+        elif op == OP_CHANNEL:
+            channel = parse_channel(body)
+            self.channels[channel.id] = channel
+        elif op == OP_METADATA:
+            c = _Cursor(body)
+            name = c.string()
+            self.metadata[name] = c.string_map()
+        elif op == OP_HEADER:
+            c = _Cursor(body)
+            self.profile = c.string()
+            self.library = c.string()
+
+    def _chunk(self, body: bytes, pos: int) -> bytes:
+        c = _Cursor(body)
+        c.take(16)  # message start and end time
+        size = c.u64()
+        crc = c.u32()
+        compression = c.string()
+        data_length = c.u64()
+        if size > _MAX_CHUNK_BYTES:
+            raise Malformed(f"the chunk at offset {pos} claims {size} uncompressed bytes")
+        data = c.take(data_length)
+        records = decompress(compression, data, size)
+        if crc != 0 and zlib.crc32(records) != crc:
+            raise Malformed(f"the chunk at offset {pos} fails its CRC check (corrupt data)")
+        return records
+
+    def _block(self, records: bytes, offset: int) -> Block:
+        buf = np.frombuffer(records, dtype=np.uint8)
+        opcode, start, length, channel, log_time, status, bad = index_records(buf)
+        if status != RECORD_OK:
+            raise Malformed(
+                f"a record at byte {bad} of the chunk at offset {offset} runs past the chunk's end"
+            )
+        for i in np.flatnonzero((opcode == OP_SCHEMA) | (opcode == OP_CHANNEL)):
+            self._meta_record(int(opcode[i]), records[start[i] : start[i] + length[i]])
+        is_message = opcode == OP_MESSAGE
+        if np.any(is_message & (length < MESSAGE_HEADER_BYTES)):
+            raise Malformed(f"a message record in the block at offset {offset} is too short")
+        return Block(
+            buf=buf,
+            starts=start[is_message] + MESSAGE_HEADER_BYTES,
+            lengths=length[is_message] - MESSAGE_HEADER_BYTES,
+            channel=channel[is_message],
+            log_time=log_time[is_message],
+            offset=offset,
+        )
