@@ -50,46 +50,64 @@ def safe_display_name(filename: str | None, fmt: str) -> str:
     return name or f"upload.{fmt}"
 
 
-def inspect_staged(staged: StagedFile, fmt: str) -> tuple[Path, dict[str, Any]]:
+def scrub(text: str, path: Path, display: str) -> str:
+    """``text`` with the server-side ``path`` replaced by the name the user knows."""
+    return text.replace(str(path), display).replace(path.name, display)
+
+
+def inspect_staged(staged: StagedFile, fmt: str, display: str) -> tuple[Path, dict[str, Any]]:
     """Give the staged file its format's suffix and summarize it with ``ident.ingest``.
+
+    Server paths never leave: messages and the summary name the file by ``display``.
 
     Raises
     ------
     LogError
         If the file does not read as a log.
     """
-    from ident.ingest import inspect_file
+    from ident.ingest import inspect_file, read_log
 
     path = staged.path.with_suffix(f".{fmt}")
     os.replace(staged.path, path)
     try:
         summary = inspect_file(path)
-    except LogError:
+        log = read_log(path)  # a file that inspects but does not read as a Log is refused too
+        summary["log"] = {
+            "samples": log.n_samples,
+            "joints": list(log.joint_names),
+            "axes": list(log.axes),
+            "duration_s": float(log.duration),
+            "segments": len(log.segments),
+            "has_ddq": log.ddq is not None,
+            "has_tau": log.tau is not None,
+        }
+    except LogError as exc:
         path.unlink(missing_ok=True)
-        raise
+        raise LogError(scrub(str(exc), path, display)) from None
     except Exception as exc:  # a reader bug must not become a 500 nor keep the file
         path.unlink(missing_ok=True)
-        raise LogError(f"the {fmt.upper()} file could not be read: {exc}") from None
-    return path, _jsonable(summary)
+        message = scrub(f"the {fmt.upper()} file could not be read: {exc}", path, display)
+        raise LogError(message) from None
+    return path, _jsonable(summary, lambda text: scrub(text, path, display))
 
 
-def _jsonable(value: Any) -> Any:
+def _jsonable(value: Any, clean) -> Any:
     import math
 
     import numpy as np
 
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): _jsonable(v, clean) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
+        return [_jsonable(v, clean) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return _jsonable(value.tolist(), clean)
     if isinstance(value, np.generic):
-        return _jsonable(value.item())
+        return _jsonable(value.item(), clean)
     if isinstance(value, float) and not math.isfinite(value):
         return None
-    if isinstance(value, Path):
-        return value.name
-    if value is None or isinstance(value, str | int | float | bool):
+    if isinstance(value, str | Path):
+        return clean(str(value))
+    if value is None or isinstance(value, int | float | bool):
         return value
-    return str(value)
+    return clean(str(value))

@@ -101,12 +101,12 @@ class StreamConfig(BaseModel):
 
 def make_estimator(name: str, options: dict[str, Any]):
     """A recursive estimator of :mod:`ident.estimation` by name, with keyword options."""
-    from ident import estimation
+    from ident.estimation import recursive
 
     classes = {
-        "rls": estimation.RecursiveLeastSquares,
-        "kalman": estimation.KalmanFilter,
-        "gradient": estimation.GradientEstimator,
+        "rls": recursive.RecursiveLeastSquares,
+        "kalman": recursive.KalmanFilter,
+        "gradient": recursive.GradientEstimator,
     }
     cls = classes[name]
     try:
@@ -130,9 +130,12 @@ class StreamSession:
     bp: Any = field(init=False)
     estimator: Any = field(init=False)
     spec: Any = field(init=False, default=None)
+    rowspec: Any = field(init=False, default=None)
+    skip: int | None = field(init=False, default=None)
     filter_state: Any = field(init=False, default=None)
     dt: float | None = field(init=False, default=None)
     n_samples: int = field(init=False, default=0)
+    fitted: bool = field(init=False, default=False)
     since_report: int = field(init=False, default=0)
     last_t: float = field(init=False, default=-math.inf)
     err_sq: Array = field(init=False)
@@ -141,19 +144,21 @@ class StreamSession:
 
     def __post_init__(self) -> None:
         from ident.baseparams import base_parameters
+        from ident.estimation.rows import DEFAULT_FILTER, RowSpec
 
         cfg = self.config
         self.bp = base_parameters(self.robot, "wrench", known=cfg.known)
-        self.estimator = make_estimator(cfg.estimator, dict(cfg.options))
-        if cfg.filter not in (None, "none"):
-            from ident.filtering import parse_filter
-
-            self.spec = parse_filter(cfg.filter)
-        elif cfg.filter is None:
-            from ident.filtering import FirstOrder
-
-            self.spec = FirstOrder()
+        make_estimator(cfg.estimator, dict(cfg.options))  # unknown options fail here, at config
+        self.estimator = None
+        if cfg.filter == "none":
+            self.rowspec = RowSpec(form="accel", bias=cfg.bias)
+        else:
+            self.rowspec = RowSpec(
+                form="filtered", filter=cfg.filter or DEFAULT_FILTER, bias=cfg.bias
+            )
+        self.spec = None if self.rowspec.form == "accel" else self.rowspec.spec
         self.dt = cfg.dt
+        self.skip = None if self.dt is None else self.rowspec.trim_samples(self.dt)
         k = len(self.robot.sensor.axes)
         self.err_sq = np.zeros(k)
         self.last_error = np.zeros(k)
@@ -245,6 +250,7 @@ class StreamSession:
                         "the first batch needs 2 samples to infer dt, or set dt in the config",
                     )
                 self.dt = float(np.median(np.diff(t)))
+                self.skip = self.rowspec.trim_samples(self.dt)
             from ident.filtering import filtered_regressor
 
             x, target, self.filter_state = filtered_regressor(
@@ -257,22 +263,33 @@ class StreamSession:
                 state=self.filter_state,
                 bias=self.config.bias,
             )
+        self.n_samples += rows.shape[0]
+        self.since_report += rows.shape[0]
+        self.last_t = float(t[-1])
+        start = 0
+        if self.skip:  # the filter's start-up transient, dropped like the batch pipeline does
+            start = min(self.skip, x.shape[0])
+            self.skip -= start
+        x, target = x[start:], target[start:]
+        if x.shape[0] == 0:
+            return self.report() if self.since_report >= self.config.report_every else None
         p = self.robot.n_params
         a = self.bp.regressor(x[..., :p])
         y = target - self.bp.known_contribution(x[..., :p])
         if self.config.bias:
             a = np.concatenate([a, x[..., p:]], axis=2)
-        if self.n_samples:
-            error = y - self.estimator.predict(a)
-        else:
-            error = y
-        self.err_sq += np.sum(error**2, axis=0)
-        self.err_count += error.shape[0]
-        self.last_error = error[-1]
+        if self.estimator is None:
+            options = dict(self.config.options)
+            if self.config.estimator == "gradient" and self.dt is not None:
+                options.setdefault("dt", self.dt)
+            self.estimator = make_estimator(self.config.estimator, options)
+        sum_sq = np.asarray(self.estimator.state_.sum_sq_innovation) if self.fitted else 0.0
         self.estimator.partial_fit(a, y)
-        self.n_samples += rows.shape[0]
-        self.since_report += rows.shape[0]
-        self.last_t = float(t[-1])
+        self.fitted = True
+        # prior prediction errors y - A beta_before of this batch, from the estimator's state
+        self.err_sq += np.asarray(self.estimator.state_.sum_sq_innovation) - sum_sq
+        self.err_count += a.shape[0]
+        self.last_error = np.asarray(self.estimator.innovation_)
         if self.since_report >= self.config.report_every:
             return self.report()
         return None
@@ -280,17 +297,16 @@ class StreamSession:
     def report(self) -> dict[str, Any]:
         """The current estimates, their std and the prediction error since the last report."""
         self.since_report = 0
-        if not self.n_samples:
+        if not self.fitted:
             return {
                 "type": "estimate",
-                "n_samples": 0,
+                "n_samples": self.n_samples,
                 "names": self.names,
                 "values": None,
                 "std": None,
             }
         coef = np.asarray(self.estimator.coef_, dtype=float)
-        cov = getattr(self.estimator, "covariance_", None)
-        std = None if cov is None else np.sqrt(np.maximum(np.diag(np.asarray(cov)), 0.0))
+        std = self.estimator.std_
         rms = np.sqrt(self.err_sq / max(self.err_count, 1))
         message = {
             "type": "estimate",
@@ -304,6 +320,7 @@ class StreamSession:
                 "rms": _clean(rms),
                 "last": _clean(self.last_error),
                 "n_samples": self.err_count,
+                "rms_total": _clean(self.estimator.residual_rms_),
             },
         }
         self.err_sq[:] = 0.0

@@ -50,6 +50,20 @@ def _figures(estimate, robot, logs, spec) -> list[str]:
     return sorted(Path(p).name for p in paths if str(p).endswith(".png"))
 
 
+def _scrub(message: str, spec: dict[str, Any]) -> str:
+    """Server paths in a message replaced by what the user knows (log ids, robot ids)."""
+    entries = [*spec.get("logs", ()), *([spec["validate"]] if spec.get("validate") else [])]
+    for entry in entries:
+        message = message.replace(entry["path"], f"log {entry['id']}")
+        message = message.replace(Path(entry["path"]).name, f"log {entry['id']}")
+    robot = spec.get("robot", {})
+    if robot.get("path"):
+        message = message.replace(robot["path"], f"robot {robot['id']}")
+    if spec.get("figures_dir"):
+        message = message.replace(spec["figures_dir"], "<report folder>")
+    return message
+
+
 def run_job(spec: dict[str, Any]) -> dict[str, Any]:
     """Run one job; returns ``{"status": "done"|"failed", ...}``."""
     started = dt.datetime.now(dt.UTC)
@@ -68,6 +82,8 @@ def run_job(spec: dict[str, Any]) -> dict[str, Any]:
             "error": f"internal error: {exc!r}\n{tail}",
             "error_type": "InternalError",
         }
+    if "error" in outcome:
+        outcome["error"] = _scrub(outcome["error"], spec)
     outcome["started_at"] = started
     outcome["duration_s"] = time.perf_counter() - t0
     return outcome

@@ -67,13 +67,14 @@ def upload_log(
     except Exception:
         storage.blobs.discard(staged)
         raise
-    path, summary = inspect_staged(staged, fmt)
+    display = safe_display_name(file.filename, fmt)
+    path, summary = inspect_staged(staged, fmt, display)
     storage.blobs.commit(dataclasses.replace(staged, path=path), f".{fmt}")
     row = LogRow(
         id=new_id("log"),
         sha256=staged.sha256,
         format=fmt,
-        filename=safe_display_name(file.filename, fmt),
+        filename=display,
         size=staged.size,
         summary=summary,
     )

@@ -68,9 +68,18 @@ class LiveServer:
 
     def start(self, timeout: float = 60.0) -> LiveServer:
         command = [
-            sys.executable, "-c", "from ident.cli import main; main()", "serve",
-            "--host", "127.0.0.1", "--port", str(self.port), "--data-dir", str(self.data_dir),
-            "--log-level", "warning",
+            sys.executable,
+            "-c",
+            "from ident.cli import main; main()",
+            "serve",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(self.port),
+            "--data-dir",
+            str(self.data_dir),
+            "--log-level",
+            "warning",
         ]
         self._log = open(self.log_path, "ab")  # noqa: SIM115 (closed in stop)
         self.proc = subprocess.Popen(command, env=self.env, stdout=self._log, stderr=self._log)

@@ -9,8 +9,12 @@ from starlette.testclient import WebSocketDenialResponse
 
 from tests.service.conftest import API_KEY
 
-DUMMY = {"log_id": "log-0123456789abcdef", "job_id": "est-0123456789abcdef", "robot_id": "planar3",
-         "name": "wrench.png"}
+DUMMY = {
+    "log_id": "log-0123456789abcdef",
+    "job_id": "est-0123456789abcdef",
+    "robot_id": "planar3",
+    "name": "wrench.png",
+}
 
 
 def concrete(path: str) -> str:

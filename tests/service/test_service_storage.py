@@ -76,7 +76,9 @@ def test_settings_from_environment(monkeypatch, tmp_path):
 
 def test_get_settings_is_overridable(tmp_path):
     app = create_app(Settings(data_dir=tmp_path / "a", max_upload_mb=1))
-    app.dependency_overrides[get_settings] = lambda: Settings(data_dir=tmp_path / "a", max_upload_mb=0.001)
+    app.dependency_overrides[get_settings] = lambda: Settings(
+        data_dir=tmp_path / "a", max_upload_mb=0.001
+    )
     with TestClient(app) as c:
         r = c.post("/logs", files={"file": ("x.csv", b"t,q\n" + b"0,1\n" * 1000)})
     assert r.status_code == 413  # the override's 1 kB limit applies, not the app's 1 MB
