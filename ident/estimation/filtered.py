@@ -1,0 +1,159 @@
+"""Acceleration-free filtered rows with a fourth-order derivative (O(dt^4) identity).
+
+:func:`ident.filtering.filtered_regressor` discretizes ``L`` and ``s L`` with the same bilinear
+transform; its identity ``L[F] = L[G] pi - (sL)[H] pi`` then holds to the trapezoidal
+derivative's error, ``(omega dt)^2 / 12`` relative: about 4e-6 for a 0.8 Hz motion at 1 kHz,
+which bounds how well noise-free data can recover the parameters. Here the same discrete
+low-pass ``L`` (the lead's :func:`ident.filtering.design`) is applied to ``F``, ``G`` and to a
+five-point central derivative of ``H``::
+
+    L[z^-2 F] = L[z^-2 G] pi - L[D4 H] pi,
+    D4 H_(n-2) = (H_(n-4) - 8 H_(n-3) + 8 H_(n-1) - H_n) / (12 dt)
+
+Because ``L`` is linear and applied alike to both sides, the only approximation is
+``D4 H ~ dH/dt`` at the delayed sample, ``(omega dt)^4 / 30`` relative: 1e-11 at 1 kHz.
+The rows are two samples late (their times are shifted accordingly). The state carries the
+last four samples and the filter states, so chunked streaming equals one pass.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+from numpy.typing import NDArray
+
+from ident.errors import InputError
+from ident.filtering import FilterSpec, design
+from ident.regressors import gravity_wrench, joint_arrays, momentum, sensor_rows
+from ident.robot import Robot
+
+Array = NDArray[np.float64]
+DELAY = 2  # samples
+
+
+@dataclass(frozen=True, eq=False)
+class RowFilterState:
+    """History and filter states between chunks.
+
+    Attributes
+    ----------
+    hist_f, hist_g, hist_h : ndarray, shape (4, k), (4, k p), (4, k p)
+        The last four samples of the wrench, G rows and H rows.
+    zi_f, zi_g, zi_d : ndarray
+        ``sosfilt`` states of ``L`` on the delayed wrench, delayed G and ``D4 H``.
+    """
+
+    hist_f: Array
+    hist_g: Array
+    hist_h: Array
+    zi_f: Array
+    zi_g: Array
+    zi_d: Array
+
+
+def _steady(sos: Array, first: Array) -> Array:
+    return scipy.signal.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
+
+
+def filtered_rows(
+    robot: Robot,
+    q: Array,
+    dq: Array,
+    wrench: Array,
+    *,
+    dt: float,
+    spec: FilterSpec,
+    state: RowFilterState | None = None,
+    bias: bool = False,
+) -> tuple[Array, Array, RowFilterState]:
+    """Causal filtered rows and targets of one chunk, two samples late.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq : ndarray, shape (N, robot.n_joints)
+    wrench : ndarray, shape (N, k)
+        Sensor reading on the robot's measured axes.
+    dt : float
+        Sample spacing, s.
+    spec : FirstOrder or Butterworth
+    state : RowFilterState, optional
+        From the previous chunk; None starts at rest at the first sample.
+    bias : bool
+        Append k bias columns (a constant passes ``L`` unchanged).
+
+    Returns
+    -------
+    rows : ndarray, shape (N, k, p [+ k])
+        Rows for the samples two steps before the chunk's samples.
+    target : ndarray, shape (N, k)
+    state : RowFilterState
+    """
+    q, dq = joint_arrays(robot, q, dq)
+    f = np.ascontiguousarray(wrench, dtype=float)
+    n, k, p = q.shape[0], len(robot.sensor.axes), robot.n_params
+    if f.shape != (n, k):
+        raise InputError(f"wrench must have shape ({n}, {k}), got {f.shape!r}")
+    pair = design(spec, dt)
+    g = sensor_rows(robot, gravity_wrench(robot, q)).reshape(n, k * p)
+    h = sensor_rows(robot, momentum(robot, q, dq)).reshape(n, k * p)
+    if state is None:
+        if n == 0:
+            raise InputError("the first chunk must have at least one sample")
+        state = RowFilterState(
+            hist_f=np.repeat(f[:1], 4, axis=0),
+            hist_g=np.repeat(g[:1], 4, axis=0),
+            hist_h=np.repeat(h[:1], 4, axis=0),
+            zi_f=_steady(pair.sos_l, f[0]),
+            zi_g=_steady(pair.sos_l, g[0]),
+            zi_d=np.zeros((len(pair.sos_l), 2, k * p)),
+        )
+    ext_f = np.concatenate([state.hist_f, f])
+    ext_g = np.concatenate([state.hist_g, g])
+    ext_h = np.concatenate([state.hist_h, h])
+    # output i (0..n-1) is centred on extended index i + 2 (= chunk sample i - 2)
+    d4 = (ext_h[0:n] - 8.0 * ext_h[1 : n + 1] + 8.0 * ext_h[3 : n + 3] - ext_h[4 : n + 4]) / (
+        12.0 * dt
+    )
+    f_del = ext_f[2 : n + 2]
+    g_del = ext_g[2 : n + 2]
+    lf, zf = scipy.signal.sosfilt(pair.sos_l, f_del, axis=0, zi=state.zi_f)
+    lg, zg = scipy.signal.sosfilt(pair.sos_l, g_del, axis=0, zi=state.zi_g)
+    ld, zd = scipy.signal.sosfilt(pair.sos_l, d4, axis=0, zi=state.zi_d)
+    rows = (lg - ld).reshape(n, k, p)
+    if bias:
+        rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
+    new = RowFilterState(ext_f[-4:].copy(), ext_g[-4:].copy(), ext_h[-4:].copy(), zf, zg, zd)
+    return rows, lf, new
+
+
+def zero_phase_rows(
+    robot: Robot,
+    q: Array,
+    dq: Array,
+    wrench: Array,
+    *,
+    dt: float,
+    spec: FilterSpec,
+    bias: bool = False,
+) -> tuple[Array, Array]:
+    """Forward (:func:`filtered_rows`) then backward ``L`` on rows and targets alike.
+
+    Rows are two samples late like :func:`filtered_rows`.
+    """
+    rows, target, _ = filtered_rows(robot, q, dq, wrench, dt=dt, spec=spec)
+    n, k, p = rows.shape
+    pair = design(spec, dt)
+
+    def backward(x: Array) -> Array:
+        rev = x[::-1]
+        out, _ = scipy.signal.sosfilt(pair.sos_l, rev, axis=0, zi=_steady(pair.sos_l, rev[0]))
+        return out[::-1]
+
+    rows = backward(rows.reshape(n, k * p)).reshape(n, k, p)
+    target = backward(target)
+    if bias:
+        rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
+    return rows, target
