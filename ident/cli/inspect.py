@@ -37,24 +37,40 @@ def _print_mcap(summary: dict[str, Any]) -> None:
         highlight=False,
     )
     table = Table()
-    for column in ("topic", "type", "encoding", "messages", "rate Hz", "duration s", "gaps", "role"):
+    for column in (
+        "topic",
+        "type",
+        "encoding",
+        "messages",
+        "rate Hz",
+        "duration s",
+        "gaps",
+        "role",
+    ):
         table.add_column(column, overflow="fold")
     for t in summary["topics"]:
         table.add_row(
-            t["topic"], t["type"] or "-", f"{t['message_encoding']} / {t['schema_encoding'] or '-'}",
-            str(t["count"]), _num(t.get("rate_hz")), _num(t.get("duration_s"), ".3f"),
-            _gaps(t), t["role"] or "-",
+            t["topic"],
+            t["type"] or "-",
+            f"{t['message_encoding']} / {t['schema_encoding'] or '-'}",
+            str(t["count"]),
+            _num(t.get("rate_hz")),
+            _num(t.get("duration_s"), ".3f"),
+            _gaps(t),
+            t["role"] or "-",
         )
     console.print(table)
     if summary["joint_topics"] and summary["wrench_topics"]:
         console.print(
-            f"readable as a log: joints {summary['joint_topics']}, wrench {summary['wrench_topics']}",
+            f"readable as a log: joints {summary['joint_topics']}, "
+            f"wrench {summary['wrench_topics']}",
             highlight=False,
         )
     else:
         console.print(
             "[yellow]not readable as a log:[/] it needs a sensor_msgs/msg/JointState and a "
-            "geometry_msgs/msg/WrenchStamped topic", highlight=False,
+            "geometry_msgs/msg/WrenchStamped topic",
+            highlight=False,
         )
 
 
@@ -69,7 +85,9 @@ def _print_csv(summary: dict[str, Any]) -> None:
     table.add_row("columns", ", ".join(summary["columns"]))
     table.add_row("time column", summary["time_column"] or "-")
     table.add_row("joints", ", ".join(summary["joint_names"]) or "-")
-    table.add_row("joint columns", ", ".join(f"{k}: {v}" for k, v in summary["joint_columns"].items()) or "-")
+    table.add_row(
+        "joint columns", ", ".join(f"{k}: {v}" for k, v in summary["joint_columns"].items()) or "-"
+    )
     table.add_row("axes", ", ".join(summary["axes"]) or "-")
     table.add_row("rate Hz", _num(summary.get("rate_hz")))
     table.add_row("duration s", _num(summary.get("duration_s"), ".3f"))

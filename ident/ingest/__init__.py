@@ -13,7 +13,7 @@ from ident.ingest.csv_io import read_csv, read_csv_pair, write_csv, write_csv_pa
 from ident.ingest.dispatch import read_log, write_log
 from ident.ingest.inspect import inspect_file
 from ident.ingest.log import WRENCH_AXES, Log, LogWarning
-from ident.ingest.mcap_read import read_mcap
+from ident.ingest.mcap_read import read_mcap, read_mcap_streams
 from ident.ingest.mcap_write import write_mcap, write_mcap_streams
 
 __all__ = [
@@ -28,6 +28,7 @@ __all__ = [
     "read_csv_pair",
     "read_log",
     "read_mcap",
+    "read_mcap_streams",
     "write_csv",
     "write_csv_pair",
     "write_log",

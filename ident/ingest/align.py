@@ -29,6 +29,7 @@ from ident.ingest.log import Log, LogWarning, segments_from_breaks
 ALIGN_MODES: tuple[str, ...] = ("wrench_to_joints", "uniform")
 DEFAULT_MAX_GAP_PERIODS = 5.0
 _MAX_REPORTED_GAPS = 20
+_STAMP_TOLERANCE = 1e-9  # s: stamps are integer nanoseconds; rounding an offset must not drop ends
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,15 +92,15 @@ def check_stamps(t: NDArray[np.float64], source: str, hint: str = "") -> None:
         raise LogError(f"{source}: no samples")
     if not np.all(np.isfinite(t)):
         i = int(np.flatnonzero(~np.isfinite(t))[0])
-        raise LogError(f"{source}: time stamp {i} is {t[i]!r}, expected a finite number")
+        raise LogError(f"{source}: time stamp {i} is {float(t[i])!r}, expected a finite number")
     steps = np.diff(t)
     bad = np.flatnonzero(steps <= 0)
     if bad.size:
         i = int(bad[0])
         kind = "duplicate" if steps[i] == 0 else "decreasing"
         raise LogError(
-            f"{source}: {kind} time stamps: sample {i + 1} has t = {t[i + 1]!r} s after "
-            f"t = {t[i]!r} s ({bad.size} non-increasing step(s) in all); expected strictly "
+            f"{source}: {kind} time stamps: sample {i + 1} has t = {float(t[i + 1])!r} s after "
+            f"t = {float(t[i])!r} s ({bad.size} non-increasing step(s) in all); expected strictly "
             f"increasing stamps{hint}"
         )
 
@@ -117,10 +118,12 @@ def _gap_list(t: NDArray[np.float64], breaks: NDArray[np.bool_]) -> list[list[fl
 def _bracket_ok(
     t_src: NDArray[np.float64], t_new: NDArray[np.float64], limit: float
 ) -> NDArray[np.bool_]:
-    """True where ``t_new`` lies in ``[t_src[0], t_src[-1]]`` between samples <= limit apart."""
+    """True where ``t_new`` lies in ``[t_src[0], t_src[-1]]`` (to 1 ns) between samples at most
+    ``limit`` apart (``np.interp`` clamps at the ends, so a 1 ns overshoot takes the end value)."""
+    tol = _STAMP_TOLERANCE
     if t_src.size == 1:
-        return t_new == t_src[0]
-    inside = (t_new >= t_src[0]) & (t_new <= t_src[-1])
+        return np.abs(t_new - t_src[0]) <= tol
+    inside = (t_new >= t_src[0] - tol) & (t_new <= t_src[-1] + tol)
     right = np.clip(np.searchsorted(t_src, t_new, side="left"), 1, t_src.size - 1)
     exact = t_src[right] == t_new
     step = t_src[right] - t_src[right - 1]
@@ -214,7 +217,8 @@ def align(
         dq = _differentiate(joints, breaks_j)
         meta["dq_source"] = "differentiated from q (numpy.gradient per segment)"
         warnings.warn(
-            f"{joints.source}: no joint velocities, differentiating positions", LogWarning,
+            f"{joints.source}: no joint velocities, differentiating positions",
+            LogWarning,
             stacklevel=3,
         )
     channels = {"q": joints.q, "dq": dq, "ddq": joints.ddq, "tau": joints.tau}

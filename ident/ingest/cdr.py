@@ -288,6 +288,19 @@ def joint_names_le(data: bytes | memoryview) -> tuple[list[str], bytes] | None:
         return None
 
 
+def frame_id_le(data: bytes | memoryview) -> str | None:
+    """``header.frame_id`` of a little-endian CDR payload (None if not CDR_LE or cut short)."""
+    try:
+        if len(data) < 16 or data[0] != 0 or data[1] != 1:
+            return None
+        (size,) = struct.unpack_from("<I", data, 12)
+        if size == 0 or 16 + size > len(data):
+            return None
+        return bytes(data[16 : 16 + size - 1]).decode("utf-8")
+    except (struct.error, UnicodeDecodeError):
+        return None
+
+
 def encode_joint_states(
     stamp_ns: NDArray[np.int64],
     names: tuple[str, ...],
@@ -302,7 +315,6 @@ def encode_joint_states(
     lengths, hence the same byte layout; only the stamp and the doubles change.
     """
     m, n = q.shape
-    parts: list[tuple[str, object]] = []
     prefix = bytearray(b"\x00\x01\x00\x00")
 
     def pad(buf: bytearray, size: int) -> None:
@@ -338,7 +350,6 @@ def encode_joint_states(
         out[:, offset : offset + 8 * n] = (
             np.ascontiguousarray(values, dtype="<f8").view(np.uint8).reshape(m, 8 * n)
         )
-    del parts
     return [row.tobytes() for row in out]
 
 

@@ -99,7 +99,9 @@ class _Table:
         except UnicodeDecodeError as exc:
             raise LogError(f"{self.path}: the header line is not UTF-8 text ({exc})") from None
         if not line.strip():
-            raise LogError(f"{self.path}: empty file or empty header line; expected CSV column names")
+            raise LogError(
+                f"{self.path}: empty file or empty header line; expected CSV column names"
+            )
         self.columns = [c.strip() for c in next(csv.reader([line]))]
         self.body = end + 1
         lower = [c.lower() for c in self.columns]
@@ -148,7 +150,8 @@ class _Table:
             capacity = rows_max * len(wanted)
         if code == PARSE_FIELDS:
             raise LogError(
-                f"{self.path}: line {self.line_of(rows)} has {'more' if extra >= len(self.columns) else 'fewer'} "
+                f"{self.path}: line {self.line_of(rows)} has "
+                f"{'more' if extra >= len(self.columns) else 'fewer'} "
                 f"fields than the {len(self.columns)} columns of the header {self.columns}"
             )
         if code == PARSE_NUMBER:
@@ -163,7 +166,8 @@ class _Table:
                 out[r, k] = float(self.data[a:b].strip().strip(b'"'))
             except ValueError:
                 raise LogError(
-                    f"{self.path}: line {self.line_of(int(r))}, column {self.columns[wanted[k]]!r}: "
+                    f"{self.path}: line {self.line_of(int(r))}, "
+                    f"column {self.columns[wanted[k]]!r}: "
                     f"expected a number, found {self.data[a:b]!r}"
                 ) from None
         if rows == 0:
@@ -187,7 +191,9 @@ def _resolve_map(column_map: Mapping[str, Any] | str | None) -> dict[str, Any]:
             raise LogError(f"unknown column map {column_map!r}; presets: {sorted(COLUMN_MAPS)}")
         return dict(COLUMN_MAPS[column_map])
     if not isinstance(column_map, Mapping):
-        raise LogError(f"column_map must be a mapping or a preset name, got {type(column_map).__name__}")
+        raise LogError(
+            f"column_map must be a mapping or a preset name, got {type(column_map).__name__}"
+        )
     return dict(column_map)
 
 
@@ -208,14 +214,21 @@ class _Columns:
         self.table = table
         self.time_scale = float(column_map.get("time_scale", 1.0))
         if not np.isfinite(self.time_scale) or self.time_scale <= 0:
-            raise LogError(f"column_map time_scale must be a positive number, got {self.time_scale!r}")
+            raise LogError(
+                f"column_map time_scale must be a positive number, got {self.time_scale!r}"
+            )
         # time
         t_name = column_map.get("t")
-        self.t = table.find(t_name) if t_name else next(
-            (table.find(n) for n in TIME_NAMES if table.find(n) is not None), None
+        self.t = (
+            table.find(t_name)
+            if t_name
+            else next((table.find(n) for n in TIME_NAMES if table.find(n) is not None), None)
         )
         if t_name and self.t is None:
-            raise LogError(f"{table.path}: column map names time column {t_name!r}, the file has {table.columns}")
+            raise LogError(
+                f"{table.path}: column map names time column {t_name!r}, "
+                f"the file has {table.columns}"
+            )
         # joints: kind -> list of (name, column)
         self.joints: dict[str, list[tuple[str, int]]] = {}
         names_from_file = None
@@ -261,14 +274,17 @@ class _Columns:
         for kind, cols in self.joints.items():
             if [k for k, _ in cols] != keys and sorted(k for k, _ in cols) != sorted(keys):
                 raise LogError(
-                    f"{self.table.path}: the {kind} columns {[self.table.columns[c] for _, c in cols]} "
+                    f"{self.table.path}: the {kind} columns "
+                    f"{[self.table.columns[c] for _, c in cols]} "
                     f"do not match the q columns {[self.table.columns[c] for _, c in q]}"
                 )
         if not numbered:
             return tuple(keys)
         order = sorted(keys, key=int)
         if order != [str(i + 1) for i in range(len(order))]:
-            raise LogError(f"{self.table.path}: numbered joint columns must be q1..q{len(order)}, got {keys}")
+            raise LogError(
+                f"{self.table.path}: numbered joint columns must be q1..q{len(order)}, got {keys}"
+            )
         if from_file and len(from_file) == len(keys):
             return tuple(from_file)
         if robot is not None and robot.n_joints == len(keys):
@@ -292,7 +308,7 @@ def _check_finite(table: _Table, values: NDArray[np.float64], cols: list[int]) -
         r, k = np.argwhere(bad)[0]
         raise LogError(
             f"{table.path}: line {table.line_of(int(r))}, column {table.columns[cols[k]]!r}: "
-            f"{values[r, k]!r}; expected finite numbers"
+            f"{float(values[r, k])!r}; expected finite numbers"
         )
 
 
@@ -336,7 +352,9 @@ def _load(table: _Table, cols: _Columns, need_joints: bool, need_wrench: bool):
 
 
 def _options(align_mode: str, rate, clock_offset, max_gap_periods) -> dict[str, Any]:
-    return dict(mode=align_mode, rate=rate, clock_offset=clock_offset, max_gap_periods=max_gap_periods)
+    return dict(
+        mode=align_mode, rate=rate, clock_offset=clock_offset, max_gap_periods=max_gap_periods
+    )
 
 
 def read_csv(
@@ -372,13 +390,19 @@ def read_csv(
     table = _Table(path)
     cols = _Columns(table, _resolve_map(column_map), robot)
     t, parts = _load(table, cols, need_joints=True, need_wrench=True)
-    joints = JointStream(t, parts["q"], parts["dq"], parts.get("ddq"), parts.get("tau"),
-                         cols.names, table.path)
+    joints = JointStream(
+        t, parts["q"], parts["dq"], parts.get("ddq"), parts.get("tau"), cols.names, table.path
+    )
     axes = tuple(a for a, _ in cols.axes)
     wrench = WrenchStream(t, parts["wrench"], axes, table.path)
     meta = {"source": table.path, "format": "csv", "layout": "wide"}
-    log = align(joints, wrench, same_stamps=align_mode != "uniform", metadata=meta,
-                **_options(align_mode, rate, 0.0, max_gap_periods))
+    log = align(
+        joints,
+        wrench,
+        same_stamps=align_mode != "uniform",
+        metadata=meta,
+        **_options(align_mode, rate, 0.0, max_gap_periods),
+    )
     return log if robot is None else log.for_robot(robot)
 
 
@@ -405,12 +429,14 @@ def read_csv_pair(
     wt = _Table(wrench_csv)
     wcols = _Columns(wt, cmap, None)
     tw, wparts = _load(wt, wcols, need_joints=False, need_wrench=True)
-    joints = JointStream(t, parts["q"], parts["dq"], parts.get("ddq"), parts.get("tau"),
-                         jcols.names, jt.path)
+    joints = JointStream(
+        t, parts["q"], parts["dq"], parts.get("ddq"), parts.get("tau"), jcols.names, jt.path
+    )
     wrench = WrenchStream(tw, wparts["wrench"], tuple(a for a, _ in wcols.axes), wt.path)
     meta = {"source": [jt.path, wt.path], "format": "csv", "layout": "pair"}
-    log = align(joints, wrench, metadata=meta,
-                **_options(align_mode, rate, clock_offset, max_gap_periods))
+    log = align(
+        joints, wrench, metadata=meta, **_options(align_mode, rate, clock_offset, max_gap_periods)
+    )
     return log if robot is None else log.for_robot(robot)
 
 

@@ -100,11 +100,19 @@ def parse_number(buf, a, b, pow_hi, pow_lo, exact_pow):
     if a < b and (buf[a] | 32) in (110, 105):  # n, i
         word = 0
         size = b - a
-        if size == 3 and (buf[a] | 32) == 110 and (buf[a + 1] | 32) == 97 and (buf[a + 2] | 32) == 110:
+        if (
+            size == 3
+            and (buf[a] | 32) == 110
+            and (buf[a + 1] | 32) == 97
+            and (buf[a + 2] | 32) == 110
+        ):
             return np.nan, 0
-        if (size == 3 or size == 8) and (buf[a] | 32) == 105 and (buf[a + 1] | 32) == 110 and (
-            buf[a + 2] | 32
-        ) == 102:
+        if (
+            (size == 3 or size == 8)
+            and (buf[a] | 32) == 105
+            and (buf[a + 1] | 32) == 110
+            and (buf[a + 2] | 32) == 102
+        ):
             word = 1
         if word == 1:
             return (-np.inf if neg else np.inf), 0

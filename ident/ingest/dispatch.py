@@ -83,8 +83,9 @@ def read_log(
     pair = _pair(path)
     opts = dict(align_mode=align, rate=rate, max_gap_periods=max_gap_periods)
     if pair is not None:
-        return read_csv_pair(pair[0], pair[1], robot=robot, column_map=column_map,
-                             clock_offset=clock_offset, **opts)
+        return read_csv_pair(
+            pair[0], pair[1], robot=robot, column_map=column_map, clock_offset=clock_offset, **opts
+        )
     suffix = Path(path).suffix.lower()
     if suffix == ".csv":
         if clock_offset != 0.0:
@@ -96,10 +97,18 @@ def read_log(
             raise LogError(f"{path}: no such file")
         return read_csv(path, robot=robot, column_map=column_map, **opts)
     if suffix == ".mcap" or Path(path).is_dir():
-        return read_mcap(resolve_bag(path), robot=robot, joint_topic=joint_topic,
-                         wrench_topic=wrench_topic, time_source=time_source,
-                         clock_offset=clock_offset, **opts)
-    raise LogError(f"{path}: unknown log format {suffix or '(no extension)'!r}; expected one of {FORMATS}")
+        return read_mcap(
+            resolve_bag(path),
+            robot=robot,
+            joint_topic=joint_topic,
+            wrench_topic=wrench_topic,
+            time_source=time_source,
+            clock_offset=clock_offset,
+            **opts,
+        )
+    raise LogError(
+        f"{path}: unknown log format {suffix or '(no extension)'!r}; expected one of {FORMATS}"
+    )
 
 
 def write_log(log: Log, path: PathLike | Sequence[PathLike], **options: Any) -> None:
@@ -117,4 +126,6 @@ def write_log(log: Log, path: PathLike | Sequence[PathLike], **options: Any) -> 
     elif suffix == ".mcap":
         write_mcap(log, path, **options)
     else:
-        raise LogError(f"{path}: unknown log format {suffix or '(no extension)'!r}; expected one of {FORMATS}")
+        raise LogError(
+            f"{path}: unknown log format {suffix or '(no extension)'!r}; expected one of {FORMATS}"
+        )

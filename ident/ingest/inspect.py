@@ -24,8 +24,9 @@ from ident.ingest.mcap_records import McapScanner
 from ident.ingest.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
 
 
-
-def timing(t: NDArray[np.float64], max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS) -> dict[str, Any]:
+def timing(
+    t: NDArray[np.float64], max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS
+) -> dict[str, Any]:
     """Count, duration, median rate and gaps of a sequence of times in seconds."""
     out: dict[str, Any] = {"count": int(t.size)}
     if t.size == 0:
@@ -163,4 +164,6 @@ def inspect_file(path: str | os.PathLike) -> dict[str, Any]:
         if not p.exists():
             raise LogError(f"{p}: no such file")
         return inspect_csv(p)
-    raise LogError(f"{p}: unknown log format {p.suffix or '(no extension)'!r}; expected .csv or .mcap")
+    raise LogError(
+        f"{p}: unknown log format {p.suffix or '(no extension)'!r}; expected .csv or .mcap"
+    )

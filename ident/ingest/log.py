@@ -20,6 +20,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -76,7 +77,9 @@ def thaw_metadata(value: Any) -> Any:
     return value
 
 
-def segments_from_breaks(n: int, breaks: NDArray[np.bool_] | Sequence[bool]) -> tuple[tuple[int, int], ...]:
+def segments_from_breaks(
+    n: int, breaks: NDArray[np.bool_] | Sequence[bool]
+) -> tuple[tuple[int, int], ...]:
     """Half-open segments of ``range(n)`` split before every sample ``i`` with ``breaks[i-1]``.
 
     Parameters
@@ -90,7 +93,7 @@ def segments_from_breaks(n: int, breaks: NDArray[np.bool_] | Sequence[bool]) -> 
         return ()
     cut = np.flatnonzero(np.asarray(breaks, dtype=bool)) + 1
     edges = np.concatenate([[0], cut, [n]])
-    return tuple((int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True))
+    return tuple((int(a), int(b)) for a, b in itertools.pairwise(edges))
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,15 +168,17 @@ class Log:
             )
         for name, array in [("t", t), *arrays.items(), ("wrench", wrench)]:
             if array is not None and not np.all(np.isfinite(array)):
-                raise LogError(f"log {name} must be finite, got {array[_first_bad(array)]} "
-                               f"at index {_first_bad(array)}")
+                raise LogError(
+                    f"log {name} must be finite, got {array[_first_bad(array)]} "
+                    f"at index {_first_bad(array)}"
+                )
         if n_samples > 1:
             steps = np.diff(t)
             if not np.all(steps > 0):
                 i = int(np.flatnonzero(steps <= 0)[0])
                 raise LogError(
-                    f"log times must be strictly increasing, got t[{i}] = {t[i]!r} then "
-                    f"t[{i + 1}] = {t[i + 1]!r}"
+                    f"log times must be strictly increasing, got t[{i}] = {float(t[i])!r} then "
+                    f"t[{i + 1}] = {float(t[i + 1])!r}"
                 )
         joint_names = tuple(str(j) for j in self.joint_names) or tuple(
             f"joint{i + 1}" for i in range(n)
@@ -289,9 +294,7 @@ class Log:
         wanted = tuple(a for a in WRENCH_AXES if a in {str(x).lower() for x in axes})
         missing = [a for a in wanted if a not in self.axes]
         if missing or len(wanted) != len(set(axes)):
-            raise LogError(
-                f"cannot select axes {list(axes)}: the log measures {list(self.axes)}"
-            )
+            raise LogError(f"cannot select axes {list(axes)}: the log measures {list(self.axes)}")
         columns = [self.axes.index(a) for a in wanted]
         return self.replace(wrench=self.wrench[:, columns], axes=wanted)
 

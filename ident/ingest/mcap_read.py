@@ -30,9 +30,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.errors import LogError
-from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS, JointStream, WrenchStream, align
-from ident.ingest.cdr import OK, decode_joint_states, decode_wrench_stamped, joint_names_le
+from ident.errors import LogError, UnknownJointError
+from ident.ingest.align import (
+    DEFAULT_MAX_GAP_PERIODS,
+    JointStream,
+    WrenchStream,
+    align,
+    check_stamps,
+)
+from ident.ingest.cdr import (
+    OK,
+    decode_joint_states,
+    decode_wrench_stamped,
+    frame_id_le,
+    joint_names_le,
+)
 from ident.ingest.log import WRENCH_AXES, Log, LogWarning
 from ident.ingest.mcap_records import Block, ChannelInfo, McapScanner
 from ident.ingest.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
@@ -123,7 +135,8 @@ class _Stream:
                 )
             try:
                 decoder = DecoderFactory().decoder_for(
-                    "cdr", Schema(id=info.id, name=info.name, encoding=info.encoding, data=info.data)
+                    "cdr",
+                    Schema(id=info.id, name=info.name, encoding=info.encoding, data=info.data),
                 )
             except Exception as exc:  # the schema text is third-party input
                 raise LogError(f"{self.source}: cannot parse schema {info.name!r}: {exc}") from None
@@ -160,9 +173,9 @@ class _Json:
         self._value = value
 
     def __getattr__(self, name: str) -> Any:
-        value = self._value[name] if isinstance(self._value, dict) else None
-        if value is None:
+        if not isinstance(self._value, dict) or name not in self._value:
             raise KeyError(f"no field {name!r}")
+        value = self._value[name]
         return _Json(value) if isinstance(value, dict) else value
 
 
@@ -180,6 +193,7 @@ class _JointStates(_Stream):
         super().__init__(scanner, topic, JOINT_STATE)
         self.robot_joints = None if robot_joints is None else list(robot_joints)
         self.names: list[str] | None = None
+        self.seen: list[str] | None = None  # the first names met, for error messages
         self.ref = np.zeros(0, np.uint8)
 
     def _accept(self, names: list[str]) -> bool:
@@ -191,10 +205,37 @@ class _JointStates(_Stream):
                 continue
             a, n = int(block.starts[i]), int(block.lengths[i])
             found = joint_names_le(block.buf[a : a + n])
+            if found is not None and self.seen is None:
+                self.seen = found[0]
             if found is not None and self._accept(found[0]) and len(set(found[0])) == len(found[0]):
                 self.names, raw = found
                 self.ref = np.frombuffer(raw, np.uint8)
                 return
+
+    def _general(self, block: Block, i: int, index: int):
+        """``(stamp_ns, names, position, velocity, effort)`` of message ``i`` via the decoder."""
+        a, size = int(block.starts[i]), int(block.lengths[i])
+        msg = self.decode_one(int(block.channel[i]), bytes(block.buf[a : a + size]), index)
+        try:
+            names = [str(x) for x in msg.name]
+            out = (
+                _stamp_ns(msg),
+                names,
+                _floats(msg.position),
+                _floats(getattr_or(msg, "velocity")),
+                _floats(getattr_or(msg, "effort")),
+            )
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
+            raise LogError(
+                f"{self.source}: message {index} is not a JointState ({type(exc).__name__}: {exc})"
+            ) from None
+        n = len(names)
+        if len(out[2]) != n or len(out[3]) not in (0, n) or len(out[4]) not in (0, n):
+            raise LogError(
+                f"{self.source}: message {index} has {n} names but {len(out[2])} positions, "
+                f"{len(out[3])} velocities, {len(out[4])} efforts"
+            )
+        return out
 
     def add(self, block: Block) -> None:
         idx = self.select(block)
@@ -202,73 +243,70 @@ class _JointStates(_Stream):
             return
         if self.names is None:
             self._find_reference(block, idx)
+        if self.names is None:  # no plain little-endian message to take the names from
+            for j, i in enumerate(idx):
+                names = self._general(block, int(i), self.count + j)[1]
+                self.seen = names if self.seen is None else self.seen
+                if self._accept(names) and len(set(names)) == len(names):
+                    self.names = names
+                    break
         m = idx.size
-        n = len(self.names) if self.names is not None else 0
-        stamp = np.zeros(m, np.int64)
+        if self.names is None:
+            self.skipped += m
+            self.count += m
+            return
+        n = len(self.names)
+        stamp, status = np.zeros(m, np.int64), np.full(m, -1, np.int8)
         q, dq, tau = np.zeros((m, n)), np.zeros((m, n)), np.zeros((m, n))
         counts = np.zeros((m, 2), np.int32)
-        status = np.full(m, -1, np.int8)
-        modes = np.array([self.modes[int(c)] == "fast" for c in np.unique(block.channel[idx])])
-        fast = idx if modes.all() else idx[[self.modes[int(c)] == "fast" for c in block.channel[idx]]]
-        if self.names is not None and fast.size:
-            where = np.searchsorted(idx, fast)
-            sub = [np.zeros(fast.size, np.int64), np.zeros((fast.size, n)), np.zeros((fast.size, n)),
-                   np.zeros((fast.size, n)), np.zeros(fast.size, np.int8), np.zeros((fast.size, 2), np.int32)]
-            if fast.size == m:
-                sub = [stamp, q, dq, tau, status, counts]
+        fast_mask = np.array([self.modes[c] == "fast" for c in block.channel[idx].tolist()])
+        if fast_mask.all() and self.ref.size:
             decode_joint_states(
-                block.buf, block.starts[fast], block.lengths[fast], self.ref, n, *sub
+                block.buf,
+                block.starts[idx],
+                block.lengths[idx],
+                self.ref,
+                n,
+                stamp,
+                q,
+                dq,
+                tau,
+                status,
+                counts,
             )
-            if fast.size != m:
-                stamp[where], q[where], dq[where], tau[where] = sub[0], sub[1], sub[2], sub[3]
-                status[where], counts[where] = sub[4], sub[5]
+        elif fast_mask.any() and self.ref.size:
+            f = idx[fast_mask]
+            part = (
+                np.zeros(f.size, np.int64),
+                np.zeros((f.size, n)),
+                np.zeros((f.size, n)),
+                np.zeros((f.size, n)),
+                np.zeros(f.size, np.int8),
+                np.zeros((f.size, 2), np.int32),
+            )
+            decode_joint_states(block.buf, block.starts[f], block.lengths[f], self.ref, n, *part)
+            for target, values in zip((stamp, q, dq, tau, status, counts), part, strict=True):
+                target[fast_mask] = values
         valid = np.ones(m, dtype=bool)
         slow = np.flatnonzero(status != OK)
-        for j in slow:
-            i = idx[j]
-            a, size = int(block.starts[i]), int(block.lengths[i])
-            msg = self.decode_one(int(block.channel[i]), bytes(block.buf[a : a + size]),
-                                  self.count + int(j))
-            try:
-                names = [str(x) for x in msg.name]
-                position = _floats(msg.position)
-                velocity = _floats(getattr_or(msg, "velocity"))
-                effort = _floats(getattr_or(msg, "effort"))
-                stamp[j] = _stamp_ns(msg)
-            except (KeyError, TypeError, ValueError, AttributeError) as exc:
-                raise LogError(
-                    f"{self.source}: message {self.count + int(j)} is not a JointState "
-                    f"({type(exc).__name__}: {exc})"
-                ) from None
-            if len(position) != len(names) or len(velocity) not in (0, len(names)) or len(
-                effort
-            ) not in (0, len(names)):
-                raise LogError(
-                    f"{self.source}: message {self.count + int(j)} has {len(names)} names but "
-                    f"{len(position)} positions, {len(velocity)} velocities, {len(effort)} efforts"
-                )
-            if self.names is None:
-                if not self._accept(names):
-                    valid[j] = False
-                    continue
-                self.names = names
-                n = len(names)
-                q, dq, tau = np.zeros((m, n)), np.zeros((m, n)), np.zeros((m, n))
+        for j in slow.tolist():
+            st, names, position, velocity, effort = self._general(
+                block, int(idx[j]), self.count + j
+            )
             if not all(name in names for name in self.names):
                 valid[j] = False
                 continue
             cols = [names.index(name) for name in self.names]
+            stamp[j] = st
             q[j] = np.asarray(position)[cols]
             if velocity:
                 dq[j] = np.asarray(velocity)[cols]
             if effort:
                 tau[j] = np.asarray(effort)[cols]
-            counts[j] = (len(velocity) and n, len(effort) and n)
+            counts[j] = (n if velocity else 0, n if effort else 0)
         self.fast += m - slow.size
         self.skipped += int(m - np.count_nonzero(valid))
         self.count += m
-        if self.names is None:
-            return
         keep = idx[valid]
         self.parts.stamp.append(stamp[valid])
         self.parts.log_time.append(block.log_time[keep])
@@ -278,6 +316,11 @@ class _JointStates(_Stream):
         self.parts.add("counts", counts[valid].astype(float))
 
     def stream(self, time_ns: NDArray[np.int64], origin: int) -> JointStream:
+        if self.names is None:
+            raise UnknownJointError(
+                f"{self.source}: no JointState message names all the robot's joints "
+                f"{self.robot_joints}; the messages name {self.seen}"
+            )
         q = self.parts.cat("q")
         counts = self.parts.cat("counts")
         dq, tau = self.parts.cat("dq"), self.parts.cat("tau")
@@ -295,19 +338,27 @@ class _JointStates(_Stream):
             )
         if not has_eff.all():
             if has_eff.any():
-                warnings.warn(f"{self.source}: efforts missing in some messages; ignoring them",
-                              LogWarning, stacklevel=3)
+                warnings.warn(
+                    f"{self.source}: efforts missing in some messages; ignoring them",
+                    LogWarning,
+                    stacklevel=3,
+                )
             tau = None
         for name, array in (("position", q), ("velocity", dq), ("effort", tau)):
             if array is not None and not np.all(np.isfinite(array)):
                 i, j = np.argwhere(~np.isfinite(array))[0]
                 raise LogError(
-                    f"{self.source}: message {i} has {name} {array[i, j]!r} for joint "
+                    f"{self.source}: message {i} has {name} {float(array[i, j])!r} for joint "
                     f"{self.names[j]!r}; expected finite values"
                 )
         return JointStream(
-            t=(time_ns - origin) / 1e9, q=q, dq=dq, ddq=None, tau=tau,
-            names=tuple(self.names), source=self.source,
+            t=(time_ns - origin) / 1e9,
+            q=q,
+            dq=dq,
+            ddq=None,
+            tau=tau,
+            names=tuple(self.names),
+            source=self.source,
         )
 
 
@@ -324,46 +375,53 @@ class _Wrenches(_Stream):
         super().__init__(scanner, topic, WRENCH_STAMPED)
         self.frame_id: str | None = None
 
+    def _frame_id(self, block: Block, i: int) -> str:
+        a, size = int(block.starts[i]), int(block.lengths[i])
+        payload = bytes(block.buf[a : a + size])
+        if self.modes[int(block.channel[i])] == "fast":
+            found = frame_id_le(payload)
+            if found is not None:
+                return found
+        try:
+            return str(self.decode_one(int(block.channel[i]), payload, self.count).header.frame_id)
+        except (KeyError, AttributeError):
+            return ""
+
     def add(self, block: Block) -> None:
         idx = self.select(block)
         if idx.size == 0:
             return
         m = idx.size
-        stamp = np.zeros(m, np.int64)
+        stamp, status = np.zeros(m, np.int64), np.full(m, -1, np.int8)
         values = np.zeros((m, 6))
-        status = np.full(m, -1, np.int8)
-        fast_mask = np.array([self.modes[int(c)] == "fast" for c in block.channel[idx]])
-        fast = idx[fast_mask]
-        if fast.size == m:
-            decode_wrench_stamped(block.buf, block.starts[idx], block.lengths[idx], stamp, values, status)
-        elif fast.size:
-            s, v, st = np.zeros(fast.size, np.int64), np.zeros((fast.size, 6)), np.zeros(fast.size, np.int8)
-            decode_wrench_stamped(block.buf, block.starts[fast], block.lengths[fast], s, v, st)
-            stamp[fast_mask], values[fast_mask], status[fast_mask] = s, v, st
-        slow = np.flatnonzero(status != OK)
+        fast_mask = np.array([self.modes[c] == "fast" for c in block.channel[idx].tolist()])
+        if fast_mask.all():
+            decode_wrench_stamped(
+                block.buf, block.starts[idx], block.lengths[idx], stamp, values, status
+            )
+        elif fast_mask.any():
+            f = idx[fast_mask]
+            part = (np.zeros(f.size, np.int64), np.zeros((f.size, 6)), np.zeros(f.size, np.int8))
+            decode_wrench_stamped(block.buf, block.starts[f], block.lengths[f], *part)
+            stamp[fast_mask], values[fast_mask], status[fast_mask] = part
         if self.frame_id is None:
-            j = 0
-            i = idx[j]
+            self.frame_id = self._frame_id(block, int(idx[0]))
+        slow = np.flatnonzero(status != OK)
+        for j in slow.tolist():
+            i = int(idx[j])
             a, size = int(block.starts[i]), int(block.lengths[i])
-            msg = self.decode_one(int(block.channel[i]), bytes(block.buf[a : a + size]), self.count)
-            try:
-                self.frame_id = str(msg.header.frame_id)
-            except (KeyError, AttributeError):
-                self.frame_id = ""
-        for j in slow:
-            i = idx[j]
-            a, size = int(block.starts[i]), int(block.lengths[i])
-            msg = self.decode_one(int(block.channel[i]), bytes(block.buf[a : a + size]),
-                                  self.count + int(j))
+            msg = self.decode_one(
+                int(block.channel[i]), bytes(block.buf[a : a + size]), self.count + j
+            )
             try:
                 w = msg.wrench
                 values[j] = _floats(
                     [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
                 )
                 stamp[j] = _stamp_ns(msg)
-            except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
                 raise LogError(
-                    f"{self.source}: message {self.count + int(j)} is not a WrenchStamped "
+                    f"{self.source}: message {self.count + j} is not a WrenchStamped "
                     f"({type(exc).__name__}: {exc})"
                 ) from None
         self.fast += m - slow.size
@@ -382,8 +440,8 @@ class _Wrenches(_Stream):
             j = int(np.flatnonzero(partial)[0])
             i = int(np.flatnonzero(~finite[:, j])[0])
             raise LogError(
-                f"{self.source}: message {i} has {WRENCH_AXES[j]} = {values[i, j]!r}; expected "
-                "finite values (an axis that is NaN in every message counts as not measured)"
+                f"{self.source}: message {i} has {WRENCH_AXES[j]} = {float(values[i, j])!r}; "
+                "expected finite values (an axis NaN in every message counts as not measured)"
             )
         if not measured.any():
             raise LogError(f"{self.source}: every wrench value is NaN: no axis is measured")
@@ -398,40 +456,44 @@ def _times(stream: _Stream, time_source: str) -> NDArray[np.int64]:
     return np.concatenate(parts)
 
 
-def _sorted_if_merged(stream: _Stream, t_ns: NDArray[np.int64]) -> NDArray[np.intp] | None:
+def _merge_order(stream: _Stream, t_ns: NDArray[np.int64]) -> NDArray[np.intp] | None:
+    """Time order of messages merged from several channels of one topic (None for one)."""
     channels = np.concatenate(stream.parts.channel)
     if np.unique(channels).size > 1:
         return np.argsort(t_ns, kind="stable")
     return None
 
 
-def read_mcap(
+def read_mcap_streams(
     path: str | os.PathLike,
     *,
-    robot: Any = None,
     joint_topic: str = "/joint_states",
     wrench_topic: str = "/base_wrench",
     time_source: str = "header",
-    align_mode: str = "wrench_to_joints",
-    rate: float | None = None,
-    clock_offset: float = 0.0,
-    max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
-) -> Log:
-    """Read a ROS 2 bag (one ``.mcap`` file) into a :class:`Log`.
+    required_joints: Sequence[str] | None = None,
+) -> tuple[JointStream, WrenchStream, dict[str, Any]]:
+    """The raw joint and wrench streams of a ROS 2 bag, each at its own rate, unaligned.
 
     Parameters
     ----------
     path : path-like
-    robot : Robot, optional
-        When given, the log's joints are matched to the robot's by name and put in its order,
-        and the wrench is restricted to the sensor's measured axes.
     joint_topic, wrench_topic : str
         Topics of the ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``
         messages (CDR or JSON encoded).
     time_source : {"header", "log"}
         ``header.stamp`` of the messages, or the MCAP log time.
-    align_mode, rate, clock_offset, max_gap_periods
-        See :func:`ident.ingest.align.align`.
+    required_joints : sequence of str, optional
+        Joint messages lacking one of these are skipped (with a :class:`LogWarning`).
+
+    Returns
+    -------
+    joints : JointStream
+        ``t`` in s since ``metadata["time_origin_ns"]``; ``dq`` None when no message carries
+        velocities, ``tau`` None unless every message carries efforts.
+    wrench : WrenchStream
+        Axes that are NaN in every message are left out.
+    metadata : dict
+        Source, topics, time source and origin, message counts, fast-path count.
 
     Raises
     ------
@@ -444,7 +506,7 @@ def read_mcap(
         raise LogError(f"time_source must be one of {TIME_SOURCES}, got {time_source!r}")
     scanner = McapScanner(path)
     summary = scanner.read_summary()
-    joints = _JointStates(scanner, joint_topic, None if robot is None else robot.joint_names)
+    joints = _JointStates(scanner, joint_topic, required_joints)
     wrenches = _Wrenches(scanner, wrench_topic)
     streams = (joints, wrenches)
     skip = None
@@ -460,9 +522,7 @@ def read_mcap(
         def skip(offset: int, length: int) -> bool:
             ids = summary.chunk_channels.get(offset)
             return (
-                ids is not None
-                and summary.chunk_lengths.get(offset) == length
-                and not ids & wanted
+                ids is not None and summary.chunk_lengths.get(offset) == length and not ids & wanted
             )
 
     counts: dict[int, int] = {}
@@ -475,37 +535,48 @@ def read_mcap(
         ids, n = np.unique(block.channel, return_counts=True)
         for cid, c in zip(ids.tolist(), n.tolist(), strict=True):
             counts[cid] = counts.get(cid, 0) + c
-    _check_found(scanner, streams, None if skip is not None else counts, final=True)
+    _check_found(scanner, streams, counts if skip is None else summary.message_counts, final=True)
     if not scanner.complete:
-        warnings.warn(f"{scanner.path}: no footer (an unfinished recording?); read what is there",
-                      LogWarning, stacklevel=2)
-    hint = "" if time_source == "log" else "; if the publisher leaves header.stamp unset, pass time_source='log'"
-    t_joint = _times(joints, time_source)
-    t_wrench = _times(wrenches, time_source)
+        warnings.warn(
+            f"{scanner.path}: no footer (an unfinished recording?); read what is there",
+            LogWarning,
+            stacklevel=2,
+        )
+    if joints.names is None:
+        joints.stream(np.zeros(0, np.int64), 0)  # raises UnknownJointError
+    t_joint, t_wrench = _times(joints, time_source), _times(wrenches, time_source)
     origin = _origin(scanner, t_joint)
     js = joints.stream(t_joint, origin)
     ws = wrenches.stream(t_wrench, origin)
     notes: dict[str, Any] = {}
-    for s, name in ((joints, "joint"), (wrenches, "wrench")):
-        order = _sorted_if_merged(s, _times(s, time_source))
-        if order is not None:
-            notes[f"{name}_channels_merged"] = True
-            if name == "joint":
-                js = JointStream(js.t[order], js.q[order], None if js.dq is None else js.dq[order],
-                                 None, None if js.tau is None else js.tau[order], js.names, js.source)
-            else:
-                ws = WrenchStream(ws.t[order], ws.values[order], ws.axes, ws.source)
-    try:
-        from ident.ingest.align import check_stamps
-
-        check_stamps(js.t, js.source, hint)
-        check_stamps(ws.t, ws.source, hint)
-    except LogError:
-        raise
+    order = _merge_order(joints, t_joint)
+    if order is not None:
+        notes["joint_channels_merged"] = True
+        js = JointStream(
+            js.t[order],
+            js.q[order],
+            None if js.dq is None else js.dq[order],
+            None,
+            None if js.tau is None else js.tau[order],
+            js.names,
+            js.source,
+        )
+    order = _merge_order(wrenches, t_wrench)
+    if order is not None:
+        notes["wrench_channels_merged"] = True
+        ws = WrenchStream(ws.t[order], ws.values[order], ws.axes, ws.source)
+    hint = (
+        ""
+        if time_source == "log"
+        else ("; if the publisher leaves header.stamp unset, pass time_source='log'")
+    )
+    check_stamps(js.t, js.source, hint)
+    check_stamps(ws.t, ws.source, hint)
     if joints.skipped:
         warnings.warn(
-            f"{joints.source}: skipped {joints.skipped} messages that lack joints "
-            f"{list(joints.names)}", LogWarning, stacklevel=2,
+            f"{joints.source}: skipped {joints.skipped} messages that lack joints {list(js.names)}",
+            LogWarning,
+            stacklevel=2,
         )
     metadata = {
         "source": os.fspath(path),
@@ -522,8 +593,55 @@ def read_mcap(
         "skipped_joint_messages": joints.skipped,
         **notes,
     }
-    log = align(js, ws, mode=align_mode, rate=rate, clock_offset=clock_offset,
-                max_gap_periods=max_gap_periods, metadata=metadata)
+    return js, ws, metadata
+
+
+def read_mcap(
+    path: str | os.PathLike,
+    *,
+    robot: Any = None,
+    joint_topic: str = "/joint_states",
+    wrench_topic: str = "/base_wrench",
+    time_source: str = "header",
+    align_mode: str = "wrench_to_joints",
+    rate: float | None = None,
+    clock_offset: float = 0.0,
+    max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+) -> Log:
+    """Read a ROS 2 bag (one ``.mcap`` file) into an aligned :class:`Log`.
+
+    Parameters
+    ----------
+    path : path-like
+    robot : Robot, optional
+        When given, the log's joints are matched to the robot's by name and put in its order,
+        and the wrench is restricted to the sensor's measured axes.
+    joint_topic, wrench_topic, time_source
+        See :func:`read_mcap_streams`.
+    align_mode, rate, clock_offset, max_gap_periods
+        See :func:`ident.ingest.align.align`.
+
+    Raises
+    ------
+    LogError
+        See :func:`read_mcap_streams`; also when the streams do not overlap in time.
+    """
+    js, ws, metadata = read_mcap_streams(
+        path,
+        joint_topic=joint_topic,
+        wrench_topic=wrench_topic,
+        time_source=time_source,
+        required_joints=None if robot is None else robot.joint_names,
+    )
+    log = align(
+        js,
+        ws,
+        mode=align_mode,
+        rate=rate,
+        clock_offset=clock_offset,
+        max_gap_periods=max_gap_periods,
+        metadata=metadata,
+    )
     return log if robot is None else log.for_robot(robot)
 
 

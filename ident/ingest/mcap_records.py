@@ -299,7 +299,9 @@ class McapScanner:
                 if not head:
                     break
                 if len(head) < 9:
-                    raise Malformed(f"the file is truncated at offset {pos} (inside a record header)")
+                    raise Malformed(
+                        f"the file is truncated at offset {pos} (inside a record header)"
+                    )
                 op = head[0]
                 length = struct.unpack_from("<Q", head, 1)[0]
                 left = self.size - pos - 9

@@ -39,8 +39,10 @@ def _json_numbers(values: Iterable[float]) -> list[float | None]:
 def _joint_json(stamp: int, names, q, dq, tau, frame_id: str) -> bytes:
     return json.dumps(
         {
-            "header": {"stamp": {"sec": stamp // 1_000_000_000, "nanosec": stamp % 1_000_000_000},
-                       "frame_id": frame_id},
+            "header": {
+                "stamp": {"sec": stamp // 1_000_000_000, "nanosec": stamp % 1_000_000_000},
+                "frame_id": frame_id,
+            },
             "name": list(names),
             "position": _json_numbers(q),
             "velocity": [] if dq is None else _json_numbers(dq),
@@ -53,10 +55,14 @@ def _wrench_json(stamp: int, w, frame_id: str) -> bytes:
     v = _json_numbers(w)
     return json.dumps(
         {
-            "header": {"stamp": {"sec": stamp // 1_000_000_000, "nanosec": stamp % 1_000_000_000},
-                       "frame_id": frame_id},
-            "wrench": {"force": dict(zip("xyz", v[:3], strict=True)),
-                       "torque": dict(zip("xyz", v[3:], strict=True))},
+            "header": {
+                "stamp": {"sec": stamp // 1_000_000_000, "nanosec": stamp % 1_000_000_000},
+                "frame_id": frame_id,
+            },
+            "wrench": {
+                "force": dict(zip("xyz", v[:3], strict=True)),
+                "torque": dict(zip("xyz", v[3:], strict=True)),
+            },
         }
     ).encode()
 
@@ -81,6 +87,7 @@ def write_mcap_streams(
     wrench_frame_id: str = "ft_sensor",
     compression: str = "zstd",
     chunk_size: int = 1 << 20,
+    crc: bool = True,
 ) -> None:
     """Write a joint stream and a wrench stream, each at its own rate, as one MCAP file.
 
@@ -99,6 +106,8 @@ def write_mcap_streams(
     compression : {"zstd", "lz4", "none"}
     chunk_size : int
         Target uncompressed chunk size, bytes.
+    crc : bool
+        Write chunk CRCs (the reader checks them).
     """
     from mcap.writer import CompressionType, Writer
 
@@ -111,10 +120,12 @@ def write_mcap_streams(
     t_wrench = _stamps(wrench.t, time_origin_ns)
     w6 = full_wrench(wrench.values, wrench.axes)
     with open(path, "wb") as fh:
-        writer = Writer(fh, chunk_size=chunk_size, compression=kinds[compression])
+        writer = Writer(fh, chunk_size=chunk_size, compression=kinds[compression], enable_crcs=crc)
         writer.start(profile="ros2", library="ident")
-        writer.add_metadata(IDENT_METADATA, {"time_origin_ns": str(int(time_origin_ns)),
-                                             "axes": ",".join(wrench.axes)})
+        writer.add_metadata(
+            IDENT_METADATA,
+            {"time_origin_ns": str(int(time_origin_ns)), "axes": ",".join(wrench.axes)},
+        )
         ids = {}
         for topic, type_name in ((joint_topic, JOINT_STATE), (wrench_topic, WRENCH_STAMPED)):
             if encoding == "cdr":
@@ -139,8 +150,9 @@ def write_mcap_streams(
                     stamp, data, kind = int(t_joint[k]), next(jit), JOINT_STATE
                 else:
                     stamp, data, kind = int(t_wrench[k - n_joint]), next(wit), WRENCH_STAMPED
-                writer.add_message(ids[kind], log_time=stamp, data=data, publish_time=stamp,
-                                   sequence=seq[kind])
+                writer.add_message(
+                    ids[kind], log_time=stamp, data=data, publish_time=stamp, sequence=seq[kind]
+                )
                 seq[kind] += 1
         writer.finish()
 
@@ -154,8 +166,14 @@ def _joint_payloads(joints: JointStream, stamps, idx, encoding: str, frame_id: s
     if encoding == "cdr":
         return encode_joint_states(stamps[idx], joints.names, q, dq, tau, frame_id)
     return [
-        _joint_json(int(stamps[i]), joints.names, q[k], None if dq is None else dq[k],
-                    None if tau is None else tau[k], frame_id)
+        _joint_json(
+            int(stamps[i]),
+            joints.names,
+            q[k],
+            None if dq is None else dq[k],
+            None if tau is None else tau[k],
+            frame_id,
+        )
         for k, i in enumerate(idx)
     ]
 
@@ -188,5 +206,12 @@ def write_mcap(
     options.setdefault("time_origin_ns", int(log.metadata.get("time_origin_ns", 0)))
     if "wrench_frame_id" not in options and log.metadata.get("wrench_frame_id"):
         options["wrench_frame_id"] = str(log.metadata["wrench_frame_id"])
-    write_mcap_streams(path, joints, wrench, joint_topic=joint_topic, wrench_topic=wrench_topic,
-                       encoding=encoding, **options)
+    write_mcap_streams(
+        path,
+        joints,
+        wrench,
+        joint_topic=joint_topic,
+        wrench_topic=wrench_topic,
+        encoding=encoding,
+        **options,
+    )
