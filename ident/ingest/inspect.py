@@ -57,6 +57,10 @@ def _role(type_name: str, message_encoding: str) -> str | None:
 def inspect_mcap(path: str | os.PathLike) -> dict[str, Any]:
     """Summary of an MCAP file (streams the whole file once, one chunk at a time)."""
     scanner = McapScanner(path)
+    summary = scanner.read_summary()
+    if summary is not None:  # channels without messages may be listed only there
+        scanner.schemas.update(summary.schemas)
+        scanner.channels.update(summary.channels)
     times: dict[int, list[NDArray[np.int64]]] = {}
     first: dict[int, bytes] = {}
     blocks = 0

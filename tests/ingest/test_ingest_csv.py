@@ -1,0 +1,235 @@
+"""CSV: round trips, layouts, column maps, exact number parsing and clear errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ident.errors import LogError
+from ident.ingest import (
+    WrenchStream,
+    align,
+    inspect_file,
+    read_csv_pair,
+    read_log,
+    write_csv_pair,
+    write_log,
+)
+from ident.ingest.csv_parse import _EXACT_POW10, POW10_HI, POW10_LO, parse_body
+from ident.robot import planar3
+from tests.ingest.ingest_helpers import joint_stream, linear_wrench
+
+
+def _log(n=300, with_ddq=True):
+    js = joint_stream(n=n)
+    ddq = -js.q if with_ddq else None
+    js = type(js)(js.t + 12.5, js.q, js.dq, ddq, js.tau, js.names, "t")
+    ws = WrenchStream(js.t, np.random.default_rng(2).normal(size=(n, 3)) * 1e3,
+                      ("fx", "fy", "tz"), "t")
+    return align(js, ws)
+
+
+def test_wide_round_trip_is_exact(tmp_path):
+    log = _log()
+    path = tmp_path / "wide.csv"
+    write_log(log, path)
+    back = read_log(path)
+    assert back.equals(log)
+    assert back.ddq is not None and back.tau is not None
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[:2] == ["t", "q_joint1"] and header[-3:] == ["fx", "fy", "tz"]
+
+
+def test_pair_round_trip_and_multi_rate(tmp_path):
+    js = joint_stream(n=1000)
+    ws, a, b = linear_wrench(n=300, rate=300.0)
+    jp, wp = tmp_path / "joints.csv", tmp_path / "wrench.csv"
+    write_csv_pair(None, jp, wp, joints=js, wrench=ws)
+    log = read_log((jp, wp))
+    inside = js.t <= ws.t[-1] + 1e-12
+    np.testing.assert_array_equal(log.q, js.q[inside])
+    np.testing.assert_allclose(log.wrench, a + b * log.t[:, None], atol=1e-12, rtol=0)
+    assert log.metadata["layout"] == "pair"
+    # the two-file writer from a log gives the log back
+    log2 = _log()
+    write_csv_pair(log2, jp, wp)
+    assert read_csv_pair(jp, wp).equals(log2)
+
+
+def test_numbered_columns_take_the_robot_names(tmp_path):
+    path = tmp_path / "numbered.csv"
+    rows = ["t,q1,q2,q3,dq1,dq2,dq3,fx,fy,tz,comment"]
+    for i in range(5):
+        rows.append(f"{i * 0.01},{i},{2 * i},{3 * i},1,2,3,0.5,0.25,-1,some text")
+    path.write_text("\n".join(rows) + "\n")
+    log = read_log(path, robot=planar3())
+    assert log.joint_names == ("joint1", "joint2", "joint3")
+    np.testing.assert_array_equal(log.q[:, 2], 3 * np.arange(5.0))
+    assert read_log(path).joint_names == ("joint1", "joint2", "joint3")
+
+
+def test_named_columns_are_matched_by_name(tmp_path):
+    path = tmp_path / "named.csv"
+    rows = ["time,q_joint3,q_joint1,q_joint2,dq_joint3,dq_joint1,dq_joint2,tz,fx,fy"]
+    for i in range(4):
+        rows.append(f"{i},{30 + i},{10 + i},{20 + i},3,1,2,9,7,8")
+    path.write_text("\r\n".join(rows) + "\r\n")
+    log = read_log(path, robot=planar3())
+    np.testing.assert_array_equal(log.q[0], [10, 20, 30])
+    np.testing.assert_array_equal(log.dq[0], [1, 2, 3])
+    assert log.axes == ("fx", "fy", "tz")
+    np.testing.assert_array_equal(log.wrench[0], [7, 8, 9])
+
+
+def test_column_map_templates_ur_rtde(tmp_path):
+    path = tmp_path / "rtde.csv"
+    cols = ["timestamp"] + [f"actual_q_{i}" for i in range(3)] + [f"actual_qd_{i}" for i in range(3)]
+    cols += ["fx", "fy", "tz"]
+    path.write_text(",".join(cols) + "\n" + "\n".join(
+        ",".join(str(v) for v in [i * 0.002, *([0.1 * i] * 3), *([1.0] * 3), 1, 2, 3])
+        for i in range(6)) + "\n")
+    log = read_log(path, column_map="ur_rtde", robot=planar3())
+    assert log.n_samples == 6
+    np.testing.assert_allclose(log.dt, 0.002)
+
+
+def test_rostopic_preset_reads_names_and_nanoseconds(tmp_path):
+    jp, wp = tmp_path / "js.csv", tmp_path / "w.csv"
+    head = "%time,field.header.seq,field.header.stamp,field.header.frame_id,"
+    head += "field.name0,field.name1,field.name2,field.position0,field.position1,field.position2,"
+    head += "field.velocity0,field.velocity1,field.velocity2"
+    lines = [head]
+    for i in range(10):
+        lines.append(f"{1_000_000_000 + i * 1_000_000},{i},0,base,joint2,joint3,joint1,"
+                     f"{2.0},{3.0},{1.0 + i},0.2,0.3,0.1")
+    jp.write_text("\n".join(lines) + "\n")
+    wl = ["%time,field.header.frame_id,field.wrench.force.x,field.wrench.force.y,"
+          "field.wrench.force.z,field.wrench.torque.x,field.wrench.torque.y,field.wrench.torque.z"]
+    for i in range(10):
+        wl.append(f"{1_000_000_000 + i * 1_000_000},ft,{i},0,0,0,0,{-i}")
+    wp.write_text("\n".join(wl) + "\n")
+    log = read_log((jp, wp), column_map="rostopic", robot=planar3())
+    np.testing.assert_array_equal(log.q[:, 0], 1.0 + np.arange(10))
+    np.testing.assert_array_equal(log.dq[0], [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(log.t - log.t[0], np.arange(10) * 1e-3, atol=1e-9)
+    np.testing.assert_array_equal(log.wrench[:, 2], -np.arange(10.0))
+
+
+def _write_rows(path, header, rows):
+    path.write_text(header + "\n" + "\n".join(rows) + "\n")
+
+
+@pytest.mark.parametrize(
+    ("rows", "pattern"),
+    [
+        (["0,1,1,2", "0.1,x,1,2"], r"line 3, column 'q1': expected a number, found 'x'"),
+        (["0,1,1,2", "0.1,1,1"], r"line 3 has fewer fields"),
+        (["0,1,1,2", "0.1,1,1,2,5"], r"line 3 has more fields"),
+        (["0,1,1,2", "0.1,nan,1,2"], r"line 3, column 'q1': nan; expected finite"),
+        (["0,1,1,2", "0.1,,1,2"], r"line 3, column 'q1': expected a number, found ''"),
+        (["0,1,1,2", "0,1,1,2"], r"duplicate time stamps"),
+        (["0.2,1,1,2", "0.1,1,1,2"], r"decreasing time stamps"),
+        ([], r"no data rows"),
+    ],
+)
+def test_bad_rows_name_file_line_and_column(tmp_path, rows, pattern):
+    path = tmp_path / "bad.csv"
+    _write_rows(path, "t,q1,dq1,fx", rows)
+    with pytest.raises(LogError, match=pattern) as info:
+        read_log(path)
+    assert str(path) in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("header", "pattern"),
+    [
+        ("q1,dq1,fx", "no time column"),
+        ("t,dq1,fx", "no joint position columns"),
+        ("t,q1,fx", "no joint velocity columns"),
+        ("t,q1,dq1", "no wrench columns"),
+        ("t,q1,dq1,fx,FX", "duplicate column names"),
+        ("t,q1,q3,dq1,dq3,fx", "numbered joint columns must be q1..q2"),
+    ],
+)
+def test_bad_headers_say_what_was_expected(tmp_path, header, pattern):
+    path = tmp_path / "bad.csv"
+    n = len(header.split(","))
+    _write_rows(path, header, [",".join(["1"] * n)])
+    with pytest.raises(LogError, match=pattern):
+        read_log(path)
+
+
+def test_other_formats_and_missing_files(tmp_path):
+    with pytest.raises(LogError, match="unknown log format"):
+        read_log(tmp_path / "x.txt")
+    with pytest.raises(LogError, match="no such file"):
+        read_log(tmp_path / "x.csv")
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    with pytest.raises(LogError, match="empty file"):
+        read_log(empty)
+
+
+def test_gaps_make_segments_and_uniform_resampling(tmp_path):
+    log = _log(n=200)
+    t = log.t.copy()
+    t[100:] += 1.0  # one second missing
+    gapped = log.replace(t=t)
+    path = tmp_path / "gap.csv"
+    write_log(gapped, path)
+    back = read_log(path)
+    assert back.segments == ((0, 100), (100, 200))
+    up = read_log(path, align="uniform", rate=2000.0)
+    assert len(up.segments) == 2
+    np.testing.assert_allclose(np.diff(up.t[: up.segments[0][1]]), 5e-4)
+
+
+def test_inspect_csv(tmp_path):
+    log = _log(n=50)
+    path = tmp_path / "wide.csv"
+    write_log(log, path)
+    summary = inspect_file(path)
+    assert summary["layout"] == "wide"
+    assert summary["rows"] == 50
+    assert summary["joint_names"] == list(log.joint_names)
+    assert summary["axes"] == ["fx", "fy", "tz"]
+    assert summary["rate_hz"] == pytest.approx(1000.0)
+
+
+_finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_finite, min_size=1, max_size=50), st.sampled_from(["%r", "%.17g", "%.6e", "%.3f", "%.25g"]))
+def test_parser_equals_python_float(values, fmt):
+    """Correct rounding: every field parses to exactly what float() gives."""
+    texts = [(repr(v) if fmt == "%r" else fmt % v) for v in values]
+    data = ("\n".join(texts) + "\n").encode()
+    buf = np.frombuffer(data, np.uint8)
+    out = np.zeros((len(texts), 1))
+    slow = np.zeros((len(texts), 4), np.int64)
+    rows, n_slow, code = parse_body(buf, 0, 1, np.array([0]), out, slow, POW10_HI, POW10_LO,
+                                    _EXACT_POW10)
+    assert code == 0 and rows == len(texts)
+    for r, k, a, b in slow[:n_slow]:
+        out[r, k] = float(data[a:b])
+    expected = np.array([float(s) for s in texts])
+    np.testing.assert_array_equal(out[:, 0], expected)
+    assert np.array_equal(np.signbit(out[:, 0]), np.signbit(expected))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 10**19 - 1), st.integers(-330, 310), st.booleans())
+def test_parser_mantissa_exponent_edges(m, e, neg):
+    text = f"{'-' if neg else ''}{m}e{e}"
+    data = (text + "\n").encode()
+    out = np.zeros((1, 1))
+    slow = np.zeros((1, 4), np.int64)
+    rows, n_slow, code = parse_body(np.frombuffer(data, np.uint8), 0, 1, np.array([0]), out, slow,
+                                    POW10_HI, POW10_LO, _EXACT_POW10)
+    assert code == 0
+    if n_slow:
+        out[0, 0] = float(text)
+    assert out[0, 0] == float(text) or (np.isinf(float(text)) and np.isinf(out[0, 0]))
