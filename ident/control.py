@@ -1,0 +1,611 @@
+"""Joint-space controllers: PD+, computed torque, Slotine-Li and composite adaptive.
+
+Every controller has the same two methods, batched over time (python-control's "one
+signature"): ``torque(robot, param, q, dq, q_d, dq_d, ddq_d, theta) -> tau`` and
+``adaptation(robot, param, q, dq, ddq, wrench, tau, q_d, dq_d, ddq_d, theta) -> dtheta/dt``.
+Model-based feedforward uses the current parameter estimate ``theta`` through a
+:class:`Parameterization` ``pi = offset + E theta`` with a known/unknown partition (the paper's
+Eqs. 7 and 12): known entries of ``theta`` are never adapted.
+
+All laws share one reference form ``tau = Y(q, dq, dq_r, ddq_r) pi_hat + u_fb``
+(``Y`` the Christoffel-consistent Slotine-Li regressor):
+
+============  ============  ======================  =========================
+controller    ``dq_r``      ``ddq_r``               ``u_fb``
+============  ============  ======================  =========================
+PD+ (Eq. 11)  ``dq_d``      ``ddq_d``               ``-Kp e - Kd de``
+computed t.   ``dq``        ``ddq_d - Kp e - Kd de``  0
+Slotine-Li    ``dq_d - L e``  ``ddq_d - L de``      ``-Kd s``, ``s = de + L e``
+============  ============  ======================  =========================
+
+with ``e = q - q_d``. Adaptation (Eq. 14 and the composite Eq. 19 with the sign DESIGN.md
+section 7 derives): ``dtheta_2/dt = -P (Y_2^T s + W_2^T R eps)``; ``sign="printed"`` uses
+Eq. 19 as printed (``+P (...)``), which diverges. ``eps = W (offset + E theta) - F`` is the
+base-wrench prediction error on the sensor's measured axes, or, with
+``prediction="torque"``, the joint-torque prediction error ``Y(q, dq, ddq) pi_hat - tau``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
+
+from ident import _kernels
+from ident.baseparams import BaseParameters
+from ident.errors import InputError
+
+Array = NDArray[np.float64]
+
+PDPLUS = 0
+COMPUTED_TORQUE = 1
+SLOTINE_LI = 2
+COMPOSITE_WRENCH = 3
+COMPOSITE_TORQUE = 4
+
+
+# ---------------------------------------------------------------------------------------------
+# parameterization
+
+
+@dataclass(frozen=True, eq=False)
+class Parameterization:
+    """Parameters a controller or estimator works with: ``pi = offset + E theta``.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Names of the b entries of ``theta`` (e.g. base-parameter expressions).
+    matrix : ndarray, shape (p, b)
+        ``E``: places ``theta`` into a standard parameter vector that has the same regressor
+        products as the robot's (for base parameters: ones at the kept columns).
+    offset : ndarray, shape (p,)
+        Known standard parameters (e.g. ``my_i = 0``).
+    known : ndarray of bool, shape (b,)
+        Entries of ``theta`` known a priori (the paper's beta_1 / alpha_1); never adapted.
+    model : str
+        ``"wrench"`` or ``"torque"``: which regressor the parameters were made minimal for.
+    """
+
+    names: tuple[str, ...]
+    matrix: Array
+    offset: Array
+    known: NDArray[np.bool_]
+    model: str = "wrench"
+
+    @classmethod
+    def from_base(
+        cls, base: BaseParameters, known: Sequence[int] | Sequence[str] = ()
+    ) -> Parameterization:
+        """From :func:`ident.baseparams.base_parameters`; ``known`` by index or name."""
+        p = base.matrix.shape[1]
+        b = base.n_base
+        matrix = np.zeros((p, b))
+        matrix[base.columns, np.arange(b)] = 1.0
+        offset = np.zeros(p)
+        for col, value in base.known.items():
+            offset[col] = value
+        mask = np.zeros(b, dtype=bool)
+        for k in known:
+            idx = base.names.index(k) if isinstance(k, str) else int(k)
+            if not 0 <= idx < b:
+                raise InputError(f"known base parameter index {k!r} out of range 0..{b - 1}")
+            mask[idx] = True
+        for arr in (matrix, offset, mask):
+            arr.setflags(write=False)
+        model = "torque" if base.model == "torque" else "wrench"
+        return cls(tuple(base.names), matrix, offset, mask, model)
+
+    @property
+    def n(self) -> int:
+        """Number of entries b of ``theta``."""
+        return self.matrix.shape[1]
+
+    def standard(self, theta: ArrayLike) -> Array:
+        """The standard parameter vector ``offset + E theta`` (p,) (or (N, p) for (N, b))."""
+        return self.offset + np.asarray(theta, dtype=float) @ self.matrix.T
+
+    def values(self, pi: ArrayLike) -> Array:
+        """``theta`` of standard parameters ``pi``: least squares ``E theta = pi - offset``.
+
+        Exact for base parameters when ``pi`` is first regrouped; use
+        :meth:`ident.baseparams.BaseParameters.values` for the true base parameters.
+        """
+        theta, *_ = np.linalg.lstsq(self.matrix, np.asarray(pi, dtype=float) - self.offset, rcond=None)
+        return theta
+
+
+def adaptation_gain(value: ArrayLike | float, free: NDArray[np.bool_], what: str) -> Array:
+    """An adaptation gain (b, b) from a scalar, (b,), (b, b), or (b_free,)/(b_free, b_free) for
+    the unknown entries only (the known rows and columns are zero)."""
+    b = free.shape[0]
+    nf = int(free.sum())
+    arr = np.asarray(value, dtype=float)
+    if nf != b and arr.ndim > 0 and arr.shape[0] == nf:
+        small = _gain(arr, nf, what)
+        out = np.zeros((b, b))
+        idx = np.flatnonzero(free)
+        out[np.ix_(idx, idx)] = small
+        return out
+    out = _gain(arr, b, what, allow_zero=True)
+    sub = out[np.ix_(free, free)]
+    if sub.size and np.linalg.eigvalsh(sub).min() <= 0:
+        raise InputError(f"{what} must be positive definite on the unknown parameters")
+    return out
+
+
+def _gain(value: ArrayLike | float, size: int, what: str, *, allow_zero: bool = False) -> Array:
+    """A gain as an (size, size) matrix from a scalar, a diagonal (size,) or a matrix."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        mat = float(arr) * np.eye(size)
+    elif arr.shape == (size,):
+        mat = np.diag(arr)
+    elif arr.shape == (size, size):
+        mat = arr.copy()
+    else:
+        raise InputError(f"{what} must be a scalar, shape ({size},) or ({size}, {size}); got {arr.shape!r}")
+    if not np.all(np.isfinite(mat)) or not np.allclose(mat, mat.T):
+        raise InputError(f"{what} must be finite and symmetric, got {mat!r}")
+    eig = np.linalg.eigvalsh(mat)
+    if eig.min() < 0 or (not allow_zero and eig.min() <= 0):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InputError(f"{what} must be positive {'semi-' if allow_zero else ''}definite ({bound}), eigenvalues {eig!r}")
+    return mat
+
+
+# ---------------------------------------------------------------------------------------------
+# controllers
+
+
+class Controller:
+    """Common interface; subclasses set ``code`` and the gains.
+
+    The kernels behind :meth:`torque` and :meth:`adaptation` are the ones the simulator runs.
+    """
+
+    code: int = -1
+    adaptive: bool = False
+
+    def kernel_gains(self, n: int, free, k: int):
+        """``(Kp, Kd, Lambda, P, R, sign)`` as arrays for the compiled laws."""
+        raise NotImplementedError
+
+    def gradient_rows(self) -> int:
+        return 0
+
+    def torque(self, robot, param: Parameterization, q, dq, q_d, dq_d, ddq_d, theta) -> Array:
+        """Commanded joint torques, (N, n), N·m.
+
+        Parameters
+        ----------
+        robot : Robot
+        param : Parameterization
+        q, dq : array_like, shape (N, n)
+            Measured joint positions (rad) and velocities (rad/s).
+        q_d, dq_d, ddq_d : array_like, shape (N, n)
+            Desired trajectory.
+        theta : array_like, shape (N, b) or (b,)
+            Current parameter estimates.
+        """
+        args = _prepare(robot, param, self, q, dq, q_d, dq_d, ddq_d, theta)
+        tree, spec, arrays = args
+        q, dq, q_d, dq_d, ddq_d, theta = arrays
+        n = robot.n_joints
+        out = np.empty((q.shape[0], n))
+        ws = _kernels.workspace(n)
+        yb = np.empty((n, param.n))
+        s = np.empty(n)
+        for t in range(q.shape[0]):
+            control_torque(tree, spec, q[t], dq[t], q_d[t], dq_d[t], ddq_d[t], theta[t],
+                           out[t], yb, s, ws)
+        return out
+
+    def adaptation(self, robot, param: Parameterization, q, dq, ddq, wrench, tau, q_d, dq_d,
+                   ddq_d, theta) -> Array:
+        """Parameter rates ``dtheta/dt``, (N, b) (zeros for non-adaptive controllers).
+
+        ``wrench`` (N, k) is the measured base wrench on the sensor's axes (N, N·m); ``tau``
+        (N, n) the joint torques the controller believes it applied; ``ddq`` (N, n) the joint
+        accelerations (rad/s²).
+        """
+        tree, spec, arrays = _prepare(robot, param, self, q, dq, q_d, dq_d, ddq_d, theta)
+        q, dq, q_d, dq_d, ddq_d, theta = arrays
+        ddq = np.ascontiguousarray(np.broadcast_to(ddq, q.shape), dtype=float)
+        tau = np.ascontiguousarray(np.broadcast_to(tau, q.shape), dtype=float)
+        k = robot.sensor.matrix.shape[0]
+        wrench = np.ascontiguousarray(np.broadcast_to(wrench, (q.shape[0], k)), dtype=float)
+        n = robot.n_joints
+        out = np.zeros((q.shape[0], param.n))
+        ws = _kernels.workspace(n)
+        yb = np.empty((n, param.n))
+        s = np.empty(n)
+        tau_cmd = np.empty(n)
+        eps = np.empty(max(k, n))
+        for t in range(q.shape[0]):
+            control_torque(tree, spec, q[t], dq[t], q_d[t], dq_d[t], ddq_d[t], theta[t],
+                           tau_cmd, yb, s, ws)
+            adaptation_rate(tree, spec, q[t], dq[t], ddq[t], wrench[t], tau[t], theta[t], yb, s,
+                            out[t], eps, ws)
+        return out
+
+
+@dataclass(frozen=True)
+class PDPlus(Controller):
+    """PD+ (Eq. 11): ``tau = M^ ddq_d + C^(q, dq) dq_d + g^ - Kp e - Kd de``.
+
+    Parameters
+    ----------
+    kp : float or array_like
+        Proportional gain, N·m/rad (scalar, diagonal (n,) or (n, n)).
+    kd : float or array_like
+        Derivative gain, N·m·s/rad.
+    """
+
+    kp: ArrayLike | float = 10.0
+    kd: ArrayLike | float = 5.0
+    code = PDPLUS
+
+    def kernel_gains(self, n, free, k):
+        b = free.shape[0]
+        return (_gain(self.kp, n, "kp"), _gain(self.kd, n, "kd"), np.zeros((n, n)),
+                np.zeros((b, b)), np.zeros((1, 1)), 1.0)
+
+
+@dataclass(frozen=True)
+class ComputedTorque(Controller):
+    """Computed torque: ``tau = M^ (ddq_d - Kp e - Kd de) + C^(q, dq) dq + g^``.
+
+    Gains in 1/s² and 1/s (they act on the acceleration).
+    """
+
+    kp: ArrayLike | float = 100.0
+    kd: ArrayLike | float = 20.0
+    code = COMPUTED_TORQUE
+
+    def kernel_gains(self, n, free, k):
+        b = free.shape[0]
+        return (_gain(self.kp, n, "kp"), _gain(self.kd, n, "kd"), np.zeros((n, n)),
+                np.zeros((b, b)), np.zeros((1, 1)), 1.0)
+
+
+@dataclass(frozen=True)
+class SlotineLi(Controller):
+    """Slotine-Li direct adaptive (Eqs. 13-15): ``dtheta_2/dt = -P Y_2^T s``.
+
+    Parameters
+    ----------
+    kd : float or array_like
+        Feedback gain on ``s``, N·m·s/rad.
+    lam : float or array_like
+        Lambda, 1/s.
+    p : float or array_like
+        Adaptation gain P, (b,) diagonal or (b, b).
+    """
+
+    kd: ArrayLike | float = 10.0
+    lam: ArrayLike | float = 5.0
+    p: ArrayLike | float = 1.0
+    code = SLOTINE_LI
+    adaptive = True
+
+    def kernel_gains(self, n, free, k):
+        return (np.zeros((n, n)), _gain(self.kd, n, "kd"), _gain(self.lam, n, "lam"),
+                adaptation_gain(self.p, free, "p"), np.zeros((1, 1)), 1.0)
+
+
+@dataclass(frozen=True)
+class CompositeAdaptive(Controller):
+    """Composite adaptive (Eqs. 18-19): ``dtheta_2/dt = -P (Y_2^T s + W_2^T R eps)``.
+
+    Parameters
+    ----------
+    kd, lam, p : as :class:`SlotineLi`.
+    r : float or array_like
+        Prediction-error weight R, (k,) or (k, k) for the wrench (n for the torque variant);
+        R = 0 gives Slotine-Li.
+    prediction : {"wrench", "torque"}
+        Base-wrench prediction error (the paper) or joint-torque prediction error
+        (Slotine & Li's original composite law).
+    sign : {"corrected", "printed"}
+        ``"printed"`` uses Eq. 19 as printed, ``+P (...)``: unstable, for documentation.
+    """
+
+    kd: ArrayLike | float = 10.0
+    lam: ArrayLike | float = 5.0
+    p: ArrayLike | float = 1.0
+    r: ArrayLike | float = 1.0
+    prediction: str = "wrench"
+    sign: str = "corrected"
+    adaptive = True
+
+    def __post_init__(self) -> None:
+        if self.prediction not in ("wrench", "torque"):
+            raise InputError(f"prediction must be 'wrench' or 'torque', got {self.prediction!r}")
+        if self.sign not in ("corrected", "printed"):
+            raise InputError(f"sign must be 'corrected' or 'printed', got {self.sign!r}")
+
+    @property
+    def code(self) -> int:  # type: ignore[override]
+        return COMPOSITE_WRENCH if self.prediction == "wrench" else COMPOSITE_TORQUE
+
+    def kernel_gains(self, n, free, k):
+        rows = k if self.prediction == "wrench" else n
+        return (np.zeros((n, n)), _gain(self.kd, n, "kd"), _gain(self.lam, n, "lam"),
+                adaptation_gain(self.p, free, "p"), _gain(self.r, rows, "r", allow_zero=True),
+                1.0 if self.sign == "corrected" else -1.0)
+
+
+def kernel_spec(controller: Controller, robot, param: Parameterization):
+    """The tuple the compiled laws take: ``(code, Kp, Kd, Lam, P, R, sign, E, offset, free)``."""
+    if param.matrix.shape[0] != robot.n_params:
+        raise InputError(
+            f"parameterization has {param.matrix.shape[0]} standard rows, robot {robot.name!r} "
+            f"has {robot.n_params} parameters"
+        )
+    k = robot.sensor.matrix.shape[0]
+    kp, kd, lam, p, r, sign = controller.kernel_gains(robot.n_joints, ~param.known, k)
+    return (
+        int(controller.code), kp, kd, lam, p, r, float(sign),
+        np.ascontiguousarray(param.matrix), np.ascontiguousarray(param.offset),
+        np.ascontiguousarray(~param.known),
+    )
+
+
+def tree_spec(robot):
+    """Kernel arrays of a robot: ``(parents, prismatic, rot0, trans0, axes, ancestors, a_root, sensor)``."""
+    from ident.simulate.plant import kinematic_arrays
+
+    a = kinematic_arrays(robot)
+    return (a["parents"], a["prismatic"], a["rot0"], a["trans0"], a["axes"], a["ancestors"],
+            a["a_root"], a["sensor"])
+
+
+def _prepare(robot, param, controller, q, dq, q_d, dq_d, ddq_d, theta):
+    n = robot.n_joints
+    arrays = []
+    for name, a in (("q", q), ("dq", dq), ("q_d", q_d), ("dq_d", dq_d), ("ddq_d", ddq_d)):
+        a = np.atleast_2d(np.asarray(a, dtype=float))
+        if a.ndim != 2 or a.shape[1] != n:
+            raise InputError(f"{name} must have shape (N, {n}), got {a.shape!r}")
+        arrays.append(a)
+    big = max(a.shape[0] for a in arrays)
+    arrays = [np.ascontiguousarray(np.broadcast_to(a, (big, n))) for a in arrays]
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    if theta.shape[1] != param.n:
+        raise InputError(f"theta must have {param.n} entries per sample, got {theta.shape!r}")
+    arrays.append(np.ascontiguousarray(np.broadcast_to(theta, (big, param.n))))
+    return tree_spec(robot), kernel_spec(controller, robot, param), arrays
+
+
+# ---------------------------------------------------------------------------------------------
+# compiled laws (called per sample by the simulator's loop)
+
+
+@njit(cache=True)
+def row2(v):
+    """A (1, n) copy of the vector ``v``: the kernels of :mod:`ident._kernels` take row ``k``."""
+    out = np.empty((1, v.shape[0]))
+    for i in range(v.shape[0]):
+        out[0, i] = v[i]
+    return out
+
+
+@njit(cache=True)
+def _matvec_acc(A, x, out, scale):
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] += scale * acc
+
+
+@njit(cache=True)
+def regressor_in_theta(tree, spec, q, dq, dqr, ddqr, christoffel, yb, ws):
+    """``Y(q, dq, dq_r, ddq_r) E`` into ``yb`` (n, b) and returns ``Y offset`` (n,)."""
+    parents, prismatic, rot0, trans0, axes, ancestors, a_root = (
+        tree[0], tree[1], tree[2], tree[3], tree[4], tree[5], tree[6])
+    E, offset = spec[7], spec[8]
+    n = q.shape[0]
+    b = E.shape[1]
+    _kernels.root_blocks(parents, prismatic, rot0, trans0, axes, row2(q), row2(dq), row2(dqr),
+                         row2(ddqr), 0, a_root, christoffel, ws)
+    blocks, motion = ws[7], ws[10]
+    row = np.empty(10 * n)
+    off = np.zeros(n)
+    for j in range(n):
+        for i in range(n):
+            for c in range(10):
+                acc = 0.0
+                if ancestors[j, i]:
+                    for a in range(6):
+                        acc += motion[j, a] * blocks[i, a, c]
+                row[10 * i + c] = acc
+        for m in range(b):
+            acc = 0.0
+            for c in range(10 * n):
+                acc += row[c] * E[c, m]
+            yb[j, m] = acc
+        acc = 0.0
+        for c in range(10 * n):
+            acc += row[c] * offset[c]
+        off[j] = acc
+    return off
+
+
+@njit(cache=True)
+def wrench_in_theta(tree, spec, q, dq, ddq, wb, ws):
+    """Sensor-axes wrench regressor ``S W(q, dq, ddq) E`` into ``wb`` (k, b); returns ``S W offset``."""
+    parents, prismatic, rot0, trans0, axes, a_root, sensor = (
+        tree[0], tree[1], tree[2], tree[3], tree[4], tree[6], tree[7])
+    E, offset = spec[7], spec[8]
+    n = q.shape[0]
+    k = sensor.shape[0]
+    b = E.shape[1]
+    dq2 = row2(dq)
+    _kernels.root_blocks(parents, prismatic, rot0, trans0, axes, row2(q), dq2, dq2, row2(ddq), 0,
+                         a_root, False, ws)
+    blocks = ws[7]
+    row = np.empty(10 * n)
+    off = np.zeros(k)
+    for r in range(k):
+        for i in range(n):
+            for c in range(10):
+                acc = 0.0
+                for a in range(6):
+                    acc -= sensor[r, a] * blocks[i, a, c]
+                row[10 * i + c] = acc
+        for m in range(b):
+            acc = 0.0
+            for c in range(10 * n):
+                acc += row[c] * E[c, m]
+            wb[r, m] = acc
+        acc = 0.0
+        for c in range(10 * n):
+            acc += row[c] * offset[c]
+        off[r] = acc
+    return off
+
+
+@njit(cache=True)
+def control_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws):
+    """Commanded torque ``tau`` (n,); leaves ``Y_r E`` in ``yb`` and ``s`` (adaptive laws)."""
+    code, kp, kd, lam = spec[0], spec[1], spec[2], spec[3]
+    n = q.shape[0]
+    e = q - qd
+    de = dq - dqd
+    dqr = np.empty(n)
+    ddqr = np.empty(n)
+    fb = np.zeros(n)
+    dqr_src = dq
+    if code == PDPLUS:
+        for i in range(n):
+            dqr[i] = dqd[i]
+            ddqr[i] = ddqd[i]
+            s[i] = 0.0
+        _matvec_acc(kp, e, fb, -1.0)
+        _matvec_acc(kd, de, fb, -1.0)
+        dqr_src = dqr
+    elif code == COMPUTED_TORQUE:
+        for i in range(n):
+            ddqr[i] = ddqd[i]
+            s[i] = 0.0
+        _matvec_acc(kp, e, ddqr, -1.0)
+        _matvec_acc(kd, de, ddqr, -1.0)
+        dqr_src = dq
+    else:
+        for i in range(n):
+            dqr[i] = dqd[i]
+            ddqr[i] = ddqd[i]
+            s[i] = de[i]
+        _matvec_acc(lam, e, dqr, -1.0)
+        _matvec_acc(lam, de, ddqr, -1.0)
+        _matvec_acc(lam, e, s, 1.0)
+        _matvec_acc(kd, s, fb, -1.0)
+        dqr_src = dqr
+    off = regressor_in_theta(tree, spec, q, dq, dqr_src, ddqr, True, yb, ws)
+    for j in range(n):
+        acc = off[j] + fb[j]
+        for m in range(theta.shape[0]):
+            acc += yb[j, m] * theta[m]
+        tau[j] = acc
+
+
+@njit(cache=True)
+def adaptation_rate(tree, spec, q, dq, ddq, wrench, tau_meas, theta, yb, s, dtheta, eps, ws):
+    """``dtheta/dt`` (b,) of the adaptive laws after :func:`control_torque` filled ``yb, s``.
+
+    ``eps`` (>= max(k, n),) receives the prediction error used. Returns ``(rows, stiff)``: the
+    rows of ``eps`` used and ``trace(P_2 X_2^T R X_2)``, an upper bound of the fastest rate of
+    the prediction-error part of the law (1/s), for the integrator's step choice.
+    """
+    code, P, R, sign, free = spec[0], spec[4], spec[5], spec[6], spec[9]
+    b = theta.shape[0]
+    n = q.shape[0]
+    for m in range(b):
+        dtheta[m] = 0.0
+    if code < SLOTINE_LI:
+        return 0, 0.0
+    g = np.zeros(b)
+    for m in range(b):
+        acc = 0.0
+        for j in range(n):
+            acc += yb[j, m] * s[j]
+        g[m] = acc
+    rows = 0
+    xb = np.zeros((1, b))
+    if code == COMPOSITE_WRENCH:
+        k = wrench.shape[0]
+        wb = np.empty((k, b))
+        off = wrench_in_theta(tree, spec, q, dq, ddq, wb, ws)
+        for r in range(k):
+            acc = off[r] - wrench[r]
+            for m in range(b):
+                acc += wb[r, m] * theta[m]
+            eps[r] = acc
+        rows = k
+        xb = wb
+        for m in range(b):
+            acc = 0.0
+            for r in range(k):
+                re = 0.0
+                for c in range(k):
+                    re += R[r, c] * eps[c]
+                acc += wb[r, m] * re
+            g[m] += acc
+    elif code == COMPOSITE_TORQUE:
+        yt = np.empty((n, b))
+        off = regressor_in_theta(tree, spec, q, dq, dq, ddq, True, yt, ws)
+        for j in range(n):
+            acc = off[j] - tau_meas[j]
+            for m in range(b):
+                acc += yt[j, m] * theta[m]
+            eps[j] = acc
+        rows = n
+        xb = yt
+        for m in range(b):
+            acc = 0.0
+            for j in range(n):
+                re = 0.0
+                for c in range(n):
+                    re += R[j, c] * eps[c]
+                acc += yt[j, m] * re
+            g[m] += acc
+    for m in range(b):
+        if free[m]:
+            acc = 0.0
+            for c in range(b):
+                if free[c]:
+                    acc += P[m, c] * g[c]
+            dtheta[m] = -sign * acc
+    stiff = 0.0
+    if rows > 0:
+        stiff = weighted_trace(P, R, xb, free)
+    return rows, stiff
+
+
+@njit(cache=True)
+def weighted_trace(G, R, X, free):
+    """``trace(G_2 X_2^T R X_2)`` over the free columns: bounds the largest rate of ``G X^T R X``."""
+    rows, b = X.shape
+    rx = np.zeros((rows, b))
+    for r in range(rows):
+        for m in range(b):
+            acc = 0.0
+            for c in range(rows):
+                acc += R[r, c] * X[c, m]
+            rx[r, m] = acc
+    tr = 0.0
+    for m in range(b):
+        if not free[m]:
+            continue
+        for c in range(b):
+            if free[c] and G[m, c] != 0.0:
+                acc = 0.0
+                for r in range(rows):
+                    acc += X[r, c] * rx[r, m]
+                tr += G[m, c] * acc
+    return abs(tr)

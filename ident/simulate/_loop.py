@@ -1,0 +1,384 @@
+"""The compiled closed loop: right-hand side and the sub-stepped RK4 integrator.
+
+State ``x = [q (n), dq (n), theta (b)]``. One evaluation runs desired trajectory -> controller
+-> motor (torque constant, friction) -> plant forward dynamics -> base wrench -> adaptation or
+estimator, and writes the signals it computed into ``aux``:
+
+``[tau_cmd | tau_applied | ddq | q_d | dq_d | ddq_d]`` (n each), ``wrench_root`` (6),
+``wrench_sensor`` (k), ``eps`` (max(k, n)), ``rate`` (1).
+
+``rate`` bounds the fastest rate of the closed loop at this state (1/s): the estimator's
+``trace(Gamma^-1 W^T W)`` (about 4000 1/s early in the paper's VI-A), the composite law's
+prediction term, the feedback gains through ``M^-1`` and friction. The integrator takes RK4
+sub-steps of ``h <= safety / rate`` inside every output interval, so it stays inside RK4's
+stability region (|h lambda| < 2.78 on the real axis) wherever the dynamics are stiff and
+takes one step per output sample where they are not.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ident import _kernels
+from ident.control import (
+    COMPOSITE_TORQUE,
+    COMPUTED_TORQUE,
+    SLOTINE_LI,
+    adaptation_rate,
+    control_torque,
+    regressor_in_theta,
+    row2,
+    wrench_in_theta,
+)
+from ident.simulate.estimator import estimator_rate
+from ident.trajectory import evaluate_kernel
+
+
+@njit(cache=True)
+def aux_size(n, k):
+    return 6 * n + 6 + k + max(k, n) + 1
+
+
+@njit(cache=True)
+def _cholesky(A, L):
+    """Lower Cholesky factor of the SPD ``A`` into ``L``; False if ``A`` is not SPD."""
+    n = A.shape[0]
+    for i in range(n):
+        for j in range(i + 1):
+            acc = A[i, j]
+            for m in range(j):
+                acc -= L[i, m] * L[j, m]
+            if i == j:
+                if acc <= 0.0:
+                    return False
+                L[i, i] = np.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+        for j in range(i + 1, n):
+            L[i, j] = 0.0
+    return True
+
+
+@njit(cache=True)
+def _chol_solve(L, b, out):
+    n = L.shape[0]
+    for i in range(n):
+        acc = b[i]
+        for m in range(i):
+            acc -= L[i, m] * out[m]
+        out[i] = acc / L[i, i]
+    for i in range(n - 1, -1, -1):
+        acc = out[i]
+        for m in range(i + 1, n):
+            acc -= L[m, i] * out[m]
+        out[i] = acc / L[i, i]
+
+
+@njit(cache=True)
+def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, ws):
+    """Forward dynamics with n + 1 RNEA passes; the base wrench is affine in ``ddq``.
+
+    Leaves ``M`` (n, n) and its Cholesky factor ``L``; ``wroot`` (6,) is the wrench the robot
+    exerts on its mount at the resulting ``ddq``.
+    """
+    n = q.shape[0]
+    zero6 = np.zeros(6)
+    zero = np.zeros((1, n))
+    unit = np.zeros((1, n))
+    q2 = row2(q)
+    dq2 = row2(dq)
+    bias = np.empty((1, n))
+    col = np.empty((1, n))
+    w0 = np.empty((1, 6))
+    wj = np.empty((1, 6))
+    wcol = np.empty((n, 6))
+    _kernels.rnea(tree[0], tree[1], tree[2], tree[3], tree[4], pi_links, q2, dq2, dq2, zero, 0,
+                  tree[6], False, bias, w0, ws)
+    for j in range(n):
+        unit[0, j] = 1.0
+        _kernels.rnea(tree[0], tree[1], tree[2], tree[3], tree[4], pi_links, q2, zero, zero, unit,
+                      0, zero6, False, col, wj, ws)
+        unit[0, j] = 0.0
+        for i in range(n):
+            M[i, j] = col[0, i]
+        for a in range(6):
+            wcol[j, a] = wj[0, a]
+    for a in range(6):
+        wroot[a] = w0[0, a]
+    for i in range(n):
+        for j in range(i + 1, n):
+            m = 0.5 * (M[i, j] + M[j, i])
+            M[i, j] = m
+            M[j, i] = m
+    if not _cholesky(M, L):
+        return False
+    rhs = np.empty(n)
+    for i in range(n):
+        rhs[i] = tau_app[i] - bias[0, i]
+    _chol_solve(L, rhs, ddq)
+    for j in range(n):
+        for a in range(6):
+            wroot[a] += wcol[j, a] * ddq[j]
+    return True
+
+
+@njit(cache=True)
+def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, dpi_links, q, torque_model, ws):
+    """Frobenius norm of ``G X_2^T R (X + A M^-1 k_t Y_ff)_2``: the parameter block of the loop's
+    Jacobian, including the path theta -> tau -> ddq -> prediction error.
+
+    ``A`` is the prediction error's derivative in ``ddq``: the wrench regressor's acceleration
+    part applied to ``pi_hat - pi`` (sensor rows), or ``M(pi_hat)`` for the torque model, for
+    which ``Y_ff`` also enters the measured torque (``-Y_ff``).
+    """
+    n = q.shape[0]
+    rows, b = X.shape
+    free = spec[9]
+    sensor = tree[7]
+    zero6 = np.zeros(6)
+    zero = np.zeros((1, n))
+    unit = np.zeros((1, n))
+    q2 = row2(q)
+    col = np.empty((1, n))
+    wj = np.empty((1, 6))
+    A = np.zeros((rows, n))
+    for j in range(n):
+        unit[0, j] = 1.0
+        _kernels.rnea(tree[0], tree[1], tree[2], tree[3], tree[4], dpi_links, q2, zero, zero, unit,
+                      0, zero6, False, col, wj, ws)
+        unit[0, j] = 0.0
+        if torque_model:
+            for r in range(rows):
+                A[r, j] = col[0, r]
+        else:
+            for r in range(rows):
+                acc = 0.0
+                for a in range(6):
+                    acc += sensor[r, a] * wj[0, a]
+                A[r, j] = acc
+    # Z = X + A M^-1 k_t Y_ff (- Y_ff for the torque model)
+    Z = X.copy()
+    tmp = np.empty(n)
+    y = np.empty(n)
+    for m in range(b):
+        for i in range(n):
+            tmp[i] = kt[i] * yb[i, m]
+        _chol_solve(L, tmp, y)
+        for r in range(rows):
+            acc = 0.0
+            for i in range(n):
+                acc += A[r, i] * y[i]
+            Z[r, m] += acc
+            if torque_model:
+                Z[r, m] -= yb[r, m]
+    RZ = R @ Z
+    total = 0.0
+    for m in range(b):
+        if not free[m]:
+            continue
+        for c in range(b):
+            if not free[c]:
+                continue
+            acc = 0.0
+            for a in range(b):
+                if free[a] and gain[m, a] != 0.0:
+                    inner = 0.0
+                    for r in range(rows):
+                        inner += X[r, a] * RZ[r, c]
+                    acc += gain[m, a] * inner
+            total += acc * acc
+    return np.sqrt(total)
+
+
+@njit(cache=True)
+def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux, want_rate):
+    """Closed-loop derivative ``dx`` at ``(t, x)``; signals into ``aux``.
+
+    With ``want_rate`` it also returns a bound of the loop's fastest rate (1/s), else 0.
+    """
+    kt, fv, fc, vc = plant
+    sensor = tree[7]
+    k = sensor.shape[0]
+    q = x[:n]
+    dq = x[n:2 * n]
+    theta = x[2 * n:]
+    qd = aux[3 * n:4 * n]
+    dqd = aux[4 * n:5 * n]
+    ddqd = aux[5 * n:6 * n]
+    evaluate_kernel(traj[0], traj[1], traj[2], traj[3], traj[4], traj[5], traj[6], t, qd, dqd, ddqd)
+    tau = aux[0:n]
+    yb = np.empty((n, b))
+    s = np.empty(n)
+    control_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws)
+    tau_app = aux[n:2 * n]
+    for i in range(n):
+        tau_app[i] = kt[i] * tau[i] - fv[i] * dq[i] - fc[i] * np.tanh(dq[i] / vc)
+    ddq = aux[2 * n:3 * n]
+    wroot = aux[6 * n:6 * n + 6]
+    M = np.empty((n, n))
+    L = np.empty((n, n))
+    if not _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, ws):
+        for i in range(dx.shape[0]):
+            dx[i] = np.nan
+        return np.inf
+    wsens = aux[6 * n + 6:6 * n + 6 + k]
+    for r in range(k):
+        acc = 0.0
+        for a in range(6):
+            acc += sensor[r, a] * wroot[a]
+        wsens[r] = acc
+    e = max(k, n)
+    eps = aux[6 * n + 6 + k:6 * n + 6 + k + e]
+    for r in range(e):
+        eps[r] = 0.0
+    dtheta = dx[2 * n:]
+    code = cspec[0]
+    if code >= SLOTINE_LI:
+        rows, _ = adaptation_rate(tree, cspec, q, dq, ddq, wsens, tau, theta, yb, s, dtheta, eps,
+                                  ws)
+    else:
+        estimator_rate(tree, espec, q, dq, ddq, wsens, theta, dtheta, eps, ws)
+        rows = k if espec[0] != 0 else 0
+    for i in range(n):
+        dx[i] = dq[i]
+        dx[n + i] = ddq[i]
+    if not want_rate:
+        return 0.0
+    # -- rate bound ----------------------------------------------------------------------------
+    kp, kd, lam = cspec[1], cspec[2], cspec[3]
+    minv = np.empty((n, n))
+    unit = np.zeros(n)
+    colv = np.empty(n)
+    for j in range(n):
+        unit[j] = 1.0
+        _chol_solve(L, unit, colv)
+        unit[j] = 0.0
+        for i in range(n):
+            minv[i, j] = colv[i]
+    tr_d = 0.0
+    tr_p = 0.0
+    for i in range(n):
+        if code == COMPUTED_TORQUE:
+            tr_d += kd[i, i]
+            tr_p += kp[i, i]
+        else:
+            for j in range(n):
+                tr_d += minv[i, j] * kd[j, i] * kt[i]
+                tr_p += minv[i, j] * kp[j, i] * kt[i]
+        tr_d += minv[i, i] * (fv[i] + fc[i] / vc)
+    rate = tr_d + np.sqrt(abs(tr_p))
+    if rows > 0:
+        pi_hat = cspec[8] + cspec[7] @ theta
+        dpi = np.empty((n, 10))
+        torque_model = code == COMPOSITE_TORQUE
+        for i in range(n):
+            for c in range(10):
+                dpi[i, c] = pi_hat[10 * i + c] - (0.0 if torque_model else pi_links[i, c])
+        if code >= SLOTINE_LI:
+            gain, R = cspec[4], cspec[5]
+            spec = cspec
+        else:
+            gain, R = espec[4], espec[5]
+            spec = espec
+        if torque_model:
+            X = np.empty((n, b))
+            regressor_in_theta(tree, spec, q, dq, dq, ddq, True, X, ws)
+        else:
+            X = np.empty((k, b))
+            wrench_in_theta(tree, spec, q, dq, ddq, X, ws)
+        rate += _coupled_rate(tree, spec, gain, R, X, yb, kt, L, dpi, q, torque_model, ws)
+    if code >= SLOTINE_LI:
+        P = cspec[4]
+        for i in range(n):
+            rate += lam[i, i]
+        # adaptation through the tracking error: sqrt(trace(P Y^T M^-1 Y))
+        my = minv @ yb
+        tr_a = 0.0
+        for m in range(b):
+            for c in range(b):
+                if P[m, c] != 0.0:
+                    acc = 0.0
+                    for j in range(n):
+                        acc += yb[j, c] * my[j, m]
+                    tr_a += P[m, c] * acc
+        rate += np.sqrt(abs(tr_a))
+    aux[aux.shape[0] - 1] = rate
+    return rate
+
+
+@njit(cache=True)
+def integrate(x0, t0, dt, n_out, safety, blowup, n, b, tree, pi_links, plant, traj, cspec, espec,
+              states, auxs):
+    """RK4 with stiffness-bounded sub-steps; one output row per ``dt``.
+
+    Returns ``(n_done, n_substeps)``: the number of output rows written (less than ``n_out``
+    if the state left ``|x| < blowup`` or became non-finite) and the total RK4 steps taken.
+    """
+    nx = x0.shape[0]
+    ws = _kernels.workspace(n)
+    x = x0.copy()
+    k1 = np.empty(nx)
+    k2 = np.empty(nx)
+    k3 = np.empty(nx)
+    k4 = np.empty(nx)
+    xs = np.empty(nx)
+    scratch = np.empty(auxs.shape[1])
+    steps = 0
+    for out in range(n_out):
+        t = t0 + out * dt
+        rate = evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, k1, auxs[out],
+                        True)
+        for i in range(nx):
+            states[out, i] = x[i]
+        if out == n_out - 1:
+            return n_out, steps
+        t_end = t0 + (out + 1) * dt
+        first = True
+        m = 0
+        h = dt
+        while True:
+            remaining = t_end - t
+            if remaining <= 1e-12 * dt or (not first and m == 0):
+                break
+            if first:
+                # sub-steps for this output interval from the rate bound at its start
+                m = int(np.ceil(remaining * rate / safety - 1e-9))
+                if m < 1:
+                    m = 1
+                h = remaining / m
+            else:
+                evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, k1, scratch,
+                         False)
+            first = False
+            for i in range(nx):
+                xs[i] = x[i] + 0.5 * h * k1[i]
+            evaluate(t + 0.5 * h, xs, n, b, tree, pi_links, plant, traj, cspec, espec, ws, k2,
+                     scratch, False)
+            for i in range(nx):
+                xs[i] = x[i] + 0.5 * h * k2[i]
+            evaluate(t + 0.5 * h, xs, n, b, tree, pi_links, plant, traj, cspec, espec, ws, k3,
+                     scratch, False)
+            for i in range(nx):
+                xs[i] = x[i] + h * k3[i]
+            evaluate(t + h, xs, n, b, tree, pi_links, plant, traj, cspec, espec, ws, k4, scratch,
+                     False)
+            bad = False
+            for i in range(nx):
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                if not np.isfinite(x[i]) or abs(x[i]) > blowup:
+                    bad = True
+            steps += 1
+            m -= 1
+            t = t + h if m > 0 else t_end
+            if bad:
+                return out + 1, steps
+    return n_out, steps
+
+
+@njit(cache=True)
+def rhs(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, aux):
+    """``dx/dt`` for a general-purpose integrator (scipy's DOP853 in the tests)."""
+    dx = np.empty(x.shape[0])
+    evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux, False)
+    return dx

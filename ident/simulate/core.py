@@ -1,0 +1,317 @@
+"""``simulate``: closed-loop simulation of a robot, a controller and an online estimator."""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.control import Controller, Parameterization, kernel_spec, tree_spec
+from ident.errors import InputError, SimulationError
+from ident.robot import Robot
+from ident.simulate import _loop
+from ident.simulate.estimator import GradientEstimator, no_estimator_spec
+from ident.simulate.plant import Plant
+from ident.simulate.sensors import SensorModel, sense
+
+Array = NDArray[np.float64]
+METHODS = ("rk4", "dop853")
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """What a closed-loop run produced, sampled at the output rate.
+
+    Attributes
+    ----------
+    time : ndarray, shape (N,)
+        s.
+    q, dq, ddq : ndarray, shape (N, n)
+        Joint positions (rad), velocities (rad/s), accelerations (rad/s²) of the plant.
+    q_d, dq_d, ddq_d : ndarray, shape (N, n)
+        The desired trajectory.
+    tau : ndarray, shape (N, n)
+        Commanded joint torques (what the controller believes it applies), N·m.
+    tau_applied : ndarray, shape (N, n)
+        Torques that reached the links (torque constant and friction applied), N·m.
+    wrench : ndarray, shape (N, 6)
+        True wrench the robot exerts on its mount, root frame, N and N·m.
+    wrench_sensor : ndarray, shape (N, k)
+        The same on the sensor's measured axes, noise-free.
+    estimates : ndarray, shape (N, b)
+        Parameter estimates theta over time.
+    prediction_error : ndarray, shape (N, rows)
+        The prediction error driving the adaptation (wrench axes or joints); (N, 0) if none.
+    true_values : ndarray, shape (b,)
+        The true theta of the plant (base parameters of the true pi).
+    parameterization : Parameterization
+    rate : ndarray, shape (N,)
+        Bound of the closed loop's fastest rate, 1/s (drives the sub-steps).
+    substeps : int
+        RK4 steps taken (0 for DOP853).
+    diverged_at : float or None
+        Time at which the state blew up (run stopped there), s.
+    log : Log or None
+        What the sensors saw (see :class:`~ident.simulate.sensors.SensorModel`).
+    info : dict
+        Method, rates, wall time, robot name.
+    """
+
+    time: Array
+    q: Array
+    dq: Array
+    ddq: Array
+    q_d: Array
+    dq_d: Array
+    ddq_d: Array
+    tau: Array
+    tau_applied: Array
+    wrench: Array
+    wrench_sensor: Array
+    estimates: Array
+    prediction_error: Array
+    true_values: Array
+    parameterization: Parameterization
+    rate: Array
+    substeps: int = 0
+    diverged_at: float | None = None
+    log: Any = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def states(self) -> Array:
+        """``[q, dq, theta]`` per sample, (N, 2 n + b)."""
+        return np.hstack([self.q, self.dq, self.estimates])
+
+    @property
+    def inputs(self) -> Array:
+        """Commanded torques, (N, n)."""
+        return self.tau
+
+    @property
+    def tracking_error(self) -> Array:
+        """``q - q_d``, (N, n), rad."""
+        return self.q - self.q_d
+
+    def relative_errors(self) -> Array:
+        """``|theta(t_end) - theta_true| / |theta_true|`` per parameter, (b,)."""
+        true = self.true_values
+        return np.abs(self.estimates[-1] - true) / np.where(np.abs(true) > 0, np.abs(true), 1.0)
+
+    def at(self, t: float) -> Array:
+        """Estimates at the output sample nearest to ``t``, (b,)."""
+        return self.estimates[int(np.argmin(np.abs(self.time - t)))]
+
+
+def _plant(robot_or_plant: Robot | Plant) -> Plant:
+    if isinstance(robot_or_plant, Plant):
+        return robot_or_plant
+    if isinstance(robot_or_plant, Robot):
+        return Plant(robot_or_plant)
+    raise InputError(f"expected a Robot or a Plant, got {type(robot_or_plant).__name__}")
+
+
+def simulate(
+    plant: Robot | Plant,
+    controller: Controller,
+    trajectory,
+    param: Parameterization,
+    *,
+    estimator: GradientEstimator | None = None,
+    theta0: ArrayLike | None = None,
+    duration: float | None = None,
+    rate: float = 1000.0,
+    method: str = "rk4",
+    safety: float = 1.0,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    q0: ArrayLike | None = None,
+    dq0: ArrayLike | None = None,
+    sensors: SensorModel | None = None,
+    blowup: float = 1e6,
+    on_divergence: str = "raise",
+) -> SimulationResult:
+    """Run the closed loop and sample it at ``rate``.
+
+    Parameters
+    ----------
+    plant : Robot or Plant
+        The simulated robot (a bare Robot: nominal parameters, no friction).
+    controller : Controller
+        From :mod:`ident.control`.
+    trajectory : PiecewiseQuintic or FourierTrajectory
+        Desired motion (from :mod:`ident.trajectory`).
+    param : Parameterization
+        What ``theta`` means (e.g. the wrench base parameters); known entries start at their
+        true values and stay there.
+    estimator : GradientEstimator, optional
+        Online estimator feeding a non-adaptive controller's feedforward (Section IV-A).
+    theta0 : array_like, shape (b,), optional
+        Initial estimates of the unknown entries (default 0, as in the paper).
+    duration : float, optional
+        s (default: the trajectory's).
+    rate : float
+        Output (sensor/log) rate, Hz.
+    method : {"rk4", "dop853"}
+        Sub-stepped RK4 (fast; steps bounded by the loop's fastest rate) or scipy's DOP853
+        with ``rtol``/``atol`` (reference).
+    safety : float
+        RK4 sub-step ``h <= safety / rate_bound``; RK4 is stable up to ~2.78.
+    q0, dq0 : array_like, shape (n,), optional
+        Initial state (default: the desired trajectory at t = 0).
+    sensors : SensorModel, optional
+        Sensor models for the returned log (default: ideal sensors at ``rate``).
+    blowup : float
+        A state entry beyond this magnitude counts as divergence.
+    on_divergence : {"raise", "stop"}
+        Raise :class:`SimulationError`, or return the run up to the divergence.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    plant = _plant(plant)
+    robot = plant.robot
+    n = robot.n_joints
+    b = param.n
+    if method not in METHODS:
+        raise InputError(f"method must be one of {METHODS}, got {method!r}")
+    if on_divergence not in ("raise", "stop"):
+        raise InputError(f"on_divergence must be 'raise' or 'stop', got {on_divergence!r}")
+    if not rate > 0 or not safety > 0:
+        raise InputError(f"rate and safety must be > 0, got {rate!r}, {safety!r}")
+    if getattr(trajectory, "n_joints", None) != n:
+        raise InputError(
+            f"trajectory has {getattr(trajectory, 'n_joints', None)} joints, robot {robot.name!r} has {n}"
+        )
+    if controller.adaptive and estimator is not None:
+        raise InputError("an adaptive controller adapts its own parameters: pass estimator=None")
+    duration = float(trajectory.duration if duration is None else duration)
+    if not duration > 0:
+        raise InputError(f"duration must be > 0 s, got {duration!r}")
+    from ident.baseparams import base_parameters  # noqa: F401  (documents the dependency)
+
+    true_theta = _true_values(plant, param)
+    theta = np.zeros(b) if theta0 is None else np.asarray(theta0, dtype=float).copy()
+    if theta.shape != (b,):
+        raise InputError(f"theta0 must have shape ({b},), got {theta.shape!r}")
+    theta[param.known] = true_theta[param.known]
+    qd0, dqd0, _ = trajectory.evaluate(np.array([0.0]))
+    q_init = qd0[0] if q0 is None else np.asarray(q0, dtype=float)
+    dq_init = dqd0[0] if dq0 is None else np.asarray(dq0, dtype=float)
+    if q_init.shape != (n,) or dq_init.shape != (n,):
+        raise InputError(f"q0 and dq0 must have shape ({n},)")
+    x0 = np.concatenate([q_init, dq_init, theta])
+
+    tree = tree_spec(robot)
+    pi_links = np.ascontiguousarray(np.asarray(plant.pi).reshape(n, 10))
+    plant_spec = (np.ascontiguousarray(plant.torque_constant), np.ascontiguousarray(plant.viscous),
+                  np.ascontiguousarray(plant.coulomb), float(plant.coulomb_velocity))
+    traj_spec = tuple(np.ascontiguousarray(a) if isinstance(a, np.ndarray) else a
+                      for a in trajectory.kernel_spec())
+    cspec = kernel_spec(controller, robot, param)
+    espec = (estimator.kernel_spec(robot, param) if estimator is not None
+             else no_estimator_spec(robot, param))
+    k = tree[7].shape[0]
+    dt = 1.0 / rate
+    n_out = int(np.floor(duration * rate + 1e-9)) + 1
+    naux = _loop.aux_size(n, k)
+    states = np.zeros((n_out, 2 * n + b))
+    auxs = np.zeros((n_out, naux))
+    wall = _time.perf_counter()
+    args = (n, b, tree, pi_links, plant_spec, traj_spec, cspec, espec)
+    substeps = 0
+    if method == "rk4":
+        done, substeps = _loop.integrate(x0, 0.0, dt, n_out, float(safety), float(blowup), *args,
+                                         states, auxs)
+    else:
+        done = _dop853(x0, dt, n_out, rtol, atol, blowup, args, states, auxs)
+    wall = _time.perf_counter() - wall
+    diverged_at = None
+    if done < n_out:
+        diverged_at = float(done * dt)
+        if on_divergence == "raise":
+            raise SimulationError(
+                f"the closed loop diverged at t = {diverged_at:.3f} s (|state| > {blowup:g} or "
+                "non-finite); check the gains and the sign of the adaptation law"
+            )
+        states, auxs = states[:done], auxs[:done]
+    time = np.arange(states.shape[0]) * dt
+    rows = 0
+    if controller.adaptive:
+        rows = k if getattr(controller, "prediction", None) == "wrench" else (
+            n if getattr(controller, "prediction", None) == "torque" else 0)
+    elif estimator is not None:
+        rows = k
+    o = 6 * n + 6 + k
+    result = SimulationResult(
+        time=time,
+        q=states[:, :n], dq=states[:, n:2 * n], ddq=auxs[:, 2 * n:3 * n],
+        q_d=auxs[:, 3 * n:4 * n], dq_d=auxs[:, 4 * n:5 * n], ddq_d=auxs[:, 5 * n:6 * n],
+        tau=auxs[:, :n], tau_applied=auxs[:, n:2 * n],
+        wrench=auxs[:, 6 * n:6 * n + 6], wrench_sensor=auxs[:, 6 * n + 6:o],
+        estimates=states[:, 2 * n:], prediction_error=auxs[:, o:o + rows],
+        true_values=true_theta, parameterization=param, rate=auxs[:, -1],
+        substeps=int(substeps), diverged_at=diverged_at,
+        info={"method": method, "rate_hz": rate, "safety": safety, "wall_s": wall,
+              "robot": robot.name, "controller": type(controller).__name__,
+              "duration_s": duration},
+    )
+    log = sense(result, robot, sensors or SensorModel(), rate=rate)
+    object.__setattr__(result, "log", log)
+    return result
+
+
+def _true_values(plant: Plant, param: Parameterization) -> Array:
+    """Base parameters of the plant's true pi in ``param``: least squares on random regressors."""
+    from ident.baseparams import stacked_regressor
+
+    robot = plant.robot
+    rng = np.random.default_rng(12345)
+    m = 200
+    q = rng.uniform(-np.pi, np.pi, size=(m, robot.n_joints))
+    lim = robot.position_limits
+    finite = np.isfinite(lim).all(axis=1)
+    q[:, finite] = rng.uniform(lim[finite, 0], lim[finite, 1], size=(m, int(finite.sum())))
+    dq, ddq = rng.normal(size=(2, m, robot.n_joints))
+    x = stacked_regressor(robot, param.model, q, dq, ddq)
+    lhs = x @ param.matrix
+    rhs = x @ (np.asarray(plant.pi) - param.offset)
+    theta, *_ = np.linalg.lstsq(lhs, rhs, rcond=None)
+    resid = np.linalg.norm(lhs @ theta - rhs) / max(np.linalg.norm(rhs), 1e-300)
+    if resid > 1e-8:
+        raise InputError(
+            f"the parameterization cannot represent the plant's parameters (relative residual "
+            f"{resid:.2e}); build it with base_parameters for this robot and model"
+        )
+    return theta
+
+
+def _dop853(x0, dt, n_out, rtol, atol, blowup, args, states, auxs) -> int:
+    from scipy.integrate import solve_ivp
+
+    from ident import _kernels
+
+    n = args[0]
+    ws = _kernels.workspace(n)
+    scratch = np.zeros(auxs.shape[1])
+
+    def fun(t, x):
+        return _loop.rhs(t, x, *args, ws, scratch)
+
+    def blew(t, x):
+        return blowup - np.max(np.abs(x))
+
+    blew.terminal = True
+    t_eval = np.arange(n_out) * dt
+    sol = solve_ivp(fun, (0.0, t_eval[-1]), x0, method="DOP853", t_eval=t_eval, rtol=rtol,
+                    atol=atol, events=blew)
+    done = sol.y.shape[1]
+    states[:done] = sol.y.T
+    dx = np.empty(x0.shape[0])
+    for i in range(done):
+        _loop.evaluate(t_eval[i], states[i].copy(), *args, ws, dx, auxs[i], True)
+    return done

@@ -1,0 +1,91 @@
+"""The online estimator in the loop: the paper's gradient law on the base-wrench error.
+
+``dtheta_2/dt = -Gamma^-1 W_2^T eps`` with ``eps = W (offset + E theta) - F`` on the sensor's
+measured axes (Eq. 6; Eq. 10 with known parameters). Its estimates feed the feedforward of a
+model-based controller (PD+ or computed torque, Section IV-A). Integrated together with the
+plant by :func:`ident.simulate.simulate`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike
+
+from ident.control import Parameterization, adaptation_gain, weighted_trace, wrench_in_theta
+from ident.errors import InputError
+
+
+@dataclass(frozen=True)
+class GradientEstimator:
+    """Gradient law ``dtheta_2/dt = -Gamma^-1 W_2^T eps`` (Eqs. 6 and 10).
+
+    Parameters
+    ----------
+    gain : float or array_like
+        ``Gamma^-1``: a scalar, its diagonal (b,) or a (b, b) matrix (units of theta² per
+        (wrench² s)).
+    """
+
+    gain: ArrayLike | float = 1.0
+
+    def kernel_spec(self, robot, param: Parameterization):
+        """``(code, -, -, -, Gamma^-1, -, -, E, offset, free)``, shaped like the controllers'."""
+        if param.matrix.shape[0] != robot.n_params:
+            raise InputError(
+                f"parameterization has {param.matrix.shape[0]} rows, robot has {robot.n_params}"
+            )
+        n = robot.n_joints
+        g = adaptation_gain(self.gain, ~param.known, "estimator gain")
+        z = np.zeros((n, n))
+        return (1, z, z, z, g, np.eye(robot.sensor.matrix.shape[0]), 1.0,
+                np.ascontiguousarray(param.matrix), np.ascontiguousarray(param.offset),
+                np.ascontiguousarray(~param.known))
+
+
+def no_estimator_spec(robot, param: Parameterization):
+    """A disabled estimator (code 0) with the right array shapes."""
+    n = robot.n_joints
+    z = np.zeros((n, n))
+    return (0, z, z, z, np.zeros((param.n, param.n)), np.eye(robot.sensor.matrix.shape[0]), 1.0,
+            np.ascontiguousarray(param.matrix), np.ascontiguousarray(param.offset),
+            np.ascontiguousarray(~param.known))
+
+
+@njit(cache=True)
+def estimator_rate(tree, spec, q, dq, ddq, wrench, theta, dtheta, eps, ws):
+    """``dtheta/dt`` (b,) and the prediction error ``eps`` (k,); returns the stiffness bound.
+
+    The bound is ``trace(Gamma_2^-1 W_2^T W_2)`` (1/s), which is at least the fastest rate of
+    the linear-in-theta part of the law.
+    """
+    gain, free = spec[4], spec[9]
+    b = theta.shape[0]
+    k = wrench.shape[0]
+    for m in range(b):
+        dtheta[m] = 0.0
+    if spec[0] == 0:
+        return 0.0
+    wb = np.empty((k, b))
+    off = wrench_in_theta(tree, spec, q, dq, ddq, wb, ws)
+    for r in range(k):
+        acc = off[r] - wrench[r]
+        for m in range(b):
+            acc += wb[r, m] * theta[m]
+        eps[r] = acc
+    g = np.zeros(b)
+    for m in range(b):
+        acc = 0.0
+        for r in range(k):
+            acc += wb[r, m] * eps[r]
+        g[m] = acc
+    for m in range(b):
+        if free[m]:
+            acc = 0.0
+            for c in range(b):
+                if free[c]:
+                    acc += gain[m, c] * g[c]
+            dtheta[m] = -acc
+    return weighted_trace(gain, spec[5], wb, free)

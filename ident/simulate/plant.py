@@ -1,0 +1,103 @@
+"""The simulated plant: a :class:`Robot` with true parameters, joint friction and a torque error.
+
+Friction and the motor torque-constant error act between the motor and the link: the torque
+that moves the link is ``k_t * tau_cmd - F_v dq - F_c tanh(dq / v_c)``, while the controller
+believes it applies ``tau_cmd``. Both are internal to the joints, so the base wrench is the
+rigid-body wrench of the motion the links actually make.
+
+The plant's dynamics are those of :mod:`ident.dynamics` (the simulator calls the same
+per-sample kernels of :mod:`ident._kernels` from its compiled loop).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.errors import InputError
+from ident.robot import Robot, nominal_or_raise
+
+
+def _vector(value: ArrayLike | float, n: int, what: str) -> NDArray[np.float64]:
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy() if np.ndim(value) == 0 else np.asarray(value, dtype=float)
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"{what} must be a finite scalar or have shape ({n},), got {np.shape(value)!r}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Plant:
+    """A robot as simulated: true parameters and joint-level non-idealities.
+
+    Parameters
+    ----------
+    robot : Robot
+    pi : array_like, shape (robot.n_params,), optional
+        True standard parameters (default: ``robot.nominal``).
+    viscous : float or array_like, shape (n,)
+        Viscous friction F_v, N·m·s/rad (N·s/m for prismatic joints).
+    coulomb : float or array_like, shape (n,)
+        Coulomb friction F_c, N·m (N).
+    coulomb_velocity : float
+        Smoothing velocity v_c of ``tanh(dq / v_c)``, rad/s; keeps the dynamics smooth so the
+        integrator stays accurate through velocity reversals.
+    torque_constant : float or array_like, shape (n,)
+        Ratio ``k_t`` of the torque the motor applies to the torque commanded (1 = exact).
+    """
+
+    robot: Robot
+    pi: NDArray[np.float64] | None = None
+    viscous: NDArray[np.float64] | float = 0.0
+    coulomb: NDArray[np.float64] | float = 0.0
+    coulomb_velocity: float = 1e-2
+    torque_constant: NDArray[np.float64] | float = 1.0
+    arrays: dict = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n = self.robot.n_joints
+        pi = nominal_or_raise(self.robot) if self.pi is None else self.pi
+        pi = np.asarray(pi, dtype=float)
+        if pi.shape != (self.robot.n_params,) or not np.all(np.isfinite(pi)):
+            raise InputError(f"pi must be finite with shape ({self.robot.n_params},), got {pi.shape!r}")
+        pi = pi.copy()
+        pi.setflags(write=False)
+        object.__setattr__(self, "pi", pi)
+        object.__setattr__(self, "viscous", _vector(self.viscous, n, "viscous friction"))
+        object.__setattr__(self, "coulomb", _vector(self.coulomb, n, "Coulomb friction"))
+        object.__setattr__(self, "torque_constant", _vector(self.torque_constant, n, "torque constant"))
+        if not self.coulomb_velocity > 0:
+            raise InputError(f"coulomb_velocity must be > 0 rad/s, got {self.coulomb_velocity!r}")
+        if np.any(self.viscous < 0) or np.any(self.coulomb < 0):
+            raise InputError("friction coefficients must be >= 0")
+        object.__setattr__(self, "arrays", kinematic_arrays(self.robot))
+
+    @property
+    def has_friction(self) -> bool:
+        return bool(np.any(self.viscous) or np.any(self.coulomb))
+
+    def applied_torque(self, tau_cmd: ArrayLike, dq: ArrayLike) -> NDArray[np.float64]:
+        """Torque that reaches the links, ``k_t tau_cmd - F_v dq - F_c tanh(dq / v_c)``, (N, n)."""
+        tau_cmd = np.asarray(tau_cmd, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        return (self.torque_constant * tau_cmd - self.viscous * dq
+                - self.coulomb * np.tanh(dq / self.coulomb_velocity))
+
+
+def kinematic_arrays(robot: Robot) -> dict:
+    """The contiguous arrays the kernels of :mod:`ident._kernels` take, by name."""
+    rot0, trans0, axes = robot.placements
+    a_root = np.zeros(6)
+    a_root[:3] = -np.asarray(robot.gravity, dtype=float)
+    return {
+        "parents": np.ascontiguousarray(robot.parents, dtype=np.int64),
+        "prismatic": np.ascontiguousarray(robot.is_prismatic, dtype=np.bool_),
+        "rot0": np.ascontiguousarray(rot0, dtype=float),
+        "trans0": np.ascontiguousarray(trans0, dtype=float),
+        "axes": np.ascontiguousarray(axes, dtype=float),
+        "ancestors": np.ascontiguousarray(robot.ancestors, dtype=np.bool_),
+        "a_root": a_root,
+        "sensor": np.ascontiguousarray(robot.sensor.matrix, dtype=float),
+    }
