@@ -1,3 +1,189 @@
-"""CLI commands (to be filled in by its owner)."""
+"""``ident identify``: base parameters (and optionally consistent standard ones) from logs."""
 
-from ident.cli.app import app  # noqa: F401
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from ident.cli.app import app
+from ident.errors import InputError, ParameterError
+
+
+def parse_known(items: list[str]) -> dict[str, float]:
+    """``NAME=VALUE`` items and JSON/``NAME=VALUE``-per-line files into one mapping."""
+    out: dict[str, float] = {}
+    for item in items:
+        if "=" in item and not Path(item).is_file():
+            name, _, value = item.partition("=")
+            out[name.strip()] = _number(value, name)
+            continue
+        path = Path(item)
+        if not path.is_file():
+            raise InputError(f"--known {item!r}: expected NAME=VALUE or an existing file")
+        text = path.read_text()
+        if text.lstrip().startswith("{"):
+            try:
+                data = json.loads(text)
+            except json.JSONDecodeError as exc:
+                raise InputError(f"--known file {item}: invalid JSON ({exc})") from None
+            for name, value in data.items():
+                out[str(name)] = _number(value, name)
+        else:
+            for line in text.splitlines():
+                line = line.split("#", 1)[0].strip()
+                if not line:
+                    continue
+                name, sep, value = line.partition("=")
+                if not sep:
+                    raise InputError(
+                        f"--known file {item}: expected NAME=VALUE lines, got {line!r}"
+                    )
+                out[name.strip()] = _number(value, name)
+    return out
+
+
+def _number(value, name) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"known value of {str(name).strip()!r} is not a number: {value!r}"
+        ) from None
+
+
+def _floats(text: str | None) -> list[float] | float | None:
+    if text is None:
+        return None
+    parts = [p for p in text.replace(",", " ").split() if p]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise InputError(f"expected numbers separated by commas, got {text!r}") from None
+    return values[0] if len(values) == 1 else values
+
+
+@app.command()
+def identify(
+    logs: list[Path] = typer.Argument(..., help="Log files (.mcap, .csv, rosbag2 folder)."),
+    robot: str = typer.Option(
+        ..., "--robot", help="planar3, a bundled URDF stem, or a .urdf path."
+    ),
+    method: str = typer.Option(
+        "wls", "--method", help="ols | wls | constrained | gradient | rls | kalman."
+    ),
+    filter: str = typer.Option(
+        "butter:4:5",
+        "--filter",
+        help="Row form: a filter (butter:ORDER:HZ, first:LAMBDA) for acceleration-free rows, "
+        "or 'accel' to use the log's accelerations.",
+    ),
+    zero_phase: bool = typer.Option(False, "--zero-phase", help="Filter forward and backward."),
+    model: str = typer.Option("wrench", "--model", help="wrench | torque | combined."),
+    bias: bool = typer.Option(False, "--bias", help="Also estimate a constant sensor bias."),
+    known: list[str] = typer.Option(
+        [], "--known", help="NAME=VALUE (m3=1.2, beta6=2.5) or a file of them; repeatable."
+    ),
+    physical: bool = typer.Option(
+        False, "--physical", help="Physically consistent standard parameters (cvxpy)."
+    ),
+    prior: str = typer.Option("none", "--prior", help="Prior for --physical: urdf | none."),
+    validate: Path | None = typer.Option(None, "--validate", help="Held-out log to predict."),
+    out: Path = typer.Option(..., "--out", help="Where to write the estimate (JSON)."),
+    report: Path | None = typer.Option(None, "--report", help="Folder for plots and summary."),
+    trim: float | None = typer.Option(
+        None, "--trim", help="Seconds dropped at each segment start (default: filter transient)."
+    ),
+    gain: str | None = typer.Option(None, "--gain", help="Gradient law Gamma^-1 (diagonal)."),
+    forgetting: float = typer.Option(1.0, "--forgetting", help="RLS forgetting factor."),
+    process_noise: float = typer.Option(0.0, "--process-noise", help="Kalman random-walk Q."),
+    true_params: str = typer.Option(
+        "none", "--true-params", help="'nominal': report errors against the robot's nominal values."
+    ),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar or summary."),
+) -> None:
+    """Identify base parameters from base wrench (and joint) logs; write an estimate JSON."""
+    from ident.estimation.pipeline import identify as run
+    from ident.estimation.pipeline import predict, validation_summary
+    from ident.estimation.rows import RowSpec
+    from ident.ingest import read_log
+    from ident.report.identification import summary_text, write_report
+    from ident.robot import load_robot, nominal_or_raise
+
+    rob = load_robot(robot)
+    form = (
+        "accel"
+        if filter.strip().lower() in ("accel", "acceleration", "none")
+        else ("zero-phase" if zero_phase else "filtered")
+    )
+    spec = RowSpec(
+        form=form,
+        filter=filter if form != "accel" else "butter:4:5",
+        model=model,
+        bias=bias,
+        trim=trim,
+    )
+    if prior not in ("urdf", "none"):
+        raise InputError(f"--prior must be 'urdf' or 'none', got {prior!r}")
+    if true_params not in ("nominal", "none"):
+        raise InputError(f"--true-params must be 'nominal' or 'none', got {true_params!r}")
+    known_values = parse_known(known)
+    options: dict = {}
+    if gain is not None:
+        options["gain"] = _floats(gain)
+    if method == "rls":
+        options["forgetting"] = forgetting
+    if method == "kalman":
+        options["process_noise"] = process_noise
+    loaded = []
+    for path in logs:
+        loaded.append(read_log(path, robot=rob))
+    total = sum(log.n_samples for log in loaded)
+    with Progress(
+        TextColumn("[bold]identify[/]"),
+        BarColumn(),
+        TextColumn("{task.completed:,}/{task.total:,} samples"),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        disable=quiet or total < 20_000,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("identify", total=total)
+        estimate = run(
+            loaded,
+            rob,
+            method=method,
+            spec=spec,
+            known=known_values,
+            physical=physical,
+            prior=nominal_or_raise(rob) if prior == "urdf" else None,
+            options=options,
+            robot_spec=robot,
+            true_params=nominal_or_raise(rob) if true_params == "nominal" else None,
+            log_names=[str(p) for p in logs],
+            progress=lambda done, _total: bar.update(task, completed=done),
+        )
+    validation = None
+    summary = None
+    if validate is not None:
+        vlog = read_log(validate, robot=rob)
+        vspec = RowSpec(form="accel", model=model, bias=bias) if vlog.ddq is not None else None
+        validation = predict(estimate, rob, vlog, vspec)
+        summary = validation_summary(validation[1], validation[2], estimate.data["groups"])
+        summary["log"] = str(validate)
+        summary["form"] = "accel" if vspec is not None else estimate.options["form"]
+        diagnostics = dict(estimate.diagnostics)
+        diagnostics["validation"] = summary
+        from dataclasses import replace
+
+        estimate = replace(estimate, diagnostics=diagnostics)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    estimate.to_json(out)
+    if report is not None:
+        write_report(estimate, report, validation=validation, validation_summary=summary)
+    if not quiet:
+        typer.echo(summary_text(estimate, summary))
+        typer.echo(f"estimate written to {out}" + (f", report in {report}" if report else ""))
