@@ -334,8 +334,10 @@ def torque_model_from_estimate(
     model = _estimate_field(estimate, "model")
     if model not in (None, "wrench"):
         raise FeedforwardError(f"feedforward needs a wrench-model estimate, got model {model!r}")
-    names = list(_estimate_field(estimate, "names") or [])
-    values = np.asarray(_estimate_field(estimate, "values"), dtype=float)
+    # an Estimate names its quantities beta1.. and gives each one's expression
+    names = list(_estimate_field(estimate, "expressions") or _estimate_field(estimate, "names") or [])
+    values = _estimate_field(estimate, "values")
+    values = np.asarray(values if values is not None else [], dtype=float)
     if not names or values.shape != (len(names),):
         raise FeedforwardError("the estimate has no base parameter names and values")
     cov = _estimate_field(estimate, "covariance")
@@ -350,6 +352,17 @@ def torque_model_from_estimate(
             f"the estimate does not fit robot {robot.name!r}: it lacks the base parameters "
             f"{missing} (it has {names[:8]}{'...' if len(names) > 8 else ''})"
         )
+    matrix = _estimate_field(estimate, "base_matrix")
+    if matrix is not None:
+        matrix = np.asarray(matrix, dtype=float)
+        rows = np.array([index[n] for n in beta_bp.names], dtype=np.intp)
+        if matrix.shape[1:] != beta_bp.matrix.shape[1:] or not np.allclose(
+            matrix[rows], beta_bp.matrix, atol=1e-6
+        ):
+            raise FeedforwardError(
+                f"the estimate's base parameters are not those of robot {robot.name!r} "
+                "(their map from standard parameters differs): wrong robot or sensor axes"
+            )
     pick = np.array([index[n] for n in beta_bp.names], dtype=np.intp)
     beta = values[pick]
     cov_beta = None

@@ -182,8 +182,9 @@ class EstimateRequest(BaseModel):
                 {
                     "log_ids": ["log-3f9c2a1b7d4e5f60"],
                     "robot": "planar3",
-                    "method": "ols",
-                    "filter": None,
+                    "method": "wls",
+                    "form": "filtered",
+                    "filter": "butter:4:5",
                     "known": {"my1": 0.0},
                     "physical": False,
                     "report": True,
@@ -195,15 +196,30 @@ class EstimateRequest(BaseModel):
     log_ids: list[Annotated[str, Field(pattern=ID_PATTERN)]] = Field(min_length=1, max_length=32)
     robot: str = Field(pattern=ROBOT_ID_PATTERN, description="A robot id from GET /robots.")
     method: Method = "ols"
+    form: Literal["filtered", "zero-phase", "accel"] = Field(
+        "filtered",
+        description="Regressor rows: causal filtered (no accelerations), zero-phase filtered, or "
+        "with the log's accelerations.",
+    )
     filter: str | None = Field(
         None,
         max_length=64,
-        description="Regressor form, as `ident identify --filter` takes it (default: the library's).",
+        pattern=r"^[a-z-]+(:[0-9.eE+-]+){1,2}$",
+        description="'butter:ORDER:HZ' or 'first:LAMBDA_RAD_S' (default butter:4:5).",
     )
     known: dict[Annotated[str, Field(max_length=16)], float] = Field(
-        default_factory=dict, description='Known standard parameters, e.g. {"my1": 0}.'
+        default_factory=dict,
+        description='Known standard parameters ({"m3": 1.0}) or base parameters ({"beta2": 0.5}).',
     )
     physical: bool = Field(False, description="Physically consistent fit (cvxpy).")
+    prior: Literal["nominal"] | None = Field(
+        None, description="Use the robot's nominal (URDF) parameters as the prior of the fit."
+    )
+    bias: bool = Field(False, description="Also estimate a constant sensor bias per axis.")
+    options: dict[Annotated[str, Field(max_length=32)], float | int | bool | str] = Field(
+        default_factory=dict,
+        description="Estimator options, e.g. forgetting, noise_var, gain, prior_weight.",
+    )
     validate_log_id: str | None = Field(
         None, pattern=ID_PATTERN, description="Held-out log for the report."
     )

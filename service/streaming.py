@@ -99,22 +99,6 @@ class StreamConfig(BaseModel):
         return value
 
 
-def make_estimator(name: str, options: dict[str, Any]):
-    """A recursive estimator of :mod:`ident.estimation` by name, with keyword options."""
-    from ident.estimation import recursive
-
-    classes = {
-        "rls": recursive.RecursiveLeastSquares,
-        "kalman": recursive.KalmanFilter,
-        "gradient": recursive.GradientEstimator,
-    }
-    cls = classes[name]
-    try:
-        return cls(**options)
-    except TypeError as exc:
-        raise InputError(f"invalid options for estimator {name!r}: {exc}") from None
-
-
 @dataclass
 class StreamSession:
     """State of one streaming identification.
@@ -128,6 +112,7 @@ class StreamSession:
     robot: Robot
     config: StreamConfig
     bp: Any = field(init=False)
+    problem: Any = field(init=False)
     estimator: Any = field(init=False)
     spec: Any = field(init=False, default=None)
     rowspec: Any = field(init=False, default=None)
@@ -143,25 +128,35 @@ class StreamSession:
     last_error: Array = field(init=False)
 
     def __post_init__(self) -> None:
-        from ident.baseparams import base_parameters
+        from ident.estimation.pipeline import make_estimator, make_problem
         from ident.estimation.rows import DEFAULT_FILTER, RowSpec
 
         cfg = self.config
-        self.bp = base_parameters(self.robot, "wrench", known=cfg.known)
-        make_estimator(cfg.estimator, dict(cfg.options))  # unknown options fail here, at config
-        self.estimator = None
         if cfg.filter == "none":
             self.rowspec = RowSpec(form="accel", bias=cfg.bias)
         else:
-            self.rowspec = RowSpec(
-                form="filtered", filter=cfg.filter or DEFAULT_FILTER, bias=cfg.bias
-            )
+            self.rowspec = RowSpec(form="filtered", filter=cfg.filter or DEFAULT_FILTER, bias=cfg.bias)
+        self.problem = make_problem(self.robot, self.rowspec, cfg.known)
+        self.bp = self.problem.base
         self.spec = None if self.rowspec.form == "accel" else self.rowspec.spec
         self.dt = cfg.dt
         self.skip = None if self.dt is None else self.rowspec.trim_samples(self.dt)
+        self._make_estimator = make_estimator
+        self.estimator = None
+        self._new_estimator()  # unknown options fail here, at configuration time
         k = len(self.robot.sensor.axes)
         self.err_sq = np.zeros(k)
         self.last_error = np.zeros(k)
+
+    def _new_estimator(self):
+        options = dict(self.config.options)
+        try:
+            estimator = self._make_estimator(
+                self.config.estimator, self.problem, options=options, dt=self.dt
+            )
+        except TypeError as exc:
+            raise InputError(f"invalid estimator options {sorted(options)}: {exc}") from None
+        return estimator
 
     # -- layout --------------------------------------------------------------------------------
     @property
@@ -182,10 +177,11 @@ class StreamSession:
 
     @property
     def names(self) -> list[str]:
-        names = list(self.bp.names)
-        if self.config.bias:
-            names += [f"bias_{a}" for a in self.robot.sensor.axes]
-        return names
+        return list(self.problem.names)
+
+    @property
+    def expressions(self) -> list[str]:
+        return list(self.problem.expressions)
 
     def ready_message(self) -> dict[str, Any]:
         return {
@@ -196,6 +192,7 @@ class StreamSession:
             "row_width": self.width,
             "binary": "little-endian float64 rows of row_width values",
             "names": self.names,
+            "expressions": self.expressions,
             "axes": list(self.robot.sensor.axes),
             "report_every": self.config.report_every,
         }
@@ -273,16 +270,9 @@ class StreamSession:
         x, target = x[start:], target[start:]
         if x.shape[0] == 0:
             return self.report() if self.since_report >= self.config.report_every else None
-        p = self.robot.n_params
-        a = self.bp.regressor(x[..., :p])
-        y = target - self.bp.known_contribution(x[..., :p])
-        if self.config.bias:
-            a = np.concatenate([a, x[..., p:]], axis=2)
+        a, y = self.problem.columns(x, target)
         if self.estimator is None:
-            options = dict(self.config.options)
-            if self.config.estimator == "gradient" and self.dt is not None:
-                options.setdefault("dt", self.dt)
-            self.estimator = make_estimator(self.config.estimator, options)
+            self.estimator = self._new_estimator()  # now with the stream's dt
         sum_sq = np.asarray(self.estimator.state_.sum_sq_innovation) if self.fitted else 0.0
         self.estimator.partial_fit(a, y)
         self.fitted = True

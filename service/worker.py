@@ -16,24 +16,38 @@ from ident.errors import IdentError
 
 
 def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    from ident.estimation.pipeline import identify
+    from ident.estimation.rows import DEFAULT_FILTER, RowSpec
+    from ident.ingest import read_log
     from service.robots import build_robot
 
     robot = build_robot(spec["robot"])
-    from ident import estimation, ingest
-
-    logs = [ingest.read_log(Path(entry["path"]), robot=robot) for entry in spec["logs"]]
-    estimate = estimation.identify(
+    logs = [read_log(Path(entry["path"]), robot=robot) for entry in spec["logs"]]
+    rowspec = RowSpec(
+        form=spec.get("form", "filtered"),
+        filter=spec.get("filter") or DEFAULT_FILTER,
+        bias=bool(spec.get("bias")),
+    )
+    prior = robot.nominal if spec.get("prior") == "nominal" else None
+    estimate = identify(
         logs,
         robot,
         method=spec["method"],
-        filter=spec.get("filter"),
+        spec=rowspec,
         known=spec.get("known") or None,
         physical=bool(spec.get("physical")),
+        prior=prior,
+        options=spec.get("options") or None,
+        robot_spec=spec["robot"]["id"],
+        log_names=[entry["id"] for entry in spec["logs"]],
     )
     figures: list[str] = []
     if spec.get("report") and spec.get("figures_dir"):
-        figures = _figures(estimate, robot, logs, spec)
-    return estimate.to_json(), figures
+        try:
+            figures = _figures(estimate, robot, logs, spec)
+        except (ImportError, AttributeError):
+            figures = []  # no report module in this installation: the estimate stands alone
+    return estimate.to_dict(), figures
 
 
 def _figures(estimate, robot, logs, spec) -> list[str]:

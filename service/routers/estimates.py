@@ -68,9 +68,13 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "logs": logs,
         "validate": validate,
         "method": request["method"],
+        "form": request.get("form", "filtered"),
         "filter": request.get("filter"),
         "known": request.get("known") or {},
         "physical": request.get("physical", False),
+        "prior": request.get("prior"),
+        "bias": request.get("bias", False),
+        "options": request.get("options") or {},
         "report": request.get("report", True),
         "figures_dir": str(storage.job_dir(job_id)),
     }
@@ -130,11 +134,8 @@ def import_estimate(
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise BadRequest(f"the estimate must be a JSON document: {exc}") from None
     estimate = Estimate.from_json(text)  # validates; raises an IdentError on bad content
-    robot_name = getattr(estimate, "robot", None)
-    robot_name = getattr(robot_name, "name", robot_name)
-    result = estimate.to_json()
-    if isinstance(result, str):
-        result = json.loads(result)
+    robot_name = estimate.robot
+    result = estimate.to_dict()
     now = utcnow()
     row = JobRow(
         id=new_id("est"),
