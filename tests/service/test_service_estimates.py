@@ -1,0 +1,302 @@
+"""/estimates: jobs in worker processes, results, re-runs, imports; the feedforward endpoint."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from fastapi.testclient import TestClient
+
+from ident import feedforward as ff
+from ident.baseparams import base_parameters
+from ident.estimation.estimate import Estimate
+from ident.robot import planar3
+from ident.urdf import to_pinocchio
+from service.app import create_app
+from service.settings import Settings
+from tests.service.logdata import write_exciting_log
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory):
+    root = tmp_path_factory.mktemp("estimates")
+    logs = {
+        "exact": write_exciting_log(root / "exact.csv", duration=3.0),
+        "noisy": write_exciting_log(root / "noisy.csv", duration=6.0, noise=0.02, seed=3),
+    }
+    with TestClient(create_app(Settings(data_dir=root / "data"))) as c:
+        ids = {
+            k: c.post("/logs", files={"file": (p.name, p.read_bytes())}).json()["id"]
+            for k, p in logs.items()
+        }
+        yield c, ids
+
+
+def wait(client, job_id, timeout=120.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = client.get(f"/estimates/{job_id}").json()
+        if job["status"] in ("done", "failed", "interrupted"):
+            return job
+        time.sleep(0.1)
+    raise AssertionError(f"job {job_id} did not finish: {job}")
+
+
+def true_beta():
+    robot = planar3()
+    return base_parameters(robot).values(robot.nominal)
+
+
+def test_estimate_job_recovers_the_exact_parameters(env):
+    client, ids = env
+    r = client.post(
+        "/estimates",
+        json={
+            "log_ids": [ids["exact"]],
+            "robot": "planar3",
+            "method": "ols",
+            "form": "accel",
+            "report": False,
+        },
+    )
+    assert r.status_code == 202
+    job = r.json()
+    assert job["status"] in ("queued", "running") and job["estimate"] is None
+    job = wait(client, job["id"])
+    assert job["status"] == "done", job["error"]
+    est = job["estimate"]
+    assert est["format"] and est["method"] == "ols" and est["robot"] == "planar3"
+    np.testing.assert_allclose(est["values"], true_beta(), rtol=1e-9)
+    assert Estimate.from_dict(est).expressions[0] == "Izz3"  # the same JSON as ident identify
+    assert job["started_at"] and job["finished_at"] and job["duration_s"] > 0
+    listed = client.get("/estimates").json()
+    assert job["id"] in [j["id"] for j in listed["items"]]
+
+
+def test_filtered_wls_estimate_and_feedforward_within_uncertainty(env):
+    client, ids = env
+    job = wait(
+        client,
+        client.post(
+            "/estimates", json={"log_ids": [ids["noisy"]], "robot": "planar3", "method": "wls"}
+        ).json()["id"],
+    )
+    assert job["status"] == "done", job["error"]
+    est = job["estimate"]
+    z = (np.array(est["values"]) - true_beta()) / np.array(est["std"])
+    assert np.all(np.abs(z) < 4.5), z
+    r = client.post(
+        f"/estimates/{job['id']}/feedforward", json={"trajectory": {"kind": "paper"}, "rate": 100}
+    )
+    assert r.status_code == 200, r.text
+    table = ff.FeedforwardTable.from_dict(r.json())
+    robot = planar3()
+    true = ff.feedforward_table(
+        robot,
+        ff.torque_model_from_standard(robot, robot.nominal),
+        ff.paper_trajectory(3, rate=100.0),
+    )
+    moving = table.tau_ff_std > 1e-6
+    zt = (table.tau_ff - true.tau_ff)[moving] / table.tau_ff_std[moving]
+    assert np.percentile(np.abs(zt), 99) < 4.0 and np.abs(zt).max() < 6.0
+    assert np.abs(table.tau_ff - true.tau_ff).max() < 0.05 * np.abs(true.tau_ff).max()
+
+
+def test_feedforward_of_true_parameters_equals_rnea_via_the_api(env):
+    client, _ = env
+    robot = planar3()
+    bp = base_parameters(robot)
+    estimate = Estimate(
+        robot="planar3",
+        robot_name="planar3",
+        joint_names=robot.joint_names,
+        axes=robot.sensor.axes,
+        model="wrench",
+        names=[f"beta{j + 1}" for j in range(bp.n_base)],
+        expressions=bp.names,
+        values=bp.values(robot.nominal),
+        std=np.zeros(bp.n_base),
+        covariance=None,
+        method="true",
+        known=dict(robot.known),
+        base_matrix=bp.matrix,
+    )
+    r = client.post("/estimates/import", files={"file": ("e.json", estimate.to_json())})
+    assert r.status_code == 201, r.text
+    job_id = r.json()["id"]
+    assert r.json()["status"] == "done"
+    for fmt in ("json", "csv"):
+        r = client.post(
+            f"/estimates/{job_id}/feedforward",
+            json={"trajectory": {"kind": "paper"}, "rate": 250, "format": fmt},
+        )
+        assert r.status_code == 200, r.text
+        if fmt == "json":
+            table = r.json()
+            q, dq, ddq = (np.array(table[k]) for k in ("q_d", "dq_d", "ddq_d"))
+            tau = np.array(table["tau_ff"])
+        else:
+            assert r.headers["content-type"].startswith("text/csv")
+            lines = r.text.strip().splitlines()
+            cols = lines[0].split(",")
+            data = np.loadtxt(lines[1:], delimiter=",")
+            pick = lambda p: data[:, [cols.index(f"{p}_{j}") for j in robot.joint_names]]  # noqa: E731
+            q, dq, ddq, tau = pick("q_d"), pick("dq_d"), pick("ddq_d"), pick("tau_ff")
+        model = to_pinocchio(robot)
+        data_ = model.createData()
+        ref = np.array([pin.rnea(model, data_, q[k], dq[k], ddq[k]) for k in range(len(q))])
+        assert len(q) == 3001 and np.abs(ref).max() > 1
+        np.testing.assert_allclose(tau, ref, rtol=0, atol=1e-9)
+
+
+def test_feedforward_refuses_when_alpha_cannot_be_deduced(env):
+    client, _ = env
+    robot = planar3().replace(sensor=planar3().sensor.replace(axes=("fx", "fy")))
+    bp = base_parameters(robot)
+    estimate = Estimate(
+        robot="planar3",
+        robot_name="planar3",
+        joint_names=robot.joint_names,
+        axes=("fx", "fy"),
+        model="wrench",
+        names=[f"beta{j + 1}" for j in range(bp.n_base)],
+        expressions=bp.names,
+        values=bp.values(robot.nominal),
+        std=np.zeros(bp.n_base),
+        covariance=None,
+        method="ols",
+        known=dict(robot.known),
+    )
+    job_id = client.post(
+        "/estimates/import", files={"file": ("e.json", estimate.to_json())}
+    ).json()["id"]
+    r = client.post(f"/estimates/{job_id}/feedforward", json={"trajectory": {"kind": "paper"}})
+    assert r.status_code == 422
+    assert r.json()["error"] == "FeedforwardError" and "cannot be deduced" in r.json()["detail"]
+
+
+def test_feedforward_trajectories_and_bad_requests(env):
+    client, _ = env
+    robot = planar3()
+    bp = base_parameters(robot)
+    estimate = Estimate(
+        robot="planar3",
+        robot_name="planar3",
+        joint_names=robot.joint_names,
+        axes=robot.sensor.axes,
+        model="wrench",
+        names=[f"beta{j + 1}" for j in range(6)],
+        expressions=bp.names,
+        values=bp.values(robot.nominal),
+        std=np.zeros(6),
+        covariance=None,
+        method="true",
+        known=dict(robot.known),
+    )
+    job_id = client.post(
+        "/estimates/import", files={"file": ("e.json", estimate.to_json())}
+    ).json()["id"]
+    url = f"/estimates/{job_id}/feedforward"
+    quintic = {"kind": "quintic", "q0": [0, 0, 0], "q1": [1, -1, 0.5], "duration": 2.0}
+    r = client.post(url, json={"trajectory": quintic, "rate": 50})
+    assert r.status_code == 200 and len(r.json()["t"]) == 101
+    exact = ff.quintic_trajectory([0, 0, 0], [1, -1, 0.5], 2.0, rate=50.0)
+    table = {"kind": "table", "t": exact.t.tolist(), "q": exact.q.tolist()}
+    r2 = client.post(url, json={"trajectory": table})
+    assert r2.status_code == 200
+    np.testing.assert_allclose(r2.json()["tau_ff"], r.json()["tau_ff"], atol=1e-5)
+    bad = [
+        ({"trajectory": {**quintic, "q1": [1, 1]}}, 422, "same shape"),
+        ({"trajectory": {**quintic, "q0": [0, 0], "q1": [1, 1]}}, 422, "joints"),
+        ({"trajectory": {**quintic, "duration": -1}}, 422, None),
+        ({"trajectory": {"kind": "table", "t": [0, 1, 2], "q": [[0, 0, 0]] * 3}}, 422, "6 samples"),
+        ({"trajectory": {"kind": "table", "t": [0, 1], "q": [[0, 0, 0], [1, 1]]}}, 422, "rows"),
+        ({"trajectory": {"kind": "paper"}, "rate": 1e5}, 422, "rows"),
+        ({"trajectory": {"kind": "spiral"}}, 422, None),
+        ({"trajectory": {"kind": "paper"}, "robot": "panda"}, 422, None),
+    ]
+    for body, status, message in bad:
+        r = client.post(url, json=body)
+        assert r.status_code == status, (body, r.text)
+        if message:
+            assert message in r.json()["detail"] or message in json.dumps(r.json()), r.text
+    assert (
+        client.post(
+            "/estimates/est-0123456789abcdef/feedforward", json={"trajectory": {"kind": "paper"}}
+        ).status_code
+        == 404
+    )
+
+
+def test_unknown_and_invalid_requests(env):
+    client, ids = env
+    cases = [
+        ({"log_ids": ["log-0123456789abcdef"], "robot": "planar3"}, 404, "no log"),
+        ({"log_ids": [ids["exact"]], "robot": "nope"}, 404, "unknown robot"),
+        ({"log_ids": [], "robot": "planar3"}, 422, None),
+        ({"log_ids": [ids["exact"]], "robot": "planar3", "method": "magic"}, 422, None),
+        ({"log_ids": [ids["exact"]], "robot": "planar3", "filter": "../etc"}, 422, None),
+        ({"log_ids": [ids["exact"]], "robot": "planar3", "known": {"m1": "NaN"}}, 422, None),
+        ({"log_ids": [ids["exact"]], "robot": "planar3", "surprise": 1}, 422, None),
+    ]
+    before = client.get("/estimates").json()["total"]
+    for body, status, message in cases:
+        r = client.post("/estimates", json=body)
+        assert r.status_code == status, (body, r.text)
+        if message:
+            assert message in r.json()["detail"]
+    assert client.get("/estimates").json()["total"] == before  # nothing was queued
+    assert client.get("/estimates/est-0123456789abcdef").status_code == 404
+    assert client.get("/estimates/not-an-id").status_code == 422
+    assert client.post("/estimates/est-0123456789abcdef/rerun").status_code == 404
+
+
+def test_a_failing_job_records_why_and_can_be_rerun(env):
+    client, ids = env
+    job = wait(
+        client,
+        client.post(
+            "/estimates", json={"log_ids": [ids["exact"]], "robot": "panda", "report": False}
+        ).json()["id"],
+    )
+    assert job["status"] == "failed" and job["error_type"]
+    assert "joint" in job["error"].lower()
+    assert "/blobs/" not in job["error"]  # server paths are scrubbed
+    r = client.post(f"/estimates/{job['id']}/rerun")
+    assert r.status_code == 202
+    again = wait(client, job["id"])
+    assert again["status"] == "failed" and again["attempts"] == 2
+    r = client.post(f"/estimates/{job['id']}/feedforward", json={"trajectory": {"kind": "paper"}})
+    assert r.status_code == 409 and "failed" in r.json()["detail"]
+
+
+def test_import_refuses_garbage(env):
+    client, _ = env
+    before = client.get("/estimates").json()["total"]
+    for content in (b"\xff\xfe", b"{not json", b'{"format": "something else"}', b"[1, 2]"):
+        r = client.post("/estimates/import", files={"file": ("e.json", content)})
+        assert r.status_code == 422, r.text
+        assert r.json()["detail"]
+    assert client.get("/estimates").json()["total"] == before
+
+
+def test_figures_of_unknown_names_are_404(env):
+    client, ids = env
+    job = wait(
+        client,
+        client.post(
+            "/estimates", json={"log_ids": [ids["exact"]], "robot": "planar3", "form": "accel"}
+        ).json()["id"],
+    )
+    assert job["status"] == "done"
+    for name in job["figures"]:
+        r = client.get(f"/estimates/{job['id']}/figures/{name}")
+        assert r.status_code == 200 and r.content.startswith(b"\x89PNG")
+    assert client.get(f"/estimates/{job['id']}/figures/nope.png").status_code == 404
+    assert client.get(f"/estimates/{job['id']}/figures/..%2Fident.sqlite3").status_code in (
+        404,
+        422,
+    )
