@@ -1,0 +1,159 @@
+"""The paper's two experiments (Section VI), a Fourier-excitation run, and their diagnostics."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.baseparams import base_parameters
+from ident.control import CompositeAdaptive, Parameterization, PDPlus
+from ident.regressors import base_wrench, sensor_rows
+from ident.robot import Robot, planar3
+from ident.simulate.core import SimulationResult, simulate
+from ident.simulate.estimator import GradientEstimator
+from ident.trajectory import fourier_excitation, paper_maneuver
+
+Array = NDArray[np.float64]
+
+VI_A_GAINS = {"gamma_inv": [12.0, 3.0, 10.0, 3.0, 55.0, 15.0], "kp": 10.0, "kd": 5.0}
+VI_B_GAINS = {"kd": 10.0, "lam": 5.0, "p": [5.0, 5.0, 20.0, 5.0, 20.0], "r": 1.0}
+PAPER_NAMES = ("I3", "cx3", "I2 + m3*l2^2", "cx2 + m3*l2", "I1 + (m2+m3)*l1^2", "cx1 + (m2+m3)*l1")
+
+
+def paper_vi_a(*, repeats: int = 2, robot: Robot | None = None, trajectory=None,
+               **kwargs) -> SimulationResult:
+    """Section VI-A: PD+ with the online base-wrench estimator of beta (6), estimates from 0.
+
+    ``kwargs`` go to :func:`ident.simulate.simulate` (method, safety, rate, sensors, ...).
+    """
+    robot = robot or planar3()
+    param = Parameterization.from_base(base_parameters(robot))
+    traj = trajectory or paper_maneuver(robot.n_joints, repeats=repeats)
+    return simulate(robot, PDPlus(kp=VI_A_GAINS["kp"], kd=VI_A_GAINS["kd"]), traj, param,
+                    estimator=GradientEstimator(gain=VI_A_GAINS["gamma_inv"]), **kwargs)
+
+
+def paper_vi_b(*, repeats: int = 2, sign: str = "corrected", prediction: str = "wrench",
+               robot: Robot | None = None, r: float | None = None, **kwargs) -> SimulationResult:
+    """Section VI-B: composite adaptive on alpha (5) with beta6 known, estimates from 0."""
+    robot = robot or planar3()
+    if prediction == "wrench":
+        param = Parameterization.from_base(base_parameters(robot), known=[5])
+    else:
+        param = Parameterization.from_base(base_parameters(robot, "torque"))
+    ctrl = CompositeAdaptive(kd=VI_B_GAINS["kd"], lam=VI_B_GAINS["lam"], p=VI_B_GAINS["p"],
+                             r=VI_B_GAINS["r"] if r is None else r, prediction=prediction,
+                             sign=sign)
+    return simulate(robot, ctrl, paper_maneuver(robot.n_joints, repeats=repeats), param,
+                    **kwargs)
+
+
+def excitation_run(robot: Robot | None = None, *, duration: float = 12.0, period: float = 6.0,
+                   seed: int = 0, gain=None, kp=None, kd=None, **kwargs) -> SimulationResult:
+    """PD+ with the online estimator along a Fourier excitation (different motion per joint).
+
+    For the paper's arm the gains default to Section VI-A's; for other robots ``Gamma^-1``
+    defaults to 10 per parameter and ``Kp = 100, Kd = 20``.
+    """
+    robot = robot or planar3()
+    param = Parameterization.from_base(base_parameters(robot))
+    traj = fourier_excitation(robot.n_joints, period=period, duration=duration, seed=seed,
+                              position_limits=robot.position_limits,
+                              velocity_limits=robot.velocity_limits, amplitude=1.0,
+                              max_velocity=1.5)
+    paper = robot.name == "planar3"
+    gain = gain if gain is not None else (VI_A_GAINS["gamma_inv"] if paper else 10.0)
+    kp = kp if kp is not None else (VI_A_GAINS["kp"] if paper else 100.0)
+    kd = kd if kd is not None else (VI_A_GAINS["kd"] if paper else 20.0)
+    return simulate(robot, PDPlus(kp=kp, kd=kd), traj, param,
+                    estimator=GradientEstimator(gain=gain), duration=duration, **kwargs)
+
+
+def leg_rms(result: SimulationResult, values: Array, leg: float = 3.0) -> Array:
+    """RMS of ``values`` (N, m) over each ``leg``-second window, shape (n_legs, m)."""
+    n_legs = max(1, int(np.floor(result.time[-1] / leg + 1e-9)))
+    out = []
+    for j in range(n_legs):
+        mask = (result.time >= j * leg) & (result.time <= (j + 1) * leg)
+        out.append(np.sqrt(np.mean(values[mask] ** 2, axis=0)))
+    return np.array(out)
+
+
+def weak_directions(result: SimulationResult, robot: Robot | None = None, count: int = 2):
+    """Smallest eigenvalues of ``int W_2^T W_2 dt`` along the run and their directions in theta.
+
+    Returns
+    -------
+    eigenvalues : ndarray, shape (b_free,)
+        All eigenvalues, ascending (units of wrench² s).
+    directions : ndarray, shape (count, b)
+        Unit eigenvectors of the ``count`` smallest, in the full theta (zero on known entries).
+    """
+    robot = robot or planar3()
+    param = result.parameterization
+    w = sensor_rows(robot, base_wrench(robot, result.q, result.dq, result.ddq)) @ param.matrix
+    dt = float(np.median(np.diff(result.time)))
+    free = ~param.known
+    w2 = w[:, :, free]
+    gram = np.einsum("nki,nkj->ij", w2, w2) * dt
+    vals, vecs = np.linalg.eigh(gram)
+    dirs = np.zeros((count, param.n))
+    for j in range(count):
+        v = vecs[:, j]
+        v = v * np.sign(v[np.argmax(np.abs(v))])
+        dirs[j, free] = v
+    return vals, dirs
+
+
+def convergence_time(result: SimulationResult, tolerance: float = 0.01) -> Array:
+    """First time after which each relative error stays below ``tolerance``, s (inf if never)."""
+    true = result.true_values
+    rel = np.abs(result.estimates - true) / np.where(np.abs(true) > 0, np.abs(true), 1.0)
+    out = np.full(rel.shape[1], np.inf)
+    for j in range(rel.shape[1]):
+        above = np.flatnonzero(rel[:, j] >= tolerance)
+        if above.size == 0:
+            out[j] = 0.0
+        elif above[-1] < rel.shape[0] - 1:
+            out[j] = float(result.time[above[-1] + 1])
+    return out
+
+
+def summary(vi_a: SimulationResult, vi_b: SimulationResult,
+            excitation: SimulationResult | None = None) -> dict:
+    """The JSON-ready summary of ``ident reproduce-paper``."""
+
+    def block(res: SimulationResult) -> dict:
+        out = {
+            "names": list(res.parameterization.names),
+            "paper_names": list(PAPER_NAMES[: res.parameterization.n]),
+            "true": res.true_values.tolist(),
+            "estimates": {f"t={t:g}": res.at(t).tolist() for t in (3.0, 6.0, 12.0)
+                          if t <= res.time[-1] + 1e-9},
+            "final": res.estimates[-1].tolist(),
+            "relative_error": res.relative_errors().tolist(),
+            "tracking_rms_rad_per_leg": leg_rms(res, res.tracking_error).tolist(),
+            "substeps": res.substeps,
+            "wall_s": res.info.get("wall_s"),
+        }
+        if res.prediction_error.shape[1]:
+            out["prediction_rms_per_leg"] = leg_rms(res, res.prediction_error).tolist()
+        return out
+
+    a = block(vi_a)
+    vals, dirs = weak_directions(vi_a)
+    a["gramian_eigenvalues"] = vals.tolist()
+    a["weakly_excited_directions"] = [
+        {"eigenvalue": float(vals[j]), "direction": dirs[j].tolist(),
+         "reading": " ".join(f"{c:+.3f}*[{name}]" for c, name in zip(dirs[j], PAPER_NAMES, strict=False)
+                             if abs(c) > 0.05)}
+        for j in range(len(dirs))
+    ]
+    out = {"VI_A_pdplus_online": a, "VI_B_composite": block(vi_b)}
+    if excitation is not None:
+        e = block(excitation)
+        e["time_to_1_percent_s"] = convergence_time(excitation, 0.01).tolist()
+        vals_e, _ = weak_directions(excitation)
+        e["gramian_eigenvalues"] = vals_e.tolist()
+        out["fourier_excitation_pdplus_online"] = e
+    return out
