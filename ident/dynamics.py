@@ -135,11 +135,6 @@ def potential_energy(robot: Robot, pi: ArrayLike, q: ArrayLike) -> Array:
     """Gravitational potential energy ``-g . sum_i m_i c_i`` (root frame), shape (N,), J."""
     links = link_parameters(robot, pi)
     (q,) = joint_arrays(robot, q)
-    ws = _kernels.workspace(robot.n_joints)
-    tree = _tree(robot)
-    moments = (
-        np.array([_kernels.mass_moment(*tree, links, qk, ws) for qk in q])
-        if len(q)
-        else np.zeros((0, 3))
-    )
+    moments = np.empty((q.shape[0], 3))
+    _kernels.batch_mass_moment(*_tree(robot), links, q, moments)
     return -moments @ robot.gravity

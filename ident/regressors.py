@@ -77,12 +77,25 @@ def joint_arrays(robot: Robot, *arrays: ArrayLike, names: tuple[str, ...] = ()) 
     return out
 
 
+def _output(out: Array | None, shape: tuple[int, ...]) -> Array:
+    """A C-contiguous float64 output buffer of ``shape``: ``out`` if it fits, else a new one."""
+    if out is None:
+        return np.empty(shape)
+    if out.shape != shape or out.dtype != np.float64 or not out.flags.c_contiguous:
+        raise InputError(
+            f"out must be a C-contiguous float64 array of shape {shape!r}, got {out.shape!r}"
+        )
+    return out
+
+
 def _tree(robot: Robot):
     rot0, trans0, axes = robot.placements
     return robot.parents.astype(np.int64), robot.is_prismatic, rot0, trans0, axes
 
 
-def base_wrench(robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> Array:
+def base_wrench(
+    robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike, *, out: Array | None = None
+) -> Array:
     """Base-wrench regressor ``W`` with ``F_B = W pi``.
 
     Parameters
@@ -90,6 +103,8 @@ def base_wrench(robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> Ar
     robot : Robot
     q, dq, ddq : array_like, shape (N, robot.n_joints)
         Joint positions (rad or m), velocities (/s) and accelerations (/s²).
+    out : ndarray, shape (N, 6, robot.n_params), optional
+        Buffer to write into (saves the allocation when called chunk after chunk).
 
     Returns
     -------
@@ -98,7 +113,7 @@ def base_wrench(robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> Ar
         root frame about its origin (N, N·m), per unit of each standard parameter.
     """
     q, dq, ddq = joint_arrays(robot, q, dq, ddq)
-    out = np.empty((q.shape[0], 6, robot.n_params))
+    out = _output(out, (q.shape[0], 6, robot.n_params))
     _kernels.wrench_regressor(*_tree(robot), q, dq, ddq, robot.gravity, out)
     return out
 
@@ -142,7 +157,9 @@ def momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> Array:
     return out
 
 
-def joint_torque(robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> Array:
+def joint_torque(
+    robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike, *, out: Array | None = None
+) -> Array:
     """Joint-torque regressor ``Y`` with ``tau = M(q) ddq + C(q, dq) dq + g(q) = Y pi``.
 
     Parameters
@@ -156,7 +173,7 @@ def joint_torque(robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> A
         Torques (N·m) or forces (N) per unit of each standard parameter.
     """
     q, dq, ddq = joint_arrays(robot, q, dq, ddq)
-    out = np.empty((q.shape[0], robot.n_joints, robot.n_params))
+    out = _output(out, (q.shape[0], robot.n_joints, robot.n_params))
     _kernels.torque_regressor(
         *_tree(robot), robot.ancestors, q, dq, dq, ddq, robot.gravity, False, out
     )
