@@ -21,8 +21,6 @@ CSV exports).
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 import re
 from collections.abc import Mapping
@@ -83,6 +81,28 @@ _NUMBERED = re.compile(r"^(q|dq|ddq|tau)(\d+)$", re.IGNORECASE)
 _NAMED = re.compile(r"^(q|dq|ddq|tau)_(.+)$", re.IGNORECASE)
 
 
+def split_fields(line: str) -> list[str]:
+    """The fields of one CSV line, split at commas outside double quotes (as the parser does),
+    stripped of blanks and of their quotes."""
+    fields, current, quoted = [], [], False
+    for ch in line.rstrip("\r\n"):
+        if ch == '"':
+            quoted = not quoted
+        elif ch == "," and not quoted:
+            fields.append("".join(current))
+            current = []
+            continue
+        current.append(ch)
+    fields.append("".join(current))
+    out = []
+    for field in fields:
+        field = field.strip()
+        if len(field) >= 2 and field[0] == field[-1] == '"':
+            field = field[1:-1].replace('""', '"')
+        out.append(field)
+    return out
+
+
 class _Table:
     """The header and raw bytes of a CSV file."""
 
@@ -102,7 +122,7 @@ class _Table:
             raise LogError(
                 f"{self.path}: empty file or empty header line; expected CSV column names"
             )
-        self.columns = [c.strip() for c in next(csv.reader([line]))]
+        self.columns = split_fields(line)
         self.body = end + 1
         lower = [c.lower() for c in self.columns]
         if len(set(lower)) != len(lower):
@@ -115,9 +135,9 @@ class _Table:
 
     def first_row(self) -> list[str]:
         rest = self.data[self.body :].decode("utf-8", errors="replace")
-        for line in io.StringIO(rest):
+        for line in rest.split("\n"):
             if line.strip():
-                return next(csv.reader([line]))
+                return split_fields(line)
         return []
 
     def line_of(self, row: int) -> int:
@@ -177,10 +197,8 @@ class _Table:
     def _field(self, row: int, col: int) -> str:
         line = self.line_of(row)
         raw = self.data.split(b"\n", line)[line - 1] if line >= 1 else b""
-        try:
-            return next(csv.reader([raw.decode("utf-8", errors="replace")]))[col]
-        except (IndexError, StopIteration):
-            return raw.decode("utf-8", errors="replace")
+        fields = split_fields(raw.decode("utf-8", errors="replace"))
+        return fields[col] if col < len(fields) else raw.decode("utf-8", errors="replace")
 
 
 def _resolve_map(column_map: Mapping[str, Any] | str | None) -> dict[str, Any]:

@@ -163,14 +163,14 @@ def decompress(compression: str, data: bytes, size: int) -> bytes:
 
         try:
             out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-        except zstandard.ZstdError as exc:
+        except Exception as exc:  # zstandard raises ZstdError, MemoryError, ... on bad input
             raise Malformed(f"zstd decompression failed ({exc})") from None
     elif compression == "lz4":
         import lz4.frame
 
         try:
             out = lz4.frame.decompress(data)
-        except RuntimeError as exc:
+        except Exception as exc:  # lz4 raises RuntimeError and others on bad input
             raise Malformed(f"lz4 decompression failed ({exc})") from None
     else:
         raise Malformed(f"unsupported chunk compression {compression!r} (expected '', zstd, lz4)")
@@ -223,11 +223,15 @@ class McapScanner:
             if tail[-len(MAGIC) :] != MAGIC or tail[0] != OP_FOOTER:
                 return None
             summary_start = struct.unpack_from("<Q", tail, 9)[0]
+            summary_crc = struct.unpack_from("<I", tail, 25)[0]
             footer_at = self.size - len(MAGIC) - _FOOTER_BYTES
             if summary_start == 0 or not len(MAGIC) <= summary_start < footer_at:
                 return None
             fh.seek(summary_start)
             data = fh.read(footer_at - summary_start)
+        # The summary is trusted (to skip chunks) only when its CRC is there and holds.
+        if summary_crc == 0 or zlib.crc32(tail[:25], zlib.crc32(data)) != summary_crc:
+            return None
         summary = Summary()
         try:
             c = _Cursor(data)
@@ -363,7 +367,7 @@ class McapScanner:
         crc = c.u32()
         compression = c.string()
         data_length = c.u64()
-        if size > _MAX_CHUNK_BYTES:
+        if size > _MAX_CHUNK_BYTES or (compression and size > max(1000 * len(body), 1 << 24)):
             raise Malformed(f"the chunk at offset {pos} claims {size} uncompressed bytes")
         data = c.take(data_length)
         records = decompress(compression, data, size)

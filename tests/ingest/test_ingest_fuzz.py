@@ -1,0 +1,137 @@
+"""Fuzzing: damaged MCAP and CSV files give a LogError (or a Log, with at most a LogWarning),
+never another exception."""
+
+from __future__ import annotations
+
+import functools
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ident.errors import LogError
+from ident.ingest import Log, LogWarning, WrenchStream, inspect_file, read_log, write_log
+from ident.ingest import write_mcap_streams as _write_streams
+from tests.ingest.ingest_helpers import joint_stream, linear_wrench
+
+FUZZ = settings(max_examples=250, deadline=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+@functools.cache
+def _mcap_bytes(variant: str) -> bytes:
+    import tempfile
+    from pathlib import Path
+
+    js = joint_stream(n=60)
+    ws, _, _ = linear_wrench(n=30, rate=500.0)
+    options = {
+        "zstd": dict(compression="zstd"),
+        "plain": dict(compression="none", crc=False, chunk_size=2048),
+        "json": dict(compression="lz4", encoding="json", chunk_size=4096),
+    }[variant]
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "f.mcap"
+        _write_streams(path, js, ws, **options)
+        return path.read_bytes()
+
+
+@functools.cache
+def _csv_bytes() -> bytes:
+    import tempfile
+    from pathlib import Path
+
+    js = joint_stream(n=20)
+    from ident.ingest import align
+
+    log = align(js, WrenchStream(js.t, np.ones((20, 3)), ("fx", "fy", "tz"), "t"))
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "f.csv"
+        write_log(log, path)
+        return path.read_bytes()
+
+
+def _only_log_errors(path) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # anything but a LogWarning would fail the test
+        warnings.simplefilter("ignore", LogWarning)
+        for call in (read_log, inspect_file):
+            try:
+                out = call(path)
+            except LogError:
+                continue
+            assert isinstance(out, Log | dict)
+
+
+def test_the_unmodified_files_read():
+    for variant in ("zstd", "plain", "json"):
+        assert len(_mcap_bytes(variant)) > 0
+    assert _csv_bytes().startswith(b"t,")
+
+
+@FUZZ
+@given(variant=st.sampled_from(["zstd", "plain", "json"]), data=st.data())
+def test_truncated_mcap(tmp_path_factory, variant, data):
+    raw = _mcap_bytes(variant)
+    cut = data.draw(st.integers(0, len(raw) - 1))
+    path = tmp_path_factory.mktemp("cut") / "cut.mcap"
+    path.write_bytes(raw[:cut])
+    _only_log_errors(path)
+
+
+@FUZZ
+@given(variant=st.sampled_from(["zstd", "plain", "json"]), data=st.data())
+def test_flipped_bytes_mcap(tmp_path_factory, variant, data):
+    raw = bytearray(_mcap_bytes(variant))
+    for _ in range(data.draw(st.integers(1, 8))):
+        i = data.draw(st.integers(0, len(raw) - 1))
+        raw[i] = data.draw(st.integers(0, 255))
+    path = tmp_path_factory.mktemp("flip") / "flip.mcap"
+    path.write_bytes(bytes(raw))
+    _only_log_errors(path)
+
+
+@FUZZ
+@given(data=st.data())
+def test_damaged_csv(tmp_path_factory, data):
+    raw = bytearray(_csv_bytes())
+    action = data.draw(st.sampled_from(["cut", "flip", "insert"]))
+    if action == "cut":
+        raw = raw[: data.draw(st.integers(0, len(raw) - 1))]
+    else:
+        for _ in range(data.draw(st.integers(1, 6))):
+            i = data.draw(st.integers(0, len(raw) - 1))
+            byte = data.draw(st.sampled_from(list(b",\n\r.-+eE0123456789 \"nax\x00\xff")))
+            if action == "flip":
+                raw[i] = byte
+            else:
+                raw.insert(i, byte)
+    path = tmp_path_factory.mktemp("csv") / "damaged.csv"
+    path.write_bytes(bytes(raw))
+    _only_log_errors(path)
+
+
+@settings(max_examples=80, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    header=st.lists(st.sampled_from(["t", "time", "q1", "q2", "dq1", "dq2", "q_a", "dq_a", "fx",
+                                     "tz", "x", "tau1", "ddq1"]), min_size=1, max_size=8),
+    cells=st.lists(st.one_of(st.floats(width=64).map(repr), st.just(""), st.just("nan"),
+                             st.text("0123456789.-e", max_size=6)), max_size=40),
+)
+def test_random_csv_tables(tmp_path_factory, header, cells):
+    n = len(header)
+    rows = [",".join(cells[i : i + n]) for i in range(0, len(cells), n)]
+    path = tmp_path_factory.mktemp("tab") / "tab.csv"
+    path.write_text(",".join(header) + "\n" + "\n".join(rows) + "\n")
+    _only_log_errors(path)
+
+
+@pytest.mark.parametrize("junk", [b"", b"\x89MCAP0\r\n", b"\x89MCAP0\r\n" + b"\x06" + b"\xff" * 8,
+                                  b"\x89MCAP0\r\n\x01\x05\x00\x00\x00\x00\x00\x00\x00abc"])
+def test_handmade_broken_mcap(tmp_path, junk):
+    path = tmp_path / "junk.mcap"
+    path.write_bytes(junk)
+    _only_log_errors(path)
