@@ -149,7 +149,21 @@ class StreamSession:
         self.last_error = np.zeros(k)
 
     def _new_estimator(self):
+        from ident.estimation import recursive
+
         options = dict(self.config.options)
+        cls = {
+            "rls": recursive.RecursiveLeastSquares,
+            "kalman": recursive.KalmanFilter,
+            "gradient": recursive.GradientEstimator,
+        }[self.config.estimator]
+        allowed = set(cls._param_names()) - {"known", "record_every"}
+        unknown = sorted(set(options) - allowed)
+        if unknown:
+            raise InputError(
+                f"unknown options {unknown} for estimator {self.config.estimator!r}; "
+                f"it takes {sorted(allowed)}"
+            )
         try:
             estimator = self._make_estimator(
                 self.config.estimator, self.problem, options=options, dt=self.dt
@@ -291,9 +305,14 @@ class StreamSession:
             return {
                 "type": "estimate",
                 "n_samples": self.n_samples,
+                "t": None if self.n_samples == 0 else self.last_t,
                 "names": self.names,
                 "values": None,
                 "std": None,
+                "prediction_error": None,
+                "note": "no estimate yet: "
+                + ("no samples" if self.n_samples == 0 else "the filter is starting up")
+                + (f" ({self.skip} samples to go)" if self.skip else ""),
             }
         coef = np.asarray(self.estimator.coef_, dtype=float)
         std = self.estimator.std_
