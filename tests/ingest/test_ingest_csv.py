@@ -26,8 +26,9 @@ def _log(n=300, with_ddq=True):
     js = joint_stream(n=n)
     ddq = -js.q if with_ddq else None
     js = type(js)(js.t + 12.5, js.q, js.dq, ddq, js.tau, js.names, "t")
-    ws = WrenchStream(js.t, np.random.default_rng(2).normal(size=(n, 3)) * 1e3,
-                      ("fx", "fy", "tz"), "t")
+    ws = WrenchStream(
+        js.t, np.random.default_rng(2).normal(size=(n, 3)) * 1e3, ("fx", "fy", "tz"), "t"
+    )
     return align(js, ws)
 
 
@@ -85,11 +86,19 @@ def test_named_columns_are_matched_by_name(tmp_path):
 
 def test_column_map_templates_ur_rtde(tmp_path):
     path = tmp_path / "rtde.csv"
-    cols = ["timestamp"] + [f"actual_q_{i}" for i in range(3)] + [f"actual_qd_{i}" for i in range(3)]
+    cols = (
+        ["timestamp"] + [f"actual_q_{i}" for i in range(3)] + [f"actual_qd_{i}" for i in range(3)]
+    )
     cols += ["fx", "fy", "tz"]
-    path.write_text(",".join(cols) + "\n" + "\n".join(
-        ",".join(str(v) for v in [i * 0.002, *([0.1 * i] * 3), *([1.0] * 3), 1, 2, 3])
-        for i in range(6)) + "\n")
+    path.write_text(
+        ",".join(cols)
+        + "\n"
+        + "\n".join(
+            ",".join(str(v) for v in [i * 0.002, *([0.1 * i] * 3), *([1.0] * 3), 1, 2, 3])
+            for i in range(6)
+        )
+        + "\n"
+    )
     log = read_log(path, column_map="ur_rtde", robot=planar3())
     assert log.n_samples == 6
     np.testing.assert_allclose(log.dt, 0.002)
@@ -102,11 +111,15 @@ def test_rostopic_preset_reads_names_and_nanoseconds(tmp_path):
     head += "field.velocity0,field.velocity1,field.velocity2"
     lines = [head]
     for i in range(10):
-        lines.append(f"{1_000_000_000 + i * 1_000_000},{i},0,base,joint2,joint3,joint1,"
-                     f"{2.0},{3.0},{1.0 + i},0.2,0.3,0.1")
+        lines.append(
+            f"{1_000_000_000 + i * 1_000_000},{i},0,base,joint2,joint3,joint1,"
+            f"{2.0},{3.0},{1.0 + i},0.2,0.3,0.1"
+        )
     jp.write_text("\n".join(lines) + "\n")
-    wl = ["%time,field.header.frame_id,field.wrench.force.x,field.wrench.force.y,"
-          "field.wrench.force.z,field.wrench.torque.x,field.wrench.torque.y,field.wrench.torque.z"]
+    wl = [
+        "%time,field.header.frame_id,field.wrench.force.x,field.wrench.force.y,"
+        "field.wrench.force.z,field.wrench.torque.x,field.wrench.torque.y,field.wrench.torque.z"
+    ]
     for i in range(10):
         wl.append(f"{1_000_000_000 + i * 1_000_000},ft,{i},0,0,0,0,{-i}")
     wp.write_text("\n".join(wl) + "\n")
@@ -202,7 +215,10 @@ _finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(_finite, min_size=1, max_size=50), st.sampled_from(["%r", "%.17g", "%.6e", "%.3f", "%.25g"]))
+@given(
+    st.lists(_finite, min_size=1, max_size=50),
+    st.sampled_from(["%r", "%.17g", "%.6e", "%.3f", "%.25g"]),
+)
 def test_parser_equals_python_float(values, fmt):
     """Correct rounding: every field parses to exactly what float() gives."""
     texts = [(repr(v) if fmt == "%r" else fmt % v) for v in values]
@@ -210,8 +226,9 @@ def test_parser_equals_python_float(values, fmt):
     buf = np.frombuffer(data, np.uint8)
     out = np.zeros((len(texts), 1))
     slow = np.zeros((len(texts), 4), np.int64)
-    rows, n_slow, code = parse_body(buf, 0, 1, np.array([0]), out, slow, POW10_HI, POW10_LO,
-                                    _EXACT_POW10)
+    rows, n_slow, code = parse_body(
+        buf, 0, 1, np.array([0]), out, slow, POW10_HI, POW10_LO, _EXACT_POW10
+    )
     assert code == 0 and rows == len(texts)
     for r, k, a, b in slow[:n_slow]:
         out[r, k] = float(data[a:b])
@@ -227,8 +244,17 @@ def test_parser_mantissa_exponent_edges(m, e, neg):
     data = (text + "\n").encode()
     out = np.zeros((1, 1))
     slow = np.zeros((1, 4), np.int64)
-    rows, n_slow, code = parse_body(np.frombuffer(data, np.uint8), 0, 1, np.array([0]), out, slow,
-                                    POW10_HI, POW10_LO, _EXACT_POW10)
+    rows, n_slow, code = parse_body(
+        np.frombuffer(data, np.uint8),
+        0,
+        1,
+        np.array([0]),
+        out,
+        slow,
+        POW10_HI,
+        POW10_LO,
+        _EXACT_POW10,
+    )
     assert code == 0
     if n_slow:
         out[0, 0] = float(text)

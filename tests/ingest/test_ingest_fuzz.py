@@ -16,8 +16,9 @@ from ident.ingest import Log, LogWarning, WrenchStream, inspect_file, read_log, 
 from ident.ingest import write_mcap_streams as _write_streams
 from tests.ingest.ingest_helpers import joint_stream, linear_wrench
 
-FUZZ = settings(max_examples=250, deadline=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    max_examples=250, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 
 
 @functools.cache
@@ -103,7 +104,7 @@ def test_damaged_csv(tmp_path_factory, data):
     else:
         for _ in range(data.draw(st.integers(1, 6))):
             i = data.draw(st.integers(0, len(raw) - 1))
-            byte = data.draw(st.sampled_from(list(b",\n\r.-+eE0123456789 \"nax\x00\xff")))
+            byte = data.draw(st.sampled_from(list(b',\n\r.-+eE0123456789 "nax\x00\xff')))
             if action == "flip":
                 raw[i] = byte
             else:
@@ -113,13 +114,26 @@ def test_damaged_csv(tmp_path_factory, data):
     _only_log_errors(path)
 
 
-@settings(max_examples=80, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(
-    header=st.lists(st.sampled_from(["t", "time", "q1", "q2", "dq1", "dq2", "q_a", "dq_a", "fx",
-                                     "tz", "x", "tau1", "ddq1"]), min_size=1, max_size=8),
-    cells=st.lists(st.one_of(st.floats(width=64).map(repr), st.just(""), st.just("nan"),
-                             st.text("0123456789.-e", max_size=6)), max_size=40),
+    header=st.lists(
+        st.sampled_from(
+            ["t", "time", "q1", "q2", "dq1", "dq2", "q_a", "dq_a", "fx", "tz", "x", "tau1", "ddq1"]
+        ),
+        min_size=1,
+        max_size=8,
+    ),
+    cells=st.lists(
+        st.one_of(
+            st.floats(width=64).map(repr),
+            st.just(""),
+            st.just("nan"),
+            st.text("0123456789.-e", max_size=6),
+        ),
+        max_size=40,
+    ),
 )
 def test_random_csv_tables(tmp_path_factory, header, cells):
     n = len(header)
@@ -129,8 +143,15 @@ def test_random_csv_tables(tmp_path_factory, header, cells):
     _only_log_errors(path)
 
 
-@pytest.mark.parametrize("junk", [b"", b"\x89MCAP0\r\n", b"\x89MCAP0\r\n" + b"\x06" + b"\xff" * 8,
-                                  b"\x89MCAP0\r\n\x01\x05\x00\x00\x00\x00\x00\x00\x00abc"])
+@pytest.mark.parametrize(
+    "junk",
+    [
+        b"",
+        b"\x89MCAP0\r\n",
+        b"\x89MCAP0\r\n" + b"\x06" + b"\xff" * 8,
+        b"\x89MCAP0\r\n\x01\x05\x00\x00\x00\x00\x00\x00\x00abc",
+    ],
+)
 def test_handmade_broken_mcap(tmp_path, junk):
     path = tmp_path / "junk.mcap"
     path.write_bytes(junk)

@@ -12,9 +12,14 @@ from tests.ingest.ingest_helpers import joint_stream, linear_wrench
 
 
 def _log(n=10, k=3, **changes):
-    base = dict(t=np.arange(n) * 0.01, q=np.zeros((n, 3)), dq=np.ones((n, 3)),
-                wrench=np.zeros((n, k)), joint_names=("joint1", "joint2", "joint3"),
-                axes=("fx", "fy", "tz") if k == 3 else ())
+    base = dict(
+        t=np.arange(n) * 0.01,
+        q=np.zeros((n, 3)),
+        dq=np.ones((n, 3)),
+        wrench=np.zeros((n, k)),
+        joint_names=("joint1", "joint2", "joint3"),
+        axes=("fx", "fy", "tz") if k == 3 else (),
+    )
     base.update(changes)
     return Log(**base)
 
@@ -69,8 +74,13 @@ def test_slice_and_segment_logs():
 def test_for_robot_reorders_drops_extras_and_selects_axes():
     n = 5
     q = np.arange(n * 4, dtype=float).reshape(n, 4)
-    log = Log(t=np.arange(n) * 0.1, q=q, dq=q + 100, wrench=np.arange(n * 6.0).reshape(n, 6),
-              joint_names=("joint3", "gripper", "joint1", "joint2"))
+    log = Log(
+        t=np.arange(n) * 0.1,
+        q=q,
+        dq=q + 100,
+        wrench=np.arange(n * 6.0).reshape(n, 6),
+        joint_names=("joint3", "gripper", "joint1", "joint2"),
+    )
     with pytest.warns(LogWarning, match="gripper"):
         out = log.for_robot(planar3())
     assert out.joint_names == ("joint1", "joint2", "joint3")
@@ -105,8 +115,15 @@ def test_wrench_gap_drops_joint_samples_and_splits():
     assert log.metadata["alignment"]["dropped_samples"] == 20
     small = np.ones(1000, bool)
     small[500:503] = False  # 4 periods: interpolated over, no split
-    log = align(js, WrenchStream(linear_wrench(1000, 1000.0)[0].t[small],
-                                 linear_wrench(1000, 1000.0)[0].values[small], ws.axes, "w"))
+    log = align(
+        js,
+        WrenchStream(
+            linear_wrench(1000, 1000.0)[0].t[small],
+            linear_wrench(1000, 1000.0)[0].values[small],
+            ws.axes,
+            "w",
+        ),
+    )
     assert log.segments == ((0, 1000),)
     np.testing.assert_allclose(log.wrench, a + b * log.t[:, None], atol=1e-12, rtol=0)
 

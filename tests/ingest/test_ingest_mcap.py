@@ -39,8 +39,9 @@ def _stamp(ns: int) -> dict:
 @pytest.mark.parametrize("encoding", ["cdr", "json"])
 def test_log_round_trip(tmp_path, encoding):
     js = joint_stream()
-    ws = WrenchStream(js.t, np.random.default_rng(1).normal(size=(js.t.size, 3)),
-                      ("fx", "fy", "tz"), "test")
+    ws = WrenchStream(
+        js.t, np.random.default_rng(1).normal(size=(js.t.size, 3)), ("fx", "fy", "tz"), "test"
+    )
     log = align(js, ws, metadata={"time_origin_ns": ORIGIN_NS})
     path = tmp_path / f"run_{encoding}.mcap"
     write_log(log, path, encoding=encoding)
@@ -62,15 +63,24 @@ def test_fast_path_equals_mcap_ros2_decoder(tmp_path):
     ref = reference_decode(path)
     rj, rw = ref["/joint_states"], ref["/base_wrench"]
     assert meta["fast_path_messages"] == len(rj) + len(rw)
-    np.testing.assert_array_equal(
-        ours_j.t, (np.array([r[0] for r in rj]) - ORIGIN_NS) / 1e9
-    )
+    np.testing.assert_array_equal(ours_j.t, (np.array([r[0] for r in rj]) - ORIGIN_NS) / 1e9)
     np.testing.assert_array_equal(ours_j.q, np.array([r[2].position for r in rj]))
     np.testing.assert_array_equal(ours_j.dq, np.array([r[2].velocity for r in rj]))
     np.testing.assert_array_equal(ours_j.tau, np.array([r[2].effort for r in rj]))
     assert list(ours_j.names) == list(rj[0][2].name)
-    wrench = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x,
-                        m.wrench.torque.y, m.wrench.torque.z] for _, _, m in rw])
+    wrench = np.array(
+        [
+            [
+                m.wrench.force.x,
+                m.wrench.force.y,
+                m.wrench.force.z,
+                m.wrench.torque.x,
+                m.wrench.torque.y,
+                m.wrench.torque.z,
+            ]
+            for _, _, m in rw
+        ]
+    )
     np.testing.assert_array_equal(ours_w.values, wrench)
     # and both equal what was written
     np.testing.assert_array_equal(ours_j.q, js.q)
@@ -86,8 +96,9 @@ def _write_with_mcap_ros2(path, messages):
         writer = Writer(fh)
         schemas = {t: writer.register_msgdef(t, MSGDEFS[t]) for t in (JOINT_STATE, WRENCH_STAMPED)}
         for topic, type_name, msg, log_time in messages:
-            writer.write_message(topic, schemas[type_name], msg, log_time=log_time,
-                                 publish_time=log_time)
+            writer.write_message(
+                topic, schemas[type_name], msg, log_time=log_time, publish_time=log_time
+            )
         writer.finish()
 
 
@@ -106,13 +117,34 @@ def test_reads_file_of_mcap_ros2_writer_with_shuffled_and_extra_joints(tmp_path)
             names.append("gripper")
             position.append(0.01)
             velocity.append(0.0)
-        messages.append(("/joint_states", JOINT_STATE, {
-            "header": {"stamp": _stamp(stamp), "frame_id": "base"}, "name": names,
-            "position": position, "velocity": velocity, "effort": []}, stamp))
-        messages.append(("/base_wrench", WRENCH_STAMPED, {
-            "header": {"stamp": _stamp(stamp), "frame_id": "ft"},
-            "wrench": {"force": {"x": float(i), "y": 2.0, "z": 3.0},
-                       "torque": {"x": 4.0, "y": 5.0, "z": -float(i)}}}, stamp))
+        messages.append(
+            (
+                "/joint_states",
+                JOINT_STATE,
+                {
+                    "header": {"stamp": _stamp(stamp), "frame_id": "base"},
+                    "name": names,
+                    "position": position,
+                    "velocity": velocity,
+                    "effort": [],
+                },
+                stamp,
+            )
+        )
+        messages.append(
+            (
+                "/base_wrench",
+                WRENCH_STAMPED,
+                {
+                    "header": {"stamp": _stamp(stamp), "frame_id": "ft"},
+                    "wrench": {
+                        "force": {"x": float(i), "y": 2.0, "z": 3.0},
+                        "torque": {"x": 4.0, "y": 5.0, "z": -float(i)},
+                    },
+                },
+                stamp,
+            )
+        )
     path = tmp_path / "shuffled.mcap"
     _write_with_mcap_ros2(path, messages)
     log = read_log(path)
@@ -171,13 +203,23 @@ def test_rosbags_written_bag_reads(tmp_path):
             ns = ORIGIN_NS + round(t * 1e9)
             header = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="x")
             if kind == 0:
-                msg = JointState(header=header, name=list(NAMES), position=js.q[i],
-                                 velocity=js.dq[i], effort=js.tau[i])
+                msg = JointState(
+                    header=header,
+                    name=list(NAMES),
+                    position=js.q[i],
+                    velocity=js.dq[i],
+                    effort=js.tau[i],
+                )
                 writer.write(cj, ns, ts.serialize_cdr(msg, JointState.__msgtype__))
             else:
                 f, m = ws.values[i, :3], ws.values[i, 3:]
-                msg = WrenchStamped(header=header, wrench=Wrench(
-                    force=Vector3(x=f[0], y=f[1], z=f[2]), torque=Vector3(x=m[0], y=m[1], z=m[2])))
+                msg = WrenchStamped(
+                    header=header,
+                    wrench=Wrench(
+                        force=Vector3(x=f[0], y=f[1], z=f[2]),
+                        torque=Vector3(x=m[0], y=m[1], z=m[2]),
+                    ),
+                )
                 writer.write(cw, ns, ts.serialize_cdr(msg, WrenchStamped.__msgtype__))
     for source in (bag, next(bag.glob("*.mcap"))):
         log = read_log(source)
@@ -220,10 +262,20 @@ def test_big_endian_messages_take_the_general_path(tmp_path):
         for i in range(40):
             ns = ORIGIN_NS + i * 1_000_000
             w.add_message(cj, ns, _be_joint_state(ns, NAMES, js.q[i], js.dq[i]), ns)
-            w.add_message(cw, ns, json.dumps({"header": {"stamp": _stamp(ns), "frame_id": "j"},
-                                              "wrench": {"force": {"x": 1.0, "y": i, "z": None},
-                                                         "torque": {"x": None, "y": None,
-                                                                    "z": 0.5}}}).encode(), ns)
+            w.add_message(
+                cw,
+                ns,
+                json.dumps(
+                    {
+                        "header": {"stamp": _stamp(ns), "frame_id": "j"},
+                        "wrench": {
+                            "force": {"x": 1.0, "y": i, "z": None},
+                            "torque": {"x": None, "y": None, "z": 0.5},
+                        },
+                    }
+                ).encode(),
+                ns,
+            )
         w.finish()
     log = read_log(path)
     assert log.metadata["fast_path_messages"] == 0
@@ -239,8 +291,9 @@ def test_gaps_split_segments_and_clock_offset(tmp_path):
     js = JointStream(js.t[keep], js.q[keep], js.dq[keep], None, js.tau[keep], js.names, "t")
     ws, a, b = linear_wrench(n=1000, rate=1000.0, t0=0.02)  # wrench clock 20 ms ahead
     path = tmp_path / "gap.mcap"
-    write_mcap_streams(path, js, WrenchStream(ws.t, ws.values, ws.axes, "t"),
-                       time_origin_ns=ORIGIN_NS)
+    write_mcap_streams(
+        path, js, WrenchStream(ws.t, ws.values, ws.axes, "t"), time_origin_ns=ORIGIN_NS
+    )
     log = read_log(path, clock_offset=-0.02)
     assert log.segments == ((0, 400), (400, 950))
     # after the offset, wrench(t_joint) = a + b (t_joint + 0.02)
@@ -248,7 +301,7 @@ def test_gaps_split_segments_and_clock_offset(tmp_path):
     assert log.metadata["alignment"]["clock_offset"] == -0.02
     assert log.metadata["alignment"]["joint_gaps"] == ((pytest.approx(0.399), pytest.approx(0.45)),)
     uniform = read_log(path, align="uniform", rate=500.0, clock_offset=-0.02)
-    assert np.allclose(np.diff(uniform.t[uniform.segments[0][0]:uniform.segments[0][1]]), 0.002)
+    assert np.allclose(np.diff(uniform.t[uniform.segments[0][0] : uniform.segments[0][1]]), 0.002)
     assert len(uniform.segments) == 2
 
 
@@ -263,10 +316,16 @@ def test_header_stamps_unset_need_log_time(tmp_path):
     with open(path, "wb") as fh:
         w = Writer(fh)
         w.start(profile="ros2")
-        cj = w.register_channel("/joint_states", "cdr", w.register_schema(
-            JOINT_STATE, "ros2msg", MSGDEFS[JOINT_STATE].encode()))
-        cw = w.register_channel("/base_wrench", "cdr", w.register_schema(
-            WRENCH_STAMPED, "ros2msg", MSGDEFS[WRENCH_STAMPED].encode()))
+        cj = w.register_channel(
+            "/joint_states",
+            "cdr",
+            w.register_schema(JOINT_STATE, "ros2msg", MSGDEFS[JOINT_STATE].encode()),
+        )
+        cw = w.register_channel(
+            "/base_wrench",
+            "cdr",
+            w.register_schema(WRENCH_STAMPED, "ros2msg", MSGDEFS[WRENCH_STAMPED].encode()),
+        )
         jp = encode_joint_states(zero, NAMES, js.q, js.dq, js.tau)
         wp = encode_wrench_stamped(zero, np.ones((20, 6)))
         for i in range(20):
@@ -337,13 +396,24 @@ def test_unfinished_recording_warns(tmp_path):
     fh = open(path, "wb")  # noqa: SIM115 - closed without finish() on purpose
     w = Writer(fh, compression=CompressionType.NONE, use_chunking=False)
     w.start(profile="ros2")
-    cj = w.register_channel("/joint_states", "cdr", w.register_schema(
-        JOINT_STATE, "ros2msg", MSGDEFS[JOINT_STATE].encode()))
-    cw = w.register_channel("/base_wrench", "cdr", w.register_schema(
-        WRENCH_STAMPED, "ros2msg", MSGDEFS[WRENCH_STAMPED].encode()))
+    cj = w.register_channel(
+        "/joint_states",
+        "cdr",
+        w.register_schema(JOINT_STATE, "ros2msg", MSGDEFS[JOINT_STATE].encode()),
+    )
+    cw = w.register_channel(
+        "/base_wrench",
+        "cdr",
+        w.register_schema(WRENCH_STAMPED, "ros2msg", MSGDEFS[WRENCH_STAMPED].encode()),
+    )
     stamps = ORIGIN_NS + np.arange(30) * 1_000_000
-    for i, (a, b) in enumerate(zip(encode_joint_states(stamps, NAMES, js.q, js.dq, None),
-                                   encode_wrench_stamped(stamps, np.ones((30, 6))), strict=True)):
+    for i, (a, b) in enumerate(
+        zip(
+            encode_joint_states(stamps, NAMES, js.q, js.dq, None),
+            encode_wrench_stamped(stamps, np.ones((30, 6))),
+            strict=True,
+        )
+    ):
         w.add_message(cj, int(stamps[i]), a, int(stamps[i]))
         w.add_message(cw, int(stamps[i]), b, int(stamps[i]))
     fh.close()
