@@ -55,7 +55,7 @@ def test_read_gives_log_error_listing_topics(bag):
 
 
 def test_asking_for_an_existing_topic_of_another_type_says_so(bag):
-    counts, types = _reference_channels(bag)
+    _, types = _reference_channels(bag)
     topic = next(iter(types))
     with pytest.raises(LogError, match="expected sensor_msgs/msg/JointState in cdr or json"):
         read_log(bag, joint_topic=topic)

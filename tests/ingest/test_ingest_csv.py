@@ -244,7 +244,7 @@ def test_parser_mantissa_exponent_edges(m, e, neg):
     data = (text + "\n").encode()
     out = np.zeros((1, 1))
     slow = np.zeros((1, 4), np.int64)
-    rows, n_slow, code = parse_body(
+    _, n_slow, code = parse_body(
         np.frombuffer(data, np.uint8),
         0,
         1,

@@ -179,7 +179,7 @@ def test_missing_robot_joint_is_unknown_joint_error(tmp_path):
     ws = WrenchStream(js.t, np.ones((50, 3)), ("fx", "fy", "tz"), "t")
     path = tmp_path / "abc.mcap"
     write_mcap_streams(path, js, ws)
-    with pytest.raises(UnknownJointError, match="joint1.*the messages name"):
+    with pytest.raises(UnknownJointError, match=r"joint1.*the messages name"):
         read_log(path, robot=planar3())
 
 
@@ -333,7 +333,7 @@ def test_header_stamps_unset_need_log_time(tmp_path):
             w.add_message(cj, ns, jp[i], ns)
             w.add_message(cw, ns, wp[i], ns)
         w.finish()
-    with pytest.raises(LogError, match="duplicate time stamps.*time_source='log'"):
+    with pytest.raises(LogError, match=r"duplicate time stamps.*time_source='log'"):
         read_log(path)
     log = read_log(path, time_source="log")
     np.testing.assert_allclose(log.t, np.arange(20) * 1e-3, atol=1e-12)
@@ -393,7 +393,7 @@ def test_unfinished_recording_warns(tmp_path):
 
     js = joint_stream(n=30)
     path = tmp_path / "unfinished.mcap"
-    fh = open(path, "wb")  # noqa: SIM115 - closed without finish() on purpose
+    fh = open(path, "wb")  # closed without finish() on purpose
     w = Writer(fh, compression=CompressionType.NONE, use_chunking=False)
     w.start(profile="ros2")
     cj = w.register_channel(
