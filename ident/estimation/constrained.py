@@ -40,9 +40,9 @@ SOLVERS: tuple[str, ...] = ("CLARABEL", "SCS")
 ACCEPTED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 #: tight defaults so that unconstrained problems match the closed form to ~1e-10
 CLARABEL_OPTIONS: dict[str, Any] = {
-    "tol_gap_abs": 1e-13,
-    "tol_gap_rel": 1e-13,
-    "tol_feas": 1e-13,
+    "tol_gap_abs": 1e-11,
+    "tol_gap_rel": 1e-11,
+    "tol_feas": 1e-11,
     "tol_ktratio": 1e-10,
     "max_iter": 400,
 }
