@@ -259,16 +259,29 @@ def align(
         wrench_new = _interp(tw, wrench.values, t_kept)
     else:
         wrench_new = wrench_new[keep]
+    t_kept.setflags(write=False)  # fresh arrays (boolean indexing copies): no second copy
+    wrench_new.setflags(write=False)
     notes["dropped_samples"] = int(keep.size - np.count_nonzero(keep))
     segments = segments_from_breaks(t_kept.size, breaks)
     notes["segments"] = len(segments)
     meta["alignment"] = notes
+    every = bool(keep.all())
+
+    def kept_rows(values, owned: bool = False):
+        # Fresh arrays are made read-only so that the Log takes them without a copy; the
+        # caller's arrays are passed on untouched (the Log copies them if they are writable).
+        if values is None or (every and not owned):
+            return values
+        values = values if every else values[keep]
+        values.setflags(write=False)
+        return values
+
     return Log(
         t=t_kept,
-        q=out["q"][keep],
-        dq=out["dq"][keep],
-        ddq=None if out["ddq"] is None else out["ddq"][keep],
-        tau=None if out["tau"] is None else out["tau"][keep],
+        q=kept_rows(out["q"]),
+        dq=kept_rows(out["dq"]),
+        ddq=kept_rows(out["ddq"]),
+        tau=kept_rows(out["tau"]),
         wrench=wrench_new,
         joint_names=joints.names,
         axes=wrench.axes,

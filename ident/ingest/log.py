@@ -44,11 +44,16 @@ def _array(value: ArrayLike | None, what: str, ndim: int) -> NDArray[np.float64]
     if value is None:
         return None
     try:
-        array = np.array(value, dtype=np.float64)
+        array = np.asarray(value, dtype=np.float64)
+        if array.flags.writeable or not array.flags.c_contiguous:
+            # Someone may still write to it: keep a private copy. Read-only float64 arrays
+            # (what the readers hand over) are taken as they are, saving a copy of big logs.
+            array = np.array(array, dtype=np.float64, order="C")
     except (TypeError, ValueError) as exc:
         raise LogError(f"log {what} must be numeric, got {type(value).__name__}: {exc}") from None
     if array.ndim != ndim:
         raise LogError(f"log {what} must be {ndim}-D, got shape {array.shape}")
+    array = array.view()
     array.setflags(write=False)
     return array
 

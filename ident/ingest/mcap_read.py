@@ -79,7 +79,14 @@ class _Parts:
         self.values.setdefault(name, []).append(array)
 
     def cat(self, name: str) -> NDArray:
-        return np.concatenate(self.values[name]) if name in self.values else None
+        """Concatenate and release the parts of ``name`` (peak memory: one copy, not two)."""
+        parts = self.values.pop(name, None)
+        if parts is None:
+            return None
+        out = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        parts.clear()
+        out.setflags(write=False)  # the Log can take it without a copy
+        return out
 
 
 class _Stream:
