@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from ident import errors as ie
@@ -65,8 +66,32 @@ def error_body(exc: Exception, message: str | None = None) -> dict:
     return {"detail": message if message is not None else str(exc), "error": type(exc).__name__}
 
 
+def validation_message(errors: list[dict]) -> str:
+    """One line per problem, ``body.rate: Input should be greater than 0``; inputs not echoed."""
+    parts = []
+    for err in errors[:10]:
+        loc = ".".join(str(x) for x in err.get("loc", ()))
+        parts.append(f"{loc}: {err.get('msg', 'invalid')}")
+    more = f" (and {len(errors) - 10} more)" if len(errors) > 10 else ""
+    return "; ".join(parts) + more
+
+
 def install_handlers(app: FastAPI) -> None:
     """Register the exception handlers on ``app``."""
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
+        # FastAPI's default echoes the input, which fails to encode when it holds NaN
+        errors = [
+            {
+                "loc": [str(x) for x in e.get("loc", ())],
+                "msg": str(e.get("msg", "")),
+                "type": str(e.get("type", "")),
+            }
+            for e in exc.errors()
+        ]
+        body = {"detail": validation_message(errors), "error": "ValidationError", "errors": errors}
+        return JSONResponse(body, status_code=422)
 
     @app.exception_handler(ServiceError)
     async def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:

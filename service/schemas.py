@@ -24,6 +24,12 @@ def _finite(value: Any, what: str) -> Any:
     return value
 
 
+class Strict(BaseModel):
+    """Base of every request body: unknown fields and NaN or infinite numbers are refused."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
 class Error(BaseModel):
     """Every 4xx answer."""
 
@@ -42,7 +48,7 @@ class Health(BaseModel):
 # -- robots ------------------------------------------------------------------------------------
 
 
-class SensorIn(BaseModel):
+class SensorIn(Strict):
     """The base force/torque sensor of a robot."""
 
     model_config = ConfigDict(
@@ -172,7 +178,7 @@ class LogList(BaseModel):
 Method = Literal["ols", "wls", "constrained", "gradient", "rls", "kalman"]
 
 
-class EstimateRequest(BaseModel):
+class EstimateRequest(Strict):
     """An identification job: the same choices as ``ident identify``."""
 
     model_config = ConfigDict(
@@ -228,7 +234,8 @@ class EstimateRequest(BaseModel):
     @field_validator("known")
     @classmethod
     def _finite_known(cls, value):
-        return _finite(list(value.values()), "known parameter values") and value
+        _finite(list(value.values()), "known parameter values")
+        return value
 
 
 JobStatus = Literal["queued", "running", "done", "failed", "interrupted"]
@@ -286,7 +293,7 @@ class JobList(BaseModel):
 # -- feedforward ---------------------------------------------------------------------------------
 
 
-class PaperTrajectory(BaseModel):
+class PaperTrajectory(Strict):
     """The paper's maneuver: all joints 0 -> pi/2 in 3 s and back, repeated."""
 
     model_config = ConfigDict(extra="forbid")
@@ -294,7 +301,7 @@ class PaperTrajectory(BaseModel):
     repeats: int = Field(2, ge=1, le=100)
 
 
-class QuinticTrajectory(BaseModel):
+class QuinticTrajectory(Strict):
     """A quintic (Eq. 22) from ``q0`` to ``q1`` in ``duration`` seconds, at rest at both ends."""
 
     model_config = ConfigDict(extra="forbid")
@@ -309,7 +316,7 @@ class QuinticTrajectory(BaseModel):
         return _finite(value, "positions")
 
 
-class TableTrajectory(BaseModel):
+class TableTrajectory(Strict):
     """Desired positions sampled in time; velocities and accelerations by smooth differentiation."""
 
     model_config = ConfigDict(extra="forbid")
@@ -323,7 +330,7 @@ class TableTrajectory(BaseModel):
         return _finite(value, "table values")
 
 
-class FeedforwardRequest(BaseModel):
+class FeedforwardRequest(Strict):
     model_config = ConfigDict(
         extra="forbid",
         json_schema_extra={

@@ -53,6 +53,7 @@ class StreamConfig(BaseModel):
 
     model_config = ConfigDict(
         extra="forbid",
+        allow_inf_nan=False,
         json_schema_extra={
             "examples": [
                 {
@@ -135,7 +136,9 @@ class StreamSession:
         if cfg.filter == "none":
             self.rowspec = RowSpec(form="accel", bias=cfg.bias)
         else:
-            self.rowspec = RowSpec(form="filtered", filter=cfg.filter or DEFAULT_FILTER, bias=cfg.bias)
+            self.rowspec = RowSpec(
+                form="filtered", filter=cfg.filter or DEFAULT_FILTER, bias=cfg.bias
+            )
         self.problem = make_problem(self.robot, self.rowspec, cfg.known)
         self.bp = self.problem.base
         self.spec = None if self.rowspec.form == "accel" else self.rowspec.spec

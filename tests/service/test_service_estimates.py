@@ -300,3 +300,19 @@ def test_figures_of_unknown_names_are_404(env):
         404,
         422,
     )
+
+
+def test_nan_in_json_requests_is_422(env):
+    client, ids = env
+    body = '{"log_ids": ["%s"], "robot": "planar3", "options": {"noise_var": NaN}}' % ids["exact"]
+    r = client.post("/estimates", content=body, headers={"content-type": "application/json"})
+    assert r.status_code == 422
+    quintic = (
+        '{"trajectory": {"kind": "quintic", "q0": [0, 0, NaN], "q1": [1, 1, 1], "duration": 1}}'
+    )
+    r = client.post(
+        "/estimates/est-0123456789abcdef/feedforward",
+        content=quintic,
+        headers={"content-type": "application/json"},
+    )
+    assert r.status_code == 422

@@ -72,9 +72,16 @@ def test_stream_with_accelerations_and_array_messages(client):
         ws.send_json({**CONFIG, "filter": "none", "report_every": 2000})
         ready = ws.receive_json()
         assert ready["row_width"] == 13 and "ddq_joint1" in ready["columns"]
-        ws.send_json({"type": "samples", "t": log.t.tolist(), "q": log.q.tolist(),
-                      "dq": log.dq.tolist(), "ddq": log.ddq.tolist(),
-                      "wrench": log.wrench.tolist()})
+        ws.send_json(
+            {
+                "type": "samples",
+                "t": log.t.tolist(),
+                "q": log.q.tolist(),
+                "dq": log.dq.tolist(),
+                "ddq": log.ddq.tolist(),
+                "wrench": log.wrench.tolist(),
+            }
+        )
         report = ws.receive_json()
     truth = base_parameters(planar3()).values(planar3().nominal)
     np.testing.assert_allclose(report["values"], truth, rtol=1e-6)
@@ -83,8 +90,9 @@ def test_stream_with_accelerations_and_array_messages(client):
 def test_report_on_demand_and_gradient_estimator(client):
     log = exciting_log(duration=3.0)
     with client.websocket_connect("/stream/identify") as ws:
-        ws.send_json({**CONFIG, "estimator": "gradient", "options": {"gain": 5.0},
-                      "report_every": 10**6})
+        ws.send_json(
+            {**CONFIG, "estimator": "gradient", "options": {"gain": 5.0}, "report_every": 10**6}
+        )
         ws.receive_json()
         ws.send_json({"type": "report"})
         empty = ws.receive_json()
