@@ -515,6 +515,42 @@ def control_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws):
 
 
 @njit(cache=True)
+def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
+    """:func:`control_torque` for PD+ and computed torque without forming the regressor.
+
+    One RNEA with ``pi_hat = offset + E theta`` (Christoffel-consistent form); leaves the link
+    poses of ``q`` in ``ws[0]``, ``ws[1]``.
+    """
+    code, kp, kd = spec[0], spec[1], spec[2]
+    E, offset = spec[7], spec[8]
+    n = q.shape[0]
+    e = q - qd
+    de = dq - dqd
+    fb = np.zeros(n)
+    ddqr = ddqd.copy()
+    if code == PDPLUS:
+        dqr = dqd
+        _matvec_acc(kp, e, fb, -1.0)
+        _matvec_acc(kd, de, fb, -1.0)
+    else:
+        dqr = dq
+        _matvec_acc(kp, e, ddqr, -1.0)
+        _matvec_acc(kd, de, ddqr, -1.0)
+    pi_hat = np.empty((n, 10))
+    for c in range(10 * n):
+        acc = offset[c]
+        for m in range(theta.shape[0]):
+            acc += E[c, m] * theta[m]
+        pi_hat[c // 10, c % 10] = acc
+    out = np.empty((1, n))
+    w = np.empty((1, 6))
+    _kernels.rnea(tree[0], tree[1], tree[2], tree[3], tree[4], pi_hat, row2(q), row2(dq),
+                  row2(dqr), row2(ddqr), 0, tree[6], True, out, w, ws)
+    for j in range(n):
+        tau[j] = out[0, j] + fb[j]
+
+
+@njit(cache=True)
 def adaptation_rate(tree, spec, q, dq, ddq, wrench, tau_meas, theta, yb, s, dtheta, eps, ws):
     """``dtheta/dt`` (b,) of the adaptive laws after :func:`control_torque` filled ``yb, s``.
 

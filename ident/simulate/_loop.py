@@ -27,9 +27,17 @@ from ident.control import (
     SLOTINE_LI,
     adaptation_rate,
     control_torque,
+    model_torque,
     regressor_in_theta,
     row2,
     wrench_in_theta,
+)
+from ident.simulate._rigid import (
+    chol_solve,
+    cholesky,
+    composite_inertias,
+    joint_motion,
+    mass_from_composite,
 )
 from ident.simulate.estimator import estimator_rate
 from ident.trajectory import evaluate_kernel
@@ -41,130 +49,73 @@ def aux_size(n, k):
 
 
 @njit(cache=True)
-def _cholesky(A, L):
-    """Lower Cholesky factor of the SPD ``A`` into ``L``; False if ``A`` is not SPD."""
-    n = A.shape[0]
-    for i in range(n):
-        for j in range(i + 1):
-            acc = A[i, j]
-            for m in range(j):
-                acc -= L[i, m] * L[j, m]
-            if i == j:
-                if acc <= 0.0:
-                    return False
-                L[i, i] = np.sqrt(acc)
-            else:
-                L[i, j] = acc / L[j, j]
-        for j in range(i + 1, n):
-            L[i, j] = 0.0
-    return True
+def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
+    """Forward dynamics: one RNEA for the bias, the composite-rigid-body mass matrix.
 
-
-@njit(cache=True)
-def _chol_solve(L, b, out):
-    n = L.shape[0]
-    for i in range(n):
-        acc = b[i]
-        for m in range(i):
-            acc -= L[i, m] * out[m]
-        out[i] = acc / L[i, i]
-    for i in range(n - 1, -1, -1):
-        acc = out[i]
-        for m in range(i + 1, n):
-            acc -= L[m, i] * out[m]
-        out[i] = acc / L[i, i]
-
-
-@njit(cache=True)
-def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, ws):
-    """Forward dynamics with n + 1 RNEA passes; the base wrench is affine in ``ddq``.
-
-    Leaves ``M`` (n, n) and its Cholesky factor ``L``; ``wroot`` (6,) is the wrench the robot
-    exerts on its mount at the resulting ``ddq``.
+    The base wrench is affine in ``ddq``: ``wroot = w(ddq = 0) + sum_j ddq_j wcol_j``. Leaves
+    ``M``, its Cholesky factor ``L``, the joint axes ``S`` and the composite inertias ``Ic``.
     """
     n = q.shape[0]
-    zero6 = np.zeros(6)
-    zero = np.zeros((1, n))
-    unit = np.zeros((1, n))
     q2 = row2(q)
     dq2 = row2(dq)
+    zero = np.zeros((1, n))
     bias = np.empty((1, n))
-    col = np.empty((1, n))
     w0 = np.empty((1, 6))
-    wj = np.empty((1, 6))
-    wcol = np.empty((n, 6))
     _kernels.rnea(tree[0], tree[1], tree[2], tree[3], tree[4], pi_links, q2, dq2, dq2, zero, 0,
                   tree[6], False, bias, w0, ws)
-    for j in range(n):
-        unit[0, j] = 1.0
-        _kernels.rnea(tree[0], tree[1], tree[2], tree[3], tree[4], pi_links, q2, zero, zero, unit,
-                      0, zero6, False, col, wj, ws)
-        unit[0, j] = 0.0
-        for i in range(n):
-            M[i, j] = col[0, i]
-        for a in range(6):
-            wcol[j, a] = wj[0, a]
-    for a in range(6):
-        wroot[a] = w0[0, a]
-    for i in range(n):
-        for j in range(i + 1, n):
-            m = 0.5 * (M[i, j] + M[j, i])
-            M[i, j] = m
-            M[j, i] = m
-    if not _cholesky(M, L):
+    joint_motion(tree[1], tree[4], ws[0], ws[1], S)
+    composite_inertias(pi_links, ws[0], ws[1], tree[0], Ic)
+    mass_from_composite(Ic, S, tree[5], M, wcol)
+    if not cholesky(M, L):
         return False
     rhs = np.empty(n)
     for i in range(n):
         rhs[i] = tau_app[i] - bias[0, i]
-    _chol_solve(L, rhs, ddq)
-    for j in range(n):
-        for a in range(6):
-            wroot[a] += wcol[j, a] * ddq[j]
+    chol_solve(L, rhs, ddq)
+    for a in range(6):
+        acc = w0[0, a]
+        for j in range(n):
+            acc += wcol[j, a] * ddq[j]
+        wroot[a] = acc
     return True
 
 
 @njit(cache=True)
-def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, dpi_links, q, torque_model, ws):
+def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, torque_model, ws):
     """Frobenius norm of ``G X_2^T R (X + A M^-1 k_t Y_ff)_2``: the parameter block of the loop's
     Jacobian, including the path theta -> tau -> ddq -> prediction error.
 
-    ``A`` is the prediction error's derivative in ``ddq``: the wrench regressor's acceleration
-    part applied to ``pi_hat - pi`` (sensor rows), or ``M(pi_hat)`` for the torque model, for
-    which ``Y_ff`` also enters the measured torque (``-Y_ff``).
+    ``A`` is the prediction error's derivative in ``ddq``: the wrench's acceleration part for
+    ``pi_hat - pi`` (sensor rows), or ``M(pi_hat)`` for the torque model, for which ``Y_ff`` also
+    enters the measured torque (``-Y_ff``). Needs the link poses in ``ws[0]``, ``ws[1]``.
     """
-    n = q.shape[0]
     rows, b = X.shape
+    n = yb.shape[0]
     free = spec[9]
     sensor = tree[7]
-    zero6 = np.zeros(6)
-    zero = np.zeros((1, n))
-    unit = np.zeros((1, n))
-    q2 = row2(q)
-    col = np.empty((1, n))
-    wj = np.empty((1, 6))
+    Ic = np.empty((n, 7, 3))
+    Mh = np.empty((n, n))
+    wc = np.empty((n, 6))
+    composite_inertias(dpi_links, ws[0], ws[1], tree[0], Ic)
+    mass_from_composite(Ic, S, tree[5], Mh, wc)
     A = np.zeros((rows, n))
     for j in range(n):
-        unit[0, j] = 1.0
-        _kernels.rnea(tree[0], tree[1], tree[2], tree[3], tree[4], dpi_links, q2, zero, zero, unit,
-                      0, zero6, False, col, wj, ws)
-        unit[0, j] = 0.0
         if torque_model:
             for r in range(rows):
-                A[r, j] = col[0, r]
+                A[r, j] = Mh[r, j]
         else:
             for r in range(rows):
                 acc = 0.0
                 for a in range(6):
-                    acc += sensor[r, a] * wj[0, a]
+                    acc += sensor[r, a] * wc[j, a]
                 A[r, j] = acc
-    # Z = X + A M^-1 k_t Y_ff (- Y_ff for the torque model)
     Z = X.copy()
     tmp = np.empty(n)
     y = np.empty(n)
     for m in range(b):
         for i in range(n):
             tmp[i] = kt[i] * yb[i, m]
-        _chol_solve(L, tmp, y)
+        chol_solve(L, tmp, y)
         for r in range(rows):
             acc = 0.0
             for i in range(n):
@@ -208,9 +159,13 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
     ddqd = aux[5 * n:6 * n]
     evaluate_kernel(traj[0], traj[1], traj[2], traj[3], traj[4], traj[5], traj[6], t, qd, dqd, ddqd)
     tau = aux[0:n]
-    yb = np.empty((n, b))
-    s = np.empty(n)
-    control_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws)
+    yb = np.zeros((n, b))
+    s = np.zeros(n)
+    code = cspec[0]
+    if code >= SLOTINE_LI or want_rate:
+        control_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws)
+    else:
+        model_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, ws)
     tau_app = aux[n:2 * n]
     for i in range(n):
         tau_app[i] = kt[i] * tau[i] - fv[i] * dq[i] - fc[i] * np.tanh(dq[i] / vc)
@@ -218,7 +173,10 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
     wroot = aux[6 * n:6 * n + 6]
     M = np.empty((n, n))
     L = np.empty((n, n))
-    if not _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, ws):
+    S = np.empty((n, 6))
+    Ic = np.empty((n, 7, 3))
+    wcol = np.empty((n, 6))
+    if not _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
         for i in range(dx.shape[0]):
             dx[i] = np.nan
         return np.inf
@@ -233,7 +191,6 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
     for r in range(e):
         eps[r] = 0.0
     dtheta = dx[2 * n:]
-    code = cspec[0]
     if code >= SLOTINE_LI:
         rows, _ = adaptation_rate(tree, cspec, q, dq, ddq, wsens, tau, theta, yb, s, dtheta, eps,
                                   ws)
@@ -252,7 +209,7 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
     colv = np.empty(n)
     for j in range(n):
         unit[j] = 1.0
-        _chol_solve(L, unit, colv)
+        chol_solve(L, unit, colv)
         unit[j] = 0.0
         for i in range(n):
             minv[i, j] = colv[i]
@@ -287,7 +244,7 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
         else:
             X = np.empty((k, b))
             wrench_in_theta(tree, spec, q, dq, ddq, X, ws)
-        rate += _coupled_rate(tree, spec, gain, R, X, yb, kt, L, dpi, q, torque_model, ws)
+        rate += _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi, torque_model, ws)
     if code >= SLOTINE_LI:
         P = cspec[4]
         for i in range(n):

@@ -48,21 +48,57 @@ def paper_vi_b(*, repeats: int = 2, sign: str = "corrected", prediction: str = "
                     **kwargs)
 
 
-def excitation_run(robot: Robot | None = None, *, duration: float = 12.0, period: float = 6.0,
-                   seed: int = 0, gain=None, kp=None, kd=None, **kwargs) -> SimulationResult:
+def optimized_excitation(robot: Robot, *, period: float = 4.0, duration: float = 12.0,
+                         candidates: int = 16, seed: int = 0, max_velocity: float = 1.5,
+                         amplitude: float = 1.0, gain=None):
+    """The best of ``candidates`` random Fourier excitations for the gradient estimator.
+
+    Each candidate is scored by the smallest eigenvalue of ``G^1/2 (sum W^T W dt) G^1/2``
+    along one period of its desired motion (base-wrench regressor on the sensor's axes,
+    ``G`` the estimator gain, identity by default): the gradient law's slowest convergence
+    rate. The largest wins.
+
+    Returns
+    -------
+    trajectory : FourierTrajectory
+    rate : float
+        Its slowest rate per period, 1/s.
+    """
+    base = base_parameters(robot)
+    best, best_rate = None, -np.inf
+    t = np.linspace(0.0, period, 400, endpoint=False)
+    g = np.ones(base.n_base) if gain is None else np.broadcast_to(np.asarray(gain, float),
+                                                                   (base.n_base,))
+    scale = np.sqrt(g)
+    for c in range(candidates):
+        traj = fourier_excitation(robot.n_joints, period=period, duration=duration,
+                                  seed=seed * 1000 + c, position_limits=robot.position_limits,
+                                  velocity_limits=robot.velocity_limits, amplitude=amplitude,
+                                  max_velocity=max_velocity)
+        q, dq, ddq = traj.evaluate(t)
+        w = base.regressor(sensor_rows(robot, base_wrench(robot, q, dq, ddq))) * scale
+        w = w.reshape(-1, base.n_base)
+        rate = float(np.linalg.eigvalsh(w.T @ w * (t[1] - t[0]))[0])
+        if rate > best_rate:
+            best, best_rate = traj, rate
+    return best, best_rate
+
+
+def excitation_run(robot: Robot | None = None, *, duration: float = 12.0, period: float = 4.0,
+                   seed: int = 0, candidates: int = 16, gain=None, kp=None, kd=None,
+                   **kwargs) -> SimulationResult:
     """PD+ with the online estimator along a Fourier excitation (different motion per joint).
 
-    For the paper's arm the gains default to Section VI-A's; for other robots ``Gamma^-1``
-    defaults to 10 per parameter and ``Kp = 100, Kd = 20``.
+    The excitation is :func:`optimized_excitation`'s. For the paper's arm the gains default to
+    Section VI-A's; for other robots ``Gamma^-1`` defaults to 10 per parameter and
+    ``Kp = 100, Kd = 20``.
     """
     robot = robot or planar3()
     param = Parameterization.from_base(base_parameters(robot))
-    traj = fourier_excitation(robot.n_joints, period=period, duration=duration, seed=seed,
-                              position_limits=robot.position_limits,
-                              velocity_limits=robot.velocity_limits, amplitude=1.0,
-                              max_velocity=1.5)
     paper = robot.name == "planar3"
     gain = gain if gain is not None else (VI_A_GAINS["gamma_inv"] if paper else 10.0)
+    traj, _ = optimized_excitation(robot, period=period, duration=duration,
+                                   candidates=candidates, seed=seed, gain=gain)
     kp = kp if kp is not None else (VI_A_GAINS["kp"] if paper else 100.0)
     kd = kd if kd is not None else (VI_A_GAINS["kd"] if paper else 20.0)
     return simulate(robot, PDPlus(kp=kp, kd=kd), traj, param,
