@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from ident.errors import InputError
+from ident.errors import InputError, NotExcitedError
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -72,7 +72,11 @@ class StreamConfig(BaseModel):
 
     type: Literal["config"] = "config"
     robot: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
-    estimator: Literal["rls", "kalman", "gradient"] = "rls"
+    estimator: Literal["rls", "kalman", "gradient", "ols", "wls"] = Field(
+        "rls",
+        description="Recursive (rls, kalman, gradient) or accumulated batch least squares (ols, "
+        "wls: the batch pipeline's estimate over all samples so far, in constant memory).",
+    )
     options: dict[str, float | int | bool | list[float]] = Field(
         default_factory=dict, description="Hyperparameters of the estimator (keyword arguments)."
     )
@@ -122,6 +126,7 @@ class StreamSession:
     dt: float | None = field(init=False, default=None)
     n_samples: int = field(init=False, default=0)
     fitted: bool = field(init=False, default=False)
+    last_coef: Array | None = field(init=False, default=None)
     since_report: int = field(init=False, default=0)
     last_t: float = field(init=False, default=-math.inf)
     err_sq: Array = field(init=False)
@@ -129,7 +134,7 @@ class StreamSession:
     last_error: Array = field(init=False)
 
     def __post_init__(self) -> None:
-        from ident.estimation.pipeline import make_estimator, make_problem
+        from ident.estimation.pipeline import make_problem
         from ident.estimation.rows import DEFAULT_FILTER, RowSpec
 
         cfg = self.config
@@ -144,36 +149,53 @@ class StreamSession:
         self.spec = None if self.rowspec.form == "accel" else self.rowspec.spec
         self.dt = cfg.dt
         self.skip = None if self.dt is None else self.rowspec.trim_samples(self.dt)
-        self._make_estimator = make_estimator
         self.estimator = None
         self._new_estimator()  # unknown options fail here, at configuration time
         k = len(self.robot.sensor.axes)
         self.err_sq = np.zeros(k)
         self.last_error = np.zeros(k)
 
-    def _new_estimator(self):
-        from ident.estimation import recursive
+    @property
+    def recursive(self) -> bool:
+        return self.config.estimator in ("rls", "kalman", "gradient")
 
-        options = dict(self.config.options)
-        cls = {
+    def _estimator_class(self):
+        from ident.estimation import recursive
+        from ident.estimation.lstsq import LeastSquares
+
+        return {
             "rls": recursive.RecursiveLeastSquares,
             "kalman": recursive.KalmanFilter,
             "gradient": recursive.GradientEstimator,
+            "ols": LeastSquares,
+            "wls": LeastSquares,
         }[self.config.estimator]
-        allowed = set(cls._param_names()) - {"known", "record_every"}
+
+    def _new_estimator(self):
+        """An estimator of :mod:`ident.estimation`, with the configured options.
+
+        Every keyword hyperparameter of the estimator class may be set (e.g. ``noise_var``,
+        ``initial_covariance``, ``forgetting``, ``gain``); ``known`` comes from the problem.
+        The batch ones get the same weighting and variance inflation as the batch pipeline.
+        """
+        cls = self._estimator_class()
+        options = dict(self.config.options)
+        fixed = {"known", "record_every", "weighting", "feature_names"}
+        allowed = set(cls._param_names()) - fixed
         unknown = sorted(set(options) - allowed)
         if unknown:
             raise InputError(
                 f"unknown options {unknown} for estimator {self.config.estimator!r}; "
                 f"it takes {sorted(allowed)}"
             )
-        try:
-            estimator = self._make_estimator(
-                self.config.estimator, self.problem, options=options, dt=self.dt
-            )
-        except TypeError as exc:
-            raise InputError(f"invalid estimator options {sorted(options)}: {exc}") from None
-        return estimator
+        if "dt" in allowed and "dt" not in options and self.dt is not None:
+            options["dt"] = self.dt
+        if not self.recursive:
+            options["weighting"] = self.config.estimator
+            options["feature_names"] = self.problem.names
+            if self.dt is not None:
+                options.setdefault("variance_inflation", self.rowspec.noise_inflation(self.dt))
+        return cls(**options, known=self.problem.known_base)
 
     # -- layout --------------------------------------------------------------------------------
     @property
@@ -265,9 +287,9 @@ class StreamSession:
                     )
                 self.dt = float(np.median(np.diff(t)))
                 self.skip = self.rowspec.trim_samples(self.dt)
-            from ident.filtering import filtered_regressor
+            from ident.estimation.filtered import filtered_rows
 
-            x, target, self.filter_state = filtered_regressor(
+            x, target, self.filter_state = filtered_rows(
                 self.robot,
                 q,
                 dq,
@@ -290,13 +312,21 @@ class StreamSession:
         a, y = self.problem.columns(x, target)
         if self.estimator is None:
             self.estimator = self._new_estimator()  # now with the stream's dt
-        sum_sq = np.asarray(self.estimator.state_.sum_sq_innovation) if self.fitted else 0.0
-        self.estimator.partial_fit(a, y)
+        if self.recursive:
+            sum_sq = np.asarray(self.estimator.state_.sum_sq_innovation) if self.fitted else 0.0
+            self.estimator.partial_fit(a, y)
+            # prior prediction errors y - A beta_before, sample by sample, from the state
+            self.err_sq += np.asarray(self.estimator.state_.sum_sq_innovation) - sum_sq
+            self.last_error = np.asarray(self.estimator.innovation_)
+            self.err_count += a.shape[0]
+        else:
+            if self.last_coef is not None:  # errors of the estimate last reported
+                error = y - a @ self.last_coef
+                self.err_sq += np.sum(error**2, axis=0)
+                self.last_error = error[-1]
+                self.err_count += a.shape[0]
+            self.estimator.partial_fit(a, y)
         self.fitted = True
-        # prior prediction errors y - A beta_before of this batch, from the estimator's state
-        self.err_sq += np.asarray(self.estimator.state_.sum_sq_innovation) - sum_sq
-        self.err_count += a.shape[0]
-        self.last_error = np.asarray(self.estimator.innovation_)
         if self.since_report >= self.config.report_every:
             return self.report()
         return None
@@ -317,8 +347,21 @@ class StreamSession:
                 + ("no samples" if self.n_samples == 0 else "the filter is starting up")
                 + (f" ({self.skip} samples to go)" if self.skip else ""),
             }
-        coef = np.asarray(self.estimator.coef_, dtype=float)
+        try:
+            coef = np.asarray(self.estimator.coef_, dtype=float)
+        except NotExcitedError as exc:  # batch estimators before the data determine beta
+            return {
+                "type": "estimate",
+                "n_samples": self.n_samples,
+                "t": self.last_t,
+                "names": self.names,
+                "values": None,
+                "std": None,
+                "prediction_error": None,
+                "note": f"no estimate yet: {exc}"[:300],
+            }
         std = self.estimator.std_
+        self.last_coef = coef
         rms = np.sqrt(self.err_sq / max(self.err_count, 1))
         message = {
             "type": "estimate",
@@ -332,7 +375,9 @@ class StreamSession:
                 "rms": _clean(rms),
                 "last": _clean(self.last_error),
                 "n_samples": self.err_count,
-                "rms_total": _clean(self.estimator.residual_rms_),
+                "rms_total": _clean(self.estimator.residual_rms_)
+                if self.recursive
+                else _clean(self.estimator.residual_rms_),
             },
         }
         self.err_sq[:] = 0.0
