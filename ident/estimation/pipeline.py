@@ -126,7 +126,8 @@ def make_estimator(
 ):
     """The estimator for ``method`` with the problem's names and known base parameters."""
     opts = dict(options or {})
-    names = problem.names
+    # names in messages: "beta3 (Izz2 + 1*m3)", so a rank error says which physics is missing
+    names = tuple(f"{n} ({e})" for n, e in zip(problem.names, problem.expressions, strict=True))
     if method in ("ols", "wls"):
         return LeastSquares(
             weighting=method,
