@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
+from threadpoolctl import threadpool_limits
 
 from ident.errors import InputError
 
@@ -196,13 +197,18 @@ def accumulate(state: Accumulation, A: ArrayLike, y: ArrayLike) -> Accumulation:
         return state
     aug = np.concatenate([A, y[:, :, None]], axis=2)  # (N, g, p+1)
     p1 = state.n_params + 1
-    if state.kind == "normal":
-        blocks = state.blocks + np.einsum("ngi,ngj->gij", aug, aug)
-    else:
-        blocks = np.empty_like(state.blocks)
-        for g in range(state.n_groups):
-            stacked = np.vstack([state.blocks[g], aug[:, g, :]])
-            blocks[g] = _qr_r(stacked, p1)
+    # Tall-skinny factorizations gain nothing from BLAS threads, and on a busy machine
+    # oversubscribed threads make them ~30x slower: one thread each.
+    with threadpool_limits(limits=1, user_api="blas"):
+        if state.kind == "normal":
+            blocks = state.blocks + np.stack(
+                [aug[:, g, :].T @ aug[:, g, :] for g in range(state.n_groups)]
+            )
+        else:
+            blocks = np.empty_like(state.blocks)
+            for g in range(state.n_groups):
+                stacked = np.vstack([state.blocks[g], aug[:, g, :]])
+                blocks[g] = _qr_r(stacked, p1)
     return _frozen(state.kind, blocks, state.n_rows + A.shape[0])
 
 

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from ident.errors import InputError
 from ident.filtering import FilterSpec, design
-from ident.regressors import gravity_wrench, joint_arrays, momentum, sensor_rows
+from ident.regressors import gravity_wrench, joint_arrays, momentum
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -51,6 +51,11 @@ class RowFilterState:
     zi_f: Array
     zi_g: Array
     zi_d: Array
+
+
+def _on_sensor(robot: Robot, x: Array) -> Array:
+    """``sensor.matrix @ x`` for root-frame rows (N, 6, p): (N, k, p) (a batched matmul)."""
+    return np.matmul(robot.sensor.matrix, x)
 
 
 def _steady(sos: Array, first: Array) -> Array:
@@ -97,8 +102,8 @@ def filtered_rows(
     if f.shape != (n, k):
         raise InputError(f"wrench must have shape ({n}, {k}), got {f.shape!r}")
     pair = design(spec, dt)
-    g = sensor_rows(robot, gravity_wrench(robot, q)).reshape(n, k * p)
-    h = sensor_rows(robot, momentum(robot, q, dq)).reshape(n, k * p)
+    g = _on_sensor(robot, gravity_wrench(robot, q)).reshape(n, k * p)
+    h = _on_sensor(robot, momentum(robot, q, dq)).reshape(n, k * p)
     if state is None:
         if n == 0:
             raise InputError("the first chunk must have at least one sample")
