@@ -251,8 +251,8 @@ class PDPlus(Controller):
 
     def kernel_gains(self, n, free, k):
         b = free.shape[0]
-        return (_gain(self.kp, n, "kp"), _gain(self.kd, n, "kd"), np.zeros((n, n)),
-                np.zeros((b, b)), np.zeros((1, 1)), 1.0)
+        return (_gain(self.kp, n, "kp", allow_zero=True), _gain(self.kd, n, "kd", allow_zero=True),
+                np.zeros((n, n)), np.zeros((b, b)), np.zeros((1, 1)), 1.0)
 
 
 @dataclass(frozen=True)
@@ -268,8 +268,8 @@ class ComputedTorque(Controller):
 
     def kernel_gains(self, n, free, k):
         b = free.shape[0]
-        return (_gain(self.kp, n, "kp"), _gain(self.kd, n, "kd"), np.zeros((n, n)),
-                np.zeros((b, b)), np.zeros((1, 1)), 1.0)
+        return (_gain(self.kp, n, "kp", allow_zero=True), _gain(self.kd, n, "kd", allow_zero=True),
+                np.zeros((n, n)), np.zeros((b, b)), np.zeros((1, 1)), 1.0)
 
 
 @dataclass(frozen=True)

@@ -81,9 +81,10 @@ def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
 
 
 @njit(cache=True)
-def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, torque_model, ws):
-    """Frobenius norm of ``G X_2^T R (X + A M^-1 k_t Y_ff)_2``: the parameter block of the loop's
-    Jacobian, including the path theta -> tau -> ddq -> prediction error.
+def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torque_model, ws):
+    """Frobenius norm of the parameter block of the loop's Jacobian, an upper bound of its rates:
+    ``G [X^T R (X + A M^-1 k_t Y_ff) + B M^-1 k_t Y_ff]`` on the unknown entries, with the path
+    theta -> tau -> ddq -> (prediction error and regressor).
 
     ``A`` is the prediction error's derivative in ``ddq``: the wrench's acceleration part for
     ``pi_hat - pi`` (sensor rows), or ``M(pi_hat)`` for the torque model, for which ``Y_ff`` also
@@ -112,10 +113,13 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, torque_model,
     Z = X.copy()
     tmp = np.empty(n)
     y = np.empty(n)
+    mky = np.empty((n, b))  # M^-1 k_t Y_ff
     for m in range(b):
         for i in range(n):
             tmp[i] = kt[i] * yb[i, m]
         chol_solve(L, tmp, y)
+        for i in range(n):
+            mky[i, m] = y[i]
         for r in range(rows):
             acc = 0.0
             for i in range(n):
@@ -124,6 +128,50 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, torque_model,
             if torque_model:
                 Z[r, m] -= yb[r, m]
     RZ = R @ Z
+    # the regressor itself moves with ddq: B[:, j] = (dX/dddq_j)^T R eps, term B M^-1 k_t Y_ff
+    Reps = R @ eps[:rows]
+    E = spec[7]
+    zero6 = np.zeros(6)
+    zrow = np.zeros((1, n))
+    unit = np.zeros((1, n))
+    q2 = row2(q)
+    row = np.empty(10 * n)
+    BY = np.zeros((b, b))
+    for j in range(n):
+        unit[0, j] = 1.0
+        _kernels.root_blocks(tree[0], tree[1], tree[2], tree[3], tree[4], q2, zrow, zrow, unit, 0,
+                             zero6, False, ws)
+        unit[0, j] = 0.0
+        blocks, motion = ws[7], ws[10]
+        # v = (dX/dddq_j)^T R eps in standard parameters, then through E
+        for c in range(10 * n):
+            row[c] = 0.0
+        for i in range(n):
+            for c in range(10):
+                acc = 0.0
+                if torque_model:
+                    for r in range(rows):
+                        if tree[5][r, i]:
+                            inner = 0.0
+                            for a in range(6):
+                                inner += motion[r, a] * blocks[i, a, c]
+                            acc += inner * Reps[r]
+                else:
+                    for r in range(rows):
+                        inner = 0.0
+                        for a in range(6):
+                            inner -= sensor[r, a] * blocks[i, a, c]
+                        acc += inner * Reps[r]
+                row[10 * i + c] = acc
+        for m in range(b):
+            bj = 0.0
+            for c in range(10 * n):
+                bj += row[c] * E[c, m]
+            if bj == 0.0:
+                continue
+            for c2 in range(b):
+                # (M^-1 k_t Y_ff)[j, c2]
+                BY[m, c2] += bj * mky[j, c2]
     total = 0.0
     for m in range(b):
         if not free[m]:
@@ -134,7 +182,7 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, torque_model,
             acc = 0.0
             for a in range(b):
                 if free[a] and gain[m, a] != 0.0:
-                    inner = 0.0
+                    inner = BY[a, c]
                     for r in range(rows):
                         inner += X[r, a] * RZ[r, c]
                     acc += gain[m, a] * inner
@@ -244,7 +292,7 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
         else:
             X = np.empty((k, b))
             wrench_in_theta(tree, spec, q, dq, ddq, X, ws)
-        rate += _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi, torque_model, ws)
+        rate += _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi, q, eps, torque_model, ws)
     if code >= SLOTINE_LI:
         P = cspec[4]
         for i in range(n):
@@ -265,9 +313,9 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
 
 
 @njit(cache=True)
-def integrate(x0, t0, dt, n_out, safety, blowup, n, b, tree, pi_links, plant, traj, cspec, espec,
-              states, auxs):
-    """RK4 with stiffness-bounded sub-steps; one output row per ``dt``.
+def integrate(x0, t0, dt, n_out, safety, max_step, blowup, n, b, tree, pi_links, plant, traj,
+              cspec, espec, states, auxs):
+    """RK4 with stiffness-bounded sub-steps (and ``h <= max_step``); one output row per ``dt``.
 
     Returns ``(n_done, n_substeps)``: the number of output rows written (less than ``n_out``
     if the state left ``|x| < blowup`` or became non-finite) and the total RK4 steps taken.
@@ -301,6 +349,9 @@ def integrate(x0, t0, dt, n_out, safety, blowup, n, b, tree, pi_links, plant, tr
             if first:
                 # sub-steps for this output interval from the rate bound at its start
                 m = int(np.ceil(remaining * rate / safety - 1e-9))
+                m_max = int(np.ceil(remaining / max_step - 1e-9))
+                if m < m_max:
+                    m = m_max
                 if m < 1:
                     m = 1
                 h = remaining / m

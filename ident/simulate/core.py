@@ -125,7 +125,8 @@ def simulate(
     duration: float | None = None,
     rate: float = 1000.0,
     method: str = "rk4",
-    safety: float = 1.0,
+    safety: float = 0.5,
+    max_step: float | None = None,
     rtol: float = 1e-10,
     atol: float = 1e-12,
     q0: ArrayLike | None = None,
@@ -159,7 +160,12 @@ def simulate(
         Sub-stepped RK4 (fast; steps bounded by the loop's fastest rate) or scipy's DOP853
         with ``rtol``/``atol`` (reference).
     safety : float
-        RK4 sub-step ``h <= safety / rate_bound``; RK4 is stable up to ~2.78.
+        RK4 sub-step ``h <= safety / rate_bound``. RK4 is stable up to ~2.78, but in the
+        paper's VI-A the loop has a locally unstable phase (a positive eigenvalue of up to
+        ~700 1/s near t = 1.25 s) that amplifies integration error, so accuracy needs
+        ``safety <= 0.5`` there (0.1 % of DOP853 at rtol 1e-10; 1.0 gives ~20 % error).
+    max_step : float, optional
+        Upper bound of the RK4 step, s (default: one output interval).
     q0, dq0 : array_like, shape (n,), optional
         Initial state (default: the desired trajectory at t = 0).
     sensors : SensorModel, optional
@@ -225,8 +231,11 @@ def simulate(
     args = (n, b, tree, pi_links, plant_spec, traj_spec, cspec, espec)
     substeps = 0
     if method == "rk4":
-        done, substeps = _loop.integrate(x0, 0.0, dt, n_out, float(safety), float(blowup), *args,
-                                         states, auxs)
+        h_max = dt if max_step is None else min(dt, float(max_step))
+        if not h_max > 0:
+            raise InputError(f"max_step must be > 0 s, got {max_step!r}")
+        done, substeps = _loop.integrate(x0, 0.0, dt, n_out, float(safety), h_max, float(blowup),
+                                         *args, states, auxs)
     else:
         done = _dop853(x0, dt, n_out, rtol, atol, blowup, args, states, auxs)
     wall = _time.perf_counter() - wall
@@ -256,7 +265,8 @@ def simulate(
         estimates=states[:, 2 * n:], prediction_error=auxs[:, o:o + rows],
         true_values=true_theta, parameterization=param, rate=auxs[:, -1],
         substeps=int(substeps), diverged_at=diverged_at,
-        info={"method": method, "rate_hz": rate, "safety": safety, "wall_s": wall,
+        info={"method": method, "rate_hz": rate, "safety": safety, "max_step": max_step,
+              "wall_s": wall,
               "robot": robot.name, "controller": type(controller).__name__,
               "duration_s": duration},
     )
