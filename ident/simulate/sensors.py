@@ -93,22 +93,18 @@ def _per_axis(value, k: int, what: str) -> np.ndarray:
     return arr
 
 
-def sense(result, robot, model: SensorModel, *, rate: float):
-    """The :class:`~ident.ingest.log.Log` the sensors of ``model`` record from ``result``."""
-    from ident.ingest.log import Log
-
+def _sampled(result, robot, model: SensorModel, rate: float):
+    """Joint samples at the joint rate and wrench samples at the wrench rate, with noise."""
     rng = np.random.default_rng(model.seed)
     mj = _decimation(rate, model.joint_rate, "joint_rate")
     mw = _decimation(rate, model.wrench_rate, "wrench_rate")
     n_all = result.time.shape[0]
     k = result.wrench_sensor.shape[1]
-    # wrench at its own rate, then held at every simulation sample
     w_idx = np.arange(0, n_all, mw)
     wrench = result.wrench_sensor[w_idx] + _per_axis(model.wrench_bias, k, "wrench_bias")
     noise = _per_axis(model.wrench_noise, k, "wrench_noise")
     if np.any(noise):
         wrench = wrench + rng.normal(size=wrench.shape) * noise
-    held = wrench[np.minimum(np.arange(n_all) // mw, len(w_idx) - 1)]
     j_idx = np.arange(0, n_all, mj)
     t = result.time[j_idx]
     q = result.q[j_idx].copy()
@@ -123,6 +119,35 @@ def sense(result, robot, model: SensorModel, *, rate: float):
         if q.shape[0] > 1:
             dq[1:] = np.diff(q, axis=0) / np.diff(t)[:, None]
             dq[0] = result.dq[0]
+    return mj, mw, j_idx, w_idx, t, q, dq, wrench, noise
+
+
+def sense_streams(result, robot, model: SensorModel, *, rate: float):
+    """The joint and wrench streams at their own rates (for two-stream MCAP or CSV pairs).
+
+    Returns
+    -------
+    joints : ident.ingest.align.JointStream
+    wrench : ident.ingest.align.WrenchStream
+    """
+    from ident.ingest.align import JointStream, WrenchStream
+
+    _, _, j_idx, w_idx, t, q, dq, wrench, _ = _sampled(result, robot, model, rate)
+    joints = JointStream(t=t, q=q, dq=dq, ddq=result.ddq[j_idx].copy(),
+                         tau=result.tau[j_idx].copy(), names=robot.joint_names,
+                         source="ident.simulate:joints")
+    return joints, WrenchStream(t=result.time[w_idx].copy(), values=wrench,
+                                axes=robot.sensor.axes, source="ident.simulate:wrench")
+
+
+def sense(result, robot, model: SensorModel, *, rate: float):
+    """The :class:`~ident.ingest.log.Log` the sensors of ``model`` record from ``result``."""
+    from ident.ingest.log import Log
+
+    mj, mw, j_idx, w_idx, t, q, dq, wrench, noise = _sampled(result, robot, model, rate)
+    k = wrench.shape[1]
+    n_all = result.time.shape[0]
+    held = wrench[np.minimum(np.arange(n_all) // mw, len(w_idx) - 1)]
     meta = {
         "source": "ident.simulate",
         "robot": robot.name,
