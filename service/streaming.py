@@ -15,6 +15,7 @@ measured axes in the sensor frame (N, N·m); ``ddq`` only when the configuration
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -22,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from ident.errors import InputError, NotExcitedError
+from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -77,7 +78,7 @@ class StreamConfig(BaseModel):
         description="Recursive (rls, kalman, gradient) or accumulated batch least squares (ols, "
         "wls: the batch pipeline's estimate over all samples so far, in constant memory).",
     )
-    options: dict[str, float | int | bool | list[float]] = Field(
+    options: dict[str, float | int | bool | str | list[float]] = Field(
         default_factory=dict, description="Hyperparameters of the estimator (keyword arguments)."
     )
     filter: str | None = Field(
@@ -264,6 +265,7 @@ class StreamSession:
 
     def process(self, rows: Array) -> dict[str, Any] | None:
         """Feed one validated batch; returns an estimate message when one is due."""
+        _one_kernel_thread()
         from ident.regressors import base_wrench, sensor_rows
 
         n = self.robot.n_joints
@@ -348,7 +350,9 @@ class StreamSession:
                 + (f" ({self.skip} samples to go)" if self.skip else ""),
             }
         try:
-            coef = np.asarray(self.estimator.coef_, dtype=float)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", PoorExcitationWarning)
+                coef = np.asarray(self.estimator.coef_, dtype=float)
         except NotExcitedError as exc:  # batch estimators before the data determine beta
             return {
                 "type": "estimate",
@@ -367,6 +371,7 @@ class StreamSession:
             "type": "estimate",
             "n_samples": self.n_samples,
             "t": self.last_t,
+            "warnings": [str(w.message)[:500] for w in caught],
             "names": self.names,
             "values": _clean(coef),
             "std": None if std is None else _clean(std),
@@ -383,6 +388,21 @@ class StreamSession:
         self.err_sq[:] = 0.0
         self.err_count = 0
         return message
+
+
+def _one_kernel_thread() -> None:
+    """Run the library's parallel numba kernels on one thread in this (worker) thread.
+
+    A streamed batch is small (tens to hundreds of samples): launching the kernels' thread team
+    costs far more than the work (measured: 11 ms per call on 2 busy cores against 0.07 ms on
+    one thread for 100 planar3 samples), and several connections already run side by side.
+    ``numba.set_num_threads`` is thread-local, so the worker processes of batch jobs keep
+    their parallel kernels.
+    """
+    import numba
+
+    if numba.get_num_threads() != 1:
+        numba.set_num_threads(1)
 
 
 def _clean(values: Array) -> list[float | None]:
