@@ -1,8 +1,8 @@
 """A numba CSV number parser: selected columns of a numeric CSV body into a float64 array.
 
 Numbers are parsed exactly (correctly rounded, like :func:`float`): a decimal mantissa of up
-to 19 digits times a power of ten is computed in double-double arithmetic and rounded once;
-the rare fields where that cannot be decided (more than 19 significant digits, extreme
+to 18 digits times a power of ten is computed in double-double arithmetic and rounded once;
+the rare fields where that cannot be decided (more than 18 significant digits, extreme
 exponents, a product too close to a rounding midpoint) are handed back to Python's
 :func:`float`. ``nan`` and ``inf`` are accepted (the log validation rejects them with a
 clear message). Unused columns are only tokenized, so they may hold text.
@@ -10,7 +10,6 @@ clear message). Unused columns are only tokenized, so they may hold text.
 
 from __future__ import annotations
 
-import math
 from fractions import Fraction
 
 import numba as nb
@@ -23,6 +22,7 @@ PARSE_NUMBER = 2  # a used field is not a number
 PARSE_SLOW_OVERFLOW = 3  # too many fields for the exact fallback
 
 _E_MIN, _E_MAX = -340, 308
+_MAX_DIGITS = 18  # significant digits held exactly in an int64 mantissa
 
 
 def _power_table() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -48,10 +48,10 @@ def _split(a):
 
 @nb.njit(cache=True, nogil=True)
 def _scale(m, e10, pow_hi, pow_lo, exact_pow):
-    """Correctly rounded ``m * 10**e10`` for ``m < 10**19``; NaN when undecidable."""
+    """Correctly rounded ``m * 10**e10`` for ``0 < m < 10**18``; NaN when undecidable."""
     if m == 0:
         return 0.0
-    if m < np.uint64(1) << np.uint64(53) and -22 <= e10 <= 22:
+    if m < 9007199254740992 and -22 <= e10 <= 22:
         # Clinger's fast path: both operands exact, one rounding.
         if e10 >= 0:
             return np.float64(m) * exact_pow[e10]
@@ -59,8 +59,7 @@ def _scale(m, e10, pow_hi, pow_lo, exact_pow):
     if e10 < -300 or e10 > 288:
         return np.nan
     mh = np.float64(m)
-    mi = np.uint64(mh)
-    ml = np.float64(m - mi) if m >= mi else -np.float64(mi - m)
+    ml = np.float64(m - np.int64(mh))  # exact: |m - mh| < 2**10
     ph = pow_hi[e10 - _E_MIN]
     pl = pow_lo[e10 - _E_MIN]
     p = mh * ph
@@ -68,17 +67,15 @@ def _scale(m, e10, pow_hi, pow_lo, exact_pow):
     bh, bl = _split(ph)
     perr = ((ah * bh - p) + ah * bl + al * bh) + al * bl
     s = perr + (mh * pl + ml * ph)
-    r = p + s
-    err = s - (r - p)
-    if not np.isfinite(r) or r == 0.0:
+    # m * 10**e10 lies within bnd of p + s (double-double error ~2**-101 |p|). Rounding is
+    # monotonic: when p + s - bnd and p + s + bnd round to the same double, so does the exact
+    # value, and that double is the correctly rounded result.
+    bnd = abs(p) * 8.077935669463161e-28  # 2**-90
+    lo = p + (s - bnd)
+    hi = p + (s + bnd)
+    if lo != hi or not np.isfinite(lo) or abs(lo) < 1e-290:
         return np.nan
-    fr, ex = math.frexp(r)
-    if abs(fr) == 0.5 or ex < -1000:
-        return np.nan
-    half_ulp = math.ldexp(1.0, ex - 54)
-    if half_ulp - abs(err) <= math.ldexp(1.0, ex - 90):
-        return np.nan
-    return r
+    return lo
 
 
 @nb.njit(cache=True, nogil=True)
@@ -117,17 +114,59 @@ def parse_number(buf, a, b, pow_hi, pow_lo, exact_pow):
         if word == 1:
             return (-np.inf if neg else np.inf), 0
         return 0.0, 2
-    m = np.uint64(0)
+    # Fast path: at most 18 digits in all (leading zeros included), optional exponent.
+    p = a
+    m = np.int64(0)
+    while p < b and 48 <= buf[p] <= 57:
+        m = m * 10 + (np.int64(buf[p]) - 48)
+        p += 1
+    n_int = p - a
+    n_frac = 0
+    if p < b and buf[p] == 46:
+        p += 1
+        q = p
+        while p < b and 48 <= buf[p] <= 57:
+            m = m * 10 + (np.int64(buf[p]) - 48)
+            p += 1
+        n_frac = p - q
+    if n_int + n_frac <= _MAX_DIGITS and n_int + n_frac > 0:
+        e10 = -n_frac
+        ok = True
+        if p < b and (buf[p] | 32) == 101:
+            p += 1
+            eneg = False
+            if p < b and (buf[p] == 45 or buf[p] == 43):
+                eneg = buf[p] == 45
+                p += 1
+            if p >= b:
+                ok = False
+            ev = 0
+            while p < b and 48 <= buf[p] <= 57:
+                if ev < 100000:
+                    ev = ev * 10 + (np.int64(buf[p]) - 48)
+                p += 1
+            e10 += -ev if eneg else ev
+        if ok and p == b:
+            if m == 0:
+                return (-0.0 if neg else 0.0), 0
+            value = _scale(m, e10, pow_hi, pow_lo, exact_pow)
+            if np.isnan(value):
+                return 0.0, 1
+            return (-value if neg else value), 0
+        if not ok:
+            return 0.0, 2
+    # General path: long mantissas (digits past the 18th only shift the exponent).
+    m = np.int64(0)
     digits = 0
     e10 = 0
     truncated = False
     seen = False
     while a < b and 48 <= buf[a] <= 57:
         seen = True
-        d = buf[a] - 48
-        if digits < 19:
+        d = np.int64(buf[a]) - 48
+        if digits < _MAX_DIGITS:
             if m > 0 or d > 0:
-                m = m * np.uint64(10) + np.uint64(d)
+                m = m * 10 + d
                 digits += 1
         else:
             e10 += 1
@@ -138,10 +177,10 @@ def parse_number(buf, a, b, pow_hi, pow_lo, exact_pow):
         a += 1
         while a < b and 48 <= buf[a] <= 57:
             seen = True
-            d = buf[a] - 48
-            if digits < 19:
+            d = np.int64(buf[a]) - 48
+            if digits < _MAX_DIGITS:
                 if m > 0 or d > 0:
-                    m = m * np.uint64(10) + np.uint64(d)
+                    m = m * 10 + d
                     digits += 1
                 e10 -= 1
             elif d != 0:
@@ -173,6 +212,58 @@ def parse_number(buf, a, b, pow_hi, pow_lo, exact_pow):
     if np.isnan(value):
         return 0.0, 1
     return (-value if neg else value), 0
+
+
+@nb.njit(cache=True, nogil=True)
+def _quick_number(buf, p, n, pow_hi, pow_lo, exact_pow):
+    """One pass over a plain number at ``buf[p:]`` (blanks, sign, <= 18 digits, exponent).
+
+    Returns ``(value, end)``; ``end`` is -1 when the field needs the careful path (quotes,
+    nan/inf, long mantissas, undecidable rounding, or no number at all).
+    """
+    while p < n and (buf[p] == 32 or buf[p] == 9):
+        p += 1
+    neg = False
+    if p < n and (buf[p] == 45 or buf[p] == 43):
+        neg = buf[p] == 45
+        p += 1
+    m = np.int64(0)
+    q = p
+    while p < n and 48 <= buf[p] <= 57:
+        m = m * 10 + (np.int64(buf[p]) - 48)
+        p += 1
+    count = p - q
+    e10 = 0
+    if p < n and buf[p] == 46:
+        p += 1
+        q = p
+        while p < n and 48 <= buf[p] <= 57:
+            m = m * 10 + (np.int64(buf[p]) - 48)
+            p += 1
+        e10 = q - p
+        count += p - q
+    if count == 0 or count > _MAX_DIGITS:
+        return 0.0, -1
+    if p < n and (buf[p] | 32) == 101:
+        p += 1
+        eneg = False
+        if p < n and (buf[p] == 45 or buf[p] == 43):
+            eneg = buf[p] == 45
+            p += 1
+        q = p
+        ev = 0
+        while p < n and 48 <= buf[p] <= 57 and p - q < 6:
+            ev = ev * 10 + (np.int64(buf[p]) - 48)
+            p += 1
+        if p == q or (p < n and 48 <= buf[p] <= 57):
+            return 0.0, -1
+        e10 += -ev if eneg else ev
+    if m == 0:
+        return (-0.0 if neg else 0.0), p
+    value = _scale(m, e10, pow_hi, pow_lo, exact_pow)
+    if np.isnan(value):
+        return 0.0, -1
+    return (-value if neg else value), p
 
 
 @nb.njit(cache=True, nogil=True)
@@ -218,6 +309,21 @@ def parse_body(buf, pos, n_cols, use, out, slow, pow_hi, pow_lo, exact_pow):
         col = 0
         while True:
             start = pos
+            k = use[col] if col < n_cols else -1
+            if k >= 0:
+                value, end = _quick_number(buf, pos, n, pow_hi, pow_lo, exact_pow)
+                if end >= 0:
+                    while end < n and (buf[end] == 32 or buf[end] == 9 or buf[end] == 13):
+                        end += 1
+                    if end >= n or buf[end] == 44 or buf[end] == 10:
+                        out[row, k] = value
+                        pos = end
+                        col += 1
+                        if pos >= n or buf[pos] == 10:
+                            pos += 1
+                            break
+                        pos += 1  # the comma
+                        continue
             quoted = False
             while pos < n:
                 c = buf[pos]
