@@ -189,7 +189,7 @@ async def upload_all(url: str, files: list[Path], concurrent: bool):
 
 
 def make_upload_files(folder: Path, count: int, duration: float) -> list[Path]:
-    _, _, (t, q, dq, ddq, wrench) = excitation_rows("planar3", duration)
+    _, _, (t, q, dq, _ddq, wrench) = excitation_rows("planar3", duration)
     files = []
     for k in range(count):
         log = Log(
@@ -246,7 +246,8 @@ def main() -> None:
             "Streaming over `WS /stream/identify` (binary frames of float64 rows, one estimate "
             "message back per batch), one client, a real uvicorn on loopback.",
             "",
-            "| robot | estimator | batch | lock-step samples/s | pipelined samples/s | latency p50 / p90 / p99 ms | "
+            "| robot | estimator | batch | lock-step samples/s | pipelined samples/s "
+            "| latency p50 / p90 / p99 ms | "
             "in-process samples/s | service / in-process | vs target 20k/s |",
             "|---|---|---:|---:|---:|---|---:|---:|---:|",
         ]
@@ -263,8 +264,9 @@ def main() -> None:
                         robot, {k: v for k, v in config.items() if k != "type"}, rows, batch
                     )
                     lines.append(
-                        f"| {name} ({robot.n_joints} DOF) | {label} | {batch} | {rate:,.0f} | {piped:,.0f} | "
-                        f"{p50:.1f} / {p90:.1f} / {p99:.1f} | {local:,.0f} | {max(rate, piped) / local:.2f} | "
+                        f"| {name} ({robot.n_joints} DOF) | {label} | {batch} | {rate:,.0f} "
+                        f"| {piped:,.0f} | {p50:.1f} / {p90:.1f} / {p99:.1f} | {local:,.0f} "
+                        f"| {max(rate, piped) / local:.2f} | "
                         f"{max(rate, piped) / TARGET_RATE:.2f} |"
                     )
                     print(lines[-1], flush=True)
@@ -280,15 +282,17 @@ def main() -> None:
             q = seq_dir / p.name
             q.write_bytes(p.read_bytes() + b"\n")
             seq_files.append(q)
-        wall_s, (s50, _, s99) = asyncio.run(upload_all(server.url, seq_files, concurrent=False))
+        wall_s, _ = asyncio.run(upload_all(server.url, seq_files, concurrent=False))
         lines += [
             "",
             f"{count} distinct CSV logs ({size_mb / count:.2f} MB each) uploaded to `POST /logs` "
             "(streamed to disk, hashed, inspected, read back as a Log, stored):",
             "",
-            "| uploads | wall s | MB/s | per-upload p50 / p99 s | sequential wall s | concurrent / sequential speed |",
+            "| uploads | wall s | MB/s | per-upload p50 / p99 s | sequential wall s "
+            "| concurrent / sequential speed |",
             "|---:|---:|---:|---|---:|---:|",
-            f"| {count} concurrent | {wall_c:.2f} | {size_mb / wall_c:.1f} | {c50 / 1e3:.2f} / {c99 / 1e3:.2f} | "
+            f"| {count} concurrent | {wall_c:.2f} | {size_mb / wall_c:.1f} "
+            f"| {c50 / 1e3:.2f} / {c99 / 1e3:.2f} | "
             f"{wall_s:.2f} | {wall_s / wall_c:.2f} |",
             "",
             f"Machine: {os.cpu_count()} cores; load average at the end {os.getloadavg()[0]:.1f} "

@@ -285,8 +285,9 @@ def torque_model_from_wrench(
             > tol * max(1.0, np.linalg.norm(alpha_bp.matrix[j]))
         ]
         raise FeedforwardError(
-            f"the torque-model parameters of {robot.name!r} cannot be deduced from the wrench-model "
-            f"ones measured on axes {list(beta_bp.axes)} (residual {residual:.2e} > {tol:.0e}); the "
+            f"the torque-model parameters of {robot.name!r} cannot be deduced from the "
+            f"wrench-model ones measured on axes {list(beta_bp.axes)} (residual "
+            f"{residual:.2e} > {tol:.0e}); the "
             f"base wrench does not determine {missing}. Identify with more sensor axes or with "
             "joint torques (combined model)."
         )
@@ -295,7 +296,8 @@ def torque_model_from_wrench(
         cov_b = np.asarray(covariance, dtype=float)
         if cov_b.shape != (beta_bp.n_base, beta_bp.n_base):
             raise InputError(
-                f"covariance must have shape ({beta_bp.n_base}, {beta_bp.n_base}), got {cov_b.shape!r}"
+                f"covariance must have shape ({beta_bp.n_base}, {beta_bp.n_base}), "
+                f"got {cov_b.shape!r}"
             )
         cov = t_map @ cov_b @ t_map.T
     return TorqueModel(
@@ -335,7 +337,8 @@ def torque_model_from_estimate(
     if model not in (None, "wrench"):
         raise FeedforwardError(f"feedforward needs a wrench-model estimate, got model {model!r}")
     # an Estimate names its quantities beta1.. and gives each one's expression
-    names = list(_estimate_field(estimate, "expressions") or _estimate_field(estimate, "names") or [])
+    names = _estimate_field(estimate, "expressions") or _estimate_field(estimate, "names")
+    names = list(names or [])
     values = _estimate_field(estimate, "values")
     values = np.asarray(values if values is not None else [], dtype=float)
     if not names or values.shape != (len(names),):
@@ -473,7 +476,8 @@ def feedforward_table(
     """
     if trajectory.n_joints != robot.n_joints:
         raise TrajectoryError(
-            f"the trajectory has {trajectory.n_joints} joints, robot {robot.name!r} has {robot.n_joints}"
+            f"the trajectory has {trajectory.n_joints} joints, robot {robot.name!r} has "
+            f"{robot.n_joints}"
         )
     if model.base.standard_names != robot.param_names or model.base.robot_name != robot.name:
         raise FeedforwardError(

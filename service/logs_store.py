@@ -38,7 +38,8 @@ def detect_format(head: bytes) -> str:
     first = decoded.splitlines()[0] if decoded.splitlines() else ""
     if "," not in first and "\t" not in first and ";" not in first:
         raise UnsupportedMedia(
-            f"the file is neither MCAP nor CSV: its first line has no column separator: {first[:80]!r}"
+            "the file is neither MCAP nor CSV: its first line has no column separator: "
+            f"{first[:80]!r}"
         )
     return "csv"
 

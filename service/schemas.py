@@ -60,7 +60,8 @@ class SensorIn(Strict):
 
     rotation: list[FloatList] = Field(
         default_factory=lambda: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        description="Orientation of the sensor frame in the root frame (3x3, columns: S's axes in B).",
+        description="Orientation of the sensor frame in the root frame "
+        "(3x3, columns: S's axes in B).",
         min_length=3,
         max_length=3,
     )
@@ -361,7 +362,8 @@ class FeedforwardRequest(Strict):
     robot: str | None = Field(
         None,
         pattern=ROBOT_ID_PATTERN,
-        description="Robot id (default: the robot of the estimation job, or the estimate's robot name).",
+        description="Robot id (default: the robot of the estimation job, or the estimate's "
+        "robot name).",
     )
 
 

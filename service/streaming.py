@@ -243,7 +243,8 @@ class StreamSession:
         if rows.ndim != 2 or rows.shape[1] != self.width:
             raise ProtocolError(
                 CLOSE_INVALID,
-                f"rows must have {self.width} values ({','.join(self.columns[:4])},...), got shape {rows.shape}",
+                f"rows must have {self.width} values ({','.join(self.columns[:4])},...), "
+                f"got shape {rows.shape}",
             )
         if rows.shape[0] > MAX_BATCH_ROWS:
             raise ProtocolError(
@@ -380,9 +381,7 @@ class StreamSession:
                 "rms": _clean(rms),
                 "last": _clean(self.last_error),
                 "n_samples": self.err_count,
-                "rms_total": _clean(self.estimator.residual_rms_)
-                if self.recursive
-                else _clean(self.estimator.residual_rms_),
+                "rms_total": _clean(self.estimator.residual_rms_),
             },
         }
         self.err_sq[:] = 0.0
@@ -414,7 +413,8 @@ def decode_binary(data: bytes, width: int) -> Array:
     if len(data) % (8 * width):
         raise ProtocolError(
             CLOSE_INVALID,
-            f"a binary frame must hold whole rows of {width} float64 values ({8 * width} bytes), got {len(data)} bytes",
+            f"a binary frame must hold whole rows of {width} float64 values ({8 * width} "
+            f"bytes), got {len(data)} bytes",
         )
     return np.frombuffer(data, dtype="<f8").reshape(-1, width).astype(np.float64)
 

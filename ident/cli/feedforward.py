@@ -21,7 +21,8 @@ def feedforward(
     ),
     trajectory: str = typer.Option(
         "paper",
-        help="paper[:REPEATS], quintic:Q0:Q1:DURATION (Q: one value or n comma-separated), or FILE.csv.",
+        help="paper[:REPEATS], quintic:Q0:Q1:DURATION (Q: one value or n comma-separated), "
+        "or FILE.csv.",
     ),
     rate: float | None = typer.Option(
         None, min=0.001, help="Sample rate, Hz (default 1000; a CSV keeps its times)."

@@ -72,7 +72,8 @@ def feedforward_table(
         desired = ff.table_trajectory(traj.t, q, rate=rate)
     if desired.n_joints != robot.n_joints:
         raise BadRequest(
-            f"the trajectory has {desired.n_joints} joints, robot {robot.name!r} has {robot.n_joints}"
+            f"the trajectory has {desired.n_joints} joints, robot {robot.name!r} has "
+            f"{robot.n_joints}"
         )
     model = ff.torque_model_from_estimate(robot, estimate)
     table = ff.feedforward_table(robot, model, desired)

@@ -89,7 +89,8 @@ def create_robot(
     sensor: Annotated[
         str | None,
         Form(
-            description='Sensor as JSON, e.g. {"axes": ["fx","fy","tz"], "translation": [0,0,-0.05]}.'
+            description='Sensor as JSON, e.g. {"axes": ["fx","fy","tz"], '
+            '"translation": [0,0,-0.05]}.'
         ),
     ] = None,
     name: Annotated[str | None, Form(max_length=200, description="Display name.")] = None,

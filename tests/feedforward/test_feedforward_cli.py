@@ -132,7 +132,7 @@ def test_cli_csv_trajectory_file_equals_rnea(true_estimate, tmp_path):
         ],
     )
     assert result.exit_code == 0, result.output
-    t, q, dq, ddq, tau, _ = read_csv_table(out)
+    _, q, dq, ddq, tau, _ = read_csv_table(out)
     np.testing.assert_allclose(q, exact.q * [1, 2, 3], atol=1e-12)  # columns put in robot order
     np.testing.assert_allclose(ddq, exact.ddq * [1, 2, 3], atol=1e-5)
     np.testing.assert_allclose(tau, rnea(q, dq, ddq), atol=1e-9)

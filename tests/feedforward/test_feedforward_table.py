@@ -115,7 +115,7 @@ def test_csv_round_trip_and_columns():
     traj = ff.quintic_trajectory([0, 0, 0], [1, 1, 1], 1.0, rate=10.0)
     table = ff.feedforward_table(robot, ff.torque_model_from_standard(robot, robot.nominal), traj)
     text = table.to_csv()
-    header, *rows = text.strip().splitlines()
+    header = text.splitlines()[0]
     assert header.split(",")[:2] == ["t", "q_d_joint1"]
     assert header.split(",")[-1] == "tau_ff_joint3"
     back = np.loadtxt(text.splitlines()[1:], delimiter=",")

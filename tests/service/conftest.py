@@ -81,7 +81,7 @@ class LiveServer:
             "--log-level",
             "warning",
         ]
-        self._log = open(self.log_path, "ab")  # noqa: SIM115 (closed in stop)
+        self._log = open(self.log_path, "ab")  # closed in stop()
         self.proc = subprocess.Popen(command, env=self.env, stdout=self._log, stderr=self._log)
         deadline = time.monotonic() + timeout
         headers = {"X-API-Key": self.env["IDENT_API_KEY"]} if self.env.get("IDENT_API_KEY") else {}

@@ -143,8 +143,10 @@ def test_feedforward_of_true_parameters_equals_rnea_via_the_api(env):
             lines = r.text.strip().splitlines()
             cols = lines[0].split(",")
             data = np.loadtxt(lines[1:], delimiter=",")
-            pick = lambda p: data[:, [cols.index(f"{p}_{j}") for j in robot.joint_names]]  # noqa: E731
-            q, dq, ddq, tau = pick("q_d"), pick("dq_d"), pick("ddq_d"), pick("tau_ff")
+            q, dq, ddq, tau = (
+                data[:, [cols.index(f"{p}_{j}") for j in robot.joint_names]]
+                for p in ("q_d", "dq_d", "ddq_d", "tau_ff")
+            )
         model = to_pinocchio(robot)
         data_ = model.createData()
         ref = np.array([pin.rnea(model, data_, q[k], dq[k], ddq[k]) for k in range(len(q))])
@@ -304,7 +306,7 @@ def test_figures_of_unknown_names_are_404(env):
 
 def test_nan_in_json_requests_is_422(env):
     client, ids = env
-    body = '{"log_ids": ["%s"], "robot": "planar3", "options": {"noise_var": NaN}}' % ids["exact"]
+    body = f'{{"log_ids": ["{ids["exact"]}"], "robot": "planar3", "options": {{"noise_var": NaN}}}}'
     r = client.post("/estimates", content=body, headers={"content-type": "application/json"})
     assert r.status_code == 422
     quintic = (

@@ -187,7 +187,8 @@ def test_nan_in_json_rows_is_refused(client):
         ws.receive_json()
         rows = sample_rows().tolist()
         rows[3][8] = float("inf")
-        ws.send_text('{"type": "samples", "rows": %s}' % str(rows).replace("inf", "Infinity"))
+        text = str(rows).replace("inf", "Infinity")
+        ws.send_text(f'{{"type": "samples", "rows": {text}}}')
         error, code, _ = closed(ws)
     assert code == 1007 and "fy is inf" in error["detail"]
 
