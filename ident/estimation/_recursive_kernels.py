@@ -136,7 +136,7 @@ def kalman_chunk(
 
 @numba.njit(**_JIT)
 def gradient_chunk(
-    coef, gain, a, y, dt, mode, innov, path, offset, every
+    coef, gain, a, y, dt, mode, innov, path, offset, every, prev_a, prev_y, has_prev
 ):  # pragma: no cover - compiled
     """The paper's law ``dcoef/dt = -Gamma^-1 W^T (W coef - F)`` over one sample each.
 
@@ -145,21 +145,49 @@ def gradient_chunk(
     ``phi(M) = (1 - exp(-M dt)) M^-1`` (mode 0, "exact": stable for any rate). Mode 1 is
     backward Euler, ``phi = dt (1 + dt M)^-1`` (stable, first order); mode 2 forward Euler,
     ``phi = dt`` (unstable once a rate of ``W G W^T`` exceeds 2 / dt).
+
+    Mode 3, "midpoint": the exact integration over ``[t_(k-1), t_k]`` with ``W`` and ``F``
+    averaged over the two samples (second order in dt for smooth signals); the estimate after
+    sample k is the estimate at ``t_k``. ``prev_a`` (g, p), ``prev_y`` (g,) and
+    ``has_prev[0]`` carry the last sample between chunks (updated in place).
     """
     n, g, p = a.shape
     gw = np.empty((p, g))  # G W^T
     mm = np.empty((g, g))
     e = np.empty(g)
     v = np.empty(g)
+    w = np.empty((g, p))
+    f = np.empty(g)
     slot = 0
     for t in range(n):
-        w = a[t]
         for k in range(g):
             acc = -y[t, k]
             for i in range(p):
+                acc += a[t, k, i] * coef[i]
+            innov[t, k] = -acc
+        if mode == 3:
+            if has_prev[0] == 0:
+                has_prev[0] = 1
+                prev_a[:, :] = a[t]
+                prev_y[:] = y[t]
+                slot = _record(path, coef, t, offset, every, slot)
+                continue
+            for k in range(g):
+                f[k] = 0.5 * (prev_y[k] + y[t, k])
+                for i in range(p):
+                    w[k, i] = 0.5 * (prev_a[k, i] + a[t, k, i])
+            prev_a[:, :] = a[t]
+            prev_y[:] = y[t]
+        else:
+            for k in range(g):
+                f[k] = y[t, k]
+                for i in range(p):
+                    w[k, i] = a[t, k, i]
+        for k in range(g):
+            acc = -f[k]
+            for i in range(p):
                 acc += w[k, i] * coef[i]
             e[k] = acc
-            innov[t, k] = -acc
         for i in range(p):
             for k in range(g):
                 acc = 0.0

@@ -58,6 +58,18 @@ def _on_sensor(robot: Robot, x: Array) -> Array:
     return np.matmul(robot.sensor.matrix, x)
 
 
+def _reduce(x: Array, reduce: tuple[Array, Array, Array]) -> Array:
+    """Columns ``columns`` of (N, k, p) rows, plus one column ``x[..., known] @ values``."""
+    columns, known_columns, known_values = reduce
+    out = np.empty((x.shape[0], x.shape[1], len(columns) + 1))
+    np.take(x, columns, axis=2, out=out[:, :, :-1])  # ~10x faster than fancy indexing here
+    if len(known_columns):
+        out[:, :, -1] = np.take(x, known_columns, axis=2) @ known_values
+    else:
+        out[:, :, -1] = 0.0
+    return out
+
+
 def _steady(sos: Array, first: Array) -> Array:
     return scipy.signal.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
 
@@ -72,6 +84,7 @@ def filtered_rows(
     spec: FilterSpec,
     state: RowFilterState | None = None,
     bias: bool = False,
+    reduce: tuple[Array, Array, Array] | None = None,
 ) -> tuple[Array, Array, RowFilterState]:
     """Causal filtered rows and targets of one chunk, two samples late.
 
@@ -88,22 +101,31 @@ def filtered_rows(
         From the previous chunk; None starts at rest at the first sample.
     bias : bool
         Append k bias columns (a constant passes ``L`` unchanged).
+    reduce : (columns, known_columns, known_values), optional
+        Filter only what the estimate needs: the standard columns ``columns`` (the base
+        parameters' regressor) and the known parameters' contribution, which is removed from
+        the target. Cheaper by the fraction of columns dropped; the result is the same.
 
     Returns
     -------
-    rows : ndarray, shape (N, k, p [+ k])
+    rows : ndarray, shape (N, k, p [+ k]) or (N, k, len(columns) [+ k])
         Rows for the samples two steps before the chunk's samples.
     target : ndarray, shape (N, k)
     state : RowFilterState
     """
     q, dq = joint_arrays(robot, q, dq)
     f = np.ascontiguousarray(wrench, dtype=float)
-    n, k, p = q.shape[0], len(robot.sensor.axes), robot.n_params
+    n, k = q.shape[0], len(robot.sensor.axes)
     if f.shape != (n, k):
         raise InputError(f"wrench must have shape ({n}, {k}), got {f.shape!r}")
     pair = design(spec, dt)
-    g = _on_sensor(robot, gravity_wrench(robot, q)).reshape(n, k * p)
-    h = _on_sensor(robot, momentum(robot, q, dq)).reshape(n, k * p)
+    g = _on_sensor(robot, gravity_wrench(robot, q))
+    h = _on_sensor(robot, momentum(robot, q, dq))
+    if reduce is not None:
+        g, h = _reduce(g, reduce), _reduce(h, reduce)
+    c = g.shape[2]
+    g = g.reshape(n, k * c)
+    h = h.reshape(n, k * c)
     if state is None:
         if n == 0:
             raise InputError("the first chunk must have at least one sample")
@@ -113,7 +135,7 @@ def filtered_rows(
             hist_h=np.repeat(h[:1], 4, axis=0),
             zi_f=_steady(pair.sos_l, f[0]),
             zi_g=_steady(pair.sos_l, g[0]),
-            zi_d=np.zeros((len(pair.sos_l), 2, k * p)),
+            zi_d=np.zeros((len(pair.sos_l), 2, k * c)),
         )
     ext_f = np.concatenate([state.hist_f, f])
     ext_g = np.concatenate([state.hist_g, g])
@@ -127,7 +149,10 @@ def filtered_rows(
     lf, zf = scipy.signal.sosfilt(pair.sos_l, f_del, axis=0, zi=state.zi_f)
     lg, zg = scipy.signal.sosfilt(pair.sos_l, g_del, axis=0, zi=state.zi_g)
     ld, zd = scipy.signal.sosfilt(pair.sos_l, d4, axis=0, zi=state.zi_d)
-    rows = (lg - ld).reshape(n, k, p)
+    rows = (lg - ld).reshape(n, k, c)
+    if reduce is not None:  # the last column is the known parameters' contribution
+        lf = lf - rows[:, :, -1]
+        rows = rows[:, :, :-1]
     if bias:
         rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
     new = RowFilterState(ext_f[-4:].copy(), ext_g[-4:].copy(), ext_h[-4:].copy(), zf, zg, zd)
@@ -143,12 +168,13 @@ def zero_phase_rows(
     dt: float,
     spec: FilterSpec,
     bias: bool = False,
+    reduce: tuple[Array, Array, Array] | None = None,
 ) -> tuple[Array, Array]:
     """Forward (:func:`filtered_rows`) then backward ``L`` on rows and targets alike.
 
     Rows are two samples late like :func:`filtered_rows`.
     """
-    rows, target, _ = filtered_rows(robot, q, dq, wrench, dt=dt, spec=spec)
+    rows, target, _ = filtered_rows(robot, q, dq, wrench, dt=dt, spec=spec, reduce=reduce)
     n, k, p = rows.shape
     pair = design(spec, dt)
 

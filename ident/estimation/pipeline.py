@@ -71,6 +71,15 @@ class Problem:
     def n_columns(self) -> int:
         return self.base.n_base + self.n_bias
 
+    @property
+    def reduce(self) -> tuple[Array, Array, Array]:
+        """``(columns, known_columns, known_values)`` for :func:`iter_rows`."""
+        return (
+            np.asarray(self.base.columns, dtype=np.intp),
+            np.asarray(self.base.known_columns, dtype=np.intp),
+            np.asarray(self.base.known_values, dtype=float),
+        )
+
     def columns(self, rows: Array, target: Array) -> tuple[Array, Array]:
         """Base-parameter (+ bias) columns and the target minus the known contribution."""
         p = self.robot.n_params
@@ -269,8 +278,8 @@ def identify(
     started = _time.perf_counter()
     every = int(opts.get("record_every", 0))
     for log in logs:
-        for t, rows, target in iter_rows(robot, log, spec):
-            a, y = problem.columns(rows, target)
+        for t, a, y in iter_rows(robot, log, spec, problem.reduce):
+            a = np.ascontiguousarray(a)
             if method == "gradient" and not user_gain and n_used == 0:
                 estimator.set_params(gain=_default_gain(a))
             if method in RECURSIVE and every:

@@ -36,7 +36,7 @@ from ident.estimation.accumulate import check_rows
 from ident.estimation.base import Estimator
 
 Array = NDArray[np.float64]
-DISCRETIZATIONS: dict[str, int] = {"exact": 0, "implicit": 1, "euler": 2}
+DISCRETIZATIONS: dict[str, int] = {"exact": 0, "implicit": 1, "euler": 2, "midpoint": 3}
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,6 +55,8 @@ class RecursiveState:
         Prior residual ``y - A coef`` of every row group at the last sample.
     sum_sq_innovation : ndarray, shape (g,)
         Running sum of squared prior residuals per group.
+    last_rows : ndarray, shape (g, p + 1) or None
+        The last sample's ``[A | y]`` (the gradient law's midpoint discretization).
     """
 
     coef: Array
@@ -62,6 +64,7 @@ class RecursiveState:
     n_samples: int
     innovation: Array
     sum_sq_innovation: Array
+    last_rows: Array | None = None
 
 
 def initial_state(
@@ -89,11 +92,11 @@ def initial_state(
     return _freeze(c, cov, 0, np.zeros(n_groups), np.zeros(n_groups))
 
 
-def _freeze(coef, cov, n, innov, ssq) -> RecursiveState:
-    for arr in (coef, cov, innov, ssq):
+def _freeze(coef, cov, n, innov, ssq, last=None) -> RecursiveState:
+    for arr in (coef, cov, innov, ssq, last):
         if arr is not None:
             arr.setflags(write=False)
-    return RecursiveState(coef, cov, int(n), innov, ssq)
+    return RecursiveState(coef, cov, int(n), innov, ssq, last)
 
 
 def _as_matrix(value: ArrayLike | float, p: int, what: str, *, psd: bool = True) -> Array:
@@ -142,11 +145,11 @@ def _prepare(state: RecursiveState, A: ArrayLike, y: ArrayLike, every: int):
     return A, y, innov, path
 
 
-def _finish_step(state, coef, cov, A, innov, path):
+def _finish_step(state, coef, cov, A, innov, path, last_rows=None):
     n = A.shape[0]
     last = innov[-1].copy() if n else state.innovation.copy()
     ssq = state.sum_sq_innovation + np.sum(innov**2, axis=0)
-    return _freeze(coef, cov, state.n_samples + n, last, ssq), path
+    return _freeze(coef, cov, state.n_samples + n, last, ssq, last_rows), path
 
 
 def gradient_step(
@@ -156,7 +159,7 @@ def gradient_step(
     *,
     gain: ArrayLike,
     dt: float,
-    discretization: str = "exact",
+    discretization: str = "midpoint",
     record_every: int = 0,
 ) -> tuple[RecursiveState, Array]:
     """Advance the gradient law (Eq. 6/10) over a chunk of samples.
@@ -173,8 +176,10 @@ def gradient_step(
         parameter² per (measurement² s).
     dt : float
         Sample spacing, s.
-    discretization : {"exact", "implicit", "euler"}
-        Zero-order-hold exact integration (default), backward Euler, or forward Euler.
+    discretization : {"midpoint", "exact", "implicit", "euler"}
+        Exact integration with ``W``, ``F`` averaged over each sample interval (default,
+        second order: the estimate after sample k is the one at ``t_k``), with ``W``, ``F``
+        held from each sample (zero-order hold, first order), backward Euler, or forward Euler.
     record_every : int
         Record the estimate every this many samples (0: never).
 
@@ -193,11 +198,20 @@ def gradient_step(
     g = _as_matrix(gain, p, "gain")
     A, y, innov, path = _prepare(state, A, y, record_every)
     coef = state.coef.copy()
+    n_groups = y.shape[1]
+    if state.last_rows is not None:
+        prev_a = state.last_rows[:, :p].copy()
+        prev_y = state.last_rows[:, p].copy()
+        has_prev = np.ones(1, dtype=np.int64)
+    else:
+        prev_a, prev_y = np.zeros((n_groups, p)), np.zeros(n_groups)
+        has_prev = np.zeros(1, dtype=np.int64)
     _k.gradient_chunk(
         coef, g, A, y, float(dt), DISCRETIZATIONS[discretization], innov, path,
-        state.n_samples, record_every,
+        state.n_samples, record_every, prev_a, prev_y, has_prev,
     )  # fmt: skip
-    return _finish_step(state, coef, None, A, innov, path)
+    last = np.column_stack([prev_a, prev_y]) if has_prev[0] else None
+    return _finish_step(state, coef, None, A, innov, path, last)
 
 
 def rls_step(
@@ -394,7 +408,7 @@ class GradientEstimator(_Recursive):
         ``Gamma^-1``, e.g. ``[12, 3, 10, 3, 55, 15]`` (the paper's Section VI-A).
     dt : float
         Sample spacing, s.
-    discretization : {"exact", "implicit", "euler"}
+    discretization : {"midpoint", "exact", "implicit", "euler"}
         See :func:`gradient_step`.
     initial : array_like, shape (p,), optional
         Initial estimate (the paper starts from zero).
@@ -420,7 +434,7 @@ class GradientEstimator(_Recursive):
         *,
         gain: ArrayLike = 1.0,
         dt: float = 1e-3,
-        discretization: str = "exact",
+        discretization: str = "midpoint",
         initial: ArrayLike | None = None,
         known: Mapping[int, float] | None = None,
         record_every: int = 0,

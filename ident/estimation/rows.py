@@ -147,11 +147,15 @@ def _segment_dt(t: Array) -> float:
     return dt
 
 
-def iter_rows(robot: Robot, log, spec: RowSpec) -> Iterator[tuple[Array, Array, Array]]:
+def iter_rows(
+    robot: Robot, log, spec: RowSpec, reduce: tuple[Array, Array, Array] | None = None
+) -> Iterator[tuple[Array, Array, Array]]:
     """Chunks ``(t, A, y)`` of regressor rows over every segment of ``log``.
 
     ``log`` must already be in the robot's order (:func:`check_log`). ``A`` has shape
     ``(m, g, p + n_bias)`` on the standard parameters, ``y`` ``(m, g)``, ``t`` ``(m,)``.
+    With ``reduce = (columns, known_columns, known_values)`` the rows hold only ``columns``
+    (then the bias columns) and ``y`` has the known parameters' contribution removed.
     """
     k = len(robot.sensor.axes)
     n_bias = spec.n_bias(robot)
@@ -163,8 +167,9 @@ def iter_rows(robot: Robot, log, spec: RowSpec) -> Iterator[tuple[Array, Array, 
         shift = DELAY * dt if spec.form != "accel" else 0.0
         if spec.form == "zero-phase":
             rows, target = zero_phase_rows(
-                robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=n_bias > 0
-            )
+                robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=n_bias > 0,
+                reduce=reduce,
+            )  # fmt: skip
             for start in range(skip, seg.n_samples, spec.chunk_size):
                 stop = min(start + spec.chunk_size, seg.n_samples)
                 yield seg.t[start:stop] - shift, rows[start:stop], target[start:stop]
@@ -176,10 +181,12 @@ def iter_rows(robot: Robot, log, spec: RowSpec) -> Iterator[tuple[Array, Array, 
             if spec.form == "filtered":
                 rows, target, state = filtered_rows(
                     robot, seg.q[sl], seg.dq[sl], seg.wrench[sl], dt=dt, spec=spec.spec,
-                    state=state, bias=n_bias > 0,
+                    state=state, bias=n_bias > 0, reduce=reduce,
                 )  # fmt: skip
             else:
                 rows, target = _accel_rows(robot, seg, sl, spec, k, n_bias)
+                if reduce is not None:
+                    rows, target = _reduce_rows(rows, target, robot.n_params, reduce)
             lo = max(skip - start, 0)
             if lo < stop - start:
                 yield seg.t[sl][lo:] - shift, rows[lo:], target[lo:]
@@ -201,3 +208,11 @@ def _accel_rows(robot, seg, sl, spec, k, n_bias):
         bias[:, :k, :] = np.eye(k)
         rows = np.concatenate([rows, bias], axis=2)
     return rows, np.concatenate(targets, axis=1)
+
+
+def _reduce_rows(rows, target, p, reduce):
+    columns, known_columns, known_values = reduce
+    std = rows[:, :, :p]
+    if len(known_columns):
+        target = target - std[:, :, known_columns] @ known_values
+    return np.concatenate([std[:, :, columns], rows[:, :, p:]], axis=2), target

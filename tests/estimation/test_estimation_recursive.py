@@ -101,13 +101,16 @@ def test_gradient_exact_discretization_is_stable_where_euler_diverges():
     x = np.array([2.0, -1.0])
     y = a @ x
     gain = [5000.0, 5000.0]
-    exact = GradientEstimator(gain=gain, dt=1e-3).fit(a, y)
+    exact = GradientEstimator(gain=gain, dt=1e-3, discretization="exact").fit(a, y)
+    midpoint = GradientEstimator(gain=gain, dt=1e-3).fit(a, y)
     implicit = GradientEstimator(gain=gain, dt=1e-3, discretization="implicit").fit(a, y)
     euler = GradientEstimator(gain=gain, dt=1e-3, discretization="euler").fit(a, y)
     assert abs(exact.coef_[0] - 2.0) < 1e-12 and abs(implicit.coef_[0] - 2.0) < 1e-6
     assert not np.isfinite(euler.coef_[0]) or abs(euler.coef_[0]) > 1e10
     # the slow direction: rate 0.5 1/s over 0.2 s, exactly 1 - exp(-0.1) of the way
     assert exact.coef_[1] == pytest.approx(-(1 - np.exp(-0.1)), rel=1e-9)
+    # midpoint: 199 intervals between 200 samples (the estimate is at the last sample's time)
+    assert midpoint.coef_[1] == pytest.approx(-(1 - np.exp(-0.5 * 0.199)), rel=1e-9)
 
 
 def test_gradient_step_validates_its_arguments(data):
@@ -149,11 +152,26 @@ def test_gradient_law_on_the_simulators_paper_log_reproduces_its_convergence():
     true = est.true_values
     path = np.asarray(est.path["values"])
     t = np.asarray(est.path["t"])
+    import json
+    from pathlib import Path
+
+    ref_file = Path("/work/shared/reference/paper_reference.json")
+    for candidate in (Path(__file__).resolve().parents[3] / "shared", Path("/work/shared")):
+        if (candidate / "reference" / "paper_reference.json").is_file():
+            ref_file = candidate / "reference" / "paper_reference.json"
+    reference = (
+        json.loads(ref_file.read_text())["VI_A_pdplus_online"]["estimates"]
+        if ref_file.is_file()
+        else {}
+    )
     for when in (3.0, 6.0, 12.0):
         i = int(np.argmin(np.abs(t - when)))
         offline = path[i]
         online = res.at(when)
-        assert np.all(np.abs(offline - online) <= 0.015 * np.abs(true)), (when, offline, online)
+        assert np.all(np.abs(offline - online) <= 0.005 * np.abs(true)), (when, offline, online)
+        if reference:  # the independent reference simulation of the paper's Section VI-A
+            paper = np.array(reference[f"t={when:g}"])
+            assert np.all(np.abs(offline - paper) <= 0.005 * paper), (when, offline, paper)
     final = est.values
     rel = np.abs(final - true) / np.abs(true)
     assert np.all(rel[[1, 3, 5]] < 0.02), rel  # first moments (mx3, mx2 + m3, mx1 + ...)
