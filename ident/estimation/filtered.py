@@ -55,19 +55,21 @@ class RowFilterState:
 
 def _on_sensor(robot: Robot, x: Array) -> Array:
     """``sensor.matrix @ x`` for root-frame rows (N, 6, p): (N, k, p) (a batched matmul)."""
-    return np.matmul(robot.sensor.matrix, x)
+    m = robot.sensor.matrix
+    if m.shape == (6, 6) and np.array_equal(m, np.eye(6)):
+        return x  # sensor at the root frame, all axes, robot-on-sensor sign
+    return np.matmul(m, x)
 
 
 def _reduce(x: Array, reduce: tuple[Array, Array, Array]) -> Array:
     """Columns ``columns`` of (N, k, p) rows, plus one column ``x[..., known] @ values``."""
     columns, known_columns, known_values = reduce
-    out = np.empty((x.shape[0], x.shape[1], len(columns) + 1))
-    np.take(x, columns, axis=2, out=out[:, :, :-1])  # ~10x faster than fancy indexing here
     if len(known_columns):
-        out[:, :, -1] = np.take(x, known_columns, axis=2) @ known_values
+        known = np.take(x, known_columns, axis=2) @ known_values
     else:
-        out[:, :, -1] = 0.0
-    return out
+        known = np.zeros(x.shape[:2])
+    # np.take into a fresh array is ~10x faster than fancy indexing (or take with out=)
+    return np.concatenate([np.take(x, columns, axis=2), known[:, :, None]], axis=2)
 
 
 def _steady(sos: Array, first: Array) -> Array:
@@ -119,10 +121,11 @@ def filtered_rows(
     if f.shape != (n, k):
         raise InputError(f"wrench must have shape ({n}, {k}), got {f.shape!r}")
     pair = design(spec, dt)
-    g = _on_sensor(robot, gravity_wrench(robot, q))
-    h = _on_sensor(robot, momentum(robot, q, dq))
-    if reduce is not None:
+    g = gravity_wrench(robot, q)
+    h = momentum(robot, q, dq)
+    if reduce is not None:  # columns first, then the sensor map on fewer columns (they commute)
         g, h = _reduce(g, reduce), _reduce(h, reduce)
+    g, h = _on_sensor(robot, g), _on_sensor(robot, h)
     c = g.shape[2]
     g = g.reshape(n, k * c)
     h = h.reshape(n, k * c)

@@ -124,7 +124,10 @@ class RowSpec:
 
 def check_log(robot: Robot, log, spec: RowSpec):
     """The log in the robot's joint order and axes, checked for what ``spec`` needs."""
-    log = log.for_robot(robot)
+    if tuple(log.joint_names) != tuple(robot.joint_names) or tuple(log.axes) != tuple(
+        robot.sensor.axes
+    ):
+        log = log.for_robot(robot)  # a reordered copy; an already matching log is used as is
     if spec.form == "accel" and log.ddq is None:
         raise LogError(
             "the log has no joint accelerations (ddq): use the filtered form "
@@ -159,9 +162,10 @@ def iter_rows(
     """
     k = len(robot.sensor.axes)
     n_bias = spec.n_bias(robot)
-    for seg in log.segment_logs():
-        if seg.n_samples < 2:
+    for start_seg, stop_seg in log.segments:
+        if stop_seg - start_seg < 2:
             continue
+        seg = _Segment(log, start_seg, stop_seg)  # views, no copy of the log
         dt = _segment_dt(seg.t) if spec.form != "accel" else float(np.median(np.diff(seg.t)))
         skip = spec.trim_samples(dt)
         shift = DELAY * dt if spec.form != "accel" else 0.0
@@ -190,6 +194,17 @@ def iter_rows(
             lo = max(skip - start, 0)
             if lo < stop - start:
                 yield seg.t[sl][lo:] - shift, rows[lo:], target[lo:]
+
+
+class _Segment:
+    """Array views of one segment of a log (``Log.slice`` would copy every array)."""
+
+    def __init__(self, log, start: int, stop: int) -> None:
+        sl = slice(start, stop)
+        self.t, self.q, self.dq, self.wrench = log.t[sl], log.q[sl], log.dq[sl], log.wrench[sl]
+        self.ddq = None if log.ddq is None else log.ddq[sl]
+        self.tau = None if log.tau is None else log.tau[sl]
+        self.n_samples = stop - start
 
 
 def _accel_rows(robot, seg, sl, spec, k, n_bias):
