@@ -6,6 +6,7 @@ the message, so the job table always learns why.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import time
 import traceback
@@ -19,6 +20,7 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     from ident.estimation.pipeline import identify
     from ident.estimation.rows import DEFAULT_FILTER, RowSpec
     from ident.ingest import read_log
+    from ident.robot import nominal_or_raise
     from service.robots import build_robot
 
     robot = build_robot(spec["robot"])
@@ -28,7 +30,7 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         filter=spec.get("filter") or DEFAULT_FILTER,
         bias=bool(spec.get("bias")),
     )
-    prior = robot.nominal if spec.get("prior") == "nominal" else None
+    prior = nominal_or_raise(robot) if spec.get("prior") == "nominal" else None
     estimate = identify(
         logs,
         robot,
@@ -41,26 +43,43 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         robot_spec=spec["robot"]["id"],
         log_names=[entry["id"] for entry in spec["logs"]],
     )
+    validation = None
+    if spec.get("validate"):  # as `ident identify --validate`: the summary joins the estimate
+        validation = _validate(
+            estimate, robot, read_log(Path(spec["validate"]["path"]), robot=robot)
+        )
+        diagnostics = {
+            **estimate.diagnostics,
+            "validation": {**validation[1], "log": spec["validate"]["id"]},
+        }
+        estimate = dataclasses.replace(estimate, diagnostics=diagnostics)
     figures: list[str] = []
     if spec.get("report") and spec.get("figures_dir"):
-        try:
-            figures = _figures(estimate, robot, logs, spec)
-        except (ImportError, AttributeError):
-            figures = []  # no report module in this installation: the estimate stands alone
+        # measured vs predicted on the held-out log, else on the first log of the fit
+        shown = validation or _validate(estimate, robot, logs[0])
+        figures = _figures(estimate, shown, Path(spec["figures_dir"]))
     return estimate.to_dict(), figures
 
 
-def _figures(estimate, robot, logs, spec) -> list[str]:
-    from ident import report
+def _validate(estimate, robot, log):
+    from ident.estimation.pipeline import predict, validation_summary
+    from ident.estimation.rows import RowSpec
 
-    folder = Path(spec["figures_dir"])
-    folder.mkdir(parents=True, exist_ok=True)
-    validation = None
-    if spec.get("validate"):
-        from ident import ingest
+    spec = (
+        RowSpec(form="accel", bias=bool(estimate.options.get("bias")))
+        if log.ddq is not None
+        else None
+    )
+    rows = predict(estimate, robot, log, spec)
+    return rows, validation_summary(rows[1], rows[2], estimate.data["groups"])
 
-        validation = ingest.read_log(Path(spec["validate"]["path"]), robot=robot)
-    paths = report.write_report(estimate, robot, logs, folder, validation=validation)
+
+def _figures(estimate, validation, folder: Path) -> list[str]:
+    from ident.report.identification import write_report
+
+    paths = write_report(
+        estimate, folder, validation=validation[0], validation_summary=validation[1]
+    )
     return sorted(Path(p).name for p in paths if str(p).endswith(".png"))
 
 

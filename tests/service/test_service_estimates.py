@@ -285,15 +285,18 @@ def test_import_refuses_garbage(env):
     assert client.get("/estimates").json()["total"] == before
 
 
-def test_figures_of_unknown_names_are_404(env):
+def test_report_figures_and_validation(env):
     client, ids = env
-    job = wait(
-        client,
-        client.post(
-            "/estimates", json={"log_ids": [ids["exact"]], "robot": "planar3", "form": "accel"}
-        ).json()["id"],
-    )
-    assert job["status"] == "done"
+    request = {
+        "log_ids": [ids["exact"]],
+        "robot": "planar3",
+        "form": "accel",
+        "validate_log_id": ids["noisy"],
+    }
+    job = wait(client, client.post("/estimates", json=request).json()["id"])
+    assert job["status"] == "done", job["error"]
+    assert {"estimates.png", "validation.png", "residuals.png"} <= set(job["figures"])
+    assert job["estimate"]["diagnostics"]["validation"]["log"] == ids["noisy"]
     for name in job["figures"]:
         r = client.get(f"/estimates/{job['id']}/figures/{name}")
         assert r.status_code == 200 and r.content.startswith(b"\x89PNG")
