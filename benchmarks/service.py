@@ -154,18 +154,36 @@ async def stream_pipelined(url: str, config: dict, rows: np.ndarray, batch: int)
     return len(frames) * batch / elapsed, percentiles(latencies)
 
 
-def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> float:
+def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float, float]:
+    """Samples/s of ``StreamSession.process`` on the same batches, and the share of it spent
+    forming the filtered regressor rows (``ident.estimation.filtered.filtered_rows``)."""
+    from ident.estimation import filtered
     from service.streaming import StreamConfig, StreamSession
 
     session = StreamSession(robot=robot, config=StreamConfig(**{**config, "report_every": batch}))
     session.process(rows[:batch])
-    start = time.perf_counter()
-    count = 0
-    for i in range(batch, len(rows) - batch + 1, batch):
-        session.check_rows(rows[i : i + batch])
-        session.process(rows[i : i + batch])
-        count += batch
-    return count / (time.perf_counter() - start)
+    original = filtered.filtered_rows
+    spent = [0.0]
+
+    def timed(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - t0
+
+    filtered.filtered_rows = timed
+    try:
+        start = time.perf_counter()
+        count = 0
+        for i in range(batch, len(rows) - batch + 1, batch):
+            session.check_rows(rows[i : i + batch])
+            session.process(rows[i : i + batch])
+            count += batch
+        elapsed = time.perf_counter() - start
+    finally:
+        filtered.filtered_rows = original
+    return count / elapsed, spent[0] / elapsed
 
 
 async def upload_all(url: str, files: list[Path], concurrent: bool):
@@ -248,7 +266,7 @@ def main() -> None:
             "",
             "| robot | estimator | batch | lock-step samples/s | pipelined samples/s "
             "| latency p50 / p90 / p99 ms | "
-            "in-process samples/s | service / in-process | vs target 20k/s |",
+            "in-process samples/s (rows share) | service / in-process | vs target 20k/s |",
             "|---|---|---:|---:|---:|---|---:|---:|---:|",
         ]
         for name in ("planar3", "panda"):
@@ -260,12 +278,13 @@ def main() -> None:
                         stream_lockstep(server.ws, config, rows, batch)
                     )
                     piped, _ = asyncio.run(stream_pipelined(server.ws, config, rows, batch))
-                    local = in_process(
+                    local, rows_share = in_process(
                         robot, {k: v for k, v in config.items() if k != "type"}, rows, batch
                     )
                     lines.append(
                         f"| {name} ({robot.n_joints} DOF) | {label} | {batch} | {rate:,.0f} "
-                        f"| {piped:,.0f} | {p50:.1f} / {p90:.1f} / {p99:.1f} | {local:,.0f} "
+                        f"| {piped:,.0f} | {p50:.1f} / {p90:.1f} / {p99:.1f} "
+                        f"| {local:,.0f} ({100 * rows_share:.0f}% rows) "
                         f"| {max(rate, piped) / local:.2f} | "
                         f"{max(rate, piped) / TARGET_RATE:.2f} |"
                     )
@@ -284,6 +303,14 @@ def main() -> None:
             seq_files.append(q)
         wall_s, _ = asyncio.run(upload_all(server.url, seq_files, concurrent=False))
         lines += [
+            "",
+            "Lock-step: one batch in flight, latency = send the frame to receive its estimate. "
+            "Pipelined: the client sends ahead. In-process: the same `StreamSession.process` "
+            'calls without network or JSON; "rows share" is the part of it spent forming the '
+            "filtered regressor rows (`ident.estimation.filtered.filtered_rows`), the rest is the "
+            "estimator update (RLS: Joseph or short-form covariance update; ols: a full solve "
+            "with diagnostics at every report). The client, the server and the rest of the "
+            "machine share 2 cores.",
             "",
             f"{count} distinct CSV logs ({size_mb / count:.2f} MB each) uploaded to `POST /logs` "
             "(streamed to disk, hashed, inspected, read back as a Log, stored):",

@@ -30,7 +30,21 @@ Identify the inertial parameters of fixed-base robots from the base reaction wre
 
 Upload logs (CSV or ROS 2 MCAP), start estimation jobs, fetch the estimates and PD+
 feedforward tables, or stream samples over the websocket `/stream/identify` and watch the
-parameters converge. When the service has an API key, send it as `X-API-Key` everywhere.
+parameters converge. When the service has an API key, send it as `X-API-Key` everywhere
+(websocket clients that cannot set headers may add `?api_key=`).
+
+**Websocket `/stream/identify`.** First message, JSON:
+`{"type": "config", "robot": "planar3", "estimator": "rls", "options": {"noise_var": 1e-4},
+"filter": "butter:4:5", "known": {}, "report_every": 500}` (estimators `rls`, `kalman`,
+`gradient`, or `ols`/`wls` accumulated in constant memory; `filter: "none"` streams
+accelerations instead). The server answers `{"type": "ready", "columns": [...], "row_width": w}`.
+Then send binary frames of little-endian float64 rows `t, q..., dq..., [ddq...,] wrench...`
+(the robot's measured axes, sensor frame) or JSON `{"type": "samples", "rows": [[...]]}`;
+every `report_every` samples comes `{"type": "estimate", "values", "std", "prediction_error"}`.
+`{"type": "report"}` asks now, `{"type": "end"}` gets the final estimate and closes (1000).
+Errors send `{"type": "error", "code", "detail"}` and close: 1003 unsupported frame or message,
+1007 malformed payload (not JSON, wrong width, NaN, time not increasing), 1009 batch too large,
+4400 invalid configuration, 4401 missing key.
 """
 
 

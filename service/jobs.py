@@ -120,7 +120,20 @@ class JobRunner:
         wait(futures, timeout=timeout)
 
     def shutdown(self) -> None:
+        """Stop at once: queued jobs are cancelled and running workers terminated.
+
+        Their rows stay ``queued``/``running`` and are marked ``interrupted`` (here, by the
+        caller, and again at the next start), so nothing finishes behind the table's back.
+        """
         with self._lock:
             pool, self._pool = self._pool, None
-        if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+            self._futures.clear()
+        if pool is None:
+            return
+        processes = list(getattr(pool, "_processes", {}).values())  # no public API for this
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        for process in processes:
+            process.join(timeout=5)

@@ -13,7 +13,7 @@ from ident.errors import RobotError
 from ident.robot import BUILTIN_ROBOTS, Robot
 from ident.urdf import from_urdf
 from service.deps import ApiKeyDep, SettingsDep, StorageDep
-from service.errors import BadRequest
+from service.errors import BadRequest, PayloadTooLarge
 from service.robots import builtin_ids, get_robot, sensor_from_dict, sensor_to_dict
 from service.schemas import ROBOT_ID_PATTERN, Error, RobotOut, SensorIn
 from service.storage import RobotRow, UploadTooLarge
@@ -115,8 +115,6 @@ def create_robot(
     try:
         staged = storage.blobs.stage(file.file, limit=settings.max_upload_bytes)
     except UploadTooLarge as exc:
-        from service.errors import PayloadTooLarge
-
         raise PayloadTooLarge(str(exc)) from None
     try:
         sensor_obj = sensor_from_dict(sensor_in.model_dump())
