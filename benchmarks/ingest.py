@@ -118,15 +118,17 @@ def _best(fn, repeats: int) -> tuple[float, object]:
 
 
 _CHILD = """
-import json, resource, sys, time
+import json, sys, time
 from ident.ingest import read_log
 start = time.perf_counter()
 log = read_log(sys.argv[1])
 elapsed = time.perf_counter() - start
 size = sum(a.nbytes for a in (log.t, log.q, log.dq, log.wrench) if a is not None)
 size += 0 if log.tau is None else log.tau.nbytes
-print(json.dumps({"peak_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
-                  "log_bytes": size, "samples": log.n_samples, "seconds": elapsed}))
+# VmHWM: this process's peak RSS (ru_maxrss would include the parent's, kept across exec)
+peak = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM"))
+print(json.dumps({"peak_kb": peak, "log_bytes": size, "samples": log.n_samples,
+                  "seconds": elapsed}))
 """
 
 
@@ -249,7 +251,8 @@ def main() -> None:
         '\n\nCommand: `.venv/bin/python benchmarks/ingest.py`. "ours" is the best of 3 reads '
         "into a validated, aligned `Log` (wrench interpolated onto the joint stamps); the MCAP "
         "anchor decodes each message with mcap-ros2-support and only collects the fields; "
-        "pandas only parses. Memory is measured in a fresh process (`ru_maxrss`)."
+        "pandas only parses. Memory is the peak resident set (`VmHWM`) of a fresh process that "
+        "reads the file."
     )
     for note in notes:
         text += f"\n\n{note}"

@@ -11,6 +11,11 @@ one time base and returns a :class:`~ident.ingest.log.Log`:
 A gap is a step longer than ``max_gap_periods`` times the stream's median period; the log is
 split into segments there. A constant ``clock_offset`` (s) is added to the wrench stamps to
 bring them onto the joint clock. Everything done is recorded in ``metadata["alignment"]``.
+
+Stamps must be strictly increasing in each stream: a duplicate or decreasing stamp is a
+:class:`~ident.errors.LogError` naming the stream and the sample (never silently sorted or
+dropped). Interpolation onto the joint stamps is sampling, not filtering: a wrench recorded
+much faster than the joints is not anti-aliased here.
 """
 
 from __future__ import annotations

@@ -21,6 +21,7 @@ CSV exports).
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 from collections.abc import Mapping
@@ -79,6 +80,25 @@ COLUMN_MAPS: dict[str, dict[str, Any]] = {
 
 _NUMBERED = re.compile(r"^(q|dq|ddq|tau)(\d+)$", re.IGNORECASE)
 _NAMED = re.compile(r"^(q|dq|ddq|tau)_(.+)$", re.IGNORECASE)
+
+
+_PIECE_BYTES = 8 << 20
+
+
+def _pieces(data: bytes, start: int) -> list[tuple[int, int]]:
+    """``[start, end)`` byte ranges of whole lines, one per thread for big files."""
+    workers = min(os.cpu_count() or 1, 4)
+    size = len(data) - start
+    if workers == 1 or size < 2 * _PIECE_BYTES:
+        return [(start, len(data))]
+    cuts = [start]
+    for i in range(1, workers):
+        j = data.find(b"\n", start + i * size // workers)
+        if j < 0 or j + 1 <= cuts[-1]:
+            break
+        cuts.append(j + 1)
+    cuts.append(len(data))
+    return [(a, b) for a, b in itertools.pairwise(cuts) if b > a]
 
 
 def split_fields(line: str) -> list[str]:
@@ -152,22 +172,62 @@ class _Table:
         return line
 
     def parse(self, wanted: list[int]) -> NDArray[np.float64]:
-        """The columns ``wanted`` (file indices) as floats, shape (rows, len(wanted))."""
+        """The columns ``wanted`` (file indices) as floats, shape (rows, len(wanted)).
+
+        Big files are cut at line ends into pieces parsed on several threads (the kernel
+        releases the GIL); every piece writes its own rows of one output array.
+        """
         use = np.full(len(self.columns), -1, np.int64)
         for k, c in enumerate(wanted):
             use[c] = k
         buf = np.frombuffer(self.data, np.uint8)
-        rows_max = int(np.count_nonzero(buf[self.body :] == 10)) + 1
+        pieces = _pieces(self.data, self.body)
+        # rows of piece i start at the number of line ends before it (blank lines compacted after)
+        first_rows = [self.data.count(b"\n", self.body, a) for a, _ in pieces]
+        rows_max = self.data.count(b"\n", self.body) + 1
         out = np.empty((rows_max, len(wanted)))
-        capacity = min(rows_max * len(wanted), 1 << 16)
-        while True:
-            slow = np.empty((capacity, 4), np.int64)
-            rows, extra, code = parse_body(
-                buf, self.body, len(self.columns), use, out, slow, POW10_HI, POW10_LO, _EXACT_POW10
-            )
-            if code != PARSE_SLOW_OVERFLOW:
+
+        def run(i: int):
+            a, b = pieces[i]
+            capacity = min(rows_max * len(wanted), 1 << 16)
+            while True:
+                slow = np.empty((capacity, 4), np.int64)
+                result = parse_body(
+                    buf[:b],
+                    a,
+                    len(self.columns),
+                    use,
+                    out[first_rows[i] :],
+                    slow,
+                    POW10_HI,
+                    POW10_LO,
+                    _EXACT_POW10,
+                )
+                if result[2] != PARSE_SLOW_OVERFLOW:
+                    return (*result, slow)
+                capacity = rows_max * len(wanted)
+
+        if len(pieces) == 1:
+            results = [run(0)]
+        else:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(len(pieces)) as pool:
+                results = list(pool.map(run, range(len(pieces))))
+        rows, slow_parts = 0, []
+        for i, (n_rows, extra, code, slow) in enumerate(results):
+            if code != PARSE_OK:
+                rows, extra = rows + n_rows, extra
                 break
-            capacity = rows_max * len(wanted)
+            if rows != first_rows[i]:  # blank lines before: close the hole
+                out[rows : rows + n_rows] = out[first_rows[i] : first_rows[i] + n_rows]
+            slow = slow[:extra].copy()
+            slow[:, 0] += rows
+            slow_parts.append(slow)
+            rows += n_rows
+        else:
+            code, extra = PARSE_OK, 0
+        slow = np.concatenate(slow_parts) if slow_parts else np.zeros((0, 4), np.int64)
         if code == PARSE_FIELDS:
             raise LogError(
                 f"{self.path}: line {self.line_of(rows)} has "
@@ -181,7 +241,7 @@ class _Table:
                 f"expected a number, found {text!r}"
             )
         assert code == PARSE_OK
-        for r, k, a, b in slow[:extra]:
+        for r, k, a, b in slow:
             try:
                 out[r, k] = float(self.data[a:b].strip().strip(b'"'))
             except ValueError:

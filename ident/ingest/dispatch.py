@@ -82,6 +82,9 @@ def read_log(
     """
     pair = _pair(path)
     opts = dict(align_mode=align, rate=rate, max_gap_periods=max_gap_periods)
+    is_mcap = pair is None and (Path(path).suffix.lower() == ".mcap" or Path(path).is_dir())
+    if time_source != "header" and not is_mcap:
+        raise LogError(f"{path}: time_source={time_source!r} applies to MCAP files only")
     if pair is not None:
         return read_csv_pair(
             pair[0], pair[1], robot=robot, column_map=column_map, clock_offset=clock_offset, **opts

@@ -259,3 +259,40 @@ def test_parser_mantissa_exponent_edges(m, e, neg):
     if n_slow:
         out[0, 0] = float(text)
     assert out[0, 0] == float(text) or (np.isinf(float(text)) and np.isinf(out[0, 0]))
+
+
+def test_dispatch_errors(tmp_path):
+    log = _log(n=5)
+    with pytest.raises(LogError, match="unknown log format"):
+        write_log(log, tmp_path / "x.parquet")
+    write_log(log, tmp_path / "x.csv")
+    with pytest.raises(LogError, match="MCAP files only"):
+        read_log(tmp_path / "x.csv", time_source="log")
+    with pytest.raises(LogError, match="two streams"):
+        read_log(tmp_path / "x.csv", clock_offset=0.1)
+    folder = tmp_path / "bag"
+    folder.mkdir()
+    (folder / "a_0.mcap").write_bytes(b"")
+    (folder / "a_1.mcap").write_bytes(b"")
+    with pytest.raises(LogError, match=r"exactly one \.mcap"):
+        read_log(folder)
+
+
+def test_threaded_pieces_equal_one_piece(tmp_path, monkeypatch):
+    import ident.ingest.csv_io as csv_io
+
+    log = _log(n=3000)
+    path = tmp_path / "big.csv"
+    write_log(log, path)
+    text = path.read_text().splitlines()
+    text.insert(1500, "")  # a blank line inside: rows must close up
+    text.insert(10, "   ")
+    path.write_text("\n".join(text) + "\n")
+    monkeypatch.setattr(csv_io, "_PIECE_BYTES", 50_000)
+    monkeypatch.setattr(csv_io.os, "cpu_count", lambda: 4)
+    assert len(csv_io._pieces(path.read_bytes(), 10)) == 4
+    assert read_log(path).equals(log)
+    text[2500] = text[2500].replace(",", ",x", 1)
+    path.write_text("\n".join(text) + "\n")
+    with pytest.raises(LogError, match=r"line 2501, column 'q_joint1': expected a number"):
+        read_log(path)
