@@ -271,13 +271,17 @@ def align(
     notes["segments"] = len(segments)
     meta["alignment"] = notes
     every = bool(keep.all())
+    # Usually only the ends are dropped: then a slice (a view) keeps the rows without a copy.
+    span = slice(int(kept[0]), int(kept[-1]) + 1) if kept[-1] - kept[0] + 1 == kept.size else None
 
     def kept_rows(values, owned: bool = False):
         # Fresh arrays are made read-only so that the Log takes them without a copy; the
         # caller's arrays are passed on untouched (the Log copies them if they are writable).
         if values is None or (every and not owned):
             return values
-        values = values if every else values[keep]
+        if span is not None:
+            return values[span]
+        values = values[keep]
         values.setflags(write=False)
         return values
 

@@ -124,11 +124,11 @@ def _align(p, size):
 
 
 @nb.njit(cache=True, nogil=True)
-def _copy_doubles(buf, src, count, scratch, scratch_f, out_row):
-    for b in range(8 * count):
-        scratch[b] = buf[src + b]
+def _copy_doubles(buf, src, count, bits, bits_f, out, row):
+    # little-endian doubles at any byte offset: assemble the 64 bits, reinterpret them
     for j in range(count):
-        out_row[j] = scratch_f[j]
+        bits[0] = _u64(buf, src + 8 * j)
+        out[row, j] = bits_f[0]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -169,8 +169,8 @@ def decode_joint_states(buf, starts, lengths, ref_names, n, stamp, q, dq, tau, s
     counts : ndarray of int32, shape (M, 2)
         Output: lengths of the velocity and effort sequences (0 or n on the fast path).
     """
-    scratch = np.empty(8 * max(n, 1), np.uint8)
-    scratch_f = scratch.view(np.float64)
+    bits = np.empty(1, np.uint64)
+    bits_f = bits.view(np.float64)
     m_names = ref_names.shape[0]
     for i in range(starts.shape[0]):
         base = starts[i]
@@ -213,11 +213,11 @@ def decode_joint_states(buf, starts, lengths, ref_names, n, stamp, q, dq, tau, s
                     code = MALFORMED
                     break
                 if field == 0:
-                    _copy_doubles(buf, base + p, n, scratch, scratch_f, q[i])
+                    _copy_doubles(buf, base + p, n, bits, bits_f, q, i)
                 elif field == 1:
-                    _copy_doubles(buf, base + p, n, scratch, scratch_f, dq[i])
+                    _copy_doubles(buf, base + p, n, bits, bits_f, dq, i)
                 else:
-                    _copy_doubles(buf, base + p, n, scratch, scratch_f, tau[i])
+                    _copy_doubles(buf, base + p, n, bits, bits_f, tau, i)
                 p += 8 * cnt
             if field > 0:
                 counts[i, field - 1] = cnt
@@ -238,8 +238,8 @@ def decode_wrench_stamped(buf, starts, lengths, stamp, values, status):
         Output: ``[force.x, force.y, force.z, torque.x, torque.y, torque.z]``.
     status : ndarray of int8, shape (M,)
     """
-    scratch = np.empty(48, np.uint8)
-    scratch_f = scratch.view(np.float64)
+    bits = np.empty(1, np.uint64)
+    bits_f = bits.view(np.float64)
     for i in range(starts.shape[0]):
         base = starts[i]
         length = lengths[i]
@@ -255,7 +255,7 @@ def decode_wrench_stamped(buf, starts, lengths, stamp, values, status):
         if p + 48 > length:
             status[i] = MALFORMED
             continue
-        _copy_doubles(buf, base + p, 6, scratch, scratch_f, values[i])
+        _copy_doubles(buf, base + p, 6, bits, bits_f, values, i)
         status[i] = OK
 
 

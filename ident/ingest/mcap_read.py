@@ -125,6 +125,13 @@ class _Stream:
             f"{encoding!r}); expected {self.type_name} in cdr or json"
         )
 
+    def fast_mask(self, channels: NDArray[np.int32]) -> NDArray[np.bool_]:
+        """Which of these messages' channels take the fast path."""
+        fast = [c for c, mode in self.modes.items() if mode == "fast"]
+        if len(fast) == len(self.modes):
+            return np.ones(channels.size, dtype=bool)
+        return np.isin(channels, fast)
+
     def wanted(self) -> set[int]:
         return set(self.modes)
 
@@ -266,7 +273,7 @@ class _JointStates(_Stream):
         stamp, status = np.zeros(m, np.int64), np.full(m, -1, np.int8)
         q, dq, tau = np.zeros((m, n)), np.zeros((m, n)), np.zeros((m, n))
         counts = np.zeros((m, 2), np.int32)
-        fast_mask = np.array([self.modes[c] == "fast" for c in block.channel[idx].tolist()])
+        fast_mask = self.fast_mask(block.channel[idx])
         if fast_mask.all() and self.ref.size:
             decode_joint_states(
                 block.buf,
@@ -401,7 +408,7 @@ class _Wrenches(_Stream):
         m = idx.size
         stamp, status = np.zeros(m, np.int64), np.full(m, -1, np.int8)
         values = np.zeros((m, 6))
-        fast_mask = np.array([self.modes[c] == "fast" for c in block.channel[idx].tolist()])
+        fast_mask = self.fast_mask(block.channel[idx])
         if fast_mask.all():
             decode_wrench_stamped(
                 block.buf, block.starts[idx], block.lengths[idx], stamp, values, status
