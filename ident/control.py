@@ -46,6 +46,9 @@ SLOTINE_LI = 2
 COMPOSITE_WRENCH = 3
 COMPOSITE_TORQUE = 4
 
+# fast-math without "nnan"/"ninf": the divergence checks must still see NaN and inf
+FAST = {"contract", "nsz", "arcp"}
+
 
 # ---------------------------------------------------------------------------------------------
 # parameterization
@@ -340,7 +343,10 @@ class CompositeAdaptive(Controller):
 
 
 def kernel_spec(controller: Controller, robot, param: Parameterization):
-    """The tuple the compiled laws take: ``(code, Kp, Kd, Lam, P, R, sign, E, offset, free)``."""
+    """The tuple the compiled laws take.
+
+    ``(code, Kp, Kd, Lam, P, R, sign, E, offset, free, E_index, E_value, E_count)``.
+    """
     if param.matrix.shape[0] != robot.n_params:
         raise InputError(
             f"parameterization has {param.matrix.shape[0]} standard rows, robot {robot.name!r} "
@@ -351,8 +357,27 @@ def kernel_spec(controller: Controller, robot, param: Parameterization):
     return (
         int(controller.code), kp, kd, lam, p, r, float(sign),
         np.ascontiguousarray(param.matrix), np.ascontiguousarray(param.offset),
-        np.ascontiguousarray(~param.known),
+        np.ascontiguousarray(~param.known), *sparse_columns(param.matrix),
     )
+
+
+def sparse_columns(matrix: Array):
+    """``E`` (p, b) by columns: ``(index (b, w), value (b, w), count (b,))`` of its non-zeros.
+
+    Base-parameter embeddings have one non-zero per column, so ``X E`` costs ``b`` reads
+    instead of ``p b`` products in the compiled loop.
+    """
+    p, b = matrix.shape
+    nz = [np.flatnonzero(matrix[:, m]) for m in range(b)]
+    width = max([1, *[len(z) for z in nz]])
+    index = np.zeros((b, width), dtype=np.int64)
+    value = np.zeros((b, width))
+    count = np.zeros(b, dtype=np.int64)
+    for m, z in enumerate(nz):
+        index[m, : len(z)] = z
+        value[m, : len(z)] = matrix[z, m]
+        count[m] = len(z)
+    return index, value, count
 
 
 def tree_spec(robot):
@@ -385,7 +410,7 @@ def _prepare(robot, param, controller, q, dq, q_d, dq_d, ddq_d, theta):
 # compiled laws (called per sample by the simulator's loop)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def row2(v):
     """A (1, n) copy of the vector ``v``: the kernels of :mod:`ident._kernels` take row ``k``."""
     out = np.empty((1, v.shape[0]))
@@ -394,7 +419,7 @@ def row2(v):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def _matvec_acc(A, x, out, scale):
     for i in range(A.shape[0]):
         acc = 0.0
@@ -403,12 +428,13 @@ def _matvec_acc(A, x, out, scale):
         out[i] += scale * acc
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def regressor_in_theta(tree, spec, q, dq, dqr, ddqr, christoffel, yb, ws):
     """``Y(q, dq, dq_r, ddq_r) E`` into ``yb`` (n, b) and returns ``Y offset`` (n,)."""
     parents, prismatic, rot0, trans0, axes, ancestors, a_root = (
         tree[0], tree[1], tree[2], tree[3], tree[4], tree[5], tree[6])
     E, offset = spec[7], spec[8]
+    eindex, evalue, ecount = spec[10], spec[11], spec[12]
     n = q.shape[0]
     b = E.shape[1]
     _kernels.root_blocks(parents, prismatic, rot0, trans0, axes, row2(q), row2(dq), row2(dqr),
@@ -426,8 +452,8 @@ def regressor_in_theta(tree, spec, q, dq, dqr, ddqr, christoffel, yb, ws):
                 row[10 * i + c] = acc
         for m in range(b):
             acc = 0.0
-            for c in range(10 * n):
-                acc += row[c] * E[c, m]
+            for t in range(ecount[m]):
+                acc += row[eindex[m, t]] * evalue[m, t]
             yb[j, m] = acc
         acc = 0.0
         for c in range(10 * n):
@@ -436,12 +462,13 @@ def regressor_in_theta(tree, spec, q, dq, dqr, ddqr, christoffel, yb, ws):
     return off
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def wrench_in_theta(tree, spec, q, dq, ddq, wb, ws):
     """Sensor-axes wrench regressor ``S W(q, dq, ddq) E`` into ``wb`` (k, b); returns ``S W offset``."""
     parents, prismatic, rot0, trans0, axes, a_root, sensor = (
         tree[0], tree[1], tree[2], tree[3], tree[4], tree[6], tree[7])
     E, offset = spec[7], spec[8]
+    eindex, evalue, ecount = spec[10], spec[11], spec[12]
     n = q.shape[0]
     k = sensor.shape[0]
     b = E.shape[1]
@@ -460,8 +487,8 @@ def wrench_in_theta(tree, spec, q, dq, ddq, wb, ws):
                 row[10 * i + c] = acc
         for m in range(b):
             acc = 0.0
-            for c in range(10 * n):
-                acc += row[c] * E[c, m]
+            for t in range(ecount[m]):
+                acc += row[eindex[m, t]] * evalue[m, t]
             wb[r, m] = acc
         acc = 0.0
         for c in range(10 * n):
@@ -470,7 +497,7 @@ def wrench_in_theta(tree, spec, q, dq, ddq, wb, ws):
     return off
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def control_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws):
     """Commanded torque ``tau`` (n,); leaves ``Y_r E`` in ``yb`` and ``s`` (adaptive laws)."""
     code, kp, kd, lam = spec[0], spec[1], spec[2], spec[3]
@@ -514,7 +541,7 @@ def control_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws):
         tau[j] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
     """:func:`control_torque` for PD+ and computed torque without forming the regressor.
 
@@ -522,7 +549,7 @@ def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
     poses of ``q`` in ``ws[0]``, ``ws[1]``.
     """
     code, kp, kd = spec[0], spec[1], spec[2]
-    E, offset = spec[7], spec[8]
+    offset = spec[8]
     n = q.shape[0]
     e = q - qd
     de = dq - dqd
@@ -536,12 +563,14 @@ def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
         dqr = dq
         _matvec_acc(kp, e, ddqr, -1.0)
         _matvec_acc(kd, de, ddqr, -1.0)
+    eindex, evalue, ecount = spec[10], spec[11], spec[12]
     pi_hat = np.empty((n, 10))
     for c in range(10 * n):
-        acc = offset[c]
-        for m in range(theta.shape[0]):
-            acc += E[c, m] * theta[m]
-        pi_hat[c // 10, c % 10] = acc
+        pi_hat[c // 10, c % 10] = offset[c]
+    for m in range(theta.shape[0]):
+        for t in range(ecount[m]):
+            c = eindex[m, t]
+            pi_hat[c // 10, c % 10] += evalue[m, t] * theta[m]
     out = np.empty((1, n))
     w = np.empty((1, 6))
     _kernels.rnea(tree[0], tree[1], tree[2], tree[3], tree[4], pi_hat, row2(q), row2(dq),
@@ -550,13 +579,13 @@ def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
         tau[j] = out[0, j] + fb[j]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def adaptation_rate(tree, spec, q, dq, ddq, wrench, tau_meas, theta, yb, s, dtheta, eps, ws):
     """``dtheta/dt`` (b,) of the adaptive laws after :func:`control_torque` filled ``yb, s``.
 
-    ``eps`` (>= max(k, n),) receives the prediction error used. Returns ``(rows, stiff)``: the
-    rows of ``eps`` used and ``trace(P_2 X_2^T R X_2)``, an upper bound of the fastest rate of
-    the prediction-error part of the law (1/s), for the integrator's step choice.
+    ``eps`` (>= max(k, n),) receives the prediction error used. Returns ``(rows, 0.0)``: the
+    rows of ``eps`` used (the second entry is kept for the signature; the loop bounds the
+    stiffness itself).
     """
     code, P, R, sign, free = spec[0], spec[4], spec[5], spec[6], spec[9]
     b = theta.shape[0]
@@ -572,7 +601,6 @@ def adaptation_rate(tree, spec, q, dq, ddq, wrench, tau_meas, theta, yb, s, dthe
             acc += yb[j, m] * s[j]
         g[m] = acc
     rows = 0
-    xb = np.zeros((1, b))
     if code == COMPOSITE_WRENCH:
         k = wrench.shape[0]
         wb = np.empty((k, b))
@@ -583,7 +611,6 @@ def adaptation_rate(tree, spec, q, dq, ddq, wrench, tau_meas, theta, yb, s, dthe
                 acc += wb[r, m] * theta[m]
             eps[r] = acc
         rows = k
-        xb = wb
         for m in range(b):
             acc = 0.0
             for r in range(k):
@@ -601,7 +628,6 @@ def adaptation_rate(tree, spec, q, dq, ddq, wrench, tau_meas, theta, yb, s, dthe
                 acc += yt[j, m] * theta[m]
             eps[j] = acc
         rows = n
-        xb = yt
         for m in range(b):
             acc = 0.0
             for j in range(n):
@@ -617,31 +643,4 @@ def adaptation_rate(tree, spec, q, dq, ddq, wrench, tau_meas, theta, yb, s, dthe
                 if free[c]:
                     acc += P[m, c] * g[c]
             dtheta[m] = -sign * acc
-    stiff = 0.0
-    if rows > 0:
-        stiff = weighted_trace(P, R, xb, free)
-    return rows, stiff
-
-
-@njit(cache=True)
-def weighted_trace(G, R, X, free):
-    """``trace(G_2 X_2^T R X_2)`` over the free columns: bounds the largest rate of ``G X^T R X``."""
-    rows, b = X.shape
-    rx = np.zeros((rows, b))
-    for r in range(rows):
-        for m in range(b):
-            acc = 0.0
-            for c in range(rows):
-                acc += R[r, c] * X[c, m]
-            rx[r, m] = acc
-    tr = 0.0
-    for m in range(b):
-        if not free[m]:
-            continue
-        for c in range(b):
-            if free[c] and G[m, c] != 0.0:
-                acc = 0.0
-                for r in range(rows):
-                    acc += X[r, c] * rx[r, m]
-                tr += G[m, c] * acc
-    return abs(tr)
+    return rows, 0.0

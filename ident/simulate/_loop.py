@@ -42,13 +42,16 @@ from ident.simulate._rigid import (
 from ident.simulate.estimator import estimator_rate
 from ident.trajectory import evaluate_kernel
 
+# fast-math without "nnan"/"ninf": the divergence checks must still see NaN and inf
+FAST = {"contract", "nsz", "arcp"}
 
-@njit(cache=True)
+
+@njit(cache=True, fastmath=FAST)
 def aux_size(n, k):
     return 6 * n + 6 + k + max(k, n) + 1
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
     """Forward dynamics: one RNEA for the bias, the composite-rigid-body mass matrix.
 
@@ -80,7 +83,7 @@ def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torque_model, ws):
     """Frobenius norm of the parameter block of the loop's Jacobian, an upper bound of its rates:
     ``G [X^T R (X + A M^-1 k_t Y_ff) + B M^-1 k_t Y_ff]`` on the unknown entries, with the path
@@ -130,12 +133,13 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
     RZ = R @ Z
     # the regressor itself moves with ddq: B[:, j] = (dX/dddq_j)^T R eps, term B M^-1 k_t Y_ff
     Reps = R @ eps[:rows]
-    E = spec[7]
+    eindex, evalue, ecount = spec[10], spec[11], spec[12]
     zero6 = np.zeros(6)
     zrow = np.zeros((1, n))
     unit = np.zeros((1, n))
     q2 = row2(q)
     row = np.empty(10 * n)
+    u6 = np.empty(6)
     BY = np.zeros((b, b))
     for j in range(n):
         unit[0, j] = 1.0
@@ -147,50 +151,60 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
         for c in range(10 * n):
             row[c] = 0.0
         for i in range(n):
-            for c in range(10):
+            # the 6-vector that eps^T R (rows of link i's block) reduces to
+            for a in range(6):
                 acc = 0.0
                 if torque_model:
                     for r in range(rows):
                         if tree[5][r, i]:
-                            inner = 0.0
-                            for a in range(6):
-                                inner += motion[r, a] * blocks[i, a, c]
-                            acc += inner * Reps[r]
+                            acc += motion[r, a] * Reps[r]
                 else:
                     for r in range(rows):
-                        inner = 0.0
-                        for a in range(6):
-                            inner -= sensor[r, a] * blocks[i, a, c]
-                        acc += inner * Reps[r]
+                        acc -= sensor[r, a] * Reps[r]
+                u6[a] = acc
+            for c in range(10):
+                acc = 0.0
+                for a in range(6):
+                    acc += u6[a] * blocks[i, a, c]
                 row[10 * i + c] = acc
         for m in range(b):
             bj = 0.0
-            for c in range(10 * n):
-                bj += row[c] * E[c, m]
+            for t in range(ecount[m]):
+                bj += row[eindex[m, t]] * evalue[m, t]
             if bj == 0.0:
                 continue
             for c2 in range(b):
                 # (M^-1 k_t Y_ff)[j, c2]
                 BY[m, c2] += bj * mky[j, c2]
-    total = 0.0
+    # G [X^T R Z + B M^-1 k_t Y_ff] on the free block, by BLAS
+    inner = X.T @ RZ + BY
     for m in range(b):
         if not free[m]:
-            continue
+            for c in range(b):
+                inner[m, c] = 0.0
+                inner[c, m] = 0.0
+    diagonal = True
+    for m in range(b):
         for c in range(b):
-            if not free[c]:
-                continue
-            acc = 0.0
-            for a in range(b):
-                if free[a] and gain[m, a] != 0.0:
-                    inner = BY[a, c]
-                    for r in range(rows):
-                        inner += X[r, a] * RZ[r, c]
-                    acc += gain[m, a] * inner
-            total += acc * acc
+            if m != c and gain[m, c] != 0.0:
+                diagonal = False
+    if diagonal:
+        full = inner
+        for m in range(b):
+            for c in range(b):
+                full[m, c] *= gain[m, m]
+    else:
+        full = gain @ inner
+    total = 0.0
+    for m in range(b):
+        if free[m]:
+            for c in range(b):
+                if free[c]:
+                    total += full[m, c] * full[m, c]
     return np.sqrt(total)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux, want_rate):
     """Closed-loop derivative ``dx`` at ``(t, x)``; signals into ``aux``.
 
@@ -312,7 +326,7 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
     return rate
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def integrate(x0, t0, dt, n_out, safety, max_step, blowup, n, b, tree, pi_links, plant, traj,
               cspec, espec, states, auxs):
     """RK4 with stiffness-bounded sub-steps (and ``h <= max_step``); one output row per ``dt``.
@@ -384,7 +398,7 @@ def integrate(x0, t0, dt, n_out, safety, max_step, blowup, n, b, tree, pi_links,
     return n_out, steps
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def rhs(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, aux):
     """``dx/dt`` for a general-purpose integrator (scipy's DOP853 in the tests)."""
     dx = np.empty(x.shape[0])

@@ -13,8 +13,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+# fast-math without "nnan"/"ninf": the divergence checks must still see NaN and inf
+FAST = {"contract", "nsz", "arcp"}
 
-@njit(cache=True)
+
+@njit(cache=True, fastmath=FAST)
 def joint_motion(prismatic, axes, rot_link, pos_link, S):
     """Joint motion subspaces in the root frame about its origin, ``S`` (n, 6)."""
     n = axes.shape[0]
@@ -33,7 +36,7 @@ def joint_motion(prismatic, axes, rot_link, pos_link, S):
             S[i, 3], S[i, 4], S[i, 5] = z0, z1, z2
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def composite_inertias(pi_links, rot_link, pos_link, parents, Ic):
     """Composite spatial inertias of every subtree about the root origin, ``Ic`` (n, 7, 3).
 
@@ -79,7 +82,7 @@ def composite_inertias(pi_links, rot_link, pos_link, parents, Ic):
                     Ic[lam, a, b] += Ic[i, a, b]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, fastmath=FAST, inline="always")
 def _inertia_times(Ic, j, s, out):
     """``out = Ic_j s`` for a motion vector s (6,): ``[m v - c x w; c x v + I w]``."""
     m = Ic[j, 0, 0]
@@ -93,7 +96,7 @@ def _inertia_times(Ic, j, s, out):
     out[5] = (c0 * v1 - c1 * v0) + Ic[j, 4, 0] * w0 + Ic[j, 4, 1] * w1 + Ic[j, 4, 2] * w2
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def mass_from_composite(Ic, S, ancestors, M, wcol):
     """Mass matrix ``M`` (n, n) and the wrench per unit joint acceleration ``wcol`` (n, 6).
 
@@ -118,7 +121,7 @@ def mass_from_composite(Ic, S, ancestors, M, wcol):
                 M[k, j] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def cholesky(A, L):
     """Lower Cholesky factor of the SPD ``A`` into ``L``; False if ``A`` is not SPD."""
     n = A.shape[0]
@@ -138,7 +141,7 @@ def cholesky(A, L):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def chol_solve(L, b, out):
     """Solve ``L L^T out = b``."""
     n = L.shape[0]

@@ -14,8 +14,11 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from ident.control import Parameterization, adaptation_gain, weighted_trace, wrench_in_theta
+from ident.control import Parameterization, adaptation_gain, sparse_columns, wrench_in_theta
 from ident.errors import InputError
+
+# fast-math without "nnan"/"ninf": the divergence checks must still see NaN and inf
+FAST = {"contract", "nsz", "arcp"}
 
 
 @dataclass(frozen=True)
@@ -32,7 +35,7 @@ class GradientEstimator:
     gain: ArrayLike | float = 1.0
 
     def kernel_spec(self, robot, param: Parameterization):
-        """``(code, -, -, -, Gamma^-1, -, -, E, offset, free)``, shaped like the controllers'."""
+        """``(code, -, -, -, Gamma^-1, I, -, E, offset, free, E sparse...)``, like the controllers'."""
         if param.matrix.shape[0] != robot.n_params:
             raise InputError(
                 f"parameterization has {param.matrix.shape[0]} rows, robot has {robot.n_params}"
@@ -42,7 +45,7 @@ class GradientEstimator:
         z = np.zeros((n, n))
         return (1, z, z, z, g, np.eye(robot.sensor.matrix.shape[0]), 1.0,
                 np.ascontiguousarray(param.matrix), np.ascontiguousarray(param.offset),
-                np.ascontiguousarray(~param.known))
+                np.ascontiguousarray(~param.known), *sparse_columns(param.matrix))
 
 
 def no_estimator_spec(robot, param: Parameterization):
@@ -51,16 +54,13 @@ def no_estimator_spec(robot, param: Parameterization):
     z = np.zeros((n, n))
     return (0, z, z, z, np.zeros((param.n, param.n)), np.eye(robot.sensor.matrix.shape[0]), 1.0,
             np.ascontiguousarray(param.matrix), np.ascontiguousarray(param.offset),
-            np.ascontiguousarray(~param.known))
+            np.ascontiguousarray(~param.known), *sparse_columns(param.matrix))
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def estimator_rate(tree, spec, q, dq, ddq, wrench, theta, dtheta, eps, ws):
-    """``dtheta/dt`` (b,) and the prediction error ``eps`` (k,); returns the stiffness bound.
-
-    The bound is ``trace(Gamma_2^-1 W_2^T W_2)`` (1/s), which is at least the fastest rate of
-    the linear-in-theta part of the law.
-    """
+    """``dtheta/dt`` (b,) and the prediction error ``eps`` (k,) (returns 0.0; the loop bounds
+    the stiffness, see :func:`ident.simulate._loop.evaluate`)."""
     gain, free = spec[4], spec[9]
     b = theta.shape[0]
     k = wrench.shape[0]
@@ -88,4 +88,4 @@ def estimator_rate(tree, spec, q, dq, ddq, wrench, theta, dtheta, eps, ws):
                 if free[c]:
                     acc += gain[m, c] * g[c]
             dtheta[m] = -acc
-    return weighted_trace(gain, spec[5], wb, free)
+    return 0.0
