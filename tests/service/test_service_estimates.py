@@ -321,3 +321,42 @@ def test_nan_in_json_requests_is_422(env):
         headers={"content-type": "application/json"},
     )
     assert r.status_code == 422
+
+
+@pytest.mark.slow
+def test_feedforward_from_a_simulated_closed_loop_log_is_within_its_uncertainty(env, tmp_path):
+    """The simulator's PD+ run with noisy sensors -> upload -> WLS -> table vs the true one."""
+    from ident.ingest import write_log
+    from ident.simulate.experiments import excitation_run
+    from ident.simulate.sensors import SensorModel
+
+    client, _ = env
+    robot = planar3()
+    sensors = SensorModel(wrench_noise=[0.5, 0.5, 0.02], encoder_resolution=1e-5, seed=4)
+    log = excitation_run(robot, duration=8.0, sensors=sensors).log
+    path = tmp_path / "closed_loop.mcap"
+    write_log(log, path)
+    log_id = client.post("/logs", files={"file": (path.name, path.read_bytes())}).json()["id"]
+    job = wait(
+        client,
+        client.post(
+            "/estimates",
+            json={"log_ids": [log_id], "robot": "planar3", "method": "wls", "report": False},
+        ).json()["id"],
+    )
+    assert job["status"] == "done", job["error"]
+    est = job["estimate"]
+    z = (np.array(est["values"]) - true_beta()) / np.array(est["std"])
+    assert np.all(np.abs(z) < 4.0), z
+    r = client.post(
+        f"/estimates/{job['id']}/feedforward", json={"trajectory": {"kind": "paper"}, "rate": 100}
+    )
+    table = ff.FeedforwardTable.from_dict(r.json())
+    true = ff.feedforward_table(
+        robot,
+        ff.torque_model_from_standard(robot, robot.nominal),
+        ff.paper_trajectory(3, rate=100.0),
+    )
+    moving = table.tau_ff_std > 1e-6
+    zt = (table.tau_ff - true.tau_ff)[moving] / table.tau_ff_std[moving]
+    assert np.abs(zt).max() < 4.0, np.abs(zt).max()

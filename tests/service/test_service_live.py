@@ -150,6 +150,10 @@ def test_live_server_end_to_end(live_server_factory):
                 json={"trajectory": {"kind": "paper"}, "rate": 100},
             )
             np.testing.assert_array_equal(r.json()["tau_ff"], table.tau_ff)
+            assert job["figures"] and snapshot["job"]["figures"] == job["figures"]
+            for name in job["figures"]:
+                png = client.get(f"/estimates/{job['id']}/figures/{name}")
+                assert png.status_code == 200 and png.content.startswith(b"\x89PNG")
     finally:
         again.stop()
 

@@ -205,5 +205,20 @@ def test_a_stream_does_not_touch_stored_data(client):
     assert client.get("/health").status_code == 200
 
 
-def test_rowspec_default_matches_the_batch_pipeline():
+def test_stream_an_uploaded_robot(client):
+    from ident.robot import datasets_dir
+
+    urdf = (datasets_dir() / "robots" / "rpr.urdf").read_bytes()
+    sensor = '{"axes": ["fx", "fy", "fz", "tx", "ty", "tz"]}'
+    robot_id = client.post(
+        "/robots", files={"file": ("rpr.urdf", urdf)}, data={"sensor": sensor}
+    ).json()["id"]
+    with client.websocket_connect("/stream/identify") as ws:
+        ws.send_json({**CONFIG, "robot": robot_id})
+        ready = ws.receive_json()
+    assert ready["type"] == "ready" and ready["robot"] == "rpr"
+    assert ready["row_width"] == 1 + 2 * 3 + 6 and "q_slide" in ready["columns"]
+
+
+def test_stream_default_rows_are_the_batch_pipelines():
     assert RowSpec().form == "filtered"
