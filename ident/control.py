@@ -27,7 +27,7 @@ base-wrench prediction error on the sensor's measured axes, or, with
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,7 +117,8 @@ class Parameterization:
         Exact for base parameters when ``pi`` is first regrouped; use
         :meth:`ident.baseparams.BaseParameters.values` for the true base parameters.
         """
-        theta, *_ = np.linalg.lstsq(self.matrix, np.asarray(pi, dtype=float) - self.offset, rcond=None)
+        rhs = np.asarray(pi, dtype=float) - self.offset
+        theta, *_ = np.linalg.lstsq(self.matrix, rhs, rcond=None)
         return theta
 
 
@@ -150,13 +151,16 @@ def _gain(value: ArrayLike | float, size: int, what: str, *, allow_zero: bool = 
     elif arr.shape == (size, size):
         mat = arr.copy()
     else:
-        raise InputError(f"{what} must be a scalar, shape ({size},) or ({size}, {size}); got {arr.shape!r}")
+        raise InputError(
+            f"{what} must be a scalar, shape ({size},) or ({size}, {size}); got {arr.shape!r}"
+        )
     if not np.all(np.isfinite(mat)) or not np.allclose(mat, mat.T):
         raise InputError(f"{what} must be finite and symmetric, got {mat!r}")
     eig = np.linalg.eigvalsh(mat)
     if eig.min() < 0 or (not allow_zero and eig.min() <= 0):
         bound = ">= 0" if allow_zero else "> 0"
-        raise InputError(f"{what} must be positive {'semi-' if allow_zero else ''}definite ({bound}), eigenvalues {eig!r}")
+        kind = "semi-definite" if allow_zero else "definite"
+        raise InputError(f"{what} must be positive {kind} ({bound}), eigenvalues {eig!r}")
     return mat
 
 
@@ -367,7 +371,7 @@ def sparse_columns(matrix: Array):
     Base-parameter embeddings have one non-zero per column, so ``X E`` costs ``b`` reads
     instead of ``p b`` products in the compiled loop.
     """
-    p, b = matrix.shape
+    _p, b = matrix.shape
     nz = [np.flatnonzero(matrix[:, m]) for m in range(b)]
     width = max([1, *[len(z) for z in nz]])
     index = np.zeros((b, width), dtype=np.int64)
@@ -381,7 +385,10 @@ def sparse_columns(matrix: Array):
 
 
 def tree_spec(robot):
-    """Kernel arrays of a robot: ``(parents, prismatic, rot0, trans0, axes, ancestors, a_root, sensor)``."""
+    """Kernel arrays of a robot.
+
+    ``(parents, prismatic, rot0, trans0, axes, ancestors, a_root, sensor)``.
+    """
     from ident.simulate.plant import kinematic_arrays
 
     a = kinematic_arrays(robot)
@@ -464,7 +471,10 @@ def regressor_in_theta(tree, spec, q, dq, dqr, ddqr, christoffel, yb, ws):
 
 @njit(cache=True, fastmath=FAST)
 def wrench_in_theta(tree, spec, q, dq, ddq, wb, ws):
-    """Sensor-axes wrench regressor ``S W(q, dq, ddq) E`` into ``wb`` (k, b); returns ``S W offset``."""
+    """Sensor-axes wrench regressor ``S W(q, dq, ddq) E`` into ``wb`` (k, b).
+
+    Returns ``S W offset`` (k,).
+    """
     parents, prismatic, rot0, trans0, axes, a_root, sensor = (
         tree[0], tree[1], tree[2], tree[3], tree[4], tree[6], tree[7])
     E, offset = spec[7], spec[8]

@@ -82,9 +82,13 @@ class PiecewiseQuintic:
         times = np.array(self.times, dtype=float)
         points = np.array(self.points, dtype=float)
         if times.ndim != 1 or times.size < 2:
-            raise TrajectoryError(f"times must be a 1-D array of >= 2 way-point times, got shape {times.shape!r}")
+            raise TrajectoryError(
+                f"times must be a 1-D array of >= 2 way-point times, got shape {times.shape!r}"
+            )
         if np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
-            raise TrajectoryError(f"way-point times must be finite and strictly increasing, got {times!r}")
+            raise TrajectoryError(
+                f"way-point times must be finite and strictly increasing, got {times!r}"
+            )
         if points.ndim != 2 or points.shape[0] != times.size or not np.all(np.isfinite(points)):
             raise TrajectoryError(
                 f"points must be finite with shape ({times.size}, n_joints), got {points.shape!r}"
@@ -155,7 +159,7 @@ def paper_maneuver(
 class FourierTrajectory:
     """Swevers' finite Fourier series per joint (period ``2 pi / omega_f``)::
 
-        q_i(t) = q0_i + sum_l a_il / (omega_f l) sin(omega_f l t) - b_il / (omega_f l) cos(omega_f l t)
+        q_i(t) = q0_i + sum_l [a_il sin(w_l t) - b_il cos(w_l t)] / w_l,   w_l = omega_f l
 
     Parameters
     ----------
@@ -183,7 +187,8 @@ class FourierTrajectory:
             raise TrajectoryError(f"omega_f must be > 0 rad/s, got {self.omega_f!r}")
         if a.ndim != 2 or a.shape != b.shape or q0.shape != (a.shape[0],):
             raise TrajectoryError(
-                f"a, b must have the same shape (n, L) and q0 shape (n,), got {a.shape}, {b.shape}, {q0.shape}"
+                f"a, b must have the same shape (n, L) and q0 shape (n,), got {a.shape}, "
+                f"{b.shape}, {q0.shape}"
             )
         for arr in (a, b, q0):
             arr.setflags(write=False)
@@ -261,7 +266,8 @@ def fourier_excitation(
     """
     if harmonics < 2 or not period > 0 or not 0 <= margin < 1:
         raise TrajectoryError(
-            f"need harmonics >= 2, period > 0 and 0 <= margin < 1, got {harmonics}, {period}, {margin}"
+            f"need harmonics >= 2, period > 0 and 0 <= margin < 1, got {harmonics}, {period}, "
+            f"{margin}"
         )
     n = n_joints
     lims = np.tile([-amplitude, amplitude], (n, 1)).astype(float)

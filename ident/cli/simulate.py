@@ -1,4 +1,4 @@
-"""``ident simulate`` and ``ident reproduce-paper``: closed-loop runs, logs and the paper's figures."""
+"""``ident simulate`` and ``ident reproduce-paper``: closed-loop runs, logs, the paper's figures."""
 
 from __future__ import annotations
 
@@ -83,7 +83,9 @@ def simulate_command(
     out: Path = typer.Option(..., help="Log to write: run.csv or run.mcap."),
     duration: float = typer.Option(None, help="Seconds (default: 12 s, the paper's maneuver)."),
     rate: float = typer.Option(1000.0, help="Sensor/log rate, Hz."),
-    noise: str = typer.Option(None, help="e.g. 'wrench=0.05;encoder=1e-4;velocity=differentiated'."),
+    noise: str = typer.Option(
+        None, help="e.g. 'wrench=0.05;bias=0.1;encoder=1e-4;velocity=differentiated'."
+    ),
     friction: str = typer.Option(None, help="e.g. 'viscous=0.1;coulomb=0.2;kt=0.95'."),
     seed: int = typer.Option(0, help="Seed of the Fourier excitation."),
 ) -> None:

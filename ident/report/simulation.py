@@ -8,10 +8,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from ident.simulate.core import SimulationResult  # noqa: E402
-from ident.simulate.experiments import PAPER_NAMES  # noqa: E402
+from ident.simulate.core import SimulationResult
+from ident.simulate.experiments import PAPER_NAMES
 
 
 def _estimates(result: SimulationResult, title: str, path: Path) -> Path:

@@ -191,7 +191,8 @@ def simulate(
         raise InputError(f"rate and safety must be > 0, got {rate!r}, {safety!r}")
     if getattr(trajectory, "n_joints", None) != n:
         raise InputError(
-            f"trajectory has {getattr(trajectory, 'n_joints', None)} joints, robot {robot.name!r} has {n}"
+            f"trajectory has {getattr(trajectory, 'n_joints', None)} joints, robot "
+            f"{robot.name!r} has {n}"
         )
     if controller.adaptive and estimator is not None:
         raise InputError("an adaptive controller adapts its own parameters: pass estimator=None")

@@ -35,7 +35,7 @@ class GradientEstimator:
     gain: ArrayLike | float = 1.0
 
     def kernel_spec(self, robot, param: Parameterization):
-        """``(code, -, -, -, Gamma^-1, I, -, E, offset, free, E sparse...)``, like the controllers'."""
+        """``(code, -, -, -, Gamma^-1, I, -, E, offset, free, E sparse)``, like a controller's."""
         if param.matrix.shape[0] != robot.n_params:
             raise InputError(
                 f"parameterization has {param.matrix.shape[0]} rows, robot has {robot.n_params}"

@@ -181,7 +181,8 @@ def summary(vi_a: SimulationResult, vi_b: SimulationResult,
     a["gramian_eigenvalues"] = vals.tolist()
     a["weakly_excited_directions"] = [
         {"eigenvalue": float(vals[j]), "direction": dirs[j].tolist(),
-         "reading": " ".join(f"{c:+.3f}*[{name}]" for c, name in zip(dirs[j], PAPER_NAMES, strict=False)
+         "reading": " ".join(f"{c:+.3f}*[{name}]"
+                             for c, name in zip(dirs[j], PAPER_NAMES, strict=False)
                              if abs(c) > 0.05)}
         for j in range(len(dirs))
     ]

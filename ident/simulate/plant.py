@@ -21,9 +21,14 @@ from ident.robot import Robot, nominal_or_raise
 
 
 def _vector(value: ArrayLike | float, n: int, what: str) -> NDArray[np.float64]:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy() if np.ndim(value) == 0 else np.asarray(value, dtype=float)
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise InputError(f"{what} must be a finite scalar or have shape ({n},), got {np.shape(value)!r}")
+        raise InputError(
+            f"{what} must be a finite scalar or have shape ({n},), got {np.shape(value)!r}"
+        )
+    arr = arr.copy()
     arr.setflags(write=False)
     return arr
 
@@ -61,13 +66,17 @@ class Plant:
         pi = nominal_or_raise(self.robot) if self.pi is None else self.pi
         pi = np.asarray(pi, dtype=float)
         if pi.shape != (self.robot.n_params,) or not np.all(np.isfinite(pi)):
-            raise InputError(f"pi must be finite with shape ({self.robot.n_params},), got {pi.shape!r}")
+            raise InputError(
+                f"pi must be finite with shape ({self.robot.n_params},), got {pi.shape!r}"
+            )
         pi = pi.copy()
         pi.setflags(write=False)
         object.__setattr__(self, "pi", pi)
         object.__setattr__(self, "viscous", _vector(self.viscous, n, "viscous friction"))
         object.__setattr__(self, "coulomb", _vector(self.coulomb, n, "Coulomb friction"))
-        object.__setattr__(self, "torque_constant", _vector(self.torque_constant, n, "torque constant"))
+        object.__setattr__(
+            self, "torque_constant", _vector(self.torque_constant, n, "torque constant")
+        )
         if not self.coulomb_velocity > 0:
             raise InputError(f"coulomb_velocity must be > 0 rad/s, got {self.coulomb_velocity!r}")
         if np.any(self.viscous < 0) or np.any(self.coulomb < 0):

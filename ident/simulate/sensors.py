@@ -76,7 +76,7 @@ def _decimation(rate: float, sub: float | None, what: str) -> int:
     if sub is None:
         return 1
     ratio = rate / float(sub)
-    m = int(round(ratio))
+    m = round(ratio)
     if m < 1 or abs(ratio - m) > 1e-9 * ratio:
         raise InputError(
             f"{what} {sub!r} Hz must divide the simulation rate {rate!r} Hz (an integer ratio)"

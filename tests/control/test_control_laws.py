@@ -37,7 +37,7 @@ def robot(request):
 
 
 def test_parameterization_reproduces_the_regressor_products(robot):
-    base, param, q, dq, _, _, ddq, theta, pi_hat = _setup(robot)
+    base, _param, q, dq, _, _, ddq, theta, pi_hat = _setup(robot)
     w = sensor_rows(robot, base_wrench(robot, q, dq, ddq))
     np.testing.assert_allclose(w @ pi_hat, base.regressor(w) @ theta + base.known_contribution(w),
                                atol=1e-10)
@@ -83,7 +83,7 @@ def test_slotine_li_is_eq13_to_15(robot):
 
 def test_composite_law_sign_and_r_zero_reduce_to_slotine_li():
     robot = planar3()
-    base, _, q, dq, qd, dqd, ddqd, theta, pi_hat = _setup(robot)
+    base, _, q, dq, qd, dqd, ddqd, theta, _pi_hat = _setup(robot)
     param = Parameterization.from_base(base, known=[5])
     theta[5] = base.values(robot.nominal)[5]
     ddq = ddqd + 0.1

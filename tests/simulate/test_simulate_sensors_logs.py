@@ -28,7 +28,7 @@ def run():
 
 
 def test_ideal_log_is_the_true_signals(run):
-    robot, res = run
+    _robot, res = run
     log = res.log
     assert log.n_samples == 6001 and log.axes == ("fx", "fy", "tz")
     np.testing.assert_array_equal(log.q, res.q)
