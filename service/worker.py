@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as dt
+import sys
 import time
 import traceback
 from pathlib import Path
@@ -55,9 +56,12 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         estimate = dataclasses.replace(estimate, diagnostics=diagnostics)
     figures: list[str] = []
     if spec.get("report") and spec.get("figures_dir"):
-        # measured vs predicted on the held-out log, else on the first log of the fit
-        shown = validation or _validate(estimate, robot, logs[0])
-        figures = _figures(estimate, shown, Path(spec["figures_dir"]))
+        try:  # the figures are a view of the estimate: failing to draw them must not lose it
+            # measured vs predicted on the held-out log, else on the first log of the fit
+            shown = validation or _validate(estimate, robot, logs[0])
+            figures = _figures(estimate, shown, Path(spec["figures_dir"]))
+        except Exception as exc:
+            print(f"job {spec.get('job_id')}: no report figures: {exc!r}", file=sys.stderr)
     return estimate.to_dict(), figures
 
 
