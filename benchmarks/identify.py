@@ -34,7 +34,11 @@ import scipy.signal
 from ident.baseparams import base_parameters
 from ident.dynamics import base_wrench_value
 from ident.estimation import GradientEstimator, KalmanFilter, RecursiveLeastSquares
-from ident.estimation.constrained import _BASIS, CLARABEL_OPTIONS, ConstrainedLeastSquares
+from ident.estimation.constrained import (
+    CLARABEL_OPTIONS,
+    ConstrainedLeastSquares,
+    link_parameters_expr,
+)
 from ident.estimation.filtered import DELAY
 from ident.estimation.pipeline import identify
 from ident.estimation.rows import RowSpec
@@ -140,8 +144,7 @@ def physical_problem(a_data, z_data, K, n_links, prior, prior_std, weight, stand
     x = cp.multiply(1.0 / scale, u)
     a_data = a_data / scale
     links = [cp.Variable((4, 4), PSD=True) for _ in range(n_links)]
-    pi = cp.hstack([cp.hstack([cp.trace(_BASIS[j] @ J) for j in range(PARAMS_PER_LINK)])
-                    for J in links])  # fmt: skip
+    pi = cp.hstack([link_parameters_expr(J) for J in links])
     energy = float(z_data @ z_data) or 1.0
     objective = cp.sum_squares(a_data @ u - z_data) / energy + weight / pi.size * cp.sum_squares(
         cp.multiply(1.0 / prior_std, pi - prior)

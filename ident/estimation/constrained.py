@@ -67,6 +67,13 @@ def _pseudo_inertia_basis() -> NDArray[np.float64]:
 
 
 _BASIS = _pseudo_inertia_basis()
+#: ``pi_link = _BASIS_MAT @ vec(J)`` (each B_j is symmetric, so vec order does not matter)
+_BASIS_MAT = _BASIS.reshape(PARAMS_PER_LINK, 16)
+
+
+def link_parameters_expr(J: cp.Variable) -> cp.Expression:
+    """The 10 standard parameters of one link as an affine cvxpy expression of its J."""
+    return _BASIS_MAT @ cp.vec(J, order="F")
 
 
 def _as_bounds(bounds: Mapping[int, float] | ArrayLike | None, p: int, what: str):
@@ -256,12 +263,7 @@ class ConstrainedLeastSquares(Estimator):
             b, n_std = K.shape
             n_links = n_std // PARAMS_PER_LINK
             links = [cp.Variable((4, 4), PSD=True) for _ in range(n_links)]
-            pi_parts = []
-            for J in links:
-                pi_parts.append(
-                    cp.hstack([cp.trace(_BASIS[j] @ J) for j in range(PARAMS_PER_LINK)])
-                )
-            pi_expr = cp.hstack(pi_parts)
+            pi_expr = cp.hstack([link_parameters_expr(J) for J in links])
             cons.append(x[:b] == K @ pi_expr)
             if self.min_eigenvalue > 0:
                 cons += [J - self.min_eigenvalue * np.eye(4) >> 0 for J in links]
