@@ -15,7 +15,7 @@ from websockets.sync.client import connect
 from ident import feedforward as ff
 from ident.baseparams import base_parameters
 from ident.ingest import read_log
-from ident.robot import datasets_dir, planar3
+from ident.robot import datasets_dir, load_robot, planar3
 from tests.service.conftest import API_KEY, LiveServer
 
 pytestmark = pytest.mark.slow
@@ -179,3 +179,29 @@ def test_a_job_interrupted_by_a_crash_is_marked_and_reruns(live_server_factory):
             assert done["status"] == "done" and done["attempts"] == 2
     finally:
         again.stop()
+
+
+def test_concurrent_streams_do_not_share_state(live_server_factory):
+    """Four sockets at once (two robots, two estimators) give what each gives alone."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from tests.service.logdata import exciting_log
+
+    server = live_server_factory(IDENT_API_KEY=API_KEY).start()
+    jobs = []
+    for robot in ("planar3", "rpr"):
+        log = exciting_log(load_robot(robot), duration=3.0, noise=0.01, seed=2)
+        rows = np.column_stack([log.t, log.q, log.dq, log.wrench])
+        for estimator in ("rls", "ols"):
+            jobs.append(
+                (
+                    rows,
+                    {"type": "config", "robot": robot, "estimator": estimator, "report_every": 500},
+                )
+            )
+    alone = [stream(server, rows, config) for rows, config in jobs]
+    with ThreadPoolExecutor(max_workers=len(jobs)) as pool:
+        together = list(pool.map(lambda job: stream(server, *job), jobs))
+    for a, b in zip(alone, together, strict=True):
+        assert a["n_samples"] == b["n_samples"]
+        np.testing.assert_array_equal(a["values"], b["values"])  # bit for bit: no cross-talk
