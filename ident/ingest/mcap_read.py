@@ -24,7 +24,6 @@ import math
 import os
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -66,25 +65,46 @@ def describe_channels(scanner: McapScanner, counts: dict[int, int] | None) -> st
     return "; ".join(items)
 
 
-@dataclass
-class _Parts:
-    """Per-block decoded arrays of one stream, concatenated at the end."""
+class _Columns:
+    """Growable output columns of one stream; blocks decode straight into them.
 
-    stamp: list[NDArray[np.int64]] = field(default_factory=list)
-    log_time: list[NDArray[np.int64]] = field(default_factory=list)
-    channel: list[NDArray[np.int32]] = field(default_factory=list)
-    values: dict[str, list[NDArray[np.float64]]] = field(default_factory=dict)
+    With the message counts of the file's statistics the capacity is exact and nothing is
+    copied; otherwise it doubles as needed (amortized). The final arrays are views of the
+    filled rows.
+    """
 
-    def add(self, name: str, array: NDArray[np.float64]) -> None:
-        self.values.setdefault(name, []).append(array)
+    def __init__(self) -> None:
+        self.capacity = 0
+        self.n = 0
+        self.arrays: dict[str, NDArray] = {}
 
-    def cat(self, name: str) -> NDArray:
-        """Concatenate and release the parts of ``name`` (peak memory: one copy, not two)."""
-        parts = self.values.pop(name, None)
-        if parts is None:
-            return None
-        out = np.concatenate(parts) if len(parts) > 1 else parts[0]
-        parts.clear()
+    def declare(self, name: str, shape: tuple[int, ...], dtype) -> None:
+        self.arrays[name] = np.empty((self.capacity, *shape), dtype)
+
+    def reserve(self, m: int, hint: int = 0) -> None:
+        if self.n + m <= self.capacity:
+            return
+        new = max(hint, 2 * self.capacity, self.n + m, 1024)
+        for name, array in self.arrays.items():
+            grown = np.empty((new, *array.shape[1:]), array.dtype)
+            grown[: self.n] = array[: self.n]
+            self.arrays[name] = grown
+        self.capacity = new
+
+    def rows(self, name: str, m: int) -> NDArray:
+        return self.arrays[name][self.n : self.n + m]
+
+    def commit(self, m: int, valid: NDArray[np.bool_] | None = None) -> None:
+        if valid is not None and not valid.all():
+            k = int(np.count_nonzero(valid))
+            for array in self.arrays.values():
+                block = array[self.n : self.n + m]
+                block[:k] = block[valid]
+            m = k
+        self.n += m
+
+    def final(self, name: str) -> NDArray:
+        out = self.arrays[name][: self.n]
         out.setflags(write=False)  # the Log can take it without a copy
         return out
 
@@ -99,7 +119,9 @@ class _Stream:
         self.modes: dict[int, str] = {}  # channel id -> "fast" | "cdr" | "json"
         self.rejected: dict[int, str] = {}
         self.decoders: dict[int, Any] = {}
-        self.parts = _Parts()
+        self.cols = _Columns()
+        self.capacity_hint = 0  # messages expected (from the file's statistics)
+        self.time_source = "header"
         self.count = 0
         self.fast = 0
         self.skipped = 0
@@ -208,6 +230,9 @@ class _JointStates(_Stream):
         self.robot_joints = None if robot_joints is None else list(robot_joints)
         self.names: list[str] | None = None
         self.seen: list[str] | None = None  # the first names met, for error messages
+        self.no_velocity_at: int | None = None
+        self.velocity_seen = False
+        self.effort_all, self.effort_any = True, False
         self.ref = np.zeros(0, np.uint8)
 
     def _accept(self, names: list[str]) -> bool:
@@ -270,8 +295,16 @@ class _JointStates(_Stream):
             self.count += m
             return
         n = len(self.names)
-        stamp, status = np.zeros(m, np.int64), np.full(m, -1, np.int8)
-        q, dq, tau = np.zeros((m, n)), np.zeros((m, n)), np.zeros((m, n))
+        cols = self.cols
+        if not cols.arrays:
+            for name in ("q", "dq", "tau"):
+                cols.declare(name, (n,), np.float64)
+            cols.declare("time", (), np.int64)
+            cols.declare("channel", (), np.uint16)
+        cols.reserve(m, self.capacity_hint)
+        stamp = np.zeros(m, np.int64)
+        q, dq, tau = cols.rows("q", m), cols.rows("dq", m), cols.rows("tau", m)
+        status = np.full(m, -1, np.int8)
         counts = np.zeros((m, 2), np.int32)
         fast_mask = self.fast_mask(block.channel[idx])
         if fast_mask.all() and self.ref.size:
@@ -310,24 +343,27 @@ class _JointStates(_Stream):
             if not all(name in names for name in self.names):
                 valid[j] = False
                 continue
-            cols = [names.index(name) for name in self.names]
+            columns = [names.index(name) for name in self.names]
             stamp[j] = st
-            q[j] = np.asarray(position)[cols]
+            q[j] = np.asarray(position)[columns]
             if velocity:
-                dq[j] = np.asarray(velocity)[cols]
+                dq[j] = np.asarray(velocity)[columns]
             if effort:
-                tau[j] = np.asarray(effort)[cols]
+                tau[j] = np.asarray(effort)[columns]
             counts[j] = (n if velocity else 0, n if effort else 0)
+        cols.rows("time", m)[:] = stamp if self.time_source == "header" else block.log_time[idx]
+        cols.rows("channel", m)[:] = block.channel[idx]
+        has = counts[valid] == n
+        if has.size:
+            if self.no_velocity_at is None and not has[:, 0].all():
+                self.no_velocity_at = cols.n + int(np.flatnonzero(~has[:, 0])[0])
+            self.velocity_seen |= bool(has[:, 0].any())
+            self.effort_all &= bool(has[:, 1].all())
+            self.effort_any |= bool(has[:, 1].any())
         self.fast += m - slow.size
         self.skipped += int(m - np.count_nonzero(valid))
         self.count += m
-        keep = idx[valid]
-        self.parts.stamp.append(stamp[valid])
-        self.parts.log_time.append(block.log_time[keep])
-        self.parts.channel.append(block.channel[keep])
-        for name, array in (("q", q), ("dq", dq), ("tau", tau)):
-            self.parts.add(name, array[valid])
-        self.parts.add("counts", counts[valid].astype(float))
+        cols.commit(m, valid)
 
     def stream(self, time_ns: NDArray[np.int64], origin: int) -> JointStream:
         if self.names is None:
@@ -335,23 +371,18 @@ class _JointStates(_Stream):
                 f"{self.source}: no JointState message names all the robot's joints "
                 f"{self.robot_joints}; the messages name {self.seen}"
             )
-        q = self.parts.cat("q")
-        counts = self.parts.cat("counts")
-        dq, tau = self.parts.cat("dq"), self.parts.cat("tau")
-        n = q.shape[1]
-        has_vel, has_eff = counts[:, 0] == n, counts[:, 1] == n
-        if has_vel.all():
+        q, dq, tau = self.cols.final("q"), self.cols.final("dq"), self.cols.final("tau")
+        if self.no_velocity_at is None:
             pass
-        elif not has_vel.any():
+        elif not self.velocity_seen:
             dq = None
         else:
-            i = int(np.flatnonzero(~has_vel)[0])
             raise LogError(
                 f"{self.source}: some messages carry joint velocities and others do not "
-                f"(message {i} has none); expected all or none"
+                f"(message {self.no_velocity_at} has none); expected all or none"
             )
-        if not has_eff.all():
-            if has_eff.any():
+        if not self.effort_all:
+            if self.effort_any:
                 warnings.warn(
                     f"{self.source}: efforts missing in some messages; ignoring them",
                     LogWarning,
@@ -406,8 +437,14 @@ class _Wrenches(_Stream):
         if idx.size == 0:
             return
         m = idx.size
+        cols = self.cols
+        if not cols.arrays:
+            cols.declare("w", (6,), np.float64)
+            cols.declare("time", (), np.int64)
+            cols.declare("channel", (), np.uint16)
+        cols.reserve(m, self.capacity_hint)
         stamp, status = np.zeros(m, np.int64), np.full(m, -1, np.int8)
-        values = np.zeros((m, 6))
+        values = cols.rows("w", m)
         fast_mask = self.fast_mask(block.channel[idx])
         if fast_mask.all():
             decode_wrench_stamped(
@@ -438,15 +475,14 @@ class _Wrenches(_Stream):
                     f"{self.source}: message {self.count + j} is not a WrenchStamped "
                     f"({type(exc).__name__}: {exc})"
                 ) from None
+        cols.rows("time", m)[:] = stamp if self.time_source == "header" else block.log_time[idx]
+        cols.rows("channel", m)[:] = block.channel[idx]
         self.fast += m - slow.size
         self.count += m
-        self.parts.stamp.append(stamp)
-        self.parts.log_time.append(block.log_time[idx])
-        self.parts.channel.append(block.channel[idx])
-        self.parts.add("w", values)
+        cols.commit(m)
 
     def stream(self, time_ns: NDArray[np.int64], origin: int) -> WrenchStream:
-        values = self.parts.cat("w")
+        values = self.cols.final("w")
         finite = np.isfinite(values)
         measured = finite.any(axis=0)
         partial = measured & ~finite.all(axis=0)
@@ -461,18 +497,20 @@ class _Wrenches(_Stream):
             raise LogError(f"{self.source}: every wrench value is NaN: no axis is measured")
         axes = tuple(a for a, keep in zip(WRENCH_AXES, measured, strict=True) if keep)
         return WrenchStream(
-            t=(time_ns - origin) / 1e9, values=values[:, measured], axes=axes, source=self.source
+            t=(time_ns - origin) / 1e9,
+            values=values if measured.all() else values[:, measured],
+            axes=axes,
+            source=self.source,
         )
 
 
-def _times(stream: _Stream, time_source: str) -> NDArray[np.int64]:
-    parts = stream.parts.stamp if time_source == "header" else stream.parts.log_time
-    return np.concatenate(parts)
+def _times(stream: _Stream) -> NDArray[np.int64]:
+    return stream.cols.final("time") if stream.cols.arrays else np.zeros(0, np.int64)
 
 
 def _merge_order(stream: _Stream, t_ns: NDArray[np.int64]) -> NDArray[np.intp] | None:
     """Time order of messages merged from several channels of one topic (None for one)."""
-    channels = np.concatenate(stream.parts.channel)
+    channels = stream.cols.final("channel")
     if np.unique(channels).size > 1:
         return np.argsort(t_ns, kind="stable")
     return None
@@ -523,6 +561,8 @@ def read_mcap_streams(
     joints = _JointStates(scanner, joint_topic, required_joints)
     wrenches = _Wrenches(scanner, wrench_topic)
     streams = (joints, wrenches)
+    for s in streams:
+        s.time_source = time_source
     skip = None
     if summary is not None:
         scanner.schemas.update(summary.schemas)
@@ -532,6 +572,9 @@ def read_mcap_streams(
                 s.resolve(channel)
         _check_found(scanner, streams, summary.message_counts)
         wanted = joints.wanted() | wrenches.wanted()
+        if summary.message_counts:  # allocate the output columns once, at their final size
+            for s in streams:
+                s.capacity_hint = sum(summary.message_counts.get(c, 0) for c in s.wanted())
 
         def skip(offset: int, length: int) -> bool:
             ids = summary.chunk_channels.get(offset)
@@ -558,7 +601,7 @@ def read_mcap_streams(
         )
     if joints.names is None:
         joints.stream(np.zeros(0, np.int64), 0)  # raises UnknownJointError
-    t_joint, t_wrench = _times(joints, time_source), _times(wrenches, time_source)
+    t_joint, t_wrench = _times(joints), _times(wrenches)
     origin = _origin(scanner, t_joint)
     js = joints.stream(t_joint, origin)
     ws = wrenches.stream(t_wrench, origin)
