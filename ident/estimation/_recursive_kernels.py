@@ -31,7 +31,8 @@ def _update_row(coef, cov, a, y, r, u, m, ma, joseph):
     ``joseph``: ``P+ = (I - k a^T) P (I - k a^T)^T + r k k^T`` evaluated as products
     (O(p^2) for one row); unlike the short form ``P+ = P - u u^T / s`` it stays positive
     semidefinite under rounding even for very accurate measurements (``r << a^T P a``).
-    Both are computed on the upper triangle and mirrored, so P stays exactly symmetric.
+    The short form is computed on the upper triangle and mirrored; after Joseph updates the
+    caller symmetrizes P once per sample (:func:`_symmetrize`).
     Returns the innovation ``y - a . coef`` (prior).
     """
     p = coef.size
@@ -66,15 +67,25 @@ def _update_row(coef, cov, a, y, r, u, m, ma, joseph):
             m[i, j] = mij
             acc += mij * a[j]
         ma[i] = acc
-    # P+ = M - (M a) k^T + r k k^T, upper triangle, mirrored: symmetric by construction.
+    # P+ = M - (M a) k^T + r k k^T, row by row (contiguous); the caller symmetrizes once per
+    # sample. (k is kept in u from here on: no division in the inner loop.)
     for i in range(p):
-        ki = u[i] / s
-        for j in range(i, p):
-            kj = u[j] / s
-            v = m[i, j] - ma[i] * kj + r * ki * kj
+        u[i] = u[i] / s
+    for i in range(p):
+        c = ma[i] - r * u[i]
+        for j in range(p):
+            cov[i, j] = m[i, j] - c * u[j]
+    return e
+
+
+@numba.njit(**_JIT)
+def _symmetrize(cov):
+    p = cov.shape[0]
+    for i in range(p):
+        for j in range(i + 1, p):
+            v = 0.5 * (cov[i, j] + cov[j, i])
             cov[i, j] = v
             cov[j, i] = v
-    return e
 
 
 @numba.njit(**_JIT)
@@ -103,6 +114,8 @@ def rls_chunk(
                         cov[i, j] *= f
         for k in range(g):
             innov[t, k] = _update_row(coef, cov, a[t, k], y[t, k], noise_var[k], u, m, ma, joseph)
+        if joseph:
+            _symmetrize(cov)
         slot = _record(path, coef, t, offset, every, slot)
 
 
@@ -131,6 +144,8 @@ def kalman_chunk(
                     cov[i, j] += process_cov[i, j]
         for k in range(g):
             innov[t, k] = _update_row(coef, cov, a[t, k], y[t, k], noise_var[k], u, m, ma, joseph)
+        if joseph:
+            _symmetrize(cov)
         slot = _record(path, coef, t, offset, every, slot)
 
 
