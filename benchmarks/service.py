@@ -156,23 +156,32 @@ async def stream_pipelined(url: str, config: dict, rows: np.ndarray, batch: int)
 
 def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float, float]:
     """Samples/s of ``StreamSession.process`` on the same batches, and the share of it spent
-    forming the filtered regressor rows (``ident.estimation.filtered.filtered_rows``)."""
+    forming the regressor rows (``ident.estimation.filtered.filtered_rows``, or
+    ``ident.regressors.base_wrench`` when the rows carry accelerations)."""
+    from ident import regressors
     from ident.estimation import filtered
     from service.streaming import StreamConfig, StreamSession
 
     session = StreamSession(robot=robot, config=StreamConfig(**{**config, "report_every": batch}))
     session.process(rows[:batch])
-    original = filtered.filtered_rows
     spent = [0.0]
+    originals = {
+        (filtered, "filtered_rows"): filtered.filtered_rows,
+        (regressors, "base_wrench"): regressors.base_wrench,
+    }
 
-    def timed(*args, **kwargs):
-        t0 = time.perf_counter()
-        try:
-            return original(*args, **kwargs)
-        finally:
-            spent[0] += time.perf_counter() - t0
+    def timing(function):
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent[0] += time.perf_counter() - t0
 
-    filtered.filtered_rows = timed
+        return timed
+
+    for (module, name), function in originals.items():
+        setattr(module, name, timing(function))
     try:
         start = time.perf_counter()
         count = 0
@@ -182,7 +191,8 @@ def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float
             count += batch
         elapsed = time.perf_counter() - start
     finally:
-        filtered.filtered_rows = original
+        for (module, name), function in originals.items():
+            setattr(module, name, function)
     return count / elapsed, spent[0] / elapsed
 
 
@@ -259,6 +269,11 @@ def main() -> None:
                 (500,),
                 {"estimator": "ols", "options": {"accumulation": "normal"}},
             ),
+            (
+                "rls (short form), rows with ddq",
+                (100, 500),
+                {"estimator": "rls", "filter": "none", "options": {"update": "standard"}},
+            ),
         ]
         lines += [
             "Streaming over `WS /stream/identify` (binary frames of float64 rows, one estimate "
@@ -270,9 +285,11 @@ def main() -> None:
             "|---|---|---:|---:|---:|---|---:|---:|---:|",
         ]
         for name in ("planar3", "panda"):
-            robot, rows, _ = excitation_rows(name, duration)
+            robot, filtered_rows, (t, q, dq, ddq, wrench) = excitation_rows(name, duration)
+            accel_rows = np.column_stack([t, q, dq, ddq, wrench])
             for label, batches, extra in configs:
                 config = {"type": "config", "robot": name, **extra}
+                rows = accel_rows if extra.get("filter") == "none" else filtered_rows
                 for batch in batches:
                     rate, (p50, p90, p99), _, _ = asyncio.run(
                         stream_lockstep(server.ws, config, rows, batch)
@@ -307,7 +324,8 @@ def main() -> None:
             "Lock-step: one batch in flight, latency = send the frame to receive its estimate. "
             "Pipelined: the client sends ahead. In-process: the same `StreamSession.process` "
             'calls without network or JSON; "rows share" is the part of it spent forming the '
-            "filtered regressor rows (`ident.estimation.filtered.filtered_rows`), the rest is the "
+            "filtered regressor rows (`ident.estimation.filtered.filtered_rows`; with ddq in the "
+            "rows, `W(q, dq, ddq)` instead), the rest is the "
             "estimator update (RLS: Joseph or short-form covariance update; ols: a full solve "
             "with diagnostics at every report). The client, the server and the rest of the "
             "machine share 2 cores.",
