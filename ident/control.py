@@ -417,7 +417,7 @@ def _prepare(robot, param, controller, q, dq, q_d, dq_d, ddq_d, theta):
 # compiled laws (called per sample by the simulator's loop)
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, inline="always")
 def row2(v):
     """A (1, n) copy of the vector ``v``: the kernels of :mod:`ident._kernels` take row ``k``."""
     out = np.empty((1, v.shape[0]))
@@ -426,7 +426,7 @@ def row2(v):
     return out
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, inline="always")
 def _matvec_acc(A, x, out, scale):
     for i in range(A.shape[0]):
         acc = 0.0
@@ -435,7 +435,7 @@ def _matvec_acc(A, x, out, scale):
         out[i] += scale * acc
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, inline="always")
 def regressor_in_theta(tree, spec, q, dq, dqr, ddqr, christoffel, yb, ws):
     """``Y(q, dq, dq_r, ddq_r) E`` into ``yb`` (n, b) and returns ``Y offset`` (n,)."""
     parents, prismatic, rot0, trans0, axes, ancestors, a_root = (
@@ -469,7 +469,7 @@ def regressor_in_theta(tree, spec, q, dq, dqr, ddqr, christoffel, yb, ws):
     return off
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, inline="always")
 def wrench_in_theta(tree, spec, q, dq, ddq, wb, ws):
     """Sensor-axes wrench regressor ``S W(q, dq, ddq) E`` into ``wb`` (k, b).
 
@@ -507,7 +507,7 @@ def wrench_in_theta(tree, spec, q, dq, ddq, wb, ws):
     return off
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, inline="always")
 def control_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws):
     """Commanded torque ``tau`` (n,); leaves ``Y_r E`` in ``yb`` and ``s`` (adaptive laws)."""
     code, kp, kd, lam = spec[0], spec[1], spec[2], spec[3]
@@ -551,7 +551,7 @@ def control_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws):
         tau[j] = acc
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, inline="always")
 def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
     """:func:`control_torque` for PD+ and computed torque without forming the regressor.
 
@@ -589,7 +589,7 @@ def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
         tau[j] = out[0, j] + fb[j]
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, inline="always")
 def adaptation_rate(tree, spec, q, dq, ddq, wrench, tau_meas, theta, yb, s, dtheta, eps, ws):
     """``dtheta/dt`` (b,) of the adaptive laws after :func:`control_torque` filled ``yb, s``.
 

@@ -317,7 +317,7 @@ def _evaluate_batched(traj, t: ArrayLike):
     return q, dq, ddq
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def evaluate_kernel(kind, times, points, a, b, q0, omega_f, t, q, dq, ddq):
     """Per-sample evaluation of a trajectory spec into ``q, dq, ddq`` (n,) (numba)."""
     n = q.shape[0]

@@ -51,7 +51,7 @@ def aux_size(n, k):
     return 6 * n + 6 + k + max(k, n) + 1
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, inline="always")
 def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
     """Forward dynamics: one RNEA for the bias, the composite-rigid-body mass matrix.
 

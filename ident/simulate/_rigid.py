@@ -47,36 +47,37 @@ def composite_inertias(pi_links, rot_link, pos_link, parents, Ic):
     rows 2-4 the rotational inertia about the root origin, rows 5-6 unused.
     """
     n = pi_links.shape[0]
+    h = np.empty(3)
+    RI = np.empty((3, 3))
     for i in range(n):
         R = rot_link[i]
         p = pos_link[i]
         m = pi_links[i, 0]
-        h = np.empty(3)
         for a in range(3):
             h[a] = R[a, 0] * pi_links[i, 1] + R[a, 1] * pi_links[i, 2] + R[a, 2] * pi_links[i, 3]
-        Io = np.empty((3, 3))
-        Io[0, 0], Io[0, 1], Io[0, 2] = pi_links[i, 4], pi_links[i, 5], pi_links[i, 7]
-        Io[1, 0], Io[1, 1], Io[1, 2] = pi_links[i, 5], pi_links[i, 6], pi_links[i, 8]
-        Io[2, 0], Io[2, 1], Io[2, 2] = pi_links[i, 7], pi_links[i, 8], pi_links[i, 9]
-        # R Io R^T
-        RI = R @ Io
-        Ib = RI @ R.T
-        # parallel-axis terms: -m [p]x^2 - [p]x [h]x - [h]x [p]x
+        ixx, ixy, iyy = pi_links[i, 4], pi_links[i, 5], pi_links[i, 6]
+        ixz, iyz, izz = pi_links[i, 7], pi_links[i, 8], pi_links[i, 9]
+        # R Io (explicit: BLAS calls on 3x3 matrices cost more than the arithmetic)
+        for a in range(3):
+            r0, r1, r2 = R[a, 0], R[a, 1], R[a, 2]
+            RI[a, 0] = r0 * ixx + r1 * ixy + r2 * ixz
+            RI[a, 1] = r0 * ixy + r1 * iyy + r2 * iyz
+            RI[a, 2] = r0 * ixz + r1 * iyz + r2 * izz
+        # parallel-axis terms: -m [p]x^2 - [p]x [h]x - [h]x [p]x, with -[x]x[y]x = (x.y) 1 - y x^T
         pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
         ph = p[0] * h[0] + p[1] * h[1] + p[2] * h[2]
         for a in range(3):
             for b in range(3):
-                delta = 1.0 if a == b else 0.0
-                # -[x]x[y]x = (x.y) 1 - y x^T
-                Ib[a, b] += m * (pp * delta - p[b] * p[a])
-                Ib[a, b] += (ph * delta - h[a] * p[b]) + (ph * delta - p[a] * h[b])
+                acc = RI[a, 0] * R[b, 0] + RI[a, 1] * R[b, 1] + RI[a, 2] * R[b, 2]
+                acc -= m * p[b] * p[a] + h[a] * p[b] + p[a] * h[b]
+                if a == b:
+                    acc += m * pp + 2.0 * ph
+                Ic[i, 2 + a, b] = acc
         Ic[i, 0, 0] = m
         Ic[i, 0, 1] = 0.0
         Ic[i, 0, 2] = 0.0
         for a in range(3):
             Ic[i, 1, a] = h[a] + m * p[a]
-            for b in range(3):
-                Ic[i, 2 + a, b] = Ib[a, b]
     for i in range(n - 1, -1, -1):
         lam = parents[i]
         if lam >= 0:

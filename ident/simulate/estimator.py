@@ -57,7 +57,7 @@ def no_estimator_spec(robot, param: Parameterization):
             np.ascontiguousarray(~param.known), *sparse_columns(param.matrix))
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, fastmath=FAST, inline="always")
 def estimator_rate(tree, spec, q, dq, ddq, wrench, theta, dtheta, eps, ws):
     """``dtheta/dt`` (b,) and the prediction error ``eps`` (k,) (returns 0.0; the loop bounds
     the stiffness, see :func:`ident.simulate._loop.evaluate`)."""
