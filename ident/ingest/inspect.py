@@ -18,7 +18,8 @@ from numpy.typing import NDArray
 from ident.errors import LogError
 from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
 from ident.ingest.cdr import joint_names_le
-from ident.ingest.csv_io import JOINT_KINDS, _Columns, _Table
+from ident.ingest.csv_io import JOINT_KINDS, ColumnLayout
+from ident.ingest.csv_table import CsvTable
 from ident.ingest.log import WRENCH_AXES
 from ident.ingest.mcap_records import McapScanner
 from ident.ingest.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
@@ -119,8 +120,8 @@ def inspect_mcap(path: str | os.PathLike) -> dict[str, Any]:
 
 def inspect_csv(path: str | os.PathLike) -> dict[str, Any]:
     """Summary of a CSV file: columns, recognized layout, rows and timing of the time column."""
-    table = _Table(path)
-    cols = _Columns(table, {}, None)
+    table = CsvTable(path)
+    cols = ColumnLayout(table, {}, None)
     joints = {k: len(v) for k, v in cols.joints.items() if k in JOINT_KINDS}
     axes = [a for a, _ in cols.axes]
     if joints.get("q") and axes:

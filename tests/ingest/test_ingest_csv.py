@@ -279,7 +279,7 @@ def test_dispatch_errors(tmp_path):
 
 
 def test_threaded_pieces_equal_one_piece(tmp_path, monkeypatch):
-    import ident.ingest.csv_io as csv_io
+    import ident.ingest.csv_table as csv_table
 
     log = _log(n=3000)
     path = tmp_path / "big.csv"
@@ -288,9 +288,9 @@ def test_threaded_pieces_equal_one_piece(tmp_path, monkeypatch):
     text.insert(1500, "")  # a blank line inside: rows must close up
     text.insert(10, "   ")
     path.write_text("\n".join(text) + "\n")
-    monkeypatch.setattr(csv_io, "_PIECE_BYTES", 50_000)
-    monkeypatch.setattr(csv_io.os, "cpu_count", lambda: 4)
-    assert len(csv_io._pieces(path.read_bytes(), 10)) == 4
+    monkeypatch.setattr(csv_table, "_PIECE_BYTES", 50_000)
+    monkeypatch.setattr(csv_table.os, "cpu_count", lambda: 4)
+    assert len(csv_table._pieces(path.read_bytes(), 10)) == 4
     assert read_log(path).equals(log)
     text[2500] = text[2500].replace(",", ",x", 1)
     path.write_text("\n".join(text) + "\n")
