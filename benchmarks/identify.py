@@ -165,12 +165,14 @@ def cvxpy_comparison(robot, n_samples):
     a = np.concatenate([p[1] for p in parts])
     y = np.concatenate([p[2] for p in parts])
     K = problem.base.matrix
-    est = ConstrainedLeastSquares(physical=True, base_matrix=K, prior=robot.nominal,
-                                  standard_known=dict(problem.base.known))  # fmt: skip
-    t0 = time.perf_counter()
-    est.fit(a, y)
+    t_r = np.inf
+    for _ in range(3):  # best of three (accumulation, unconstrained step, cvxpy, Clarabel)
+        est = ConstrainedLeastSquares(physical=True, base_matrix=K, prior=robot.nominal,
+                                      standard_known=dict(problem.base.known))  # fmt: skip
+        t0 = time.perf_counter()
+        est.fit(a, y)
+        t_r = min(t_r, time.perf_counter() - t0)
     coef_r = est.coef_
-    t_r = time.perf_counter() - t0
     prior, prior_std = est._prior(robot.n_params)
     raw, x = physical_problem(a.reshape(-1, a.shape[2]), y.ravel(), K, robot.n_joints, prior,
                               prior_std, est.prior_weight, dict(problem.base.known))  # fmt: skip
@@ -202,7 +204,7 @@ def recursive_throughput(p=41, g=6, n=50_000):
         ("RLS (Joseph form)", lambda: RecursiveLeastSquares()),
         ("RLS (standard form)", lambda: RecursiveLeastSquares(update="standard")),
         ("Kalman random walk (Joseph)", lambda: KalmanFilter(process_noise=1e-10)),
-        ("gradient law (exact ZOH)", lambda: GradientEstimator(gain=1e-3, dt=1e-3)),
+        ("gradient law (exact, midpoint)", lambda: GradientEstimator(gain=1e-3, dt=1e-3)),
     ]:
         make().fit(a[:50], y[:50])  # compile
         best = np.inf
@@ -226,9 +228,10 @@ def main() -> None:
 
     log = make_log(robot, n_e2e)
     ours(robot, make_log(robot, 5_000))  # compile the kernels outside the timing
-    t_ours, est = ours(robot, log)
-    t_ours_n, _ = ours(robot, log, "normal")
-    t_anchor, coef_anchor = anchor(robot, log)
+    # best of several runs: the machine is shared, the minimum is the least disturbed
+    t_ours, est = min((ours(robot, log) for _ in range(3)), key=lambda r: r[0])
+    t_ours_n = min(ours(robot, log, "normal")[0] for _ in range(3))
+    t_anchor, coef_anchor = min((anchor(robot, log) for _ in range(2)), key=lambda r: r[0])
     agree = float(np.max(np.abs(est.values - coef_anchor)) / np.max(np.abs(coef_anchor)))
     b = est.values.size
     rows.append((f"batch 7-DOF (Panda, b = {b}) end to end, N = {n_e2e:.0e}, samples/s",

@@ -241,9 +241,11 @@ def identify(
     """
     if method not in METHODS:
         raise InputError(f"method must be one of {METHODS}, got {method!r}")
+    opts = dict(options or {})
     if physical and method != "constrained":
         if method not in ("ols", "wls"):
             raise InputError(f"physical consistency needs a batch method, not {method!r}")
+        opts.setdefault("weighting", method)  # the physical fit keeps the asked weighting
         method = "constrained"
     spec = spec or RowSpec()
     if not logs:
@@ -258,7 +260,6 @@ def identify(
         )
     dts = [log.dt for log in logs]
     inflation = spec.noise_inflation(float(np.median(dts)))
-    opts = dict(options or {})
     total = sum(log.n_samples for log in logs)
     if method in RECURSIVE:
         opts.setdefault("record_every", max(1, total // MAX_PATH_POINTS))
