@@ -317,22 +317,24 @@ class Log:
         LogError
             If the log lacks an axis the robot's sensor measures.
         """
+        where = f"{self.metadata['source']}: " if self.metadata.get("source") else ""
         robot_names = tuple(robot.joint_names)
         extra = [name for name in self.joint_names if name not in robot_names]
         kept = [name for name in self.joint_names if name in robot_names]
         missing = [name for name in robot_names if name not in kept]
         if missing:
             raise UnknownJointError(
-                f"log joints {list(self.joint_names)} do not match robot {robot.name!r}: its "
-                f"joints {missing} are missing (the robot's joints are {list(robot_names)})"
+                f"{where}log joints {list(self.joint_names)} do not match robot "
+                f"{robot.name!r}: its joints {missing} are missing (the robot's joints are "
+                f"{list(robot_names)})"
             )
         columns = np.array([self.joint_names.index(name) for name in robot_names], dtype=np.intp)
         sensor_axes = tuple(robot.sensor.axes)
         absent = [a for a in sensor_axes if a not in self.axes]
         if absent:
             raise LogError(
-                f"robot {robot.name!r} measures axes {list(sensor_axes)} but the log has only "
-                f"{list(self.axes)} (missing {absent})"
+                f"{where}robot {robot.name!r} measures axes {list(sensor_axes)} but the log has "
+                f"only {list(self.axes)} (missing {absent})"
             )
         metadata = dict(self.metadata)
         if extra:
