@@ -211,12 +211,17 @@ class EstimateRequest(Strict):
     filter: str | None = Field(
         None,
         max_length=64,
-        pattern=r"^[a-z-]+(:[0-9.eE+-]+){1,2}$",
-        description="'butter:ORDER:HZ' or 'first:LAMBDA_RAD_S' (default butter:4:5).",
+        pattern=r"^([a-z-]+(:[0-9.eE+-]+){1,2}|accel|none)$",
+        description="'butter:ORDER:HZ' or 'first:LAMBDA_RAD_S' (default butter:4:5); 'accel' "
+        "(as `ident identify --filter accel`) means form='accel'.",
     )
     known: dict[Annotated[str, Field(max_length=16)], float] = Field(
         default_factory=dict,
         description='Known standard parameters ({"m3": 1.0}) or base parameters ({"beta2": 0.5}).',
+    )
+    model: Literal["wrench", "torque", "combined"] = Field(
+        "wrench",
+        description="Rows: base wrench, joint torques, or both (the last two need ddq, tau).",
     )
     physical: bool = Field(False, description="Physically consistent fit (cvxpy).")
     prior: Literal["nominal"] | None = Field(

@@ -27,8 +27,9 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     robot = build_robot(spec["robot"])
     logs = [read_log(Path(entry["path"]), robot=robot) for entry in spec["logs"]]
     rowspec = RowSpec(
-        form=spec.get("form", "filtered"),
+        form=spec.get("form") or "filtered",
         filter=spec.get("filter") or DEFAULT_FILTER,
+        model=spec.get("model", "wrench"),
         bias=bool(spec.get("bias")),
     )
     prior = nominal_or_raise(robot) if spec.get("prior") == "nominal" else None

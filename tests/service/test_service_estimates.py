@@ -360,3 +360,62 @@ def test_feedforward_from_a_simulated_closed_loop_log_is_within_its_uncertainty(
     moving = table.tau_ff_std > 1e-6
     zt = (table.tau_ff - true.tau_ff)[moving] / table.tau_ff_std[moving]
     assert np.abs(zt).max() < 4.0, np.abs(zt).max()
+
+
+def test_the_estimate_is_the_json_of_ident_identify(env, tmp_path):
+    from typer.testing import CliRunner
+
+    from ident.cli import app as cli
+
+    client, ids = env
+    log = write_exciting_log(tmp_path / "same.csv", duration=3.0)
+    out = tmp_path / "cli.json"
+    result = CliRunner().invoke(
+        cli,
+        [
+            "identify",
+            str(log),
+            "--robot",
+            "planar3",
+            "--method",
+            "ols",
+            "--filter",
+            "accel",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    cli_json = json.loads(out.read_text())
+    job = wait(
+        client,
+        client.post(
+            "/estimates",
+            json={
+                "log_ids": [ids["exact"]],
+                "robot": "planar3",
+                "method": "ols",
+                "filter": "accel",
+                "report": False,
+            },
+        ).json()["id"],
+    )
+    api_json = job["estimate"]
+    assert set(api_json) == set(cli_json)
+    for key in (
+        "format",
+        "robot",
+        "robot_name",
+        "model",
+        "names",
+        "expressions",
+        "axes",
+        "method",
+        "known",
+        "columns",
+        "base_matrix",
+    ):
+        assert api_json[key] == cli_json[key], key
+    np.testing.assert_allclose(api_json["values"], cli_json["values"], rtol=1e-12)
+    np.testing.assert_allclose(api_json["std"], cli_json["std"], rtol=1e-9, atol=1e-300)
