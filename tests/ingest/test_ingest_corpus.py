@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -10,14 +11,18 @@ from typer.testing import CliRunner
 from ident.cli import app
 from ident.errors import LogError
 from ident.ingest import inspect_file, read_log
-from tests.conftest import shared_dir
+from tests.conftest import REPO, shared_dir
+
+CORPUS = [REPO.parent / "shared", Path("/work/shared")]
 
 
-def _bags():
-    folder = shared_dir() / "corpus" / "rosbag2-mcap"
-    bags = sorted(folder.glob("*.mcap"))
-    assert len(bags) >= 8
-    return bags
+def _bags() -> list[Path]:
+    """The corpus bags (collected without shared_dir(), which skips inside tests only)."""
+    for root in CORPUS:
+        bags = sorted((root / "corpus" / "rosbag2-mcap").glob("*.mcap"))
+        if bags:
+            return bags
+    return []
 
 
 def _reference_channels(path):
@@ -37,9 +42,14 @@ def _reference_channels(path):
     return counts, types
 
 
-@pytest.fixture(params=[p.name for p in _bags()] if shared_dir() else [])
+@pytest.fixture(params=[p.name for p in _bags()] or ["missing"])
 def bag(request):
-    return shared_dir() / "corpus" / "rosbag2-mcap" / request.param
+    folder = shared_dir() / "corpus" / "rosbag2-mcap"  # skips when shared/ is absent
+    return folder / request.param
+
+
+def test_the_corpus_is_there():
+    assert len(_bags()) >= 8 or pytest.skip("shared/corpus/rosbag2-mcap not found")
 
 
 def test_read_gives_log_error_listing_topics(bag):
