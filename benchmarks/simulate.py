@@ -17,27 +17,16 @@ import time
 
 import numpy as np
 
-from ident.baseparams import base_parameters
-from ident.control import Parameterization, PDPlus
-from ident.dynamics import mass_matrix
 from ident.robot import load_robot
-from ident.simulate import GradientEstimator, simulate
-from ident.simulate.experiments import optimized_excitation, paper_vi_a, paper_vi_b
+from ident.simulate.experiments import excitation_run, paper_vi_a, paper_vi_b
 
 PLAIN_PYTHON_S = 4.0  # the issue's plain-Python reference for VI-A: 3-5 s
 
 
 def panda_excitation(duration: float = 10.0, **kwargs):
-    robot = load_robot("panda")
-    base = base_parameters(robot)
-    param = Parameterization.from_base(base)
-    traj, _ = optimized_excitation(robot, period=5.0, duration=duration, candidates=4, gain=0.05)
-    prior = base.values(robot.nominal) * 1.2  # a 20 % wrong CAD prior
-    # bandwidth-scaled gains (20 1/s, 10 rad/s per joint): the wrist's tiny inertia would
-    # otherwise make Kd / M a 3000 1/s mode that no explicit integrator steps over cheaply
-    m = np.diag(mass_matrix(robot, robot.nominal, traj.evaluate(np.zeros(1))[0])[0])
-    return simulate(robot, PDPlus(kp=100.0 * m, kd=20.0 * m), traj, param, theta0=prior,
-                    estimator=GradientEstimator(gain=0.05), duration=duration, **kwargs)
+    """The 7-DOF run: Panda, PD+ with the online estimator along an optimized excitation."""
+    return excitation_run(load_robot("panda"), duration=duration, period=5.0, candidates=4,
+                          **kwargs)
 
 
 def timed(make, repeat: int):

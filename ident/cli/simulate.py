@@ -88,15 +88,21 @@ def simulate_command(
     ),
     friction: str = typer.Option(None, help="e.g. 'viscous=0.1;coulomb=0.2;kt=0.95'."),
     seed: int = typer.Option(0, help="Seed of the Fourier excitation."),
+    joint_rate: float = typer.Option(None, help="Encoder rate, Hz (default --rate)."),
+    wrench_rate: float = typer.Option(None, help="Force/torque sensor rate, Hz (default --rate)."),
 ) -> None:
-    """Simulate a closed-loop run and write what the sensors saw (ideal unless --noise)."""
+    """Simulate a closed-loop run and write what the sensors saw (ideal unless --noise).
+
+    With different joint and wrench rates a .mcap gets one topic per sensor at its own rate;
+    a .csv gets the joint stamps with the latest wrench sample held.
+    """
     from ident.baseparams import base_parameters
     from ident.control import CompositeAdaptive, Parameterization, PDPlus
     from ident.ingest.dispatch import write_log
     from ident.robot import load_robot
     from ident.simulate import GradientEstimator, Plant, simulate
     from ident.simulate.experiments import VI_A_GAINS, VI_B_GAINS
-    from ident.trajectory import fourier_excitation, paper_maneuver
+    from ident.trajectory import paper_maneuver
 
     if experiment not in EXPERIMENTS:
         raise InputError(f"--experiment must be one of {EXPERIMENTS}, got {experiment!r}")
@@ -105,35 +111,51 @@ def simulate_command(
     rob = load_robot(robot)
     plant = Plant(rob, **_friction(friction))
     sensors = _noise(noise)
+    if joint_rate is not None or wrench_rate is not None:
+        import dataclasses
+
+        sensors = dataclasses.replace(sensors, joint_rate=joint_rate, wrench_rate=wrench_rate)
     paper = rob.name == "planar3"
     n = rob.n_joints
+    length = duration or 12.0
     if experiment == "excitation" or not paper:
-        length = duration or 12.0
-        traj = fourier_excitation(n, period=6.0, duration=length, seed=seed,
-                                  position_limits=rob.position_limits,
-                                  velocity_limits=rob.velocity_limits, max_velocity=1.5)
+        from ident.simulate.experiments import optimized_excitation, urdf_defaults
+
+        gain = VI_A_GAINS["gamma_inv"] if paper else 0.05
+        traj, _ = optimized_excitation(rob, period=4.0, duration=length, seed=seed, gain=gain)
     else:
-        length = duration or 12.0
         traj = paper_maneuver(n, repeats=max(1, math.ceil(length / 6.0)))
+    extra = {} if paper else urdf_defaults(rob, traj)
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
                   console=console, transient=True) as bar:
         bar.add_task(f"simulating {experiment} on {rob.name} ({length:g} s)", total=None)
+        theta0 = extra.get("theta0")
         if experiment == "composite":
             base = base_parameters(rob)
             known = [base.n_base - 1] if paper else []
             param = Parameterization.from_base(base, known=known)
-            p = VI_B_GAINS["p"] if paper else 5.0
-            ctrl = CompositeAdaptive(kd=VI_B_GAINS["kd"], lam=VI_B_GAINS["lam"], p=p, r=1.0)
+            p = VI_B_GAINS["p"] if paper else 0.05
+            kd = VI_B_GAINS["kd"] if paper else extra["kd"]
+            ctrl = CompositeAdaptive(kd=kd, lam=VI_B_GAINS["lam"], p=p, r=1.0)
             result = simulate(plant, ctrl, traj, param, duration=length, rate=rate,
-                              sensors=sensors, safety=0.5)
+                              sensors=sensors, theta0=theta0)
         else:
             param = Parameterization.from_base(base_parameters(rob))
-            gain = VI_A_GAINS["gamma_inv"] if paper else 10.0
-            kp, kd = (VI_A_GAINS["kp"], VI_A_GAINS["kd"]) if paper else (100.0, 20.0)
+            gain = VI_A_GAINS["gamma_inv"] if paper else extra["gain"]
+            kp, kd = (VI_A_GAINS["kp"], VI_A_GAINS["kd"]) if paper else (extra["kp"], extra["kd"])
             result = simulate(plant, PDPlus(kp=kp, kd=kd), traj, param,
                               estimator=GradientEstimator(gain=gain), duration=length, rate=rate,
-                              sensors=sensors, safety=0.5)
-        write_log(result.log, out)
+                              sensors=sensors, theta0=theta0)
+        if out.suffix.lower() == ".mcap" and (sensors.joint_rate or sensors.wrench_rate) and (
+            (sensors.joint_rate or rate) != (sensors.wrench_rate or rate)
+        ):
+            from ident.ingest.mcap_write import write_mcap_streams
+            from ident.simulate.sensors import sense_streams
+
+            joints, wrench = sense_streams(result, rob, sensors, rate=rate)
+            write_mcap_streams(out, joints, wrench)
+        else:
+            write_log(result.log, out)
     err = result.relative_errors()
     typer.echo(f"wrote {out} ({result.log.n_samples} samples, {length:g} s, "
                f"{result.info['wall_s']:.2f} s wall); max relative error of the online "

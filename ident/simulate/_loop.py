@@ -7,12 +7,16 @@ estimator, and writes the signals it computed into ``aux``:
 ``[tau_cmd | tau_applied | ddq | q_d | dq_d | ddq_d]`` (n each), ``wrench_root`` (6),
 ``wrench_sensor`` (k), ``eps`` (max(k, n)), ``rate`` (1).
 
-``rate`` bounds the fastest rate of the closed loop at this state (1/s): the estimator's
-``trace(Gamma^-1 W^T W)`` (about 4000 1/s early in the paper's VI-A), the composite law's
-prediction term, the feedback gains through ``M^-1`` and friction. The integrator takes RK4
-sub-steps of ``h <= safety / rate`` inside every output interval, so it stays inside RK4's
-stability region (|h lambda| < 2.78 on the real axis) wherever the dynamics are stiff and
-takes one step per output sample where they are not.
+``rate`` bounds the loop's fastest rate at this state (1/s). The parameter block is bounded by
+the Frobenius norm of its exact Jacobian, which is *not* just ``Gamma^-1 W^T W``: theta moves
+the torque, the torque moves ``ddq``, and ``ddq`` moves both the prediction error and the
+regressor itself. In the paper's VI-A that coupling is ~4x the ``W^T W`` part and makes the
+loop locally unstable for ~50 ms near t = 1.25 s (a positive eigenvalue up to ~700 1/s); for a
+Panda started at theta = 0 it is a positive eigenvalue of ~4e5 1/s (the gradient law on
+measured accelerations is not the stable linear estimator of Eq. 6 there). The mechanical part
+adds ``trace(M^-1 Kd)``, ``sqrt(trace(M^-1 Kp))``, friction and, for the adaptive laws,
+``Lambda`` and ``sqrt(trace(P Y^T M^-1 Y))``. The integrator takes ``m`` equal RK4 sub-steps in
+every output interval, ``m = ceil(dt * rate / safety)`` from the rate at the interval's start.
 """
 
 from __future__ import annotations
@@ -204,12 +208,12 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
     return np.sqrt(total)
 
 
-@njit(cache=True, fastmath=FAST)
-def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux, want_rate):
-    """Closed-loop derivative ``dx`` at ``(t, x)``; signals into ``aux``.
-
-    With ``want_rate`` it also returns a bound of the loop's fastest rate (1/s), else 0.
-    """
+@njit(cache=True, fastmath=FAST, inline="always")
+def _derivative(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux, need_regressor,
+                yb, s, M, L, S, Ic, wcol):
+    """``dx`` and ``aux`` at ``(t, x)``; returns the rows of the prediction error, -1 if the
+    mass matrix is not positive definite. Leaves ``yb, s`` (when ``need_regressor`` or the law
+    is adaptive), ``M, L, S, Ic, wcol`` for the rate bound."""
     kt, fv, fc, vc = plant
     sensor = tree[7]
     k = sensor.shape[0]
@@ -221,10 +225,8 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
     ddqd = aux[5 * n:6 * n]
     evaluate_kernel(traj[0], traj[1], traj[2], traj[3], traj[4], traj[5], traj[6], t, qd, dqd, ddqd)
     tau = aux[0:n]
-    yb = np.zeros((n, b))
-    s = np.zeros(n)
     code = cspec[0]
-    if code >= SLOTINE_LI or want_rate:
+    if code >= SLOTINE_LI or need_regressor:
         control_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws)
     else:
         model_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, ws)
@@ -233,15 +235,10 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
         tau_app[i] = kt[i] * tau[i] - fv[i] * dq[i] - fc[i] * np.tanh(dq[i] / vc)
     ddq = aux[2 * n:3 * n]
     wroot = aux[6 * n:6 * n + 6]
-    M = np.empty((n, n))
-    L = np.empty((n, n))
-    S = np.empty((n, 6))
-    Ic = np.empty((n, 7, 3))
-    wcol = np.empty((n, 6))
     if not _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
         for i in range(dx.shape[0]):
             dx[i] = np.nan
-        return np.inf
+        return -1
     wsens = aux[6 * n + 6:6 * n + 6 + k]
     for r in range(k):
         acc = 0.0
@@ -262,6 +259,35 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
     for i in range(n):
         dx[i] = dq[i]
         dx[n + i] = ddq[i]
+    return rows
+
+
+@njit(cache=True, fastmath=FAST)
+def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux, want_rate):
+    """Closed-loop derivative ``dx`` at ``(t, x)``; signals into ``aux``.
+
+    With ``want_rate`` it also returns a bound of the loop's fastest rate (1/s), else 0.
+    """
+    kt, fv, fc, vc = plant
+    sensor = tree[7]
+    k = sensor.shape[0]
+    q = x[:n]
+    dq = x[n:2 * n]
+    theta = x[2 * n:]
+    ddq = aux[2 * n:3 * n]
+    eps = aux[6 * n + 6 + k:6 * n + 6 + k + max(k, n)]
+    code = cspec[0]
+    yb = np.zeros((n, b))
+    s = np.zeros(n)
+    M = np.empty((n, n))
+    L = np.empty((n, n))
+    S = np.empty((n, 6))
+    Ic = np.empty((n, 7, 3))
+    wcol = np.empty((n, 6))
+    rows = _derivative(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
+                       want_rate, yb, s, M, L, S, Ic, wcol)
+    if rows < 0:
+        return np.inf
     if not want_rate:
         return 0.0
     # -- rate bound ----------------------------------------------------------------------------
@@ -337,62 +363,61 @@ def integrate(x0, t0, dt, n_out, safety, max_step, blowup, n, b, tree, pi_links,
     nx = x0.shape[0]
     ws = _kernels.workspace(n)
     x = x0.copy()
-    k1 = np.empty(nx)
-    k2 = np.empty(nx)
-    k3 = np.empty(nx)
-    k4 = np.empty(nx)
+    K = np.empty((4, nx))
     xs = np.empty(nx)
     scratch = np.empty(auxs.shape[1])
+    yb = np.zeros((n, b))
+    s = np.zeros(n)
+    M = np.empty((n, n))
+    L = np.empty((n, n))
+    S = np.empty((n, 6))
+    Ic = np.empty((n, 7, 3))
+    wcol = np.empty((n, 6))
     steps = 0
     for out in range(n_out):
         t = t0 + out * dt
-        rate = evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, k1, auxs[out],
-                        True)
+        rate = evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, K[0],
+                        auxs[out], True)
         for i in range(nx):
             states[out, i] = x[i]
         if out == n_out - 1:
             return n_out, steps
         t_end = t0 + (out + 1) * dt
-        first = True
-        m = 0
-        h = dt
-        while True:
-            remaining = t_end - t
-            if remaining <= 1e-12 * dt or (not first and m == 0):
-                break
-            if first:
-                # sub-steps for this output interval from the rate bound at its start
-                m = int(np.ceil(remaining * rate / safety - 1e-9))
-                m_max = int(np.ceil(remaining / max_step - 1e-9))
-                if m < m_max:
-                    m = m_max
-                if m < 1:
-                    m = 1
-                h = remaining / m
-            else:
-                evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, k1, scratch,
-                         False)
-            first = False
-            for i in range(nx):
-                xs[i] = x[i] + 0.5 * h * k1[i]
-            evaluate(t + 0.5 * h, xs, n, b, tree, pi_links, plant, traj, cspec, espec, ws, k2,
-                     scratch, False)
-            for i in range(nx):
-                xs[i] = x[i] + 0.5 * h * k2[i]
-            evaluate(t + 0.5 * h, xs, n, b, tree, pi_links, plant, traj, cspec, espec, ws, k3,
-                     scratch, False)
-            for i in range(nx):
-                xs[i] = x[i] + h * k3[i]
-            evaluate(t + h, xs, n, b, tree, pi_links, plant, traj, cspec, espec, ws, k4, scratch,
-                     False)
+        remaining = t_end - t
+        # sub-steps for this output interval from the rate bound at its start
+        m = int(np.ceil(remaining * rate / safety - 1e-9))
+        m_max = int(np.ceil(remaining / max_step - 1e-9))
+        if m < m_max:
+            m = m_max
+        if m < 1:
+            m = 1
+        h = remaining / m
+        for sub in range(m):
+            ts = t
+            for stage in range(4):
+                if stage == 0:
+                    if sub == 0:
+                        continue  # K[0] is the evaluation at the interval's start
+                    for i in range(nx):
+                        xs[i] = x[i]
+                    ts = t
+                elif stage < 3:
+                    for i in range(nx):
+                        xs[i] = x[i] + 0.5 * h * K[stage - 1, i]
+                    ts = t + 0.5 * h
+                else:
+                    for i in range(nx):
+                        xs[i] = x[i] + h * K[2, i]
+                    ts = t + h
+                _derivative(ts, xs, n, b, tree, pi_links, plant, traj, cspec, espec, ws,
+                            K[stage], scratch, False, yb, s, M, L, S, Ic, wcol)
             bad = False
             for i in range(nx):
-                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                x[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
                 if not np.isfinite(x[i]) or abs(x[i]) > blowup:
                     bad = True
             steps += 1
-            m -= 1
-            t = t + h if m > 0 else t_end
+            t = t + h if sub < m - 1 else t_end
             if bad:
                 return out + 1, steps
     return n_out, steps

@@ -84,24 +84,48 @@ def optimized_excitation(robot: Robot, *, period: float = 4.0, duration: float =
     return best, best_rate
 
 
+def urdf_defaults(robot: Robot, traj) -> dict:
+    """Gains and prior for robots other than the paper's arm.
+
+    Bandwidth-scaled PD gains ``Kp = 100 diag(M(q0))``, ``Kd = 20 diag(M(q0))`` (a tiny wrist
+    inertia would otherwise make ``Kd / M`` a ~3000 1/s mode), and a prior 20 % off the
+    description's values: started at theta = 0 the gradient law on measured accelerations is
+    violently unstable on a 7-DOF arm (a positive Jacobian eigenvalue of ~4e5 1/s), which is a
+    property of the law, not of the integrator.
+    """
+    from ident.dynamics import mass_matrix
+
+    m = np.diag(mass_matrix(robot, robot.nominal, traj.evaluate(np.zeros(1))[0])[0])
+    base = base_parameters(robot)
+    return {"kp": 100.0 * m, "kd": 20.0 * m, "theta0": 1.2 * base.values(robot.nominal),
+            "gain": 0.05}
+
+
 def excitation_run(robot: Robot | None = None, *, duration: float = 12.0, period: float = 4.0,
                    seed: int = 0, candidates: int = 16, gain=None, kp=None, kd=None,
-                   **kwargs) -> SimulationResult:
+                   theta0=None, **kwargs) -> SimulationResult:
     """PD+ with the online estimator along a Fourier excitation (different motion per joint).
 
     The excitation is :func:`optimized_excitation`'s. For the paper's arm the gains default to
-    Section VI-A's; for other robots ``Gamma^-1`` defaults to 10 per parameter and
-    ``Kp = 100, Kd = 20``.
+    Section VI-A's and the estimates start at 0; for other robots see :func:`urdf_defaults`.
     """
     robot = robot or planar3()
     param = Parameterization.from_base(base_parameters(robot))
     paper = robot.name == "planar3"
-    gain = gain if gain is not None else (VI_A_GAINS["gamma_inv"] if paper else 10.0)
-    traj, _ = optimized_excitation(robot, period=period, duration=duration,
-                                   candidates=candidates, seed=seed, gain=gain)
-    kp = kp if kp is not None else (VI_A_GAINS["kp"] if paper else 100.0)
-    kd = kd if kd is not None else (VI_A_GAINS["kd"] if paper else 20.0)
-    return simulate(robot, PDPlus(kp=kp, kd=kd), traj, param,
+    if paper:
+        gain = VI_A_GAINS["gamma_inv"] if gain is None else gain
+        traj, _ = optimized_excitation(robot, period=period, duration=duration,
+                                       candidates=candidates, seed=seed, gain=gain)
+        defaults = {"kp": VI_A_GAINS["kp"], "kd": VI_A_GAINS["kd"], "theta0": None}
+    else:
+        gain = 0.05 if gain is None else gain
+        traj, _ = optimized_excitation(robot, period=period, duration=duration,
+                                       candidates=candidates, seed=seed, gain=gain)
+        defaults = urdf_defaults(robot, traj)
+    kp = defaults["kp"] if kp is None else kp
+    kd = defaults["kd"] if kd is None else kd
+    theta0 = defaults["theta0"] if theta0 is None else theta0
+    return simulate(robot, PDPlus(kp=kp, kd=kd), traj, param, theta0=theta0,
                     estimator=GradientEstimator(gain=gain), duration=duration, **kwargs)
 
 

@@ -92,6 +92,12 @@ def test_cli_simulate_writes_a_log(tmp_path):
     assert result.exit_code == 0, result.output
     log = read_log(out, robot=planar3())
     assert log.n_samples == 3001
+    two = tmp_path / "two_rates.mcap"
+    result = runner.invoke(app, ["simulate", "--duration", "1", "--out", str(two),
+                                 "--joint-rate", "500", "--wrench-rate", "1000"])
+    assert result.exit_code == 0, result.output
+    log = read_log(two, robot=planar3())  # the wrench interpolated onto the joint stamps
+    assert log.n_samples == 501 and log.dt == pytest.approx(2e-3)
     bad = runner.invoke(app, ["simulate", "--experiment", "bogus", "--out", str(out)])
     assert bad.exit_code == 1 and "experiment" in bad.output
     bad = runner.invoke(app, ["simulate", "--out", str(out), "--noise", "wrench=abc"])
