@@ -140,5 +140,6 @@ def test_monte_carlo_reported_std_matches_the_spread(weighting):
     coefs, stds = np.array(coefs), np.array(stds)
     ratio = coefs.std(axis=0, ddof=1) / stds.mean(axis=0)
     bias = np.abs(coefs.mean(axis=0) - x) / stds.mean(axis=0)
+    print(weighting, "std ratio", np.round(ratio, 3), "bias/sigma", np.round(bias, 3))
     assert np.all((ratio > 1 / 1.5) & (ratio < 1.5)), ratio
     assert np.all(bias < 0.3), bias
