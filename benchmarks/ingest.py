@@ -254,6 +254,10 @@ def main() -> None:
         "pandas only parses. Memory is the peak resident set (`VmHWM`) of a fresh process that "
         "reads the file."
     )
+    import os
+
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    notes.append(f"Load average at the end of the run: {load:.1f} on {os.cpu_count()} cores.")
     for note in notes:
         text += f"\n\n{note}"
     print(text)
