@@ -16,6 +16,7 @@ from ident.ingest import (
     LogWarning,
     WrenchStream,
     align,
+    inspect_file,
     read_log,
     read_mcap_streams,
     write_log,
@@ -422,3 +423,50 @@ def test_unfinished_recording_warns(tmp_path):
         log = read_log(path)
     assert any("no footer" in str(x.message) for x in seen)
     np.testing.assert_array_equal(log.q, js.q)
+
+
+def test_chunks_without_wanted_topics_are_skipped(tmp_path, monkeypatch):
+    """A bag with a big unrelated topic: its chunks are not even decompressed."""
+    from mcap.writer import Writer
+
+    from ident.ingest.cdr import encode_joint_states, encode_wrench_stamped
+    from ident.ingest.mcap_records import McapScanner
+
+    js = joint_stream(n=200)
+    path = tmp_path / "camera.mcap"
+    stamps = ORIGIN_NS + np.arange(200) * 1_000_000
+    with open(path, "wb") as fh:
+        w = Writer(fh, chunk_size=4096)
+        w.start(profile="ros2")
+        cam = w.register_channel(
+            "/camera", "cdr", w.register_schema("sensor_msgs/msg/Image", "ros2msg", b"uint8[] data")
+        )
+        cj = w.register_channel(
+            "/joint_states",
+            "cdr",
+            w.register_schema(JOINT_STATE, "ros2msg", MSGDEFS[JOINT_STATE].encode()),
+        )
+        cw = w.register_channel(
+            "/base_wrench",
+            "cdr",
+            w.register_schema(WRENCH_STAMPED, "ros2msg", MSGDEFS[WRENCH_STAMPED].encode()),
+        )
+        for i in range(300):  # 300 chunks of camera frames first
+            w.add_message(cam, ORIGIN_NS - 10**9 + i, bytes(4000), ORIGIN_NS)
+        jp = encode_joint_states(stamps, NAMES, js.q, js.dq, js.tau)
+        wp = encode_wrench_stamped(stamps, np.ones((200, 6)))
+        for i in range(200):
+            w.add_message(cj, int(stamps[i]), jp[i], int(stamps[i]))
+            w.add_message(cw, int(stamps[i]), wp[i], int(stamps[i]))
+        w.finish()
+    opened = []
+    original = McapScanner._chunk
+    monkeypatch.setattr(
+        McapScanner,
+        "_chunk",
+        lambda self, body, pos: opened.append(pos) or original(self, body, pos),
+    )
+    log = read_log(path)
+    np.testing.assert_array_equal(log.q, js.q)
+    assert 0 < len(opened) < 100  # the camera chunks were skipped
+    assert inspect_file(path)["topics"][0]["count"] == 300
