@@ -208,7 +208,8 @@ def write_report(
     if validation is not None:
         t, meas, pred = validation
         title = "validation: measured vs predicted"
-        if estimate.options.get("form") != "accel":
+        form = (validation_summary or {}).get("form", estimate.options.get("form"))
+        if form != "accel":
             title += " (filtered wrench)"
         files.append(plot_validation(t, meas, pred, groups, out / "validation.png", title=title))
         files.append(plot_residuals(t, meas, pred, groups, out / "residuals.png"))
