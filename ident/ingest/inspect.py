@@ -110,7 +110,7 @@ def inspect_mcap(path: str | os.PathLike) -> dict[str, Any]:
         "messages": int(stamps.size),
         "start_ns": int(stamps.min()) if stamps.size else None,
         "end_ns": int(stamps.max()) if stamps.size else None,
-        "duration_s": float(stamps.max() - stamps.min()) / 1e9 if stamps.size else 0.0,
+        "duration_s": (int(stamps.max()) - int(stamps.min())) / 1e9 if stamps.size else 0.0,
         "topics": topics,
         "metadata": scanner.metadata,
         "joint_topics": [t["topic"] for t in topics if t["role"] == "joints" and t["count"]],

@@ -249,11 +249,15 @@ def read_mcap(
 
 
 def _origin(scanner: McapScanner, t_joint: NDArray[np.int64]) -> int:
+    """Absolute time of t = 0, ns: from our writer's metadata record, else the first stamp."""
     meta = scanner.metadata.get(IDENT_METADATA, {})
     try:
-        return int(meta["time_origin_ns"])
+        origin = int(meta["time_origin_ns"])
+        if 0 <= origin < 2**62:
+            return origin
     except (KeyError, ValueError):
-        return int(t_joint.min()) if t_joint.size else 0
+        pass
+    return int(t_joint.min()) if t_joint.size else 0
 
 
 def _check_found(scanner: McapScanner, streams, counts, final: bool = False) -> None:

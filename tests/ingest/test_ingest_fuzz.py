@@ -156,3 +156,37 @@ def test_handmade_broken_mcap(tmp_path, junk):
     path = tmp_path / "junk.mcap"
     path.write_bytes(junk)
     _only_log_errors(path)
+
+
+@pytest.mark.parametrize("origin", ["99999999999999999999999", "-5", "abc", ""])
+def test_bad_time_origin_metadata_falls_back_to_the_first_stamp(tmp_path, origin):
+    from mcap.writer import Writer
+
+    from ident.ingest.cdr import encode_joint_states, encode_wrench_stamped
+    from ident.ingest.ros_types import JOINT_STATE, MSGDEFS, WRENCH_STAMPED
+
+    js = joint_stream(n=20)
+    stamps = 1_700_000_000_000_000_000 + np.arange(20) * 1_000_000
+    path = tmp_path / "origin.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2")
+        w.add_metadata("ident", {"time_origin_ns": origin})
+        cj = w.register_channel(
+            "/joint_states",
+            "cdr",
+            w.register_schema(JOINT_STATE, "ros2msg", MSGDEFS[JOINT_STATE].encode()),
+        )
+        cw = w.register_channel(
+            "/base_wrench",
+            "cdr",
+            w.register_schema(WRENCH_STAMPED, "ros2msg", MSGDEFS[WRENCH_STAMPED].encode()),
+        )
+        jp = encode_joint_states(stamps, js.names, js.q, js.dq, None)
+        wp = encode_wrench_stamped(stamps, np.ones((20, 6)))
+        for i in range(20):
+            w.add_message(cj, int(stamps[i]), jp[i], int(stamps[i]))
+            w.add_message(cw, int(stamps[i]), wp[i], int(stamps[i]))
+        w.finish()
+    log = read_log(path)
+    assert log.t[0] == 0.0 and log.metadata["time_origin_ns"] == int(stamps[0])
