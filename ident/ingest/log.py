@@ -136,6 +136,12 @@ class Log:
     LogError
         On wrong shapes, non-finite values, non-increasing times, unknown or unordered axes,
         duplicate joint names or segments that do not partition the samples.
+
+    Notes
+    -----
+    The arrays of a log are read-only. Writable inputs are copied; read-only, C-contiguous
+    float64 arrays (what the readers produce) are taken as they are, which saves a copy of a
+    large log.
     """
 
     t: NDArray[np.float64]
