@@ -250,6 +250,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="shorter streams, fewer uploads")
     parser.add_argument("--no-readme", action="store_true", help="print only")
+    parser.add_argument("--repeats", type=int, default=2, help="best of this many runs")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     duration = 6.0 if args.quick else 20.0
@@ -291,12 +292,21 @@ def main() -> None:
                 config = {"type": "config", "robot": name, **extra}
                 rows = accel_rows if extra.get("filter") == "none" else filtered_rows
                 for batch in batches:
-                    rate, (p50, p90, p99), _, _ = asyncio.run(
-                        stream_lockstep(server.ws, config, rows, batch)
+                    # best of `repeats` runs: the machine is shared, slow runs measure others
+                    runs = [
+                        asyncio.run(stream_lockstep(server.ws, config, rows, batch))
+                        for _ in range(args.repeats)
+                    ]
+                    rate, (p50, p90, p99), _, _ = max(runs, key=lambda run: run[0])
+                    piped = max(
+                        asyncio.run(stream_pipelined(server.ws, config, rows, batch))[0]
+                        for _ in range(args.repeats)
                     )
-                    piped, _ = asyncio.run(stream_pipelined(server.ws, config, rows, batch))
-                    local, rows_share = in_process(
-                        robot, {k: v for k, v in config.items() if k != "type"}, rows, batch
+                    local, rows_share = max(
+                        in_process(
+                            robot, {k: v for k, v in config.items() if k != "type"}, rows, batch
+                        )
+                        for _ in range(args.repeats)
                     )
                     lines.append(
                         f"| {name} ({robot.n_joints} DOF) | {label} | {batch} | {rate:,.0f} "
@@ -321,7 +331,8 @@ def main() -> None:
         wall_s, _ = asyncio.run(upload_all(server.url, seq_files, concurrent=False))
         lines += [
             "",
-            "Lock-step: one batch in flight, latency = send the frame to receive its estimate. "
+            f"Best of {args.repeats} runs per cell. Lock-step: one batch in flight, latency = "
+            "send the frame to receive its estimate. "
             "Pipelined: the client sends ahead. In-process: the same `StreamSession.process` "
             'calls without network or JSON; "rows share" is the part of it spent forming the '
             "filtered regressor rows (`ident.estimation.filtered.filtered_rows`; with ddq in the "
