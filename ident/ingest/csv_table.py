@@ -127,8 +127,9 @@ class CsvTable:
         buf = np.frombuffer(self.data, np.uint8)
         pieces = _pieces(self.data, self.body)
         # rows of piece i start at the number of line ends before it (blank lines compacted after)
-        first_rows = [self.data.count(b"\n", self.body, a) for a, _ in pieces]
-        rows_max = self.data.count(b"\n", self.body) + 1
+        per_piece = [self.data.count(b"\n", a, b) for a, b in pieces]  # one pass over the file
+        first_rows = [sum(per_piece[:i]) for i in range(len(pieces))]
+        rows_max = sum(per_piece) + 1
         out = np.empty((rows_max, len(wanted)))
 
         def run(i: int):
