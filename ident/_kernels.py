@@ -486,6 +486,73 @@ def momentum_regressor(parents, prismatic, rot0, trans0, axes, q, dq, out):
                         out[k, a, 10 * i + c] = blocks[i, a, c]
 
 
+@njit(cache=True, fastmath=FAST, inline="always")
+def _gravity_columns(out, k, n, gravity, ws):
+    """Closed-form gravity-wrench regressor of sample ``k`` (poses in ``ws``) into ``out[k]``.
+
+    Link i's weight ``m g`` acts at its centre of mass ``p + R c``: the mass column is
+    ``[g; p x g]``, the first-moment columns ``[0; R e_j x g]``, the inertia columns zero.
+    """
+    rot, pos = ws[0], ws[1]
+    g0, g1, g2 = gravity[0], gravity[1], gravity[2]
+    for i in range(n):
+        col = 10 * i
+        for a in range(6):
+            for c in range(10):
+                out[k, a, col + c] = 0.0
+        out[k, 0, col] = g0
+        out[k, 1, col] = g1
+        out[k, 2, col] = g2
+        m0, m1, m2 = _cross(pos[i, 0], pos[i, 1], pos[i, 2], g0, g1, g2)
+        out[k, 3, col] = m0
+        out[k, 4, col] = m1
+        out[k, 5, col] = m2
+        for j in range(3):
+            h0, h1, h2 = _cross(rot[i, 0, j], rot[i, 1, j], rot[i, 2, j], g0, g1, g2)
+            out[k, 3, col + 1 + j] = h0
+            out[k, 4, col + 1 + j] = h1
+            out[k, 5, col + 1 + j] = h2
+
+
+@njit(cache=True, fastmath=FAST, parallel=True)
+def gravity_regressor(parents, prismatic, rot0, trans0, axes, q, gravity, out):
+    """Gravity-wrench regressor ``G(q)`` in closed form into ``out`` (N, 6, p)."""
+    nsamp, n = q.shape
+    count = (nsamp + CHUNK - 1) // CHUNK
+    for chunk in prange(count):
+        ws = workspace(n)
+        for k in range(chunk * CHUNK, min(nsamp, (chunk + 1) * CHUNK)):
+            forward_kinematics(parents, prismatic, rot0, trans0, axes, q, k, ws)
+            _gravity_columns(out, k, n, gravity, ws)
+
+
+@njit(cache=True, fastmath=FAST, parallel=True)
+def gravity_momentum_regressor(
+    parents, prismatic, rot0, trans0, axes, q, dq, gravity, out_g, out_h
+):
+    """``G(q)`` and ``H(q, dq)`` from one kinematics pass, into ``out_g``, ``out_h`` (N, 6, p)."""
+    nsamp, n = q.shape
+    count = (nsamp + CHUNK - 1) // CHUNK
+    zero6 = np.zeros(6)
+    for chunk in prange(count):
+        ws = workspace(n)
+        v, blocks = ws[4], ws[7]
+        for k in range(chunk * CHUNK, min(nsamp, (chunk + 1) * CHUNK)):
+            forward_kinematics(parents, prismatic, rot0, trans0, axes, q, k, ws)
+            _gravity_columns(out_g, k, n, gravity, ws)
+            link_motion(parents, prismatic, axes, dq, dq, dq, k, zero6, ws)
+            for i in range(n):
+                for a in range(6):
+                    for c in range(10):
+                        blocks[i, a, c] = 0.0
+                _psi_add(blocks, i, 1.0, v[i, 0], v[i, 1], v[i, 2], v[i, 3], v[i, 4], v[i, 5])
+            blocks_to_root(n, ws)
+            for i in range(n):
+                for a in range(6):
+                    for c in range(10):
+                        out_h[k, a, 10 * i + c] = blocks[i, a, c]
+
+
 @njit(cache=True, fastmath=FAST, parallel=True)
 def torque_regressor(
     parents, prismatic, rot0, trans0, axes, ancestors, q, dq, dqr, ddqr, gravity, christoffel, out

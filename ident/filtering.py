@@ -35,7 +35,7 @@ import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError
-from ident.regressors import gravity_wrench, joint_arrays, momentum, sensor_rows
+from ident.regressors import gravity_and_momentum, joint_arrays, sensor_rows
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -198,8 +198,9 @@ def filtered_regressor(
         raise InputError("wrench has non-finite values")
     n = q.shape[0]
     p = robot.n_params
-    g = sensor_rows(robot, gravity_wrench(robot, q)).reshape(n, k * p)
-    h = sensor_rows(robot, momentum(robot, q, dq)).reshape(n, k * p)
+    g_root, h_root = gravity_and_momentum(robot, q, dq)
+    g = sensor_rows(robot, g_root).reshape(n, k * p)
+    h = sensor_rows(robot, h_root).reshape(n, k * p)
     pair = design(spec, dt)
     if n == 0:
         empty = np.zeros((0, k, p + (k if bias else 0)))

@@ -131,10 +131,29 @@ def gravity_wrench(robot: Robot, q: ArrayLike) -> Array:
     ndarray, shape (N, 6, robot.n_params)
     """
     (q,) = joint_arrays(robot, q)
-    zeros = np.zeros_like(q)
     out = np.empty((q.shape[0], 6, robot.n_params))
-    _kernels.wrench_regressor(*_tree(robot), q, zeros, zeros, robot.gravity, out)
+    _kernels.gravity_regressor(*_tree(robot), q, robot.gravity, out)
     return out
+
+
+def gravity_and_momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> tuple[Array, Array]:
+    """``G(q)`` and ``H(q, dq)`` together, from one kinematics pass (what filtering needs).
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq : array_like, shape (N, robot.n_joints)
+
+    Returns
+    -------
+    g, h : ndarray, shape (N, 6, robot.n_params)
+        As :func:`gravity_wrench` and :func:`momentum`.
+    """
+    q, dq = joint_arrays(robot, q, dq)
+    g = np.empty((q.shape[0], 6, robot.n_params))
+    h = np.empty_like(g)
+    _kernels.gravity_momentum_regressor(*_tree(robot), q, dq, robot.gravity, g, h)
+    return g, h
 
 
 def momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> Array:

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from ident.errors import InputError
 from ident.filtering import FilterSpec, design
-from ident.regressors import gravity_wrench, joint_arrays, momentum
+from ident.regressors import gravity_and_momentum, joint_arrays
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -121,8 +121,7 @@ def filtered_rows(
     if f.shape != (n, k):
         raise InputError(f"wrench must have shape ({n}, {k}), got {f.shape!r}")
     pair = design(spec, dt)
-    g = gravity_wrench(robot, q)
-    h = momentum(robot, q, dq)
+    g, h = gravity_and_momentum(robot, q, dq)
     if reduce is not None:  # columns first, then the sensor map on fewer columns (they commute)
         g, h = _reduce(g, reduce), _reduce(h, reduce)
     g, h = _on_sensor(robot, g), _on_sensor(robot, h)

@@ -18,7 +18,14 @@ def test_baseparams_planar3_prints_the_papers_beta():
     assert result.exit_code == 0, result.output
     payload = json.loads(result.output)
     assert payload["n_base"] == 6
-    assert [round(p["value"], 3) for p in payload["parameters"]] == [0.333, 0.5, 1.333, 1.5, 2.333, 2.5]
+    assert [round(p["value"], 3) for p in payload["parameters"]] == [
+        0.333,
+        0.5,
+        1.333,
+        1.5,
+        2.333,
+        2.5,
+    ]
     assert payload["parameters"][4]["name"] == "Izz1 + 1*m2 + 1*m3"
     assert payload["relation"]["deducible"] is True
     table = runner.invoke(app, ["baseparams", "--robot", "planar3"])

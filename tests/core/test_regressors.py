@@ -65,7 +65,15 @@ def test_at_rest_the_wrench_is_the_weight_pushing_down(any_robot):
         w[:, :3], np.tile(weight, (5, 1)), rtol=0, atol=1e-12 * np.abs(weight).max()
     )
     np.testing.assert_allclose(
-        regressors.gravity_wrench(any_robot, q), regressors.base_wrench(any_robot, q, zeros, zeros)
+        regressors.gravity_wrench(any_robot, q),
+        regressors.base_wrench(any_robot, q, zeros, zeros),
+        rtol=1e-12,
+        atol=1e-12,
+    )
+    g, h = regressors.gravity_and_momentum(any_robot, q, random_states(any_robot, 5, seed=4)[1])
+    np.testing.assert_array_equal(g, regressors.gravity_wrench(any_robot, q))
+    np.testing.assert_array_equal(
+        h, regressors.momentum(any_robot, q, random_states(any_robot, 5, seed=4)[1])
     )
 
 
