@@ -419,11 +419,11 @@ def _prepare(robot, param, controller, q, dq, q_d, dq_d, ddq_d, theta):
 
 @njit(cache=True, fastmath=FAST, inline="always")
 def row2(v):
-    """A (1, n) copy of the vector ``v``: the kernels of :mod:`ident._kernels` take row ``k``."""
-    out = np.empty((1, v.shape[0]))
-    for i in range(v.shape[0]):
-        out[0, i] = v[i]
-    return out
+    """``v`` (n,) as a (1, n) view: the kernels of :mod:`ident._kernels` take row ``k``.
+
+    ``v`` must be contiguous (every caller passes a slice of a contiguous state or buffer).
+    """
+    return v.reshape((1, v.shape[0]))
 
 
 @njit(cache=True, fastmath=FAST, inline="always")

@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -156,10 +157,13 @@ def simulate_command(
             write_mcap_streams(out, joints, wrench)
         else:
             write_log(result.log, out)
-    err = result.relative_errors()
+    true = result.true_values
+    scale = float(np.linalg.norm(true)) or 1.0
+    start = np.linalg.norm(result.estimates[0] - true) / scale
+    end = np.linalg.norm(result.estimates[-1] - true) / scale
     typer.echo(f"wrote {out} ({result.log.n_samples} samples, {length:g} s, "
-               f"{result.info['wall_s']:.2f} s wall); max relative error of the online "
-               f"estimates at the end: {100 * err.max():.3g} %")
+               f"{result.info['wall_s']:.2f} s wall); estimate error |theta - theta*| / |theta*|: "
+               f"{100 * start:.3g} % at the start, {100 * end:.3g} % at the end")
 
 
 @app.command("reproduce-paper")
