@@ -25,9 +25,11 @@ Examples
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from types import MappingProxyType
 from typing import Literal
 
 import numpy as np
@@ -183,6 +185,11 @@ def _expression(kept: str, deps: list[tuple[float, str]]) -> str:
     return " ".join(parts)
 
 
+# Base parameters are a pure function of the (immutable) robot and the options; they cost a few
+# hundred regressor evaluations and a QR, so each robot object keeps the ones asked for.
+_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple, BaseParameters]] = weakref.WeakKeyDictionary()
+
+
 def base_parameters(
     robot: Robot,
     model: Model = "wrench",
@@ -224,6 +231,29 @@ def base_parameters(
     """
     if model not in MODELS:
         raise InputError(f"model must be one of {MODELS}, got {model!r}")
+    key = (
+        model,
+        None if axes is None else tuple(axes),
+        None if known is None else tuple(sorted((str(k), float(v)) for k, v in known.items())),
+        n_samples,
+        seed,
+        tol,
+    )
+    cached = _CACHE.setdefault(robot, {})
+    if key not in cached:
+        cached[key] = _compute(robot, model, axes, known, n_samples, seed, tol)
+    return cached[key]
+
+
+def _compute(
+    robot: Robot,
+    model: str,
+    axes: Sequence[str] | None,
+    known: Mapping[str, float] | None,
+    n_samples: int,
+    seed: int,
+    tol: float,
+) -> BaseParameters:
     if axes is not None:
         bad = [a for a in axes if a not in WRENCH_AXES]
         if bad:
@@ -280,7 +310,7 @@ def base_parameters(
         columns=kept_arr,
         matrix=matrix,
         names=tuple(expressions),
-        known=dict(known_cols),
+        known=MappingProxyType(dict(known_cols)),
         unidentifiable=unident,
         standard_names=names,
     )
