@@ -1,14 +1,31 @@
 """Closed-loop simulation: plant, controller, online estimator and sensors.
 
+- :func:`simulate` runs any :class:`~ident.robot.Robot` (or :class:`Plant` with friction and
+  a torque-constant error) under a controller of :mod:`ident.control`, optionally with the
+  online :class:`GradientEstimator`, and returns a :class:`SimulationResult` with a ``log``
+  of what the :class:`SensorModel` saw.
+- :func:`paper_vi_a`, :func:`paper_vi_b`, :func:`excitation_run` set up the paper's
+  experiments (Section VI) and a Fourier-excitation run.
+
 >>> from ident.simulate import paper_vi_a
 >>> result = paper_vi_a()                                  # doctest: +SKIP
->>> result.relative_errors().max() < 0.06                  # doctest: +SKIP
+>>> bool(result.relative_errors().max() < 0.06)            # doctest: +SKIP
 True
 """
 
 from ident.simulate.core import SimulationResult, simulate
 from ident.simulate.estimator import GradientEstimator
+from ident.simulate.experiments import excitation_run, paper_vi_a, paper_vi_b
 from ident.simulate.plant import Plant
 from ident.simulate.sensors import SensorModel
 
-__all__ = ["GradientEstimator", "Plant", "SensorModel", "SimulationResult", "simulate"]
+__all__ = [
+    "GradientEstimator",
+    "Plant",
+    "SensorModel",
+    "SimulationResult",
+    "excitation_run",
+    "paper_vi_a",
+    "paper_vi_b",
+    "simulate",
+]
