@@ -17,6 +17,7 @@ setup: $(BIN)/ident
 
 demo: setup
 	$(BIN)/ident identify datasets/logs/planar3_excitation.mcap --robot planar3 \
+		--validate datasets/logs/planar3_excitation.csv --true-params nominal \
 		--out demo-out/estimate.json --report demo-out/report
 
 test: setup

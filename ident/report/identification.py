@@ -108,8 +108,10 @@ def plot_estimates(estimate: Estimate, path: str | os.PathLike) -> Path:
     ]
     ax.set_yticks(y, labels, fontsize=7)
     ax.invert_yaxis()
-    ref_name = "true value" if estimate.true_values is not None else "estimate"
-    ax.set_xlabel(f"(estimate - {ref_name}) / |{ref_name}|, %")
+    if estimate.true_values is not None:
+        ax.set_xlabel("(estimate - true value) / |true value|, %")
+    else:
+        ax.set_xlabel("+-2 sigma about each estimate, % of |estimate| (no true values given)")
     ax.set_title(f"{estimate.robot_name}: {estimate.method} estimates")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
