@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from ident import _kernels
-from ident.control import (
+from ident._control_kernels import (
     COMPOSITE_TORQUE,
     COMPUTED_TORQUE,
     SLOTINE_LI,

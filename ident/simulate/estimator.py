@@ -14,7 +14,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from ident.control import Parameterization, adaptation_gain, sparse_columns, wrench_in_theta
+from ident._control_kernels import wrench_in_theta
+from ident.control import Parameterization, adaptation_gain, sparse_columns
 from ident.errors import InputError
 
 # fast-math without "nnan"/"ninf": the divergence checks must still see NaN and inf
