@@ -149,3 +149,31 @@ def test_fourier_excitation_converges_all_six():
     vals, _ = weak_directions(res)
     a, _ = weak_directions(paper_vi_a())
     assert vals[0] > 10 * a[0]  # the weakest direction is excited an order of magnitude more
+
+
+def test_torque_constant_error_and_friction_bias_the_torque_not_the_wrench_estimates():
+    """The paper's motivation (Section I): joint torques inferred from the motor command miss
+    friction and torque-constant errors; the base wrench sees the true rigid-body motion."""
+    from ident.baseparams import base_parameters
+    from ident.control import CompositeAdaptive, Parameterization, PDPlus
+    from ident.robot import planar3
+    from ident.simulate import GradientEstimator, Plant, simulate
+    from ident.simulate.experiments import VI_A_GAINS, optimized_excitation
+
+    robot = planar3()
+    traj, _ = optimized_excitation(robot, gain=VI_A_GAINS["gamma_inv"])
+    wrench_p = Parameterization.from_base(base_parameters(robot))
+    torque_p = Parameterization.from_base(base_parameters(robot, "torque"))
+    p = [5.0, 5.0, 20.0, 5.0, 20.0]
+    errors = {}
+    for label, plant in (("ideal", Plant(robot)),
+                         ("actuator", Plant(robot, torque_constant=0.9, viscous=0.3,
+                                            coulomb=0.1))):
+        online = simulate(plant, PDPlus(kp=10.0, kd=5.0), traj, wrench_p,
+                          estimator=GradientEstimator(gain=VI_A_GAINS["gamma_inv"]))
+        torque = simulate(plant, CompositeAdaptive(kd=10, lam=5, p=p, r=1.0,
+                                                   prediction="torque"), traj, torque_p)
+        errors[label] = (online.relative_errors().max(), torque.relative_errors().max())
+    assert errors["ideal"][0] < 0.01 and errors["ideal"][1] < 1e-4
+    assert errors["actuator"][0] < 0.01  # the base-wrench estimator does not notice
+    assert errors["actuator"][1] > 0.3  # the joint-torque composite law is far off
