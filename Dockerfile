@@ -15,7 +15,12 @@ COPY ident ./ident
 COPY service ./service
 COPY datasets ./datasets
 
+# Install, then compile the numba kernels once at build time (cached in site-packages, read-only
+# for the service user) so the first request does not pay for it.
+
 RUN pip install --no-cache-dir . \
+    && ident baseparams --robot planar3 > /dev/null \
+    && ident baseparams --robot panda --model combined > /dev/null \
     && groupadd --gid 10001 ident \
     && useradd --create-home --uid 10001 --gid 10001 --shell /usr/sbin/nologin ident \
     && mkdir -p /data \
