@@ -39,10 +39,9 @@ from ident.estimation.constrained import (
     ConstrainedLeastSquares,
     link_parameters_expr,
 )
-from ident.estimation.filtered import DELAY
 from ident.estimation.pipeline import identify
 from ident.estimation.rows import RowSpec
-from ident.filtering import design, parse_filter
+from ident.filtering import DELAY, design, parse_filter
 from ident.ingest.log import Log
 from ident.params import PARAMS_PER_LINK
 from ident.regressors import sensor_wrench

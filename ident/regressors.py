@@ -247,7 +247,11 @@ def sensor_rows(robot: Robot, wrench_regressor: ArrayLike, *, bias: bool = False
     x = np.asarray(wrench_regressor, dtype=np.float64)
     if x.ndim != 3 or x.shape[1] != 6:
         raise InputError(f"wrench_regressor must have shape (N, 6, p), got {x.shape!r}")
-    rows = np.einsum("ka,nap->nkp", robot.sensor.matrix, x, optimize=True)
+    m = robot.sensor.matrix
+    if m.shape == (6, 6) and np.array_equal(m, np.eye(6)):
+        rows = x  # sensor at the root origin, all axes, robot-on-sensor sign
+    else:
+        rows = np.matmul(m, x)  # batched (k, 6) @ (N, 6, p)
     if not bias:
         return rows
     k = rows.shape[1]

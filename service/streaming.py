@@ -240,7 +240,7 @@ class StreamSession:
                     )
                 self.dt = float(np.median(np.diff(t)))
                 self.skip = self.rowspec.trim_samples(self.dt)
-            from ident.estimation.filtered import filtered_rows
+            from ident.filtering import filtered_rows
 
             x, target, self.filter_state = filtered_rows(
                 self.robot,

@@ -26,8 +26,16 @@ import scipy.signal
 from numpy.typing import NDArray
 
 from ident.errors import InputError, LogError
-from ident.estimation.filtered import DELAY, filtered_rows, zero_phase_rows
-from ident.filtering import Butterworth, FilterSpec, design, parse_filter, transient_samples
+from ident.filtering import (
+    DELAY,
+    Butterworth,
+    FilterSpec,
+    design,
+    filtered_rows,
+    parse_filter,
+    transient_samples,
+    zero_phase_rows,
+)
 from ident.regressors import base_wrench, joint_torque, sensor_rows
 from ident.robot import Robot
 

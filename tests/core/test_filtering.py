@@ -125,3 +125,29 @@ def test_parse_filter_and_errors():
         filtering.filtered_regressor(robot, z, z, np.zeros((10, 6)), dt=1e-3)
     with pytest.raises(InputError, match="too fast"):
         filtering.filtered_regressor(robot, z, z, z, dt=1.0, spec=filtering.FirstOrder(100.0))
+
+
+@pytest.mark.parametrize("stem", ["planar3", "panda"])
+def test_central_difference_form_is_fourth_order_and_streams(stem):
+    """L[F] = L[G] pi - L[D4 H] pi, two samples late: far tighter than the bilinear pair."""
+    robot = planar3() if stem == "planar3" else bundled_robot(stem)
+    q, dq, wrench, dt = _smooth_log(robot)
+    spec = SPECS[1]
+    rows, target, _ = filtering.filtered_rows(robot, q, dq, wrench, dt=dt, spec=spec)
+    start = filtering.transient_samples(spec, dt, decades=9)
+    residual = rows[start:] @ robot.nominal - target[start:]
+    assert np.linalg.norm(residual) / np.linalg.norm(target[start:]) <= 1e-9
+    state, parts = None, []
+    for first in range(0, len(q), 777):
+        r, t, state = filtering.filtered_rows(
+            robot,
+            q[first : first + 777],
+            dq[first : first + 777],
+            wrench[first : first + 777],
+            dt=dt,
+            spec=spec,
+            state=state,
+        )
+        parts.append((r, t))
+    np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), rows)
+    np.testing.assert_array_equal(np.concatenate([p[1] for p in parts]), target)

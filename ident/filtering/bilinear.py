@@ -1,4 +1,4 @@
-"""Acceleration-free regressor equations by filtering (the paper's ref. [14]).
+"""Filtered regressor with ``L`` and ``s L`` from the same bilinear transform (O(dt²)).
 
 For any stable, strictly proper linear filter ``L`` applied to every signal, the base-wrench
 model ``F = G pi - dH/dt pi`` becomes::
@@ -35,99 +35,11 @@ import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError
+from ident.filtering.design import DEFAULT_FILTER, FilterSpec, backward, design, steady_zi
 from ident.regressors import gravity_and_momentum, joint_arrays, sensor_rows
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class FirstOrder:
-    """``L = lam / (s + lam)`` with bandwidth ``lam`` in rad/s."""
-
-    bandwidth: float = 2 * np.pi * 5.0
-
-    def analog_zpk(self) -> tuple[Array, Array, float]:
-        if not self.bandwidth > 0:
-            raise InputError(f"filter bandwidth must be > 0 rad/s, got {self.bandwidth!r}")
-        return np.zeros(0), np.array([-float(self.bandwidth)]), float(self.bandwidth)
-
-
-@dataclass(frozen=True)
-class Butterworth:
-    """Butterworth low-pass of ``order`` with cutoff ``cutoff_hz`` (Hz)."""
-
-    order: int = 4
-    cutoff_hz: float = 5.0
-
-    def analog_zpk(self) -> tuple[Array, Array, float]:
-        if self.order < 1 or not self.cutoff_hz > 0:
-            raise InputError(
-                f"Butterworth needs order >= 1 and cutoff > 0 Hz, "
-                f"got {self.order}, {self.cutoff_hz}"
-            )
-        z, p, k = scipy.signal.butter(
-            self.order, 2 * np.pi * self.cutoff_hz, analog=True, output="zpk"
-        )
-        return z, p, float(k)
-
-
-FilterSpec = FirstOrder | Butterworth
-
-
-def parse_filter(text: str) -> FilterSpec:
-    """A filter from a short text: ``first:LAMBDA_RAD_S`` or ``butter:ORDER:CUTOFF_HZ``.
-
-    Examples
-    --------
-    >>> parse_filter("butter:4:5")
-    Butterworth(order=4, cutoff_hz=5.0)
-    """
-    parts = text.strip().lower().split(":")
-    try:
-        if parts[0] in ("first", "first-order", "firstorder") and len(parts) == 2:
-            return FirstOrder(bandwidth=float(parts[1]))
-        if parts[0] in ("butter", "butterworth") and len(parts) == 3:
-            return Butterworth(order=int(parts[1]), cutoff_hz=float(parts[2]))
-    except ValueError:
-        pass
-    raise InputError(
-        f"filter must be 'first:LAMBDA_RAD_S' or 'butter:ORDER:CUTOFF_HZ', got {text!r}"
-    )
-
-
-@dataclass(frozen=True)
-class FilterPair:
-    """Discrete second-order sections of ``L`` and of ``s L`` at sample spacing ``dt`` (s)."""
-
-    sos_l: Array
-    sos_sl: Array
-    dt: float
-
-
-def design(spec: FilterSpec, dt: float) -> FilterPair:
-    """Discretize ``L`` and ``s L`` with the same bilinear transform.
-
-    Parameters
-    ----------
-    spec : FirstOrder or Butterworth
-    dt : float
-        Sample spacing, s.
-    """
-    if not dt > 0 or not np.isfinite(dt):
-        raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
-    z, p, k = spec.analog_zpk()
-    if np.max(np.abs(p)) * dt > 2.0:
-        raise InputError(
-            f"filter poles up to {np.max(np.abs(p)):.3g} rad/s are too fast for dt = {dt} s "
-            f"(need |pole| * dt <= 2)"
-        )
-    fs = 1.0 / dt
-    zl, pl, kl = scipy.signal.bilinear_zpk(z, p, k, fs)
-    zs, ps, ks = scipy.signal.bilinear_zpk(np.append(z, 0.0), p, k, fs)
-    sos_l = scipy.signal.zpk2sos(zl, pl, kl)
-    sos_sl = scipy.signal.zpk2sos(zs, ps, ks)
-    return FilterPair(sos_l=sos_l, sos_sl=sos_sl, dt=float(dt))
 
 
 @dataclass(frozen=True)
@@ -144,11 +56,6 @@ class FilterState:
     n_samples_seen: int
 
 
-def _steady_zi(sos: Array, first: Array) -> Array:
-    """State of a filter at rest with constant input ``first`` (channels,)."""
-    return scipy.signal.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
-
-
 def filtered_regressor(
     robot: Robot,
     q: ArrayLike,
@@ -156,7 +63,7 @@ def filtered_regressor(
     wrench: ArrayLike,
     *,
     dt: float,
-    spec: FilterSpec = FirstOrder(),
+    spec: FilterSpec = DEFAULT_FILTER,
     state: FilterState | None = None,
     bias: bool = False,
 ) -> tuple[Array, Array, FilterState]:
@@ -217,9 +124,9 @@ def filtered_regressor(
         )
     if state is None:
         state = FilterState(
-            zi_f=_steady_zi(pair.sos_l, f[0]),
-            zi_g=_steady_zi(pair.sos_l, g[0]),
-            zi_h=_steady_zi(pair.sos_sl, h[0]),
+            zi_f=steady_zi(pair.sos_l, f[0]),
+            zi_g=steady_zi(pair.sos_l, g[0]),
+            zi_h=steady_zi(pair.sos_sl, h[0]),
             n_samples_seen=0,
         )
     elif state.zi_f.shape != (len(pair.sos_l), 2, k) or state.zi_g.shape[2] != k * p:
@@ -236,13 +143,6 @@ def filtered_regressor(
     return rows, lf, FilterState(zf, zg, zh, state.n_samples_seen + n)
 
 
-def _backward(sos: Array, x: Array) -> Array:
-    """Filter ``x`` (N, C) backward in time, starting at rest at its last sample."""
-    rev = x[::-1]
-    y, _ = scipy.signal.sosfilt(sos, rev, axis=0, zi=_steady_zi(sos, rev[0]))
-    return y[::-1]
-
-
 def zero_phase_regressor(
     robot: Robot,
     q: ArrayLike,
@@ -250,7 +150,7 @@ def zero_phase_regressor(
     wrench: ArrayLike,
     *,
     dt: float,
-    spec: FilterSpec = FirstOrder(),
+    spec: FilterSpec = DEFAULT_FILTER,
     bias: bool = False,
 ) -> tuple[Array, Array]:
     """Zero-phase (forward-backward) filtered rows and targets of a whole segment.
@@ -270,15 +170,8 @@ def zero_phase_regressor(
     if n == 0:
         return rows, target
     pair = design(spec, dt)
-    rows = _backward(pair.sos_l, rows.reshape(n, k * p)).reshape(n, k, p)
-    target = _backward(pair.sos_l, target)
+    rows = backward(pair.sos_l, rows.reshape(n, k * p)).reshape(n, k, p)
+    target = backward(pair.sos_l, target)
     if bias:
         rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
     return rows, target
-
-
-def transient_samples(spec: FilterSpec, dt: float, decades: float = 6.0) -> int:
-    """Samples after which the filter's start-up transient has decayed by ``10**-decades``."""
-    _, p, _ = spec.analog_zpk()
-    slowest = np.min(np.abs(np.real(p)))
-    return int(np.ceil(decades * np.log(10.0) / slowest / dt))

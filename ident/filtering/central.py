@@ -25,8 +25,8 @@ import scipy.signal
 from numpy.typing import NDArray
 
 from ident.errors import InputError
-from ident.filtering import FilterSpec, design
-from ident.regressors import gravity_and_momentum, joint_arrays
+from ident.filtering.design import FilterSpec, backward, design, steady_zi
+from ident.regressors import gravity_and_momentum, joint_arrays, sensor_rows
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -53,14 +53,6 @@ class RowFilterState:
     zi_d: Array
 
 
-def _on_sensor(robot: Robot, x: Array) -> Array:
-    """``sensor.matrix @ x`` for root-frame rows (N, 6, p): (N, k, p) (a batched matmul)."""
-    m = robot.sensor.matrix
-    if m.shape == (6, 6) and np.array_equal(m, np.eye(6)):
-        return x  # sensor at the root frame, all axes, robot-on-sensor sign
-    return np.matmul(m, x)
-
-
 def _reduce(x: Array, reduce: tuple[Array, Array, Array]) -> Array:
     """Columns ``columns`` of (N, k, p) rows, plus one column ``x[..., known] @ values``."""
     columns, known_columns, known_values = reduce
@@ -70,10 +62,6 @@ def _reduce(x: Array, reduce: tuple[Array, Array, Array]) -> Array:
         known = np.zeros(x.shape[:2])
     # np.take into a fresh array is ~10x faster than fancy indexing (or take with out=)
     return np.concatenate([np.take(x, columns, axis=2), known[:, :, None]], axis=2)
-
-
-def _steady(sos: Array, first: Array) -> Array:
-    return scipy.signal.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
 
 
 def filtered_rows(
@@ -124,7 +112,7 @@ def filtered_rows(
     g, h = gravity_and_momentum(robot, q, dq)
     if reduce is not None:  # columns first, then the sensor map on fewer columns (they commute)
         g, h = _reduce(g, reduce), _reduce(h, reduce)
-    g, h = _on_sensor(robot, g), _on_sensor(robot, h)
+    g, h = sensor_rows(robot, g), sensor_rows(robot, h)
     c = g.shape[2]
     g = g.reshape(n, k * c)
     h = h.reshape(n, k * c)
@@ -135,8 +123,8 @@ def filtered_rows(
             hist_f=np.repeat(f[:1], 4, axis=0),
             hist_g=np.repeat(g[:1], 4, axis=0),
             hist_h=np.repeat(h[:1], 4, axis=0),
-            zi_f=_steady(pair.sos_l, f[0]),
-            zi_g=_steady(pair.sos_l, g[0]),
+            zi_f=steady_zi(pair.sos_l, f[0]),
+            zi_g=steady_zi(pair.sos_l, g[0]),
             zi_d=np.zeros((len(pair.sos_l), 2, k * c)),
         )
     ext_f = np.concatenate([state.hist_f, f])
@@ -180,13 +168,8 @@ def zero_phase_rows(
     n, k, p = rows.shape
     pair = design(spec, dt)
 
-    def backward(x: Array) -> Array:
-        rev = x[::-1]
-        out, _ = scipy.signal.sosfilt(pair.sos_l, rev, axis=0, zi=_steady(pair.sos_l, rev[0]))
-        return out[::-1]
-
-    rows = backward(rows.reshape(n, k * p)).reshape(n, k, p)
-    target = backward(target)
+    rows = backward(pair.sos_l, rows.reshape(n, k * p)).reshape(n, k, p)
+    target = backward(pair.sos_l, target)
     if bias:
         rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
     return rows, target

@@ -1,0 +1,68 @@
+"""Acceleration-free regressor equations by filtering (the paper's ref. [14]).
+
+For any stable, strictly proper linear filter ``L`` applied to every signal, the base-wrench
+model ``F = G pi - dH/dt pi`` becomes::
+
+    L[F] = L[G] pi - (s L)[H] pi
+
+which needs only ``q`` and ``dq``. ``L`` and ``s L`` are discretized by the same bilinear
+(Tustin) transform, so the discrete identity holds to O(dt²). Two filters are offered: the
+first-order ``L = lam / (s + lam)`` and a Butterworth low-pass of any order.
+
+Causal filtering carries its state explicitly (like :func:`scipy.signal.sosfilt`'s ``zi``):
+processing a log in chunks gives exactly the one-shot result. The zero-phase form filters
+forward with ``L`` (``s L`` for ``H``) and then backward with ``L`` on both sides, which
+preserves the identity and has no phase lag; it is for offline use.
+
+Examples
+--------
+>>> import numpy as np
+>>> from ident.robot import planar3
+>>> robot = planar3()
+>>> t = np.arange(0, 1, 1e-3)[:, None]
+>>> q = np.sin(t) * np.ones((1, 3)); dq = np.cos(t) * np.ones((1, 3))
+>>> rows, target, state = filtered_regressor(robot, q, dq, np.zeros((1000, 3)), dt=1e-3)
+>>> rows.shape, target.shape
+((1000, 3, 30), (1000, 3))
+
+Modules
+-------
+- :mod:`ident.filtering.design`: filter specifications, their bilinear discretization.
+- :mod:`ident.filtering.bilinear`: ``L[F] = L[G] pi - (sL)[H] pi`` with ``L`` and ``s L``
+  from the same bilinear transform (O(dt²)).
+- :mod:`ident.filtering.central`: ``L`` applied to ``F``, ``G`` and a five-point central
+  derivative of ``H`` (O(dt⁴), two samples late); what the estimation pipeline uses.
+"""
+
+from ident.filtering.bilinear import FilterState, filtered_regressor, zero_phase_regressor
+from ident.filtering.central import DELAY, RowFilterState, filtered_rows, zero_phase_rows
+from ident.filtering.design import (
+    Butterworth,
+    FilterPair,
+    FilterSpec,
+    FirstOrder,
+    backward,
+    design,
+    parse_filter,
+    steady_zi,
+    transient_samples,
+)
+
+__all__ = [
+    "DELAY",
+    "Butterworth",
+    "FilterPair",
+    "FilterSpec",
+    "FilterState",
+    "FirstOrder",
+    "RowFilterState",
+    "backward",
+    "design",
+    "filtered_regressor",
+    "filtered_rows",
+    "parse_filter",
+    "steady_zi",
+    "transient_samples",
+    "zero_phase_regressor",
+    "zero_phase_rows",
+]
