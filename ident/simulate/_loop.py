@@ -134,9 +134,18 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
             Z[r, m] += acc
             if torque_model:
                 Z[r, m] -= yb[r, m]
-    RZ = R @ Z
+    # small products as loops: a BLAS call costs more than the arithmetic at these sizes
+    RZ = np.zeros((rows, b))
+    for r in range(rows):
+        for c in range(rows):
+            if R[r, c] != 0.0:
+                for m in range(b):
+                    RZ[r, m] += R[r, c] * Z[c, m]
     # the regressor itself moves with ddq: B[:, j] = (dX/dddq_j)^T R eps, term B M^-1 k_t Y_ff
-    Reps = R @ eps[:rows]
+    Reps = np.zeros(rows)
+    for r in range(rows):
+        for c in range(rows):
+            Reps[r] += R[r, c] * eps[c]
     eindex, evalue, ecount = spec[10], spec[11], spec[12]
     zero6 = np.zeros(6)
     zrow = np.zeros((1, n))
@@ -181,7 +190,13 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
                 # (M^-1 k_t Y_ff)[j, c2]
                 BY[m, c2] += bj * mky[j, c2]
     # G [X^T R Z + B M^-1 k_t Y_ff] on the free block, by BLAS
-    inner = X.T @ RZ + BY
+    inner = BY
+    for m in range(b):
+        for c in range(b):
+            acc = 0.0
+            for r in range(rows):
+                acc += X[r, m] * RZ[r, c]
+            inner[m, c] += acc
     for m in range(b):
         if not free[m]:
             for c in range(b):
@@ -314,7 +329,11 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
         tr_d += minv[i, i] * (fv[i] + fc[i] / vc)
     rate = tr_d + np.sqrt(abs(tr_p))
     if rows > 0:
-        pi_hat = cspec[8] + cspec[7] @ theta
+        pi_hat = cspec[8].copy()
+        eindex, evalue, ecount = cspec[10], cspec[11], cspec[12]
+        for m in range(b):
+            for t_ in range(ecount[m]):
+                pi_hat[eindex[m, t_]] += evalue[m, t_] * theta[m]
         dpi = np.empty((n, 10))
         torque_model = code == COMPOSITE_TORQUE
         for i in range(n):
@@ -338,7 +357,11 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
         for i in range(n):
             rate += lam[i, i]
         # adaptation through the tracking error: sqrt(trace(P Y^T M^-1 Y))
-        my = minv @ yb
+        my = np.zeros((n, b))
+        for i in range(n):
+            for j in range(n):
+                for m in range(b):
+                    my[i, m] += minv[i, j] * yb[j, m]
         tr_a = 0.0
         for m in range(b):
             for c in range(b):
