@@ -1,18 +1,9 @@
 """Filtered regressor with ``L`` and ``s L`` from the same bilinear transform (O(dt²)).
 
-For any stable, strictly proper linear filter ``L`` applied to every signal, the base-wrench
-model ``F = G pi - dH/dt pi`` becomes::
-
-    L[F] = L[G] pi - (s L)[H] pi
-
-which needs only ``q`` and ``dq``. ``L`` and ``s L`` are discretized by the same bilinear
-(Tustin) transform, so the discrete identity holds to O(dt²). Two filters are offered: the
-first-order ``L = lam / (s + lam)`` and a Butterworth low-pass of any order.
-
-Causal filtering carries its state explicitly (like :func:`scipy.signal.sosfilt`'s ``zi``):
-processing a log in chunks gives exactly the one-shot result. The zero-phase form filters
-forward with ``L`` (``s L`` for ``H``) and then backward with ``L`` on both sides, which
-preserves the identity and has no phase lag; it is for offline use.
+``L`` and ``s L`` are discretized by the same bilinear (Tustin) transform, so the discrete
+identity ``L[F] = L[G] pi - (s L)[H] pi`` holds to O(dt²) (the trapezoidal derivative). The
+causal form carries its state explicitly; the zero-phase form filters forward (``s L`` for
+``H``) and then backward with ``L`` on both sides.
 
 Examples
 --------
