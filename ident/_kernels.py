@@ -156,6 +156,50 @@ def gravity_momentum_regressor(
 
 
 @njit(cache=True, fastmath=FAST, parallel=True)
+def gravity_momentum_columns(
+    parents, prismatic, rot0, trans0, axes, q, dq, gravity, columns, known, values, out_g, out_h
+):
+    """Selected columns of ``G`` and ``H``, plus one column of the known parameters' part.
+
+    ``out_g[k, :, j] = G[k, :, columns[j]]`` for ``j < len(columns)`` and
+    ``out_g[k, :, -1] = G[k, :, known] @ values``; likewise ``out_h``. Shapes (N, 6, c + 1).
+    Writing only what the estimate needs saves the full (N, 6, p) arrays and their copies.
+    """
+    nsamp, n = q.shape
+    p = 10 * n
+    nc = columns.shape[0]
+    count = (nsamp + CHUNK - 1) // CHUNK
+    zero6 = np.zeros(6)
+    for chunk in prange(count):
+        ws = workspace(n)
+        v, blocks = ws[4], ws[7]
+        gbuf = np.empty((1, 6, p))
+        for k in range(chunk * CHUNK, min(nsamp, (chunk + 1) * CHUNK)):
+            forward_kinematics(parents, prismatic, rot0, trans0, axes, q, k, ws)
+            _gravity_columns(gbuf, 0, n, gravity, ws)
+            link_motion(parents, prismatic, axes, dq, dq, dq, k, zero6, ws)
+            for i in range(n):
+                for a in range(6):
+                    for c in range(10):
+                        blocks[i, a, c] = 0.0
+                _psi_add(blocks, i, 1.0, v[i, 0], v[i, 1], v[i, 2], v[i, 3], v[i, 4], v[i, 5])
+            blocks_to_root(n, ws)
+            for a in range(6):
+                for j in range(nc):
+                    col = columns[j]
+                    out_g[k, a, j] = gbuf[0, a, col]
+                    out_h[k, a, j] = blocks[col // 10, a, col % 10]
+                acc_g = 0.0
+                acc_h = 0.0
+                for j in range(known.shape[0]):
+                    col = known[j]
+                    acc_g += gbuf[0, a, col] * values[j]
+                    acc_h += blocks[col // 10, a, col % 10] * values[j]
+                out_g[k, a, nc] = acc_g
+                out_h[k, a, nc] = acc_h
+
+
+@njit(cache=True, fastmath=FAST, parallel=True)
 def torque_regressor(
     parents, prismatic, rot0, trans0, axes, ancestors, q, dq, dqr, ddqr, gravity, christoffel, out
 ):

@@ -156,6 +156,48 @@ def gravity_and_momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> tuple[Arr
     return g, h
 
 
+def gravity_and_momentum_columns(
+    robot: Robot,
+    q: ArrayLike,
+    dq: ArrayLike,
+    columns: ArrayLike,
+    known_columns: ArrayLike,
+    known_values: ArrayLike,
+) -> tuple[Array, Array]:
+    """Some columns of ``G`` and ``H`` and the known parameters' contribution, in one pass.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq : array_like, shape (N, robot.n_joints)
+    columns : array_like of int, shape (c,)
+        Standard columns to keep (e.g. the base parameters' :attr:`BaseParameters.columns`).
+    known_columns : array_like of int, shape (m,)
+    known_values : array_like, shape (m,)
+        Known standard parameters, summed into one last column.
+
+    Returns
+    -------
+    g, h : ndarray, shape (N, 6, c + 1)
+        ``x[..., columns]`` followed by ``x[..., known_columns] @ known_values``.
+    """
+    q, dq = joint_arrays(robot, q, dq)
+    cols = np.ascontiguousarray(columns, dtype=np.int64)
+    known = np.ascontiguousarray(known_columns, dtype=np.int64)
+    values = np.ascontiguousarray(known_values, dtype=np.float64)
+    for name, idx in (("columns", cols), ("known_columns", known)):
+        if idx.ndim != 1 or (idx.size and (idx.min() < 0 or idx.max() >= robot.n_params)):
+            raise InputError(f"{name} must be column indices in [0, {robot.n_params}), got {idx!r}")
+    if values.shape != known.shape:
+        raise InputError(f"known_values must have shape {known.shape!r}, got {values.shape!r}")
+    g = np.empty((q.shape[0], 6, cols.size + 1))
+    h = np.empty_like(g)
+    _kernels.gravity_momentum_columns(
+        *_tree(robot), q, dq, robot.gravity, cols, known, values, g, h
+    )
+    return g, h
+
+
 def momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> Array:
     """Spatial-momentum regressor ``H(q, dq)`` of the moving links.
 

@@ -26,7 +26,12 @@ from numpy.typing import NDArray
 
 from ident.errors import InputError
 from ident.filtering.design import FilterSpec, backward, design, steady_zi
-from ident.regressors import gravity_and_momentum, joint_arrays, sensor_rows
+from ident.regressors import (
+    gravity_and_momentum,
+    gravity_and_momentum_columns,
+    joint_arrays,
+    sensor_rows,
+)
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -41,27 +46,16 @@ class RowFilterState:
     ----------
     hist_f, hist_g, hist_h : ndarray, shape (4, k), (4, k p), (4, k p)
         The last four samples of the wrench, G rows and H rows.
-    zi_f, zi_g, zi_d : ndarray
-        ``sosfilt`` states of ``L`` on the delayed wrench, delayed G and ``D4 H``.
+    zi_f, zi_rows : ndarray
+        ``sosfilt`` states of ``L`` on the delayed wrench and on ``G - D4 H`` (one filter for
+        both terms: ``L`` is linear, so ``L[G] - L[D4 H] = L[G - D4 H]``).
     """
 
     hist_f: Array
     hist_g: Array
     hist_h: Array
     zi_f: Array
-    zi_g: Array
-    zi_d: Array
-
-
-def _reduce(x: Array, reduce: tuple[Array, Array, Array]) -> Array:
-    """Columns ``columns`` of (N, k, p) rows, plus one column ``x[..., known] @ values``."""
-    columns, known_columns, known_values = reduce
-    if len(known_columns):
-        known = np.take(x, known_columns, axis=2) @ known_values
-    else:
-        known = np.zeros(x.shape[:2])
-    # np.take into a fresh array is ~10x faster than fancy indexing (or take with out=)
-    return np.concatenate([np.take(x, columns, axis=2), known[:, :, None]], axis=2)
+    zi_rows: Array
 
 
 def filtered_rows(
@@ -109,9 +103,10 @@ def filtered_rows(
     if f.shape != (n, k):
         raise InputError(f"wrench must have shape ({n}, {k}), got {f.shape!r}")
     pair = design(spec, dt)
-    g, h = gravity_and_momentum(robot, q, dq)
-    if reduce is not None:  # columns first, then the sensor map on fewer columns (they commute)
-        g, h = _reduce(g, reduce), _reduce(h, reduce)
+    if reduce is None:
+        g, h = gravity_and_momentum(robot, q, dq)
+    else:  # columns first, then the sensor map on fewer columns (they commute)
+        g, h = gravity_and_momentum_columns(robot, q, dq, *reduce)
     g, h = sensor_rows(robot, g), sensor_rows(robot, h)
     c = g.shape[2]
     g = g.reshape(n, k * c)
@@ -124,8 +119,7 @@ def filtered_rows(
             hist_g=np.repeat(g[:1], 4, axis=0),
             hist_h=np.repeat(h[:1], 4, axis=0),
             zi_f=steady_zi(pair.sos_l, f[0]),
-            zi_g=steady_zi(pair.sos_l, g[0]),
-            zi_d=np.zeros((len(pair.sos_l), 2, k * c)),
+            zi_rows=steady_zi(pair.sos_l, g[0]),  # at rest: D4 H = 0
         )
     ext_f = np.concatenate([state.hist_f, f])
     ext_g = np.concatenate([state.hist_g, g])
@@ -137,15 +131,14 @@ def filtered_rows(
     f_del = ext_f[2 : n + 2]
     g_del = ext_g[2 : n + 2]
     lf, zf = scipy.signal.sosfilt(pair.sos_l, f_del, axis=0, zi=state.zi_f)
-    lg, zg = scipy.signal.sosfilt(pair.sos_l, g_del, axis=0, zi=state.zi_g)
-    ld, zd = scipy.signal.sosfilt(pair.sos_l, d4, axis=0, zi=state.zi_d)
-    rows = (lg - ld).reshape(n, k, c)
+    rows, zr = scipy.signal.sosfilt(pair.sos_l, g_del - d4, axis=0, zi=state.zi_rows)
+    rows = rows.reshape(n, k, c)
     if reduce is not None:  # the last column is the known parameters' contribution
         lf = lf - rows[:, :, -1]
         rows = rows[:, :, :-1]
     if bias:
         rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
-    new = RowFilterState(ext_f[-4:].copy(), ext_g[-4:].copy(), ext_h[-4:].copy(), zf, zg, zd)
+    new = RowFilterState(ext_f[-4:].copy(), ext_g[-4:].copy(), ext_h[-4:].copy(), zf, zr)
     return rows, lf, new
 
 

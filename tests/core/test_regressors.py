@@ -178,3 +178,18 @@ def test_mismatched_sample_counts():
     robot = planar3()
     with pytest.raises(InputError, match="samples"):
         regressors.joint_torque(robot, np.zeros((4, 3)), np.zeros((5, 3)), np.zeros((4, 3)))
+
+
+def test_selected_columns_of_gravity_and_momentum(any_robot):
+    q, dq, _ = random_states(any_robot, 9, seed=21)
+    g, h = regressors.gravity_and_momentum(any_robot, q, dq)
+    rng = np.random.default_rng(3)
+    columns = rng.choice(any_robot.n_params, size=any_robot.n_params // 2, replace=False)
+    known = np.setdiff1d(np.arange(any_robot.n_params), columns)[:4]
+    values = rng.normal(size=known.size)
+    gs, hs = regressors.gravity_and_momentum_columns(any_robot, q, dq, columns, known, values)
+    for full, part in ((g, gs), (h, hs)):
+        np.testing.assert_array_equal(part[..., :-1], full[..., columns])
+        np.testing.assert_allclose(part[..., -1], full[..., known] @ values, rtol=1e-13, atol=1e-13)
+    with pytest.raises(InputError, match="column indices"):
+        regressors.gravity_and_momentum_columns(any_robot, q, dq, [any_robot.n_params], [], [])
