@@ -44,6 +44,7 @@ from ident.filtering.design import (
     backward,
     design,
     parse_filter,
+    sosfilt,
     steady_zi,
     transient_samples,
 )
@@ -61,6 +62,7 @@ __all__ = [
     "filtered_regressor",
     "filtered_rows",
     "parse_filter",
+    "sosfilt",
     "steady_zi",
     "transient_samples",
     "zero_phase_regressor",

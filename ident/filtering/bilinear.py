@@ -22,11 +22,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError
-from ident.filtering.design import DEFAULT_FILTER, FilterSpec, backward, design, steady_zi
+from ident.filtering.design import (
+    DEFAULT_FILTER,
+    FilterSpec,
+    backward,
+    design,
+    sosfilt,
+    steady_zi,
+)
 from ident.regressors import gravity_and_momentum, joint_arrays, sensor_rows
 from ident.robot import Robot
 
@@ -125,9 +131,9 @@ def filtered_regressor(
             f"state does not fit this robot and filter: expected zi_f of shape "
             f"{(len(pair.sos_l), 2, k)!r}, got {state.zi_f.shape!r}"
         )
-    lf, zf = scipy.signal.sosfilt(pair.sos_l, f, axis=0, zi=state.zi_f)
-    lg, zg = scipy.signal.sosfilt(pair.sos_l, g, axis=0, zi=state.zi_g)
-    slh, zh = scipy.signal.sosfilt(pair.sos_sl, h, axis=0, zi=state.zi_h)
+    lf, zf = sosfilt(pair.sos_l, f, state.zi_f)
+    lg, zg = sosfilt(pair.sos_l, g, state.zi_g)
+    slh, zh = sosfilt(pair.sos_sl, h, state.zi_h)
     rows = (lg - slh).reshape(n, k, p)
     if bias:
         rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)

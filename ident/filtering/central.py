@@ -21,11 +21,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 from numpy.typing import NDArray
 
 from ident.errors import InputError
-from ident.filtering.design import FilterSpec, backward, design, steady_zi
+from ident.filtering.design import FilterSpec, backward, design, sosfilt, steady_zi
 from ident.regressors import (
     gravity_and_momentum,
     gravity_and_momentum_columns,
@@ -130,8 +129,8 @@ def filtered_rows(
     )
     f_del = ext_f[2 : n + 2]
     g_del = ext_g[2 : n + 2]
-    lf, zf = scipy.signal.sosfilt(pair.sos_l, f_del, axis=0, zi=state.zi_f)
-    rows, zr = scipy.signal.sosfilt(pair.sos_l, g_del - d4, axis=0, zi=state.zi_rows)
+    lf, zf = sosfilt(pair.sos_l, f_del, state.zi_f)
+    rows, zr = sosfilt(pair.sos_l, g_del - d4, state.zi_rows)
     rows = rows.reshape(n, k, c)
     if reduce is not None:  # the last column is the known parameters' contribution
         lf = lf - rows[:, :, -1]

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.signal
 from numpy.typing import NDArray
 
 from ident.errors import InputError
+from ident.filtering._sos import sosfilt_time_major
 
 Array = NDArray[np.float64]
 
@@ -78,6 +80,7 @@ class FilterPair:
     dt: float
 
 
+@lru_cache(maxsize=64)  # designs are cached and shared: callers must not modify the arrays
 def design(spec: FilterSpec, dt: float) -> FilterPair:
     """Discretize ``L`` and ``s L`` with the same bilinear transform.
 
@@ -108,10 +111,22 @@ def steady_zi(sos: Array, first: Array) -> Array:
     return scipy.signal.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
 
 
+def sosfilt(sos: Array, x: Array, zi: Array) -> tuple[Array, Array]:
+    """``scipy.signal.sosfilt(sos, x, axis=0, zi=zi)`` for a time-major ``x`` (N, C), compiled.
+
+    Returns the output (N, C) and the final state (sections, 2, C); ``zi`` is not modified.
+    """
+    x2 = np.ascontiguousarray(x, dtype=np.float64).reshape(x.shape[0], -1)
+    state = np.array(zi, dtype=np.float64, order="C").reshape(sos.shape[0], 2, x2.shape[1])
+    y = np.empty_like(x2)
+    sosfilt_time_major(np.ascontiguousarray(sos, dtype=np.float64), x2, state, y)
+    return y.reshape(x.shape), state.reshape(np.shape(zi))
+
+
 def backward(sos: Array, x: Array) -> Array:
     """Filter ``x`` (N, C) backward in time, starting at rest at its last sample."""
     rev = x[::-1]
-    y, _ = scipy.signal.sosfilt(sos, rev, axis=0, zi=steady_zi(sos, rev[0]))
+    y, _ = sosfilt(sos, rev, steady_zi(sos, rev[0]))
     return y[::-1]
 
 

@@ -151,3 +151,19 @@ def test_central_difference_form_is_fourth_order_and_streams(stem):
         parts.append((r, t))
     np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), rows)
     np.testing.assert_array_equal(np.concatenate([p[1] for p in parts]), target)
+
+
+def test_compiled_sosfilt_matches_scipy_and_streams():
+    import scipy.signal
+
+    pair = filtering.design(filtering.Butterworth(4, 7.0), 1e-3)
+    x = np.random.default_rng(0).normal(size=(1000, 5))
+    zi = filtering.steady_zi(pair.sos_l, x[0])
+    expected, expected_zf = scipy.signal.sosfilt(pair.sos_l, x, axis=0, zi=zi)
+    got, zf = filtering.sosfilt(pair.sos_l, x, zi)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(zf, expected_zf, rtol=1e-12, atol=1e-12)
+    first, z1 = filtering.sosfilt(pair.sos_l, x[:400], zi)
+    second, z2 = filtering.sosfilt(pair.sos_l, x[400:], z1)
+    np.testing.assert_array_equal(np.concatenate([first, second]), got)
+    np.testing.assert_array_equal(z2, zf)
