@@ -156,10 +156,10 @@ async def stream_pipelined(url: str, config: dict, rows: np.ndarray, batch: int)
 
 def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float, float]:
     """Samples/s of ``StreamSession.process`` on the same batches, and the share of it spent
-    forming the regressor rows (``ident.estimation.filtered.filtered_rows``, or
+    forming the regressor rows (``ident.filtering.filtered_rows``, or
     ``ident.regressors.base_wrench`` when the rows carry accelerations)."""
     from ident import regressors
-    from ident.estimation import filtered
+    from ident import filtering as filtered
     from service.streaming import StreamConfig, StreamSession
 
     session = StreamSession(robot=robot, config=StreamConfig(**{**config, "report_every": batch}))
@@ -335,7 +335,7 @@ def main() -> None:
             "send the frame to receive its estimate. "
             "Pipelined: the client sends ahead. In-process: the same `StreamSession.process` "
             'calls without network or JSON; "rows share" is the part of it spent forming the '
-            "filtered regressor rows (`ident.estimation.filtered.filtered_rows`; with ddq in the "
+            "filtered regressor rows (`ident.filtering.filtered_rows`; with ddq in the "
             "rows, `W(q, dq, ddq)` instead), the rest is the "
             "estimator update (RLS: Joseph or short-form covariance update; ols: a full solve "
             "with diagnostics at every report). The client, the server and the rest of the "

@@ -3,7 +3,7 @@
 A :class:`StreamSession` holds what one connection needs between batches: the robot, the
 pipeline's problem (:func:`ident.estimation.pipeline.make_problem`: wrench base parameters,
 known parameters, bias columns), the causal filter state of the batch pipeline's rows
-(:func:`ident.estimation.filtered.filtered_rows`, so a stream sees exactly the rows a batch
+(:func:`ident.filtering.filtered_rows`, so a stream sees exactly the rows a batch
 job sees, start-up transient trimmed alike) and an estimator of :mod:`ident.estimation`
 fed with ``partial_fit``: recursive (RLS, Kalman, the paper's gradient law) or accumulated
 batch least squares. It does no numerics of its own beyond arranging arrays. The wire

@@ -4,7 +4,7 @@ A :class:`RowSpec` says how rows are formed:
 
 - ``form="filtered"`` (default): the causal acceleration-free form
   ``L[F] = (L[G] - L[dH/dt]) pi`` with a fourth-order derivative of ``H``
-  (:mod:`ident.estimation.filtered`; the identity holds to ``(omega dt)^4``), streamed with the
+  (:mod:`ident.filtering.central`; the identity holds to ``(omega dt)^4``), streamed with the
   filter state carried between chunks, memory flat in N; the start-up transient is trimmed.
 - ``form="zero-phase"``: the same filtered forward and backward (no phase lag), one segment at
   a time (memory proportional to the longest segment).
