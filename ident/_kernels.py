@@ -44,12 +44,34 @@ from ident._kinematics import (  # noqa: F401  (re-exported for compiled callers
 )
 
 
+@njit(cache=True, fastmath=FAST)
+def _root_acceleration(gravity):
+    """Spatial acceleration ``[-g; 0]`` given to the root so that gravity enters every link."""
+    a_root = np.zeros(6)
+    a_root[:3] = -gravity
+    return a_root
+
+
+@njit(cache=True, fastmath=FAST, inline="always")
+def _momentum_blocks(n, ws):
+    """Momentum blocks ``Psi(v_i)`` of every link, in the root frame, into ``ws[7]``.
+
+    Needs :func:`forward_kinematics` and :func:`link_motion` of the sample first.
+    """
+    v, blocks = ws[4], ws[7]
+    for i in range(n):
+        for a in range(6):
+            for c in range(10):
+                blocks[i, a, c] = 0.0
+        _psi_add(blocks, i, 1.0, v[i, 0], v[i, 1], v[i, 2], v[i, 3], v[i, 4], v[i, 5])
+    blocks_to_root(n, ws)
+
+
 @njit(cache=True, fastmath=FAST, parallel=True)
 def wrench_regressor(parents, prismatic, rot0, trans0, axes, q, dq, ddq, gravity, out):
     """Base-wrench regressor ``W`` (the wrench the robot exerts on its mount), ``out`` (N,6,p)."""
     nsamp, n = q.shape
-    a_root = np.zeros(6)
-    a_root[:3] = -gravity
+    a_root = _root_acceleration(gravity)
     count = (nsamp + CHUNK - 1) // CHUNK
     for chunk in prange(count):
         ws = workspace(n)
@@ -72,16 +94,11 @@ def momentum_regressor(parents, prismatic, rot0, trans0, axes, q, dq, out):
     zero6 = np.zeros(6)
     for chunk in prange(count):
         ws = workspace(n)
-        v, blocks = ws[4], ws[7]
+        blocks = ws[7]
         for k in range(chunk * CHUNK, min(nsamp, (chunk + 1) * CHUNK)):
             forward_kinematics(parents, prismatic, rot0, trans0, axes, q, k, ws)
             link_motion(parents, prismatic, axes, dq, dq, dq, k, zero6, ws)
-            for i in range(n):
-                for a in range(6):
-                    for c in range(10):
-                        blocks[i, a, c] = 0.0
-                _psi_add(blocks, i, 1.0, v[i, 0], v[i, 1], v[i, 2], v[i, 3], v[i, 4], v[i, 5])
-            blocks_to_root(n, ws)
+            _momentum_blocks(n, ws)
             for i in range(n):
                 for a in range(6):
                     for c in range(10):
@@ -138,17 +155,12 @@ def gravity_momentum_regressor(
     zero6 = np.zeros(6)
     for chunk in prange(count):
         ws = workspace(n)
-        v, blocks = ws[4], ws[7]
+        blocks = ws[7]
         for k in range(chunk * CHUNK, min(nsamp, (chunk + 1) * CHUNK)):
             forward_kinematics(parents, prismatic, rot0, trans0, axes, q, k, ws)
             _gravity_columns(out_g, k, n, gravity, ws)
             link_motion(parents, prismatic, axes, dq, dq, dq, k, zero6, ws)
-            for i in range(n):
-                for a in range(6):
-                    for c in range(10):
-                        blocks[i, a, c] = 0.0
-                _psi_add(blocks, i, 1.0, v[i, 0], v[i, 1], v[i, 2], v[i, 3], v[i, 4], v[i, 5])
-            blocks_to_root(n, ws)
+            _momentum_blocks(n, ws)
             for i in range(n):
                 for a in range(6):
                     for c in range(10):
@@ -172,18 +184,13 @@ def gravity_momentum_columns(
     zero6 = np.zeros(6)
     for chunk in prange(count):
         ws = workspace(n)
-        v, blocks = ws[4], ws[7]
+        blocks = ws[7]
         gbuf = np.empty((1, 6, p))
         for k in range(chunk * CHUNK, min(nsamp, (chunk + 1) * CHUNK)):
             forward_kinematics(parents, prismatic, rot0, trans0, axes, q, k, ws)
             _gravity_columns(gbuf, 0, n, gravity, ws)
             link_motion(parents, prismatic, axes, dq, dq, dq, k, zero6, ws)
-            for i in range(n):
-                for a in range(6):
-                    for c in range(10):
-                        blocks[i, a, c] = 0.0
-                _psi_add(blocks, i, 1.0, v[i, 0], v[i, 1], v[i, 2], v[i, 3], v[i, 4], v[i, 5])
-            blocks_to_root(n, ws)
+            _momentum_blocks(n, ws)
             for a in range(6):
                 for j in range(nc):
                     col = columns[j]
@@ -205,8 +212,7 @@ def torque_regressor(
 ):
     """Joint-torque regressor ``Y(q, dq, dq_r, ddq_r)`` into ``out`` (N, n, p)."""
     nsamp, n = q.shape
-    a_root = np.zeros(6)
-    a_root[:3] = -gravity
+    a_root = _root_acceleration(gravity)
     count = (nsamp + CHUNK - 1) // CHUNK
     for chunk in prange(count):
         ws = workspace(n)
@@ -425,8 +431,7 @@ def batch_rnea(
 ):
     """:func:`rnea` over N samples: ``tau`` (N, n), ``wrench`` (N, 6)."""
     nsamp, n = q.shape
-    a_root = np.zeros(6)
-    a_root[:3] = -gravity
+    a_root = _root_acceleration(gravity)
     count = (nsamp + CHUNK - 1) // CHUNK
     for chunk in prange(count):
         ws = workspace(n)
@@ -472,8 +477,7 @@ def batch_forward_dynamics(
 ):
     """:func:`forward_dynamics_sample` over N samples."""
     nsamp, n = q.shape
-    a_root = np.zeros(6)
-    a_root[:3] = -gravity
+    a_root = _root_acceleration(gravity)
     count = (nsamp + CHUNK - 1) // CHUNK
     for chunk in prange(count):
         ws = workspace(n)

@@ -294,11 +294,22 @@ def sensor_rows(robot: Robot, wrench_regressor: ArrayLike, *, bias: bool = False
         rows = x  # sensor at the root origin, all axes, robot-on-sensor sign
     else:
         rows = np.matmul(m, x)  # batched (k, 6) @ (N, 6, p)
-    if not bias:
-        return rows
-    k = rows.shape[1]
-    eye = np.broadcast_to(np.eye(k), (rows.shape[0], k, k))
-    return np.concatenate([rows, eye], axis=2)
+    return append_bias_columns(rows) if bias else rows
+
+
+def append_bias_columns(rows: ArrayLike) -> Array:
+    """Rows ``(N, k, c)`` with k columns of a constant per-axis sensor bias appended.
+
+    A constant passes every unit-gain filter unchanged, so the same columns serve the plain
+    and the filtered forms.
+
+    Returns
+    -------
+    ndarray, shape (N, k, c + k)
+    """
+    rows = np.asarray(rows)
+    n, k = rows.shape[:2]
+    return np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
 
 
 def sensor_wrench(robot: Robot, wrench: ArrayLike) -> Array:

@@ -14,17 +14,6 @@ processing a log in chunks gives exactly the one-shot result. The zero-phase for
 forward with ``L`` (``s L`` for ``H``) and then backward with ``L`` on both sides, which
 preserves the identity and has no phase lag; it is for offline use.
 
-Examples
---------
->>> import numpy as np
->>> from ident.robot import planar3
->>> robot = planar3()
->>> t = np.arange(0, 1, 1e-3)[:, None]
->>> q = np.sin(t) * np.ones((1, 3)); dq = np.cos(t) * np.ones((1, 3))
->>> rows, target, state = filtered_regressor(robot, q, dq, np.zeros((1000, 3)), dt=1e-3)
->>> rows.shape, target.shape
-((1000, 3, 30), (1000, 3))
-
 Modules
 -------
 - :mod:`ident.filtering.design`: filter specifications, their bilinear discretization.

@@ -33,7 +33,12 @@ from ident.filtering.design import (
     sosfilt,
     steady_zi,
 )
-from ident.regressors import gravity_and_momentum, joint_arrays, sensor_rows
+from ident.regressors import (
+    append_bias_columns,
+    gravity_and_momentum,
+    joint_arrays,
+    sensor_rows,
+)
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -136,7 +141,7 @@ def filtered_regressor(
     slh, zh = sosfilt(pair.sos_sl, h, state.zi_h)
     rows = (lg - slh).reshape(n, k, p)
     if bias:
-        rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
+        rows = append_bias_columns(rows)
     return rows, lf, FilterState(zf, zg, zh, state.n_samples_seen + n)
 
 
@@ -170,5 +175,5 @@ def zero_phase_regressor(
     rows = backward(pair.sos_l, rows.reshape(n, k * p)).reshape(n, k, p)
     target = backward(pair.sos_l, target)
     if bias:
-        rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
+        rows = append_bias_columns(rows)
     return rows, target

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from ident.errors import InputError
 from ident.filtering.design import FilterSpec, backward, design, sosfilt, steady_zi
 from ident.regressors import (
+    append_bias_columns,
     gravity_and_momentum,
     gravity_and_momentum_columns,
     joint_arrays,
@@ -136,7 +137,7 @@ def filtered_rows(
         lf = lf - rows[:, :, -1]
         rows = rows[:, :, :-1]
     if bias:
-        rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
+        rows = append_bias_columns(rows)
     new = RowFilterState(ext_f[-4:].copy(), ext_g[-4:].copy(), ext_h[-4:].copy(), zf, zr)
     return rows, lf, new
 
@@ -163,5 +164,5 @@ def zero_phase_rows(
     rows = backward(pair.sos_l, rows.reshape(n, k * p)).reshape(n, k, p)
     target = backward(pair.sos_l, target)
     if bias:
-        rows = np.concatenate([rows, np.broadcast_to(np.eye(k), (n, k, k))], axis=2)
+        rows = append_bias_columns(rows)
     return rows, target
