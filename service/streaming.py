@@ -356,22 +356,3 @@ def _one_kernel_thread() -> None:
 
 def _clean(values: Array) -> list[float | None]:
     return [float(v) if math.isfinite(v) else None for v in np.asarray(values, dtype=float).ravel()]
-
-
-def _one_kernel_thread() -> None:
-    """Run the library's parallel numba kernels on one thread in this (worker) thread.
-
-    A streamed batch is small (tens to hundreds of samples): launching the kernels' thread team
-    costs far more than the work (measured: 11 ms per call on 2 busy cores against 0.07 ms on
-    one thread for 100 planar3 samples), and several connections already run side by side.
-    ``numba.set_num_threads`` is thread-local, so the worker processes of batch jobs keep
-    their parallel kernels.
-    """
-    import numba
-
-    if numba.get_num_threads() != 1:
-        numba.set_num_threads(1)
-
-
-def _clean(values: Array) -> list[float | None]:
-    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, dtype=float).ravel()]
