@@ -158,8 +158,8 @@ def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float
     """Samples/s of ``StreamSession.process`` on the same batches, and the share of it spent
     forming the regressor rows (``ident.filtering.filtered_rows``, or
     ``ident.regressors.base_wrench`` when the rows carry accelerations)."""
-    from ident import regressors
     from ident import filtering as filtered
+    from ident import regressors
     from service.streaming import StreamConfig, StreamSession
 
     session = StreamSession(robot=robot, config=StreamConfig(**{**config, "report_every": batch}))

@@ -25,8 +25,9 @@ PLAIN_PYTHON_S = 4.0  # the issue's plain-Python reference for VI-A: 3-5 s
 
 def panda_excitation(duration: float = 10.0, **kwargs):
     """The 7-DOF run: Panda, PD+ with the online estimator along an optimized excitation."""
-    return excitation_run(load_robot("panda"), duration=duration, period=5.0, candidates=4,
-                          **kwargs)
+    return excitation_run(
+        load_robot("panda"), duration=duration, period=5.0, candidates=4, **kwargs
+    )
 
 
 def timed(make, repeat: int):
@@ -54,21 +55,42 @@ def main() -> None:
         wall, cpu, res = timed(make, args.repeat)
         ref_wall, _, ref = timed(lambda make=make: make(method="dop853"), 1)
         duration = res.time[-1]
-        dev = float(np.max(np.abs(res.estimates[-1] - ref.estimates[-1])
-                           / np.maximum(np.abs(ref.estimates[-1]), 1e-12)))
-        rows.append((name, duration, wall, cpu, duration / wall, res.substeps, ref_wall,
-                     ref_wall / wall, dev))
-    print("| run | sim s | wall s | CPU s | x real time | RK4 steps | DOP853 s | speed-up vs "
-          "DOP853 | max rel. diff vs DOP853 |")
+        dev = float(
+            np.max(
+                np.abs(res.estimates[-1] - ref.estimates[-1])
+                / np.maximum(np.abs(ref.estimates[-1]), 1e-12)
+            )
+        )
+        rows.append(
+            (
+                name,
+                duration,
+                wall,
+                cpu,
+                duration / wall,
+                res.substeps,
+                ref_wall,
+                ref_wall / wall,
+                dev,
+            )
+        )
+    print(
+        "| run | sim s | wall s | CPU s | x real time | RK4 steps | DOP853 s | speed-up vs "
+        "DOP853 | max rel. diff vs DOP853 |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r[0]} | {r[1]:.0f} | {r[2]:.3f} | {r[3]:.3f} | {r[4]:.1f} | {r[5]} | "
-              f"{r[6]:.2f} | {r[7]:.1f} | {r[8]:.1e} |")
+        print(
+            f"| {r[0]} | {r[1]:.0f} | {r[2]:.3f} | {r[3]:.3f} | {r[4]:.1f} | {r[5]} | "
+            f"{r[6]:.2f} | {r[7]:.1f} | {r[8]:.1e} |"
+        )
     a = rows[0]
     print()
-    print(f"VI-A vs the issue's plain-Python reference ({PLAIN_PYTHON_S:.0f} s, ~3x real time): "
-          f"{PLAIN_PYTHON_S / a[2]:.1f}x faster; target >= 20x real time: "
-          f"{'met' if a[4] >= 20 else 'NOT met'} ({a[4]:.1f}x).")
+    print(
+        f"VI-A vs the issue's plain-Python reference ({PLAIN_PYTHON_S:.0f} s, ~3x real time): "
+        f"{PLAIN_PYTHON_S / a[2]:.1f}x faster; target >= 20x real time: "
+        f"{'met' if a[4] >= 20 else 'NOT met'} ({a[4]:.1f}x)."
+    )
 
 
 if __name__ == "__main__":

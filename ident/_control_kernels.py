@@ -45,13 +45,33 @@ def _matvec_acc(A, x, out, scale):
 def regressor_in_theta(tree, spec, q, dq, dqr, ddqr, christoffel, yb, ws):
     """``Y(q, dq, dq_r, ddq_r) E`` into ``yb`` (n, b) and returns ``Y offset`` (n,)."""
     parents, prismatic, rot0, trans0, axes, ancestors, a_root = (
-        tree[0], tree[1], tree[2], tree[3], tree[4], tree[5], tree[6])
+        tree[0],
+        tree[1],
+        tree[2],
+        tree[3],
+        tree[4],
+        tree[5],
+        tree[6],
+    )
     E, offset = spec[7], spec[8]
     eindex, evalue, ecount = spec[10], spec[11], spec[12]
     n = q.shape[0]
     b = E.shape[1]
-    _kernels.root_blocks(parents, prismatic, rot0, trans0, axes, row2(q), row2(dq), row2(dqr),
-                         row2(ddqr), 0, a_root, christoffel, ws)
+    _kernels.root_blocks(
+        parents,
+        prismatic,
+        rot0,
+        trans0,
+        axes,
+        row2(q),
+        row2(dq),
+        row2(dqr),
+        row2(ddqr),
+        0,
+        a_root,
+        christoffel,
+        ws,
+    )
     blocks, motion = ws[7], ws[10]
     row = np.empty(10 * n)
     off = np.zeros(n)
@@ -82,15 +102,23 @@ def wrench_in_theta(tree, spec, q, dq, ddq, wb, ws):
     Returns ``S W offset`` (k,).
     """
     parents, prismatic, rot0, trans0, axes, a_root, sensor = (
-        tree[0], tree[1], tree[2], tree[3], tree[4], tree[6], tree[7])
+        tree[0],
+        tree[1],
+        tree[2],
+        tree[3],
+        tree[4],
+        tree[6],
+        tree[7],
+    )
     E, offset = spec[7], spec[8]
     eindex, evalue, ecount = spec[10], spec[11], spec[12]
     n = q.shape[0]
     k = sensor.shape[0]
     b = E.shape[1]
     dq2 = row2(dq)
-    _kernels.root_blocks(parents, prismatic, rot0, trans0, axes, row2(q), dq2, dq2, row2(ddq), 0,
-                         a_root, False, ws)
+    _kernels.root_blocks(
+        parents, prismatic, rot0, trans0, axes, row2(q), dq2, dq2, row2(ddq), 0, a_root, False, ws
+    )
     blocks = ws[7]
     row = np.empty(10 * n)
     off = np.zeros(k)
@@ -189,8 +217,24 @@ def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
             pi_hat[c // 10, c % 10] += evalue[m, t] * theta[m]
     out = np.empty((1, n))
     w = np.empty((1, 6))
-    _kernels.rnea(tree[0], tree[1], tree[2], tree[3], tree[4], pi_hat, row2(q), row2(dq),
-                  row2(dqr), row2(ddqr), 0, tree[6], True, out, w, ws)
+    _kernels.rnea(
+        tree[0],
+        tree[1],
+        tree[2],
+        tree[3],
+        tree[4],
+        pi_hat,
+        row2(q),
+        row2(dq),
+        row2(dqr),
+        row2(ddqr),
+        0,
+        tree[6],
+        True,
+        out,
+        w,
+        ws,
+    )
     for j in range(n):
         tau[j] = out[0, j] + fb[j]
 

@@ -53,7 +53,6 @@ from ident.errors import InputError
 Array = NDArray[np.float64]
 
 
-
 # ---------------------------------------------------------------------------------------------
 # parameterization
 
@@ -211,12 +210,14 @@ class Controller:
         yb = np.empty((n, param.n))
         s = np.empty(n)
         for t in range(q.shape[0]):
-            control_torque(tree, spec, q[t], dq[t], q_d[t], dq_d[t], ddq_d[t], theta[t],
-                           out[t], yb, s, ws)
+            control_torque(
+                tree, spec, q[t], dq[t], q_d[t], dq_d[t], ddq_d[t], theta[t], out[t], yb, s, ws
+            )
         return out
 
-    def adaptation(self, robot, param: Parameterization, q, dq, ddq, wrench, tau, q_d, dq_d,
-                   ddq_d, theta) -> Array:
+    def adaptation(
+        self, robot, param: Parameterization, q, dq, ddq, wrench, tau, q_d, dq_d, ddq_d, theta
+    ) -> Array:
         """Parameter rates ``dtheta/dt``, (N, b) (zeros for non-adaptive controllers).
 
         ``wrench`` (N, k) is the measured base wrench on the sensor's axes (N, N·m); ``tau``
@@ -237,10 +238,12 @@ class Controller:
         tau_cmd = np.empty(n)
         eps = np.empty(max(k, n))
         for t in range(q.shape[0]):
-            control_torque(tree, spec, q[t], dq[t], q_d[t], dq_d[t], ddq_d[t], theta[t],
-                           tau_cmd, yb, s, ws)
-            adaptation_rate(tree, spec, q[t], dq[t], ddq[t], wrench[t], tau[t], theta[t], yb, s,
-                            out[t], eps, ws)
+            control_torque(
+                tree, spec, q[t], dq[t], q_d[t], dq_d[t], ddq_d[t], theta[t], tau_cmd, yb, s, ws
+            )
+            adaptation_rate(
+                tree, spec, q[t], dq[t], ddq[t], wrench[t], tau[t], theta[t], yb, s, out[t], eps, ws
+            )
         return out
 
 
@@ -262,8 +265,14 @@ class PDPlus(Controller):
 
     def kernel_gains(self, n, free, k):
         b = free.shape[0]
-        return (_gain(self.kp, n, "kp", allow_zero=True), _gain(self.kd, n, "kd", allow_zero=True),
-                np.zeros((n, n)), np.zeros((b, b)), np.zeros((1, 1)), 1.0)
+        return (
+            _gain(self.kp, n, "kp", allow_zero=True),
+            _gain(self.kd, n, "kd", allow_zero=True),
+            np.zeros((n, n)),
+            np.zeros((b, b)),
+            np.zeros((1, 1)),
+            1.0,
+        )
 
 
 @dataclass(frozen=True)
@@ -279,8 +288,14 @@ class ComputedTorque(Controller):
 
     def kernel_gains(self, n, free, k):
         b = free.shape[0]
-        return (_gain(self.kp, n, "kp", allow_zero=True), _gain(self.kd, n, "kd", allow_zero=True),
-                np.zeros((n, n)), np.zeros((b, b)), np.zeros((1, 1)), 1.0)
+        return (
+            _gain(self.kp, n, "kp", allow_zero=True),
+            _gain(self.kd, n, "kd", allow_zero=True),
+            np.zeros((n, n)),
+            np.zeros((b, b)),
+            np.zeros((1, 1)),
+            1.0,
+        )
 
 
 @dataclass(frozen=True)
@@ -304,8 +319,14 @@ class SlotineLi(Controller):
     adaptive = True
 
     def kernel_gains(self, n, free, k):
-        return (np.zeros((n, n)), _gain(self.kd, n, "kd"), _gain(self.lam, n, "lam"),
-                adaptation_gain(self.p, free, "p"), np.zeros((1, 1)), 1.0)
+        return (
+            np.zeros((n, n)),
+            _gain(self.kd, n, "kd"),
+            _gain(self.lam, n, "lam"),
+            adaptation_gain(self.p, free, "p"),
+            np.zeros((1, 1)),
+            1.0,
+        )
 
 
 @dataclass(frozen=True)
@@ -345,9 +366,14 @@ class CompositeAdaptive(Controller):
 
     def kernel_gains(self, n, free, k):
         rows = k if self.prediction == "wrench" else n
-        return (np.zeros((n, n)), _gain(self.kd, n, "kd"), _gain(self.lam, n, "lam"),
-                adaptation_gain(self.p, free, "p"), _gain(self.r, rows, "r", allow_zero=True),
-                1.0 if self.sign == "corrected" else -1.0)
+        return (
+            np.zeros((n, n)),
+            _gain(self.kd, n, "kd"),
+            _gain(self.lam, n, "lam"),
+            adaptation_gain(self.p, free, "p"),
+            _gain(self.r, rows, "r", allow_zero=True),
+            1.0 if self.sign == "corrected" else -1.0,
+        )
 
 
 def kernel_spec(controller: Controller, robot, param: Parameterization):
@@ -363,9 +389,17 @@ def kernel_spec(controller: Controller, robot, param: Parameterization):
     k = robot.sensor.matrix.shape[0]
     kp, kd, lam, p, r, sign = controller.kernel_gains(robot.n_joints, ~param.known, k)
     return (
-        int(controller.code), kp, kd, lam, p, r, float(sign),
-        np.ascontiguousarray(param.matrix), np.ascontiguousarray(param.offset),
-        np.ascontiguousarray(~param.known), *sparse_columns(param.matrix),
+        int(controller.code),
+        kp,
+        kd,
+        lam,
+        p,
+        r,
+        float(sign),
+        np.ascontiguousarray(param.matrix),
+        np.ascontiguousarray(param.offset),
+        np.ascontiguousarray(~param.known),
+        *sparse_columns(param.matrix),
     )
 
 
@@ -396,8 +430,16 @@ def tree_spec(robot):
     from ident.simulate.plant import kinematic_arrays
 
     a = kinematic_arrays(robot)
-    return (a["parents"], a["prismatic"], a["rot0"], a["trans0"], a["axes"], a["ancestors"],
-            a["a_root"], a["sensor"])
+    return (
+        a["parents"],
+        a["prismatic"],
+        a["rot0"],
+        a["trans0"],
+        a["axes"],
+        a["ancestors"],
+        a["a_root"],
+        a["sensor"],
+    )
 
 
 def _prepare(robot, param, controller, q, dq, q_d, dq_d, ddq_d, theta):

@@ -123,8 +123,15 @@ class PiecewiseQuintic:
     def kernel_spec(self):
         """Arrays for :func:`evaluate_kernel`."""
         n = self.n_joints
-        return (KIND_QUINTIC, self.times, self.points, np.zeros((n, 0)), np.zeros((n, 0)),
-                np.zeros(n), 0.0)
+        return (
+            KIND_QUINTIC,
+            self.times,
+            self.points,
+            np.zeros((n, 0)),
+            np.zeros((n, 0)),
+            np.zeros(n),
+            0.0,
+        )
 
 
 def paper_maneuver(
@@ -218,8 +225,15 @@ class FourierTrajectory:
 
     def kernel_spec(self):
         """Arrays for :func:`evaluate_kernel`."""
-        return (KIND_FOURIER, np.zeros(1), np.zeros((1, self.n_joints)), self.a, self.b,
-                self.q0, float(self.omega_f))
+        return (
+            KIND_FOURIER,
+            np.zeros(1),
+            np.zeros((1, self.n_joints)),
+            self.a,
+            self.b,
+            self.q0,
+            float(self.omega_f),
+        )
 
 
 def fourier_excitation(
@@ -312,8 +326,9 @@ def _evaluate_batched(traj, t: ArrayLike):
     ddq = np.empty((t.size, n))
     spec = traj.kernel_spec()
     for k in range(t.size):
-        evaluate_kernel(spec[0], spec[1], spec[2], spec[3], spec[4], spec[5], spec[6], t[k],
-                        q[k], dq[k], ddq[k])
+        evaluate_kernel(
+            spec[0], spec[1], spec[2], spec[3], spec[4], spec[5], spec[6], t[k], q[k], dq[k], ddq[k]
+        )
     return q, dq, ddq
 
 

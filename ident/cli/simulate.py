@@ -127,8 +127,13 @@ def simulate_command(
     else:
         traj = paper_maneuver(n, repeats=max(1, math.ceil(length / 6.0)))
     extra = {} if paper else urdf_defaults(rob, traj)
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                  console=console, transient=True) as bar:
+    with Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
         bar.add_task(f"simulating {experiment} on {rob.name} ({length:g} s)", total=None)
         theta0 = extra.get("theta0")
         if experiment == "composite":
@@ -138,17 +143,28 @@ def simulate_command(
             p = VI_B_GAINS["p"] if paper else 0.05
             kd = VI_B_GAINS["kd"] if paper else extra["kd"]
             ctrl = CompositeAdaptive(kd=kd, lam=VI_B_GAINS["lam"], p=p, r=1.0)
-            result = simulate(plant, ctrl, traj, param, duration=length, rate=rate,
-                              sensors=sensors, theta0=theta0)
+            result = simulate(
+                plant, ctrl, traj, param, duration=length, rate=rate, sensors=sensors, theta0=theta0
+            )
         else:
             param = Parameterization.from_base(base_parameters(rob))
             gain = VI_A_GAINS["gamma_inv"] if paper else extra["gain"]
             kp, kd = (VI_A_GAINS["kp"], VI_A_GAINS["kd"]) if paper else (extra["kp"], extra["kd"])
-            result = simulate(plant, PDPlus(kp=kp, kd=kd), traj, param,
-                              estimator=GradientEstimator(gain=gain), duration=length, rate=rate,
-                              sensors=sensors, theta0=theta0)
-        if out.suffix.lower() == ".mcap" and (sensors.joint_rate or sensors.wrench_rate) and (
-            (sensors.joint_rate or rate) != (sensors.wrench_rate or rate)
+            result = simulate(
+                plant,
+                PDPlus(kp=kp, kd=kd),
+                traj,
+                param,
+                estimator=GradientEstimator(gain=gain),
+                duration=length,
+                rate=rate,
+                sensors=sensors,
+                theta0=theta0,
+            )
+        if (
+            out.suffix.lower() == ".mcap"
+            and (sensors.joint_rate or sensors.wrench_rate)
+            and ((sensors.joint_rate or rate) != (sensors.wrench_rate or rate))
         ):
             from ident.ingest.mcap_write import write_mcap_streams
             from ident.simulate.sensors import sense_streams
@@ -161,9 +177,11 @@ def simulate_command(
     scale = float(np.linalg.norm(true)) or 1.0
     start = np.linalg.norm(result.estimates[0] - true) / scale
     end = np.linalg.norm(result.estimates[-1] - true) / scale
-    typer.echo(f"wrote {out} ({result.log.n_samples} samples, {length:g} s, "
-               f"{result.info['wall_s']:.2f} s wall); estimate error |theta - theta*| / |theta*|: "
-               f"{100 * start:.3g} % at the start, {100 * end:.3g} % at the end")
+    typer.echo(
+        f"wrote {out} ({result.log.n_samples} samples, {length:g} s, "
+        f"{result.info['wall_s']:.2f} s wall); estimate error |theta - theta*| / |theta*|: "
+        f"{100 * start:.3g} % at the start, {100 * end:.3g} % at the end"
+    )
 
 
 @app.command("reproduce-paper")
@@ -176,8 +194,13 @@ def reproduce_paper(
     from ident.simulate.experiments import excitation_run, paper_vi_a, paper_vi_b, summary
 
     out.mkdir(parents=True, exist_ok=True)
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                  console=console, transient=True) as bar:
+    with Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
         task = bar.add_task("VI-A: PD+ with online estimation", total=None)
         vi_a = paper_vi_a(safety=0.5)
         bar.update(task, description="VI-B: composite adaptive")
@@ -189,14 +212,21 @@ def reproduce_paper(
         bar.update(task, description="figures")
         paths = paper_figures(vi_a, vi_b, out)
         if exc is not None:
-            paths.append(estimates_figure(exc, out / "excitation_estimates.png",
-                                          "Fourier excitation (PD+ online): estimates vs actual"))
+            paths.append(
+                estimates_figure(
+                    exc,
+                    out / "excitation_estimates.png",
+                    "Fourier excitation (PD+ online): estimates vs actual",
+                )
+            )
     data = summary(vi_a, vi_b, exc)
     (out / "summary.json").write_text(json.dumps(data, indent=1, default=float))
     a = data["VI_A_pdplus_online"]
     b = data["VI_B_composite"]
-    typer.echo(f"VI-A max relative error at 12 s: {100 * max(a['relative_error']):.2f} %; "
-               f"weakest directions eigenvalues {a['gramian_eigenvalues'][0]:.3g}, "
-               f"{a['gramian_eigenvalues'][1]:.3g}")
+    typer.echo(
+        f"VI-A max relative error at 12 s: {100 * max(a['relative_error']):.2f} %; "
+        f"weakest directions eigenvalues {a['gramian_eigenvalues'][0]:.3g}, "
+        f"{a['gramian_eigenvalues'][1]:.3g}"
+    )
     typer.echo(f"VI-B max relative error at 12 s: {100 * max(b['relative_error']):.4f} %")
     typer.echo(f"wrote {', '.join(p.name for p in paths)} and summary.json to {out}")

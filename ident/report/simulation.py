@@ -20,8 +20,9 @@ def _estimates(result: SimulationResult, title: str, path: Path) -> Path:
     for ax, j in zip(axes, free, strict=True):
         ax.plot(result.time, result.estimates[:, j], "-", lw=1.2, label="estimate")
         ax.axhline(result.true_values[j], ls="--", color="k", lw=0.9, label="actual")
-        ax.set_ylabel(PAPER_NAMES[j] if j < len(PAPER_NAMES) else result.parameterization.names[j],
-                      fontsize=7)
+        ax.set_ylabel(
+            PAPER_NAMES[j] if j < len(PAPER_NAMES) else result.parameterization.names[j], fontsize=7
+        )
     axes[0].set_title(title, fontsize=9)
     axes[0].legend(fontsize=7, loc="lower right")
     axes[-1].set_xlabel("t [s]")
@@ -67,8 +68,12 @@ def _prediction(result: SimulationResult, axes_names, title: str, path: Path) ->
     return path
 
 
-def paper_figures(vi_a: SimulationResult, vi_b: SimulationResult, out_dir: str | os.PathLike,
-                  axes_names=("fx", "fy", "tz")) -> list[Path]:
+def paper_figures(
+    vi_a: SimulationResult,
+    vi_b: SimulationResult,
+    out_dir: str | os.PathLike,
+    axes_names=("fx", "fy", "tz"),
+) -> list[Path]:
     """Write ``fig2.png`` .. ``fig6.png`` as in the paper and return their paths.
 
     fig2: VI-A parameter estimates vs dashed actual values; fig3: VI-A joint tracking and
@@ -77,16 +82,26 @@ def paper_figures(vi_a: SimulationResult, vi_b: SimulationResult, out_dir: str |
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     return [
-        _estimates(vi_a, "Fig. 2: online identification (PD+), estimates vs actual (dashed)",
-                   out / "fig2.png"),
-        _tracking(vi_a, "Fig. 3: PD+ with online estimates: desired (dashed) and actual",
-                  out / "fig3.png"),
-        _tracking(vi_b, "Fig. 4: composite adaptive: desired (dashed) and actual",
-                  out / "fig4.png"),
-        _estimates(vi_b, "Fig. 5: composite adaptive, estimates vs actual (dashed)",
-                   out / "fig5.png"),
-        _prediction(vi_b, axes_names, "Fig. 6: composite adaptive, base-wrench prediction errors",
-                    out / "fig6.png"),
+        _estimates(
+            vi_a,
+            "Fig. 2: online identification (PD+), estimates vs actual (dashed)",
+            out / "fig2.png",
+        ),
+        _tracking(
+            vi_a, "Fig. 3: PD+ with online estimates: desired (dashed) and actual", out / "fig3.png"
+        ),
+        _tracking(
+            vi_b, "Fig. 4: composite adaptive: desired (dashed) and actual", out / "fig4.png"
+        ),
+        _estimates(
+            vi_b, "Fig. 5: composite adaptive, estimates vs actual (dashed)", out / "fig5.png"
+        ),
+        _prediction(
+            vi_b,
+            axes_names,
+            "Fig. 6: composite adaptive, base-wrench prediction errors",
+            out / "fig6.png",
+        ),
     ]
 
 

@@ -68,8 +68,24 @@ def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
     zero = np.zeros((1, n))
     bias = np.empty((1, n))
     w0 = np.empty((1, 6))
-    _kernels.rnea(tree[0], tree[1], tree[2], tree[3], tree[4], pi_links, q2, dq2, dq2, zero, 0,
-                  tree[6], False, bias, w0, ws)
+    _kernels.rnea(
+        tree[0],
+        tree[1],
+        tree[2],
+        tree[3],
+        tree[4],
+        pi_links,
+        q2,
+        dq2,
+        dq2,
+        zero,
+        0,
+        tree[6],
+        False,
+        bias,
+        w0,
+        ws,
+    )
     joint_motion(tree[1], tree[4], ws[0], ws[1], S)
     composite_inertias(pi_links, ws[0], ws[1], tree[0], Ic)
     mass_from_composite(Ic, S, tree[5], M, wcol)
@@ -156,8 +172,9 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
     BY = np.zeros((b, b))
     for j in range(n):
         unit[0, j] = 1.0
-        _kernels.root_blocks(tree[0], tree[1], tree[2], tree[3], tree[4], q2, zrow, zrow, unit, 0,
-                             zero6, False, ws)
+        _kernels.root_blocks(
+            tree[0], tree[1], tree[2], tree[3], tree[4], q2, zrow, zrow, unit, 0, zero6, False, ws
+        )
         unit[0, j] = 0.0
         blocks, motion = ws[7], ws[10]
         # v = (dX/dddq_j)^T R eps in standard parameters, then through E
@@ -224,8 +241,29 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
 
 
 @njit(cache=True, fastmath=FAST, inline="always")
-def _derivative(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux, need_regressor,
-                yb, s, M, L, S, Ic, wcol):
+def _derivative(
+    t,
+    x,
+    n,
+    b,
+    tree,
+    pi_links,
+    plant,
+    traj,
+    cspec,
+    espec,
+    ws,
+    dx,
+    aux,
+    need_regressor,
+    yb,
+    s,
+    M,
+    L,
+    S,
+    Ic,
+    wcol,
+):
     """``dx`` and ``aux`` at ``(t, x)``; returns the rows of the prediction error, -1 if the
     mass matrix is not positive definite. Leaves ``yb, s`` (when ``need_regressor`` or the law
     is adaptive), ``M, L, S, Ic, wcol`` for the rate bound."""
@@ -233,11 +271,11 @@ def _derivative(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, a
     sensor = tree[7]
     k = sensor.shape[0]
     q = x[:n]
-    dq = x[n:2 * n]
-    theta = x[2 * n:]
-    qd = aux[3 * n:4 * n]
-    dqd = aux[4 * n:5 * n]
-    ddqd = aux[5 * n:6 * n]
+    dq = x[n : 2 * n]
+    theta = x[2 * n :]
+    qd = aux[3 * n : 4 * n]
+    dqd = aux[4 * n : 5 * n]
+    ddqd = aux[5 * n : 6 * n]
     evaluate_kernel(traj[0], traj[1], traj[2], traj[3], traj[4], traj[5], traj[6], t, qd, dqd, ddqd)
     tau = aux[0:n]
     code = cspec[0]
@@ -245,29 +283,30 @@ def _derivative(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, a
         control_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws)
     else:
         model_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, ws)
-    tau_app = aux[n:2 * n]
+    tau_app = aux[n : 2 * n]
     for i in range(n):
         tau_app[i] = kt[i] * tau[i] - fv[i] * dq[i] - fc[i] * np.tanh(dq[i] / vc)
-    ddq = aux[2 * n:3 * n]
-    wroot = aux[6 * n:6 * n + 6]
+    ddq = aux[2 * n : 3 * n]
+    wroot = aux[6 * n : 6 * n + 6]
     if not _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
         for i in range(dx.shape[0]):
             dx[i] = np.nan
         return -1
-    wsens = aux[6 * n + 6:6 * n + 6 + k]
+    wsens = aux[6 * n + 6 : 6 * n + 6 + k]
     for r in range(k):
         acc = 0.0
         for a in range(6):
             acc += sensor[r, a] * wroot[a]
         wsens[r] = acc
     e = max(k, n)
-    eps = aux[6 * n + 6 + k:6 * n + 6 + k + e]
+    eps = aux[6 * n + 6 + k : 6 * n + 6 + k + e]
     for r in range(e):
         eps[r] = 0.0
-    dtheta = dx[2 * n:]
+    dtheta = dx[2 * n :]
     if code >= SLOTINE_LI:
-        rows, _ = adaptation_rate(tree, cspec, q, dq, ddq, wsens, tau, theta, yb, s, dtheta, eps,
-                                  ws)
+        rows, _ = adaptation_rate(
+            tree, cspec, q, dq, ddq, wsens, tau, theta, yb, s, dtheta, eps, ws
+        )
     else:
         estimator_rate(tree, espec, q, dq, ddq, wsens, theta, dtheta, eps, ws)
         rows = k if espec[0] != 0 else 0
@@ -287,10 +326,10 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
     sensor = tree[7]
     k = sensor.shape[0]
     q = x[:n]
-    dq = x[n:2 * n]
-    theta = x[2 * n:]
-    ddq = aux[2 * n:3 * n]
-    eps = aux[6 * n + 6 + k:6 * n + 6 + k + max(k, n)]
+    dq = x[n : 2 * n]
+    theta = x[2 * n :]
+    ddq = aux[2 * n : 3 * n]
+    eps = aux[6 * n + 6 + k : 6 * n + 6 + k + max(k, n)]
     code = cspec[0]
     yb = np.zeros((n, b))
     s = np.zeros(n)
@@ -299,8 +338,29 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
     S = np.empty((n, 6))
     Ic = np.empty((n, 7, 3))
     wcol = np.empty((n, 6))
-    rows = _derivative(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
-                       want_rate, yb, s, M, L, S, Ic, wcol)
+    rows = _derivative(
+        t,
+        x,
+        n,
+        b,
+        tree,
+        pi_links,
+        plant,
+        traj,
+        cspec,
+        espec,
+        ws,
+        dx,
+        aux,
+        want_rate,
+        yb,
+        s,
+        M,
+        L,
+        S,
+        Ic,
+        wcol,
+    )
     if rows < 0:
         return np.inf
     if not want_rate:
@@ -376,8 +436,25 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
 
 
 @njit(cache=True, fastmath=FAST)
-def integrate(x0, t0, dt, n_out, safety, max_step, blowup, n, b, tree, pi_links, plant, traj,
-              cspec, espec, states, auxs):
+def integrate(
+    x0,
+    t0,
+    dt,
+    n_out,
+    safety,
+    max_step,
+    blowup,
+    n,
+    b,
+    tree,
+    pi_links,
+    plant,
+    traj,
+    cspec,
+    espec,
+    states,
+    auxs,
+):
     """RK4 with stiffness-bounded sub-steps (and ``h <= max_step``); one output row per ``dt``.
 
     Returns ``(n_done, n_substeps)``: the number of output rows written (less than ``n_out``
@@ -399,8 +476,9 @@ def integrate(x0, t0, dt, n_out, safety, max_step, blowup, n, b, tree, pi_links,
     steps = 0
     for out in range(n_out):
         t = t0 + out * dt
-        rate = evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, K[0],
-                        auxs[out], True)
+        rate = evaluate(
+            t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, K[0], auxs[out], True
+        )
         for i in range(nx):
             states[out, i] = x[i]
         if out == n_out - 1:
@@ -432,8 +510,29 @@ def integrate(x0, t0, dt, n_out, safety, max_step, blowup, n, b, tree, pi_links,
                     for i in range(nx):
                         xs[i] = x[i] + h * K[2, i]
                     ts = t + h
-                _derivative(ts, xs, n, b, tree, pi_links, plant, traj, cspec, espec, ws,
-                            K[stage], scratch, False, yb, s, M, L, S, Ic, wcol)
+                _derivative(
+                    ts,
+                    xs,
+                    n,
+                    b,
+                    tree,
+                    pi_links,
+                    plant,
+                    traj,
+                    cspec,
+                    espec,
+                    ws,
+                    K[stage],
+                    scratch,
+                    False,
+                    yb,
+                    s,
+                    M,
+                    L,
+                    S,
+                    Ic,
+                    wcol,
+                )
             bad = False
             for i in range(nx):
                 x[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])

@@ -22,12 +22,21 @@ def joint_motion(prismatic, axes, rot_link, pos_link, S):
     """Joint motion subspaces in the root frame about its origin, ``S`` (n, 6)."""
     n = axes.shape[0]
     for i in range(n):
-        z0 = (rot_link[i, 0, 0] * axes[i, 0] + rot_link[i, 0, 1] * axes[i, 1]
-              + rot_link[i, 0, 2] * axes[i, 2])
-        z1 = (rot_link[i, 1, 0] * axes[i, 0] + rot_link[i, 1, 1] * axes[i, 1]
-              + rot_link[i, 1, 2] * axes[i, 2])
-        z2 = (rot_link[i, 2, 0] * axes[i, 0] + rot_link[i, 2, 1] * axes[i, 1]
-              + rot_link[i, 2, 2] * axes[i, 2])
+        z0 = (
+            rot_link[i, 0, 0] * axes[i, 0]
+            + rot_link[i, 0, 1] * axes[i, 1]
+            + rot_link[i, 0, 2] * axes[i, 2]
+        )
+        z1 = (
+            rot_link[i, 1, 0] * axes[i, 0]
+            + rot_link[i, 1, 1] * axes[i, 1]
+            + rot_link[i, 1, 2] * axes[i, 2]
+        )
+        z2 = (
+            rot_link[i, 2, 0] * axes[i, 0]
+            + rot_link[i, 2, 1] * axes[i, 1]
+            + rot_link[i, 2, 2] * axes[i, 2]
+        )
         if prismatic[i]:
             S[i, 0], S[i, 1], S[i, 2] = z0, z1, z2
             S[i, 3], S[i, 4], S[i, 5] = 0.0, 0.0, 0.0

@@ -215,13 +215,22 @@ def simulate(
 
     tree = tree_spec(robot)
     pi_links = np.ascontiguousarray(np.asarray(plant.pi).reshape(n, 10))
-    plant_spec = (np.ascontiguousarray(plant.torque_constant), np.ascontiguousarray(plant.viscous),
-                  np.ascontiguousarray(plant.coulomb), float(plant.coulomb_velocity))
-    traj_spec = tuple(np.ascontiguousarray(a) if isinstance(a, np.ndarray) else a
-                      for a in trajectory.kernel_spec())
+    plant_spec = (
+        np.ascontiguousarray(plant.torque_constant),
+        np.ascontiguousarray(plant.viscous),
+        np.ascontiguousarray(plant.coulomb),
+        float(plant.coulomb_velocity),
+    )
+    traj_spec = tuple(
+        np.ascontiguousarray(a) if isinstance(a, np.ndarray) else a
+        for a in trajectory.kernel_spec()
+    )
     cspec = kernel_spec(controller, robot, param)
-    espec = (estimator.kernel_spec(robot, param) if estimator is not None
-             else no_estimator_spec(robot, param))
+    espec = (
+        estimator.kernel_spec(robot, param)
+        if estimator is not None
+        else no_estimator_spec(robot, param)
+    )
     k = tree[7].shape[0]
     dt = 1.0 / rate
     n_out = int(np.floor(duration * rate + 1e-9)) + 1
@@ -235,8 +244,9 @@ def simulate(
         h_max = dt if max_step is None else min(dt, float(max_step))
         if not h_max > 0:
             raise InputError(f"max_step must be > 0 s, got {max_step!r}")
-        done, substeps = _loop.integrate(x0, 0.0, dt, n_out, float(safety), h_max, float(blowup),
-                                         *args, states, auxs)
+        done, substeps = _loop.integrate(
+            x0, 0.0, dt, n_out, float(safety), h_max, float(blowup), *args, states, auxs
+        )
     else:
         done = _dop853(x0, dt, n_out, rtol, atol, blowup, args, states, auxs)
     wall = _time.perf_counter() - wall
@@ -252,24 +262,43 @@ def simulate(
     time = np.arange(states.shape[0]) * dt
     rows = 0
     if controller.adaptive:
-        rows = k if getattr(controller, "prediction", None) == "wrench" else (
-            n if getattr(controller, "prediction", None) == "torque" else 0)
+        rows = (
+            k
+            if getattr(controller, "prediction", None) == "wrench"
+            else (n if getattr(controller, "prediction", None) == "torque" else 0)
+        )
     elif estimator is not None:
         rows = k
     o = 6 * n + 6 + k
     result = SimulationResult(
         time=time,
-        q=states[:, :n], dq=states[:, n:2 * n], ddq=auxs[:, 2 * n:3 * n],
-        q_d=auxs[:, 3 * n:4 * n], dq_d=auxs[:, 4 * n:5 * n], ddq_d=auxs[:, 5 * n:6 * n],
-        tau=auxs[:, :n], tau_applied=auxs[:, n:2 * n],
-        wrench=auxs[:, 6 * n:6 * n + 6], wrench_sensor=auxs[:, 6 * n + 6:o],
-        estimates=states[:, 2 * n:], prediction_error=auxs[:, o:o + rows],
-        true_values=true_theta, parameterization=param, rate=auxs[:, -1],
-        substeps=int(substeps), diverged_at=diverged_at,
-        info={"method": method, "rate_hz": rate, "safety": safety, "max_step": max_step,
-              "wall_s": wall,
-              "robot": robot.name, "controller": type(controller).__name__,
-              "duration_s": duration},
+        q=states[:, :n],
+        dq=states[:, n : 2 * n],
+        ddq=auxs[:, 2 * n : 3 * n],
+        q_d=auxs[:, 3 * n : 4 * n],
+        dq_d=auxs[:, 4 * n : 5 * n],
+        ddq_d=auxs[:, 5 * n : 6 * n],
+        tau=auxs[:, :n],
+        tau_applied=auxs[:, n : 2 * n],
+        wrench=auxs[:, 6 * n : 6 * n + 6],
+        wrench_sensor=auxs[:, 6 * n + 6 : o],
+        estimates=states[:, 2 * n :],
+        prediction_error=auxs[:, o : o + rows],
+        true_values=true_theta,
+        parameterization=param,
+        rate=auxs[:, -1],
+        substeps=int(substeps),
+        diverged_at=diverged_at,
+        info={
+            "method": method,
+            "rate_hz": rate,
+            "safety": safety,
+            "max_step": max_step,
+            "wall_s": wall,
+            "robot": robot.name,
+            "controller": type(controller).__name__,
+            "duration_s": duration,
+        },
     )
     log = sense(result, robot, sensors or SensorModel(), rate=rate)
     object.__setattr__(result, "log", log)
@@ -318,8 +347,16 @@ def _dop853(x0, dt, n_out, rtol, atol, blowup, args, states, auxs) -> int:
 
     blew.terminal = True
     t_eval = np.arange(n_out) * dt
-    sol = solve_ivp(fun, (0.0, t_eval[-1]), x0, method="DOP853", t_eval=t_eval, rtol=rtol,
-                    atol=atol, events=blew)
+    sol = solve_ivp(
+        fun,
+        (0.0, t_eval[-1]),
+        x0,
+        method="DOP853",
+        t_eval=t_eval,
+        rtol=rtol,
+        atol=atol,
+        events=blew,
+    )
     done = sol.y.shape[1]
     states[:done] = sol.y.T
     dx = np.empty(x0.shape[0])

@@ -44,18 +44,38 @@ class GradientEstimator:
         n = robot.n_joints
         g = adaptation_gain(self.gain, ~param.known, "estimator gain")
         z = np.zeros((n, n))
-        return (1, z, z, z, g, np.eye(robot.sensor.matrix.shape[0]), 1.0,
-                np.ascontiguousarray(param.matrix), np.ascontiguousarray(param.offset),
-                np.ascontiguousarray(~param.known), *sparse_columns(param.matrix))
+        return (
+            1,
+            z,
+            z,
+            z,
+            g,
+            np.eye(robot.sensor.matrix.shape[0]),
+            1.0,
+            np.ascontiguousarray(param.matrix),
+            np.ascontiguousarray(param.offset),
+            np.ascontiguousarray(~param.known),
+            *sparse_columns(param.matrix),
+        )
 
 
 def no_estimator_spec(robot, param: Parameterization):
     """A disabled estimator (code 0) with the right array shapes."""
     n = robot.n_joints
     z = np.zeros((n, n))
-    return (0, z, z, z, np.zeros((param.n, param.n)), np.eye(robot.sensor.matrix.shape[0]), 1.0,
-            np.ascontiguousarray(param.matrix), np.ascontiguousarray(param.offset),
-            np.ascontiguousarray(~param.known), *sparse_columns(param.matrix))
+    return (
+        0,
+        z,
+        z,
+        z,
+        np.zeros((param.n, param.n)),
+        np.eye(robot.sensor.matrix.shape[0]),
+        1.0,
+        np.ascontiguousarray(param.matrix),
+        np.ascontiguousarray(param.offset),
+        np.ascontiguousarray(~param.known),
+        *sparse_columns(param.matrix),
+    )
 
 
 @njit(cache=True, fastmath=FAST, inline="always")

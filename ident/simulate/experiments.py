@@ -20,8 +20,9 @@ VI_B_GAINS = {"kd": 10.0, "lam": 5.0, "p": [5.0, 5.0, 20.0, 5.0, 20.0], "r": 1.0
 PAPER_NAMES = ("I3", "cx3", "I2 + m3*l2^2", "cx2 + m3*l2", "I1 + (m2+m3)*l1^2", "cx1 + (m2+m3)*l1")
 
 
-def paper_vi_a(*, repeats: int = 2, robot: Robot | None = None, trajectory=None,
-               **kwargs) -> SimulationResult:
+def paper_vi_a(
+    *, repeats: int = 2, robot: Robot | None = None, trajectory=None, **kwargs
+) -> SimulationResult:
     """Section VI-A: PD+ with the online base-wrench estimator of beta (6), estimates from 0.
 
     ``kwargs`` go to :func:`ident.simulate.simulate` (method, safety, rate, sensors, ...).
@@ -29,28 +30,53 @@ def paper_vi_a(*, repeats: int = 2, robot: Robot | None = None, trajectory=None,
     robot = robot or planar3()
     param = Parameterization.from_base(base_parameters(robot))
     traj = trajectory or paper_maneuver(robot.n_joints, repeats=repeats)
-    return simulate(robot, PDPlus(kp=VI_A_GAINS["kp"], kd=VI_A_GAINS["kd"]), traj, param,
-                    estimator=GradientEstimator(gain=VI_A_GAINS["gamma_inv"]), **kwargs)
+    return simulate(
+        robot,
+        PDPlus(kp=VI_A_GAINS["kp"], kd=VI_A_GAINS["kd"]),
+        traj,
+        param,
+        estimator=GradientEstimator(gain=VI_A_GAINS["gamma_inv"]),
+        **kwargs,
+    )
 
 
-def paper_vi_b(*, repeats: int = 2, sign: str = "corrected", prediction: str = "wrench",
-               robot: Robot | None = None, r: float | None = None, **kwargs) -> SimulationResult:
+def paper_vi_b(
+    *,
+    repeats: int = 2,
+    sign: str = "corrected",
+    prediction: str = "wrench",
+    robot: Robot | None = None,
+    r: float | None = None,
+    **kwargs,
+) -> SimulationResult:
     """Section VI-B: composite adaptive on alpha (5) with beta6 known, estimates from 0."""
     robot = robot or planar3()
     if prediction == "wrench":
         param = Parameterization.from_base(base_parameters(robot), known=[5])
     else:
         param = Parameterization.from_base(base_parameters(robot, "torque"))
-    ctrl = CompositeAdaptive(kd=VI_B_GAINS["kd"], lam=VI_B_GAINS["lam"], p=VI_B_GAINS["p"],
-                             r=VI_B_GAINS["r"] if r is None else r, prediction=prediction,
-                             sign=sign)
-    return simulate(robot, ctrl, paper_maneuver(robot.n_joints, repeats=repeats), param,
-                    **kwargs)
+    ctrl = CompositeAdaptive(
+        kd=VI_B_GAINS["kd"],
+        lam=VI_B_GAINS["lam"],
+        p=VI_B_GAINS["p"],
+        r=VI_B_GAINS["r"] if r is None else r,
+        prediction=prediction,
+        sign=sign,
+    )
+    return simulate(robot, ctrl, paper_maneuver(robot.n_joints, repeats=repeats), param, **kwargs)
 
 
-def optimized_excitation(robot: Robot, *, period: float = 4.0, duration: float = 12.0,
-                         candidates: int = 16, seed: int = 0, max_velocity: float = 1.5,
-                         amplitude: float = 1.0, gain=None):
+def optimized_excitation(
+    robot: Robot,
+    *,
+    period: float = 4.0,
+    duration: float = 12.0,
+    candidates: int = 16,
+    seed: int = 0,
+    max_velocity: float = 1.5,
+    amplitude: float = 1.0,
+    gain=None,
+):
     """The best of ``candidates`` random Fourier excitations for the gradient estimator.
 
     Each candidate is scored by the smallest eigenvalue of ``G^1/2 (sum W^T W dt) G^1/2``
@@ -67,14 +93,23 @@ def optimized_excitation(robot: Robot, *, period: float = 4.0, duration: float =
     base = base_parameters(robot)
     best, best_rate = None, -np.inf
     t = np.linspace(0.0, period, 400, endpoint=False)
-    g = np.ones(base.n_base) if gain is None else np.broadcast_to(np.asarray(gain, float),
-                                                                   (base.n_base,))
+    g = (
+        np.ones(base.n_base)
+        if gain is None
+        else np.broadcast_to(np.asarray(gain, float), (base.n_base,))
+    )
     scale = np.sqrt(g)
     for c in range(candidates):
-        traj = fourier_excitation(robot.n_joints, period=period, duration=duration,
-                                  seed=seed * 1000 + c, position_limits=robot.position_limits,
-                                  velocity_limits=robot.velocity_limits, amplitude=amplitude,
-                                  max_velocity=max_velocity)
+        traj = fourier_excitation(
+            robot.n_joints,
+            period=period,
+            duration=duration,
+            seed=seed * 1000 + c,
+            position_limits=robot.position_limits,
+            velocity_limits=robot.velocity_limits,
+            amplitude=amplitude,
+            max_velocity=max_velocity,
+        )
         q, dq, ddq = traj.evaluate(t)
         w = base.regressor(sensor_rows(robot, base_wrench(robot, q, dq, ddq))) * scale
         w = w.reshape(-1, base.n_base)
@@ -97,13 +132,27 @@ def urdf_defaults(robot: Robot, traj) -> dict:
 
     m = np.diag(mass_matrix(robot, robot.nominal, traj.evaluate(np.zeros(1))[0])[0])
     base = base_parameters(robot)
-    return {"kp": 100.0 * m, "kd": 20.0 * m, "theta0": 1.2 * base.values(robot.nominal),
-            "gain": 0.05}
+    return {
+        "kp": 100.0 * m,
+        "kd": 20.0 * m,
+        "theta0": 1.2 * base.values(robot.nominal),
+        "gain": 0.05,
+    }
 
 
-def excitation_run(robot: Robot | None = None, *, duration: float = 12.0, period: float = 4.0,
-                   seed: int = 0, candidates: int = 16, gain=None, kp=None, kd=None,
-                   theta0=None, **kwargs) -> SimulationResult:
+def excitation_run(
+    robot: Robot | None = None,
+    *,
+    duration: float = 12.0,
+    period: float = 4.0,
+    seed: int = 0,
+    candidates: int = 16,
+    gain=None,
+    kp=None,
+    kd=None,
+    theta0=None,
+    **kwargs,
+) -> SimulationResult:
     """PD+ with the online estimator along a Fourier excitation (different motion per joint).
 
     The excitation is :func:`optimized_excitation`'s. For the paper's arm the gains default to
@@ -114,19 +163,29 @@ def excitation_run(robot: Robot | None = None, *, duration: float = 12.0, period
     paper = robot.name == "planar3"
     if paper:
         gain = VI_A_GAINS["gamma_inv"] if gain is None else gain
-        traj, _ = optimized_excitation(robot, period=period, duration=duration,
-                                       candidates=candidates, seed=seed, gain=gain)
+        traj, _ = optimized_excitation(
+            robot, period=period, duration=duration, candidates=candidates, seed=seed, gain=gain
+        )
         defaults = {"kp": VI_A_GAINS["kp"], "kd": VI_A_GAINS["kd"], "theta0": None}
     else:
         gain = 0.05 if gain is None else gain
-        traj, _ = optimized_excitation(robot, period=period, duration=duration,
-                                       candidates=candidates, seed=seed, gain=gain)
+        traj, _ = optimized_excitation(
+            robot, period=period, duration=duration, candidates=candidates, seed=seed, gain=gain
+        )
         defaults = urdf_defaults(robot, traj)
     kp = defaults["kp"] if kp is None else kp
     kd = defaults["kd"] if kd is None else kd
     theta0 = defaults["theta0"] if theta0 is None else theta0
-    return simulate(robot, PDPlus(kp=kp, kd=kd), traj, param, theta0=theta0,
-                    estimator=GradientEstimator(gain=gain), duration=duration, **kwargs)
+    return simulate(
+        robot,
+        PDPlus(kp=kp, kd=kd),
+        traj,
+        param,
+        theta0=theta0,
+        estimator=GradientEstimator(gain=gain),
+        duration=duration,
+        **kwargs,
+    )
 
 
 def leg_rms(result: SimulationResult, values: Array, leg: float = 3.0) -> Array:
@@ -179,8 +238,9 @@ def convergence_time(result: SimulationResult, tolerance: float = 0.01) -> Array
     return out
 
 
-def summary(vi_a: SimulationResult, vi_b: SimulationResult,
-            excitation: SimulationResult | None = None) -> dict:
+def summary(
+    vi_a: SimulationResult, vi_b: SimulationResult, excitation: SimulationResult | None = None
+) -> dict:
     """The JSON-ready summary of ``ident reproduce-paper``."""
 
     def block(res: SimulationResult) -> dict:
@@ -188,8 +248,9 @@ def summary(vi_a: SimulationResult, vi_b: SimulationResult,
             "names": list(res.parameterization.names),
             "paper_names": list(PAPER_NAMES[: res.parameterization.n]),
             "true": res.true_values.tolist(),
-            "estimates": {f"t={t:g}": res.at(t).tolist() for t in (3.0, 6.0, 12.0)
-                          if t <= res.time[-1] + 1e-9},
+            "estimates": {
+                f"t={t:g}": res.at(t).tolist() for t in (3.0, 6.0, 12.0) if t <= res.time[-1] + 1e-9
+            },
             "final": res.estimates[-1].tolist(),
             "relative_error": res.relative_errors().tolist(),
             "tracking_rms_rad_per_leg": leg_rms(res, res.tracking_error).tolist(),
@@ -204,10 +265,15 @@ def summary(vi_a: SimulationResult, vi_b: SimulationResult,
     vals, dirs = weak_directions(vi_a)
     a["gramian_eigenvalues"] = vals.tolist()
     a["weakly_excited_directions"] = [
-        {"eigenvalue": float(vals[j]), "direction": dirs[j].tolist(),
-         "reading": " ".join(f"{c:+.3f}*[{name}]"
-                             for c, name in zip(dirs[j], PAPER_NAMES, strict=False)
-                             if abs(c) > 0.05)}
+        {
+            "eigenvalue": float(vals[j]),
+            "direction": dirs[j].tolist(),
+            "reading": " ".join(
+                f"{c:+.3f}*[{name}]"
+                for c, name in zip(dirs[j], PAPER_NAMES, strict=False)
+                if abs(c) > 0.05
+            ),
+        }
         for j in range(len(dirs))
     ]
     out = {"VI_A_pdplus_online": a, "VI_B_composite": block(vi_b)}

@@ -91,8 +91,11 @@ class Plant:
         """Torque that reaches the links, ``k_t tau_cmd - F_v dq - F_c tanh(dq / v_c)``, (N, n)."""
         tau_cmd = np.asarray(tau_cmd, dtype=float)
         dq = np.asarray(dq, dtype=float)
-        return (self.torque_constant * tau_cmd - self.viscous * dq
-                - self.coulomb * np.tanh(dq / self.coulomb_velocity))
+        return (
+            self.torque_constant * tau_cmd
+            - self.viscous * dq
+            - self.coulomb * np.tanh(dq / self.coulomb_velocity)
+        )
 
 
 def kinematic_arrays(robot: Robot) -> dict:

@@ -67,9 +67,13 @@ class SensorModel:
 
     @property
     def ideal(self) -> bool:
-        return (not np.any(self.wrench_noise) and not np.any(self.wrench_bias)
-                and self.encoder_resolution == 0 and self.velocity == "measured"
-                and self.velocity_noise == 0)
+        return (
+            not np.any(self.wrench_noise)
+            and not np.any(self.wrench_bias)
+            and self.encoder_resolution == 0
+            and self.velocity == "measured"
+            and self.velocity_noise == 0
+        )
 
 
 def _decimation(rate: float, sub: float | None, what: str) -> int:
@@ -133,11 +137,21 @@ def sense_streams(result, robot, model: SensorModel, *, rate: float):
     from ident.ingest.align import JointStream, WrenchStream
 
     _, _, j_idx, w_idx, t, q, dq, wrench, _ = _sampled(result, robot, model, rate)
-    joints = JointStream(t=t, q=q, dq=dq, ddq=result.ddq[j_idx].copy(),
-                         tau=result.tau[j_idx].copy(), names=robot.joint_names,
-                         source="ident.simulate:joints")
-    return joints, WrenchStream(t=result.time[w_idx].copy(), values=wrench,
-                                axes=robot.sensor.axes, source="ident.simulate:wrench")
+    joints = JointStream(
+        t=t,
+        q=q,
+        dq=dq,
+        ddq=result.ddq[j_idx].copy(),
+        tau=result.tau[j_idx].copy(),
+        names=robot.joint_names,
+        source="ident.simulate:joints",
+    )
+    return joints, WrenchStream(
+        t=result.time[w_idx].copy(),
+        values=wrench,
+        axes=robot.sensor.axes,
+        source="ident.simulate:wrench",
+    )
 
 
 def sense(result, robot, model: SensorModel, *, rate: float):
@@ -162,7 +176,13 @@ def sense(result, robot, model: SensorModel, *, rate: float):
         "ideal_sensors": model.ideal,
     }
     return Log(
-        t=t, q=q, dq=dq, wrench=held[j_idx], joint_names=robot.joint_names,
-        axes=robot.sensor.axes, ddq=result.ddq[j_idx].copy(), tau=result.tau[j_idx].copy(),
+        t=t,
+        q=q,
+        dq=dq,
+        wrench=held[j_idx],
+        joint_names=robot.joint_names,
+        axes=robot.sensor.axes,
+        ddq=result.ddq[j_idx].copy(),
+        tau=result.tau[j_idx].copy(),
         metadata=meta,
     )

@@ -39,8 +39,9 @@ def robot(request):
 def test_parameterization_reproduces_the_regressor_products(robot):
     base, _param, q, dq, _, _, ddq, theta, pi_hat = _setup(robot)
     w = sensor_rows(robot, base_wrench(robot, q, dq, ddq))
-    np.testing.assert_allclose(w @ pi_hat, base.regressor(w) @ theta + base.known_contribution(w),
-                               atol=1e-10)
+    np.testing.assert_allclose(
+        w @ pi_hat, base.regressor(w) @ theta + base.known_contribution(w), atol=1e-10
+    )
 
 
 def test_pdplus_is_eq11(robot):
@@ -50,8 +51,13 @@ def test_pdplus_is_eq11(robot):
     m = mass_matrix(robot, pi_hat, q)
     c = coriolis_matrix(robot, pi_hat, q, dq)
     g = gravity_torque(robot, pi_hat, q)
-    expected = (np.einsum("nij,nj->ni", m, ddqd) + np.einsum("nij,nj->ni", c, dqd) + g
-                - kp * (q - qd) - kd * (dq - dqd))
+    expected = (
+        np.einsum("nij,nj->ni", m, ddqd)
+        + np.einsum("nij,nj->ni", c, dqd)
+        + g
+        - kp * (q - qd)
+        - kd * (dq - dqd)
+    )
     np.testing.assert_allclose(tau, expected, atol=1e-9)
 
 
@@ -75,8 +81,19 @@ def test_slotine_li_is_eq13_to_15(robot):
     expected = np.einsum("nij,nj->ni", m, ddqr) + np.einsum("nij,nj->ni", c, dqr) + g - kd * s
     np.testing.assert_allclose(tau, expected, atol=1e-9)
     # Eq. 14 with the regressor of ident.regressors
-    rate = ctrl.adaptation(robot, param, q, dq, ddqd, np.zeros(3 if robot.name == "planar3" else 6),
-                           tau, qd, dqd, ddqd, theta)
+    rate = ctrl.adaptation(
+        robot,
+        param,
+        q,
+        dq,
+        ddqd,
+        np.zeros(3 if robot.name == "planar3" else 6),
+        tau,
+        qd,
+        dqd,
+        ddqd,
+        theta,
+    )
     y = joint_torque_reference(robot, q, dq, dqr, ddqr) @ param.matrix
     np.testing.assert_allclose(rate, -2.0 * np.einsum("njb,nj->nb", y, s), atol=1e-9)
 

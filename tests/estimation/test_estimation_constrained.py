@@ -61,12 +61,10 @@ def rpr():
     return load_robot("rpr")
 
 
-def test_physical_fit_returns_consistent_standard_parameters_and_their_base_parameters(
-    synth, rpr
-):
-    log = synth.make_log(rpr, duration=8.0, wrench_noise=[0.5, 0.5, 0.5, 0.02, 0.02, 0.02][
-        : len(rpr.sensor.axes)
-    ])
+def test_physical_fit_returns_consistent_standard_parameters_and_their_base_parameters(synth, rpr):
+    log = synth.make_log(
+        rpr, duration=8.0, wrench_noise=[0.5, 0.5, 0.5, 0.02, 0.02, 0.02][: len(rpr.sensor.axes)]
+    )
     est = identify([log], rpr, method="constrained", physical=True, prior=rpr.nominal,
                    spec=RowSpec(form="accel"))  # fmt: skip
     assert est.standard is not None

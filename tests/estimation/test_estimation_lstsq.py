@@ -41,9 +41,7 @@ def test_factor_reproduces_the_weighted_objective_for_any_x():
         for x in np.random.default_rng(1).normal(size=(3, 6)):
             direct = sum(w[g] * np.sum((a[:, g] @ x - y[:, g]) ** 2) for g in range(3))
             assert np.isclose(np.sum((r @ x - z) ** 2) + rss, direct, rtol=1e-9)
-            np.testing.assert_allclose(
-                acc.group_rss(x), ((a @ x - y) ** 2).sum(axis=0), rtol=1e-9
-            )
+            np.testing.assert_allclose(acc.group_rss(x), ((a @ x - y) ** 2).sum(axis=0), rtol=1e-9)
 
 
 def test_merge_equals_one_accumulation():

@@ -1,5 +1,4 @@
-"""Bad robot descriptions and arguments raise the specific IdentError with a useful message.
-"""
+"""Bad robot descriptions and arguments raise the specific IdentError with a useful message."""
 
 from __future__ import annotations
 

@@ -166,13 +166,20 @@ def test_torque_constant_error_and_friction_bias_the_torque_not_the_wrench_estim
     torque_p = Parameterization.from_base(base_parameters(robot, "torque"))
     p = [5.0, 5.0, 20.0, 5.0, 20.0]
     errors = {}
-    for label, plant in (("ideal", Plant(robot)),
-                         ("actuator", Plant(robot, torque_constant=0.9, viscous=0.3,
-                                            coulomb=0.1))):
-        online = simulate(plant, PDPlus(kp=10.0, kd=5.0), traj, wrench_p,
-                          estimator=GradientEstimator(gain=VI_A_GAINS["gamma_inv"]))
-        torque = simulate(plant, CompositeAdaptive(kd=10, lam=5, p=p, r=1.0,
-                                                   prediction="torque"), traj, torque_p)
+    for label, plant in (
+        ("ideal", Plant(robot)),
+        ("actuator", Plant(robot, torque_constant=0.9, viscous=0.3, coulomb=0.1)),
+    ):
+        online = simulate(
+            plant,
+            PDPlus(kp=10.0, kd=5.0),
+            traj,
+            wrench_p,
+            estimator=GradientEstimator(gain=VI_A_GAINS["gamma_inv"]),
+        )
+        torque = simulate(
+            plant, CompositeAdaptive(kd=10, lam=5, p=p, r=1.0, prediction="torque"), traj, torque_p
+        )
         errors[label] = (online.relative_errors().max(), torque.relative_errors().max())
     assert errors["ideal"][0] < 0.01 and errors["ideal"][1] < 1e-4
     assert errors["actuator"][0] < 0.01  # the base-wrench estimator does not notice

@@ -19,8 +19,9 @@ from tests.conftest import bundled_robot
 
 
 def _energy(robot, res):
-    return (kinetic_energy(robot, robot.nominal, res.q, res.dq)
-            + potential_energy(robot, robot.nominal, res.q))
+    return kinetic_energy(robot, robot.nominal, res.q, res.dq) + potential_energy(
+        robot, robot.nominal, res.q
+    )
 
 
 @pytest.mark.parametrize("name", ["panda", "planar3_tilted"])
@@ -36,8 +37,17 @@ def test_energy_is_conserved_without_control_or_friction(name):
     dq0 = np.linspace(0.5, -0.5, n)
     traj = fourier_excitation(n, seed=0)  # irrelevant: zero gains and zero estimates
     # RK4's error is O(h^4): the drift is 1.1e-6 at h = 1 ms for the Panda, 7e-8 at 0.5 ms
-    res = simulate(robot, PDPlus(kp=0.0, kd=0.0), traj, param, duration=10.0, q0=q0, dq0=dq0,
-                   theta0=np.zeros(param.n), max_step=5e-4)
+    res = simulate(
+        robot,
+        PDPlus(kp=0.0, kd=0.0),
+        traj,
+        param,
+        duration=10.0,
+        q0=q0,
+        dq0=dq0,
+        theta0=np.zeros(param.n),
+        max_step=5e-4,
+    )
     assert np.abs(res.tau).max() == 0.0
     energy = _energy(robot, res)
     ke = kinetic_energy(robot, robot.nominal, res.q, res.dq)
@@ -50,23 +60,32 @@ def test_power_balance_with_control_and_friction():
     robot = bundled_robot("panda")
     plant = Plant(robot, viscous=0.3, coulomb=0.5, torque_constant=0.9)
     param = Parameterization.from_base(base_parameters(robot))
-    traj = fourier_excitation(7, period=4.0, seed=2, position_limits=robot.position_limits,
-                              velocity_limits=robot.velocity_limits, max_velocity=1.0)
+    traj = fourier_excitation(
+        7,
+        period=4.0,
+        seed=2,
+        position_limits=robot.position_limits,
+        velocity_limits=robot.velocity_limits,
+        max_velocity=1.0,
+    )
     theta = base_parameters(robot).values(robot.nominal)  # CAD-exact feedforward
-    res = simulate(plant, PDPlus(kp=100.0, kd=20.0), traj, param, duration=4.0, theta0=theta,
-                   rate=2000.0)
+    res = simulate(
+        plant, PDPlus(kp=100.0, kd=20.0), traj, param, duration=4.0, theta0=theta, rate=2000.0
+    )
     energy = _energy(robot, res)
     power = np.einsum("ni,ni->n", res.tau_applied, res.dq)
-    work = np.concatenate([[0.0], [simpson(power[: k + 1], x=res.time[: k + 1])
-                                   for k in range(200, len(power), 200)]])
+    work = np.concatenate(
+        [[0.0], [simpson(power[: k + 1], x=res.time[: k + 1]) for k in range(200, len(power), 200)]]
+    )
     idx = np.concatenate([[0], np.arange(200, len(power), 200)])
     scale = simpson(np.abs(power), x=res.time)
     np.testing.assert_allclose(energy[idx] - energy[0], work, atol=1e-6 * scale)
     # friction and the torque constant act between motor and link
-    expected = (0.9 * res.tau - 0.3 * res.dq - 0.5 * np.tanh(res.dq / plant.coulomb_velocity))
+    expected = 0.9 * res.tau - 0.3 * res.dq - 0.5 * np.tanh(res.dq / plant.coulomb_velocity)
     np.testing.assert_allclose(res.tau_applied, expected, atol=1e-12)
-    np.testing.assert_allclose(inverse_dynamics(robot, robot.nominal, res.q, res.dq, res.ddq),
-                               res.tau_applied, atol=1e-8)
+    np.testing.assert_allclose(
+        inverse_dynamics(robot, robot.nominal, res.q, res.dq, res.ddq), res.tau_applied, atol=1e-8
+    )
 
 
 @pytest.mark.parametrize("stem", ["planar3", "panda", "rpr"])
@@ -75,12 +94,23 @@ def test_simulated_base_wrench_equals_pinocchio_free_flyer_rnea(stem):
     robot = robot.replace(gravity=np.array([0.5, -1.0, -9.81]))
     plant = Plant(robot, viscous=0.2)  # friction must not change the base-wrench physics
     param = Parameterization.from_base(base_parameters(robot))
-    traj = fourier_excitation(robot.n_joints, period=3.0, seed=1,
-                              position_limits=robot.position_limits,
-                              velocity_limits=robot.velocity_limits)
+    traj = fourier_excitation(
+        robot.n_joints,
+        period=3.0,
+        seed=1,
+        position_limits=robot.position_limits,
+        velocity_limits=robot.velocity_limits,
+    )
     theta = base_parameters(robot).values(robot.nominal) * 1.2  # a 20 % wrong prior
-    res = simulate(plant, PDPlus(kp=50.0, kd=10.0), traj, param, duration=1.0, theta0=theta,
-                   estimator=GradientEstimator(gain=0.2))
+    res = simulate(
+        plant,
+        PDPlus(kp=50.0, kd=10.0),
+        traj,
+        param,
+        duration=1.0,
+        theta0=theta,
+        estimator=GradientEstimator(gain=0.2),
+    )
     model = to_pinocchio(robot, robot.nominal, free_flyer=True)
     data = model.createData()
     for k in range(0, len(res.time), 97):
@@ -89,8 +119,9 @@ def test_simulated_base_wrench_equals_pinocchio_free_flyer_rnea(stem):
         af = np.concatenate([np.zeros(6), res.ddq[k]])
         on_root = pin.rnea(model, data, qf, vf, af)[:6]
         np.testing.assert_allclose(res.wrench[k], -on_root, atol=1e-9)
-    np.testing.assert_allclose(res.wrench, base_wrench_value(robot, robot.nominal, res.q, res.dq,
-                                                             res.ddq), atol=1e-9)
+    np.testing.assert_allclose(
+        res.wrench, base_wrench_value(robot, robot.nominal, res.q, res.dq, res.ddq), atol=1e-9
+    )
     np.testing.assert_allclose(res.wrench_sensor, res.wrench @ robot.sensor.matrix.T, atol=1e-12)
 
 
@@ -109,5 +140,10 @@ def test_bad_configuration_raises():
     with pytest.raises(InputError):
         simulate(robot, PDPlus(), paper_maneuver(3), other)
     with pytest.raises(SimulationError, match="diverged"):
-        simulate(robot, CompositeAdaptive(kd=10, lam=5, p=[5, 5, 20, 5, 20, 1], sign="printed"),
-                 paper_maneuver(3), param, duration=1.0)
+        simulate(
+            robot,
+            CompositeAdaptive(kd=10, lam=5, p=[5, 5, 20, 5, 20, 1], sign="printed"),
+            paper_maneuver(3),
+            param,
+            duration=1.0,
+        )

@@ -23,8 +23,13 @@ from ident.trajectory import paper_maneuver
 def run():
     robot = planar3()
     param = Parameterization.from_base(base_parameters(robot))
-    return robot, simulate(robot, PDPlus(kp=10.0, kd=5.0), paper_maneuver(3, repeats=1), param,
-                           estimator=GradientEstimator(gain=[12, 3, 10, 3, 55, 15]))
+    return robot, simulate(
+        robot,
+        PDPlus(kp=10.0, kd=5.0),
+        paper_maneuver(3, repeats=1),
+        param,
+        estimator=GradientEstimator(gain=[12, 3, 10, 3, 55, 15]),
+    )
 
 
 def test_ideal_log_is_the_true_signals(run):
@@ -39,9 +44,15 @@ def test_ideal_log_is_the_true_signals(run):
 
 def test_noise_bias_quantization_and_rates(run):
     robot, res = run
-    model = SensorModel(joint_rate=500.0, wrench_rate=250.0, wrench_noise=[0.1, 0.2, 0.05],
-                        wrench_bias=[1.0, -2.0, 0.5], encoder_resolution=1e-3,
-                        velocity="differentiated", seed=3)
+    model = SensorModel(
+        joint_rate=500.0,
+        wrench_rate=250.0,
+        wrench_noise=[0.1, 0.2, 0.05],
+        wrench_bias=[1.0, -2.0, 0.5],
+        encoder_resolution=1e-3,
+        velocity="differentiated",
+        seed=3,
+    )
     log = sense(res, robot, model, rate=1000.0)
     assert log.n_samples == 3001 and log.dt == pytest.approx(2e-3)
     np.testing.assert_allclose(log.q / 1e-3, np.round(log.q / 1e-3), atol=1e-9)
@@ -65,8 +76,7 @@ def test_noise_bias_quantization_and_rates(run):
 @pytest.mark.parametrize("suffix", [".csv", ".mcap"])
 def test_simulated_logs_read_back_identical(run, tmp_path, suffix):
     robot, res = run
-    noisy = sense(res, robot, SensorModel(wrench_noise=0.05, encoder_resolution=1e-4),
-                  rate=1000.0)
+    noisy = sense(res, robot, SensorModel(wrench_noise=0.05, encoder_resolution=1e-4), rate=1000.0)
     for log in (res.log, noisy):
         path = tmp_path / f"run{suffix}"
         write_log(log, path)
@@ -76,8 +86,9 @@ def test_simulated_logs_read_back_identical(run, tmp_path, suffix):
         # stamps through integer nanoseconds (MCAP) or text (CSV); values to float64 / repr
         np.testing.assert_allclose(back.t, log.t, rtol=0, atol=1e-9)
         for name in ("q", "dq", "wrench"):
-            np.testing.assert_allclose(getattr(back, name), getattr(log, name), rtol=1e-15,
-                                       atol=1e-15)
+            np.testing.assert_allclose(
+                getattr(back, name), getattr(log, name), rtol=1e-15, atol=1e-15
+            )
         if back.tau is not None:
             np.testing.assert_allclose(back.tau, log.tau, rtol=1e-15, atol=1e-15)
 
@@ -85,16 +96,42 @@ def test_simulated_logs_read_back_identical(run, tmp_path, suffix):
 def test_cli_simulate_writes_a_log(tmp_path):
     runner = CliRunner()
     out = tmp_path / "run.csv"
-    result = runner.invoke(app, ["simulate", "--robot", "planar3", "--experiment", "composite",
-                                 "--duration", "3", "--out", str(out), "--noise",
-                                 "wrench=0.01;encoder=1e-5", "--friction",
-                                 "viscous=0.05;kt=0.98"])
+    result = runner.invoke(
+        app,
+        [
+            "simulate",
+            "--robot",
+            "planar3",
+            "--experiment",
+            "composite",
+            "--duration",
+            "3",
+            "--out",
+            str(out),
+            "--noise",
+            "wrench=0.01;encoder=1e-5",
+            "--friction",
+            "viscous=0.05;kt=0.98",
+        ],
+    )
     assert result.exit_code == 0, result.output
     log = read_log(out, robot=planar3())
     assert log.n_samples == 3001
     two = tmp_path / "two_rates.mcap"
-    result = runner.invoke(app, ["simulate", "--duration", "1", "--out", str(two),
-                                 "--joint-rate", "500", "--wrench-rate", "1000"])
+    result = runner.invoke(
+        app,
+        [
+            "simulate",
+            "--duration",
+            "1",
+            "--out",
+            str(two),
+            "--joint-rate",
+            "500",
+            "--wrench-rate",
+            "1000",
+        ],
+    )
     assert result.exit_code == 0, result.output
     log = read_log(two, robot=planar3())  # the wrench interpolated onto the joint stamps
     assert log.n_samples == 501 and log.dt == pytest.approx(2e-3)

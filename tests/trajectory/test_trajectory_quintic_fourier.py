@@ -58,8 +58,15 @@ def test_analytic_derivatives_match_finite_differences():
 def test_fourier_starts_at_rest_and_respects_limits():
     limits = np.array([[-2.9, 2.9], [-1.8, 1.8], [-0.5, 2.5], [-3.0, -0.1]])
     vel = np.array([2.1, 2.1, 1.0, 0.5])
-    traj = fourier_excitation(4, period=5.0, harmonics=6, position_limits=limits,
-                              velocity_limits=vel, seed=7, duration=10.0)
+    traj = fourier_excitation(
+        4,
+        period=5.0,
+        harmonics=6,
+        position_limits=limits,
+        velocity_limits=vel,
+        seed=7,
+        duration=10.0,
+    )
     t = np.linspace(0, 10, 20001)
     q, dq, ddq = traj.evaluate(t)
     np.testing.assert_allclose(dq[0], 0.0, atol=1e-12)
@@ -70,8 +77,9 @@ def test_fourier_starts_at_rest_and_respects_limits():
     assert np.all(q >= lo - 1e-12) and np.all(q <= hi + 1e-12)
     assert np.all(np.abs(dq) <= vmax + 1e-12)
     # periodic, and different motion per joint
-    np.testing.assert_allclose(traj.evaluate(np.array([0.0]))[0], traj.evaluate(np.array([5.0]))[0],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        traj.evaluate(np.array([0.0]))[0], traj.evaluate(np.array([5.0]))[0], atol=1e-12
+    )
     assert np.corrcoef(q[:, 0], q[:, 1])[0, 1] < 0.99
 
 
