@@ -39,9 +39,8 @@ from ident.estimation.constrained import (
     ConstrainedLeastSquares,
     link_parameters_expr,
 )
-from ident.estimation.pipeline import identify
-from ident.estimation.rows import RowSpec
 from ident.filtering import DELAY, design, parse_filter
+from ident.identification import RowSpec, check_log, identify, iter_rows, make_problem
 from ident.ingest.log import Log
 from ident.params import PARAMS_PER_LINK
 from ident.regressors import sensor_wrench
@@ -156,9 +155,6 @@ def cvxpy_comparison(robot, n_samples):
     log = make_log(robot, n_samples)
     spec = RowSpec(form="accel")
     # rows once, for both problems
-    from ident.estimation.pipeline import make_problem
-    from ident.estimation.rows import check_log, iter_rows
-
     problem = make_problem(robot, spec)
     parts = list(iter_rows(robot, check_log(robot, log, spec), spec, problem.reduce))
     a = np.concatenate([p[1] for p in parts])

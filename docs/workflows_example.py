@@ -11,7 +11,7 @@ import numpy as np
 
 from ident.baseparams import base_parameters
 from ident.control import ComputedTorque, Parameterization
-from ident.estimation import RowSpec, identify
+from ident.identification import RowSpec, identify
 from ident.robot import load_robot, planar3
 from ident.simulate.core import simulate
 from ident.simulate.plant import Plant

@@ -85,8 +85,7 @@ class StreamSession:
     last_error: Array = field(init=False)
 
     def __post_init__(self) -> None:
-        from ident.estimation.pipeline import make_problem
-        from ident.estimation.rows import DEFAULT_FILTER, RowSpec
+        from ident.identification import DEFAULT_FILTER, RowSpec, make_problem
 
         cfg = self.config
         if cfg.filter == "none":

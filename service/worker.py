@@ -18,8 +18,7 @@ from ident.errors import IdentError
 
 
 def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
-    from ident.estimation.pipeline import identify
-    from ident.estimation.rows import DEFAULT_FILTER, RowSpec
+    from ident.identification import DEFAULT_FILTER, RowSpec, identify
     from ident.ingest import read_log
     from ident.robot import nominal_or_raise
     from service.robots import build_robot
@@ -67,8 +66,7 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
 
 
 def _validate(estimate, robot, log):
-    from ident.estimation.pipeline import predict, validation_summary
-    from ident.estimation.rows import RowSpec
+    from ident.identification import RowSpec, predict, validation_summary
 
     spec = (
         RowSpec(form="accel", bias=bool(estimate.options.get("bias")))

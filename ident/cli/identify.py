@@ -106,9 +106,8 @@ def identify(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar or summary."),
 ) -> None:
     """Identify base parameters from base wrench (and joint) logs; write an estimate JSON."""
-    from ident.estimation.pipeline import identify as run
-    from ident.estimation.pipeline import predict, validation_summary
-    from ident.estimation.rows import RowSpec
+    from ident.identification import RowSpec, predict, validation_summary
+    from ident.identification import identify as run
     from ident.ingest import read_log
     from ident.report.identification import summary_text, write_report
     from ident.robot import load_robot, nominal_or_raise

@@ -12,7 +12,7 @@ axes, or joint torques), accumulated in constant memory (:mod:`ident.estimation.
 - ``kappa`` (``variance_inflation``) corrects for noise that is correlated in time, e.g. after the
   low-pass filter of the acceleration-free regressor: for slowly varying regressors the
   estimate's variance is the white-noise formula times the sum of the noise autocorrelation
-  over all lags (:func:`ident.estimation.pipeline` computes it from the filter).
+  over all lags (:meth:`ident.identification.RowSpec.noise_inflation` computes it from the filter).
 
 Rank and excitation are judged on the column-scaled factor (each column divided by its norm),
 so that units do not matter: a scaled singular value below ``rcond`` times the largest makes the

@@ -3,7 +3,7 @@
 ``Log -> regressor rows on the measured axes (filtered, zero-phase or with accelerations)
 -> base-parameter columns (+ optional sensor-bias columns) -> estimator -> Estimate``.
 
-Rows are produced chunk by chunk (:mod:`ident.estimation.rows`) and consumed at once, so the
+Rows are produced chunk by chunk (:mod:`ident.identification.rows`) and consumed at once, so the
 memory of the batch methods is flat in the number of samples. Known standard parameters are
 removed before the base parameters are computed (their contribution moves to the right-hand
 side); known *base* parameters (``beta3=...``, the paper's Eqs. 7-10) are imposed by the
@@ -12,7 +12,7 @@ get the same diagnostics (rank, condition number, residual RMS per axis at the f
 
 Examples
 --------
->>> from ident.estimation.pipeline import identify          # doctest: +SKIP
+>>> from ident.identification import identify               # doctest: +SKIP
 >>> est = identify([log], planar3(), method="wls")          # doctest: +SKIP
 >>> est.table()[0]["expression"]                            # doctest: +SKIP
 'Izz3'
@@ -20,110 +20,30 @@ Examples
 
 from __future__ import annotations
 
-import re
 import time as _time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident.baseparams import BaseParameters, base_parameters
-from ident.errors import InputError, NotExcitedError, ParameterError, PoorExcitationWarning
+from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.estimation.accumulate import accumulate, empty
 from ident.estimation.constrained import ConstrainedLeastSquares
 from ident.estimation.estimate import Estimate
 from ident.estimation.lstsq import LeastSquares, solve_factor
 from ident.estimation.recursive import GradientEstimator, KalmanFilter, RecursiveLeastSquares
-from ident.estimation.rows import RowSpec, check_log, iter_rows
+from ident.identification.problem import Problem, make_problem
+from ident.identification.rows import check_log, iter_rows
+from ident.identification.rowspec import RowSpec
+from ident.identification.words import DEFAULT_FILTER, FILTERED
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
 METHODS: tuple[str, ...] = ("ols", "wls", "constrained", "gradient", "rls", "kalman")
 RECURSIVE: tuple[str, ...] = ("gradient", "rls", "kalman")
-_BETA = re.compile(r"^beta([1-9][0-9]*)$")
 MAX_PATH_POINTS = 2000
-
-
-@dataclass(frozen=True)
-class Problem:
-    """The parameterization of one identification: base parameters, extra columns, names."""
-
-    robot: Robot
-    spec: RowSpec
-    base: BaseParameters
-    n_bias: int
-    known_base: dict[int, float]
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        bias = tuple(f"bias_{a}" for a in self.robot.sensor.axes[: self.n_bias])
-        return tuple(f"beta{j + 1}" for j in range(self.base.n_base)) + bias
-
-    @property
-    def expressions(self) -> tuple[str, ...]:
-        bias = tuple(f"sensor bias {a}" for a in self.robot.sensor.axes[: self.n_bias])
-        return tuple(self.base.names) + bias
-
-    @property
-    def n_columns(self) -> int:
-        return self.base.n_base + self.n_bias
-
-    @property
-    def reduce(self) -> tuple[Array, Array, Array]:
-        """``(columns, known_columns, known_values)`` for :func:`iter_rows`."""
-        return (
-            np.asarray(self.base.columns, dtype=np.intp),
-            np.asarray(self.base.known_columns, dtype=np.intp),
-            np.asarray(self.base.known_values, dtype=float),
-        )
-
-    def columns(self, rows: Array, target: Array) -> tuple[Array, Array]:
-        """Base-parameter (+ bias) columns and the target minus the known contribution."""
-        p = self.robot.n_params
-        std = rows[..., :p]
-        a = self.base.regressor(std)
-        y = target - self.base.known_contribution(std)
-        if self.n_bias:
-            a = np.concatenate([a, rows[..., p:]], axis=-1)
-        return np.ascontiguousarray(a), y
-
-
-def split_known(
-    robot: Robot, known: Mapping[str, float] | None
-) -> tuple[dict[str, float], dict[int, float]]:
-    """Split user-given known values into standard parameters and base parameters.
-
-    Standard names (``m3``, ``Izz2``) join ``robot.known``; ``betaN`` names (1-based) are base
-    parameters, imposed by the estimator (Eqs. 7-10).
-    """
-    standard = dict(robot.known)
-    base: dict[int, float] = {}
-    for name, value in (known or {}).items():
-        value = float(value)
-        if not np.isfinite(value):
-            raise InputError(f"known value of {name!r} must be finite, got {value!r}")
-        match = _BETA.match(str(name).strip())
-        if match:
-            base[int(match.group(1)) - 1] = value
-        else:
-            robot.param_index(str(name).strip())  # raises ParameterError on unknown names
-            standard[str(name).strip()] = value
-    return standard, base
-
-
-def make_problem(robot: Robot, spec: RowSpec, known: Mapping[str, float] | None = None) -> Problem:
-    """Base parameters of ``robot`` for ``spec``'s model, with known parameters removed."""
-    standard, base_known = split_known(robot, known)
-    bp = base_parameters(robot, spec.model, known=standard)
-    for j in base_known:
-        if j >= bp.n_base:
-            raise ParameterError(
-                f"known base parameter beta{j + 1} does not exist: the model has {bp.n_base}"
-            )
-    return Problem(robot, spec, bp, spec.n_bias(robot), base_known)
 
 
 def make_estimator(
@@ -322,7 +242,7 @@ def identify(
         path = {"t": path_t[: values.shape[0]], "values": values.tolist()}
     options_out = {
         "form": spec.form,
-        "filter": spec.filter if spec.form != "accel" else None,
+        "filter": spec.filter_text,
         "model": spec.model,
         "bias": spec.bias,
         "trim_s": spec.trim,
@@ -428,12 +348,12 @@ def predict(
     """Measured and predicted rows of ``log`` under ``estimate``: ``(t, measured, predicted)``.
 
     With the estimate's own row form by default (filtered rows compare filtered wrenches);
-    pass ``RowSpec(form="accel")`` for raw wrenches when the log has accelerations.
+    pass ``RowSpec.parse("none")`` for raw wrenches when the log has accelerations.
     """
     opts = estimate.options
     spec = spec or RowSpec(
-        form=opts.get("form", "filtered"),
-        filter=opts.get("filter") or "butter:4:5",
+        form=opts.get("form", FILTERED),
+        filter=opts.get("filter") or DEFAULT_FILTER,
         model=estimate.model,
         bias=bool(opts.get("bias", False)),
         trim=opts.get("trim_s"),

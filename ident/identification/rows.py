@@ -1,133 +1,49 @@
-"""Regressor rows from a log, in chunks: the first half of the pipeline.
+"""Regressor rows from a log, in chunks: the first half of the identification.
 
-A :class:`RowSpec` says how rows are formed:
-
-- ``form="filtered"`` (default): the causal acceleration-free form
-  ``L[F] = (L[G] - L[dH/dt]) pi`` with a fourth-order derivative of ``H``
-  (:mod:`ident.filtering.central`; the identity holds to ``(omega dt)^4``), streamed with the
-  filter state carried between chunks, memory flat in N; the start-up transient is trimmed.
-- ``form="zero-phase"``: the same filtered forward and backward (no phase lag), one segment at
-  a time (memory proportional to the longest segment).
-- ``form="accel"``: ``F = W(q, dq, ddq) pi`` with the log's accelerations.
-
-The model picks the row groups: ``"wrench"`` (the measured axes), ``"torque"`` (one group per
-joint, needs ``tau`` and ``ddq``) or ``"combined"`` (both stacked). Each chunk is
-``(t, A, y)`` with ``A`` of shape ``(m, g, p)`` on the robot's standard parameters, plus
-``k`` bias columns when ``bias`` (zero on torque groups).
+A :class:`~ident.identification.rowspec.RowSpec` says how rows are formed. Each chunk is
+:class:`Rows` ``(t, A, y)`` with ``A`` of shape ``(m, g, p)`` on the robot's standard
+parameters, plus ``k`` bias columns when ``bias`` (zero on torque groups). :func:`iter_rows`
+walks the segments of a log; :class:`RowStream` is one segment fed chunk by chunk (the causal
+filter state carried, the start-up transient trimmed), what both :func:`iter_rows` and the
+streaming identifier use, so a stream sees exactly the rows of a batch job.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
-import scipy.signal
 from numpy.typing import NDArray
 
-from ident.errors import InputError, LogError
-from ident.filtering import (
-    DELAY,
-    Butterworth,
-    FilterSpec,
-    design,
-    filtered_rows,
-    parse_filter,
-    transient_samples,
-    zero_phase_rows,
-)
+from ident.errors import LogError
+from ident.filtering import filtered_rows, zero_phase_rows
+from ident.identification.rowspec import RowSpec
+from ident.identification.words import DEFAULT_FILTER, ZERO_PHASE
 from ident.regressors import base_wrench, joint_torque, sensor_rows
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
-FORMS: tuple[str, ...] = ("filtered", "zero-phase", "accel")
-MODELS: tuple[str, ...] = ("wrench", "torque", "combined")
-DEFAULT_FILTER = "butter:4:5"
+Reduce = tuple[Array, Array, Array]
+"""``(columns, known_columns, known_values)``: see :attr:`Problem.reduce`."""
 
 
-@dataclass(frozen=True)
-class RowSpec:
-    """How to turn a log into regressor rows.
+class Rows(NamedTuple):
+    """One chunk of regressor rows.
 
-    Parameters
+    Attributes
     ----------
-    form : {"filtered", "zero-phase", "accel"}
-    filter : str
-        Filter text for :func:`ident.filtering.parse_filter` (``butter:ORDER:HZ`` or
-        ``first:LAMBDA``); unused by ``accel``.
-    model : {"wrench", "torque", "combined"}
-    bias : bool
-        Estimate a constant sensor bias per measured axis.
-    trim : float or None
-        Seconds dropped at the start of every segment (default: the filter's start-up
-        transient, 9 decades, for the filtered forms; 0 for ``accel``).
-    chunk_size : int
-        Samples per chunk.
+    t : ndarray, shape (m,)
+        Times of the rows, s (filtered rows are two samples late; their times say so).
+    a : ndarray, shape (m, g, c)
+        Regressor rows of the ``g`` row groups on ``c`` columns.
+    y : ndarray, shape (m, g)
+        Targets (measured wrench and/or torques, filtered alike).
     """
 
-    form: str = "filtered"
-    filter: str = DEFAULT_FILTER
-    model: str = "wrench"
-    bias: bool = False
-    trim: float | None = None
-    chunk_size: int = 4096
-    _spec: FilterSpec = field(default=Butterworth(), repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        if self.form not in FORMS:
-            raise InputError(f"row form must be one of {FORMS}, got {self.form!r}")
-        if self.model not in MODELS:
-            raise InputError(f"model must be one of {MODELS}, got {self.model!r}")
-        if self.model != "wrench" and self.form != "accel":
-            raise InputError(
-                f"the {self.model} model needs joint accelerations: use form='accel' (the "
-                "acceleration-free filtered form exists for the base wrench only)"
-            )
-        if self.chunk_size < 1:
-            raise InputError(f"chunk_size must be >= 1, got {self.chunk_size}")
-        if self.trim is not None and not self.trim >= 0:
-            raise InputError(f"trim must be >= 0 s, got {self.trim!r}")
-        object.__setattr__(self, "_spec", parse_filter(self.filter))
-
-    @property
-    def spec(self) -> FilterSpec:
-        """The parsed filter."""
-        return self._spec
-
-    def trim_samples(self, dt: float) -> int:
-        """Samples dropped at the start of each segment."""
-        if self.trim is not None:
-            return round(self.trim / dt)
-        if self.form == "accel":
-            return 0
-        return transient_samples(self.spec, dt, decades=9.0) + 2 * DELAY
-
-    def group_names(self, robot: Robot) -> tuple[str, ...]:
-        """Names of the row groups: measured axes and/or ``tau_<joint>``."""
-        axes = robot.sensor.axes if self.model != "torque" else ()
-        joints = tuple(f"tau_{j}" for j in robot.joint_names) if self.model != "wrench" else ()
-        return tuple(axes) + joints
-
-    def n_bias(self, robot: Robot) -> int:
-        return len(robot.sensor.axes) if self.bias and self.model != "torque" else 0
-
-    def noise_inflation(self, dt: float) -> float:
-        """Variance factor of white measurement noise after the row filter (1 for accel).
-
-        The filtered noise ``h * e`` has long-run variance ``(sum h)^2 sigma^2`` but sample
-        variance ``sum(h^2) sigma^2``; for regressors that vary slowly against the filter the
-        estimate's variance is the white-noise formula times ``(sum h)^2 / sum(h^2)``.
-        """
-        if self.form == "accel":
-            return 1.0
-        pair = design(self.spec, dt)
-        n = max(4 * transient_samples(self.spec, dt, decades=8.0), 16)
-        impulse = np.zeros(n)
-        impulse[0] = 1.0
-        h = scipy.signal.sosfilt(pair.sos_l, impulse)
-        if self.form == "zero-phase":
-            h = np.convolve(h, h[::-1])
-        return float(h.sum() ** 2 / (h @ h))
+    t: Array
+    a: Array
+    y: Array
 
 
 def check_log(robot: Robot, log, spec: RowSpec):
@@ -136,10 +52,10 @@ def check_log(robot: Robot, log, spec: RowSpec):
         robot.sensor.axes
     ):
         log = log.for_robot(robot)  # a reordered copy; an already matching log is used as is
-    if spec.form == "accel" and log.ddq is None:
+    if spec.uses_accelerations and log.ddq is None:
         raise LogError(
             "the log has no joint accelerations (ddq): use the filtered form "
-            "(--filter butter:4:5 or first:30) instead of accelerations"
+            f"(--filter {DEFAULT_FILTER} or first:30) instead of accelerations"
         )
     if spec.model != "wrench" and log.tau is None:
         raise LogError(f"the {spec.model} model needs joint torques (tau); the log has none")
@@ -158,50 +74,97 @@ def _segment_dt(t: Array) -> float:
     return dt
 
 
-def iter_rows(
-    robot: Robot, log, spec: RowSpec, reduce: tuple[Array, Array, Array] | None = None
-) -> Iterator[tuple[Array, Array, Array]]:
-    """Chunks ``(t, A, y)`` of regressor rows over every segment of ``log``.
+def iter_rows(robot: Robot, log, spec: RowSpec, reduce: Reduce | None = None) -> Iterator[Rows]:
+    """Chunks :class:`Rows` of regressor rows over every segment of ``log``.
 
     ``log`` must already be in the robot's order (:func:`check_log`). ``A`` has shape
     ``(m, g, p + n_bias)`` on the standard parameters, ``y`` ``(m, g)``, ``t`` ``(m,)``.
     With ``reduce = (columns, known_columns, known_values)`` the rows hold only ``columns``
     (then the bias columns) and ``y`` has the known parameters' contribution removed.
     """
-    k = len(robot.sensor.axes)
-    n_bias = spec.n_bias(robot)
     for start_seg, stop_seg in log.segments:
         if stop_seg - start_seg < 2:
             continue
         seg = _Segment(log, start_seg, stop_seg)  # views, no copy of the log
-        dt = _segment_dt(seg.t) if spec.form != "accel" else float(np.median(np.diff(seg.t)))
-        skip = spec.trim_samples(dt)
-        shift = DELAY * dt if spec.form != "accel" else 0.0
-        if spec.form == "zero-phase":
-            rows, target = zero_phase_rows(
-                robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=n_bias > 0,
-                reduce=reduce,
-            )  # fmt: skip
-            for start in range(skip, seg.n_samples, spec.chunk_size):
-                stop = min(start + spec.chunk_size, seg.n_samples)
-                yield seg.t[start:stop] - shift, rows[start:stop], target[start:stop]
+        dt = _segment_dt(seg.t) if not spec.uses_accelerations else float(np.median(np.diff(seg.t)))
+        if spec.form == ZERO_PHASE:
+            yield from _zero_phase(robot, seg, spec, dt, reduce)
             continue
-        state = None
+        stream = RowStream(robot, spec, dt, reduce)
         for start in range(0, seg.n_samples, spec.chunk_size):
-            stop = min(start + spec.chunk_size, seg.n_samples)
-            sl = slice(start, stop)
-            if spec.form == "filtered":
-                rows, target, state = filtered_rows(
-                    robot, seg.q[sl], seg.dq[sl], seg.wrench[sl], dt=dt, spec=spec.spec,
-                    state=state, bias=n_bias > 0, reduce=reduce,
-                )  # fmt: skip
-            else:
-                rows, target = _accel_rows(robot, seg, sl, spec, k, n_bias)
-                if reduce is not None:
-                    rows, target = _reduce_rows(rows, target, robot.n_params, reduce)
-            lo = max(skip - start, 0)
-            if lo < stop - start:
-                yield seg.t[sl][lo:] - shift, rows[lo:], target[lo:]
+            sl = slice(start, min(start + spec.chunk_size, seg.n_samples))
+            ddq = None if seg.ddq is None else seg.ddq[sl]
+            tau = None if seg.tau is None else seg.tau[sl]
+            rows = stream.push(seg.t[sl], seg.q[sl], seg.dq[sl], seg.wrench[sl], ddq=ddq, tau=tau)
+            if rows.t.size:
+                yield rows
+
+
+class RowStream:
+    """The rows of one segment fed chunk by chunk, causally.
+
+    The filter state is carried between chunks (chunked input gives the rows of one pass) and
+    the first :meth:`RowSpec.trim_samples` rows are dropped. For the filtered and ``accel``
+    forms; the zero-phase form needs the whole segment.
+
+    Parameters
+    ----------
+    robot : Robot
+    spec : RowSpec
+    dt : float
+        Sample spacing, s.
+    reduce : (columns, known_columns, known_values), optional
+        Rows on these columns only, known contribution removed from ``y``.
+    """
+
+    def __init__(self, robot: Robot, spec: RowSpec, dt: float, reduce: Reduce | None = None):
+        self.robot, self.spec, self.dt, self.reduce = robot, spec, dt, reduce
+        self.skip = spec.trim_samples(dt)
+        self.shift = spec.delay(dt)
+        self.state = None
+
+    def push(
+        self,
+        t: Array,
+        q: Array,
+        dq: Array,
+        wrench: Array,
+        *,
+        ddq: Array | None = None,
+        tau: Array | None = None,
+    ) -> Rows:
+        """The rows of the next chunk of samples (none while the start-up is trimmed).
+
+        ``t`` (m,) s, ``q``, ``dq``, ``ddq``, ``tau`` (m, n) in the robot's joint order,
+        ``wrench`` (m, k) on its measured axes; ``ddq`` for the ``accel`` form, ``tau`` for
+        the torque and combined models.
+        """
+        robot, spec = self.robot, self.spec
+        n_bias = spec.n_bias(robot)
+        if spec.uses_accelerations:
+            rows, target = _accel_rows(robot, spec, q, dq, ddq, wrench, tau, n_bias)
+            if self.reduce is not None:
+                rows, target = _reduce_rows(rows, target, robot.n_params, self.reduce)
+        else:
+            rows, target, self.state = filtered_rows(
+                robot, q, dq, wrench, dt=self.dt, spec=spec.spec, state=self.state,
+                bias=n_bias > 0, reduce=self.reduce,
+            )  # fmt: skip
+        lo = min(self.skip, rows.shape[0])
+        self.skip -= lo
+        return Rows(t[lo:] - self.shift, rows[lo:], target[lo:])
+
+
+def _zero_phase(robot, seg, spec, dt, reduce) -> Iterator[Rows]:
+    skip = spec.trim_samples(dt)
+    shift = spec.delay(dt)
+    rows, target = zero_phase_rows(
+        robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=spec.n_bias(robot) > 0,
+        reduce=reduce,
+    )  # fmt: skip
+    for start in range(skip, seg.n_samples, spec.chunk_size):
+        stop = min(start + spec.chunk_size, seg.n_samples)
+        yield Rows(seg.t[start:stop] - shift, rows[start:stop], target[start:stop])
 
 
 class _Segment:
@@ -215,16 +178,16 @@ class _Segment:
         self.n_samples = stop - start
 
 
-def _accel_rows(robot, seg, sl, spec, k, n_bias):
-    q, dq, ddq = seg.q[sl], seg.dq[sl], seg.ddq[sl]
+def _accel_rows(robot, spec, q, dq, ddq, wrench, tau, n_bias):
+    k = len(robot.sensor.axes)
     m = q.shape[0]
     parts, targets = [], []
     if spec.model != "torque":
         parts.append(sensor_rows(robot, base_wrench(robot, q, dq, ddq)))
-        targets.append(seg.wrench[sl])
+        targets.append(wrench)
     if spec.model != "wrench":
         parts.append(joint_torque(robot, q, dq, ddq))
-        targets.append(seg.tau[sl])
+        targets.append(tau)
     rows = np.concatenate(parts, axis=1)
     if n_bias:
         bias = np.zeros((m, rows.shape[1], n_bias))

@@ -199,9 +199,9 @@ def write_report(
     folder : path-like
         Created if missing.
     validation : (t, measured, predicted), optional
-        Rows of the validation data (:func:`ident.estimation.pipeline.predict`).
+        Rows of the validation data (:func:`ident.identification.predict`).
     validation_summary : dict, optional
-        From :func:`ident.estimation.pipeline.validation_summary`.
+        From :func:`ident.identification.validation_summary`.
     """
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)

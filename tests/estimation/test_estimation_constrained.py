@@ -8,8 +8,7 @@ import pytest
 from ident.baseparams import base_parameters
 from ident.errors import SolverError
 from ident.estimation import ConstrainedLeastSquares, LeastSquares
-from ident.estimation.pipeline import identify, predict
-from ident.estimation.rows import RowSpec
+from ident.identification import RowSpec, identify, predict
 from ident.params import is_physically_consistent, min_pseudo_inertia_eigenvalues
 from ident.robot import load_robot
 

@@ -134,8 +134,7 @@ def test_gradient_law_on_the_simulators_paper_log_reproduces_its_convergence():
     sim = pytest.importorskip("ident.simulate.core")
     from ident.baseparams import base_parameters
     from ident.control import Parameterization, PDPlus
-    from ident.estimation.pipeline import identify
-    from ident.estimation.rows import RowSpec
+    from ident.identification import RowSpec, identify
     from ident.robot import planar3
     from ident.simulate.estimator import GradientEstimator as OnlineGradient
     from ident.trajectory import paper_maneuver

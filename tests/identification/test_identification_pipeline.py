@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from ident.errors import InputError, LogError, NotExcitedError, UnknownJointError
-from ident.estimation import Estimate, identify
-from ident.estimation.pipeline import predict
-from ident.estimation.rows import RowSpec
+from ident.estimation import Estimate
+from ident.identification import RowSpec, identify, predict
 from ident.robot import load_robot, planar3
 
 

@@ -7,8 +7,7 @@ import pytest
 from starlette.websockets import WebSocketDisconnect
 
 from ident.baseparams import base_parameters
-from ident.estimation.pipeline import identify
-from ident.estimation.rows import RowSpec
+from ident.identification import RowSpec, identify
 from ident.robot import planar3
 from tests.service.logdata import exciting_log
 

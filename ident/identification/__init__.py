@@ -1,0 +1,81 @@
+"""Identification: the use case ``logs + robot + user options -> rows -> estimator -> Estimate``.
+
+The CLI, the service's job worker and its websocket call this layer and nothing below it for
+identification; every user-facing option of the rows is parsed here once.
+
+- :mod:`.words` -- the row forms, the accelerations words, the default filter;
+- :mod:`.rowspec` -- :class:`RowSpec`, parsed once from those words;
+- :mod:`.rows` -- regressor rows from a log, chunk by chunk (:func:`iter_rows`,
+  :class:`RowStream`);
+- :mod:`.problem` -- base parameters, known values (:func:`make_problem`);
+- :mod:`.batch` -- :func:`identify`, :func:`predict`.
+
+The names are imported on first use (:pep:`562`), so ``from ident.identification import
+DEFAULT_FILTER`` does not load the estimators (cvxpy) for a CLI's ``--help``.
+
+Examples
+--------
+>>> from ident.identification import RowSpec, identify          # doctest: +SKIP
+>>> est = identify([log], planar3(), method="wls", spec=RowSpec.parse("first:30"))  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+_HOME: dict[str, str] = {
+    "ACCEL_WORDS": "words",
+    "DEFAULT_FILTER": "words",
+    "FORMS": "words",
+    "METHODS": "batch",
+    "Problem": "problem",
+    "RowSpec": "rowspec",
+    "RowStream": "rows",
+    "Rows": "rows",
+    "check_log": "rows",
+    "identify": "batch",
+    "iter_rows": "rows",
+    "make_problem": "problem",
+    "predict": "batch",
+    "split_known": "problem",
+    "validation_summary": "batch",
+}
+__all__ = [
+    "ACCEL_WORDS",
+    "DEFAULT_FILTER",
+    "FORMS",
+    "METHODS",
+    "Problem",
+    "RowSpec",
+    "RowStream",
+    "Rows",
+    "check_log",
+    "identify",
+    "iter_rows",
+    "make_problem",
+    "predict",
+    "split_known",
+    "validation_summary",
+]
+
+if TYPE_CHECKING:
+    from ident.identification.batch import METHODS, identify, predict, validation_summary
+    from ident.identification.problem import Problem, make_problem, split_known
+    from ident.identification.rows import Rows, RowStream, check_log, iter_rows
+    from ident.identification.rowspec import RowSpec
+    from ident.identification.words import ACCEL_WORDS, DEFAULT_FILTER, FORMS
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _HOME[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

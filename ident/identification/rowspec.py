@@ -1,0 +1,193 @@
+"""How a log becomes regressor rows: :class:`RowSpec`, parsed once from the user's words.
+
+- ``form=filtered`` (default): the causal acceleration-free form
+  ``L[F] = (L[G] - L[dH/dt]) pi`` with a fourth-order derivative of ``H``
+  (:mod:`ident.filtering.central`; the identity holds to ``(omega dt)^4``), streamed with the
+  filter state carried between chunks, memory flat in N; the start-up transient is trimmed.
+- ``form=zero-phase``: the same filtered forward and backward (no phase lag), one segment at
+  a time (memory proportional to the longest segment).
+- ``form=accel``: ``F = W(q, dq, ddq) pi`` with the log's accelerations.
+
+The model picks the row groups: ``"wrench"`` (the measured axes), ``"torque"`` (one group per
+joint, needs ``tau`` and ``ddq``) or ``"combined"`` (both stacked).
+
+Examples
+--------
+>>> RowSpec.parse(filter="none", model="torque").uses_accelerations
+True
+>>> RowSpec.parse("first:30", zero_phase=True).form
+'zero-phase'
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.signal
+
+from ident.baseparams import MODELS
+from ident.errors import InputError
+from ident.filtering import (
+    DELAY,
+    Butterworth,
+    FilterSpec,
+    design,
+    parse_filter,
+    transient_samples,
+)
+from ident.identification.words import (
+    ACCEL,
+    DEFAULT_FILTER,
+    FILTERED,
+    FORMS,
+    ZERO_PHASE,
+    means_accelerations,
+)
+from ident.robot import Robot
+
+
+@dataclass(frozen=True)
+class RowSpec:
+    """How to turn a log into regressor rows.
+
+    Parameters
+    ----------
+    form : str
+        One of :data:`~ident.identification.words.FORMS` (``filtered``, ``zero-phase``,
+        ``accel``).
+    filter : str
+        Filter text for :func:`ident.filtering.parse_filter` (``butter:ORDER:HZ`` or
+        ``first:LAMBDA``); unused by ``accel``.
+    model : {"wrench", "torque", "combined"}
+    bias : bool
+        Estimate a constant sensor bias per measured axis.
+    trim : float or None
+        Seconds dropped at the start of every segment (default: the filter's start-up
+        transient, 9 decades, for the filtered forms; 0 for ``accel``).
+    chunk_size : int
+        Samples per chunk.
+    """
+
+    form: str = FILTERED
+    filter: str = DEFAULT_FILTER
+    model: str = "wrench"
+    bias: bool = False
+    trim: float | None = None
+    chunk_size: int = 4096
+    _spec: FilterSpec = field(default=Butterworth(), repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.form not in FORMS:
+            raise InputError(f"row form must be one of {FORMS}, got {self.form!r}")
+        if self.model not in MODELS:
+            raise InputError(f"model must be one of {MODELS}, got {self.model!r}")
+        if self.model != "wrench" and self.form != ACCEL:
+            raise InputError(
+                f"the {self.model} model needs joint accelerations: use form={ACCEL!r} (the "
+                "acceleration-free filtered form exists for the base wrench only)"
+            )
+        if self.chunk_size < 1:
+            raise InputError(f"chunk_size must be >= 1, got {self.chunk_size}")
+        if self.trim is not None and not self.trim >= 0:
+            raise InputError(f"trim must be >= 0 s, got {self.trim!r}")
+        object.__setattr__(self, "_spec", parse_filter(self.filter))
+
+    @classmethod
+    def parse(
+        cls,
+        filter: str | None = None,
+        *,
+        zero_phase: bool = False,
+        model: str = "wrench",
+        bias: bool = False,
+        trim: float | None = None,
+        form: str | None = None,
+    ) -> RowSpec:
+        """The row spec from the words of the CLI, the HTTP API or the websocket.
+
+        Parameters
+        ----------
+        filter : str, optional
+            A filter (``butter:ORDER:HZ``, ``first:LAMBDA``; default
+            :data:`~ident.identification.words.DEFAULT_FILTER`) for acceleration-free rows, or
+            one of :data:`~ident.identification.words.ACCEL_WORDS` (``accel``,
+            ``acceleration``, ``none``) for the log's accelerations.
+        zero_phase : bool
+            Filter forward and backward (``--zero-phase``).
+        model : {"wrench", "torque", "combined"}
+        bias : bool
+        trim : float, optional
+            Seconds dropped at each segment start (default: the filter's transient).
+        form : str, optional
+            The form by name (the HTTP API's ``form``); an accelerations word in ``filter``
+            wins over it.
+
+        Raises
+        ------
+        InputError
+            On an unknown form, model or filter text.
+        """
+        if means_accelerations(filter) or form == ACCEL:
+            form = ACCEL
+            filter = filter if filter and not means_accelerations(filter) else None
+        elif zero_phase or form == ZERO_PHASE:
+            form = ZERO_PHASE
+        else:
+            form = form or FILTERED
+        return cls(form=form, filter=filter or DEFAULT_FILTER, model=model, bias=bias, trim=trim)
+
+    @property
+    def spec(self) -> FilterSpec:
+        """The parsed filter."""
+        return self._spec
+
+    @property
+    def uses_accelerations(self) -> bool:
+        """Whether the rows need the log's accelerations (form ``accel``)."""
+        return self.form == ACCEL
+
+    @property
+    def filter_text(self) -> str | None:
+        """The filter text, or None when the rows use accelerations."""
+        return None if self.uses_accelerations else self.filter
+
+    def delay(self, dt: float) -> float:
+        """How late the rows are, s (the derivative's two samples for the filtered forms)."""
+        return 0.0 if self.uses_accelerations else DELAY * dt
+
+    def trim_samples(self, dt: float) -> int:
+        """Samples dropped at the start of each segment."""
+        if self.trim is not None:
+            return round(self.trim / dt)
+        if self.uses_accelerations:
+            return 0
+        return transient_samples(self.spec, dt, decades=9.0) + 2 * DELAY
+
+    def group_names(self, robot: Robot) -> tuple[str, ...]:
+        """Names of the row groups: measured axes and/or ``tau_<joint>``."""
+        axes = robot.sensor.axes if self.model != "torque" else ()
+        joints = tuple(f"tau_{j}" for j in robot.joint_names) if self.model != "wrench" else ()
+        return tuple(axes) + joints
+
+    def n_bias(self, robot: Robot) -> int:
+        """Number of sensor-bias columns (one per measured axis when ``bias``)."""
+        return len(robot.sensor.axes) if self.bias and self.model != "torque" else 0
+
+    def noise_inflation(self, dt: float) -> float:
+        """Variance factor of white measurement noise after the row filter (1 for accel).
+
+        The filtered noise ``h * e`` has long-run variance ``(sum h)^2 sigma^2`` but sample
+        variance ``sum(h^2) sigma^2``; for regressors that vary slowly against the filter the
+        estimate's variance is the white-noise formula times ``(sum h)^2 / sum(h^2)``.
+        """
+        if self.uses_accelerations:
+            return 1.0
+        pair = design(self.spec, dt)
+        n = max(4 * transient_samples(self.spec, dt, decades=8.0), 16)
+        impulse = np.zeros(n)
+        impulse[0] = 1.0
+        h = scipy.signal.sosfilt(pair.sos_l, impulse)
+        if self.form == ZERO_PHASE:
+            h = np.convolve(h, h[::-1])
+        return float(h.sum() ** 2 / (h @ h))

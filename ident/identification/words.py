@@ -1,0 +1,29 @@
+"""The user's words for regressor rows: the one home of the row forms and the default filter.
+
+The CLI (``--filter``, ``--zero-phase``), the HTTP API (``form``, ``filter``) and the
+websocket's first message (``filter``) all say how rows are formed with these words, and
+:meth:`ident.identification.RowSpec.parse` reads them. This module imports nothing heavy, so
+the CLI and the service can show the words and the default in their help and schemas.
+"""
+
+from __future__ import annotations
+
+FILTERED = "filtered"
+ZERO_PHASE = "zero-phase"
+ACCEL = "accel"
+FORMS: tuple[str, ...] = (FILTERED, ZERO_PHASE, ACCEL)
+"""Row forms: causal filtered (no accelerations), zero-phase filtered, the log's accelerations."""
+
+ACCEL_WORDS: tuple[str, ...] = (ACCEL, "acceleration", "none")
+"""Filter words meaning "no filter: use the log's accelerations" (case-insensitive)."""
+
+DEFAULT_FILTER = "butter:4:5"
+"""The row filter when none is given: a 4th-order Butterworth low-pass at 5 Hz."""
+
+FILTER_PATTERN = rf"^([a-z-]+(:[0-9.eE+-]+){{1,2}}|{'|'.join(ACCEL_WORDS)})$"
+"""What a filter text looks like (``butter:ORDER:HZ``, ``first:LAMBDA``, or an accel word)."""
+
+
+def means_accelerations(filter: str | None) -> bool:
+    """Whether a filter text asks for the log's accelerations instead of a filter."""
+    return filter is not None and filter.strip().lower() in ACCEL_WORDS
