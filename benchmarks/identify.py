@@ -33,7 +33,7 @@ import scipy.signal
 
 from ident.baseparams import base_parameters
 from ident.dynamics import base_wrench_value
-from ident.estimation import GradientEstimator, KalmanFilter, RecursiveLeastSquares
+from ident.estimation import GradientLaw, KalmanFilter, RecursiveLeastSquares
 from ident.estimation.constrained import (
     CLARABEL_OPTIONS,
     ConstrainedLeastSquares,
@@ -199,7 +199,7 @@ def recursive_throughput(p=41, g=6, n=50_000):
         ("RLS (Joseph form)", lambda: RecursiveLeastSquares()),
         ("RLS (standard form)", lambda: RecursiveLeastSquares(update="standard")),
         ("Kalman random walk (Joseph)", lambda: KalmanFilter(process_noise=1e-10)),
-        ("gradient law (exact, midpoint)", lambda: GradientEstimator(gain=1e-3, dt=1e-3)),
+        ("gradient law (exact, midpoint)", lambda: GradientLaw(gain=1e-3, dt=1e-3)),
     ]:
         make().fit(a[:50], y[:50])  # compile
         best = np.inf

@@ -110,13 +110,13 @@ class StreamSession:
         return self.config.estimator in ("rls", "kalman", "gradient")
 
     def _estimator_class(self):
-        from ident.estimation import recursive
+        from ident.estimation import online
         from ident.estimation.lstsq import LeastSquares
 
         return {
-            "rls": recursive.RecursiveLeastSquares,
-            "kalman": recursive.KalmanFilter,
-            "gradient": recursive.GradientEstimator,
+            "rls": online.RecursiveLeastSquares,
+            "kalman": online.KalmanFilter,
+            "gradient": online.GradientLaw,
             "ols": LeastSquares,
             "wls": LeastSquares,
         }[self.config.estimator]
@@ -131,7 +131,7 @@ class StreamSession:
         cls = self._estimator_class()
         options = dict(self.config.options)
         fixed = {"known", "record_every", "weighting", "feature_names"}
-        allowed = set(cls._param_names()) - fixed
+        allowed = set(cls.param_names()) - fixed
         unknown = sorted(set(options) - allowed)
         if unknown:
             raise InputError(

@@ -3,7 +3,10 @@
 - :mod:`.accumulate` -- constant-memory R factor (incremental QR) or normal equations;
 - :mod:`.lstsq` -- OLS / two-step WLS with diagnostics, the known/unknown partition;
 - :mod:`.constrained` -- cvxpy on the R factor: bounds, known values, physical consistency;
-- :mod:`.recursive` -- the paper's gradient law, RLS with forgetting, random-walk Kalman;
+- :mod:`.recursive` -- the step functions of the paper's gradient law, RLS with forgetting and
+  a random-walk Kalman filter, on a frozen state;
+- :mod:`.online` -- their estimator classes (:class:`GradientLaw`, :class:`RecursiveLeastSquares`,
+  :class:`KalmanFilter`);
 - :mod:`.estimate` -- the :class:`Estimate` result and its JSON form.
 
 From logs to rows to an Estimate is the use case of :mod:`ident.identification`.
@@ -13,10 +16,8 @@ from ident.estimation.accumulate import Accumulation, accumulate, empty
 from ident.estimation.constrained import ConstrainedLeastSquares
 from ident.estimation.estimate import Estimate
 from ident.estimation.lstsq import LeastSquares, solve_factor
+from ident.estimation.online import GradientLaw, KalmanFilter, RecursiveLeastSquares
 from ident.estimation.recursive import (
-    GradientEstimator,
-    KalmanFilter,
-    RecursiveLeastSquares,
     RecursiveState,
     gradient_step,
     initial_state,
@@ -28,7 +29,7 @@ __all__ = [
     "Accumulation",
     "ConstrainedLeastSquares",
     "Estimate",
-    "GradientEstimator",
+    "GradientLaw",
     "KalmanFilter",
     "LeastSquares",
     "RecursiveLeastSquares",

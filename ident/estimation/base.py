@@ -44,17 +44,18 @@ class Estimator:
 
     # -- scikit-learn style parameter access ---------------------------------------------------
     @classmethod
-    def _param_names(cls) -> list[str]:
+    def param_names(cls) -> list[str]:
+        """Names of the keyword-only hyperparameters of ``__init__``."""
         sig = inspect.signature(cls.__init__)
         return [n for n, p in sig.parameters.items() if p.kind is p.KEYWORD_ONLY]
 
     def get_params(self) -> dict[str, Any]:
         """The hyperparameters, as passed to ``__init__``."""
-        return {name: getattr(self, name) for name in self._param_names()}
+        return {name: getattr(self, name) for name in self.param_names()}
 
     def set_params(self, **params: Any) -> Estimator:
         """Change hyperparameters; call :meth:`fit` again afterwards."""
-        valid = self._param_names()
+        valid = self.param_names()
         for name, value in params.items():
             if name not in valid:
                 raise InputError(f"{type(self).__name__} has no parameter {name!r}; valid: {valid}")

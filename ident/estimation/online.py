@@ -1,6 +1,6 @@
 """Recursive estimator classes with scikit-learn's contract, over :mod:`.recursive`'s steps.
 
-:class:`GradientEstimator` (the paper's Eq. 6/10), :class:`RecursiveLeastSquares` and
+:class:`GradientLaw` (the paper's Eq. 6/10), :class:`RecursiveLeastSquares` and
 :class:`KalmanFilter` keep a frozen :class:`~ident.estimation.recursive.RecursiveState` and
 advance it with the pure step functions; ``partial_fit`` on chunks equals one pass.
 """
@@ -121,7 +121,7 @@ class _Recursive(Estimator):
         return np.sqrt(self._rstate.sum_sq_innovation / max(self._rstate.n_samples, 1))
 
 
-class GradientEstimator(_Recursive):
+class GradientLaw(_Recursive):
     """The paper's gradient law, Eq. 6 (Eq. 10 with ``known``), sample by sample.
 
     Parameters
@@ -205,7 +205,7 @@ class RecursiveLeastSquares(_Recursive):
     Attributes
     ----------
     coef_, covariance_, std_, path_, path_samples_, innovation_, residual_rms_, state_,
-    n_samples_seen_ : see :class:`GradientEstimator`; ``covariance_`` is ``P`` (p, p).
+    n_samples_seen_ : see :class:`GradientLaw`; ``covariance_`` is ``P`` (p, p).
     """
 
     def __init__(

@@ -301,21 +301,9 @@ def kalman_step(
 
 
 __all__: Sequence[str] = (
-    "GradientEstimator",
-    "KalmanFilter",
-    "RecursiveLeastSquares",
     "RecursiveState",
     "gradient_step",
     "initial_state",
     "kalman_step",
     "rls_step",
-)
-
-
-# The estimator classes live in :mod:`ident.estimation.online`; imported here for
-# ``recursive.RecursiveLeastSquares`` and friends.
-from ident.estimation.online import (  # noqa: E402
-    GradientEstimator,
-    KalmanFilter,
-    RecursiveLeastSquares,
 )

@@ -33,7 +33,7 @@ from ident.estimation.accumulate import accumulate, empty
 from ident.estimation.constrained import ConstrainedLeastSquares
 from ident.estimation.estimate import Estimate
 from ident.estimation.lstsq import LeastSquares, solve_factor
-from ident.estimation.recursive import GradientEstimator, KalmanFilter, RecursiveLeastSquares
+from ident.estimation.online import GradientLaw, KalmanFilter, RecursiveLeastSquares
 from ident.identification.problem import Problem, make_problem
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
@@ -82,7 +82,7 @@ def make_estimator(
             solver=opts.pop("solver", "CLARABEL"),
         )
     if method == "gradient":
-        return GradientEstimator(
+        return GradientLaw(
             gain=opts.pop("gain", 1.0),
             dt=opts.pop("dt", dt or 1e-3),
             known=problem.known_base,

@@ -10,7 +10,7 @@ import pytest
 from ident.errors import NotFittedError
 from ident.estimation import (
     ConstrainedLeastSquares,
-    GradientEstimator,
+    GradientLaw,
     KalmanFilter,
     LeastSquares,
     RecursiveLeastSquares,
@@ -21,7 +21,7 @@ ESTIMATORS = [
     lambda: LeastSquares(weighting="wls"),
     lambda: LeastSquares(accumulation="normal"),
     lambda: ConstrainedLeastSquares(lower={0: -10.0}),
-    lambda: GradientEstimator(gain=0.5, dt=1e-2),
+    lambda: GradientLaw(gain=0.5, dt=1e-2),
     lambda: RecursiveLeastSquares(forgetting=0.999, max_trace=1e4),
     lambda: KalmanFilter(process_noise=1e-8, noise_var=[1.0, 2.0]),
 ]

@@ -7,7 +7,7 @@ import pytest
 
 from ident.errors import InputError
 from ident.estimation import (
-    GradientEstimator,
+    GradientLaw,
     KalmanFilter,
     LeastSquares,
     RecursiveLeastSquares,
@@ -90,7 +90,7 @@ def test_kalman_random_walk_tracks_a_drifting_parameter():
 
 def test_gradient_law_converges_on_exciting_data(data):
     a, y, _ = data
-    est = GradientEstimator(gain=2.0, dt=1e-2).fit(a, y)
+    est = GradientLaw(gain=2.0, dt=1e-2).fit(a, y)
     batch = LeastSquares().fit(a, y)
     np.testing.assert_allclose(est.coef_, batch.coef_, atol=0.02)
 
@@ -101,10 +101,10 @@ def test_gradient_exact_discretization_is_stable_where_euler_diverges():
     x = np.array([2.0, -1.0])
     y = a @ x
     gain = [5000.0, 5000.0]
-    exact = GradientEstimator(gain=gain, dt=1e-3, discretization="exact").fit(a, y)
-    midpoint = GradientEstimator(gain=gain, dt=1e-3).fit(a, y)
-    implicit = GradientEstimator(gain=gain, dt=1e-3, discretization="implicit").fit(a, y)
-    euler = GradientEstimator(gain=gain, dt=1e-3, discretization="euler").fit(a, y)
+    exact = GradientLaw(gain=gain, dt=1e-3, discretization="exact").fit(a, y)
+    midpoint = GradientLaw(gain=gain, dt=1e-3).fit(a, y)
+    implicit = GradientLaw(gain=gain, dt=1e-3, discretization="implicit").fit(a, y)
+    euler = GradientLaw(gain=gain, dt=1e-3, discretization="euler").fit(a, y)
     assert abs(exact.coef_[0] - 2.0) < 1e-12 and abs(implicit.coef_[0] - 2.0) < 1e-6
     assert not np.isfinite(euler.coef_[0]) or abs(euler.coef_[0]) > 1e10
     # the slow direction: rate 0.5 1/s over 0.2 s, exactly 1 - exp(-0.1) of the way
