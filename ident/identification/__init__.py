@@ -8,6 +8,8 @@ identification; every user-facing option of the rows is parsed here once.
 - :mod:`.rows` -- regressor rows from a log, chunk by chunk (:func:`iter_rows`,
   :class:`RowStream`);
 - :mod:`.problem` -- base parameters, known values (:func:`make_problem`);
+- :mod:`.methods` -- the table of estimation methods (:data:`METHODS`);
+- :mod:`.fitting` -- an estimator fed rows, with the side accumulation of recursive methods;
 - :mod:`.batch` -- :func:`identify`, :func:`predict`.
 
 The names are imported on first use (:pep:`562`), so ``from ident.identification import
@@ -28,7 +30,9 @@ _HOME: dict[str, str] = {
     "ACCEL_WORDS": "words",
     "DEFAULT_FILTER": "words",
     "FORMS": "words",
-    "METHODS": "batch",
+    "IdentifyConfig": "batch",
+    "METHODS": "methods",
+    "Method": "methods",
     "Problem": "problem",
     "RowSpec": "rowspec",
     "RowStream": "rows",
@@ -37,6 +41,7 @@ _HOME: dict[str, str] = {
     "identify": "batch",
     "iter_rows": "rows",
     "make_problem": "problem",
+    "method_named": "methods",
     "predict": "batch",
     "split_known": "problem",
     "validation_summary": "batch",
@@ -46,6 +51,8 @@ __all__ = [
     "DEFAULT_FILTER",
     "FORMS",
     "METHODS",
+    "IdentifyConfig",
+    "Method",
     "Problem",
     "RowSpec",
     "RowStream",
@@ -54,13 +61,15 @@ __all__ = [
     "identify",
     "iter_rows",
     "make_problem",
+    "method_named",
     "predict",
     "split_known",
     "validation_summary",
 ]
 
 if TYPE_CHECKING:
-    from ident.identification.batch import METHODS, identify, predict, validation_summary
+    from ident.identification.batch import IdentifyConfig, identify, predict, validation_summary
+    from ident.identification.methods import METHODS, Method, method_named
     from ident.identification.problem import Problem, make_problem, split_known
     from ident.identification.rows import Rows, RowStream, check_log, iter_rows
     from ident.identification.rowspec import RowSpec
