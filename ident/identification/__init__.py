@@ -10,7 +10,8 @@ identification; every user-facing option of the rows is parsed here once.
 - :mod:`.problem` -- base parameters, known values (:func:`make_problem`);
 - :mod:`.methods` -- the table of estimation methods (:data:`METHODS`);
 - :mod:`.fitting` -- an estimator fed rows, with the side accumulation of recursive methods;
-- :mod:`.batch` -- :func:`identify`, :func:`predict`.
+- :mod:`.batch` -- :func:`identify` (the loop over the logs' rows);
+- :mod:`.validation` -- :func:`predict`, :func:`validate` (a held-out log).
 
 The names are imported on first use (:pep:`562`), so ``from ident.identification import
 DEFAULT_FILTER`` does not load the estimators (cvxpy) for a CLI's ``--help``.
@@ -33,18 +34,23 @@ _HOME: dict[str, str] = {
     "IdentifyConfig": "batch",
     "METHODS": "methods",
     "Method": "methods",
+    "Prediction": "validation",
     "Problem": "problem",
     "RowSpec": "rowspec",
     "RowStream": "rows",
     "Rows": "rows",
+    "Validated": "validation",
+    "Validation": "validation",
+    "assess": "validation",
     "check_log": "rows",
     "identify": "batch",
     "iter_rows": "rows",
     "make_problem": "problem",
     "method_named": "methods",
-    "predict": "batch",
+    "predict": "validation",
     "split_known": "problem",
-    "validation_summary": "batch",
+    "validate": "validation",
+    "validation_summary": "validation",
 }
 __all__ = [
     "ACCEL_WORDS",
@@ -53,10 +59,14 @@ __all__ = [
     "METHODS",
     "IdentifyConfig",
     "Method",
+    "Prediction",
     "Problem",
     "RowSpec",
     "RowStream",
     "Rows",
+    "Validated",
+    "Validation",
+    "assess",
     "check_log",
     "identify",
     "iter_rows",
@@ -64,15 +74,25 @@ __all__ = [
     "method_named",
     "predict",
     "split_known",
+    "validate",
     "validation_summary",
 ]
 
 if TYPE_CHECKING:
-    from ident.identification.batch import IdentifyConfig, identify, predict, validation_summary
+    from ident.identification.batch import IdentifyConfig, identify
     from ident.identification.methods import METHODS, Method, method_named
     from ident.identification.problem import Problem, make_problem, split_known
     from ident.identification.rows import Rows, RowStream, check_log, iter_rows
     from ident.identification.rowspec import RowSpec
+    from ident.identification.validation import (
+        Prediction,
+        Validated,
+        Validation,
+        assess,
+        predict,
+        validate,
+        validation_summary,
+    )
     from ident.identification.words import ACCEL_WORDS, DEFAULT_FILTER, FORMS
 
 

@@ -37,7 +37,6 @@ from ident.identification.methods import METHODS, Fit, Method, method_named
 from ident.identification.problem import Problem, make_problem
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
-from ident.identification.words import DEFAULT_FILTER, FILTERED
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -265,53 +264,3 @@ def _plain_option(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()
     return value
-
-
-def predict(
-    estimate: Estimate, robot: Robot, log, spec: RowSpec | None = None
-) -> tuple[Array, Array, Array]:
-    """Measured and predicted rows of ``log`` under ``estimate``: ``(t, measured, predicted)``.
-
-    With the estimate's own row form by default (filtered rows compare filtered wrenches);
-    pass ``RowSpec.parse("none")`` for raw wrenches when the log has accelerations.
-    """
-    opts = estimate.options
-    spec = spec or RowSpec(
-        form=opts.get("form", FILTERED),
-        filter=opts.get("filter") or DEFAULT_FILTER,
-        model=estimate.model,
-        bias=bool(opts.get("bias", False)),
-        trim=opts.get("trim_s"),
-    )
-    log = check_log(robot, log, spec)
-    known = {**estimate.known}
-    problem = make_problem(robot, spec, known)
-    if problem.n_columns != estimate.values.size:
-        raise InputError(
-            f"the estimate has {estimate.values.size} parameters but robot {robot.name!r} with "
-            f"this model has {problem.n_columns}: wrong robot?"
-        )
-    ts, meas, pred = [], [], []
-    for t, rows, target in iter_rows(robot, log, spec):
-        a, y = problem.columns(rows, target)
-        ts.append(t)
-        meas.append(target)
-        pred.append(a @ estimate.values + (target - y))
-    if not ts:
-        raise InputError("the validation log has no usable samples")
-    return np.concatenate(ts), np.concatenate(meas), np.concatenate(pred)
-
-
-def validation_summary(measured: Array, predicted: Array, groups: Sequence[str]) -> dict:
-    """RMS of the prediction error per group, absolute and relative to the signal RMS (%)."""
-    err = measured - predicted
-    rms = np.sqrt(np.mean(err**2, axis=0))
-    sig = np.sqrt(np.mean((measured - measured.mean(axis=0)) ** 2, axis=0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.where(sig > 0, 100.0 * rms / sig, np.nan)
-    return {
-        "groups": list(groups),
-        "rms": [float(v) for v in rms],
-        "relative_rms_percent": [float(v) for v in rel],
-        "n_samples": int(measured.shape[0]),
-    }
