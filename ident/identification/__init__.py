@@ -11,7 +11,8 @@ identification; every user-facing option of the rows is parsed here once.
 - :mod:`.methods` -- the table of estimation methods (:data:`METHODS`);
 - :mod:`.fitting` -- an estimator fed rows, with the side accumulation of recursive methods;
 - :mod:`.batch` -- :func:`identify` (the loop over the logs' rows);
-- :mod:`.validation` -- :func:`predict`, :func:`validate` (a held-out log).
+- :mod:`.validation` -- :func:`predict`, :func:`validate` (a held-out log);
+- :mod:`.streaming` -- :class:`StreamIdentifier`, what the websocket wraps.
 
 The names are imported on first use (:pep:`562`), so ``from ident.identification import
 DEFAULT_FILTER`` does not load the estimators (cvxpy) for a CLI's ``--help``.
@@ -35,10 +36,13 @@ _HOME: dict[str, str] = {
     "METHODS": "methods",
     "Method": "methods",
     "Prediction": "validation",
+    "PredictionError": "streaming",
     "Problem": "problem",
     "RowSpec": "rowspec",
     "RowStream": "rows",
     "Rows": "rows",
+    "StreamIdentifier": "streaming",
+    "StreamReport": "streaming",
     "Validated": "validation",
     "Validation": "validation",
     "assess": "validation",
@@ -60,10 +64,13 @@ __all__ = [
     "IdentifyConfig",
     "Method",
     "Prediction",
+    "PredictionError",
     "Problem",
     "RowSpec",
     "RowStream",
     "Rows",
+    "StreamIdentifier",
+    "StreamReport",
     "Validated",
     "Validation",
     "assess",
@@ -84,6 +91,7 @@ if TYPE_CHECKING:
     from ident.identification.problem import Problem, make_problem, split_known
     from ident.identification.rows import Rows, RowStream, check_log, iter_rows
     from ident.identification.rowspec import RowSpec
+    from ident.identification.streaming import PredictionError, StreamIdentifier, StreamReport
     from ident.identification.validation import (
         Prediction,
         Validated,

@@ -111,13 +111,15 @@ class RowStream:
     ----------
     robot : Robot
     spec : RowSpec
-    dt : float
-        Sample spacing, s.
+    dt : float or None
+        Sample spacing, s (None: unknown, for the ``accel`` form without ``trim`` only).
     reduce : (columns, known_columns, known_values), optional
         Rows on these columns only, known contribution removed from ``y``.
     """
 
-    def __init__(self, robot: Robot, spec: RowSpec, dt: float, reduce: Reduce | None = None):
+    def __init__(
+        self, robot: Robot, spec: RowSpec, dt: float | None, reduce: Reduce | None = None
+    ) -> None:
         self.robot, self.spec, self.dt, self.reduce = robot, spec, dt, reduce
         self.skip = spec.trim_samples(dt)
         self.shift = spec.delay(dt)

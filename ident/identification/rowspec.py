@@ -152,12 +152,12 @@ class RowSpec:
         """The filter text, or None when the rows use accelerations."""
         return None if self.uses_accelerations else self.filter
 
-    def delay(self, dt: float) -> float:
+    def delay(self, dt: float | None) -> float:
         """How late the rows are, s (the derivative's two samples for the filtered forms)."""
         return 0.0 if self.uses_accelerations else DELAY * dt
 
-    def trim_samples(self, dt: float) -> int:
-        """Samples dropped at the start of each segment."""
+    def trim_samples(self, dt: float | None) -> int:
+        """Samples dropped at the start of each segment (``dt`` in s; None for ``accel``)."""
         if self.trim is not None:
             return round(self.trim / dt)
         if self.uses_accelerations:
