@@ -11,6 +11,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ident.cli.app import app
 from ident.errors import InputError, ParameterError
+from ident.identification.words import ACCEL, DEFAULT_FILTER
 
 
 def parse_known(items: list[str]) -> dict[str, float]:
@@ -76,10 +77,10 @@ def identify(
         "wls", "--method", help="ols | wls | constrained | gradient | rls | kalman."
     ),
     filter: str = typer.Option(
-        "butter:4:5",
+        DEFAULT_FILTER,
         "--filter",
         help="Row form: a filter (butter:ORDER:HZ, first:LAMBDA) for acceleration-free rows, "
-        "or 'accel' to use the log's accelerations.",
+        f"or {ACCEL!r} to use the log's accelerations.",
     ),
     zero_phase: bool = typer.Option(False, "--zero-phase", help="Filter forward and backward."),
     model: str = typer.Option("wrench", "--model", help="wrench | torque | combined."),
@@ -91,7 +92,7 @@ def identify(
         False, "--physical", help="Physically consistent standard parameters (cvxpy)."
     ),
     prior: str = typer.Option("none", "--prior", help="Prior for --physical: urdf | none."),
-    validate: Path | None = typer.Option(None, "--validate", help="Held-out log to predict."),
+    validate_log: Path | None = typer.Option(None, "--validate", help="Held-out log to predict."),
     out: Path = typer.Option(..., "--out", help="Where to write the estimate (JSON)."),
     report: Path | None = typer.Option(None, "--report", help="Folder for plots and summary."),
     trim: float | None = typer.Option(
@@ -106,40 +107,30 @@ def identify(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar or summary."),
 ) -> None:
     """Identify base parameters from base wrench (and joint) logs; write an estimate JSON."""
-    from ident.identification import RowSpec, predict, validation_summary
+    from ident.identification import IdentifyConfig, RowSpec, validate
     from ident.identification import identify as run
     from ident.ingest import read_log
     from ident.report.identification import summary_text, write_report
     from ident.robot import load_robot, nominal_or_raise
 
     rob = load_robot(robot)
-    form = (
-        "accel"
-        if filter.strip().lower() in ("accel", "acceleration", "none")
-        else ("zero-phase" if zero_phase else "filtered")
-    )
-    spec = RowSpec(
-        form=form,
-        filter=filter if form != "accel" else "butter:4:5",
-        model=model,
-        bias=bias,
-        trim=trim,
-    )
+    spec = RowSpec.parse(filter, zero_phase=zero_phase, model=model, bias=bias, trim=trim)
     if prior not in ("urdf", "none"):
         raise InputError(f"--prior must be 'urdf' or 'none', got {prior!r}")
     if true_params not in ("nominal", "none"):
         raise InputError(f"--true-params must be 'nominal' or 'none', got {true_params!r}")
-    known_values = parse_known(known)
-    options: dict = {}
-    if gain is not None:
-        options["gain"] = _floats(gain)
-    if method == "rls":
-        options["forgetting"] = forgetting
-    if method == "kalman":
-        options["process_noise"] = process_noise
-    loaded = []
-    for path in logs:
-        loaded.append(read_log(path, robot=rob))
+    config = IdentifyConfig(
+        method=method,
+        spec=spec,
+        known=parse_known(known),
+        physical=physical,
+        prior=nominal_or_raise(rob) if prior == "urdf" else None,
+        options=_estimator_options(method, gain, forgetting, process_noise),
+        robot_spec=robot,
+        true_params=nominal_or_raise(rob) if true_params == "nominal" else None,
+        log_names=[str(p) for p in logs],
+    )
+    loaded = [read_log(path, robot=rob) for path in logs]
     total = sum(log.n_samples for log in loaded)
     with Progress(
         TextColumn("[bold]identify[/]"),
@@ -152,37 +143,36 @@ def identify(
     ) as bar:
         task = bar.add_task("identify", total=total)
         estimate = run(
-            loaded,
-            rob,
-            method=method,
-            spec=spec,
-            known=known_values,
-            physical=physical,
-            prior=nominal_or_raise(rob) if prior == "urdf" else None,
-            options=options,
-            robot_spec=robot,
-            true_params=nominal_or_raise(rob) if true_params == "nominal" else None,
-            log_names=[str(p) for p in logs],
-            progress=lambda done, _total: bar.update(task, completed=done),
+            loaded, rob, config, progress=lambda done, _total: bar.update(task, completed=done)
         )
     validation = None
-    summary = None
-    if validate is not None:
-        vlog = read_log(validate, robot=rob)
-        vspec = RowSpec(form="accel", model=model, bias=bias) if vlog.ddq is not None else None
-        validation = predict(estimate, rob, vlog, vspec)
-        summary = validation_summary(validation[1], validation[2], estimate.data["groups"])
-        summary["log"] = str(validate)
-        summary["form"] = "accel" if vspec is not None else estimate.options["form"]
-        diagnostics = dict(estimate.diagnostics)
-        diagnostics["validation"] = summary
-        from dataclasses import replace
-
-        estimate = replace(estimate, diagnostics=diagnostics)
+    if validate_log is not None:
+        estimate, validation = validate(
+            estimate, rob, read_log(validate_log, robot=rob), name=str(validate_log)
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     estimate.to_json(out)
+    summary = None if validation is None else validation.summary
     if report is not None:
-        write_report(estimate, report, validation=validation, validation_summary=summary)
+        shown = None if validation is None else validation.prediction
+        write_report(estimate, report, validation=shown, validation_summary=summary)
     if not quiet:
         typer.echo(summary_text(estimate, summary))
         typer.echo(f"estimate written to {out}" + (f", report in {report}" if report else ""))
+
+
+def _estimator_options(
+    method: str, gain: str | None, forgetting: float, process_noise: float
+) -> dict:
+    """The estimator options of the command line: ``--gain`` when given, ``--forgetting`` and
+    ``--process-noise`` for the methods that take them."""
+    from ident.identification import method_named
+
+    takes = method_named(method).options
+    options: dict = {}
+    if gain is not None:
+        options["gain"] = _floats(gain)
+    for name, value in (("forgetting", forgetting), ("process_noise", process_noise)):
+        if name in takes:
+            options[name] = value
+    return options
