@@ -35,7 +35,7 @@ parameters converge. When the service has an API key, send it as `X-API-Key` eve
 
 **Websocket `/stream/identify`.** First message, JSON:
 `{"type": "config", "robot": "planar3", "estimator": "rls", "options": {"noise_var": 1e-4},
-"filter": "butter:4:5", "known": {}, "report_every": 500}` (estimators `rls`, `kalman`,
+"filter": "first:31.4", "known": {}, "report_every": 500}` (estimators `rls`, `kalman`,
 `gradient`, or `ols`/`wls` accumulated in constant memory; `filter: "none"` streams
 accelerations instead). The server answers `{"type": "ready", "columns": [...], "row_width": w}`.
 Then send binary frames of little-endian float64 rows `t, q..., dq..., [ddq...,] wrench...`

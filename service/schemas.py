@@ -8,6 +8,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from ident.identification.words import ACCEL, DEFAULT_FILTER, FILTER_PATTERN, FILTERED, FORMS
+
 ID_PATTERN = r"^[a-z]{3}-[0-9a-f]{16}$"
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_.-]{1,64}$"
 FloatList = list[float]
@@ -190,8 +192,8 @@ class EstimateRequest(Strict):
                     "log_ids": ["log-3f9c2a1b7d4e5f60"],
                     "robot": "planar3",
                     "method": "wls",
-                    "form": "filtered",
-                    "filter": "butter:4:5",
+                    "form": FILTERED,
+                    "filter": DEFAULT_FILTER,
                     "known": {"my1": 0.0},
                     "physical": False,
                     "report": True,
@@ -203,17 +205,17 @@ class EstimateRequest(Strict):
     log_ids: list[Annotated[str, Field(pattern=ID_PATTERN)]] = Field(min_length=1, max_length=32)
     robot: str = Field(pattern=ROBOT_ID_PATTERN, description="A robot id from GET /robots.")
     method: Method = "ols"
-    form: Literal["filtered", "zero-phase", "accel"] = Field(
-        "filtered",
+    form: Literal[FORMS] = Field(
+        FILTERED,
         description="Regressor rows: causal filtered (no accelerations), zero-phase filtered, or "
         "with the log's accelerations.",
     )
     filter: str | None = Field(
         None,
         max_length=64,
-        pattern=r"^([a-z-]+(:[0-9.eE+-]+){1,2}|accel|none)$",
-        description="'butter:ORDER:HZ' or 'first:LAMBDA_RAD_S' (default butter:4:5); 'accel' "
-        "(as `ident identify --filter accel`) means form='accel'.",
+        pattern=FILTER_PATTERN,
+        description=f"'butter:ORDER:HZ' or 'first:LAMBDA_RAD_S' (default {DEFAULT_FILTER}); "
+        f"{ACCEL!r} or 'none' (as `ident identify --filter {ACCEL}`) means form={ACCEL!r}.",
     )
     known: dict[Annotated[str, Field(max_length=16)], float] = Field(
         default_factory=dict,

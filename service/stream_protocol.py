@@ -15,6 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from ident.identification.words import ACCEL, DEFAULT_FILTER
+
 Array = NDArray[np.float64]
 MAX_BATCH_ROWS = 100_000
 
@@ -73,7 +75,8 @@ class StreamConfig(BaseModel):
     filter: str | None = Field(
         None,
         max_length=64,
-        description="'first:LAMBDA', 'butter:ORDER:HZ', or 'none' (rows carry ddq).",
+        description="'first:LAMBDA', 'butter:ORDER:HZ' (default "
+        f"{DEFAULT_FILTER}), or 'none' / {ACCEL!r} (rows carry ddq).",
     )
     known: dict[str, float] | None = Field(
         None, description="Known standard parameters (default: the robot's)."

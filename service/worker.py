@@ -6,7 +6,6 @@ the message, so the job table always learns why.
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as dt
 import sys
 import time
@@ -18,70 +17,49 @@ from ident.errors import IdentError
 
 
 def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
-    from ident.identification import DEFAULT_FILTER, RowSpec, identify
+    from ident.identification import IdentifyConfig, RowSpec, assess, identify, validate
     from ident.ingest import read_log
     from ident.robot import nominal_or_raise
     from service.robots import build_robot
 
     robot = build_robot(spec["robot"])
     logs = [read_log(Path(entry["path"]), robot=robot) for entry in spec["logs"]]
-    rowspec = RowSpec(
-        form=spec.get("form") or "filtered",
-        filter=spec.get("filter") or DEFAULT_FILTER,
-        model=spec.get("model", "wrench"),
-        bias=bool(spec.get("bias")),
-    )
-    prior = nominal_or_raise(robot) if spec.get("prior") == "nominal" else None
-    estimate = identify(
-        logs,
-        robot,
+    config = IdentifyConfig(
         method=spec["method"],
-        spec=rowspec,
+        spec=RowSpec.parse(
+            spec.get("filter"),
+            form=spec.get("form"),
+            model=spec.get("model", "wrench"),
+            bias=bool(spec.get("bias")),
+        ),
         known=spec.get("known") or None,
         physical=bool(spec.get("physical")),
-        prior=prior,
+        prior=nominal_or_raise(robot) if spec.get("prior") == "nominal" else None,
         options=spec.get("options") or None,
         robot_spec=spec["robot"]["id"],
         log_names=[entry["id"] for entry in spec["logs"]],
     )
+    estimate = identify(logs, robot, config)
     validation = None
     if spec.get("validate"):  # as `ident identify --validate`: the summary joins the estimate
-        validation = _validate(
-            estimate, robot, read_log(Path(spec["validate"]["path"]), robot=robot)
-        )
-        diagnostics = {
-            **estimate.diagnostics,
-            "validation": {**validation[1], "log": spec["validate"]["id"]},
-        }
-        estimate = dataclasses.replace(estimate, diagnostics=diagnostics)
+        held_out = read_log(Path(spec["validate"]["path"]), robot=robot)
+        estimate, validation = validate(estimate, robot, held_out, name=spec["validate"]["id"])
     figures: list[str] = []
     if spec.get("report") and spec.get("figures_dir"):
         try:  # the figures are a view of the estimate: failing to draw them must not lose it
             # measured vs predicted on the held-out log, else on the first log of the fit
-            shown = validation or _validate(estimate, robot, logs[0])
+            shown = validation or assess(estimate, robot, logs[0])
             figures = _figures(estimate, shown, Path(spec["figures_dir"]))
         except Exception as exc:
             print(f"job {spec.get('job_id')}: no report figures: {exc!r}", file=sys.stderr)
     return estimate.to_dict(), figures
 
 
-def _validate(estimate, robot, log):
-    from ident.identification import RowSpec, predict, validation_summary
-
-    spec = (
-        RowSpec(form="accel", bias=bool(estimate.options.get("bias")))
-        if log.ddq is not None
-        else None
-    )
-    rows = predict(estimate, robot, log, spec)
-    return rows, validation_summary(rows[1], rows[2], estimate.data["groups"])
-
-
 def _figures(estimate, validation, folder: Path) -> list[str]:
     from ident.report.identification import write_report
 
     paths = write_report(
-        estimate, folder, validation=validation[0], validation_summary=validation[1]
+        estimate, folder, validation=validation.prediction, validation_summary=validation.summary
     )
     return sorted(Path(p).name for p in paths if str(p).endswith(".png"))
 

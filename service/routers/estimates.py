@@ -68,8 +68,8 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "logs": logs,
         "validate": validate,
         "method": request["method"],
-        "form": "accel" if request.get("filter") in ("accel", "none") else request.get("form"),
-        "filter": None if request.get("filter") in ("accel", "none") else request.get("filter"),
+        "form": request.get("form"),  # read with RowSpec.parse by the worker
+        "filter": request.get("filter"),
         "model": request.get("model", "wrench"),
         "known": request.get("known") or {},
         "physical": request.get("physical", False),
