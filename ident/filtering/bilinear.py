@@ -26,8 +26,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError
 from ident.filtering.design import (
-    DEFAULT_FILTER,
     FilterSpec,
+    FirstOrder,
     backward,
     design,
     sosfilt,
@@ -65,7 +65,7 @@ def filtered_regressor(
     wrench: ArrayLike,
     *,
     dt: float,
-    spec: FilterSpec = DEFAULT_FILTER,
+    spec: FilterSpec | None = None,
     state: FilterState | None = None,
     bias: bool = False,
 ) -> tuple[Array, Array, FilterState]:
@@ -80,7 +80,8 @@ def filtered_regressor(
         Sensor reading on the robot's measured axes (N, N·m).
     dt : float
         Sample spacing, s.
-    spec : FirstOrder or Butterworth
+    spec : FirstOrder or Butterworth, optional
+        Default ``FirstOrder()``.
     state : FilterState, optional
         State returned by the previous chunk; None starts at rest at the first sample
         (steady state of every filter for its first input value).
@@ -95,6 +96,7 @@ def filtered_regressor(
         ``L[F]``.
     state : FilterState
     """
+    spec = spec or FirstOrder()
     q, dq = joint_arrays(robot, q, dq)
     f = np.ascontiguousarray(wrench, dtype=np.float64)
     k = len(robot.sensor.axes)
@@ -152,7 +154,7 @@ def zero_phase_regressor(
     wrench: ArrayLike,
     *,
     dt: float,
-    spec: FilterSpec = DEFAULT_FILTER,
+    spec: FilterSpec | None = None,
     bias: bool = False,
 ) -> tuple[Array, Array]:
     """Zero-phase (forward-backward) filtered rows and targets of a whole segment.
@@ -167,6 +169,7 @@ def zero_phase_regressor(
     rows : ndarray, shape (N, k, p) or (N, k, p + k)
     target : ndarray, shape (N, k)
     """
+    spec = spec or FirstOrder()
     rows, target, _ = filtered_regressor(robot, q, dq, wrench, dt=dt, spec=spec, bias=False)
     n, k, p = rows.shape
     if n == 0:

@@ -47,7 +47,6 @@ class Butterworth:
 
 
 FilterSpec = FirstOrder | Butterworth
-DEFAULT_FILTER = FirstOrder()
 
 
 def parse_filter(text: str) -> FilterSpec:
@@ -55,8 +54,8 @@ def parse_filter(text: str) -> FilterSpec:
 
     Examples
     --------
-    >>> parse_filter("butter:4:5")
-    Butterworth(order=4, cutoff_hz=5.0)
+    >>> parse_filter("butter:2:10")
+    Butterworth(order=2, cutoff_hz=10.0)
     """
     parts = text.strip().lower().split(":")
     try:

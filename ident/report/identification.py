@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.estimation.estimate import Estimate
+from ident.identification.words import ACCEL
 
 Array = NDArray[np.float64]
 
@@ -211,7 +212,7 @@ def write_report(
         t, meas, pred = validation
         title = "validation: measured vs predicted"
         form = (validation_summary or {}).get("form", estimate.options.get("form"))
-        if form != "accel":
+        if form != ACCEL:
             title += " (filtered wrench)"
         files.append(plot_validation(t, meas, pred, groups, out / "validation.png", title=title))
         files.append(plot_residuals(t, meas, pred, groups, out / "residuals.png"))
