@@ -128,6 +128,8 @@ class RowSpec:
         InputError
             On an unknown form, model or filter text.
         """
+        if form is not None and form not in FORMS:
+            raise InputError(f"row form must be one of {FORMS}, got {form!r}")
         if means_accelerations(filter) or form == ACCEL:
             form = ACCEL
             filter = filter if filter and not means_accelerations(filter) else None
