@@ -158,16 +158,15 @@ def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float
     """Samples/s of ``StreamSession.process`` on the same batches, and the share of it spent
     forming the regressor rows (``ident.filtering.filtered_rows``, or
     ``ident.regressors.base_wrench`` when the rows carry accelerations)."""
-    from ident import filtering as filtered
-    from ident import regressors
+    from ident.identification import rows as row_building
     from service.streaming import StreamConfig, StreamSession
 
     session = StreamSession(robot=robot, config=StreamConfig(**{**config, "report_every": batch}))
     session.process(rows[:batch])
     spent = [0.0]
-    originals = {
-        (filtered, "filtered_rows"): filtered.filtered_rows,
-        (regressors, "base_wrench"): regressors.base_wrench,
+    originals = {  # the names the identification layer's rows call
+        (row_building, "filtered_rows"): row_building.filtered_rows,
+        (row_building, "base_wrench"): row_building.base_wrench,
     }
 
     def timing(function):
@@ -335,7 +334,8 @@ def main() -> None:
             "send the frame to receive its estimate. "
             "Pipelined: the client sends ahead. In-process: the same `StreamSession.process` "
             'calls without network or JSON; "rows share" is the part of it spent forming the '
-            "filtered regressor rows (`ident.filtering.filtered_rows`; with ddq in the "
+            "filtered regressor rows (`ident.filtering.filtered_rows` called by "
+            "`ident.identification.rows`; with ddq in the "
             "rows, `W(q, dq, ddq)` instead), the rest is the "
             "estimator update (RLS: Joseph or short-form covariance update; ols: a full solve "
             "with diagnostics at every report). The client, the server and the rest of the "
