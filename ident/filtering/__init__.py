@@ -20,7 +20,7 @@ Modules
 - :mod:`ident.filtering.bilinear`: ``L[F] = L[G] pi - (sL)[H] pi`` with ``L`` and ``s L``
   from the same bilinear transform (O(dt²)).
 - :mod:`ident.filtering.central`: ``L`` applied to ``F``, ``G`` and a five-point central
-  derivative of ``H`` (O(dt⁴), two samples late); what the estimation pipeline uses.
+  derivative of ``H`` (O(dt⁴), two samples late); what :mod:`ident.identification` uses.
 """
 
 from ident.filtering.bilinear import FilterState, filtered_regressor, zero_phase_regressor

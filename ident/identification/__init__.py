@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 _HOME: dict[str, str] = {
     "ACCEL_WORDS": "words",
     "DEFAULT_FILTER": "words",
+    "Estimate": "batch",
     "FORMS": "words",
     "IdentifyConfig": "batch",
     "METHODS": "methods",
@@ -61,6 +62,7 @@ __all__ = [
     "DEFAULT_FILTER",
     "FORMS",
     "METHODS",
+    "Estimate",
     "IdentifyConfig",
     "Method",
     "Prediction",
@@ -86,7 +88,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from ident.identification.batch import IdentifyConfig, identify
+    from ident.identification.batch import Estimate, IdentifyConfig, identify
     from ident.identification.methods import METHODS, Method, method_named
     from ident.identification.problem import Problem, make_problem, split_known
     from ident.identification.rows import Rows, RowStream, check_log, iter_rows

@@ -122,7 +122,7 @@ def import_estimate(
     settings: SettingsDep,
     file: Annotated[UploadFile, File(description="An estimate JSON file.")],
 ) -> JobOut:
-    from ident.estimation import Estimate
+    from ident.identification import Estimate
 
     data = file.file.read(settings.max_upload_bytes + 1)
     if len(data) > settings.max_upload_bytes:

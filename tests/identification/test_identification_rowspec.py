@@ -70,7 +70,7 @@ def test_bad_words_are_input_errors(words, match):
 
 
 def test_the_package_exports_every_name_and_the_words_load_without_the_estimators():
-    assert sorted(identification.__all__) == sorted(identification._HOME)
+    assert sorted(dir(identification)) == sorted(identification.__all__)
     for name in identification.__all__:
         assert getattr(identification, name) is not None
     with pytest.raises(AttributeError):
