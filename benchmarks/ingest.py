@@ -56,8 +56,8 @@ def make_mcap(path: Path, n: int, batch: int = 200_000) -> None:
     # Big files: one stream of messages through one writer, generated in batches.
     from mcap.writer import CompressionType, Writer
 
-    from ident.ingest.cdr import encode_joint_states, encode_wrench_stamped
-    from ident.ingest.ros_types import JOINT_STATE, MSGDEFS, WRENCH_STAMPED
+    from ident.ingest.mcap.cdr import encode_joint_states, encode_wrench_stamped
+    from ident.ingest.mcap.ros_types import JOINT_STATE, MSGDEFS, WRENCH_STAMPED
 
     with open(path, "wb") as fh:
         w = Writer(fh, compression=CompressionType.ZSTD)

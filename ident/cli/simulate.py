@@ -166,7 +166,7 @@ def simulate_command(
             and (sensors.joint_rate or sensors.wrench_rate)
             and ((sensors.joint_rate or rate) != (sensors.wrench_rate or rate))
         ):
-            from ident.ingest.mcap_write import write_mcap_streams
+            from ident.ingest.mcap.write import write_mcap_streams
             from ident.simulate.sensors import sense_streams
 
             joints, wrench = sense_streams(result, rob, sensors, rate=rate)

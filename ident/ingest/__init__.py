@@ -1,5 +1,10 @@
 """Ingestion: logs of joint motion and base wrenches from CSV and ROS 2 MCAP files.
 
+The formats live in :mod:`ident.ingest.mcap` and :mod:`ident.ingest.csv`; the format-free
+parts here: :mod:`~ident.ingest.log` (the :class:`Log`), :mod:`~ident.ingest.align` (two
+streams onto one time base), :mod:`~ident.ingest.dispatch` (the reader or writer from the file
+name) and :mod:`~ident.ingest.inspect` (summaries of files).
+
 >>> from ident.ingest import read_log, write_log, inspect_file   # doctest: +SKIP
 >>> log = read_log("datasets/logs/planar3_excitation.mcap", robot=planar3())  # doctest: +SKIP
 
@@ -9,12 +14,11 @@ Public API: :class:`Log`, :func:`read_log`, :func:`write_log`, :func:`read_csv`,
 """
 
 from ident.ingest.align import JointStream, WrenchStream, align
-from ident.ingest.csv_io import read_csv, read_csv_pair, write_csv, write_csv_pair
+from ident.ingest.csv import read_csv, read_csv_pair, write_csv, write_csv_pair
 from ident.ingest.dispatch import read_log, write_log
 from ident.ingest.inspect import inspect_file
 from ident.ingest.log import WRENCH_AXES, Log, LogWarning
-from ident.ingest.mcap_read import read_mcap, read_mcap_streams
-from ident.ingest.mcap_write import write_mcap, write_mcap_streams
+from ident.ingest.mcap import read_mcap, read_mcap_streams, write_mcap, write_mcap_streams
 
 __all__ = [
     "WRENCH_AXES",

@@ -9,10 +9,10 @@ from typing import Any
 
 from ident.errors import LogError
 from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
-from ident.ingest.csv_io import read_csv, read_csv_pair, write_csv, write_csv_pair
+from ident.ingest.csv.io import read_csv, read_csv_pair, write_csv, write_csv_pair
 from ident.ingest.log import Log
-from ident.ingest.mcap_read import read_mcap
-from ident.ingest.mcap_write import write_mcap
+from ident.ingest.mcap.read import read_mcap
+from ident.ingest.mcap.write import write_mcap
 
 PathLike = str | os.PathLike
 FORMATS: tuple[str, ...] = (".csv", ".mcap")
@@ -63,7 +63,7 @@ def read_log(
     joint_topic, wrench_topic : str
         MCAP topics of ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``.
     column_map : mapping or str, optional
-        CSV column names (see :mod:`ident.ingest.csv_io`).
+        CSV column names (see :mod:`ident.ingest.csv.io`).
     time_source : {"header", "log"}
         MCAP: ``header.stamp`` or the log time.
     align : {"wrench_to_joints", "uniform"}
@@ -117,7 +117,7 @@ def read_log(
 def write_log(log: Log, path: PathLike | Sequence[PathLike], **options: Any) -> None:
     """Write ``log`` as ``.csv`` (wide), ``.mcap`` (ROS 2 bag), or a CSV pair.
 
-    Keyword options go to :func:`~ident.ingest.mcap_write.write_mcap` for MCAP files.
+    Keyword options go to :func:`~ident.ingest.mcap.write.write_mcap` for MCAP files.
     """
     pair = _pair(path)
     if pair is not None:

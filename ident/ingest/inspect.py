@@ -17,12 +17,12 @@ from numpy.typing import NDArray
 
 from ident.errors import LogError
 from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
-from ident.ingest.cdr import joint_names_le
-from ident.ingest.csv_io import JOINT_KINDS, ColumnLayout
-from ident.ingest.csv_table import CsvTable
+from ident.ingest.csv.io import JOINT_KINDS, ColumnLayout
+from ident.ingest.csv.table import CsvTable
 from ident.ingest.log import WRENCH_AXES
-from ident.ingest.mcap_records import McapScanner
-from ident.ingest.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
+from ident.ingest.mcap.cdr import joint_names_le
+from ident.ingest.mcap.records import McapScanner
+from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
 
 
 def timing(

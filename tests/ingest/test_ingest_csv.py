@@ -17,7 +17,7 @@ from ident.ingest import (
     write_csv_pair,
     write_log,
 )
-from ident.ingest.csv_parse import _EXACT_POW10, POW10_HI, POW10_LO, parse_body
+from ident.ingest.csv.parse import _EXACT_POW10, POW10_HI, POW10_LO, parse_body
 from ident.robot import planar3
 from tests.ingest.ingest_helpers import joint_stream, linear_wrench
 
@@ -279,7 +279,7 @@ def test_dispatch_errors(tmp_path):
 
 
 def test_threaded_pieces_equal_one_piece(tmp_path, monkeypatch):
-    import ident.ingest.csv_table as csv_table
+    import ident.ingest.csv.table as csv_table
 
     log = _log(n=3000)
     path = tmp_path / "big.csv"

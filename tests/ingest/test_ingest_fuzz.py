@@ -162,8 +162,8 @@ def test_handmade_broken_mcap(tmp_path, junk):
 def test_bad_time_origin_metadata_falls_back_to_the_first_stamp(tmp_path, origin):
     from mcap.writer import Writer
 
-    from ident.ingest.cdr import encode_joint_states, encode_wrench_stamped
-    from ident.ingest.ros_types import JOINT_STATE, MSGDEFS, WRENCH_STAMPED
+    from ident.ingest.mcap.cdr import encode_joint_states, encode_wrench_stamped
+    from ident.ingest.mcap.ros_types import JOINT_STATE, MSGDEFS, WRENCH_STAMPED
 
     js = joint_stream(n=20)
     stamps = 1_700_000_000_000_000_000 + np.arange(20) * 1_000_000

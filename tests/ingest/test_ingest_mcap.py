@@ -22,7 +22,7 @@ from ident.ingest import (
     write_log,
     write_mcap_streams,
 )
-from ident.ingest.ros_types import JOINT_STATE, MSGDEFS, WRENCH_STAMPED
+from ident.ingest.mcap.ros_types import JOINT_STATE, MSGDEFS, WRENCH_STAMPED
 from ident.robot import planar3
 from tests.ingest.ingest_helpers import (
     NAMES,
@@ -309,7 +309,7 @@ def test_gaps_split_segments_and_clock_offset(tmp_path):
 def test_header_stamps_unset_need_log_time(tmp_path):
     from mcap.writer import Writer
 
-    from ident.ingest.cdr import encode_joint_states, encode_wrench_stamped
+    from ident.ingest.mcap.cdr import encode_joint_states, encode_wrench_stamped
 
     js = joint_stream(n=20)
     zero = np.zeros(20, np.int64)
@@ -390,7 +390,7 @@ def test_unfinished_recording_warns(tmp_path):
     """An MCAP cut cleanly after a record (no footer) reads with a LogWarning."""
     from mcap.writer import CompressionType, Writer
 
-    from ident.ingest.cdr import encode_joint_states, encode_wrench_stamped
+    from ident.ingest.mcap.cdr import encode_joint_states, encode_wrench_stamped
 
     js = joint_stream(n=30)
     path = tmp_path / "unfinished.mcap"
@@ -429,8 +429,8 @@ def test_chunks_without_wanted_topics_are_skipped(tmp_path, monkeypatch):
     """A bag with a big unrelated topic: its chunks are not even decompressed."""
     from mcap.writer import Writer
 
-    from ident.ingest.cdr import encode_joint_states, encode_wrench_stamped
-    from ident.ingest.mcap_records import McapScanner
+    from ident.ingest.mcap.cdr import encode_joint_states, encode_wrench_stamped
+    from ident.ingest.mcap.records import McapScanner
 
     js = joint_stream(n=200)
     path = tmp_path / "camera.mcap"

@@ -37,7 +37,7 @@ from ident.ingest.align import (
     align,
     check_stamps,
 )
-from ident.ingest.csv_table import CsvTable
+from ident.ingest.csv.table import CsvTable
 from ident.ingest.log import WRENCH_AXES, Log
 
 JOINT_KINDS: tuple[str, ...] = ("q", "dq", "ddq", "tau")

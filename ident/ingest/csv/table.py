@@ -1,7 +1,7 @@
 """The raw side of CSV logs: the header, line-aligned pieces, and the parsed number columns.
 
 :class:`CsvTable` reads a file once, splits its header like the parser splits fields, and
-parses chosen columns into floats with the numba kernel of :mod:`ident.ingest.csv_parse` (on
+parses chosen columns into floats with the numba kernel of :mod:`ident.ingest.csv.parse` (on
 several threads for big files). Errors name the file, the line and the column.
 """
 
@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import LogError
-from ident.ingest.csv_parse import (
+from ident.ingest.csv.parse import (
     _EXACT_POW10,
     PARSE_FIELDS,
     PARSE_NUMBER,

@@ -4,7 +4,7 @@ Two decoding paths, one result:
 
 * the fast path: the payloads of ``sensor_msgs/msg/JointState`` and
   ``geometry_msgs/msg/WrenchStamped`` messages in little-endian CDR are decoded chunk by chunk
-  by the numba kernels of :mod:`ident.ingest.cdr`, straight into numpy arrays;
+  by the numba kernels of :mod:`ident.ingest.mcap.cdr`, straight into numpy arrays;
 * the general path: anything else the fast path declines (big-endian CDR, messages whose joint
   names or sequence lengths differ from the first one, the same fields under another type
   name) goes through mcap-ros2-support's decoder, and JSON-encoded channels through
@@ -36,14 +36,14 @@ from ident.ingest.align import (
     check_stamps,
 )
 from ident.ingest.log import Log, LogWarning
-from ident.ingest.mcap_records import McapScanner
-from ident.ingest.mcap_streams import (
+from ident.ingest.mcap.records import McapScanner
+from ident.ingest.mcap.ros_types import normalize_type
+from ident.ingest.mcap.streams import (
     JointStateCollector,
     WrenchCollector,
     collected_times,
     merge_order,
 )
-from ident.ingest.ros_types import normalize_type
 
 TIME_SOURCES: tuple[str, ...] = ("header", "log")
 IDENT_METADATA = "ident"

@@ -2,7 +2,7 @@
 
 It walks the file record by record, holding at most one chunk (compressed and decompressed)
 in memory, and hands each chunk (or each run of top-level messages) over as one byte block
-with the record index computed by :func:`ident.ingest.cdr.index_records`. Schemas, channels
+with the record index computed by :func:`ident.ingest.mcap.cdr.index_records`. Schemas, channels
 and metadata records are parsed as they appear. Every length is checked against what is
 left of the file before anything is read, so a corrupt length field is a
 :class:`~ident.errors.LogError`, never a huge allocation.
@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import LogError
-from ident.ingest.cdr import MESSAGE_HEADER_BYTES, RECORD_OK, index_records
+from ident.ingest.mcap.cdr import MESSAGE_HEADER_BYTES, RECORD_OK, index_records
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6

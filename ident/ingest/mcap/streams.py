@@ -1,8 +1,8 @@
 """Per-topic collectors of MCAP messages: the fast CDR path and the general decoders.
 
 A collector takes the messages of one topic block by block (:class:`Block` from
-:mod:`ident.ingest.mcap_records`), decodes little-endian CDR ``JointState`` /
-``WrenchStamped`` payloads with the kernels of :mod:`ident.ingest.cdr` straight into its
+:mod:`ident.ingest.mcap.records`), decodes little-endian CDR ``JointState`` /
+``WrenchStamped`` payloads with the kernels of :mod:`ident.ingest.mcap.cdr` straight into its
 output columns, and sends the others through mcap-ros2-support's decoder (CDR) or
 :func:`json.loads` (JSON channels).
 """
@@ -20,16 +20,16 @@ from numpy.typing import NDArray
 
 from ident.errors import LogError, UnknownJointError
 from ident.ingest.align import JointStream, WrenchStream
-from ident.ingest.cdr import (
+from ident.ingest.log import WRENCH_AXES, LogWarning
+from ident.ingest.mcap.cdr import (
     OK,
     decode_joint_states,
     decode_wrench_stamped,
     frame_id_le,
     joint_names_le,
 )
-from ident.ingest.log import WRENCH_AXES, LogWarning
-from ident.ingest.mcap_records import Block, ChannelInfo, McapScanner
-from ident.ingest.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
+from ident.ingest.mcap.records import Block, ChannelInfo, McapScanner
+from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
 
 
 class GrowingColumns:

@@ -19,10 +19,10 @@ from numpy.typing import NDArray
 
 from ident.errors import LogError
 from ident.ingest.align import JointStream, WrenchStream
-from ident.ingest.cdr import encode_joint_states, encode_wrench_stamped
 from ident.ingest.log import WRENCH_AXES, Log
-from ident.ingest.mcap_read import IDENT_METADATA
-from ident.ingest.ros_types import JOINT_STATE, JSON_SCHEMAS, MSGDEFS, WRENCH_STAMPED
+from ident.ingest.mcap.cdr import encode_joint_states, encode_wrench_stamped
+from ident.ingest.mcap.read import IDENT_METADATA
+from ident.ingest.mcap.ros_types import JOINT_STATE, JSON_SCHEMAS, MSGDEFS, WRENCH_STAMPED
 
 ENCODINGS: tuple[str, ...] = ("cdr", "json")
 _BATCH = 50_000
