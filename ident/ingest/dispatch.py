@@ -11,27 +11,11 @@ from ident.errors import LogError
 from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
 from ident.ingest.csv.io import read_csv, read_csv_pair, write_csv, write_csv_pair
 from ident.ingest.log import Log
-from ident.ingest.mcap.read import read_mcap
+from ident.ingest.mcap.read import read_mcap, resolve_bag
 from ident.ingest.mcap.write import write_mcap
 
 PathLike = str | os.PathLike
 FORMATS: tuple[str, ...] = (".csv", ".mcap")
-
-
-def resolve_bag(path: PathLike) -> Path:
-    """The ``.mcap`` file of ``path``: the path itself, or the one file of a rosbag2 folder."""
-    path = Path(path)
-    if path.is_dir():
-        files = sorted(path.glob("*.mcap"))
-        if len(files) != 1:
-            raise LogError(
-                f"{path}: a rosbag2 folder must hold exactly one .mcap file to be read as one log, "
-                f"found {[f.name for f in files]}"
-            )
-        return files[0]
-    if not path.exists():
-        raise LogError(f"{path}: no such file")
-    return path
 
 
 def _pair(path: Any) -> tuple[PathLike, PathLike] | None:

@@ -21,6 +21,7 @@ from ident.ingest.csv.io import JOINT_KINDS, ColumnLayout
 from ident.ingest.csv.table import CsvTable
 from ident.ingest.log import WRENCH_AXES
 from ident.ingest.mcap.cdr import joint_names_le
+from ident.ingest.mcap.read import resolve_bag
 from ident.ingest.mcap.records import McapScanner
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
 
@@ -160,8 +161,6 @@ def inspect_file(path: str | os.PathLike) -> dict[str, Any]:
     LogError
         If the file does not exist, has an unknown extension, or does not parse.
     """
-    from ident.ingest.dispatch import resolve_bag
-
     p = Path(path)
     if p.is_dir() or p.suffix.lower() == ".mcap":
         return inspect_mcap(resolve_bag(p))

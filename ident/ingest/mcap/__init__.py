@@ -7,7 +7,7 @@ Modules: :mod:`~ident.ingest.mcap.records` (the MCAP record layer, streamed chun
 :mod:`~ident.ingest.mcap.write`.
 """
 
-from ident.ingest.mcap.read import read_mcap, read_mcap_streams
+from ident.ingest.mcap.read import read_mcap, read_mcap_streams, resolve_bag
 from ident.ingest.mcap.write import write_mcap, write_mcap_streams
 
-__all__ = ["read_mcap", "read_mcap_streams", "write_mcap", "write_mcap_streams"]
+__all__ = ["read_mcap", "read_mcap_streams", "resolve_bag", "write_mcap", "write_mcap_streams"]

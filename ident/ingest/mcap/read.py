@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -47,6 +48,22 @@ from ident.ingest.mcap.streams import (
 
 TIME_SOURCES: tuple[str, ...] = ("header", "log")
 IDENT_METADATA = "ident"
+
+
+def resolve_bag(path: str | os.PathLike) -> Path:
+    """The ``.mcap`` file of ``path``: the path itself, or the one file of a rosbag2 folder."""
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob("*.mcap"))
+        if len(files) != 1:
+            raise LogError(
+                f"{path}: a rosbag2 folder must hold exactly one .mcap file to be read as one log, "
+                f"found {[f.name for f in files]}"
+            )
+        return files[0]
+    if not path.exists():
+        raise LogError(f"{path}: no such file")
+    return path
 
 
 def describe_channels(scanner: McapScanner, counts: dict[int, int] | None) -> str:
