@@ -4,7 +4,7 @@ Examples
 --------
 >>> from service.app import create_app
 >>> from service.settings import Settings
->>> app = create_app(Settings(data_dir="/tmp/ident-doc"))  # doctest: +SKIP
+>>> app = create_app(Settings(data_dir="ident-data"))  # doctest: +SKIP
 """
 
 from __future__ import annotations

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -12,12 +13,25 @@ from ident.robot import datasets_dir, planar3
 REPO = Path(__file__).resolve().parents[1]
 
 
+def shared_path() -> Path:
+    """Where the project's ``shared/`` folder should be: ``$IDENT_SHARED``, else beside the clone.
+
+    Does not check that it exists (for collection time); tests call :func:`shared_dir`.
+    """
+    env = os.environ.get("IDENT_SHARED")
+    return Path(env) if env else REPO.parent / "shared"
+
+
 def shared_dir() -> Path:
-    """The project's ``shared/`` folder, beside the clone (CI) or at /work/shared."""
-    for candidate in (REPO.parent / "shared", Path("/work/shared")):
-        if candidate.is_dir():
-            return candidate
-    pytest.skip("shared/ folder not found beside the clone")
+    """The project's ``shared/`` folder (team data, real bags, reference numbers).
+
+    Fails the calling test when the folder is missing: the tests that need it check against
+    independent data and must not pass silently without it.
+    """
+    path = shared_path()
+    if not path.is_dir():
+        pytest.fail(f"shared/ folder not found: expected {path} beside the clone or IDENT_SHARED")
+    return path
 
 
 def bundled_robot(stem: str):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -15,6 +17,7 @@ from ident.estimation import (
     initial_state,
     rls_step,
 )
+from tests.conftest import shared_dir
 
 
 @pytest.fixture(scope="module")
@@ -128,10 +131,10 @@ def test_gradient_step_validates_its_arguments(data):
 def test_gradient_law_on_the_simulators_paper_log_reproduces_its_convergence():
     """Section VI-A: replaying Eq. 6 on the simulator's log gives the simulator's estimates.
 
-    The paper's expectation (DESIGN.md section 7): the first moments within 2 % at 12 s, two
-    weakly excited directions of beta staying off.
+    The paper's expectation: the first moments within 2 % at 12 s, two weakly excited
+    directions of beta staying off.
     """
-    sim = pytest.importorskip("ident.simulate.core")
+    import ident.simulate.core as sim
     from ident.baseparams import base_parameters
     from ident.control import Parameterization, PDPlus
     from ident.estimation.pipeline import identify
@@ -152,26 +155,16 @@ def test_gradient_law_on_the_simulators_paper_log_reproduces_its_convergence():
     true = est.true_values
     path = np.asarray(est.path["values"])
     t = np.asarray(est.path["t"])
-    import json
-    from pathlib import Path
-
-    ref_file = Path("/work/shared/reference/paper_reference.json")
-    for candidate in (Path(__file__).resolve().parents[3] / "shared", Path("/work/shared")):
-        if (candidate / "reference" / "paper_reference.json").is_file():
-            ref_file = candidate / "reference" / "paper_reference.json"
-    reference = (
-        json.loads(ref_file.read_text())["VI_A_pdplus_online"]["estimates"]
-        if ref_file.is_file()
-        else {}
-    )
+    ref_file = shared_dir() / "reference" / "paper_reference.json"
+    reference = json.loads(ref_file.read_text())["VI_A_pdplus_online"]["estimates"]
     for when in (3.0, 6.0, 12.0):
         i = int(np.argmin(np.abs(t - when)))
         offline = path[i]
         online = res.at(when)
         assert np.all(np.abs(offline - online) <= 0.005 * np.abs(true)), (when, offline, online)
-        if reference:  # the independent reference simulation of the paper's Section VI-A
-            paper = np.array(reference[f"t={when:g}"])
-            assert np.all(np.abs(offline - paper) <= 0.005 * paper), (when, offline, paper)
+        # the independent reference simulation of the paper's Section VI-A
+        paper = np.array(reference[f"t={when:g}"])
+        assert np.all(np.abs(offline - paper) <= 0.005 * paper), (when, offline, paper)
     final = est.values
     rel = np.abs(final - true) / np.abs(true)
     assert np.all(rel[[1, 3, 5]] < 0.02), rel  # first moments (mx3, mx2 + m3, mx1 + ...)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -11,18 +10,12 @@ from typer.testing import CliRunner
 from ident.cli import app
 from ident.errors import LogError
 from ident.ingest import inspect_file, read_log
-from tests.conftest import REPO, shared_dir
-
-CORPUS = [REPO.parent / "shared", Path("/work/shared")]
+from tests.conftest import shared_dir, shared_path
 
 
-def _bags() -> list[Path]:
-    """The corpus bags (collected without shared_dir(), which skips inside tests only)."""
-    for root in CORPUS:
-        bags = sorted((root / "corpus" / "rosbag2-mcap").glob("*.mcap"))
-        if bags:
-            return bags
-    return []
+def _bags() -> list[str]:
+    """The corpus bags' names, at collection time (where a missing folder cannot fail a test)."""
+    return [p.name for p in sorted((shared_path() / "corpus" / "rosbag2-mcap").glob("*.mcap"))]
 
 
 def _reference_channels(path):
@@ -42,14 +35,18 @@ def _reference_channels(path):
     return counts, types
 
 
-@pytest.fixture(params=[p.name for p in _bags()] or ["missing"])
+@pytest.fixture(params=_bags() or ["missing"])
 def bag(request):
-    folder = shared_dir() / "corpus" / "rosbag2-mcap"  # skips when shared/ is absent
-    return folder / request.param
+    folder = shared_dir() / "corpus" / "rosbag2-mcap"  # fails when shared/ is absent
+    path = folder / request.param
+    if not path.is_file():
+        pytest.fail(f"{folder}: no .mcap bags in the corpus folder")
+    return path
 
 
 def test_the_corpus_is_there():
-    assert len(_bags()) >= 8 or pytest.skip("shared/corpus/rosbag2-mcap not found")
+    folder = shared_dir() / "corpus" / "rosbag2-mcap"
+    assert len(_bags()) >= 8, f"{folder}: expected at least 8 rosbag2 bags, found {_bags()}"
 
 
 def test_read_gives_log_error_listing_topics(bag):
