@@ -50,7 +50,7 @@ def test_base_regressor_reproduces_the_full_model(any_robot):
         pi = any_robot.nominal
         full = x @ pi
         reduced = bp.regressor(x) @ bp.values(pi) + bp.known_contribution(x)
-        np.testing.assert_allclose(reduced, full, rtol=1e-9, atol=1e-9 * np.abs(full).max())
+        np.testing.assert_allclose(reduced, full, rtol=1e-12, atol=1e-12 * np.abs(full).max())
         assert np.linalg.matrix_rank(bp.regressor(x)) == bp.n_base
 
 
@@ -61,7 +61,7 @@ def test_puma560_counts_and_torque_space_inside_wrench_space():
     assert alpha.n_base == 36
     assert beta.n_base == 41
     _, residual = deduce(alpha, beta)
-    assert residual < 1e-8
+    assert residual < 1e-12  # measured 6.8e-16
 
 
 def test_known_parameters_move_out():

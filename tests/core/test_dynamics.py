@@ -37,9 +37,9 @@ def test_inverse_mass_forward_dynamics_match_pinocchio(any_robot):
             c[k], pin.computeCoriolisMatrix(model, data, q[k], dq[k]), atol=1e-10
         )
         np.testing.assert_allclose(
-            acc[k], pin.aba(model, data, q[k], dq[k], tau[k]), rtol=1e-8, atol=1e-8
+            acc[k], pin.aba(model, data, q[k], dq[k], tau[k]), rtol=1e-12, atol=1e-12
         )
-        np.testing.assert_allclose(acc[k], ddq[k], rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(acc[k], ddq[k], rtol=1e-12, atol=1e-12)  # measured 1e-13
 
 
 def test_energy_terms_match_pinocchio(any_robot):

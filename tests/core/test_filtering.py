@@ -35,7 +35,8 @@ def test_filtered_identity_after_transient(spec, stem):
     rows, target, _ = filtering.filtered_regressor(robot, q, dq, wrench, dt=dt, spec=spec)
     start = filtering.transient_samples(spec, dt)
     residual = rows[start:] @ robot.nominal - target[start:]
-    assert np.linalg.norm(residual) / np.linalg.norm(target[start:]) <= 1e-4
+    # measured 1.0e-7 (panda) .. 3.2e-7 (planar3) at 1 kHz
+    assert np.linalg.norm(residual) / np.linalg.norm(target[start:]) <= 3e-6
     # the identity is O(dt^2): halving dt shrinks the residual (about 2-4x, the transient tail
     # and round-off set a floor)
     q2, dq2, wrench2, dt2 = _smooth_log(robot, dt=dt / 2)
@@ -86,7 +87,7 @@ def test_bias_columns_absorb_a_constant_offset():
     )
     start = filtering.transient_samples(spec, dt)
     residual = rows[start:] @ np.r_[robot.nominal, bias] - target[start:]
-    assert np.linalg.norm(residual) / np.linalg.norm(target[start:]) <= 1e-4
+    assert np.linalg.norm(residual) / np.linalg.norm(target[start:]) <= 3e-6  # measured 3.3e-7
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=["first-order", "butterworth"])
@@ -97,7 +98,7 @@ def test_zero_phase_identity_and_no_lag(spec):
     edge = filtering.transient_samples(spec, dt)
     inner = slice(edge, len(q) - edge)
     residual = rows[inner] @ robot.nominal - target[inner]
-    assert np.linalg.norm(residual) / np.linalg.norm(target[inner]) <= 1e-4
+    assert np.linalg.norm(residual) / np.linalg.norm(target[inner]) <= 3e-6  # measured 3.1e-7
     # zero phase: the filtered wrench peaks where the raw one does (causal lags behind)
     _, causal_target, _ = filtering.filtered_regressor(robot, q, dq, wrench, dt=dt, spec=spec)
     assert abs(_best_lag(target[inner, 0], wrench[inner, 0])) <= 1

@@ -125,7 +125,11 @@ def test_nan_rows_are_rejected():
 @pytest.mark.slow
 @pytest.mark.parametrize("weighting", ["ols", "wls"])
 def test_monte_carlo_reported_std_matches_the_spread(weighting):
-    """>= 100 runs: empirical std within 1.5x of the reported one, bias below 0.3 sigma."""
+    """200 runs: empirical std within 0.8-1.2 of the reported one, bias below 0.3 sigma.
+
+    The std of a 200-sample std is about 5 %, of a 200-sample mean 0.07 sigma: both bands are
+    about 4 of those (measured: ratios 0.885-1.087, bias up to 0.13 sigma).
+    """
     a, _, x = _problem(seed=3, n=3000)
     noise = np.array([0.5, 0.5, 0.02]) if weighting == "wls" else 0.3
     rng = np.random.default_rng(11)
@@ -139,5 +143,5 @@ def test_monte_carlo_reported_std_matches_the_spread(weighting):
     ratio = coefs.std(axis=0, ddof=1) / stds.mean(axis=0)
     bias = np.abs(coefs.mean(axis=0) - x) / stds.mean(axis=0)
     print(weighting, "std ratio", np.round(ratio, 3), "bias/sigma", np.round(bias, 3))
-    assert np.all((ratio > 1 / 1.5) & (ratio < 1.5)), ratio
+    assert np.all((ratio > 0.8) & (ratio < 1.2)), ratio
     assert np.all(bias < 0.3), bias

@@ -373,7 +373,8 @@ def test_velocity_free_joint_states_are_differentiated(tmp_path):
     with pytest.warns(LogWarning, match="differentiating"):
         log = read_log(path)
     assert "dq_source" in log.metadata
-    np.testing.assert_allclose(log.dq[5:-5], js.dq[5:-5], rtol=0, atol=2e-3 * np.abs(js.dq).max())
+    # measured 4.1e-5 of the largest velocity
+    np.testing.assert_allclose(log.dq[5:-5], js.dq[5:-5], rtol=0, atol=4e-4 * np.abs(js.dq).max())
 
 
 def test_returned_log_is_read_only(tmp_path):

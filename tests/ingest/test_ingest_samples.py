@@ -64,5 +64,5 @@ def test_multi_rate_samples_align_close_to_the_exact_wrench(source, robot, rate)
     np.testing.assert_allclose(log.q, q, atol=1e-12)
     exact = sensor_wrench(robot, base_wrench_value(robot, robot.nominal, q, dq, ddq))
     scale = np.abs(exact).max()
-    # linear interpolation of a wrench sampled at 400-1000 Hz: errors well below 0.1 %
-    assert np.abs(log.wrench - exact).max() < 1e-3 * scale
+    # linear interpolation of a wrench sampled at 400-1000 Hz: measured up to 1.3e-5 of the scale
+    assert np.abs(log.wrench - exact).max() < 1.5e-4 * scale

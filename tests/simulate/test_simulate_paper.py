@@ -5,11 +5,13 @@ setup (RK4 at 0.1 ms, checked against DOP853 at rtol 1e-11 to ~0.01 %). Two accu
 integrations of the same ODE may differ only by integration error, so the tolerances below
 are integration tolerances, not fits:
 
-- VI-B is benign (every rate below ~3500 1/s, no unstable phase): 1e-4 relative.
+- VI-B is benign (every rate below ~3500 1/s, no unstable phase): the reference agrees to
+  1.5e-8 relative, the bound is 2e-7.
 - VI-A has a locally *unstable* phase near t = 1.2-1.25 s (a positive eigenvalue of the loop's
   Jacobian of up to ~700 1/s: theta -> tau -> ddq feeds back into the regressor), which
-  amplifies any integration error by e^5 or more; our own RK4 and DOP853 agree to ~3e-5 there,
-  so 0.1 % (the issue's step-independence tolerance) is the bar.
+  amplifies any integration error by e^5 or more; our own RK4 and DOP853 agree to ~3e-5 there
+  and the reference to ~2e-5, so the bars are 3e-4 and 2e-4 (the issue's step-independence
+  tolerance of 0.1 % is met with room).
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ def test_true_parameters_are_eq21(vi_a, reference):
 def test_vi_a_matches_the_reference_and_the_issue_bounds(vi_a, reference):
     ref = reference["VI_A_pdplus_online"]
     for t in (3, 6, 12):
-        np.testing.assert_allclose(vi_a.at(t), ref["estimates"][f"t={t}"], rtol=1e-3)
+        np.testing.assert_allclose(vi_a.at(t), ref["estimates"][f"t={t}"], rtol=2e-4)
     rel = vi_a.relative_errors()
     assert np.all(rel < 0.06), rel  # every beta within 6 % at 12 s
     assert np.all(rel[[1, 3, 5]] < 0.02), rel  # first moments within 2 %
@@ -81,7 +83,7 @@ def test_vi_a_reports_two_weakly_excited_directions(vi_a):
 def test_vi_b_converges_and_matches_the_reference(vi_b, reference):
     ref = reference["VI_B_composite"]
     for t in (3, 6, 12):
-        np.testing.assert_allclose(vi_b.at(t)[:5], ref["estimates"][f"t={t}"], rtol=1e-4)
+        np.testing.assert_allclose(vi_b.at(t)[:5], ref["estimates"][f"t={t}"], rtol=2e-7)
     assert np.all(vi_b.estimates[:, 5] == vi_b.estimates[0, 5])  # known beta6 never adapted
     assert vi_b.estimates[0, 5] == pytest.approx(reference["true_beta"][5], abs=1e-12)
     assert np.all(vi_b.relative_errors() < 1e-3)  # every alpha within 0.1 % at 12 s
@@ -122,11 +124,11 @@ def test_composite_with_r_zero_is_slotine_li_in_closed_loop():
 @pytest.mark.slow
 def test_results_do_not_depend_on_the_step(vi_a, vi_b):
     ref_a = paper_vi_a(method="dop853", rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(vi_a.at(12), ref_a.at(12), rtol=1e-3)
+    np.testing.assert_allclose(vi_a.at(12), ref_a.at(12), rtol=3e-4)  # measured 2.8e-5
     half = paper_vi_a(safety=0.25)
-    np.testing.assert_allclose(half.at(12), ref_a.at(12), rtol=1e-3)
+    np.testing.assert_allclose(half.at(12), ref_a.at(12), rtol=3e-4)  # measured 1.1e-5
     ref_b = paper_vi_b(method="dop853", rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(vi_b.at(12), ref_b.at(12), rtol=1e-3)
+    np.testing.assert_allclose(vi_b.at(12), ref_b.at(12), rtol=1e-10)  # measured 9.3e-12
     # a fixed 1 ms RK4 step (no sub-steps) does not: several % off in the weak directions
     fixed = paper_vi_a(safety=1e12)
     assert fixed.substeps == 12000
@@ -181,6 +183,6 @@ def test_torque_constant_error_and_friction_bias_the_torque_not_the_wrench_estim
             plant, CompositeAdaptive(kd=10, lam=5, p=p, r=1.0, prediction="torque"), traj, torque_p
         )
         errors[label] = (online.relative_errors().max(), torque.relative_errors().max())
-    assert errors["ideal"][0] < 0.01 and errors["ideal"][1] < 1e-4
+    assert errors["ideal"][0] < 0.01 and errors["ideal"][1] < 4e-5  # measured 0.0043, 3.8e-6
     assert errors["actuator"][0] < 0.01  # the base-wrench estimator does not notice
     assert errors["actuator"][1] > 0.3  # the joint-torque composite law is far off

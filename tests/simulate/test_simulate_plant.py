@@ -53,7 +53,7 @@ def test_energy_is_conserved_without_control_or_friction(name):
     ke = kinetic_energy(robot, robot.nominal, res.q, res.dq)
     assert ke.max() > 1.0  # it really swings
     drift = np.abs(energy - energy[0]).max() / ke.max()
-    assert drift <= 1e-6, drift
+    assert drift <= 3e-7, drift  # measured 2.6e-8
 
 
 def test_power_balance_with_control_and_friction():
@@ -79,12 +79,17 @@ def test_power_balance_with_control_and_friction():
     )
     idx = np.concatenate([[0], np.arange(200, len(power), 200)])
     scale = simpson(np.abs(power), x=res.time)
-    np.testing.assert_allclose(energy[idx] - energy[0], work, atol=1e-6 * scale)
+    np.testing.assert_allclose(
+        energy[idx] - energy[0], work, atol=4e-10 * scale
+    )  # measured 3.9e-11
     # friction and the torque constant act between motor and link
     expected = 0.9 * res.tau - 0.3 * res.dq - 0.5 * np.tanh(res.dq / plant.coulomb_velocity)
     np.testing.assert_allclose(res.tau_applied, expected, atol=1e-12)
     np.testing.assert_allclose(
-        inverse_dynamics(robot, robot.nominal, res.q, res.dq, res.ddq), res.tau_applied, atol=1e-8
+        inverse_dynamics(robot, robot.nominal, res.q, res.dq, res.ddq),
+        res.tau_applied,
+        rtol=1e-12,
+        atol=1e-12,
     )
 
 
@@ -118,9 +123,12 @@ def test_simulated_base_wrench_equals_pinocchio_free_flyer_rnea(stem):
         vf = np.concatenate([np.zeros(6), res.dq[k]])
         af = np.concatenate([np.zeros(6), res.ddq[k]])
         on_root = pin.rnea(model, data, qf, vf, af)[:6]
-        np.testing.assert_allclose(res.wrench[k], -on_root, atol=1e-9)
+        np.testing.assert_allclose(res.wrench[k], -on_root, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(
-        res.wrench, base_wrench_value(robot, robot.nominal, res.q, res.dq, res.ddq), atol=1e-9
+        res.wrench,
+        base_wrench_value(robot, robot.nominal, res.q, res.dq, res.ddq),
+        rtol=1e-12,
+        atol=1e-12,
     )
     np.testing.assert_allclose(res.wrench_sensor, res.wrench @ robot.sensor.matrix.T, atol=1e-12)
 
