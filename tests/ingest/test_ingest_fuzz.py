@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ident.errors import LogError
-from ident.ingest import Log, LogWarning, WrenchStream, inspect_file, read_log, write_log
+from ident.ingest import Log, LogWarning, WrenchStream, align, inspect_file, read_log, write_log
 from ident.ingest import write_mcap_streams as _write_streams
 from tests.ingest.ingest_helpers import joint_stream, linear_wrench
 
@@ -21,13 +21,18 @@ FUZZ = settings(
 )
 
 
+def _mcap_streams():
+    js = joint_stream(n=60)
+    ws, a, b = linear_wrench(n=30, rate=500.0)
+    return js, ws, a, b
+
+
 @functools.cache
 def _mcap_bytes(variant: str) -> bytes:
     import tempfile
     from pathlib import Path
 
-    js = joint_stream(n=60)
-    ws, _, _ = linear_wrench(n=30, rate=500.0)
+    js, ws, _, _ = _mcap_streams()
     options = {
         "zstd": dict(compression="zstd"),
         "plain": dict(compression="none", crc=False, chunk_size=2048),
@@ -39,18 +44,19 @@ def _mcap_bytes(variant: str) -> bytes:
         return path.read_bytes()
 
 
+def _csv_log() -> Log:
+    js = joint_stream(n=20)
+    return align(js, WrenchStream(js.t, np.ones((20, 3)), ("fx", "fy", "tz"), "t"))
+
+
 @functools.cache
 def _csv_bytes() -> bytes:
     import tempfile
     from pathlib import Path
 
-    js = joint_stream(n=20)
-    from ident.ingest import align
-
-    log = align(js, WrenchStream(js.t, np.ones((20, 3)), ("fx", "fy", "tz"), "t"))
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "f.csv"
-        write_log(log, path)
+        write_log(_csv_log(), path)
         return path.read_bytes()
 
 
@@ -66,10 +72,43 @@ def _only_log_errors(path) -> None:
             assert isinstance(out, Log | dict)
 
 
-def test_the_unmodified_files_read():
-    for variant in ("zstd", "plain", "json"):
-        assert len(_mcap_bytes(variant)) > 0
+def _assert_same_log(log: Log, expected: Log) -> None:
+    assert log.joint_names == expected.joint_names and log.axes == expected.axes
+    assert log.segments == expected.segments
+    for name in ("t", "q", "dq", "ddq", "tau", "wrench"):
+        got, want = getattr(log, name), getattr(expected, name)
+        assert (got is None) == (want is None), name
+        if want is not None:
+            np.testing.assert_array_equal(got, want, err_msg=name)
+
+
+@pytest.mark.parametrize("variant", ["zstd", "plain", "json"])
+def test_the_unmodified_mcap_reads_into_the_expected_log(tmp_path, variant):
+    """Positive control: the file the fuzzers damage reads, undamaged, into the exact Log."""
+    js, ws, a, b = _mcap_streams()
+    path = tmp_path / "f.mcap"
+    path.write_bytes(_mcap_bytes(variant))
+    log = read_log(path)
+    n = 59  # the joint samples inside the wrench's time span (its last stamp is 0.058 s)
+    assert log.n_samples == n and log.joint_names == js.names and log.axes == ws.axes
+    for name in ("t", "q", "dq", "tau"):
+        np.testing.assert_array_equal(getattr(log, name), getattr(js, name)[:n], err_msg=name)
+    assert log.ddq is None
+    np.testing.assert_allclose(log.wrench, a + b * log.t[:, None], rtol=0, atol=1e-12)
+    _assert_same_log(log, align(js, ws))
+    summary = inspect_file(path)
+    assert summary["joint_topics"] == ["/joint_states"] and summary["wrench_topics"] == [
+        "/base_wrench"
+    ]
+
+
+def test_the_unmodified_csv_reads_into_the_expected_log(tmp_path):
+    """Positive control: the CSV the fuzzer damages reads, undamaged, into the Log it holds."""
+    path = tmp_path / "f.csv"
+    path.write_bytes(_csv_bytes())
     assert _csv_bytes().startswith(b"t,")
+    _assert_same_log(read_log(path), _csv_log())
+    assert inspect_file(path)["rows"] == 20
 
 
 @FUZZ
