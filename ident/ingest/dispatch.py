@@ -9,29 +9,13 @@ from typing import Any
 
 from ident.errors import LogError
 from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
-from ident.ingest.csv_io import read_csv, read_csv_pair, write_csv, write_csv_pair
+from ident.ingest.csv.io import read_csv, read_csv_pair, write_csv, write_csv_pair
 from ident.ingest.log import Log
-from ident.ingest.mcap_read import read_mcap
-from ident.ingest.mcap_write import write_mcap
+from ident.ingest.mcap.read import read_mcap, resolve_bag
+from ident.ingest.mcap.write import write_mcap
 
 PathLike = str | os.PathLike
 FORMATS: tuple[str, ...] = (".csv", ".mcap")
-
-
-def resolve_bag(path: PathLike) -> Path:
-    """The ``.mcap`` file of ``path``: the path itself, or the one file of a rosbag2 folder."""
-    path = Path(path)
-    if path.is_dir():
-        files = sorted(path.glob("*.mcap"))
-        if len(files) != 1:
-            raise LogError(
-                f"{path}: a rosbag2 folder must hold exactly one .mcap file to be read as one log, "
-                f"found {[f.name for f in files]}"
-            )
-        return files[0]
-    if not path.exists():
-        raise LogError(f"{path}: no such file")
-    return path
 
 
 def _pair(path: Any) -> tuple[PathLike, PathLike] | None:
@@ -63,7 +47,7 @@ def read_log(
     joint_topic, wrench_topic : str
         MCAP topics of ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``.
     column_map : mapping or str, optional
-        CSV column names (see :mod:`ident.ingest.csv_io`).
+        CSV column names (see :mod:`ident.ingest.csv.io`).
     time_source : {"header", "log"}
         MCAP: ``header.stamp`` or the log time.
     align : {"wrench_to_joints", "uniform"}
@@ -117,7 +101,7 @@ def read_log(
 def write_log(log: Log, path: PathLike | Sequence[PathLike], **options: Any) -> None:
     """Write ``log`` as ``.csv`` (wide), ``.mcap`` (ROS 2 bag), or a CSV pair.
 
-    Keyword options go to :func:`~ident.ingest.mcap_write.write_mcap` for MCAP files.
+    Keyword options go to :func:`~ident.ingest.mcap.write.write_mcap` for MCAP files.
     """
     pair = _pair(path)
     if pair is not None:

@@ -4,7 +4,7 @@ Two decoding paths, one result:
 
 * the fast path: the payloads of ``sensor_msgs/msg/JointState`` and
   ``geometry_msgs/msg/WrenchStamped`` messages in little-endian CDR are decoded chunk by chunk
-  by the numba kernels of :mod:`ident.ingest.cdr`, straight into numpy arrays;
+  by the numba kernels of :mod:`ident.ingest.mcap.cdr`, straight into numpy arrays;
 * the general path: anything else the fast path declines (big-endian CDR, messages whose joint
   names or sequence lengths differ from the first one, the same fields under another type
   name) goes through mcap-ros2-support's decoder, and JSON-encoded channels through
@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,17 +37,33 @@ from ident.ingest.align import (
     check_stamps,
 )
 from ident.ingest.log import Log, LogWarning
-from ident.ingest.mcap_records import McapScanner
-from ident.ingest.mcap_streams import (
+from ident.ingest.mcap.records import McapScanner
+from ident.ingest.mcap.ros_types import normalize_type
+from ident.ingest.mcap.streams import (
     JointStateCollector,
     WrenchCollector,
     collected_times,
     merge_order,
 )
-from ident.ingest.ros_types import normalize_type
 
 TIME_SOURCES: tuple[str, ...] = ("header", "log")
 IDENT_METADATA = "ident"
+
+
+def resolve_bag(path: str | os.PathLike) -> Path:
+    """The ``.mcap`` file of ``path``: the path itself, or the one file of a rosbag2 folder."""
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob("*.mcap"))
+        if len(files) != 1:
+            raise LogError(
+                f"{path}: a rosbag2 folder must hold exactly one .mcap file to be read as one log, "
+                f"found {[f.name for f in files]}"
+            )
+        return files[0]
+    if not path.exists():
+        raise LogError(f"{path}: no such file")
+    return path
 
 
 def describe_channels(scanner: McapScanner, counts: dict[int, int] | None) -> str:
