@@ -46,7 +46,7 @@ from ident.ingest.log import Log
 from ident.params import PARAMS_PER_LINK
 from ident.regressors import sensor_wrench
 from ident.robot import load_robot
-from ident.urdf import to_pinocchio
+from ident.robot.urdf import to_pinocchio
 
 README = Path(__file__).resolve().parent / "README.md"
 FILTER = "butter:4:5"

@@ -21,7 +21,7 @@ import pinocchio as pin
 
 from ident.regressors import base_wrench, joint_torque
 from ident.robot import load_robot
-from ident.urdf import to_pinocchio
+from ident.robot.urdf import to_pinocchio
 
 
 def _best_of(fn, repeats: int = 3) -> float:

@@ -41,7 +41,7 @@ def _build_cached(kind: str, name: str, path: str, sensor_key: str, gravity: tup
 
     if kind in ("builtin", "bundled"):
         return load_robot(name)
-    from ident.urdf import from_urdf
+    from ident.robot.urdf import from_urdf
 
     return from_urdf(
         Path(path), sensor=sensor_from_dict(json.loads(sensor_key)), gravity=gravity, name=name

@@ -21,7 +21,7 @@ def shared_dir() -> Path:
 
 
 def bundled_robot(stem: str):
-    from ident.urdf import from_urdf
+    from ident.robot.urdf import from_urdf
 
     return from_urdf(datasets_dir() / "robots" / f"{stem}.urdf")
 

@@ -23,11 +23,9 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
@@ -447,46 +445,6 @@ def planar3() -> Robot:
     ``= [0.333, 0.5, 1.333, 1.5, 2.333, 2.5]`` (the paper's Eq. 21).
     """
     return planar(3, name="planar3")
-
-
-def datasets_dir() -> Path:
-    """The folder of bundled data: ``$IDENT_DATASETS`` or ``datasets/`` beside the package."""
-    env = os.environ.get("IDENT_DATASETS")
-    return Path(env) if env else Path(__file__).resolve().parent.parent / "datasets"
-
-
-BUILTIN_ROBOTS: dict[str, Callable[[], Robot]] = {"planar3": planar3}
-
-
-def bundled_urdfs() -> dict[str, Path]:
-    """The URDFs in ``datasets/robots/``, by file stem."""
-    folder = datasets_dir() / "robots"
-    return {p.stem: p for p in sorted(folder.glob("*.urdf"))} if folder.is_dir() else {}
-
-
-def load_robot(spec: str | os.PathLike, *, sensor: Sensor | None = None) -> Robot:
-    """A robot from a built-in name (``planar3``), a bundled URDF stem, or a URDF path.
-
-    Raises
-    ------
-    RobotError
-        If ``spec`` is none of these, or the URDF does not parse.
-    """
-    text = str(spec)
-    if text in BUILTIN_ROBOTS:
-        robot = BUILTIN_ROBOTS[text]()
-        return robot if sensor is None else robot.replace(sensor=sensor)
-    from ident.urdf import from_urdf  # Pinocchio is imported only when a URDF is read
-
-    path = Path(text)
-    if path.suffix.lower() != ".urdf" and text in bundled_urdfs():
-        path = bundled_urdfs()[text]
-    if not path.is_file():
-        raise RobotError(
-            f"unknown robot {text!r}: expected a built-in ({', '.join(BUILTIN_ROBOTS)}), a "
-            f"bundled URDF ({', '.join(bundled_urdfs()) or 'none'}) or a path to a .urdf file"
-        )
-    return from_urdf(path, sensor=sensor)
 
 
 def nominal_or_raise(robot: Robot) -> NDArray[np.float64]:

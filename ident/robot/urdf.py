@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from ident.errors import InputError, RobotError
-from ident.robot import Joint, Robot, Sensor
+from ident.robot.description import Joint, Robot, Sensor
 
 _AXIS_OF = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 

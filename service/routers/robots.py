@@ -11,7 +11,7 @@ from sqlalchemy import select
 
 from ident.errors import RobotError
 from ident.robot import BUILTIN_ROBOTS, Robot
-from ident.urdf import from_urdf
+from ident.robot.urdf import from_urdf
 from service.deps import ApiKeyDep, SettingsDep, StorageDep
 from service.errors import BadRequest, PayloadTooLarge
 from service.robots import builtin_ids, get_robot, sensor_from_dict, sensor_to_dict

@@ -9,7 +9,7 @@ import pytest
 from ident import regressors
 from ident.errors import InputError
 from ident.robot import Sensor, planar3
-from ident.urdf import to_pinocchio
+from ident.robot.urdf import to_pinocchio
 from tests.conftest import random_states
 
 

@@ -14,7 +14,7 @@ from ident.baseparams import base_parameters
 from ident.cli import app
 from ident.estimation.estimate import Estimate
 from ident.robot import planar3
-from ident.urdf import to_pinocchio
+from ident.robot.urdf import to_pinocchio
 
 runner = CliRunner()
 

@@ -10,7 +10,7 @@ from ident import feedforward as ff
 from ident.baseparams import base_parameters
 from ident.errors import FeedforwardError, TrajectoryError
 from ident.robot import load_robot, planar3
-from ident.urdf import to_pinocchio
+from ident.robot.urdf import to_pinocchio
 
 
 def rnea(robot, pi, traj, *, gravity=True):

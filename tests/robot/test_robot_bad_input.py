@@ -16,7 +16,7 @@ from ident.params import (
     pseudo_inertia,
 )
 from ident.robot import Joint, Robot, Sensor, datasets_dir, load_robot, planar, planar3
-from ident.urdf import from_urdf, to_pinocchio
+from ident.robot.urdf import from_urdf, to_pinocchio
 
 LINK = (
     '<link name="{name}"><inertial><mass value="1"/>'

@@ -26,7 +26,7 @@ from ident.params import (
     pseudo_inertia,
 )
 from ident.robot import bundled_urdfs, datasets_dir, load_robot, planar3
-from ident.urdf import from_urdf, to_pinocchio
+from ident.robot.urdf import from_urdf, to_pinocchio
 
 ROBOTS = datasets_dir() / "robots"
 # stem -> (number of moving joints, joint kinds)

@@ -14,7 +14,7 @@ from ident import feedforward as ff
 from ident.baseparams import base_parameters
 from ident.estimation.estimate import Estimate
 from ident.robot import planar3
-from ident.urdf import to_pinocchio
+from ident.robot.urdf import to_pinocchio
 from service.app import create_app
 from service.settings import Settings
 from tests.service.logdata import write_exciting_log

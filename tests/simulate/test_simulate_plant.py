@@ -12,9 +12,9 @@ from ident.control import CompositeAdaptive, Parameterization, PDPlus
 from ident.dynamics import base_wrench_value, inverse_dynamics, kinetic_energy, potential_energy
 from ident.errors import InputError, SimulationError
 from ident.robot import planar3
+from ident.robot.urdf import to_pinocchio
 from ident.simulate import GradientEstimator, Plant, simulate
 from ident.trajectory import fourier_excitation, paper_maneuver
-from ident.urdf import to_pinocchio
 from tests.conftest import bundled_robot
 
 

@@ -1,0 +1,64 @@
+"""Robots by name: the built-in arms, the bundled URDFs, or a URDF path.
+
+The one module of :mod:`ident.robot` that looks at files; it sits above the description
+(:mod:`ident.robot.description`) and the URDF reader (:mod:`ident.robot.urdf`), which do not
+import it.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+from ident.errors import RobotError
+from ident.robot.description import Robot, Sensor, planar3
+
+BUILTIN_ROBOTS: dict[str, Callable[[], Robot]] = {"planar3": planar3}
+
+
+def datasets_dir() -> Path:
+    """The folder of bundled data: ``$IDENT_DATASETS`` or ``datasets/`` beside the package."""
+    env = os.environ.get("IDENT_DATASETS")
+    return Path(env) if env else Path(__file__).resolve().parents[2] / "datasets"
+
+
+def bundled_urdfs() -> dict[str, Path]:
+    """The URDFs in ``datasets/robots/``, by file stem."""
+    folder = datasets_dir() / "robots"
+    return {p.stem: p for p in sorted(folder.glob("*.urdf"))} if folder.is_dir() else {}
+
+
+def load_robot(spec: str | os.PathLike, *, sensor: Sensor | None = None) -> Robot:
+    """A robot from a built-in name (``planar3``), a bundled URDF stem, or a URDF path.
+
+    Parameters
+    ----------
+    spec : str or path-like
+        ``"planar3"``, the stem of a file in ``datasets/robots/`` (e.g. ``"panda"``), or the
+        path of a ``.urdf`` file.
+    sensor : Sensor, optional
+        The base sensor (default: the built-in's, or at the URDF root with all six axes).
+
+    Raises
+    ------
+    RobotError
+        If ``spec`` is none of these, or the URDF does not parse.
+    """
+    text = str(spec)
+    if text in BUILTIN_ROBOTS:
+        robot = BUILTIN_ROBOTS[text]()
+        return robot if sensor is None else robot.replace(sensor=sensor)
+    path = Path(text)
+    if path.suffix.lower() != ".urdf" and text in bundled_urdfs():
+        path = bundled_urdfs()[text]
+    if not path.is_file():
+        raise RobotError(
+            f"unknown robot {text!r}: expected a built-in ({', '.join(BUILTIN_ROBOTS)}), a "
+            f"bundled URDF ({', '.join(bundled_urdfs()) or 'none'}) or a path to a .urdf file"
+        )
+    # Pinocchio (~0.3 s to import) is loaded only when a URDF is read; no cycle: the URDF
+    # reader imports the description, never this module
+    from ident.robot.urdf import from_urdf
+
+    return from_urdf(path, sensor=sensor)
