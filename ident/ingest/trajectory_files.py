@@ -30,6 +30,9 @@ from ident.excitation.samples import TrajectorySamples
 from ident.ingest.csv_table import CsvTable
 
 KINDS: tuple[str, ...] = ("q", "dq", "ddq")
+# libyaml's C emitter and parser when present (about 10x faster on long trajectories)
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 def write_trajectory_csv(samples: TrajectorySamples, path: str | os.PathLike) -> None:
@@ -123,8 +126,11 @@ def write_ros2_trajectory(
     samples: TrajectorySamples, path: str | os.PathLike, *, lead_in: float = 0.0
 ) -> None:
     """Write :func:`ros2_trajectory` as YAML (one line per array)."""
-    text = yaml.safe_dump(
-        ros2_trajectory(samples, lead_in=lead_in), default_flow_style=None, sort_keys=False
+    text = yaml.dump(
+        ros2_trajectory(samples, lead_in=lead_in),
+        Dumper=_DUMPER,
+        default_flow_style=None,
+        sort_keys=False,
     )
     Path(path).write_text(text)
 
@@ -138,7 +144,7 @@ def read_ros2_trajectory(path: str | os.PathLike) -> TrajectorySamples:
         If the file is not such a message.
     """
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yaml.load(Path(path).read_text(), Loader=_LOADER)
         names = tuple(data["joint_names"])
         points = data["points"]
         t = [p["time_from_start"]["sec"] + 1e-9 * p["time_from_start"]["nanosec"] for p in points]

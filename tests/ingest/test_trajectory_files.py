@@ -82,7 +82,7 @@ def test_ros2_message_has_the_joint_trajectory_fields(samples):
 def test_ros2_yaml_round_trip(tmp_path, samples):
     path = tmp_path / "traj.yaml"
     write_ros2_trajectory(samples, path)
-    data = yaml.safe_load(path.read_text())
+    data = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     stamps = [p["time_from_start"] for p in data["points"]]
     assert all(isinstance(s["sec"], int) and 0 <= s["nanosec"] < 10**9 for s in stamps)
     back = read_ros2_trajectory(path)
