@@ -134,11 +134,11 @@ def test_limits_from_the_urdf_scaled_about_the_middle(panda):
             JointLimits.from_robot(panda, **bad)
 
 
-@pytest.mark.parametrize("model", ["wrench", "torque"])
-def test_design_beats_its_random_start_twice_inside_the_limits(panda, model):
-    design = design_excitation(panda, model, max_acceleration=6.0, seed=0, **SMALL)
+def test_design_beats_its_random_start_twice_inside_the_limits(panda):
+    design = design_excitation(panda, "wrench", max_acceleration=6.0, seed=0, **SMALL)
     # the claim of the issue: >= 2x better condition number than the random Fourier start
-    # of the same duration and harmonics (measured here 7.5x wrench, 2.6x torque)
+    # of the same duration and harmonics (measured here 7.5x; the torque model and the files
+    # are checked through the CLI in test_excite_cli.py)
     assert design.before.condition >= 2.0 * design.after.condition
     assert design.after.log_det < design.before.log_det
     samples = sample_trajectory(design.trajectory, panda.joint_names, rate=1000.0)
