@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ident.cli import (  # noqa: F401  (each module registers its commands on `app`)
     excite,
+    export_urdf,
     feedforward,
     identify,
     inspect,

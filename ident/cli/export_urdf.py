@@ -1,0 +1,65 @@
+"""``ident export-urdf``: a physically consistent estimate written into a copy of the URDF."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from ident.cli.app import app
+from ident.errors import InputError, RobotError
+
+
+def urdf_path(spec: str) -> Path:
+    """The URDF file of a robot spec: a ``.urdf`` path or a bundled URDF's name."""
+    from ident.robot import bundled_urdfs
+
+    path = Path(spec)
+    if path.suffix.lower() == ".urdf":
+        if not path.is_file():
+            raise RobotError(f"URDF file {spec!r} does not exist")
+        return path
+    bundled = bundled_urdfs()
+    if spec in bundled:
+        return bundled[spec]
+    raise RobotError(
+        f"export-urdf needs a URDF: {spec!r} is neither a .urdf path nor a bundled URDF "
+        f"({', '.join(bundled) or 'none'})"
+    )
+
+
+@app.command("export-urdf")
+def export_urdf_command(
+    estimate: Path = typer.Argument(..., help="Estimate JSON made with --physical."),
+    robot: str = typer.Option(..., help="The robot's URDF: a bundled name or a .urdf path."),
+    out: Path = typer.Option(..., help="The URDF to write (a copy with identified inertials)."),
+    payload: bool = typer.Option(
+        None,
+        "--payload/--no-payload",
+        help="Write the last link's identified difference as a payload link "
+        "(default: when links 1..n-1 are all known).",
+    ),
+    payload_link: str = typer.Option("payload", help="Name of the payload link."),
+    payload_parent: str = typer.Option(
+        None, help="Link the payload is fixed to (default: the last joint's link)."
+    ),
+    quiet: bool = typer.Option(False, help="Print only the output path."),
+) -> None:
+    """Write the identified standard parameters into the <inertial>s of a copy of the URDF."""
+    from ident.estimation.estimate import Estimate
+    from ident.urdf_export import PayloadOptions, export_urdf
+
+    source = urdf_path(robot)
+    if out.resolve() == source.resolve():
+        raise InputError(f"--out {out} is the robot's own URDF; write a copy elsewhere")
+    result = export_urdf(
+        source,
+        Estimate.from_json(estimate),
+        payload=PayloadOptions(enabled=payload, link=payload_link, parent=payload_parent),
+    )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(result.text)
+    if not quiet:
+        for line in result.summary_lines():
+            typer.echo(line)
+    typer.echo(f"URDF written to {out}")
