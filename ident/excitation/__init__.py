@@ -4,7 +4,8 @@
 - :mod:`~ident.excitation.limits`: joint limits from the robot, scaled, as linear constraints.
 - :mod:`~ident.excitation.criterion`: the criterion (column-scaled D-optimality, a smooth
   surrogate of the condition number) and its gradient.
-- :mod:`~ident.excitation.design`: :func:`design_excitation`, the optimizer.
+- :mod:`~ident.excitation.optimizer`: the optimization problem and its SLSQP run.
+- :mod:`~ident.excitation.design`: :func:`design_excitation`: options, random start, result.
 - :mod:`~ident.excitation.samples`: a trajectory sampled for a file or a controller.
 
 Numerics only; files are written and read by :mod:`ident.ingest.trajectory_files`.

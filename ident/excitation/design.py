@@ -18,14 +18,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.optimize
 from numpy.typing import NDArray
 
 from ident.baseparams import MODELS
 from ident.errors import InputError, TrajectoryError
 from ident.excitation.criterion import CriterionValue, ExcitationCriterion, _one_blas_thread
-from ident.excitation.limits import JointLimits, LinearConstraints, grid_constraints
-from ident.excitation.series import GridMaps, RestToRestFourier
+from ident.excitation.limits import JointLimits, grid_constraints
+from ident.excitation.optimizer import BudgetSpent, DesignProblem, minimize_slsqp
+from ident.excitation.series import RestToRestFourier
 from ident.robot import Robot
 from ident.trajectory import FourierTrajectory, fourier_excitation
 
@@ -56,7 +56,8 @@ class DesignOptions:
     max_iterations : int
         SLSQP iterations at most.
     max_evaluations : int
-        Criterion evaluations at most (each costs ``3 n + 1`` regressor evaluations).
+        Criterion evaluations at most (each: the regressor on the grid, and on ``3 n``
+        shifted copies of the motion for the gradient).
     criterion_rate : float
         Sample rate of the criterion's grid, Hz (at least ``20 L`` samples per period).
     constraint_samples : int, optional
@@ -182,64 +183,6 @@ def _plain(values: Array) -> list[float | None]:
     return [float(v) if np.isfinite(v) else None for v in values]
 
 
-class _BudgetSpent(Exception):
-    pass
-
-
-class _Problem:
-    """The optimization problem in ``x = [z.ravel(), s]``: value, gradient, feasibility."""
-
-    def __init__(
-        self,
-        criterion: ExcitationCriterion,
-        maps: GridMaps,
-        constraints: LinearConstraints,
-        n_joints: int,
-        k: int,
-        start: Array | None,
-        max_evaluations: int,
-    ) -> None:
-        self.criterion = criterion
-        self.maps = maps
-        self.constraints = constraints
-        self.n, self.k = n_joints, k
-        self.fixed_start = start
-        self.max_evaluations = max_evaluations
-        self.evaluations = 0
-        self.best_x: Array | None = None
-        self.best_f = np.inf
-        self.last: tuple[Array, float, Array] | None = None
-
-    def split(self, x: Array) -> tuple[Array, Array]:
-        z = x[: self.n * self.k].reshape(self.n, self.k)
-        start = x[self.n * self.k :] if self.fixed_start is None else self.fixed_start
-        return z, start
-
-    def join(self, z: Array, start: Array) -> Array:
-        return np.concatenate([z.ravel(), start if self.fixed_start is None else []])
-
-    def evaluate(self, x: Array) -> tuple[float, Array]:
-        if self.last is not None and np.array_equal(self.last[0], x):
-            return self.last[1], self.last[2]
-        if self.evaluations >= self.max_evaluations:
-            raise _BudgetSpent
-        self.evaluations += 1
-        z, start = self.split(x)
-        m = self.maps
-        grad = self.criterion.gradient(*m.motion(z, start))
-        gz = m.position.T @ grad.q + m.velocity.T @ grad.dq + m.acceleration.T @ grad.ddq
-        parts = [gz.T.ravel()]
-        if self.fixed_start is None:
-            parts.append(grad.q.sum(axis=0))
-        f = grad.value.log_det
-        g = np.concatenate(parts)
-        self.last = (x.copy(), f, g)
-        scale = np.maximum(np.abs(self.constraints.bound), 1.0)
-        if f < self.best_f and np.all(self.constraints.slack(x) >= -1e-9 * scale):
-            self.best_f, self.best_x = f, x.copy()
-        return f, g
-
-
 def _random_start(
     family: RestToRestFourier, limits: JointLimits, options: DesignOptions, n: int
 ) -> FourierTrajectory:
@@ -293,26 +236,6 @@ def _inside(
         z = z * f[:, None]
         start = center + f * (start - center)
     raise TrajectoryError("could not bring the excitation inside the limits")  # pragma: no cover
-
-
-def _minimize(
-    problem: _Problem,
-    x0: Array,
-    constraints: LinearConstraints,
-    options: DesignOptions,
-    callback: Callable[[Array], None],
-) -> scipy.optimize.OptimizeResult:
-    return scipy.optimize.minimize(
-        lambda x: problem.evaluate(x)[0],
-        x0,
-        jac=lambda x: problem.evaluate(x)[1],
-        method="SLSQP",
-        constraints=[
-            {"type": "ineq", "fun": constraints.slack, "jac": lambda x: -constraints.matrix}
-        ],
-        options={"maxiter": options.max_iterations, "ftol": 1e-10},
-        callback=callback,
-    )
 
 
 def design_excitation(
@@ -389,7 +312,7 @@ def _design(
         free_start=fixed is None,
         start=s0,
     )
-    problem = _Problem(
+    problem = DesignProblem(
         criterion, maps, constraints, n, family.n_free, fixed, options.max_evaluations
     )
     x0 = problem.join(z0, s0)
@@ -403,9 +326,9 @@ def _design(
             progress(iterations, options.max_iterations, problem.best_f)
 
     try:
-        result = _minimize(problem, x0, constraints, options, callback)
+        result = minimize_slsqp(problem, x0, constraints, options.max_iterations, callback)
         message = str(result.message)
-    except _BudgetSpent:
+    except BudgetSpent:
         message = f"evaluation budget of {options.max_evaluations} spent"
     best = problem.best_x if problem.best_x is not None else x0
     z, start = problem.split(best)
