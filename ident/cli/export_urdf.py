@@ -47,7 +47,7 @@ def export_urdf_command(
 ) -> None:
     """Write the identified standard parameters into the <inertial>s of a copy of the URDF."""
     from ident.estimation.estimate import Estimate
-    from ident.urdf_export import PayloadOptions, export_urdf
+    from ident.report.urdf import PayloadOptions, export_urdf
 
     source = urdf_path(robot)
     if out.resolve() == source.resolve():

@@ -27,7 +27,7 @@ import yaml
 
 from ident.errors import LogError
 from ident.excitation.samples import TrajectorySamples
-from ident.ingest.csv_table import CsvTable
+from ident.ingest.csv.table import CsvTable
 
 KINDS: tuple[str, ...] = ("q", "dq", "ddq")
 # libyaml's C emitter and parser when present (about 10x faster on long trajectories)

@@ -1,1 +1,1 @@
-"""Reports: plots (matplotlib, Agg backend) and text summaries. Writes files; no numerics."""
+"""Reports: plots (matplotlib, Agg backend), text summaries and identified URDFs. Writes files."""
