@@ -182,7 +182,7 @@ def import_times(repeat: int) -> dict[str, Timing]:
     out = {"": bare}
     for m in MODULES:
         t = median(times[m])
-        out[m] = Timing(t.wall - bare.wall, t.cpu - bare.cpu)
+        out[m] = Timing(max(t.wall - bare.wall, 0.0), max(t.cpu - bare.cpu, 0.0))  # noise: >= 0
     return out
 
 
