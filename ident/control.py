@@ -33,20 +33,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident import _kernels
-from ident._control_kernels import (  # noqa: F401  (re-exported)
+from ident._kernels.control import (
     COMPOSITE_TORQUE,
     COMPOSITE_WRENCH,
     COMPUTED_TORQUE,
     PDPLUS,
     SLOTINE_LI,
+    ControlSpec,
     adaptation_rate,
     control_torque,
-    model_torque,
-    regressor_in_theta,
-    row2,
-    wrench_in_theta,
 )
+from ident._kernels.tree import pack_tree, workspace
 from ident.baseparams import BaseParameters
 from ident.errors import InputError
 
@@ -206,7 +203,7 @@ class Controller:
         q, dq, q_d, dq_d, ddq_d, theta = arrays
         n = robot.n_joints
         out = np.empty((q.shape[0], n))
-        ws = _kernels.workspace(n)
+        ws = workspace(n)
         yb = np.empty((n, param.n))
         s = np.empty(n)
         for t in range(q.shape[0]):
@@ -232,7 +229,7 @@ class Controller:
         wrench = np.ascontiguousarray(np.broadcast_to(wrench, (q.shape[0], k)), dtype=float)
         n = robot.n_joints
         out = np.zeros((q.shape[0], param.n))
-        ws = _kernels.workspace(n)
+        ws = workspace(n)
         yb = np.empty((n, param.n))
         s = np.empty(n)
         tau_cmd = np.empty(n)
@@ -376,11 +373,8 @@ class CompositeAdaptive(Controller):
         )
 
 
-def kernel_spec(controller: Controller, robot, param: Parameterization):
-    """The tuple the compiled laws take.
-
-    ``(code, Kp, Kd, Lam, P, R, sign, E, offset, free, E_index, E_value, E_count)``.
-    """
+def kernel_spec(controller: Controller, robot, param: Parameterization) -> ControlSpec:
+    """The :class:`~ident._kernels.control.ControlSpec` the compiled laws take."""
     if param.matrix.shape[0] != robot.n_params:
         raise InputError(
             f"parameterization has {param.matrix.shape[0]} standard rows, robot {robot.name!r} "
@@ -388,18 +382,39 @@ def kernel_spec(controller: Controller, robot, param: Parameterization):
         )
     k = robot.sensor.matrix.shape[0]
     kp, kd, lam, p, r, sign = controller.kernel_gains(robot.n_joints, ~param.known, k)
-    return (
-        int(controller.code),
-        kp,
-        kd,
-        lam,
-        p,
-        r,
-        float(sign),
-        np.ascontiguousarray(param.matrix),
-        np.ascontiguousarray(param.offset),
-        np.ascontiguousarray(~param.known),
-        *sparse_columns(param.matrix),
+    return law_spec(int(controller.code), kp, kd, lam, p, r, float(sign), param)
+
+
+def law_spec(code: int, kp, kd, lam, gain, weight, sign: float, param: Parameterization):
+    """A :class:`~ident._kernels.control.ControlSpec` from gains and a parameterization.
+
+    Parameters
+    ----------
+    code : int
+        The law (:data:`PDPLUS` .. :data:`COMPOSITE_TORQUE`, or the estimator's 0/1).
+    kp, kd, lam : ndarray, shape (n, n)
+    gain : ndarray, shape (b, b)
+        Adaptation gain.
+    weight : ndarray, shape (rows, rows)
+        Prediction-error weight.
+    sign : float
+    param : Parameterization
+    """
+    index, value, count = sparse_columns(param.matrix)
+    return ControlSpec(
+        code=code,
+        kp=np.ascontiguousarray(kp, dtype=float),
+        kd=np.ascontiguousarray(kd, dtype=float),
+        lam=np.ascontiguousarray(lam, dtype=float),
+        gain=np.ascontiguousarray(gain, dtype=float),
+        weight=np.ascontiguousarray(weight, dtype=float),
+        sign=sign,
+        matrix=np.ascontiguousarray(param.matrix),
+        offset=np.ascontiguousarray(param.offset),
+        free=np.ascontiguousarray(~param.known),
+        e_index=index,
+        e_value=value,
+        e_count=count,
     )
 
 
@@ -422,26 +437,6 @@ def sparse_columns(matrix: Array):
     return index, value, count
 
 
-def tree_spec(robot):
-    """Kernel arrays of a robot.
-
-    ``(parents, prismatic, rot0, trans0, axes, ancestors, a_root, sensor)``.
-    """
-    from ident.simulate.plant import kinematic_arrays
-
-    a = kinematic_arrays(robot)
-    return (
-        a["parents"],
-        a["prismatic"],
-        a["rot0"],
-        a["trans0"],
-        a["axes"],
-        a["ancestors"],
-        a["a_root"],
-        a["sensor"],
-    )
-
-
 def _prepare(robot, param, controller, q, dq, q_d, dq_d, ddq_d, theta):
     n = robot.n_joints
     arrays = []
@@ -456,4 +451,4 @@ def _prepare(robot, param, controller, q, dq, q_d, dq_d, ddq_d, theta):
     if theta.shape[1] != param.n:
         raise InputError(f"theta must have {param.n} entries per sample, got {theta.shape!r}")
     arrays.append(np.ascontiguousarray(np.broadcast_to(theta, (big, param.n))))
-    return tree_spec(robot), kernel_spec(controller, robot, param), arrays
+    return pack_tree(robot), kernel_spec(controller, robot, param), arrays

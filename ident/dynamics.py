@@ -10,9 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident import _kernels
+from ident._kernels import dynamics as kernels
+from ident._kernels.tree import pack_tree, root_acceleration
 from ident.errors import InputError
-from ident.regressors import _tree, joint_arrays
+from ident.regressors import joint_arrays
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -30,8 +31,9 @@ def link_parameters(robot: Robot, pi: ArrayLike) -> Array:
     return p.reshape(robot.n_joints, 10)
 
 
-def _gravity(robot: Robot, gravity: bool) -> Array:
-    return robot.gravity if gravity else np.zeros(3)
+def _root_acceleration(robot: Robot, gravity: bool) -> Array:
+    """``[-g; 0]`` (6,) of the robot's gravity, or of none."""
+    return root_acceleration(robot.gravity if gravity else np.zeros(3))
 
 
 def inverse_dynamics(
@@ -62,9 +64,8 @@ def reference_torque(
     q, dq, dq_r, ddq_r = joint_arrays(robot, q, dq, dq_r, ddq_r, names=("q", "dq", "dq_r", "ddq_r"))
     tau = np.empty_like(q)
     wrench = np.empty((q.shape[0], 6))
-    _kernels.batch_rnea(
-        *_tree(robot), links, q, dq, dq_r, ddq_r, _gravity(robot, gravity), True, tau, wrench
-    )
+    a_root = _root_acceleration(robot, gravity)
+    kernels.batch_rnea(pack_tree(robot), links, q, dq, dq_r, ddq_r, a_root, True, tau, wrench)
     return tau
 
 
@@ -76,7 +77,8 @@ def base_wrench_value(
     q, dq, ddq = joint_arrays(robot, q, dq, ddq)
     tau = np.empty_like(q)
     wrench = np.empty((q.shape[0], 6))
-    _kernels.batch_rnea(*_tree(robot), links, q, dq, dq, ddq, robot.gravity, False, tau, wrench)
+    tree = pack_tree(robot)
+    kernels.batch_rnea(tree, links, q, dq, dq, ddq, tree.a_root, False, tau, wrench)
     return wrench
 
 
@@ -85,7 +87,7 @@ def mass_matrix(robot: Robot, pi: ArrayLike, q: ArrayLike) -> Array:
     links = link_parameters(robot, pi)
     (q,) = joint_arrays(robot, q)
     out = np.empty((q.shape[0], robot.n_joints, robot.n_joints))
-    _kernels.batch_mass_matrix(*_tree(robot), links, q, out)
+    kernels.batch_mass_matrix(pack_tree(robot), links, q, out)
     return out
 
 
@@ -120,7 +122,7 @@ def forward_dynamics(
     q, dq, tau = joint_arrays(robot, q, dq, tau, names=("q", "dq", "tau"))
     ddq = np.empty_like(q)
     wrench = np.empty((q.shape[0], 6))
-    _kernels.batch_forward_dynamics(*_tree(robot), links, q, dq, tau, robot.gravity, ddq, wrench)
+    kernels.batch_forward_dynamics(pack_tree(robot), links, q, dq, tau, ddq, wrench)
     return ddq
 
 
@@ -136,5 +138,5 @@ def potential_energy(robot: Robot, pi: ArrayLike, q: ArrayLike) -> Array:
     links = link_parameters(robot, pi)
     (q,) = joint_arrays(robot, q)
     moments = np.empty((q.shape[0], 3))
-    _kernels.batch_mass_moment(*_tree(robot), links, q, moments)
+    kernels.batch_mass_moment(pack_tree(robot), links, q, moments)
     return -moments @ robot.gravity

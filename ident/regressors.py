@@ -2,7 +2,7 @@
 
 All functions take time-major arrays (``q`` of shape ``(N, robot.n_joints)``) and return
 ``(N, rows, p)`` with ``p = 10 * robot.n_joints`` columns in the order of
-:mod:`ident.params`. The work runs in compiled kernels (:mod:`ident._kernels`), over the
+:mod:`ident.params`. The work runs in compiled kernels (:mod:`ident._kernels.regressors`), over the
 samples in parallel; nothing loops over samples in Python.
 
 The base wrench is the wrench the robot exerts on its mount, in the root frame B about B's
@@ -29,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident import _kernels
+from ident._kernels import regressors as kernels
+from ident._kernels.tree import pack_tree
 from ident.errors import InputError
 from ident.robot import Robot
 
@@ -88,11 +89,6 @@ def _output(out: Array | None, shape: tuple[int, ...]) -> Array:
     return out
 
 
-def _tree(robot: Robot):
-    rot0, trans0, axes = robot.placements
-    return robot.parents.astype(np.int64), robot.is_prismatic, rot0, trans0, axes
-
-
 def base_wrench(
     robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike, *, out: Array | None = None
 ) -> Array:
@@ -114,7 +110,7 @@ def base_wrench(
     """
     q, dq, ddq = joint_arrays(robot, q, dq, ddq)
     out = _output(out, (q.shape[0], 6, robot.n_params))
-    _kernels.wrench_regressor(*_tree(robot), q, dq, ddq, robot.gravity, out)
+    kernels.wrench_regressor(pack_tree(robot), q, dq, ddq, out)
     return out
 
 
@@ -132,7 +128,7 @@ def gravity_wrench(robot: Robot, q: ArrayLike) -> Array:
     """
     (q,) = joint_arrays(robot, q)
     out = np.empty((q.shape[0], 6, robot.n_params))
-    _kernels.gravity_regressor(*_tree(robot), q, robot.gravity, out)
+    kernels.gravity_regressor(pack_tree(robot), q, out)
     return out
 
 
@@ -152,7 +148,7 @@ def gravity_and_momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> tuple[Arr
     q, dq = joint_arrays(robot, q, dq)
     g = np.empty((q.shape[0], 6, robot.n_params))
     h = np.empty_like(g)
-    _kernels.gravity_momentum_regressor(*_tree(robot), q, dq, robot.gravity, g, h)
+    kernels.gravity_momentum_regressor(pack_tree(robot), q, dq, g, h)
     return g, h
 
 
@@ -192,9 +188,7 @@ def gravity_and_momentum_columns(
         raise InputError(f"known_values must have shape {known.shape!r}, got {values.shape!r}")
     g = np.empty((q.shape[0], 6, cols.size + 1))
     h = np.empty_like(g)
-    _kernels.gravity_momentum_columns(
-        *_tree(robot), q, dq, robot.gravity, cols, known, values, g, h
-    )
+    kernels.gravity_momentum_columns(pack_tree(robot), q, dq, cols, known, values, g, h)
     return g, h
 
 
@@ -214,7 +208,7 @@ def momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> Array:
     """
     q, dq = joint_arrays(robot, q, dq)
     out = np.empty((q.shape[0], 6, robot.n_params))
-    _kernels.momentum_regressor(*_tree(robot), q, dq, out)
+    kernels.momentum_regressor(pack_tree(robot), q, dq, out)
     return out
 
 
@@ -235,9 +229,7 @@ def joint_torque(
     """
     q, dq, ddq = joint_arrays(robot, q, dq, ddq)
     out = _output(out, (q.shape[0], robot.n_joints, robot.n_params))
-    _kernels.torque_regressor(
-        *_tree(robot), robot.ancestors, q, dq, dq, ddq, robot.gravity, False, out
-    )
+    kernels.torque_regressor(pack_tree(robot), q, dq, dq, ddq, False, out)
     return out
 
 
@@ -261,9 +253,7 @@ def joint_torque_reference(
     """
     q, dq, dq_r, ddq_r = joint_arrays(robot, q, dq, dq_r, ddq_r, names=("q", "dq", "dq_r", "ddq_r"))
     out = np.empty((q.shape[0], robot.n_joints, robot.n_params))
-    _kernels.torque_regressor(
-        *_tree(robot), robot.ancestors, q, dq, dq_r, ddq_r, robot.gravity, True, out
-    )
+    kernels.torque_regressor(pack_tree(robot), q, dq, dq_r, ddq_r, True, out)
     return out
 
 

@@ -22,6 +22,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -31,6 +32,34 @@ from ident.errors import TrajectoryError
 
 KIND_QUINTIC = 0
 KIND_FOURIER = 1
+
+
+class TrajectorySpec(NamedTuple):
+    """A trajectory's coefficients for :func:`evaluate_kernel` (unused fields are empty).
+
+    Attributes
+    ----------
+    kind : int
+        :data:`KIND_QUINTIC` or :data:`KIND_FOURIER`.
+    times : ndarray, shape (K + 1,)
+        Way-point times, s (quintic).
+    points : ndarray, shape (K + 1, n)
+        Way-points (quintic).
+    a, b : ndarray, shape (n, L)
+        Sine and cosine coefficients of the velocity (Fourier).
+    q0 : ndarray, shape (n,)
+        Offset (Fourier).
+    omega_f : float
+        Fundamental frequency, rad/s (Fourier).
+    """
+
+    kind: int
+    times: NDArray[np.float64]
+    points: NDArray[np.float64]
+    a: NDArray[np.float64]
+    b: NDArray[np.float64]
+    q0: NDArray[np.float64]
+    omega_f: float
 
 
 def quintic(t: ArrayLike, t_f: float, q_i: ArrayLike, q_f: ArrayLike):
@@ -120,13 +149,13 @@ class PiecewiseQuintic:
         """Desired ``(q, dq, ddq)`` at times ``t`` (N,), each of shape (N, n)."""
         return _evaluate_batched(self, t)
 
-    def kernel_spec(self):
-        """Arrays for :func:`evaluate_kernel`."""
+    def kernel_spec(self) -> TrajectorySpec:
+        """Coefficients for :func:`evaluate_kernel`."""
         n = self.n_joints
-        return (
+        return TrajectorySpec(
             KIND_QUINTIC,
-            self.times,
-            self.points,
+            np.ascontiguousarray(self.times),
+            np.ascontiguousarray(self.points),
             np.zeros((n, 0)),
             np.zeros((n, 0)),
             np.zeros(n),
@@ -223,15 +252,15 @@ class FourierTrajectory:
         amp = np.sum(np.hypot(self.a, self.b) / ell, axis=1)
         return self.q0 - amp, self.q0 + amp, np.sum(np.hypot(self.a, self.b), axis=1)
 
-    def kernel_spec(self):
-        """Arrays for :func:`evaluate_kernel`."""
-        return (
+    def kernel_spec(self) -> TrajectorySpec:
+        """Coefficients for :func:`evaluate_kernel`."""
+        return TrajectorySpec(
             KIND_FOURIER,
             np.zeros(1),
             np.zeros((1, self.n_joints)),
-            self.a,
-            self.b,
-            self.q0,
+            np.ascontiguousarray(self.a),
+            np.ascontiguousarray(self.b),
+            np.ascontiguousarray(self.q0),
             float(self.omega_f),
         )
 
@@ -326,17 +355,23 @@ def _evaluate_batched(traj, t: ArrayLike):
     ddq = np.empty((t.size, n))
     spec = traj.kernel_spec()
     for k in range(t.size):
-        evaluate_kernel(
-            spec[0], spec[1], spec[2], spec[3], spec[4], spec[5], spec[6], t[k], q[k], dq[k], ddq[k]
-        )
+        evaluate_kernel(spec, t[k], q[k], dq[k], ddq[k])
     return q, dq, ddq
 
 
 @njit(cache=True, inline="always")
-def evaluate_kernel(kind, times, points, a, b, q0, omega_f, t, q, dq, ddq):
-    """Per-sample evaluation of a trajectory spec into ``q, dq, ddq`` (n,) (numba)."""
+def evaluate_kernel(spec, t, q, dq, ddq):
+    """Per-sample evaluation of a :class:`TrajectorySpec` into ``q, dq, ddq`` (n,) (numba)."""
+    times, points, a, b, q0, omega_f = (
+        spec.times,
+        spec.points,
+        spec.a,
+        spec.b,
+        spec.q0,
+        spec.omega_f,
+    )
     n = q.shape[0]
-    if kind == KIND_QUINTIC:
+    if spec.kind == KIND_QUINTIC:
         K = times.shape[0] - 1
         if t <= times[0]:
             for i in range(n):

@@ -1,17 +1,22 @@
 """Compiled per-sample control laws of :mod:`ident.control` (numba).
 
 Called per sample by :class:`ident.control.Controller` and, inlined, by the simulator's loop
-(:mod:`ident.simulate._loop`). The ``spec`` tuple is :func:`ident.control.kernel_spec`'s:
-``(code, Kp, Kd, Lam, P, R, sign, E, offset, free, E_index, E_value, E_count)``; ``tree`` is
-:func:`ident.control.tree_spec`'s.
+(:mod:`ident.simulate._loop`). ``tree`` is :func:`~ident._kernels.tree.pack_tree`'s;
+``spec`` is a :class:`ControlSpec` (:func:`ident.control.kernel_spec`, and the simulator's
+online estimator, which uses the same layout).
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
+from numpy.typing import NDArray
 
-from ident import _kernels
+from ident._kernels.dynamics import rnea
+from ident._kernels.flags import FAST
+from ident._kernels.kinematics import root_blocks
 
 PDPLUS = 0
 COMPUTED_TORQUE = 1
@@ -19,8 +24,47 @@ SLOTINE_LI = 2
 COMPOSITE_WRENCH = 3
 COMPOSITE_TORQUE = 4
 
-# fast-math without "nnan"/"ninf": the divergence checks must still see NaN and inf
-FAST = {"contract", "nsz", "arcp"}
+
+class ControlSpec(NamedTuple):
+    """A control or adaptation law as arrays, for ``n`` joints and ``b`` parameters theta.
+
+    Attributes
+    ----------
+    code : int
+        :data:`PDPLUS` .. :data:`COMPOSITE_TORQUE` for a controller; for the simulator's
+        online estimator 1 (on) or 0 (off).
+    kp, kd, lam : ndarray, shape (n, n)
+        Proportional, derivative and Lambda gains (zeros where a law has none).
+    gain : ndarray, shape (b, b)
+        Adaptation gain ``P`` (``Gamma^-1`` for the estimator), zero on known entries.
+    weight : ndarray, shape (rows, rows)
+        Prediction-error weight ``R``.
+    sign : float
+        +1 for the corrected adaptation law, -1 for the paper's Eq. 19 as printed.
+    matrix : ndarray, shape (p, b)
+        ``E`` of ``pi = offset + E theta``.
+    offset : ndarray, shape (p,)
+    free : ndarray of bool, shape (b,)
+        Entries of theta that adapt (the unknown ones).
+    e_index, e_value : ndarray, shape (b, w)
+        Non-zeros of ``E`` by column (:func:`ident.control.sparse_columns`): rows, values.
+    e_count : ndarray of int64, shape (b,)
+        Number of non-zeros per column.
+    """
+
+    code: int
+    kp: NDArray[np.float64]
+    kd: NDArray[np.float64]
+    lam: NDArray[np.float64]
+    gain: NDArray[np.float64]
+    weight: NDArray[np.float64]
+    sign: float
+    matrix: NDArray[np.float64]
+    offset: NDArray[np.float64]
+    free: NDArray[np.bool_]
+    e_index: NDArray[np.int64]
+    e_value: NDArray[np.float64]
+    e_count: NDArray[np.int64]
 
 
 @njit(cache=True, fastmath=FAST, inline="always")
@@ -44,35 +88,13 @@ def _matvec_acc(A, x, out, scale):
 @njit(cache=True, fastmath=FAST, inline="always")
 def regressor_in_theta(tree, spec, q, dq, dqr, ddqr, christoffel, yb, ws):
     """``Y(q, dq, dq_r, ddq_r) E`` into ``yb`` (n, b) and returns ``Y offset`` (n,)."""
-    parents, prismatic, rot0, trans0, axes, ancestors, a_root = (
-        tree[0],
-        tree[1],
-        tree[2],
-        tree[3],
-        tree[4],
-        tree[5],
-        tree[6],
-    )
-    E, offset = spec[7], spec[8]
-    eindex, evalue, ecount = spec[10], spec[11], spec[12]
+    ancestors = tree.ancestors
+    offset = spec.offset
+    eindex, evalue, ecount = spec.e_index, spec.e_value, spec.e_count
     n = q.shape[0]
-    b = E.shape[1]
-    _kernels.root_blocks(
-        parents,
-        prismatic,
-        rot0,
-        trans0,
-        axes,
-        row2(q),
-        row2(dq),
-        row2(dqr),
-        row2(ddqr),
-        0,
-        a_root,
-        christoffel,
-        ws,
-    )
-    blocks, motion = ws[7], ws[10]
+    b = spec.matrix.shape[1]
+    root_blocks(tree, row2(q), row2(dq), row2(dqr), row2(ddqr), 0, tree.a_root, christoffel, ws)
+    blocks, motion = ws.blocks, ws.motion
     row = np.empty(10 * n)
     off = np.zeros(n)
     for j in range(n):
@@ -101,25 +123,15 @@ def wrench_in_theta(tree, spec, q, dq, ddq, wb, ws):
 
     Returns ``S W offset`` (k,).
     """
-    parents, prismatic, rot0, trans0, axes, a_root, sensor = (
-        tree[0],
-        tree[1],
-        tree[2],
-        tree[3],
-        tree[4],
-        tree[6],
-        tree[7],
-    )
-    E, offset = spec[7], spec[8]
-    eindex, evalue, ecount = spec[10], spec[11], spec[12]
+    sensor = tree.sensor
+    offset = spec.offset
+    eindex, evalue, ecount = spec.e_index, spec.e_value, spec.e_count
     n = q.shape[0]
     k = sensor.shape[0]
-    b = E.shape[1]
+    b = spec.matrix.shape[1]
     dq2 = row2(dq)
-    _kernels.root_blocks(
-        parents, prismatic, rot0, trans0, axes, row2(q), dq2, dq2, row2(ddq), 0, a_root, False, ws
-    )
-    blocks = ws[7]
+    root_blocks(tree, row2(q), dq2, dq2, row2(ddq), 0, tree.a_root, False, ws)
+    blocks = ws.blocks
     row = np.empty(10 * n)
     off = np.zeros(k)
     for r in range(k):
@@ -144,7 +156,7 @@ def wrench_in_theta(tree, spec, q, dq, ddq, wb, ws):
 @njit(cache=True, fastmath=FAST, inline="always")
 def control_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws):
     """Commanded torque ``tau`` (n,); leaves ``Y_r E`` in ``yb`` and ``s`` (adaptive laws)."""
-    code, kp, kd, lam = spec[0], spec[1], spec[2], spec[3]
+    code, kp, kd, lam = spec.code, spec.kp, spec.kd, spec.lam
     n = q.shape[0]
     e = q - qd
     de = dq - dqd
@@ -190,10 +202,10 @@ def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
     """:func:`control_torque` for PD+ and computed torque without forming the regressor.
 
     One RNEA with ``pi_hat = offset + E theta`` (Christoffel-consistent form); leaves the link
-    poses of ``q`` in ``ws[0]``, ``ws[1]``.
+    poses of ``q`` in ``ws.rot_link``, ``ws.pos_link``.
     """
-    code, kp, kd = spec[0], spec[1], spec[2]
-    offset = spec[8]
+    code, kp, kd = spec.code, spec.kp, spec.kd
+    offset = spec.offset
     n = q.shape[0]
     e = q - qd
     de = dq - dqd
@@ -207,7 +219,7 @@ def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
         dqr = dq
         _matvec_acc(kp, e, ddqr, -1.0)
         _matvec_acc(kd, de, ddqr, -1.0)
-    eindex, evalue, ecount = spec[10], spec[11], spec[12]
+    eindex, evalue, ecount = spec.e_index, spec.e_value, spec.e_count
     pi_hat = np.empty((n, 10))
     for c in range(10 * n):
         pi_hat[c // 10, c % 10] = offset[c]
@@ -217,24 +229,7 @@ def model_torque(tree, spec, q, dq, qd, dqd, ddqd, theta, tau, ws):
             pi_hat[c // 10, c % 10] += evalue[m, t] * theta[m]
     out = np.empty((1, n))
     w = np.empty((1, 6))
-    _kernels.rnea(
-        tree[0],
-        tree[1],
-        tree[2],
-        tree[3],
-        tree[4],
-        pi_hat,
-        row2(q),
-        row2(dq),
-        row2(dqr),
-        row2(ddqr),
-        0,
-        tree[6],
-        True,
-        out,
-        w,
-        ws,
-    )
+    rnea(tree, pi_hat, row2(q), row2(dq), row2(dqr), row2(ddqr), 0, tree.a_root, True, out, w, ws)
     for j in range(n):
         tau[j] = out[0, j] + fb[j]
 
@@ -247,7 +242,7 @@ def adaptation_rate(tree, spec, q, dq, ddq, wrench, tau_meas, theta, yb, s, dthe
     rows of ``eps`` used (the second entry is kept for the signature; the loop bounds the
     stiffness itself).
     """
-    code, P, R, sign, free = spec[0], spec[4], spec[5], spec[6], spec[9]
+    code, P, R, sign, free = spec.code, spec.gain, spec.weight, spec.sign, spec.free
     b = theta.shape[0]
     n = q.shape[0]
     for m in range(b):

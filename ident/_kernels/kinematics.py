@@ -1,9 +1,10 @@
 """Compiled per-sample kinematics and wrench blocks: the building blocks of the kernels.
 
-Part of :mod:`ident._kernels` (which re-exports these names); see there for the conventions.
-Per-sample functions read row ``k`` of time-major inputs (``q[k, :]``) and never slice: in
-numba an array view costs far more than the arithmetic of a link, so every helper takes whole
-arrays and indices.
+See :mod:`ident._kernels` for the conventions. Per-sample functions take the robot's
+:class:`~ident._kernels.tree.KinematicTree`, read row ``k`` of time-major inputs (``q[k, :]``)
+and write into a :class:`~ident._kernels.tree.Workspace`; they never slice: in numba an array
+view costs far more than the arithmetic of a link, so every helper takes whole arrays and
+indices.
 """
 
 from __future__ import annotations
@@ -11,9 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-CHUNK = 512  # samples per parallel work item
-# FMA contraction and sign-of-zero freedom only: NaN/inf semantics are kept.
-FAST = {"contract", "nsz", "arcp"}
+from ident._kernels.flags import FAST
 
 
 @njit(cache=True, fastmath=FAST, inline="always")
@@ -22,27 +21,16 @@ def _cross(a0, a1, a2, b0, b1, b2):
 
 
 @njit(cache=True, fastmath=FAST)
-def workspace(n):
-    """Scratch arrays for one thread, passed to the per-sample kernels."""
-    return (
-        np.empty((n, 3, 3)),  # 0 rot_link: link orientation in the root frame
-        np.empty((n, 3)),  # 1 pos_link: link origin in the root frame
-        np.empty((n, 3, 3)),  # 2 rot_rel: link orientation in its parent's frame
-        np.empty((n, 3)),  # 3 trans_rel: link origin in its parent's frame
-        np.empty((n, 6)),  # 4 v
-        np.empty((n, 6)),  # 5 v_r
-        np.empty((n, 6)),  # 6 a_r
-        np.empty((n, 6, 10)),  # 7 per-link blocks (link frame, then root frame)
-        np.empty((6, 10)),  # 8 scratch block
-        np.empty((n, 6)),  # 9 link wrenches (RNEA)
-        np.empty((n, 6)),  # 10 joint motion subspaces in the root frame
+def forward_kinematics(tree, q, k, ws):
+    """Poses of every link for sample ``q[k]``: fills ``ws.rot_link .. ws.trans_rel``."""
+    parents, prismatic, rot0, trans0, axes = (
+        tree.parents,
+        tree.prismatic,
+        tree.rot0,
+        tree.trans0,
+        tree.axes,
     )
-
-
-@njit(cache=True, fastmath=FAST)
-def forward_kinematics(parents, prismatic, rot0, trans0, axes, q, k, ws):
-    """Poses of every link for sample ``q[k]``: fills ``ws[0..3]``."""
-    rot_link, pos_link, rot_rel, trans_rel = ws[0], ws[1], ws[2], ws[3]
+    rot_link, pos_link, rot_rel, trans_rel = ws.rot_link, ws.pos_link, ws.rot_rel, ws.trans_rel
     n = parents.shape[0]
     for i in range(n):
         qi = q[k, i]
@@ -109,14 +97,15 @@ def _to_child(rot_rel, trans_rel, i, m0, m1, m2, m3, m4, m5):
 
 
 @njit(cache=True, fastmath=FAST)
-def link_motion(parents, prismatic, axes, dq, dqr, ddqr, k, a_root, ws):
+def link_motion(tree, dq, dqr, ddqr, k, a_root, ws):
     """Velocities and reference accelerations of every link (link coordinates), sample ``k``.
 
-    Fills ``ws[4] = v = J dq``, ``ws[5] = v_r = J dq_r`` and
-    ``ws[6] = a_r = J ddq_r + dJ/dt dq_r + X a_root``; needs :func:`forward_kinematics` first.
-    ``a_root`` (6,) is the root's spatial acceleration, ``[-g; 0]`` to include gravity.
+    Fills ``ws.v = J dq``, ``ws.v_r = J dq_r`` and ``ws.a_r = J ddq_r + dJ/dt dq_r + X a_root``;
+    needs :func:`forward_kinematics` first. ``a_root`` (6,) is the root's spatial acceleration,
+    ``[-g; 0]`` (``tree.a_root``) to include gravity.
     """
-    rot_rel, trans_rel, v, vr, ar = ws[2], ws[3], ws[4], ws[5], ws[6]
+    parents, prismatic, axes = tree.parents, tree.prismatic, tree.axes
+    rot_rel, trans_rel, v, vr, ar = ws.rot_rel, ws.trans_rel, ws.v, ws.v_r, ws.a_r
     n = parents.shape[0]
     for i in range(n):
         lam = parents[i]
@@ -336,8 +325,8 @@ def _newton_euler_block(blocks, i, v, ar):
 
 @njit(cache=True, fastmath=FAST)
 def body_blocks(n, christoffel, ws):
-    """Net wrench regressor of every link in its own frame into ``ws[7]`` (n, 6, 10)."""
-    v, vr, ar, blocks, tmp = ws[4], ws[5], ws[6], ws[7], ws[8]
+    """Net wrench regressor of every link in its own frame into ``ws.blocks`` (n, 6, 10)."""
+    v, vr, ar, blocks, tmp = ws.v, ws.v_r, ws.a_r, ws.blocks, ws.scratch
     for i in range(n):
         if not christoffel:
             _newton_euler_block(blocks, i, v, ar)
@@ -356,12 +345,12 @@ def body_blocks(n, christoffel, ws):
 
 @njit(cache=True, fastmath=FAST)
 def blocks_to_root(n, ws):
-    """Transform every block of ``ws[7]`` from link coordinates to the root frame, in place.
+    """Transform every block of ``ws.blocks`` from link coordinates to the root frame, in place.
 
     Force rows are zero in the rotational-inertia columns 4..9 of every block (a rotational
     inertia exerts no force), which halves the work there.
     """
-    rot, pos, blocks = ws[0], ws[1], ws[7]
+    rot, pos, blocks = ws.rot_link, ws.pos_link, ws.blocks
     for i in range(n):
         r00, r01, r02 = rot[i, 0, 0], rot[i, 0, 1], rot[i, 0, 2]
         r10, r11, r12 = rot[i, 1, 0], rot[i, 1, 1], rot[i, 1, 2]
@@ -390,10 +379,12 @@ def blocks_to_root(n, ws):
 
 
 @njit(cache=True, fastmath=FAST)
-def joint_motion_root(prismatic, axes, n, ws):
-    """Each joint's motion subspace in the root frame about its origin, into ``ws[10]``."""
-    rot, pos, motion = ws[0], ws[1], ws[10]
-    for i in range(n):
+def joint_motion(prismatic, axes, rot, pos, motion):
+    """Each joint's motion subspace in the root frame about its origin, into ``motion`` (n, 6).
+
+    ``rot`` (n, 3, 3) and ``pos`` (n, 3) are the link poses of :func:`forward_kinematics`.
+    """
+    for i in range(axes.shape[0]):
         z0 = rot[i, 0, 0] * axes[i, 0] + rot[i, 0, 1] * axes[i, 1] + rot[i, 0, 2] * axes[i, 2]
         z1 = rot[i, 1, 0] * axes[i, 0] + rot[i, 1, 1] * axes[i, 1] + rot[i, 1, 2] * axes[i, 2]
         z2 = rot[i, 2, 0] * axes[i, 0] + rot[i, 2, 1] * axes[i, 1] + rot[i, 2, 2] * axes[i, 2]
@@ -407,18 +398,16 @@ def joint_motion_root(prismatic, axes, n, ws):
 
 
 @njit(cache=True, fastmath=FAST)
-def root_blocks(
-    parents, prismatic, rot0, trans0, axes, q, dq, dqr, ddqr, k, a_root, christoffel, ws
-):
-    """Per-link net wrench blocks of sample ``k`` in the root frame, into ``ws[7]``.
+def root_blocks(tree, q, dq, dqr, ddqr, k, a_root, christoffel, ws):
+    """Per-link net wrench blocks of sample ``k`` in the root frame, into ``ws.blocks``.
 
     The wrench on link i (every external wrench, gravity through ``a_root``) about the root
-    origin in root axes is ``ws[7][i] @ pi_i``. Also fills the joints' motion subspaces in the
-    root frame, ``ws[10]``.
+    origin in root axes is ``ws.blocks[i] @ pi_i``. Also fills the joints' motion subspaces in
+    the root frame, ``ws.motion``.
     """
-    n = parents.shape[0]
-    forward_kinematics(parents, prismatic, rot0, trans0, axes, q, k, ws)
-    link_motion(parents, prismatic, axes, dq, dqr, ddqr, k, a_root, ws)
+    n = tree.parents.shape[0]
+    forward_kinematics(tree, q, k, ws)
+    link_motion(tree, dq, dqr, ddqr, k, a_root, ws)
     body_blocks(n, christoffel, ws)
     blocks_to_root(n, ws)
-    joint_motion_root(prismatic, axes, n, ws)
+    joint_motion(tree.prismatic, tree.axes, ws.rot_link, ws.pos_link, ws.motion)

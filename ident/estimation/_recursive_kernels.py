@@ -11,9 +11,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-# Reassociation lets the dot products vectorize; results stay deterministic for a given build,
-# so chunked and one-pass runs still agree bit for bit.
-_JIT = {"cache": True, "fastmath": {"reassoc", "contract"}}
+from ident._kernels.flags import FAST_REASSOC
+
+_JIT = {"cache": True, "fastmath": FAST_REASSOC}
 
 
 @numba.njit(**_JIT)

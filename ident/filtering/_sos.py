@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from ident._kinematics import FAST
+from ident._kernels.flags import FAST
 
 
 @njit(cache=True, fastmath=FAST)

@@ -5,7 +5,8 @@ State ``x = [q (n), dq (n), theta (b)]``. One evaluation runs desired trajectory
 estimator, and writes the signals it computed into ``aux``:
 
 ``[tau_cmd | tau_applied | ddq | q_d | dq_d | ddq_d]`` (n each), ``wrench_root`` (6),
-``wrench_sensor`` (k), ``eps`` (max(k, n)), ``rate`` (1).
+``wrench_sensor`` (k), ``eps`` (max(k, n)), ``rate`` (1), at the offsets of
+:class:`AuxLayout`. Everything constant of a run is one :class:`LoopSpec`.
 
 ``rate`` bounds the loop's fastest rate at this state (1/s). The parameter block is bounded by
 the Frobenius norm of its exact Jacobian, which is *not* just ``Gamma^-1 W^T W``: theta moves
@@ -21,14 +22,17 @@ every output interval, ``m = ceil(dt * rate / safety)`` from the rate at the int
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
+from numpy.typing import NDArray
 
-from ident import _kernels
-from ident._control_kernels import (
+from ident._kernels.control import (
     COMPOSITE_TORQUE,
     COMPUTED_TORQUE,
     SLOTINE_LI,
+    ControlSpec,
     adaptation_rate,
     control_torque,
     model_torque,
@@ -36,31 +40,135 @@ from ident._control_kernels import (
     row2,
     wrench_in_theta,
 )
-from ident.simulate._rigid import (
-    chol_solve,
-    cholesky,
-    composite_inertias,
-    joint_motion,
-    mass_from_composite,
-)
+from ident._kernels.dynamics import rnea
+from ident._kernels.flags import FAST
+from ident._kernels.kinematics import joint_motion, root_blocks
+from ident._kernels.tree import KinematicTree, workspace
+from ident.simulate._rigid import chol_solve, cholesky, composite_inertias, mass_from_composite
 from ident.simulate.estimator import estimator_rate
-from ident.trajectory import evaluate_kernel
+from ident.trajectory import TrajectorySpec, evaluate_kernel
 
-# fast-math without "nnan"/"ninf": the divergence checks must still see NaN and inf
-FAST = {"contract", "nsz", "arcp"}
+
+class AuxLayout(NamedTuple):
+    """Where each signal of one evaluation sits in an ``aux`` row (start offsets).
+
+    ``n`` joints and ``k`` measured sensor axes; every joint signal is n wide.
+    """
+
+    n: int
+    k: int
+    tau: int  # commanded torque
+    tau_applied: int  # torque that reached the links
+    ddq: int
+    q_d: int
+    dq_d: int
+    ddq_d: int
+    wrench: int  # root frame, 6
+    wrench_sensor: int  # sensor axes, k
+    eps: int  # prediction error, n_eps = max(k, n)
+    n_eps: int
+    rate: int  # rate bound, 1
+    size: int
+
+
+def aux_layout(n: int, k: int) -> AuxLayout:
+    """The :class:`AuxLayout` of a robot with ``n`` joints and ``k`` measured axes."""
+    n_eps = max(k, n)
+    eps = 6 * n + 6 + k
+    return AuxLayout(
+        n=n,
+        k=k,
+        tau=0,
+        tau_applied=n,
+        ddq=2 * n,
+        q_d=3 * n,
+        dq_d=4 * n,
+        ddq_d=5 * n,
+        wrench=6 * n,
+        wrench_sensor=6 * n + 6,
+        eps=eps,
+        n_eps=n_eps,
+        rate=eps + n_eps,
+        size=eps + n_eps + 1,
+    )
+
+
+class PlantSpec(NamedTuple):
+    """Joint-level non-idealities of :class:`~ident.simulate.plant.Plant` as arrays (n,)."""
+
+    torque_constant: NDArray[np.float64]
+    viscous: NDArray[np.float64]
+    coulomb: NDArray[np.float64]
+    coulomb_velocity: float
+
+
+class LoopSpec(NamedTuple):
+    """Everything constant of one closed-loop run, as the compiled loop takes it.
+
+    Attributes
+    ----------
+    n, b : int
+        Joints and parameters theta; the state is ``x = [q (n), dq (n), theta (b)]``.
+    tree : KinematicTree
+    pi_links : ndarray, shape (n, 10)
+        The plant's true standard parameters.
+    plant : PlantSpec
+    trajectory : TrajectorySpec
+    control : ControlSpec
+    estimator : ControlSpec
+        The online estimator's law (code 0: none).
+    aux : AuxLayout
+    """
+
+    n: int
+    b: int
+    tree: KinematicTree
+    pi_links: NDArray[np.float64]
+    plant: PlantSpec
+    trajectory: TrajectorySpec
+    control: ControlSpec
+    estimator: ControlSpec
+    aux: AuxLayout
+
+
+class Scratch(NamedTuple):
+    """Arrays one evaluation leaves for the rate bound (n joints, b parameters).
+
+    ``yb`` (n, b) ``Y_r E``; ``s`` (n,) the sliding variable; ``M``, ``L`` (n, n) the mass
+    matrix and its Cholesky factor; ``S`` (n, 6) the joint axes; ``Ic`` (n, 7, 3) the
+    composite inertias; ``wcol`` (n, 6) the base wrench per unit joint acceleration.
+    """
+
+    yb: NDArray[np.float64]
+    s: NDArray[np.float64]
+    M: NDArray[np.float64]
+    L: NDArray[np.float64]
+    S: NDArray[np.float64]
+    Ic: NDArray[np.float64]
+    wcol: NDArray[np.float64]
 
 
 @njit(cache=True, fastmath=FAST)
-def aux_size(n, k):
-    return 6 * n + 6 + k + max(k, n) + 1
+def scratch(n, b):
+    """A :class:`Scratch` for ``n`` joints and ``b`` parameters."""
+    return Scratch(
+        np.zeros((n, b)),
+        np.zeros(n),
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty((n, 6)),
+        np.empty((n, 7, 3)),
+        np.empty((n, 6)),
+    )
 
 
 @njit(cache=True, fastmath=FAST, inline="always")
-def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
+def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, sc, ws):
     """Forward dynamics: one RNEA for the bias, the composite-rigid-body mass matrix.
 
     The base wrench is affine in ``ddq``: ``wroot = w(ddq = 0) + sum_j ddq_j wcol_j``. Leaves
-    ``M``, its Cholesky factor ``L``, the joint axes ``S`` and the composite inertias ``Ic``.
+    ``M``, its Cholesky factor ``L``, the joint axes ``S`` and the composite inertias ``Ic``
+    in the :class:`Scratch` ``sc``.
     """
     n = q.shape[0]
     q2 = row2(q)
@@ -68,37 +176,20 @@ def _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
     zero = np.zeros((1, n))
     bias = np.empty((1, n))
     w0 = np.empty((1, 6))
-    _kernels.rnea(
-        tree[0],
-        tree[1],
-        tree[2],
-        tree[3],
-        tree[4],
-        pi_links,
-        q2,
-        dq2,
-        dq2,
-        zero,
-        0,
-        tree[6],
-        False,
-        bias,
-        w0,
-        ws,
-    )
-    joint_motion(tree[1], tree[4], ws[0], ws[1], S)
-    composite_inertias(pi_links, ws[0], ws[1], tree[0], Ic)
-    mass_from_composite(Ic, S, tree[5], M, wcol)
-    if not cholesky(M, L):
+    rnea(tree, pi_links, q2, dq2, dq2, zero, 0, tree.a_root, False, bias, w0, ws)
+    joint_motion(tree.prismatic, tree.axes, ws.rot_link, ws.pos_link, sc.S)
+    composite_inertias(pi_links, ws.rot_link, ws.pos_link, tree.parents, sc.Ic)
+    mass_from_composite(sc.Ic, sc.S, tree.ancestors, sc.M, sc.wcol)
+    if not cholesky(sc.M, sc.L):
         return False
     rhs = np.empty(n)
     for i in range(n):
         rhs[i] = tau_app[i] - bias[0, i]
-    chol_solve(L, rhs, ddq)
+    chol_solve(sc.L, rhs, ddq)
     for a in range(6):
         acc = w0[0, a]
         for j in range(n):
-            acc += wcol[j, a] * ddq[j]
+            acc += sc.wcol[j, a] * ddq[j]
         wroot[a] = acc
     return True
 
@@ -111,17 +202,18 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
 
     ``A`` is the prediction error's derivative in ``ddq``: the wrench's acceleration part for
     ``pi_hat - pi`` (sensor rows), or ``M(pi_hat)`` for the torque model, for which ``Y_ff`` also
-    enters the measured torque (``-Y_ff``). Needs the link poses in ``ws[0]``, ``ws[1]``.
+    enters the measured torque (``-Y_ff``). Needs the link poses in ``ws.rot_link``,
+    ``ws.pos_link``.
     """
     rows, b = X.shape
     n = yb.shape[0]
-    free = spec[9]
-    sensor = tree[7]
+    free = spec.free
+    sensor = tree.sensor
     Ic = np.empty((n, 7, 3))
     Mh = np.empty((n, n))
     wc = np.empty((n, 6))
-    composite_inertias(dpi_links, ws[0], ws[1], tree[0], Ic)
-    mass_from_composite(Ic, S, tree[5], Mh, wc)
+    composite_inertias(dpi_links, ws.rot_link, ws.pos_link, tree.parents, Ic)
+    mass_from_composite(Ic, S, tree.ancestors, Mh, wc)
     A = np.zeros((rows, n))
     for j in range(n):
         if torque_model:
@@ -162,7 +254,7 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
     for r in range(rows):
         for c in range(rows):
             Reps[r] += R[r, c] * eps[c]
-    eindex, evalue, ecount = spec[10], spec[11], spec[12]
+    eindex, evalue, ecount = spec.e_index, spec.e_value, spec.e_count
     zero6 = np.zeros(6)
     zrow = np.zeros((1, n))
     unit = np.zeros((1, n))
@@ -172,11 +264,9 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
     BY = np.zeros((b, b))
     for j in range(n):
         unit[0, j] = 1.0
-        _kernels.root_blocks(
-            tree[0], tree[1], tree[2], tree[3], tree[4], q2, zrow, zrow, unit, 0, zero6, False, ws
-        )
+        root_blocks(tree, q2, zrow, zrow, unit, 0, zero6, False, ws)
         unit[0, j] = 0.0
-        blocks, motion = ws[7], ws[10]
+        blocks, motion = ws.blocks, ws.motion
         # v = (dX/dddq_j)^T R eps in standard parameters, then through E
         for c in range(10 * n):
             row[c] = 0.0
@@ -186,7 +276,7 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
                 acc = 0.0
                 if torque_model:
                     for r in range(rows):
-                        if tree[5][r, i]:
+                        if tree.ancestors[r, i]:
                             acc += motion[r, a] * Reps[r]
                 else:
                     for r in range(rows):
@@ -241,145 +331,85 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
 
 
 @njit(cache=True, fastmath=FAST, inline="always")
-def _derivative(
-    t,
-    x,
-    n,
-    b,
-    tree,
-    pi_links,
-    plant,
-    traj,
-    cspec,
-    espec,
-    ws,
-    dx,
-    aux,
-    need_regressor,
-    yb,
-    s,
-    M,
-    L,
-    S,
-    Ic,
-    wcol,
-):
+def _derivative(t, x, loop, ws, dx, aux, need_regressor, sc):
     """``dx`` and ``aux`` at ``(t, x)``; returns the rows of the prediction error, -1 if the
-    mass matrix is not positive definite. Leaves ``yb, s`` (when ``need_regressor`` or the law
-    is adaptive), ``M, L, S, Ic, wcol`` for the rate bound."""
-    kt, fv, fc, vc = plant
-    sensor = tree[7]
+    mass matrix is not positive definite. Leaves ``sc.yb, sc.s`` (when ``need_regressor`` or
+    the law is adaptive) and ``sc.M, L, S, Ic, wcol`` for the rate bound."""
+    n, tree, plant, cspec, espec, lay = (
+        loop.n,
+        loop.tree,
+        loop.plant,
+        loop.control,
+        loop.estimator,
+        loop.aux,
+    )
+    kt, fv, fc, vc = plant.torque_constant, plant.viscous, plant.coulomb, plant.coulomb_velocity
+    sensor = tree.sensor
     k = sensor.shape[0]
     q = x[:n]
     dq = x[n : 2 * n]
     theta = x[2 * n :]
-    qd = aux[3 * n : 4 * n]
-    dqd = aux[4 * n : 5 * n]
-    ddqd = aux[5 * n : 6 * n]
-    evaluate_kernel(traj[0], traj[1], traj[2], traj[3], traj[4], traj[5], traj[6], t, qd, dqd, ddqd)
-    tau = aux[0:n]
-    code = cspec[0]
+    qd = aux[lay.q_d : lay.q_d + n]
+    dqd = aux[lay.dq_d : lay.dq_d + n]
+    ddqd = aux[lay.ddq_d : lay.ddq_d + n]
+    evaluate_kernel(loop.trajectory, t, qd, dqd, ddqd)
+    tau = aux[lay.tau : lay.tau + n]
+    code = cspec.code
     if code >= SLOTINE_LI or need_regressor:
-        control_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, yb, s, ws)
+        control_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, sc.yb, sc.s, ws)
     else:
         model_torque(tree, cspec, q, dq, qd, dqd, ddqd, theta, tau, ws)
-    tau_app = aux[n : 2 * n]
+    tau_app = aux[lay.tau_applied : lay.tau_applied + n]
     for i in range(n):
         tau_app[i] = kt[i] * tau[i] - fv[i] * dq[i] - fc[i] * np.tanh(dq[i] / vc)
-    ddq = aux[2 * n : 3 * n]
-    wroot = aux[6 * n : 6 * n + 6]
-    if not _plant(tree, pi_links, q, dq, tau_app, ddq, wroot, M, L, S, Ic, wcol, ws):
+    ddq = aux[lay.ddq : lay.ddq + n]
+    wroot = aux[lay.wrench : lay.wrench + 6]
+    if not _plant(tree, loop.pi_links, q, dq, tau_app, ddq, wroot, sc, ws):
         for i in range(dx.shape[0]):
             dx[i] = np.nan
         return -1
-    wsens = aux[6 * n + 6 : 6 * n + 6 + k]
+    wsens = aux[lay.wrench_sensor : lay.wrench_sensor + k]
     for r in range(k):
         acc = 0.0
         for a in range(6):
             acc += sensor[r, a] * wroot[a]
         wsens[r] = acc
-    e = max(k, n)
-    eps = aux[6 * n + 6 + k : 6 * n + 6 + k + e]
-    for r in range(e):
+    eps = aux[lay.eps : lay.eps + lay.n_eps]
+    for r in range(lay.n_eps):
         eps[r] = 0.0
     dtheta = dx[2 * n :]
     if code >= SLOTINE_LI:
         rows, _ = adaptation_rate(
-            tree, cspec, q, dq, ddq, wsens, tau, theta, yb, s, dtheta, eps, ws
+            tree, cspec, q, dq, ddq, wsens, tau, theta, sc.yb, sc.s, dtheta, eps, ws
         )
     else:
         estimator_rate(tree, espec, q, dq, ddq, wsens, theta, dtheta, eps, ws)
-        rows = k if espec[0] != 0 else 0
+        rows = k if espec.code != 0 else 0
     for i in range(n):
         dx[i] = dq[i]
         dx[n + i] = ddq[i]
     return rows
 
 
-@njit(cache=True, fastmath=FAST)
-def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux, want_rate):
-    """Closed-loop derivative ``dx`` at ``(t, x)``; signals into ``aux``.
-
-    With ``want_rate`` it also returns a bound of the loop's fastest rate (1/s), else 0.
-    """
-    kt, fv, fc, vc = plant
-    sensor = tree[7]
-    k = sensor.shape[0]
-    q = x[:n]
-    dq = x[n : 2 * n]
-    theta = x[2 * n :]
-    ddq = aux[2 * n : 3 * n]
-    eps = aux[6 * n + 6 + k : 6 * n + 6 + k + max(k, n)]
-    code = cspec[0]
-    yb = np.zeros((n, b))
-    s = np.zeros(n)
-    M = np.empty((n, n))
-    L = np.empty((n, n))
-    S = np.empty((n, 6))
-    Ic = np.empty((n, 7, 3))
-    wcol = np.empty((n, 6))
-    rows = _derivative(
-        t,
-        x,
-        n,
-        b,
-        tree,
-        pi_links,
-        plant,
-        traj,
-        cspec,
-        espec,
-        ws,
-        dx,
-        aux,
-        want_rate,
-        yb,
-        s,
-        M,
-        L,
-        S,
-        Ic,
-        wcol,
-    )
-    if rows < 0:
-        return np.inf
-    if not want_rate:
-        return 0.0
-    # -- rate bound ----------------------------------------------------------------------------
-    kp, kd, lam = cspec[1], cspec[2], cspec[3]
-    minv = np.empty((n, n))
+@njit(cache=True, fastmath=FAST, inline="always")
+def _mechanical_rate(loop, sc, minv):
+    """``trace(M^-1 k_t Kd) + sqrt(trace(M^-1 k_t Kp))`` plus friction (1/s); the gains act on
+    the acceleration directly for computed torque. Fills ``minv`` (n, n) with ``M^-1``."""
+    n, cspec, plant = loop.n, loop.control, loop.plant
+    kp, kd = cspec.kp, cspec.kd
+    kt, fv, fc, vc = plant.torque_constant, plant.viscous, plant.coulomb, plant.coulomb_velocity
     unit = np.zeros(n)
     colv = np.empty(n)
     for j in range(n):
         unit[j] = 1.0
-        chol_solve(L, unit, colv)
+        chol_solve(sc.L, unit, colv)
         unit[j] = 0.0
         for i in range(n):
             minv[i, j] = colv[i]
     tr_d = 0.0
     tr_p = 0.0
     for i in range(n):
-        if code == COMPUTED_TORQUE:
+        if cspec.code == COMPUTED_TORQUE:
             tr_d += kd[i, i]
             tr_p += kp[i, i]
         else:
@@ -387,98 +417,114 @@ def evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux,
                 tr_d += minv[i, j] * kd[j, i] * kt[i]
                 tr_p += minv[i, j] * kp[j, i] * kt[i]
         tr_d += minv[i, i] * (fv[i] + fc[i] / vc)
-    rate = tr_d + np.sqrt(abs(tr_p))
+    return tr_d + np.sqrt(abs(tr_p))
+
+
+@njit(cache=True, fastmath=FAST, inline="always")
+def _parameter_rate(loop, x, aux, sc, ws):
+    """:func:`_coupled_rate` of the law that adapts theta (controller or estimator), 1/s."""
+    n, b, tree, cspec, espec, lay = (
+        loop.n,
+        loop.b,
+        loop.tree,
+        loop.control,
+        loop.estimator,
+        loop.aux,
+    )
+    k = tree.sensor.shape[0]
+    q = x[:n]
+    dq = x[n : 2 * n]
+    theta = x[2 * n :]
+    ddq = aux[lay.ddq : lay.ddq + n]
+    eps = aux[lay.eps : lay.eps + lay.n_eps]
+    code = cspec.code
+    pi_hat = cspec.offset.copy()
+    eindex, evalue, ecount = cspec.e_index, cspec.e_value, cspec.e_count
+    for m in range(b):
+        for t_ in range(ecount[m]):
+            pi_hat[eindex[m, t_]] += evalue[m, t_] * theta[m]
+    dpi = np.empty((n, 10))
+    torque_model = code == COMPOSITE_TORQUE
+    for i in range(n):
+        for c in range(10):
+            dpi[i, c] = pi_hat[10 * i + c] - (0.0 if torque_model else loop.pi_links[i, c])
+    spec = cspec if code >= SLOTINE_LI else espec
+    if torque_model:
+        X = np.empty((n, b))
+        regressor_in_theta(tree, spec, q, dq, dq, ddq, True, X, ws)
+    else:
+        X = np.empty((k, b))
+        wrench_in_theta(tree, spec, q, dq, ddq, X, ws)
+    kt = loop.plant.torque_constant
+    return _coupled_rate(
+        tree, spec, spec.gain, spec.weight, X, sc.yb, kt, sc.L, sc.S, dpi, q, eps, torque_model, ws
+    )
+
+
+@njit(cache=True, fastmath=FAST, inline="always")
+def _adaptive_rate(loop, sc, minv, rate):
+    """``rate`` plus ``trace(Lambda)`` and ``sqrt(trace(P Y^T M^-1 Y))`` of an adaptive law."""
+    n, b, cspec = loop.n, loop.b, loop.control
+    lam, P, yb = cspec.lam, cspec.gain, sc.yb
+    for i in range(n):
+        rate += lam[i, i]
+    # adaptation through the tracking error: sqrt(trace(P Y^T M^-1 Y))
+    my = np.zeros((n, b))
+    for i in range(n):
+        for j in range(n):
+            for m in range(b):
+                my[i, m] += minv[i, j] * yb[j, m]
+    tr_a = 0.0
+    for m in range(b):
+        for c in range(b):
+            if P[m, c] != 0.0:
+                acc = 0.0
+                for j in range(n):
+                    acc += yb[j, c] * my[j, m]
+                tr_a += P[m, c] * acc
+    return rate + np.sqrt(abs(tr_a))
+
+
+@njit(cache=True, fastmath=FAST)
+def evaluate(t, x, loop, ws, dx, aux, want_rate):
+    """Closed-loop derivative ``dx`` at ``(t, x)``; signals into ``aux`` (:class:`AuxLayout`).
+
+    With ``want_rate`` it also returns a bound of the loop's fastest rate (1/s), else 0.
+    """
+    sc = scratch(loop.n, loop.b)
+    rows = _derivative(t, x, loop, ws, dx, aux, want_rate, sc)
+    if rows < 0:
+        return np.inf
+    if not want_rate:
+        return 0.0
+    minv = np.empty((loop.n, loop.n))
+    rate = _mechanical_rate(loop, sc, minv)
     if rows > 0:
-        pi_hat = cspec[8].copy()
-        eindex, evalue, ecount = cspec[10], cspec[11], cspec[12]
-        for m in range(b):
-            for t_ in range(ecount[m]):
-                pi_hat[eindex[m, t_]] += evalue[m, t_] * theta[m]
-        dpi = np.empty((n, 10))
-        torque_model = code == COMPOSITE_TORQUE
-        for i in range(n):
-            for c in range(10):
-                dpi[i, c] = pi_hat[10 * i + c] - (0.0 if torque_model else pi_links[i, c])
-        if code >= SLOTINE_LI:
-            gain, R = cspec[4], cspec[5]
-            spec = cspec
-        else:
-            gain, R = espec[4], espec[5]
-            spec = espec
-        if torque_model:
-            X = np.empty((n, b))
-            regressor_in_theta(tree, spec, q, dq, dq, ddq, True, X, ws)
-        else:
-            X = np.empty((k, b))
-            wrench_in_theta(tree, spec, q, dq, ddq, X, ws)
-        rate += _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi, q, eps, torque_model, ws)
-    if code >= SLOTINE_LI:
-        P = cspec[4]
-        for i in range(n):
-            rate += lam[i, i]
-        # adaptation through the tracking error: sqrt(trace(P Y^T M^-1 Y))
-        my = np.zeros((n, b))
-        for i in range(n):
-            for j in range(n):
-                for m in range(b):
-                    my[i, m] += minv[i, j] * yb[j, m]
-        tr_a = 0.0
-        for m in range(b):
-            for c in range(b):
-                if P[m, c] != 0.0:
-                    acc = 0.0
-                    for j in range(n):
-                        acc += yb[j, c] * my[j, m]
-                    tr_a += P[m, c] * acc
-        rate += np.sqrt(abs(tr_a))
-    aux[aux.shape[0] - 1] = rate
+        rate += _parameter_rate(loop, x, aux, sc, ws)
+    if loop.control.code >= SLOTINE_LI:
+        rate = _adaptive_rate(loop, sc, minv, rate)
+    aux[loop.aux.rate] = rate
     return rate
 
 
 @njit(cache=True, fastmath=FAST)
-def integrate(
-    x0,
-    t0,
-    dt,
-    n_out,
-    safety,
-    max_step,
-    blowup,
-    n,
-    b,
-    tree,
-    pi_links,
-    plant,
-    traj,
-    cspec,
-    espec,
-    states,
-    auxs,
-):
+def integrate(x0, t0, dt, n_out, safety, max_step, blowup, loop, states, auxs):
     """RK4 with stiffness-bounded sub-steps (and ``h <= max_step``); one output row per ``dt``.
 
     Returns ``(n_done, n_substeps)``: the number of output rows written (less than ``n_out``
     if the state left ``|x| < blowup`` or became non-finite) and the total RK4 steps taken.
     """
     nx = x0.shape[0]
-    ws = _kernels.workspace(n)
+    ws = workspace(loop.n)
     x = x0.copy()
     K = np.empty((4, nx))
     xs = np.empty(nx)
-    scratch = np.empty(auxs.shape[1])
-    yb = np.zeros((n, b))
-    s = np.zeros(n)
-    M = np.empty((n, n))
-    L = np.empty((n, n))
-    S = np.empty((n, 6))
-    Ic = np.empty((n, 7, 3))
-    wcol = np.empty((n, 6))
+    aux_scratch = np.empty(auxs.shape[1])
+    sc = scratch(loop.n, loop.b)
     steps = 0
     for out in range(n_out):
         t = t0 + out * dt
-        rate = evaluate(
-            t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, K[0], auxs[out], True
-        )
+        rate = evaluate(t, x, loop, ws, K[0], auxs[out], True)
         for i in range(nx):
             states[out, i] = x[i]
         if out == n_out - 1:
@@ -510,29 +556,7 @@ def integrate(
                     for i in range(nx):
                         xs[i] = x[i] + h * K[2, i]
                     ts = t + h
-                _derivative(
-                    ts,
-                    xs,
-                    n,
-                    b,
-                    tree,
-                    pi_links,
-                    plant,
-                    traj,
-                    cspec,
-                    espec,
-                    ws,
-                    K[stage],
-                    scratch,
-                    False,
-                    yb,
-                    s,
-                    M,
-                    L,
-                    S,
-                    Ic,
-                    wcol,
-                )
+                _derivative(ts, xs, loop, ws, K[stage], aux_scratch, False, sc)
             bad = False
             for i in range(nx):
                 x[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
@@ -546,8 +570,8 @@ def integrate(
 
 
 @njit(cache=True, fastmath=FAST)
-def rhs(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, aux):
+def rhs(t, x, loop, ws, aux):
     """``dx/dt`` for a general-purpose integrator (scipy's DOP853 in the tests)."""
     dx = np.empty(x.shape[0])
-    evaluate(t, x, n, b, tree, pi_links, plant, traj, cspec, espec, ws, dx, aux, False)
+    evaluate(t, x, loop, ws, dx, aux, False)
     return dx

@@ -2,7 +2,7 @@
 
 - :func:`composite_inertias` / :func:`mass_from_composite`: the composite-rigid-body
   algorithm in the root frame, reusing the link poses a previous kernel call left in the
-  workspace (``ws[0]`` rotations, ``ws[1]`` origins). The same composite inertias give the
+  workspace (``ws.rot_link``, ``ws.pos_link``). The same composite inertias give the
   base wrench's acceleration part: a unit acceleration of joint j with the robot at rest
   makes the robot push on its mount with ``-Ic_j S_j``.
 - :func:`cholesky` / :func:`chol_solve` for the small SPD mass matrix.
@@ -13,39 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-# fast-math without "nnan"/"ninf": the divergence checks must still see NaN and inf
-FAST = {"contract", "nsz", "arcp"}
-
-
-@njit(cache=True, fastmath=FAST)
-def joint_motion(prismatic, axes, rot_link, pos_link, S):
-    """Joint motion subspaces in the root frame about its origin, ``S`` (n, 6)."""
-    n = axes.shape[0]
-    for i in range(n):
-        z0 = (
-            rot_link[i, 0, 0] * axes[i, 0]
-            + rot_link[i, 0, 1] * axes[i, 1]
-            + rot_link[i, 0, 2] * axes[i, 2]
-        )
-        z1 = (
-            rot_link[i, 1, 0] * axes[i, 0]
-            + rot_link[i, 1, 1] * axes[i, 1]
-            + rot_link[i, 1, 2] * axes[i, 2]
-        )
-        z2 = (
-            rot_link[i, 2, 0] * axes[i, 0]
-            + rot_link[i, 2, 1] * axes[i, 1]
-            + rot_link[i, 2, 2] * axes[i, 2]
-        )
-        if prismatic[i]:
-            S[i, 0], S[i, 1], S[i, 2] = z0, z1, z2
-            S[i, 3], S[i, 4], S[i, 5] = 0.0, 0.0, 0.0
-        else:
-            p0, p1, p2 = pos_link[i, 0], pos_link[i, 1], pos_link[i, 2]
-            S[i, 0] = p1 * z2 - p2 * z1
-            S[i, 1] = p2 * z0 - p0 * z2
-            S[i, 2] = p0 * z1 - p1 * z0
-            S[i, 3], S[i, 4], S[i, 5] = z0, z1, z2
+from ident._kernels.flags import FAST
 
 
 @njit(cache=True, fastmath=FAST)

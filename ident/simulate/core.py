@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident.control import Controller, Parameterization, kernel_spec, tree_spec
+from ident._kernels.tree import pack_tree, workspace
+from ident.control import Controller, Parameterization, kernel_spec
 from ident.errors import InputError, SimulationError
 from ident.robot import Robot
 from ident.simulate import _loop
@@ -213,42 +214,39 @@ def simulate(
         raise InputError(f"q0 and dq0 must have shape ({n},)")
     x0 = np.concatenate([q_init, dq_init, theta])
 
-    tree = tree_spec(robot)
-    pi_links = np.ascontiguousarray(np.asarray(plant.pi).reshape(n, 10))
-    plant_spec = (
-        np.ascontiguousarray(plant.torque_constant),
-        np.ascontiguousarray(plant.viscous),
-        np.ascontiguousarray(plant.coulomb),
-        float(plant.coulomb_velocity),
+    tree = pack_tree(robot)
+    k = tree.sensor.shape[0]
+    lay = _loop.aux_layout(n, k)
+    loop = _loop.LoopSpec(
+        n=n,
+        b=b,
+        tree=tree,
+        pi_links=np.ascontiguousarray(np.asarray(plant.pi).reshape(n, 10)),
+        plant=plant.kernel_spec(),
+        trajectory=trajectory.kernel_spec(),
+        control=kernel_spec(controller, robot, param),
+        estimator=(
+            estimator.kernel_spec(robot, param)
+            if estimator is not None
+            else no_estimator_spec(robot, param)
+        ),
+        aux=lay,
     )
-    traj_spec = tuple(
-        np.ascontiguousarray(a) if isinstance(a, np.ndarray) else a
-        for a in trajectory.kernel_spec()
-    )
-    cspec = kernel_spec(controller, robot, param)
-    espec = (
-        estimator.kernel_spec(robot, param)
-        if estimator is not None
-        else no_estimator_spec(robot, param)
-    )
-    k = tree[7].shape[0]
     dt = 1.0 / rate
     n_out = int(np.floor(duration * rate + 1e-9)) + 1
-    naux = _loop.aux_size(n, k)
     states = np.zeros((n_out, 2 * n + b))
-    auxs = np.zeros((n_out, naux))
+    auxs = np.zeros((n_out, lay.size))
     wall = _time.perf_counter()
-    args = (n, b, tree, pi_links, plant_spec, traj_spec, cspec, espec)
     substeps = 0
     if method == "rk4":
         h_max = dt if max_step is None else min(dt, float(max_step))
         if not h_max > 0:
             raise InputError(f"max_step must be > 0 s, got {max_step!r}")
         done, substeps = _loop.integrate(
-            x0, 0.0, dt, n_out, float(safety), h_max, float(blowup), *args, states, auxs
+            x0, 0.0, dt, n_out, float(safety), h_max, float(blowup), loop, states, auxs
         )
     else:
-        done = _dop853(x0, dt, n_out, rtol, atol, blowup, args, states, auxs)
+        done = _dop853(x0, dt, n_out, rtol, atol, blowup, loop, states, auxs)
     wall = _time.perf_counter() - wall
     diverged_at = None
     if done < n_out:
@@ -269,24 +267,23 @@ def simulate(
         )
     elif estimator is not None:
         rows = k
-    o = 6 * n + 6 + k
     result = SimulationResult(
         time=time,
         q=states[:, :n],
         dq=states[:, n : 2 * n],
-        ddq=auxs[:, 2 * n : 3 * n],
-        q_d=auxs[:, 3 * n : 4 * n],
-        dq_d=auxs[:, 4 * n : 5 * n],
-        ddq_d=auxs[:, 5 * n : 6 * n],
-        tau=auxs[:, :n],
-        tau_applied=auxs[:, n : 2 * n],
-        wrench=auxs[:, 6 * n : 6 * n + 6],
-        wrench_sensor=auxs[:, 6 * n + 6 : o],
+        ddq=auxs[:, lay.ddq : lay.ddq + n],
+        q_d=auxs[:, lay.q_d : lay.q_d + n],
+        dq_d=auxs[:, lay.dq_d : lay.dq_d + n],
+        ddq_d=auxs[:, lay.ddq_d : lay.ddq_d + n],
+        tau=auxs[:, lay.tau : lay.tau + n],
+        tau_applied=auxs[:, lay.tau_applied : lay.tau_applied + n],
+        wrench=auxs[:, lay.wrench : lay.wrench + 6],
+        wrench_sensor=auxs[:, lay.wrench_sensor : lay.wrench_sensor + k],
         estimates=states[:, 2 * n :],
-        prediction_error=auxs[:, o : o + rows],
+        prediction_error=auxs[:, lay.eps : lay.eps + rows],
         true_values=true_theta,
         parameterization=param,
-        rate=auxs[:, -1],
+        rate=auxs[:, lay.rate],
         substeps=int(substeps),
         diverged_at=diverged_at,
         info={
@@ -330,17 +327,14 @@ def _true_values(plant: Plant, param: Parameterization) -> Array:
     return theta
 
 
-def _dop853(x0, dt, n_out, rtol, atol, blowup, args, states, auxs) -> int:
+def _dop853(x0, dt, n_out, rtol, atol, blowup, loop, states, auxs) -> int:
     from scipy.integrate import solve_ivp
 
-    from ident import _kernels
-
-    n = args[0]
-    ws = _kernels.workspace(n)
+    ws = workspace(loop.n)
     scratch = np.zeros(auxs.shape[1])
 
     def fun(t, x):
-        return _loop.rhs(t, x, *args, ws, scratch)
+        return _loop.rhs(t, x, loop, ws, scratch)
 
     def blew(t, x):
         return blowup - np.max(np.abs(x))
@@ -361,5 +355,5 @@ def _dop853(x0, dt, n_out, rtol, atol, blowup, args, states, auxs) -> int:
     states[:done] = sol.y.T
     dx = np.empty(x0.shape[0])
     for i in range(done):
-        _loop.evaluate(t_eval[i], states[i].copy(), *args, ws, dx, auxs[i], True)
+        _loop.evaluate(t_eval[i], states[i].copy(), loop, ws, dx, auxs[i], True)
     return done

@@ -14,12 +14,10 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from ident._control_kernels import wrench_in_theta
-from ident.control import Parameterization, adaptation_gain, sparse_columns
+from ident._kernels.control import ControlSpec, wrench_in_theta
+from ident._kernels.flags import FAST
+from ident.control import Parameterization, adaptation_gain, law_spec
 from ident.errors import InputError
-
-# fast-math without "nnan"/"ninf": the divergence checks must still see NaN and inf
-FAST = {"contract", "nsz", "arcp"}
 
 
 @dataclass(frozen=True)
@@ -35,59 +33,37 @@ class GradientEstimator:
 
     gain: ArrayLike | float = 1.0
 
-    def kernel_spec(self, robot, param: Parameterization):
-        """``(code, -, -, -, Gamma^-1, I, -, E, offset, free, E sparse)``, like a controller's."""
+    def kernel_spec(self, robot, param: Parameterization) -> ControlSpec:
+        """A :class:`~ident._kernels.control.ControlSpec` with code 1 and ``gain = Gamma^-1``."""
         if param.matrix.shape[0] != robot.n_params:
             raise InputError(
                 f"parameterization has {param.matrix.shape[0]} rows, robot has {robot.n_params}"
             )
-        n = robot.n_joints
         g = adaptation_gain(self.gain, ~param.known, "estimator gain")
-        z = np.zeros((n, n))
-        return (
-            1,
-            z,
-            z,
-            z,
-            g,
-            np.eye(robot.sensor.matrix.shape[0]),
-            1.0,
-            np.ascontiguousarray(param.matrix),
-            np.ascontiguousarray(param.offset),
-            np.ascontiguousarray(~param.known),
-            *sparse_columns(param.matrix),
-        )
+        return _estimator_spec(1, g, robot, param)
 
 
-def no_estimator_spec(robot, param: Parameterization):
+def no_estimator_spec(robot, param: Parameterization) -> ControlSpec:
     """A disabled estimator (code 0) with the right array shapes."""
+    return _estimator_spec(0, np.zeros((param.n, param.n)), robot, param)
+
+
+def _estimator_spec(code: int, gain, robot, param: Parameterization) -> ControlSpec:
     n = robot.n_joints
     z = np.zeros((n, n))
-    return (
-        0,
-        z,
-        z,
-        z,
-        np.zeros((param.n, param.n)),
-        np.eye(robot.sensor.matrix.shape[0]),
-        1.0,
-        np.ascontiguousarray(param.matrix),
-        np.ascontiguousarray(param.offset),
-        np.ascontiguousarray(~param.known),
-        *sparse_columns(param.matrix),
-    )
+    return law_spec(code, z, z, z, gain, np.eye(robot.sensor.matrix.shape[0]), 1.0, param)
 
 
 @njit(cache=True, fastmath=FAST, inline="always")
 def estimator_rate(tree, spec, q, dq, ddq, wrench, theta, dtheta, eps, ws):
     """``dtheta/dt`` (b,) and the prediction error ``eps`` (k,) (returns 0.0; the loop bounds
     the stiffness, see :func:`ident.simulate._loop.evaluate`)."""
-    gain, free = spec[4], spec[9]
+    gain, free = spec.gain, spec.free
     b = theta.shape[0]
     k = wrench.shape[0]
     for m in range(b):
         dtheta[m] = 0.0
-    if spec[0] == 0:
+    if spec.code == 0:
         return 0.0
     wb = np.empty((k, b))
     off = wrench_in_theta(tree, spec, q, dq, ddq, wb, ws)

@@ -6,18 +6,19 @@ believes it applies ``tau_cmd``. Both are internal to the joints, so the base wr
 rigid-body wrench of the motion the links actually make.
 
 The plant's dynamics are those of :mod:`ident.dynamics` (the simulator calls the same
-per-sample kernels of :mod:`ident._kernels` from its compiled loop).
+per-sample kernels of :mod:`ident._kernels.dynamics` from its compiled loop).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError
 from ident.robot import Robot, nominal_or_raise
+from ident.simulate._loop import PlantSpec
 
 
 def _vector(value: ArrayLike | float, n: int, what: str) -> NDArray[np.float64]:
@@ -59,7 +60,6 @@ class Plant:
     coulomb: NDArray[np.float64] | float = 0.0
     coulomb_velocity: float = 1e-2
     torque_constant: NDArray[np.float64] | float = 1.0
-    arrays: dict = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.robot.n_joints
@@ -81,7 +81,15 @@ class Plant:
             raise InputError(f"coulomb_velocity must be > 0 rad/s, got {self.coulomb_velocity!r}")
         if np.any(self.viscous < 0) or np.any(self.coulomb < 0):
             raise InputError("friction coefficients must be >= 0")
-        object.__setattr__(self, "arrays", kinematic_arrays(self.robot))
+
+    def kernel_spec(self) -> PlantSpec:
+        """The joint-level non-idealities as the compiled loop takes them."""
+        return PlantSpec(
+            np.ascontiguousarray(self.torque_constant),
+            np.ascontiguousarray(self.viscous),
+            np.ascontiguousarray(self.coulomb),
+            float(self.coulomb_velocity),
+        )
 
     @property
     def has_friction(self) -> bool:
@@ -96,20 +104,3 @@ class Plant:
             - self.viscous * dq
             - self.coulomb * np.tanh(dq / self.coulomb_velocity)
         )
-
-
-def kinematic_arrays(robot: Robot) -> dict:
-    """The contiguous arrays the kernels of :mod:`ident._kernels` take, by name."""
-    rot0, trans0, axes = robot.placements
-    a_root = np.zeros(6)
-    a_root[:3] = -np.asarray(robot.gravity, dtype=float)
-    return {
-        "parents": np.ascontiguousarray(robot.parents, dtype=np.int64),
-        "prismatic": np.ascontiguousarray(robot.is_prismatic, dtype=np.bool_),
-        "rot0": np.ascontiguousarray(rot0, dtype=float),
-        "trans0": np.ascontiguousarray(trans0, dtype=float),
-        "axes": np.ascontiguousarray(axes, dtype=float),
-        "ancestors": np.ascontiguousarray(robot.ancestors, dtype=np.bool_),
-        "a_root": a_root,
-        "sensor": np.ascontiguousarray(robot.sensor.matrix, dtype=float),
-    }
