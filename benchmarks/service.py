@@ -156,7 +156,7 @@ async def stream_pipelined(url: str, config: dict, rows: np.ndarray, batch: int)
 
 def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float, float]:
     """Samples/s of ``StreamSession.process`` on the same batches, and the share of it spent
-    forming the regressor rows (``ident.filtering.filtered_rows``, or
+    forming the regressor rows (``ident.filtering.central_rows``, or
     ``ident.regressors.base_wrench`` when the rows carry accelerations)."""
     from ident import filtering as filtered
     from ident import regressors
@@ -166,7 +166,7 @@ def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float
     session.process(rows[:batch])
     spent = [0.0]
     originals = {
-        (filtered, "filtered_rows"): filtered.filtered_rows,
+        (filtered, "central_rows"): filtered.central_rows,
         (regressors, "base_wrench"): regressors.base_wrench,
     }
 
@@ -335,7 +335,7 @@ def main() -> None:
             "send the frame to receive its estimate. "
             "Pipelined: the client sends ahead. In-process: the same `StreamSession.process` "
             'calls without network or JSON; "rows share" is the part of it spent forming the '
-            "filtered regressor rows (`ident.filtering.filtered_rows`; with ddq in the "
+            "filtered regressor rows (`ident.filtering.central_rows`; with ddq in the "
             "rows, `W(q, dq, ddq)` instead), the rest is the "
             "estimator update (RLS: Joseph or short-form covariance update; ols: a full solve "
             "with diagnostics at every report). The client, the server and the rest of the "

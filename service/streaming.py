@@ -3,7 +3,7 @@
 A :class:`StreamSession` holds what one connection needs between batches: the robot, the
 pipeline's problem (:func:`ident.estimation.pipeline.make_problem`: wrench base parameters,
 known parameters, bias columns), the causal filter state of the batch pipeline's rows
-(:func:`ident.filtering.filtered_rows`, so a stream sees exactly the rows a batch
+(:func:`ident.filtering.central_rows`, so a stream sees exactly the rows a batch
 job sees, start-up transient trimmed alike) and an estimator of :mod:`ident.estimation`
 fed with ``partial_fit``: recursive (RLS, Kalman, the paper's gradient law) or accumulated
 batch least squares. It does no numerics of its own beyond arranging arrays. The wire
@@ -240,9 +240,9 @@ class StreamSession:
                     )
                 self.dt = float(np.median(np.diff(t)))
                 self.skip = self.rowspec.trim_samples(self.dt)
-            from ident.filtering import filtered_rows
+            from ident.filtering import central_rows
 
-            x, target, self.filter_state = filtered_rows(
+            x, target, self.filter_state = central_rows(
                 self.robot,
                 q,
                 dq,

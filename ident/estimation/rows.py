@@ -30,11 +30,11 @@ from ident.filtering import (
     DELAY,
     Butterworth,
     FilterSpec,
+    central_rows,
+    central_zero_phase_rows,
     design,
-    filtered_rows,
     parse_filter,
     transient_samples,
-    zero_phase_rows,
 )
 from ident.regressors import base_wrench, joint_torque, sensor_rows
 from ident.robot import Robot
@@ -178,7 +178,7 @@ def iter_rows(
         skip = spec.trim_samples(dt)
         shift = DELAY * dt if spec.form != "accel" else 0.0
         if spec.form == "zero-phase":
-            rows, target = zero_phase_rows(
+            rows, target = central_zero_phase_rows(
                 robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=n_bias > 0,
                 reduce=reduce,
             )  # fmt: skip
@@ -191,7 +191,7 @@ def iter_rows(
             stop = min(start + spec.chunk_size, seg.n_samples)
             sl = slice(start, stop)
             if spec.form == "filtered":
-                rows, target, state = filtered_rows(
+                rows, target, state = central_rows(
                     robot, seg.q[sl], seg.dq[sl], seg.wrench[sl], dt=dt, spec=spec.spec,
                     state=state, bias=n_bias > 0, reduce=reduce,
                 )  # fmt: skip

@@ -5,26 +5,30 @@ model ``F = G pi - dH/dt pi`` becomes::
 
     L[F] = L[G] pi - (s L)[H] pi
 
-which needs only ``q`` and ``dq``. ``L`` and ``s L`` are discretized by the same bilinear
-(Tustin) transform, so the discrete identity holds to O(dt²). Two filters are offered: the
-first-order ``L = lam / (s + lam)`` and a Butterworth low-pass of any order.
+which needs only ``q`` and ``dq``. Two filters are offered, both discretized by the bilinear
+(Tustin) transform: the first-order ``L = lam / (s + lam)`` and a Butterworth low-pass of any
+order.
 
 Causal filtering carries its state explicitly (like :func:`scipy.signal.sosfilt`'s ``zi``):
 processing a log in chunks gives exactly the one-shot result. The zero-phase form filters
 forward with ``L`` (``s L`` for ``H``) and then backward with ``L`` on both sides, which
 preserves the identity and has no phase lag; it is for offline use.
 
-Modules
--------
-- :mod:`ident.filtering.design`: filter specifications, their bilinear discretization.
-- :mod:`ident.filtering.bilinear`: ``L[F] = L[G] pi - (sL)[H] pi`` with ``L`` and ``s L``
-  from the same bilinear transform (O(dt²)).
-- :mod:`ident.filtering.central`: ``L`` applied to ``F``, ``G`` and a five-point central
-  derivative of ``H`` (O(dt⁴), two samples late); what the estimation pipeline uses.
+Two row forms, named by how they take the derivative of ``H``:
+
+- :func:`bilinear_rows` (:mod:`ident.filtering.bilinear`): ``L[F] = L[G] pi - (sL)[H] pi``
+  with ``L`` and ``s L`` from the same bilinear transform, O(dt²); first-order or Butterworth
+  ``L``. :func:`bilinear_zero_phase_rows` is its forward-backward form.
+- :func:`central_rows` (:mod:`ident.filtering.central`): ``L`` applied to ``F``, ``G`` and a
+  five-point central derivative of ``H``, O(dt⁴), two samples late; what the estimation
+  pipeline and the stream use. :func:`central_zero_phase_rows` is its forward-backward form.
+
+:mod:`ident.filtering.design` holds the filter specifications, their discretization and
+:func:`sosfilt_time_major` (scipy's ``sosfilt`` along axis 0 with a required state, compiled).
 """
 
-from ident.filtering.bilinear import FilterState, filtered_regressor, zero_phase_regressor
-from ident.filtering.central import DELAY, RowFilterState, filtered_rows, zero_phase_rows
+from ident.filtering.bilinear import BilinearState, bilinear_rows, bilinear_zero_phase_rows
+from ident.filtering.central import DELAY, CentralState, central_rows, central_zero_phase_rows
 from ident.filtering.design import (
     Butterworth,
     FilterPair,
@@ -33,27 +37,27 @@ from ident.filtering.design import (
     backward,
     design,
     parse_filter,
-    sosfilt,
+    sosfilt_time_major,
     steady_zi,
     transient_samples,
 )
 
 __all__ = [
     "DELAY",
+    "BilinearState",
     "Butterworth",
+    "CentralState",
     "FilterPair",
     "FilterSpec",
-    "FilterState",
     "FirstOrder",
-    "RowFilterState",
     "backward",
+    "bilinear_rows",
+    "bilinear_zero_phase_rows",
+    "central_rows",
+    "central_zero_phase_rows",
     "design",
-    "filtered_regressor",
-    "filtered_rows",
     "parse_filter",
-    "sosfilt",
+    "sosfilt_time_major",
     "steady_zi",
     "transient_samples",
-    "zero_phase_regressor",
-    "zero_phase_rows",
 ]

@@ -13,7 +13,7 @@ from ident._kernels.flags import FAST
 
 
 @njit(cache=True, fastmath=FAST)
-def sosfilt_time_major(sos, x, zi, y):
+def sosfilt_kernel(sos, x, zi, y):
     """Filter ``x`` (N, C) into ``y`` (N, C); ``zi`` (sections, 2, C) is updated in place."""
     nsamp, nch = x.shape
     nsec = sos.shape[0]

@@ -12,7 +12,7 @@ Examples
 >>> robot = planar3()
 >>> t = np.arange(0, 1, 1e-3)[:, None]
 >>> q = np.sin(t) * np.ones((1, 3)); dq = np.cos(t) * np.ones((1, 3))
->>> rows, target, state = filtered_regressor(robot, q, dq, np.zeros((1000, 3)), dt=1e-3)
+>>> rows, target, state = bilinear_rows(robot, q, dq, np.zeros((1000, 3)), dt=1e-3)
 >>> rows.shape, target.shape
 ((1000, 3, 30), (1000, 3))
 """
@@ -30,7 +30,7 @@ from ident.filtering.design import (
     FilterSpec,
     backward,
     design,
-    sosfilt,
+    sosfilt_time_major,
     steady_zi,
 )
 from ident.regressors import (
@@ -45,7 +45,7 @@ Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class FilterState:
+class BilinearState:
     """Causal filter state between chunks: ``zi`` of ``L[F]``, ``L[G]`` and ``(sL)[H]``.
 
     Shapes ``(n_sections, 2, k)``, ``(n_sections, 2, k * p)``, ``(n_sections, 2, k * p)``
@@ -58,7 +58,7 @@ class FilterState:
     n_samples_seen: int
 
 
-def filtered_regressor(
+def bilinear_rows(
     robot: Robot,
     q: ArrayLike,
     dq: ArrayLike,
@@ -66,9 +66,9 @@ def filtered_regressor(
     *,
     dt: float,
     spec: FilterSpec = DEFAULT_FILTER,
-    state: FilterState | None = None,
+    state: BilinearState | None = None,
     bias: bool = False,
-) -> tuple[Array, Array, FilterState]:
+) -> tuple[Array, Array, BilinearState]:
     """Causal filtered regressor rows and targets for one chunk of samples.
 
     Parameters
@@ -81,7 +81,7 @@ def filtered_regressor(
     dt : float
         Sample spacing, s.
     spec : FirstOrder or Butterworth
-    state : FilterState, optional
+    state : BilinearState, optional
         State returned by the previous chunk; None starts at rest at the first sample
         (steady state of every filter for its first input value).
     bias : bool
@@ -93,7 +93,7 @@ def filtered_regressor(
         ``L[G] - (sL)[H]`` on the measured axes.
     target : ndarray, shape (N, k)
         ``L[F]``.
-    state : FilterState
+    state : BilinearState
     """
     q, dq = joint_arrays(robot, q, dq)
     f = np.ascontiguousarray(wrench, dtype=np.float64)
@@ -117,7 +117,7 @@ def filtered_regressor(
             empty,
             np.zeros((0, k)),
             state
-            or FilterState(
+            or BilinearState(
                 np.zeros((len(pair.sos_l), 2, k)),
                 np.zeros((len(pair.sos_l), 2, k * p)),
                 np.zeros((len(pair.sos_sl), 2, k * p)),
@@ -125,7 +125,7 @@ def filtered_regressor(
             ),
         )
     if state is None:
-        state = FilterState(
+        state = BilinearState(
             zi_f=steady_zi(pair.sos_l, f[0]),
             zi_g=steady_zi(pair.sos_l, g[0]),
             zi_h=steady_zi(pair.sos_sl, h[0]),
@@ -136,16 +136,16 @@ def filtered_regressor(
             f"state does not fit this robot and filter: expected zi_f of shape "
             f"{(len(pair.sos_l), 2, k)!r}, got {state.zi_f.shape!r}"
         )
-    lf, zf = sosfilt(pair.sos_l, f, state.zi_f)
-    lg, zg = sosfilt(pair.sos_l, g, state.zi_g)
-    slh, zh = sosfilt(pair.sos_sl, h, state.zi_h)
+    lf, zf = sosfilt_time_major(pair.sos_l, f, state.zi_f)
+    lg, zg = sosfilt_time_major(pair.sos_l, g, state.zi_g)
+    slh, zh = sosfilt_time_major(pair.sos_sl, h, state.zi_h)
     rows = (lg - slh).reshape(n, k, p)
     if bias:
         rows = append_bias_columns(rows)
-    return rows, lf, FilterState(zf, zg, zh, state.n_samples_seen + n)
+    return rows, lf, BilinearState(zf, zg, zh, state.n_samples_seen + n)
 
 
-def zero_phase_regressor(
+def bilinear_zero_phase_rows(
     robot: Robot,
     q: ArrayLike,
     dq: ArrayLike,
@@ -157,7 +157,7 @@ def zero_phase_regressor(
 ) -> tuple[Array, Array]:
     """Zero-phase (forward-backward) filtered rows and targets of a whole segment.
 
-    The forward pass is :func:`filtered_regressor`; the backward pass applies ``L`` to the
+    The forward pass is :func:`bilinear_rows`; the backward pass applies ``L`` to the
     targets and to the rows alike, so the identity ``target = rows @ pi`` is kept. The
     start-up transient of the forward pass remains at the beginning; trim it if the motion
     did not start at rest.
@@ -167,7 +167,7 @@ def zero_phase_regressor(
     rows : ndarray, shape (N, k, p) or (N, k, p + k)
     target : ndarray, shape (N, k)
     """
-    rows, target, _ = filtered_regressor(robot, q, dq, wrench, dt=dt, spec=spec, bias=False)
+    rows, target, _ = bilinear_rows(robot, q, dq, wrench, dt=dt, spec=spec, bias=False)
     n, k, p = rows.shape
     if n == 0:
         return rows, target

@@ -1,6 +1,6 @@
 """Acceleration-free filtered rows with a fourth-order derivative (O(dt^4) identity).
 
-:func:`ident.filtering.filtered_regressor` discretizes ``L`` and ``s L`` with the same bilinear
+:func:`ident.filtering.bilinear_rows` discretizes ``L`` and ``s L`` with the same bilinear
 transform; its identity ``L[F] = L[G] pi - (sL)[H] pi`` then holds to the trapezoidal
 derivative's error, ``(omega dt)^2 / 12`` relative: about 4e-6 for a 0.8 Hz motion at 1 kHz,
 which bounds how well noise-free data can recover the parameters. Here the same discrete
@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import InputError
-from ident.filtering.design import FilterSpec, backward, design, sosfilt, steady_zi
+from ident.filtering.design import FilterSpec, backward, design, sosfilt_time_major, steady_zi
 from ident.regressors import (
     append_bias_columns,
     gravity_and_momentum,
@@ -39,7 +39,7 @@ DELAY = 2  # samples
 
 
 @dataclass(frozen=True, eq=False)
-class RowFilterState:
+class CentralState:
     """History and filter states between chunks.
 
     Attributes
@@ -47,8 +47,9 @@ class RowFilterState:
     hist_f, hist_g, hist_h : ndarray, shape (4, k), (4, k p), (4, k p)
         The last four samples of the wrench, G rows and H rows.
     zi_f, zi_rows : ndarray
-        ``sosfilt`` states of ``L`` on the delayed wrench and on ``G - D4 H`` (one filter for
-        both terms: ``L`` is linear, so ``L[G] - L[D4 H] = L[G - D4 H]``).
+        :func:`~ident.filtering.design.sosfilt_time_major` states of ``L`` on the delayed
+        wrench and on ``G - D4 H`` (one filter for both terms: ``L`` is linear, so
+        ``L[G] - L[D4 H] = L[G - D4 H]``).
     """
 
     hist_f: Array
@@ -58,7 +59,7 @@ class RowFilterState:
     zi_rows: Array
 
 
-def filtered_rows(
+def central_rows(
     robot: Robot,
     q: Array,
     dq: Array,
@@ -66,10 +67,10 @@ def filtered_rows(
     *,
     dt: float,
     spec: FilterSpec,
-    state: RowFilterState | None = None,
+    state: CentralState | None = None,
     bias: bool = False,
     reduce: tuple[Array, Array, Array] | None = None,
-) -> tuple[Array, Array, RowFilterState]:
+) -> tuple[Array, Array, CentralState]:
     """Causal filtered rows and targets of one chunk, two samples late.
 
     Parameters
@@ -81,7 +82,7 @@ def filtered_rows(
     dt : float
         Sample spacing, s.
     spec : FirstOrder or Butterworth
-    state : RowFilterState, optional
+    state : CentralState, optional
         From the previous chunk; None starts at rest at the first sample.
     bias : bool
         Append k bias columns (a constant passes ``L`` unchanged).
@@ -95,7 +96,7 @@ def filtered_rows(
     rows : ndarray, shape (N, k, p [+ k]) or (N, k, len(columns) [+ k])
         Rows for the samples two steps before the chunk's samples.
     target : ndarray, shape (N, k)
-    state : RowFilterState
+    state : CentralState
     """
     q, dq = joint_arrays(robot, q, dq)
     f = np.ascontiguousarray(wrench, dtype=float)
@@ -114,7 +115,7 @@ def filtered_rows(
     if state is None:
         if n == 0:
             raise InputError("the first chunk must have at least one sample")
-        state = RowFilterState(
+        state = CentralState(
             hist_f=np.repeat(f[:1], 4, axis=0),
             hist_g=np.repeat(g[:1], 4, axis=0),
             hist_h=np.repeat(h[:1], 4, axis=0),
@@ -130,19 +131,19 @@ def filtered_rows(
     )
     f_del = ext_f[2 : n + 2]
     g_del = ext_g[2 : n + 2]
-    lf, zf = sosfilt(pair.sos_l, f_del, state.zi_f)
-    rows, zr = sosfilt(pair.sos_l, g_del - d4, state.zi_rows)
+    lf, zf = sosfilt_time_major(pair.sos_l, f_del, state.zi_f)
+    rows, zr = sosfilt_time_major(pair.sos_l, g_del - d4, state.zi_rows)
     rows = rows.reshape(n, k, c)
     if reduce is not None:  # the last column is the known parameters' contribution
         lf = lf - rows[:, :, -1]
         rows = rows[:, :, :-1]
     if bias:
         rows = append_bias_columns(rows)
-    new = RowFilterState(ext_f[-4:].copy(), ext_g[-4:].copy(), ext_h[-4:].copy(), zf, zr)
+    new = CentralState(ext_f[-4:].copy(), ext_g[-4:].copy(), ext_h[-4:].copy(), zf, zr)
     return rows, lf, new
 
 
-def zero_phase_rows(
+def central_zero_phase_rows(
     robot: Robot,
     q: Array,
     dq: Array,
@@ -153,11 +154,11 @@ def zero_phase_rows(
     bias: bool = False,
     reduce: tuple[Array, Array, Array] | None = None,
 ) -> tuple[Array, Array]:
-    """Forward (:func:`filtered_rows`) then backward ``L`` on rows and targets alike.
+    """Forward (:func:`central_rows`) then backward ``L`` on rows and targets alike.
 
-    Rows are two samples late like :func:`filtered_rows`.
+    Rows are two samples late like :func:`central_rows`.
     """
-    rows, target, _ = filtered_rows(robot, q, dq, wrench, dt=dt, spec=spec, reduce=reduce)
+    rows, target, _ = central_rows(robot, q, dq, wrench, dt=dt, spec=spec, reduce=reduce)
     n, k, p = rows.shape
     pair = design(spec, dt)
 

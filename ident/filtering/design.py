@@ -10,7 +10,7 @@ import scipy.signal
 from numpy.typing import NDArray
 
 from ident.errors import InputError
-from ident.filtering._sos import sosfilt_time_major
+from ident.filtering._sos import sosfilt_kernel
 
 Array = NDArray[np.float64]
 
@@ -111,22 +111,23 @@ def steady_zi(sos: Array, first: Array) -> Array:
     return scipy.signal.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
 
 
-def sosfilt(sos: Array, x: Array, zi: Array) -> tuple[Array, Array]:
+def sosfilt_time_major(sos: Array, x: Array, zi: Array) -> tuple[Array, Array]:
     """``scipy.signal.sosfilt(sos, x, axis=0, zi=zi)`` for a time-major ``x`` (N, C), compiled.
 
-    Returns the output (N, C) and the final state (sections, 2, C); ``zi`` is not modified.
+    Unlike scipy's ``sosfilt`` the state ``zi`` (sections, 2, C) is required and the axis is
+    always 0. Returns the output (N, C) and the final state; ``zi`` is not modified.
     """
     x2 = np.ascontiguousarray(x, dtype=np.float64).reshape(x.shape[0], -1)
     state = np.array(zi, dtype=np.float64, order="C").reshape(sos.shape[0], 2, x2.shape[1])
     y = np.empty_like(x2)
-    sosfilt_time_major(np.ascontiguousarray(sos, dtype=np.float64), x2, state, y)
+    sosfilt_kernel(np.ascontiguousarray(sos, dtype=np.float64), x2, state, y)
     return y.reshape(x.shape), state.reshape(np.shape(zi))
 
 
 def backward(sos: Array, x: Array) -> Array:
     """Filter ``x`` (N, C) backward in time, starting at rest at its last sample."""
     rev = x[::-1]
-    y, _ = sosfilt(sos, rev, steady_zi(sos, rev[0]))
+    y, _ = sosfilt_time_major(sos, rev, steady_zi(sos, rev[0]))
     return y[::-1]
 
 

@@ -32,14 +32,14 @@ def _smooth_log(robot, duration=6.0, dt=1e-3):
 def test_filtered_identity_after_transient(spec, stem):
     robot = planar3() if stem == "planar3" else bundled_robot(stem)
     q, dq, wrench, dt = _smooth_log(robot)
-    rows, target, _ = filtering.filtered_regressor(robot, q, dq, wrench, dt=dt, spec=spec)
+    rows, target, _ = filtering.bilinear_rows(robot, q, dq, wrench, dt=dt, spec=spec)
     start = filtering.transient_samples(spec, dt)
     residual = rows[start:] @ robot.nominal - target[start:]
     assert np.linalg.norm(residual) / np.linalg.norm(target[start:]) <= 1e-4
     # the identity is O(dt^2): halving dt shrinks the residual (about 2-4x, the transient tail
     # and round-off set a floor)
     q2, dq2, wrench2, dt2 = _smooth_log(robot, dt=dt / 2)
-    rows2, target2, _ = filtering.filtered_regressor(robot, q2, dq2, wrench2, dt=dt2, spec=spec)
+    rows2, target2, _ = filtering.bilinear_rows(robot, q2, dq2, wrench2, dt=dt2, spec=spec)
     start2 = filtering.transient_samples(spec, dt2)
     r2 = np.linalg.norm(rows2[start2:] @ robot.nominal - target2[start2:]) / np.linalg.norm(
         target2[start2:]
@@ -52,14 +52,12 @@ def test_filtered_identity_after_transient(spec, stem):
 def test_chunked_equals_one_shot(spec):
     robot = planar3()
     q, dq, wrench, dt = _smooth_log(robot, duration=2.0)
-    rows, target, final = filtering.filtered_regressor(
-        robot, q, dq, wrench, dt=dt, spec=spec, bias=True
-    )
+    rows, target, final = filtering.bilinear_rows(robot, q, dq, wrench, dt=dt, spec=spec, bias=True)
     state = None
     parts_rows, parts_target = [], []
     for start in range(0, len(q), 333):
         stop = start + 333
-        r, t, state = filtering.filtered_regressor(
+        r, t, state = filtering.bilinear_rows(
             robot,
             q[start:stop],
             dq[start:stop],
@@ -81,7 +79,7 @@ def test_bias_columns_absorb_a_constant_offset():
     q, dq, wrench, dt = _smooth_log(robot, duration=2.0)
     bias = np.array([0.5, -1.0, 0.25])
     spec = SPECS[0]
-    rows, target, _ = filtering.filtered_regressor(
+    rows, target, _ = filtering.bilinear_rows(
         robot, q, dq, wrench + bias, dt=dt, spec=spec, bias=True
     )
     start = filtering.transient_samples(spec, dt)
@@ -93,13 +91,13 @@ def test_bias_columns_absorb_a_constant_offset():
 def test_zero_phase_identity_and_no_lag(spec):
     robot = planar3()
     q, dq, wrench, dt = _smooth_log(robot)
-    rows, target = filtering.zero_phase_regressor(robot, q, dq, wrench, dt=dt, spec=spec)
+    rows, target = filtering.bilinear_zero_phase_rows(robot, q, dq, wrench, dt=dt, spec=spec)
     edge = filtering.transient_samples(spec, dt)
     inner = slice(edge, len(q) - edge)
     residual = rows[inner] @ robot.nominal - target[inner]
     assert np.linalg.norm(residual) / np.linalg.norm(target[inner]) <= 1e-4
     # zero phase: the filtered wrench peaks where the raw one does (causal lags behind)
-    _, causal_target, _ = filtering.filtered_regressor(robot, q, dq, wrench, dt=dt, spec=spec)
+    _, causal_target, _ = filtering.bilinear_rows(robot, q, dq, wrench, dt=dt, spec=spec)
     assert abs(_best_lag(target[inner, 0], wrench[inner, 0])) <= 1
     assert _best_lag(causal_target[inner, 0], wrench[inner, 0]) > 3
 
@@ -122,9 +120,9 @@ def test_parse_filter_and_errors():
     robot = planar3()
     z = np.zeros((10, 3))
     with pytest.raises(InputError, match=r"wrench must have shape \(N, 3\)"):
-        filtering.filtered_regressor(robot, z, z, np.zeros((10, 6)), dt=1e-3)
+        filtering.bilinear_rows(robot, z, z, np.zeros((10, 6)), dt=1e-3)
     with pytest.raises(InputError, match="too fast"):
-        filtering.filtered_regressor(robot, z, z, z, dt=1.0, spec=filtering.FirstOrder(100.0))
+        filtering.bilinear_rows(robot, z, z, z, dt=1.0, spec=filtering.FirstOrder(100.0))
 
 
 @pytest.mark.parametrize("stem", ["planar3", "panda"])
@@ -133,13 +131,13 @@ def test_central_difference_form_is_fourth_order_and_streams(stem):
     robot = planar3() if stem == "planar3" else bundled_robot(stem)
     q, dq, wrench, dt = _smooth_log(robot)
     spec = SPECS[1]
-    rows, target, _ = filtering.filtered_rows(robot, q, dq, wrench, dt=dt, spec=spec)
+    rows, target, _ = filtering.central_rows(robot, q, dq, wrench, dt=dt, spec=spec)
     start = filtering.transient_samples(spec, dt, decades=9)
     residual = rows[start:] @ robot.nominal - target[start:]
     assert np.linalg.norm(residual) / np.linalg.norm(target[start:]) <= 1e-9
     state, parts = None, []
     for first in range(0, len(q), 777):
-        r, t, state = filtering.filtered_rows(
+        r, t, state = filtering.central_rows(
             robot,
             q[first : first + 777],
             dq[first : first + 777],
@@ -160,10 +158,10 @@ def test_compiled_sosfilt_matches_scipy_and_streams():
     x = np.random.default_rng(0).normal(size=(1000, 5))
     zi = filtering.steady_zi(pair.sos_l, x[0])
     expected, expected_zf = scipy.signal.sosfilt(pair.sos_l, x, axis=0, zi=zi)
-    got, zf = filtering.sosfilt(pair.sos_l, x, zi)
+    got, zf = filtering.sosfilt_time_major(pair.sos_l, x, zi)
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(zf, expected_zf, rtol=1e-12, atol=1e-12)
-    first, z1 = filtering.sosfilt(pair.sos_l, x[:400], zi)
-    second, z2 = filtering.sosfilt(pair.sos_l, x[400:], z1)
+    first, z1 = filtering.sosfilt_time_major(pair.sos_l, x[:400], zi)
+    second, z2 = filtering.sosfilt_time_major(pair.sos_l, x[400:], z1)
     np.testing.assert_array_equal(np.concatenate([first, second]), got)
     np.testing.assert_array_equal(z2, zf)
