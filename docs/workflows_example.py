@@ -13,7 +13,7 @@ from ident.baseparams import base_parameters
 from ident.control import ComputedTorque, Parameterization
 from ident.estimation import RowSpec, identify
 from ident.robot import load_robot, planar3
-from ident.simulate.core import simulate
+from ident.simulate.core import SimulationConfig, simulate
 from ident.simulate.plant import Plant
 from ident.simulate.sensors import SensorModel
 from ident.trajectory import fourier_excitation
@@ -29,10 +29,16 @@ def run(plant, duration=30.0, seed=1):
                               position_limits=robot.position_limits, seed=seed)  # fmt: skip
     k = len(robot.sensor.axes)
     noise = [0.5 if a.startswith("f") else 0.02 for a in robot.sensor.axes][:k]
-    res = simulate(plant, ComputedTorque(kp=100.0, kd=20.0), traj, param,
-                   theta0=bp.values(plant.pi), rate=1000.0,
-                   sensors=SensorModel(wrench_noise=noise, encoder_resolution=ENCODER, seed=seed))
-    return res.log  # fmt: skip
+    sensors = SensorModel(wrench_noise=noise, encoder_resolution=ENCODER, seed=seed)
+    res = simulate(
+        plant,
+        ComputedTorque(kp=100.0, kd=20.0),
+        traj,
+        param,
+        theta0=bp.values(plant.pi),
+        config=SimulationConfig(rate=1000.0, sensors=sensors),
+    )
+    return res.log
 
 
 def table(rows, header):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +13,6 @@ from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from ident.cli.app import app
 from ident.errors import InputError
 
-EXPERIMENTS = ("pdplus-online", "composite", "excitation")
 console = Console(stderr=True)
 
 
@@ -97,13 +95,11 @@ def simulate_command(
     With different joint and wrench rates a .mcap gets one topic per sensor at its own rate;
     a .csv gets the joint stamps with the latest wrench sample held.
     """
-    from ident.baseparams import base_parameters
-    from ident.control import CompositeAdaptive, Parameterization, PDPlus
-    from ident.ingest.dispatch import write_log
+    import dataclasses
+
     from ident.robot import load_robot
-    from ident.simulate import GradientEstimator, Plant, simulate
-    from ident.simulate.experiments import VI_A_GAINS, VI_B_GAINS
-    from ident.trajectory import paper_maneuver
+    from ident.simulate import Plant
+    from ident.simulate.experiments import EXPERIMENTS, run_experiment
 
     if experiment not in EXPERIMENTS:
         raise InputError(f"--experiment must be one of {EXPERIMENTS}, got {experiment!r}")
@@ -113,20 +109,8 @@ def simulate_command(
     plant = Plant(rob, **_friction(friction))
     sensors = _noise(noise)
     if joint_rate is not None or wrench_rate is not None:
-        import dataclasses
-
         sensors = dataclasses.replace(sensors, joint_rate=joint_rate, wrench_rate=wrench_rate)
-    paper = rob.name == "planar3"
-    n = rob.n_joints
     length = duration or 12.0
-    if experiment == "excitation" or not paper:
-        from ident.simulate.experiments import optimized_excitation, urdf_defaults
-
-        gain = VI_A_GAINS["gamma_inv"] if paper else 0.05
-        traj, _ = optimized_excitation(rob, period=4.0, duration=length, seed=seed, gain=gain)
-    else:
-        traj = paper_maneuver(n, repeats=max(1, math.ceil(length / 6.0)))
-    extra = {} if paper else urdf_defaults(rob, traj)
     with Progress(
         SpinnerColumn(),
         TextColumn("{task.description}"),
@@ -135,44 +119,10 @@ def simulate_command(
         transient=True,
     ) as bar:
         bar.add_task(f"simulating {experiment} on {rob.name} ({length:g} s)", total=None)
-        theta0 = extra.get("theta0")
-        if experiment == "composite":
-            base = base_parameters(rob)
-            known = [base.n_base - 1] if paper else []
-            param = Parameterization.from_base(base, known=known)
-            p = VI_B_GAINS["p"] if paper else 0.05
-            kd = VI_B_GAINS["kd"] if paper else extra["kd"]
-            ctrl = CompositeAdaptive(kd=kd, lam=VI_B_GAINS["lam"], p=p, r=1.0)
-            result = simulate(
-                plant, ctrl, traj, param, duration=length, rate=rate, sensors=sensors, theta0=theta0
-            )
-        else:
-            param = Parameterization.from_base(base_parameters(rob))
-            gain = VI_A_GAINS["gamma_inv"] if paper else extra["gain"]
-            kp, kd = (VI_A_GAINS["kp"], VI_A_GAINS["kd"]) if paper else (extra["kp"], extra["kd"])
-            result = simulate(
-                plant,
-                PDPlus(kp=kp, kd=kd),
-                traj,
-                param,
-                estimator=GradientEstimator(gain=gain),
-                duration=length,
-                rate=rate,
-                sensors=sensors,
-                theta0=theta0,
-            )
-        if (
-            out.suffix.lower() == ".mcap"
-            and (sensors.joint_rate or sensors.wrench_rate)
-            and ((sensors.joint_rate or rate) != (sensors.wrench_rate or rate))
-        ):
-            from ident.ingest.mcap_write import write_mcap_streams
-            from ident.simulate.sensors import sense_streams
-
-            joints, wrench = sense_streams(result, rob, sensors, rate=rate)
-            write_mcap_streams(out, joints, wrench)
-        else:
-            write_log(result.log, out)
+        result = run_experiment(
+            experiment, plant, duration=length, seed=seed, rate=rate, sensors=sensors
+        )
+        _write(result, out)
     true = result.true_values
     scale = float(np.linalg.norm(true)) or 1.0
     start = np.linalg.norm(result.estimates[0] - true) / scale
@@ -182,6 +132,25 @@ def simulate_command(
         f"{result.info['wall_s']:.2f} s wall); estimate error |theta - theta*| / |theta*|: "
         f"{100 * start:.3g} % at the start, {100 * end:.3g} % at the end"
     )
+
+
+def _write(result, out: Path) -> None:
+    """The run's log to ``out``; an .mcap with two sensor rates gets one topic per sensor."""
+    from ident.ingest.dispatch import write_log
+
+    sensors, rate = result.config.sensors, result.config.rate
+    if (
+        out.suffix.lower() == ".mcap"
+        and (sensors.joint_rate or sensors.wrench_rate)
+        and ((sensors.joint_rate or rate) != (sensors.wrench_rate or rate))
+    ):
+        from ident.ingest.mcap_write import write_mcap_streams
+        from ident.simulate.sensors import sense_streams
+
+        joints, wrench = sense_streams(result, result.robot, sensors, rate=rate)
+        write_mcap_streams(out, joints, wrench)
+    else:
+        write_log(result.log, out)
 
 
 @app.command("reproduce-paper")

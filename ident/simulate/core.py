@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident._kernels.tree import pack_tree, workspace
+from ident.baseparams import stacked_regressor
 from ident.control import Controller, Parameterization, kernel_spec
 from ident.errors import InputError, SimulationError
 from ident.robot import Robot
@@ -20,6 +21,67 @@ from ident.simulate.sensors import SensorModel, sense
 
 Array = NDArray[np.float64]
 METHODS = ("rk4", "dop853")
+ON_DIVERGENCE = ("raise", "stop")
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """How a closed-loop run is integrated, sampled and sensed.
+
+    Parameters
+    ----------
+    duration : float, optional
+        s (default: the trajectory's).
+    rate : float
+        Output (sensor/log) rate, Hz.
+    method : {"rk4", "dop853"}
+        Sub-stepped RK4 (fast; steps bounded by the loop's fastest rate) or scipy's DOP853
+        with ``rtol``/``atol`` (reference).
+    safety : float
+        RK4 sub-step ``h <= safety / rate_bound``. RK4 is stable up to ~2.78, but in the
+        paper's VI-A the loop has a locally unstable phase (a positive eigenvalue of up to
+        ~700 1/s near t = 1.25 s) that amplifies integration error, so accuracy needs
+        ``safety <= 0.5`` there (0.1 % of DOP853 at rtol 1e-10; 1.0 gives ~20 % error).
+    max_step : float, optional
+        Upper bound of the RK4 step, s (default: one output interval).
+    rtol, atol : float
+        DOP853's tolerances.
+    blowup : float
+        A state entry beyond this magnitude counts as divergence.
+    on_divergence : {"raise", "stop"}
+        Raise :class:`SimulationError`, or return the run up to the divergence.
+    sensors : SensorModel
+        Sensor models of the returned log (default: ideal sensors at ``rate``).
+
+    Raises
+    ------
+    InputError
+        On an unknown method or divergence mode, or a non-positive rate, safety, step or
+        duration.
+    """
+
+    duration: float | None = None
+    rate: float = 1000.0
+    method: str = "rk4"
+    safety: float = 0.5
+    max_step: float | None = None
+    rtol: float = 1e-10
+    atol: float = 1e-12
+    blowup: float = 1e6
+    on_divergence: str = "raise"
+    sensors: SensorModel = field(default_factory=SensorModel)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InputError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.on_divergence not in ON_DIVERGENCE:
+            raise InputError(f"on_divergence must be 'raise' or 'stop', got {self.on_divergence!r}")
+        if not self.rate > 0 or not self.safety > 0:
+            raise InputError(f"rate and safety must be > 0, got {self.rate!r}, {self.safety!r}")
+        if self.max_step is not None and not self.max_step > 0:
+            raise InputError(f"max_step must be > 0 s, got {self.max_step!r}")
+        if self.duration is not None and not self.duration > 0:
+            raise InputError(f"duration must be > 0 s, got {self.duration!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,14 +113,19 @@ class SimulationResult:
     parameterization : Parameterization
     rate : ndarray, shape (N,)
         Bound of the closed loop's fastest rate, 1/s (drives the sub-steps).
+    robot : Robot
+        The simulated robot.
+    config : SimulationConfig
+        How the run was integrated and sensed.
     substeps : int
         RK4 steps taken (0 for DOP853).
     diverged_at : float or None
         Time at which the state blew up (run stopped there), s.
-    log : Log or None
-        What the sensors saw (see :class:`~ident.simulate.sensors.SensorModel`).
     info : dict
         Method, rates, wall time, robot name.
+    log : Log
+        What the sensors of ``config.sensors`` saw (see
+        :class:`~ident.simulate.sensors.SensorModel`), made once with the result.
     """
 
     time: Array
@@ -77,10 +144,17 @@ class SimulationResult:
     true_values: Array
     parameterization: Parameterization
     rate: Array
+    robot: Robot
+    config: SimulationConfig
     substeps: int = 0
     diverged_at: float | None = None
-    log: Any = None
     info: dict = field(default_factory=dict)
+    log: Any = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "log", sense(self, self.robot, self.config.sensors, rate=self.config.rate)
+        )
 
     @property
     def states(self) -> Array:
@@ -107,7 +181,8 @@ class SimulationResult:
         return self.estimates[int(np.argmin(np.abs(self.time - t)))]
 
 
-def _plant(robot_or_plant: Robot | Plant) -> Plant:
+def as_plant(robot_or_plant: Robot | Plant) -> Plant:
+    """A :class:`Plant` as given, or of a bare :class:`Robot` (nominal parameters, ideal)."""
     if isinstance(robot_or_plant, Plant):
         return robot_or_plant
     if isinstance(robot_or_plant, Robot):
@@ -123,20 +198,11 @@ def simulate(
     *,
     estimator: GradientEstimator | None = None,
     theta0: ArrayLike | None = None,
-    duration: float | None = None,
-    rate: float = 1000.0,
-    method: str = "rk4",
-    safety: float = 0.5,
-    max_step: float | None = None,
-    rtol: float = 1e-10,
-    atol: float = 1e-12,
     q0: ArrayLike | None = None,
     dq0: ArrayLike | None = None,
-    sensors: SensorModel | None = None,
-    blowup: float = 1e6,
-    on_divergence: str = "raise",
+    config: SimulationConfig | None = None,
 ) -> SimulationResult:
-    """Run the closed loop and sample it at ``rate``.
+    """Run the closed loop and sample it at ``config.rate``.
 
     Parameters
     ----------
@@ -153,56 +219,88 @@ def simulate(
         Online estimator feeding a non-adaptive controller's feedforward (Section IV-A).
     theta0 : array_like, shape (b,), optional
         Initial estimates of the unknown entries (default 0, as in the paper).
-    duration : float, optional
-        s (default: the trajectory's).
-    rate : float
-        Output (sensor/log) rate, Hz.
-    method : {"rk4", "dop853"}
-        Sub-stepped RK4 (fast; steps bounded by the loop's fastest rate) or scipy's DOP853
-        with ``rtol``/``atol`` (reference).
-    safety : float
-        RK4 sub-step ``h <= safety / rate_bound``. RK4 is stable up to ~2.78, but in the
-        paper's VI-A the loop has a locally unstable phase (a positive eigenvalue of up to
-        ~700 1/s near t = 1.25 s) that amplifies integration error, so accuracy needs
-        ``safety <= 0.5`` there (0.1 % of DOP853 at rtol 1e-10; 1.0 gives ~20 % error).
-    max_step : float, optional
-        Upper bound of the RK4 step, s (default: one output interval).
     q0, dq0 : array_like, shape (n,), optional
         Initial state (default: the desired trajectory at t = 0).
-    sensors : SensorModel, optional
-        Sensor models for the returned log (default: ideal sensors at ``rate``).
-    blowup : float
-        A state entry beyond this magnitude counts as divergence.
-    on_divergence : {"raise", "stop"}
-        Raise :class:`SimulationError`, or return the run up to the divergence.
+    config : SimulationConfig, optional
+        Duration, output rate, integrator, divergence handling and sensors (default:
+        ``SimulationConfig()``).
 
     Returns
     -------
     SimulationResult
+
+    Raises
+    ------
+    InputError
+        If the trajectory, parameterization, estimator or initial state does not fit the robot.
+    SimulationError
+        If the loop diverges and ``config.on_divergence`` is ``"raise"``.
     """
-    plant = _plant(plant)
+    config = config or SimulationConfig()
+    plant = as_plant(plant)
     robot = plant.robot
-    n = robot.n_joints
-    b = param.n
-    if method not in METHODS:
-        raise InputError(f"method must be one of {METHODS}, got {method!r}")
-    if on_divergence not in ("raise", "stop"):
-        raise InputError(f"on_divergence must be 'raise' or 'stop', got {on_divergence!r}")
-    if not rate > 0 or not safety > 0:
-        raise InputError(f"rate and safety must be > 0, got {rate!r}, {safety!r}")
-    if getattr(trajectory, "n_joints", None) != n:
+    duration = _duration(robot, controller, trajectory, estimator, config)
+    true_theta = _true_values(plant, param)
+    x0 = _initial_state(trajectory, param, true_theta, theta0, q0, dq0)
+    loop = _loop_spec(plant, controller, trajectory, param, estimator)
+    n_out = int(np.floor(duration * config.rate + 1e-9)) + 1
+    states = np.zeros((n_out, x0.shape[0]))
+    auxs = np.zeros((n_out, loop.aux.size))
+    wall = _time.perf_counter()
+    done, substeps = _integrate(x0, n_out, config, loop, states, auxs)
+    wall = _time.perf_counter() - wall
+    dt = 1.0 / config.rate
+    diverged_at = None
+    if done < n_out:
+        diverged_at = float(done * dt)
+        if config.on_divergence == "raise":
+            raise SimulationError(
+                f"the closed loop diverged at t = {diverged_at:.3f} s (|state| > "
+                f"{config.blowup:g} or non-finite); check the gains and the sign of the "
+                "adaptation law"
+            )
+    info = {
+        "method": config.method,
+        "rate_hz": config.rate,
+        "safety": config.safety,
+        "max_step": config.max_step,
+        "wall_s": wall,
+        "robot": robot.name,
+        "controller": type(controller).__name__,
+        "duration_s": duration,
+    }
+    return SimulationResult(
+        **_signals(
+            states[:done], auxs[:done], loop, _prediction_rows(controller, estimator, loop), dt
+        ),
+        true_values=true_theta,
+        parameterization=param,
+        robot=robot,
+        config=config,
+        substeps=int(substeps),
+        diverged_at=diverged_at,
+        info=info,
+    )
+
+
+def _duration(robot: Robot, controller, trajectory, estimator, config: SimulationConfig) -> float:
+    """The run's duration, s, once the trajectory and the laws are checked against the robot."""
+    if getattr(trajectory, "n_joints", None) != robot.n_joints:
         raise InputError(
             f"trajectory has {getattr(trajectory, 'n_joints', None)} joints, robot "
-            f"{robot.name!r} has {n}"
+            f"{robot.name!r} has {robot.n_joints}"
         )
     if controller.adaptive and estimator is not None:
         raise InputError("an adaptive controller adapts its own parameters: pass estimator=None")
-    duration = float(trajectory.duration if duration is None else duration)
+    duration = float(trajectory.duration if config.duration is None else config.duration)
     if not duration > 0:
         raise InputError(f"duration must be > 0 s, got {duration!r}")
-    from ident.baseparams import base_parameters  # noqa: F401  (documents the dependency)
+    return duration
 
-    true_theta = _true_values(plant, param)
+
+def _initial_state(trajectory, param, true_theta, theta0, q0, dq0) -> Array:
+    """``x0 = [q0, dq0, theta0]`` with the known entries of theta at their true values."""
+    n, b = trajectory.n_joints, param.n
     theta = np.zeros(b) if theta0 is None else np.asarray(theta0, dtype=float).copy()
     if theta.shape != (b,):
         raise InputError(f"theta0 must have shape ({b},), got {theta.shape!r}")
@@ -212,14 +310,17 @@ def simulate(
     dq_init = dqd0[0] if dq0 is None else np.asarray(dq0, dtype=float)
     if q_init.shape != (n,) or dq_init.shape != (n,):
         raise InputError(f"q0 and dq0 must have shape ({n},)")
-    x0 = np.concatenate([q_init, dq_init, theta])
+    return np.concatenate([q_init, dq_init, theta])
 
+
+def _loop_spec(plant: Plant, controller, trajectory, param, estimator) -> _loop.LoopSpec:
+    """Everything constant of the run, as the compiled loop takes it."""
+    robot = plant.robot
+    n = robot.n_joints
     tree = pack_tree(robot)
-    k = tree.sensor.shape[0]
-    lay = _loop.aux_layout(n, k)
-    loop = _loop.LoopSpec(
+    return _loop.LoopSpec(
         n=n,
-        b=b,
+        b=param.n,
         tree=tree,
         pi_links=np.ascontiguousarray(np.asarray(plant.pi).reshape(n, 10)),
         plant=plant.kernel_spec(),
@@ -230,82 +331,68 @@ def simulate(
             if estimator is not None
             else no_estimator_spec(robot, param)
         ),
-        aux=lay,
+        aux=_loop.aux_layout(n, tree.sensor.shape[0]),
     )
-    dt = 1.0 / rate
-    n_out = int(np.floor(duration * rate + 1e-9)) + 1
-    states = np.zeros((n_out, 2 * n + b))
-    auxs = np.zeros((n_out, lay.size))
-    wall = _time.perf_counter()
-    substeps = 0
-    if method == "rk4":
-        h_max = dt if max_step is None else min(dt, float(max_step))
-        if not h_max > 0:
-            raise InputError(f"max_step must be > 0 s, got {max_step!r}")
+
+
+def _integrate(x0, n_out: int, config: SimulationConfig, loop, states, auxs) -> tuple[int, int]:
+    """Fill ``states`` and ``auxs``; returns the rows written and the RK4 steps taken."""
+    dt = 1.0 / config.rate
+    if config.method == "rk4":
+        h_max = dt if config.max_step is None else min(dt, float(config.max_step))
         done, substeps = _loop.integrate(
-            x0, 0.0, dt, n_out, float(safety), h_max, float(blowup), loop, states, auxs
+            x0,
+            0.0,
+            dt,
+            n_out,
+            float(config.safety),
+            h_max,
+            float(config.blowup),
+            loop,
+            states,
+            auxs,
         )
-    else:
-        done = _dop853(x0, dt, n_out, rtol, atol, blowup, loop, states, auxs)
-    wall = _time.perf_counter() - wall
-    diverged_at = None
-    if done < n_out:
-        diverged_at = float(done * dt)
-        if on_divergence == "raise":
-            raise SimulationError(
-                f"the closed loop diverged at t = {diverged_at:.3f} s (|state| > {blowup:g} or "
-                "non-finite); check the gains and the sign of the adaptation law"
-            )
-        states, auxs = states[:done], auxs[:done]
-    time = np.arange(states.shape[0]) * dt
-    rows = 0
+        return int(done), int(substeps)
+    return _dop853(x0, dt, n_out, config.rtol, config.atol, config.blowup, loop, states, auxs), 0
+
+
+def _prediction_rows(controller, estimator, loop) -> int:
+    """Rows of the prediction error that drives the adaptation: sensor axes, joints or none."""
+    k = loop.aux.k
     if controller.adaptive:
-        rows = (
-            k
-            if getattr(controller, "prediction", None) == "wrench"
-            else (n if getattr(controller, "prediction", None) == "torque" else 0)
-        )
-    elif estimator is not None:
-        rows = k
-    result = SimulationResult(
-        time=time,
-        q=states[:, :n],
-        dq=states[:, n : 2 * n],
-        ddq=auxs[:, lay.ddq : lay.ddq + n],
-        q_d=auxs[:, lay.q_d : lay.q_d + n],
-        dq_d=auxs[:, lay.dq_d : lay.dq_d + n],
-        ddq_d=auxs[:, lay.ddq_d : lay.ddq_d + n],
-        tau=auxs[:, lay.tau : lay.tau + n],
-        tau_applied=auxs[:, lay.tau_applied : lay.tau_applied + n],
-        wrench=auxs[:, lay.wrench : lay.wrench + 6],
-        wrench_sensor=auxs[:, lay.wrench_sensor : lay.wrench_sensor + k],
-        estimates=states[:, 2 * n :],
-        prediction_error=auxs[:, lay.eps : lay.eps + rows],
-        true_values=true_theta,
-        parameterization=param,
-        rate=auxs[:, lay.rate],
-        substeps=int(substeps),
-        diverged_at=diverged_at,
-        info={
-            "method": method,
-            "rate_hz": rate,
-            "safety": safety,
-            "max_step": max_step,
-            "wall_s": wall,
-            "robot": robot.name,
-            "controller": type(controller).__name__,
-            "duration_s": duration,
-        },
-    )
-    log = sense(result, robot, sensors or SensorModel(), rate=rate)
-    object.__setattr__(result, "log", log)
-    return result
+        prediction = getattr(controller, "prediction", None)
+        return k if prediction == "wrench" else (loop.n if prediction == "torque" else 0)
+    return k if estimator is not None else 0
+
+
+def _signals(states: Array, auxs: Array, loop, rows: int, dt: float) -> dict[str, Array]:
+    """The signals of a run from its states and ``aux`` rows (``_loop.AuxLayout``), every
+    ``dt`` s."""
+    n, lay = loop.n, loop.aux
+
+    def take(start: int, width: int) -> Array:
+        return auxs[:, start : start + width]
+
+    return {
+        "time": np.arange(states.shape[0]) * dt,
+        "q": states[:, :n],
+        "dq": states[:, n : 2 * n],
+        "ddq": take(lay.ddq, n),
+        "q_d": take(lay.q_d, n),
+        "dq_d": take(lay.dq_d, n),
+        "ddq_d": take(lay.ddq_d, n),
+        "tau": take(lay.tau, n),
+        "tau_applied": take(lay.tau_applied, n),
+        "wrench": take(lay.wrench, 6),
+        "wrench_sensor": take(lay.wrench_sensor, lay.k),
+        "estimates": states[:, 2 * n :],
+        "prediction_error": take(lay.eps, rows),
+        "rate": auxs[:, lay.rate],
+    }
 
 
 def _true_values(plant: Plant, param: Parameterization) -> Array:
     """Base parameters of the plant's true pi in ``param``: least squares on random regressors."""
-    from ident.baseparams import stacked_regressor
-
     robot = plant.robot
     rng = np.random.default_rng(12345)
     m = 200

@@ -1,16 +1,29 @@
-"""The paper's two experiments (Section VI), a Fourier-excitation run, and their diagnostics."""
+"""The paper's two experiments (Section VI), a Fourier-excitation run, and their diagnostics.
+
+:func:`run_experiment` runs them by the names ``ident simulate --experiment`` takes
+(:data:`EXPERIMENTS`). Every runner takes the robot as a :class:`~ident.robot.Robot` or a
+:class:`~ident.simulate.plant.Plant` (friction, torque-constant error) and passes ``config``
+and any :class:`~ident.simulate.core.SimulationConfig` fields given as keywords (``rate``,
+``safety``, ``method``, ``sensors``, ...) on to :func:`~ident.simulate.core.simulate`.
+"""
 
 from __future__ import annotations
+
+import dataclasses
+import math
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ident.baseparams import base_parameters
 from ident.control import CompositeAdaptive, Parameterization, PDPlus
+from ident.dynamics import mass_matrix
+from ident.errors import InputError
 from ident.regressors import base_wrench, sensor_rows
 from ident.robot import Robot, planar3
-from ident.simulate.core import SimulationResult, simulate
+from ident.simulate.core import SimulationConfig, SimulationResult, as_plant, simulate
 from ident.simulate.estimator import GradientEstimator
+from ident.simulate.plant import Plant
 from ident.trajectory import fourier_excitation, paper_maneuver
 
 Array = NDArray[np.float64]
@@ -18,25 +31,42 @@ Array = NDArray[np.float64]
 VI_A_GAINS = {"gamma_inv": [12.0, 3.0, 10.0, 3.0, 55.0, 15.0], "kp": 10.0, "kd": 5.0}
 VI_B_GAINS = {"kd": 10.0, "lam": 5.0, "p": [5.0, 5.0, 20.0, 5.0, 20.0], "r": 1.0}
 PAPER_NAMES = ("I3", "cx3", "I2 + m3*l2^2", "cx2 + m3*l2", "I1 + (m2+m3)*l1^2", "cx1 + (m2+m3)*l1")
+EXPERIMENTS: tuple[str, ...] = ("pdplus-online", "composite", "excitation")
+URDF_ESTIMATOR_GAIN = 0.05  # gradient-law gain (and composite P) for robots other than the paper's
+
+
+def _config(config: SimulationConfig | None, options: dict) -> SimulationConfig:
+    """``config`` (default ``SimulationConfig()``) with the fields in ``options`` replaced."""
+    try:
+        return dataclasses.replace(config or SimulationConfig(), **options)
+    except TypeError as exc:  # an unknown keyword
+        raise InputError(f"unknown simulation option: {exc}") from None
+
+
+def _robot(robot: Robot | Plant | None) -> Robot | Plant:
+    return planar3() if robot is None else robot
 
 
 def paper_vi_a(
-    *, repeats: int = 2, robot: Robot | None = None, trajectory=None, **kwargs
+    *,
+    repeats: int = 2,
+    robot: Robot | Plant | None = None,
+    trajectory=None,
+    config: SimulationConfig | None = None,
+    **options,
 ) -> SimulationResult:
-    """Section VI-A: PD+ with the online base-wrench estimator of beta (6), estimates from 0.
-
-    ``kwargs`` go to :func:`ident.simulate.simulate` (method, safety, rate, sensors, ...).
-    """
-    robot = robot or planar3()
-    param = Parameterization.from_base(base_parameters(robot))
-    traj = trajectory or paper_maneuver(robot.n_joints, repeats=repeats)
+    """Section VI-A: PD+ with the online base-wrench estimator of beta (6), estimates from 0."""
+    robot = _robot(robot)
+    rob = as_plant(robot).robot
+    param = Parameterization.from_base(base_parameters(rob))
+    traj = trajectory or paper_maneuver(rob.n_joints, repeats=repeats)
     return simulate(
         robot,
         PDPlus(kp=VI_A_GAINS["kp"], kd=VI_A_GAINS["kd"]),
         traj,
         param,
         estimator=GradientEstimator(gain=VI_A_GAINS["gamma_inv"]),
-        **kwargs,
+        config=_config(config, options),
     )
 
 
@@ -45,16 +75,18 @@ def paper_vi_b(
     repeats: int = 2,
     sign: str = "corrected",
     prediction: str = "wrench",
-    robot: Robot | None = None,
+    robot: Robot | Plant | None = None,
     r: float | None = None,
-    **kwargs,
+    config: SimulationConfig | None = None,
+    **options,
 ) -> SimulationResult:
     """Section VI-B: composite adaptive on alpha (5) with beta6 known, estimates from 0."""
-    robot = robot or planar3()
+    robot = _robot(robot)
+    rob = as_plant(robot).robot
     if prediction == "wrench":
-        param = Parameterization.from_base(base_parameters(robot), known=[5])
+        param = Parameterization.from_base(base_parameters(rob), known=[5])
     else:
-        param = Parameterization.from_base(base_parameters(robot, "torque"))
+        param = Parameterization.from_base(base_parameters(rob, "torque"))
     ctrl = CompositeAdaptive(
         kd=VI_B_GAINS["kd"],
         lam=VI_B_GAINS["lam"],
@@ -63,7 +95,8 @@ def paper_vi_b(
         prediction=prediction,
         sign=sign,
     )
-    return simulate(robot, ctrl, paper_maneuver(robot.n_joints, repeats=repeats), param, **kwargs)
+    traj = paper_maneuver(rob.n_joints, repeats=repeats)
+    return simulate(robot, ctrl, traj, param, config=_config(config, options))
 
 
 def optimized_excitation(
@@ -128,20 +161,18 @@ def urdf_defaults(robot: Robot, traj) -> dict:
     violently unstable on a 7-DOF arm (a positive Jacobian eigenvalue of ~4e5 1/s), which is a
     property of the law, not of the integrator.
     """
-    from ident.dynamics import mass_matrix
-
     m = np.diag(mass_matrix(robot, robot.nominal, traj.evaluate(np.zeros(1))[0])[0])
     base = base_parameters(robot)
     return {
         "kp": 100.0 * m,
         "kd": 20.0 * m,
         "theta0": 1.2 * base.values(robot.nominal),
-        "gain": 0.05,
+        "gain": URDF_ESTIMATOR_GAIN,
     }
 
 
 def excitation_run(
-    robot: Robot | None = None,
+    robot: Robot | Plant | None = None,
     *,
     duration: float = 12.0,
     period: float = 4.0,
@@ -151,41 +182,121 @@ def excitation_run(
     kp=None,
     kd=None,
     theta0=None,
-    **kwargs,
+    config: SimulationConfig | None = None,
+    **options,
 ) -> SimulationResult:
     """PD+ with the online estimator along a Fourier excitation (different motion per joint).
 
     The excitation is :func:`optimized_excitation`'s. For the paper's arm the gains default to
     Section VI-A's and the estimates start at 0; for other robots see :func:`urdf_defaults`.
     """
-    robot = robot or planar3()
-    param = Parameterization.from_base(base_parameters(robot))
-    paper = robot.name == "planar3"
+    robot = _robot(robot)
+    rob = as_plant(robot).robot
+    param = Parameterization.from_base(base_parameters(rob))
+    paper = rob.name == "planar3"
+    if gain is None:
+        gain = VI_A_GAINS["gamma_inv"] if paper else URDF_ESTIMATOR_GAIN
+    traj, _ = optimized_excitation(
+        rob, period=period, duration=duration, candidates=candidates, seed=seed, gain=gain
+    )
     if paper:
-        gain = VI_A_GAINS["gamma_inv"] if gain is None else gain
-        traj, _ = optimized_excitation(
-            robot, period=period, duration=duration, candidates=candidates, seed=seed, gain=gain
-        )
         defaults = {"kp": VI_A_GAINS["kp"], "kd": VI_A_GAINS["kd"], "theta0": None}
     else:
-        gain = 0.05 if gain is None else gain
-        traj, _ = optimized_excitation(
-            robot, period=period, duration=duration, candidates=candidates, seed=seed, gain=gain
-        )
-        defaults = urdf_defaults(robot, traj)
-    kp = defaults["kp"] if kp is None else kp
-    kd = defaults["kd"] if kd is None else kd
-    theta0 = defaults["theta0"] if theta0 is None else theta0
+        defaults = urdf_defaults(rob, traj)
     return simulate(
         robot,
-        PDPlus(kp=kp, kd=kd),
+        PDPlus(kp=defaults["kp"] if kp is None else kp, kd=defaults["kd"] if kd is None else kd),
         traj,
         param,
-        theta0=theta0,
+        theta0=defaults["theta0"] if theta0 is None else theta0,
         estimator=GradientEstimator(gain=gain),
-        duration=duration,
-        **kwargs,
+        config=_config(config, {"duration": duration, **options}),
     )
+
+
+def composite_excitation_run(
+    robot: Robot | Plant,
+    *,
+    duration: float = 12.0,
+    period: float = 4.0,
+    seed: int = 0,
+    candidates: int = 16,
+    config: SimulationConfig | None = None,
+    **options,
+) -> SimulationResult:
+    """Composite adaptive (wrench prediction, nothing known) along a Fourier excitation.
+
+    For robots other than the paper's arm: :func:`urdf_defaults`' ``Kd`` and prior, Section
+    VI-B's ``Lambda``, ``P = R = ...`` small gains (:data:`URDF_ESTIMATOR_GAIN`, ``R = 1``).
+    """
+    rob = as_plant(robot).robot
+    traj, _ = optimized_excitation(
+        rob,
+        period=period,
+        duration=duration,
+        candidates=candidates,
+        seed=seed,
+        gain=URDF_ESTIMATOR_GAIN,
+    )
+    defaults = urdf_defaults(rob, traj)
+    param = Parameterization.from_base(base_parameters(rob))
+    ctrl = CompositeAdaptive(
+        kd=defaults["kd"], lam=VI_B_GAINS["lam"], p=URDF_ESTIMATOR_GAIN, r=VI_B_GAINS["r"]
+    )
+    return simulate(
+        robot,
+        ctrl,
+        traj,
+        param,
+        theta0=defaults["theta0"],
+        config=_config(config, {"duration": duration, **options}),
+    )
+
+
+def run_experiment(
+    name: str,
+    robot: Robot | Plant | None = None,
+    *,
+    duration: float = 12.0,
+    seed: int = 0,
+    config: SimulationConfig | None = None,
+    **options,
+) -> SimulationResult:
+    """One of :data:`EXPERIMENTS` on a robot, as ``ident simulate`` runs it.
+
+    On the paper's arm ``"pdplus-online"`` is Section VI-A and ``"composite"`` Section VI-B
+    along the paper's maneuver (repeated to cover ``duration``); ``"excitation"``, and every
+    experiment on another robot, runs along an optimized Fourier excitation of ``seed``.
+
+    Parameters
+    ----------
+    name : {"pdplus-online", "composite", "excitation"}
+    robot : Robot or Plant, optional
+        Default: the paper's arm.
+    duration : float
+        s.
+    seed : int
+        Seed of the Fourier excitation.
+    config : SimulationConfig, optional
+    **options
+        :class:`~ident.simulate.core.SimulationConfig` fields (``rate``, ``sensors``, ...).
+
+    Raises
+    ------
+    InputError
+        On an unknown experiment name.
+    """
+    if name not in EXPERIMENTS:
+        raise InputError(f"experiment must be one of {EXPERIMENTS}, got {name!r}")
+    robot = _robot(robot)
+    paper = as_plant(robot).robot.name == "planar3"
+    config = _config(config, {"duration": duration, **options})
+    if paper and name != "excitation":
+        run = paper_vi_a if name == "pdplus-online" else paper_vi_b
+        return run(robot=robot, repeats=max(1, math.ceil(duration / 6.0)), config=config)
+    if name == "composite":
+        return composite_excitation_run(robot, duration=duration, seed=seed, config=config)
+    return excitation_run(robot, duration=duration, seed=seed, config=config)
 
 
 def leg_rms(result: SimulationResult, values: Array, leg: float = 3.0) -> Array:

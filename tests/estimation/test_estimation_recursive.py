@@ -144,7 +144,8 @@ def test_gradient_law_on_the_simulators_paper_log_reproduces_its_convergence():
     gain = [12.0, 3.0, 10.0, 3.0, 55.0, 15.0]
     param = Parameterization.from_base(base_parameters(robot))
     res = sim.simulate(robot, PDPlus(kp=10.0, kd=5.0), paper_maneuver(3), param,
-                       estimator=OnlineGradient(gain=gain), rate=1000.0)  # fmt: skip
+                       estimator=OnlineGradient(gain=gain),
+                       config=sim.SimulationConfig(rate=1000.0))  # fmt: skip
     est = identify(
         [res.log], robot, method="gradient", spec=RowSpec(form="accel"),
         options={"gain": gain, "record_every": 1}, true_params=robot.nominal,

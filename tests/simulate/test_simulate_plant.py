@@ -13,7 +13,7 @@ from ident.dynamics import base_wrench_value, inverse_dynamics, kinetic_energy, 
 from ident.errors import InputError, SimulationError
 from ident.robot import planar3
 from ident.robot.urdf import to_pinocchio
-from ident.simulate import GradientEstimator, Plant, simulate
+from ident.simulate import GradientEstimator, Plant, SimulationConfig, simulate
 from ident.trajectory import fourier_excitation, paper_maneuver
 from tests.conftest import bundled_robot
 
@@ -42,11 +42,10 @@ def test_energy_is_conserved_without_control_or_friction(name):
         PDPlus(kp=0.0, kd=0.0),
         traj,
         param,
-        duration=10.0,
         q0=q0,
         dq0=dq0,
         theta0=np.zeros(param.n),
-        max_step=5e-4,
+        config=SimulationConfig(duration=10.0, max_step=5e-4),
     )
     assert np.abs(res.tau).max() == 0.0
     energy = _energy(robot, res)
@@ -70,7 +69,12 @@ def test_power_balance_with_control_and_friction():
     )
     theta = base_parameters(robot).values(robot.nominal)  # CAD-exact feedforward
     res = simulate(
-        plant, PDPlus(kp=100.0, kd=20.0), traj, param, duration=4.0, theta0=theta, rate=2000.0
+        plant,
+        PDPlus(kp=100.0, kd=20.0),
+        traj,
+        param,
+        theta0=theta,
+        config=SimulationConfig(duration=4.0, rate=2000.0),
     )
     energy = _energy(robot, res)
     power = np.einsum("ni,ni->n", res.tau_applied, res.dq)
@@ -107,9 +111,9 @@ def test_simulated_base_wrench_equals_pinocchio_free_flyer_rnea(stem):
         PDPlus(kp=50.0, kd=10.0),
         traj,
         param,
-        duration=1.0,
         theta0=theta,
         estimator=GradientEstimator(gain=0.2),
+        config=SimulationConfig(duration=1.0),
     )
     model = to_pinocchio(robot, robot.nominal, free_flyer=True)
     data = model.createData()
@@ -131,7 +135,7 @@ def test_bad_configuration_raises():
     with pytest.raises(InputError):
         simulate(robot, PDPlus(), paper_maneuver(2), param)
     with pytest.raises(InputError):
-        simulate(robot, PDPlus(), paper_maneuver(3), param, method="euler")
+        simulate(robot, PDPlus(), paper_maneuver(3), param, config=SimulationConfig(method="euler"))
     with pytest.raises(InputError):
         Plant(robot, viscous=-1.0)
     with pytest.raises(InputError):
@@ -145,5 +149,5 @@ def test_bad_configuration_raises():
             CompositeAdaptive(kd=10, lam=5, p=[5, 5, 20, 5, 20, 1], sign="printed"),
             paper_maneuver(3),
             param,
-            duration=1.0,
+            config=SimulationConfig(duration=1.0),
         )
