@@ -2,7 +2,7 @@
 
 - :func:`simulate` runs any :class:`~ident.robot.Robot` (or :class:`Plant` with friction and
   a torque-constant error) under a controller of :mod:`ident.control`, optionally with the
-  online :class:`GradientEstimator`, as a :class:`SimulationConfig` says
+  online gradient law :class:`OnlineGradientLaw`, as a :class:`SimulationConfig` says
   (duration, rate, integrator, sensors), and returns a :class:`SimulationResult` with a
   ``log`` of what the :class:`SensorModel` saw.
 - :func:`paper_vi_a`, :func:`paper_vi_b`, :func:`excitation_run` set up the paper's
@@ -16,13 +16,13 @@ True
 """
 
 from ident.simulate.core import SimulationConfig, SimulationResult, simulate
-from ident.simulate.estimator import GradientEstimator
+from ident.simulate.estimator import OnlineGradientLaw
 from ident.simulate.experiments import excitation_run, paper_vi_a, paper_vi_b, run_experiment
 from ident.simulate.plant import Plant
 from ident.simulate.sensors import SensorModel
 
 __all__ = [
-    "GradientEstimator",
+    "OnlineGradientLaw",
     "Plant",
     "SensorModel",
     "SimulationConfig",

@@ -15,7 +15,7 @@ from ident.control import Controller, Parameterization, kernel_spec
 from ident.errors import InputError, SimulationError
 from ident.robot import Robot
 from ident.simulate import _loop
-from ident.simulate.estimator import GradientEstimator, no_estimator_spec
+from ident.simulate.estimator import OnlineGradientLaw, no_estimator_spec
 from ident.simulate.plant import Plant
 from ident.simulate.sensors import SensorModel, sense
 
@@ -196,7 +196,7 @@ def simulate(
     trajectory,
     param: Parameterization,
     *,
-    estimator: GradientEstimator | None = None,
+    estimator: OnlineGradientLaw | None = None,
     theta0: ArrayLike | None = None,
     q0: ArrayLike | None = None,
     dq0: ArrayLike | None = None,
@@ -215,7 +215,7 @@ def simulate(
     param : Parameterization
         What ``theta`` means (e.g. the wrench base parameters); known entries start at their
         true values and stay there.
-    estimator : GradientEstimator, optional
+    estimator : OnlineGradientLaw, optional
         Online estimator feeding a non-adaptive controller's feedforward (Section IV-A).
     theta0 : array_like, shape (b,), optional
         Initial estimates of the unknown entries (default 0, as in the paper).

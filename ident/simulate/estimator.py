@@ -21,8 +21,11 @@ from ident.errors import InputError
 
 
 @dataclass(frozen=True)
-class GradientEstimator:
-    """Gradient law ``dtheta_2/dt = -Gamma^-1 W_2^T eps`` (Eqs. 6 and 10).
+class OnlineGradientLaw:
+    """Gradient law ``dtheta_2/dt = -Gamma^-1 W_2^T eps`` (Eqs. 6 and 10), integrated in the loop.
+
+    Not to be confused with :class:`ident.estimation.GradientEstimator`, the discrete-time
+    estimator of the same law on logged rows; this one is part of the simulated closed loop.
 
     Parameters
     ----------

@@ -22,7 +22,7 @@ from ident.errors import InputError
 from ident.regressors import base_wrench, sensor_rows
 from ident.robot import Robot, planar3
 from ident.simulate.core import SimulationConfig, SimulationResult, as_plant, simulate
-from ident.simulate.estimator import GradientEstimator
+from ident.simulate.estimator import OnlineGradientLaw
 from ident.simulate.plant import Plant
 from ident.trajectory import fourier_excitation, paper_maneuver
 
@@ -65,7 +65,7 @@ def paper_vi_a(
         PDPlus(kp=VI_A_GAINS["kp"], kd=VI_A_GAINS["kd"]),
         traj,
         param,
-        estimator=GradientEstimator(gain=VI_A_GAINS["gamma_inv"]),
+        estimator=OnlineGradientLaw(gain=VI_A_GAINS["gamma_inv"]),
         config=_config(config, options),
     )
 
@@ -209,7 +209,7 @@ def excitation_run(
         traj,
         param,
         theta0=defaults["theta0"] if theta0 is None else theta0,
-        estimator=GradientEstimator(gain=gain),
+        estimator=OnlineGradientLaw(gain=gain),
         config=_config(config, {"duration": duration, **options}),
     )
 

@@ -137,7 +137,7 @@ def test_gradient_law_on_the_simulators_paper_log_reproduces_its_convergence():
     from ident.estimation.pipeline import identify
     from ident.estimation.rows import RowSpec
     from ident.robot import planar3
-    from ident.simulate.estimator import GradientEstimator as OnlineGradient
+    from ident.simulate.estimator import OnlineGradientLaw as OnlineGradient
     from ident.trajectory import paper_maneuver
 
     robot = planar3()

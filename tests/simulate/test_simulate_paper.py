@@ -157,7 +157,7 @@ def test_torque_constant_error_and_friction_bias_the_torque_not_the_wrench_estim
     from ident.baseparams import base_parameters
     from ident.control import CompositeAdaptive, Parameterization, PDPlus
     from ident.robot import planar3
-    from ident.simulate import GradientEstimator, Plant, simulate
+    from ident.simulate import OnlineGradientLaw, Plant, simulate
     from ident.simulate.experiments import VI_A_GAINS, optimized_excitation
 
     robot = planar3()
@@ -175,7 +175,7 @@ def test_torque_constant_error_and_friction_bias_the_torque_not_the_wrench_estim
             PDPlus(kp=10.0, kd=5.0),
             traj,
             wrench_p,
-            estimator=GradientEstimator(gain=VI_A_GAINS["gamma_inv"]),
+            estimator=OnlineGradientLaw(gain=VI_A_GAINS["gamma_inv"]),
         )
         torque = simulate(
             plant, CompositeAdaptive(kd=10, lam=5, p=p, r=1.0, prediction="torque"), traj, torque_p

@@ -13,7 +13,7 @@ from ident.dynamics import base_wrench_value, inverse_dynamics, kinetic_energy, 
 from ident.errors import InputError, SimulationError
 from ident.robot import planar3
 from ident.robot.urdf import to_pinocchio
-from ident.simulate import GradientEstimator, Plant, SimulationConfig, simulate
+from ident.simulate import OnlineGradientLaw, Plant, SimulationConfig, simulate
 from ident.trajectory import fourier_excitation, paper_maneuver
 from tests.conftest import bundled_robot
 
@@ -112,7 +112,7 @@ def test_simulated_base_wrench_equals_pinocchio_free_flyer_rnea(stem):
         traj,
         param,
         theta0=theta,
-        estimator=GradientEstimator(gain=0.2),
+        estimator=OnlineGradientLaw(gain=0.2),
         config=SimulationConfig(duration=1.0),
     )
     model = to_pinocchio(robot, robot.nominal, free_flyer=True)

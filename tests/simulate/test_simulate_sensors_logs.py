@@ -14,7 +14,7 @@ from ident.control import Parameterization, PDPlus
 from ident.errors import InputError
 from ident.ingest.dispatch import read_log, write_log
 from ident.robot import planar3
-from ident.simulate import GradientEstimator, SensorModel, simulate
+from ident.simulate import OnlineGradientLaw, SensorModel, simulate
 from ident.simulate.sensors import sense, sense_streams
 from ident.trajectory import paper_maneuver
 
@@ -28,7 +28,7 @@ def run():
         PDPlus(kp=10.0, kd=5.0),
         paper_maneuver(3, repeats=1),
         param,
-        estimator=GradientEstimator(gain=[12, 3, 10, 3, 55, 15]),
+        estimator=OnlineGradientLaw(gain=[12, 3, 10, 3, 55, 15]),
     )
 
 
