@@ -44,6 +44,7 @@ from ident._kernels.control import (
     control_torque,
 )
 from ident._kernels.tree import pack_tree, workspace
+from ident.arrays import per_entry
 from ident.baseparams import BaseParameters
 from ident.errors import InputError
 
@@ -144,10 +145,8 @@ def adaptation_gain(value: ArrayLike | float, free: NDArray[np.bool_], what: str
 def _gain(value: ArrayLike | float, size: int, what: str, *, allow_zero: bool = False) -> Array:
     """A gain as an (size, size) matrix from a scalar, a diagonal (size,) or a matrix."""
     arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        mat = float(arr) * np.eye(size)
-    elif arr.shape == (size,):
-        mat = np.diag(arr)
+    if arr.ndim < 2:
+        mat = np.diag(per_entry(arr, size, what))
     elif arr.shape == (size, size):
         mat = arr.copy()
     else:

@@ -31,6 +31,7 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.arrays import per_entry
 from ident.errors import InputError, ParameterError, RobotError, UnknownJointError
 from ident.params import PARAMS_PER_LINK, param_index, param_names
 
@@ -365,13 +366,6 @@ class Robot:
 # -- built-in robots -------------------------------------------------------------------------
 
 
-def _per_link(value: float | Sequence[float], n: int, what: str) -> list[float]:
-    values = [float(value)] * n if np.isscalar(value) else [float(v) for v in value]
-    if len(values) != n:
-        raise InputError(f"{what} must be a scalar or have {n} entries, got {len(values)}")
-    return values
-
-
 def planar(
     n: int,
     lengths: float | Sequence[float] = 1.0,
@@ -409,10 +403,10 @@ def planar(
     """
     if n < 1:
         raise InputError(f"a planar arm needs n >= 1 joints, got {n}")
-    ls = _per_link(lengths, n, "lengths")
-    ms = _per_link(masses, n, "masses")
-    cs = _per_link(first_moments, n, "first_moments")
-    izz = _per_link(inertias, n, "inertias")
+    ls = per_entry(lengths, n, "lengths").tolist()
+    ms = per_entry(masses, n, "masses").tolist()
+    cs = per_entry(first_moments, n, "first_moments").tolist()
+    izz = per_entry(inertias, n, "inertias").tolist()
     joints = []
     nominal = []
     for i in range(n):

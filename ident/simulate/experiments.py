@@ -15,6 +15,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ident.arrays import per_entry
 from ident.baseparams import base_parameters
 from ident.control import CompositeAdaptive, Parameterization, PDPlus
 from ident.dynamics import mass_matrix
@@ -126,12 +127,7 @@ def optimized_excitation(
     base = base_parameters(robot)
     best, best_rate = None, -np.inf
     t = np.linspace(0.0, period, 400, endpoint=False)
-    g = (
-        np.ones(base.n_base)
-        if gain is None
-        else np.broadcast_to(np.asarray(gain, float), (base.n_base,))
-    )
-    scale = np.sqrt(g)
+    scale = np.sqrt(per_entry(1.0 if gain is None else gain, base.n_base, "gain"))
     for c in range(candidates):
         traj = fourier_excitation(
             robot.n_joints,

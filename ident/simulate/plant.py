@@ -16,22 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.arrays import per_entry
 from ident.errors import InputError
 from ident.robot import Robot, nominal_or_raise
 from ident.simulate._loop import PlantSpec
-
-
-def _vector(value: ArrayLike | float, n: int, what: str) -> NDArray[np.float64]:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise InputError(
-            f"{what} must be a finite scalar or have shape ({n},), got {np.shape(value)!r}"
-        )
-    arr = arr.copy()
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,11 +60,14 @@ class Plant:
         pi = pi.copy()
         pi.setflags(write=False)
         object.__setattr__(self, "pi", pi)
-        object.__setattr__(self, "viscous", _vector(self.viscous, n, "viscous friction"))
-        object.__setattr__(self, "coulomb", _vector(self.coulomb, n, "Coulomb friction"))
-        object.__setattr__(
-            self, "torque_constant", _vector(self.torque_constant, n, "torque constant")
-        )
+        for name, what in (
+            ("viscous", "viscous friction"),
+            ("coulomb", "Coulomb friction"),
+            ("torque_constant", "torque constant"),
+        ):
+            values = per_entry(getattr(self, name), n, what)
+            values.setflags(write=False)
+            object.__setattr__(self, name, values)
         if not self.coulomb_velocity > 0:
             raise InputError(f"coulomb_velocity must be > 0 rad/s, got {self.coulomb_velocity!r}")
         if np.any(self.viscous < 0) or np.any(self.coulomb < 0):

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ident.arrays import per_entry
 from ident.errors import InputError
 
 VELOCITY_MODES = ("measured", "differentiated")
@@ -88,15 +89,6 @@ def _decimation(rate: float, sub: float | None, what: str) -> int:
     return m
 
 
-def _per_axis(value, k: int, what: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        return np.full(k, float(arr))
-    if arr.shape != (k,):
-        raise InputError(f"{what} must be a scalar or have shape ({k},), got {arr.shape!r}")
-    return arr
-
-
 def _sampled(result, robot, model: SensorModel, rate: float):
     """Joint samples at the joint rate and wrench samples at the wrench rate, with noise."""
     rng = np.random.default_rng(model.seed)
@@ -105,8 +97,8 @@ def _sampled(result, robot, model: SensorModel, rate: float):
     n_all = result.time.shape[0]
     k = result.wrench_sensor.shape[1]
     w_idx = np.arange(0, n_all, mw)
-    wrench = result.wrench_sensor[w_idx] + _per_axis(model.wrench_bias, k, "wrench_bias")
-    noise = _per_axis(model.wrench_noise, k, "wrench_noise")
+    wrench = result.wrench_sensor[w_idx] + per_entry(model.wrench_bias, k, "wrench_bias")
+    noise = per_entry(model.wrench_noise, k, "wrench_noise")
     if np.any(noise):
         wrench = wrench + rng.normal(size=wrench.shape) * noise
     j_idx = np.arange(0, n_all, mj)
@@ -170,7 +162,7 @@ def sense(result, robot, model: SensorModel, *, rate: float):
         "joint_rate_hz": rate / mj,
         "wrench_rate_hz": rate / mw,
         "wrench_noise": noise.tolist(),
-        "wrench_bias": _per_axis(model.wrench_bias, k, "wrench_bias").tolist(),
+        "wrench_bias": per_entry(model.wrench_bias, k, "wrench_bias").tolist(),
         "encoder_resolution": model.encoder_resolution,
         "velocity": model.velocity,
         "ideal_sensors": model.ideal,
