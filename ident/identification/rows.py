@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import LogError
-from ident.filtering import filtered_rows, zero_phase_rows
+from ident.filtering import central_rows, central_zero_phase_rows
 from ident.identification.rowspec import RowSpec
 from ident.identification.words import DEFAULT_FILTER, ZERO_PHASE
 from ident.regressors import base_wrench, joint_torque, sensor_rows
@@ -148,7 +148,7 @@ class RowStream:
             if self.reduce is not None:
                 rows, target = _reduce_rows(rows, target, robot.n_params, self.reduce)
         else:
-            rows, target, self.state = filtered_rows(
+            rows, target, self.state = central_rows(
                 robot, q, dq, wrench, dt=self.dt, spec=spec.spec, state=self.state,
                 bias=n_bias > 0, reduce=self.reduce,
             )  # fmt: skip
@@ -160,7 +160,7 @@ class RowStream:
 def _zero_phase(robot, seg, spec, dt, reduce) -> Iterator[Rows]:
     skip = spec.trim_samples(dt)
     shift = spec.delay(dt)
-    rows, target = zero_phase_rows(
+    rows, target = central_zero_phase_rows(
         robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=spec.n_bias(robot) > 0,
         reduce=reduce,
     )  # fmt: skip

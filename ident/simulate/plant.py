@@ -6,31 +6,20 @@ believes it applies ``tau_cmd``. Both are internal to the joints, so the base wr
 rigid-body wrench of the motion the links actually make.
 
 The plant's dynamics are those of :mod:`ident.dynamics` (the simulator calls the same
-per-sample kernels of :mod:`ident._kernels` from its compiled loop).
+per-sample kernels of :mod:`ident._kernels.dynamics` from its compiled loop).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.arrays import per_entry
 from ident.errors import InputError
 from ident.robot import Robot, nominal_or_raise
-
-
-def _vector(value: ArrayLike | float, n: int, what: str) -> NDArray[np.float64]:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise InputError(
-            f"{what} must be a finite scalar or have shape ({n},), got {np.shape(value)!r}"
-        )
-    arr = arr.copy()
-    arr.setflags(write=False)
-    return arr
+from ident.simulate._loop import PlantSpec
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,7 +48,6 @@ class Plant:
     coulomb: NDArray[np.float64] | float = 0.0
     coulomb_velocity: float = 1e-2
     torque_constant: NDArray[np.float64] | float = 1.0
-    arrays: dict = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.robot.n_joints
@@ -72,16 +60,27 @@ class Plant:
         pi = pi.copy()
         pi.setflags(write=False)
         object.__setattr__(self, "pi", pi)
-        object.__setattr__(self, "viscous", _vector(self.viscous, n, "viscous friction"))
-        object.__setattr__(self, "coulomb", _vector(self.coulomb, n, "Coulomb friction"))
-        object.__setattr__(
-            self, "torque_constant", _vector(self.torque_constant, n, "torque constant")
-        )
+        for name, what in (
+            ("viscous", "viscous friction"),
+            ("coulomb", "Coulomb friction"),
+            ("torque_constant", "torque constant"),
+        ):
+            values = per_entry(getattr(self, name), n, what)
+            values.setflags(write=False)
+            object.__setattr__(self, name, values)
         if not self.coulomb_velocity > 0:
             raise InputError(f"coulomb_velocity must be > 0 rad/s, got {self.coulomb_velocity!r}")
         if np.any(self.viscous < 0) or np.any(self.coulomb < 0):
             raise InputError("friction coefficients must be >= 0")
-        object.__setattr__(self, "arrays", kinematic_arrays(self.robot))
+
+    def kernel_spec(self) -> PlantSpec:
+        """The joint-level non-idealities as the compiled loop takes them."""
+        return PlantSpec(
+            np.ascontiguousarray(self.torque_constant),
+            np.ascontiguousarray(self.viscous),
+            np.ascontiguousarray(self.coulomb),
+            float(self.coulomb_velocity),
+        )
 
     @property
     def has_friction(self) -> bool:
@@ -96,20 +95,3 @@ class Plant:
             - self.viscous * dq
             - self.coulomb * np.tanh(dq / self.coulomb_velocity)
         )
-
-
-def kinematic_arrays(robot: Robot) -> dict:
-    """The contiguous arrays the kernels of :mod:`ident._kernels` take, by name."""
-    rot0, trans0, axes = robot.placements
-    a_root = np.zeros(6)
-    a_root[:3] = -np.asarray(robot.gravity, dtype=float)
-    return {
-        "parents": np.ascontiguousarray(robot.parents, dtype=np.int64),
-        "prismatic": np.ascontiguousarray(robot.is_prismatic, dtype=np.bool_),
-        "rot0": np.ascontiguousarray(rot0, dtype=float),
-        "trans0": np.ascontiguousarray(trans0, dtype=float),
-        "axes": np.ascontiguousarray(axes, dtype=float),
-        "ancestors": np.ascontiguousarray(robot.ancestors, dtype=np.bool_),
-        "a_root": a_root,
-        "sensor": np.ascontiguousarray(robot.sensor.matrix, dtype=float),
-    }
