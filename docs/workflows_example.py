@@ -29,9 +29,15 @@ def run(plant, duration=30.0, seed=1):
                               position_limits=robot.position_limits, seed=seed)  # fmt: skip
     k = len(robot.sensor.axes)
     noise = [0.5 if a.startswith("f") else 0.02 for a in robot.sensor.axes][:k]
-    res = simulate(plant, ComputedTorque(kp=100.0, kd=20.0), traj, param,
-                   theta0=bp.values(plant.pi), rate=1000.0,
-                   sensors=SensorModel(wrench_noise=noise, encoder_resolution=ENCODER, seed=seed))
+    res = simulate(
+        plant,
+        ComputedTorque(kp=100.0, kd=20.0),
+        traj,
+        param,
+        theta0=bp.values(plant.pi),
+        rate=1000.0,
+        sensors=SensorModel(wrench_noise=noise, encoder_resolution=ENCODER, seed=seed),
+    )
     return res.log  # fmt: skip
 
 
