@@ -36,7 +36,8 @@ def test_energy_is_conserved_without_control_or_friction(name):
     param = Parameterization.from_base(base_parameters(robot))
     dq0 = np.linspace(0.5, -0.5, n)
     traj = fourier_excitation(n, seed=0)  # irrelevant: zero gains and zero estimates
-    # RK4's error is O(h^4): the drift is 1.1e-6 at h = 1 ms for the Panda, 7e-8 at 0.5 ms
+    # RK4's error is O(h^4): the drift is 6.1e-7 at h = 1 ms for the Panda, 2.6e-8 at 0.5 ms
+    # (the pendulum: 1.9e-8 and 1.2e-9)
     res = simulate(
         robot,
         PDPlus(kp=0.0, kd=0.0),
@@ -53,7 +54,7 @@ def test_energy_is_conserved_without_control_or_friction(name):
     ke = kinetic_energy(robot, robot.nominal, res.q, res.dq)
     assert ke.max() > 1.0  # it really swings
     drift = np.abs(energy - energy[0]).max() / ke.max()
-    assert drift <= 3e-7, drift  # measured 2.6e-8
+    assert drift <= 3e-7, drift
 
 
 def test_power_balance_with_control_and_friction():
