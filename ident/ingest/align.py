@@ -23,7 +23,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -150,6 +150,83 @@ def _differentiate(joints: JointStream, breaks: NDArray[np.bool_]) -> NDArray[np
     return dq
 
 
+class _Grid(NamedTuple):
+    """The candidate samples of an alignment, before the uncovered ones are dropped."""
+
+    t: NDArray[np.float64]  # (M,) sample times, s
+    keep: NDArray[np.bool_]  # (M,) whether both streams cover the sample
+    channels: dict[str, NDArray[np.float64] | None]  # joint channels at t, (M, n) each
+    wrench: NDArray[np.float64] | None  # (M, k) wrench at t when the stamps are shared
+    gap_after: NDArray[np.bool_]  # (M,) a joint gap follows the sample
+
+
+def _check_options(
+    mode: str, rate: float | None, clock_offset: float, max_gap_periods: float
+) -> None:
+    if mode not in ALIGN_MODES:
+        raise LogError(f"align must be one of {ALIGN_MODES}, got {mode!r}")
+    if not np.isfinite(clock_offset):
+        raise LogError(f"clock_offset must be finite, got {clock_offset!r}")
+    if not (np.isfinite(max_gap_periods) and max_gap_periods >= 1.0):
+        raise LogError(f"max_gap_periods must be a number >= 1, got {max_gap_periods!r}")
+    if rate is not None and not (np.isfinite(rate) and rate > 0):
+        raise LogError(f"rate must be a positive number of Hz, got {rate!r}")
+
+
+def _breaks(t: NDArray[np.float64], limit: float) -> NDArray[np.bool_]:
+    """``(N - 1,)``: the steps of ``t`` longer than ``limit`` (s)."""
+    return np.diff(t) > limit if t.size > 1 else np.zeros(0, bool)
+
+
+def _joint_stamps_grid(
+    joints: JointStream,
+    wrench: WrenchStream,
+    tw: NDArray[np.float64],
+    channels: dict[str, NDArray[np.float64] | None],
+    breaks_j: NDArray[np.bool_],
+    bracket_w: float,
+    same_stamps: bool,
+) -> _Grid:
+    """The joint stamps, kept where the wrench brackets them (all of them if shared).
+
+    ``tw`` are the wrench stamps on the joint clock (s); ``bracket_w`` the longest wrench step
+    (s) an interpolation may span.
+    """
+    t = joints.t
+    if same_stamps:
+        keep, values = np.ones(t.size, dtype=bool), wrench.values
+    else:
+        keep, values = _bracket_ok(tw, t, bracket_w), None
+    gap_after = np.zeros(t.size, dtype=bool)
+    gap_after[:-1] = breaks_j
+    return _Grid(t, keep, dict(channels), values, gap_after)
+
+
+def _uniform_grid(
+    joints: JointStream,
+    wrench: WrenchStream,
+    tw: NDArray[np.float64],
+    channels: dict[str, NDArray[np.float64] | None],
+    rate: float,
+    clock_offset: float,
+    bracket_j: float,
+    bracket_w: float,
+) -> _Grid:
+    """A grid at ``rate`` Hz over the span both streams share, the joints interpolated onto it.
+
+    ``bracket_j``, ``bracket_w``: the longest joint and wrench steps (s) an interpolation may
+    span.
+    """
+    start, stop = max(joints.t[0], tw[0]), min(joints.t[-1], tw[-1])
+    if stop < start:
+        raise _no_overlap(joints, wrench, tw, clock_offset)
+    count = int(np.floor((stop - start) * rate + 1e-9)) + 1
+    t = start + np.arange(count) / rate
+    keep = _bracket_ok(joints.t, t, bracket_j) & _bracket_ok(tw, t, bracket_w)
+    out = {k: None if v is None else _interp(joints.t, v, t) for k, v in channels.items()}
+    return _Grid(t, keep, out, None, np.zeros(t.size, dtype=bool))
+
+
 def align(
     joints: JointStream,
     wrench: WrenchStream,
@@ -189,22 +266,13 @@ def align(
     LogError
         On an unknown mode, invalid stamps, or when the streams do not overlap in time.
     """
-    if mode not in ALIGN_MODES:
-        raise LogError(f"align must be one of {ALIGN_MODES}, got {mode!r}")
-    if not np.isfinite(clock_offset):
-        raise LogError(f"clock_offset must be finite, got {clock_offset!r}")
-    if not (np.isfinite(max_gap_periods) and max_gap_periods >= 1.0):
-        raise LogError(f"max_gap_periods must be a number >= 1, got {max_gap_periods!r}")
-    if rate is not None and not (np.isfinite(rate) and rate > 0):
-        raise LogError(f"rate must be a positive number of Hz, got {rate!r}")
+    _check_options(mode, rate, clock_offset, max_gap_periods)
     check_stamps(joints.t, joints.source)
     tw = wrench.t + clock_offset
     check_stamps(tw, wrench.source)
     period_j, period_w = median_period(joints.t), median_period(tw)
-    breaks_j = (
-        np.diff(joints.t) > max_gap_periods * period_j if joints.t.size > 1 else np.zeros(0, bool)
-    )
-    breaks_w = np.diff(tw) > max_gap_periods * period_w if tw.size > 1 else np.zeros(0, bool)
+    breaks_j = _breaks(joints.t, max_gap_periods * period_j)
+    breaks_w = _breaks(tw, max_gap_periods * period_w)
     meta = dict(metadata or {})
     notes: dict[str, Any] = {
         "mode": "none (shared stamps)" if same_stamps else mode,
@@ -227,43 +295,38 @@ def align(
             stacklevel=3,
         )
     channels = {"q": joints.q, "dq": dq, "ddq": joints.ddq, "tau": joints.tau}
+    bracket_j, bracket_w = max_gap_periods * period_j, max_gap_periods * period_w
     if same_stamps or mode == "wrench_to_joints":
-        t_new = joints.t
-        if same_stamps:
-            keep = np.ones(t_new.size, dtype=bool)
-            wrench_new = wrench.values
-        else:
-            keep = _bracket_ok(tw, t_new, max_gap_periods * period_w)
-            wrench_new = None
-        gap_after = np.zeros(t_new.size, dtype=bool)
-        gap_after[:-1] = breaks_j
-        out = dict(channels)
+        grid = _joint_stamps_grid(joints, wrench, tw, channels, breaks_j, bracket_w, same_stamps)
     else:
         rate = rate or (1.0 / period_j if period_j > 0 else None)
         if rate is None:
             raise LogError(f"{joints.source}: a uniform grid needs a rate (one joint sample only)")
-        start, stop = max(joints.t[0], tw[0]), min(joints.t[-1], tw[-1])
-        if stop < start:
-            raise _no_overlap(joints, wrench, tw, clock_offset)
-        count = int(np.floor((stop - start) * rate + 1e-9)) + 1
-        t_new = start + np.arange(count) / rate
-        keep = _bracket_ok(joints.t, t_new, max_gap_periods * period_j) & _bracket_ok(
-            tw, t_new, max_gap_periods * period_w
-        )
-        wrench_new = None
-        gap_after = np.zeros(t_new.size, dtype=bool)
-        out = {k: None if v is None else _interp(joints.t, v, t_new) for k, v in channels.items()}
+        grid = _uniform_grid(joints, wrench, tw, channels, rate, clock_offset, bracket_j, bracket_w)
         notes["rate"] = float(rate)
-    if not np.any(keep):
+    if not np.any(grid.keep):
         raise _no_overlap(joints, wrench, tw, clock_offset)
+    return _kept_log(grid, joints, wrench, tw, meta, notes)
+
+
+def _kept_log(
+    grid: _Grid,
+    joints: JointStream,
+    wrench: WrenchStream,
+    tw: NDArray[np.float64],
+    meta: dict[str, Any],
+    notes: dict[str, Any],
+) -> Log:
+    """The :class:`Log` of the kept samples of ``grid``, split into segments at gaps and drops."""
+    keep = grid.keep
     # A dropped sample (outside the wrench or in a gap) ends a segment like a joint gap does.
     kept = np.flatnonzero(keep)
-    breaks = gap_after[kept[:-1]] | (np.diff(kept) > 1)
-    t_kept = t_new[keep]
-    if wrench_new is None:
+    breaks = grid.gap_after[kept[:-1]] | (np.diff(kept) > 1)
+    t_kept = grid.t[keep]
+    if grid.wrench is None:
         wrench_new = _interp(tw, wrench.values, t_kept)
     else:
-        wrench_new = wrench_new[keep]
+        wrench_new = grid.wrench[keep]
     t_kept.setflags(write=False)  # fresh arrays (boolean indexing copies): no second copy
     wrench_new.setflags(write=False)
     notes["dropped_samples"] = int(keep.size - np.count_nonzero(keep))
@@ -285,6 +348,7 @@ def align(
         values.setflags(write=False)
         return values
 
+    out = grid.channels
     return Log(
         t=t_kept,
         q=kept_rows(out["q"]),

@@ -37,10 +37,11 @@ from ident.ingest.align import (
     check_stamps,
 )
 from ident.ingest.log import Log, LogWarning
-from ident.ingest.mcap.records import McapScanner
+from ident.ingest.mcap.records import McapScanner, Summary
 from ident.ingest.mcap.ros_types import normalize_type
 from ident.ingest.mcap.streams import (
     JointStateCollector,
+    TopicCollector,
     WrenchCollector,
     collected_times,
     merge_order,
@@ -126,36 +127,7 @@ def read_mcap_streams(
     streams = (joints, wrenches)
     for s in streams:
         s.time_source = time_source
-    skip = None
-    if summary is not None:
-        scanner.schemas.update(summary.schemas)
-        scanner.channels.update(summary.channels)
-        for channel in summary.channels.values():
-            for s in streams:
-                s.resolve(channel)
-        _check_found(scanner, streams, summary.message_counts)
-        wanted = joints.wanted() | wrenches.wanted()
-        if summary.message_counts:  # allocate the output columns once, at their final size
-            for s in streams:
-                s.capacity_hint = sum(summary.message_counts.get(c, 0) for c in s.wanted())
-
-        def skip(offset: int, length: int) -> bool:
-            ids = summary.chunk_channels.get(offset)
-            return (
-                ids is not None and summary.chunk_lengths.get(offset) == length and not ids & wanted
-            )
-
-    counts: dict[int, int] = {}
-    for block in scanner.blocks(skip):
-        for channel in scanner.channels.values():
-            for s in streams:
-                s.resolve(channel)
-        for s in streams:
-            s.add(block)
-        ids, n = np.unique(block.channel, return_counts=True)
-        for cid, c in zip(ids.tolist(), n.tolist(), strict=True):
-            counts[cid] = counts.get(cid, 0) + c
-    _check_found(scanner, streams, counts if skip is None else summary.message_counts, final=True)
+    _collect(scanner, summary, streams)
     if not scanner.complete:
         warnings.warn(
             f"{scanner.path}: no footer (an unfinished recording?); read what is there",
@@ -172,15 +144,7 @@ def read_mcap_streams(
     order = merge_order(joints, t_joint)
     if order is not None:
         notes["joint_channels_merged"] = True
-        js = JointStream(
-            js.t[order],
-            js.q[order],
-            None if js.dq is None else js.dq[order],
-            None,
-            None if js.tau is None else js.tau[order],
-            js.names,
-            js.source,
-        )
+        js = _reordered_joints(js, order)
     order = merge_order(wrenches, t_wrench)
     if order is not None:
         notes["wrench_channels_merged"] = True
@@ -214,6 +178,59 @@ def read_mcap_streams(
         **notes,
     }
     return js, ws, metadata
+
+
+def _collect(
+    scanner: McapScanner, summary: Summary | None, streams: tuple[TopicCollector, ...]
+) -> None:
+    """Feed the messages of the wanted topics to ``streams``; check that both were found.
+
+    With a summary, chunks holding none of the wanted channels are skipped and the output
+    columns are allocated once, at their final size.
+    """
+    skip = None
+    if summary is not None:
+        scanner.schemas.update(summary.schemas)
+        scanner.channels.update(summary.channels)
+        for channel in summary.channels.values():
+            for s in streams:
+                s.resolve(channel)
+        _check_found(scanner, streams, summary.message_counts)
+        wanted = set().union(*(s.wanted() for s in streams))
+        if summary.message_counts:  # allocate the output columns once, at their final size
+            for s in streams:
+                s.capacity_hint = sum(summary.message_counts.get(c, 0) for c in s.wanted())
+
+        def skip(offset: int, length: int) -> bool:
+            ids = summary.chunk_channels.get(offset)
+            return (
+                ids is not None and summary.chunk_lengths.get(offset) == length and not ids & wanted
+            )
+
+    counts: dict[int, int] = {}
+    for block in scanner.blocks(skip):
+        for channel in scanner.channels.values():
+            for s in streams:
+                s.resolve(channel)
+        for s in streams:
+            s.add(block)
+        ids, n = np.unique(block.channel, return_counts=True)
+        for cid, c in zip(ids.tolist(), n.tolist(), strict=True):
+            counts[cid] = counts.get(cid, 0) + c
+    _check_found(scanner, streams, counts if skip is None else summary.message_counts, final=True)
+
+
+def _reordered_joints(js: JointStream, order: NDArray[np.intp]) -> JointStream:
+    """``js`` with its samples in ``order`` (channels of one topic merged by stamp)."""
+    return JointStream(
+        js.t[order],
+        js.q[order],
+        None if js.dq is None else js.dq[order],
+        None,
+        None if js.tau is None else js.tau[order],
+        js.names,
+        js.source,
+    )
 
 
 def read_mcap(
