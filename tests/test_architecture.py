@@ -4,8 +4,8 @@ Imports are read with :mod:`ast`, so an import inside a function (a lazy import)
 one at the top of the file:
 
 - no import cycles between modules;
-- nothing in ``ident`` imports ``service`` or a web or database framework, and ``typer`` only
-  in ``ident/cli``;
+- nothing in ``ident`` imports ``service`` or a web or database framework (but ``ident serve``,
+  which starts the service, imports it and uvicorn), and ``typer`` only in ``ident/cli``;
 - no private name imported from another package folder: a ``_x`` module serves the package
   that holds it (``ident/_kernels`` all of ``ident``, ``ident/simulate/_loop.py`` only
   ``ident/simulate``), a ``_x`` symbol the modules of its own folder (a ``_helper`` of
@@ -29,6 +29,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("ident", "service")
 FRAMEWORKS = ("service", "fastapi", "starlette", "sqlalchemy", "uvicorn")
+SERVE_COMMAND = "ident.cli.serve"
 MAX_FUNCTION_LINES = 150
 NUMBA_DECORATORS = {"njit", "jit", "vectorize", "guvectorize", "cfunc", "stencil"}
 
@@ -204,6 +205,8 @@ def test_ident_does_not_import_the_service_or_web_frameworks():
         in_cli = name == "ident.cli" or name.startswith("ident.cli.")
         for imp in imports(name):
             top = imp.module.split(".")[0]
+            if name == SERVE_COMMAND and top in ("service", "uvicorn"):
+                continue  # `ident serve` starts the service: the one command that may
             if top in FRAMEWORKS or (top == "typer" and not in_cli):
                 bad.append(f"{imp.where}: {name} imports {imp.module}")
     assert not bad, "ident must not depend on the service, web or database frameworks:\n" + (
