@@ -24,9 +24,8 @@ parameters that explain the data equally well (the directions the data do not se
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import cvxpy as cp
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -36,8 +35,14 @@ from ident.estimation.base import Estimator
 from ident.estimation.lstsq import LeastSquares
 from ident.params import PARAMS_PER_LINK, min_pseudo_inertia_eigenvalues
 
+if TYPE_CHECKING:
+    import cvxpy as cp
+
+# cvxpy (with scipy.stats, ~1 s to import) is loaded by the fits, not by this module: the
+# estimator tables and the CLI's --help name this class without paying for it.
 SOLVERS: tuple[str, ...] = ("CLARABEL", "SCS")
-ACCEPTED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+#: ``cvxpy.OPTIMAL`` and ``cvxpy.OPTIMAL_INACCURATE`` (tests check the spelling)
+ACCEPTED = ("optimal", "optimal_inaccurate")
 #: tight defaults so that unconstrained problems match the closed form to ~1e-10
 CLARABEL_OPTIONS: dict[str, Any] = {
     "tol_gap_abs": 1e-11,
@@ -73,6 +78,8 @@ _BASIS_MAT = _BASIS.reshape(PARAMS_PER_LINK, 16)
 
 def link_parameters_expr(J: cp.Variable) -> cp.Expression:
     """The 10 standard parameters of one link as an affine cvxpy expression of its J."""
+    import cvxpy as cp
+
     return _BASIS_MAT @ cp.vec(J, order="F")
 
 
@@ -242,6 +249,8 @@ class ConstrainedLeastSquares(Estimator):
         scale = np.where(norms > 0, norms, 1.0)
         energy = float(z @ z + rss) or 1.0
 
+        import cvxpy as cp
+
         u = cp.Variable(p)
         x = cp.multiply(1.0 / scale, u)
         cons = []
@@ -329,6 +338,8 @@ class ConstrainedLeastSquares(Estimator):
         return prior, s
 
     def _run(self, problem: cp.Problem) -> tuple[str, str, list[dict[str, str]]]:
+        import cvxpy as cp
+
         order = [self.solver] + [s for s in SOLVERS if s != self.solver]
         attempts = []
         for i, name in enumerate(order):

@@ -99,3 +99,18 @@ def test_constrained_fit_predicts_held_out_wrenches_at_least_as_well_when_ols_is
         rms_phys = np.sqrt(np.mean((meas - pred_phys) ** 2))
         assert rms_phys <= rms_ols * 1.0001, (seed, rms_phys, rms_ols)
     assert found >= 3
+
+
+def test_accepted_statuses_are_cvxpys_and_the_module_does_not_import_it():
+    """The module names cvxpy's statuses without importing cvxpy (loaded by the fits)."""
+    import subprocess
+    import sys
+
+    import cvxpy as cp
+
+    from ident.estimation import constrained
+
+    assert constrained.ACCEPTED == (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+    code = "import sys, ident.estimation.constrained; print('cvxpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
