@@ -17,6 +17,8 @@ preserves the identity and has no phase lag; it is for offline use.
 Modules
 -------
 - :mod:`ident.filtering.design`: filter specifications, their bilinear discretization.
+- :mod:`ident.filtering.zpk`: the design steps (Butterworth poles, bilinear transform, second-
+  order sections, steady states) in numpy, equal to scipy.signal's to the last bit.
 - :mod:`ident.filtering.bilinear`: ``L[F] = L[G] pi - (sL)[H] pi`` with ``L`` and ``s L``
   from the same bilinear transform (O(dt²)).
 - :mod:`ident.filtering.central`: ``L`` applied to ``F``, ``G`` and a five-point central
@@ -32,6 +34,7 @@ from ident.filtering.design import (
     FirstOrder,
     backward,
     design,
+    impulse_response,
     parse_filter,
     sosfilt,
     steady_zi,
@@ -50,6 +53,7 @@ __all__ = [
     "design",
     "filtered_regressor",
     "filtered_rows",
+    "impulse_response",
     "parse_filter",
     "sosfilt",
     "steady_zi",

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import scipy.signal
 from numpy.typing import NDArray
 
 from ident.errors import InputError
+from ident.filtering import zpk
 from ident.filtering._sos import sosfilt_time_major
 
 Array = NDArray[np.float64]
@@ -40,9 +40,7 @@ class Butterworth:
                 f"Butterworth needs order >= 1 and cutoff > 0 Hz, "
                 f"got {self.order}, {self.cutoff_hz}"
             )
-        z, p, k = scipy.signal.butter(
-            self.order, 2 * np.pi * self.cutoff_hz, analog=True, output="zpk"
-        )
+        z, p, k = zpk.butter_analog_zpk(self.order, 2 * np.pi * self.cutoff_hz)
         return z, p, float(k)
 
 
@@ -98,16 +96,16 @@ def design(spec: FilterSpec, dt: float) -> FilterPair:
             f"(need |pole| * dt <= 2)"
         )
     fs = 1.0 / dt
-    zl, pl, kl = scipy.signal.bilinear_zpk(z, p, k, fs)
-    zs, ps, ks = scipy.signal.bilinear_zpk(np.append(z, 0.0), p, k, fs)
-    sos_l = scipy.signal.zpk2sos(zl, pl, kl)
-    sos_sl = scipy.signal.zpk2sos(zs, ps, ks)
+    zl, pl, kl = zpk.bilinear_zpk(z, p, k, fs)
+    zs, ps, ks = zpk.bilinear_zpk(np.append(z, 0.0), p, k, fs)
+    sos_l = zpk.zpk2sos(zl, pl, kl)
+    sos_sl = zpk.zpk2sos(zs, ps, ks)
     return FilterPair(sos_l=sos_l, sos_sl=sos_sl, dt=float(dt))
 
 
 def steady_zi(sos: Array, first: Array) -> Array:
     """State of a filter at rest with constant input ``first`` (channels,)."""
-    return scipy.signal.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
+    return zpk.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
 
 
 def sosfilt(sos: Array, x: Array, zi: Array) -> tuple[Array, Array]:
@@ -120,6 +118,15 @@ def sosfilt(sos: Array, x: Array, zi: Array) -> tuple[Array, Array]:
     y = np.empty_like(x2)
     sosfilt_time_major(np.ascontiguousarray(sos, dtype=np.float64), x2, state, y)
     return y.reshape(x.shape), state.reshape(np.shape(zi))
+
+
+def impulse_response(sos: Array, n: int) -> Array:
+    """The first ``n`` samples of the response of ``sos`` to a unit impulse, shape (n,)
+    (``scipy.signal.sosfilt(sos, impulse)``)."""
+    impulse = np.zeros((n, 1))
+    impulse[0] = 1.0
+    h, _ = sosfilt(sos, impulse, np.zeros((sos.shape[0], 2, 1)))
+    return h[:, 0]
 
 
 def backward(sos: Array, x: Array) -> Array:

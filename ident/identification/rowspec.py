@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.signal
 
 from ident.baseparams import MODELS
 from ident.errors import InputError
@@ -33,6 +32,7 @@ from ident.filtering import (
     Butterworth,
     FilterSpec,
     design,
+    impulse_response,
     parse_filter,
     transient_samples,
 )
@@ -187,9 +187,7 @@ class RowSpec:
             return 1.0
         pair = design(self.spec, dt)
         n = max(4 * transient_samples(self.spec, dt, decades=8.0), 16)
-        impulse = np.zeros(n)
-        impulse[0] = 1.0
-        h = scipy.signal.sosfilt(pair.sos_l, impulse)
+        h = impulse_response(pair.sos_l, n)
         if self.form == ZERO_PHASE:
             h = np.convolve(h, h[::-1])
         return float(h.sum() ** 2 / (h @ h))

@@ -168,3 +168,56 @@ def test_compiled_sosfilt_matches_scipy_and_streams():
     second, z2 = filtering.sosfilt(pair.sos_l, x[400:], z1)
     np.testing.assert_array_equal(np.concatenate([first, second]), got)
     np.testing.assert_array_equal(z2, zf)
+
+
+def _designs():
+    """Butterworth orders 1-10 over cutoffs and rates (both L and s L), and first-order filters."""
+    for order in range(1, 11):
+        for fc in (0.5, 1.0, 2.5, 5.0, 10.0, 20.0, 50.0, 123.4):
+            for fs in (100.0, 250.0, 500.0, 1000.0, 2000.0, 8000.0):
+                if 2 * np.pi * fc / fs <= 2.0:
+                    yield filtering.Butterworth(order=order, cutoff_hz=fc), fs
+    for lam in (1.0, 10.0, 31.4, 100.0, 500.0):
+        for fs in (100.0, 1000.0, 8000.0):
+            yield filtering.FirstOrder(bandwidth=lam), fs
+
+
+def test_numpy_design_is_scipy_signal_to_the_last_bit():
+    """ident.filtering.zpk against scipy.signal: every section and steady state bit-identical."""
+    import scipy.signal
+
+    from ident.filtering import zpk
+
+    n = 0
+    for spec, fs in _designs():
+        if isinstance(spec, filtering.Butterworth):
+            wc = 2 * np.pi * spec.cutoff_hz
+            z, p, k = scipy.signal.butter(spec.order, wc, analog=True, output="zpk")
+            ours = zpk.butter_analog_zpk(spec.order, wc)
+            assert np.array_equal(ours[0], z) and np.array_equal(ours[1], p) and ours[2] == k
+        z, p, k = spec.analog_zpk()
+        expected = []
+        for zeros in (z, np.append(z, 0.0)):  # L and s L
+            expected.append(scipy.signal.zpk2sos(*scipy.signal.bilinear_zpk(zeros, p, k, fs)))
+            sos = zpk.zpk2sos(*zpk.bilinear_zpk(zeros, p, k, fs))
+            assert np.array_equal(sos, expected[-1]), (spec, fs)
+            assert np.array_equal(zpk.sosfilt_zi(sos), scipy.signal.sosfilt_zi(expected[-1]))
+            n += 1
+        if np.max(np.abs(p)) / fs <= 2.0:  # what design() accepts
+            pair = filtering.design(spec, 1.0 / fs)
+            assert np.array_equal(pair.sos_l, expected[0])
+            assert np.array_equal(pair.sos_sl, expected[1])
+    assert n == 930
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=["first-order", "butterworth"])
+def test_impulse_response_matches_scipy(spec):
+    import scipy.signal
+
+    pair = filtering.design(spec, 1e-3)
+    impulse = np.zeros(5000)
+    impulse[0] = 1.0
+    expected = scipy.signal.sosfilt(pair.sos_l, impulse)
+    got = filtering.impulse_response(pair.sos_l, 5000)
+    # bit-identical here; the kernel's fastmath may contract to FMAs on other machines
+    np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-16)
