@@ -110,7 +110,6 @@ def identify(
     from ident.identification import IdentifyConfig, RowSpec, validate
     from ident.identification import identify as run
     from ident.ingest import read_log
-    from ident.report.identification import summary_text, write_report
     from ident.robot import load_robot, nominal_or_raise
 
     rob = load_robot(robot)
@@ -154,9 +153,13 @@ def identify(
     estimate.to_json(out)
     summary = None if validation is None else validation.summary
     if report is not None:
+        from ident.report.identification import write_report  # matplotlib: only for --report
+
         shown = None if validation is None else validation.prediction
         write_report(estimate, report, validation=shown, validation_summary=summary)
     if not quiet:
+        from ident.report.summary import summary_text
+
         typer.echo(summary_text(estimate, summary))
         typer.echo(f"estimate written to {out}" + (f", report in {report}" if report else ""))
 

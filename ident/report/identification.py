@@ -7,7 +7,8 @@ Files written into the report folder:
 - ``validation.png`` -- measured vs predicted wrench per axis on the validation data;
 - ``residuals.png`` -- the prediction residual per axis over time;
 - ``recursive.png`` -- recursive estimates over time (recursive methods);
-- ``summary.txt`` -- method, data, diagnostics and the parameter table.
+- ``summary.txt`` -- method, data, diagnostics and the parameter table
+  (:func:`ident.report.summary.summary_text`, also what ``ident identify`` prints).
 """
 
 from __future__ import annotations
@@ -25,67 +26,9 @@ from numpy.typing import NDArray
 
 from ident.estimation.estimate import Estimate
 from ident.identification.words import ACCEL
+from ident.report.summary import summary_text
 
 Array = NDArray[np.float64]
-
-
-def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
-    """A short plain-text summary: method, data, diagnostics, table of estimates."""
-    d = estimate.diagnostics
-    data = estimate.data
-    lines = [
-        f"ident identification of {estimate.robot_name} ({estimate.robot}), model "
-        f"{estimate.model}, method {estimate.method}",
-        f"data: {data.get('n_logs', '?')} log(s), {data.get('n_samples_used', '?')} of "
-        f"{data.get('n_samples', '?')} samples used, {data.get('duration_s', float('nan')):.3g} s "
-        f"at dt = {data.get('dt_s', float('nan')):.3g} s; rows: {estimate.options.get('form')} "
-        f"({estimate.options.get('filter') or 'accelerations'})",
-    ]
-    if "rank" in d:
-        lines.append(
-            f"rank {d['rank']} of {len(estimate.names)} unknown(s); condition number "
-            f"{d.get('condition_number', float('nan')):.3g} (column-scaled "
-            f"{d.get('scaled_condition_number', float('nan')):.3g})"
-        )
-    if "status" in d:
-        lines.append(f"solver {d.get('solver')}: {d.get('status')}")
-    groups = data.get("groups", [])
-    if "residual_rms" in d:
-        rms = ", ".join(f"{g} {v:.3g}" for g, v in zip(groups, d["residual_rms"], strict=False))
-        lines.append(f"residual RMS per axis: {rms}")
-    for w in d.get("weak_directions", []):
-        lines.append(f"weakly excited: {w}")
-    if validation:
-        val = ", ".join(
-            f"{g} {v:.3g} ({r:.2f} %)"
-            for g, v, r in zip(
-                validation["groups"],
-                validation["rms"],
-                validation["relative_rms_percent"],
-                strict=False,
-            )
-        )
-        lines.append(f"validation prediction RMS: {val}")
-    lines.append("")
-    has_true = estimate.true_values is not None
-    header = f"{'name':<9} {'value':>14} {'std':>11} {'rel.std%':>9}"
-    header += f" {'true':>14}" if has_true else ""
-    lines.append(header + "  expression")
-    for row in estimate.table():
-        line = (
-            f"{row['name']:<9} {row['value']:>14.8g} {row['std']:>11.3g} "
-            f"{row['relative_std_percent']:>9.3g}"
-        )
-        if has_true:
-            line += f" {row.get('true', float('nan')):>14.8g}"
-        lines.append(line + "  " + row["expression"])
-    std = estimate.standard_by_link()
-    if std:
-        lines.append("")
-        lines.append("standard parameters per link (physically consistent):")
-        for link, params in std.items():
-            lines.append(f"  {link}: " + ", ".join(f"{k}={v:.6g}" for k, v in params.items()))
-    return "\n".join(lines) + "\n"
 
 
 def plot_estimates(estimate: Estimate, path: str | os.PathLike) -> Path:
