@@ -36,6 +36,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from ident.blas import one_blas_thread
 from ident.errors import InputError
 from ident.regressors import base_wrench, joint_torque
 from ident.robot import WRENCH_AXES, Robot
@@ -241,7 +242,8 @@ def base_parameters(
     )
     cached = _CACHE.setdefault(robot, {})
     if key not in cached:
-        cached[key] = _compute(robot, model, axes, known, n_samples, seed, tol)
+        with one_blas_thread():  # a least squares of ~2000 x 50: one thread is the fastest
+            cached[key] = _compute(robot, model, axes, known, n_samples, seed, tol)
     return cached[key]
 
 

@@ -26,19 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
-from threadpoolctl import ThreadpoolController
 
+from ident.blas import one_blas_thread
 from ident.errors import InputError
 
 KINDS: tuple[str, ...] = ("qr", "normal")
-_THREADS: list[ThreadpoolController] = []
-
-
-def _one_blas_thread():
-    """Context limiting BLAS to one thread (the controller is built once: it scans the libs)."""
-    if not _THREADS:
-        _THREADS.append(ThreadpoolController())
-    return _THREADS[0].limit(limits=1, user_api="blas")
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,7 +199,7 @@ def accumulate(state: Accumulation, A: ArrayLike, y: ArrayLike) -> Accumulation:
     p1 = state.n_params + 1
     # Tall-skinny factorizations gain nothing from BLAS threads, and on a busy machine
     # oversubscribed threads make them ~30x slower: one thread each.
-    with _one_blas_thread():
+    with one_blas_thread():
         if state.kind == "normal":
             blocks = state.blocks + np.stack(
                 [aug[:, g, :].T @ aug[:, g, :] for g in range(state.n_groups)]
@@ -261,7 +253,7 @@ def _weights(weights: ArrayLike | None, n_groups: int) -> NDArray[np.float64]:
 
 def _qr_r(stacked: NDArray[np.float64], p1: int) -> NDArray[np.float64]:
     """The (p1, p1) upper-triangular R of a QR of ``stacked`` (padded when it has fewer rows)."""
-    with _one_blas_thread():  # see accumulate(): no thread fights
+    with one_blas_thread():  # see accumulate(): no thread fights
         r = scipy.linalg.qr(stacked, mode="r", overwrite_a=True, check_finite=False)[0]
     out = np.zeros((p1, p1))
     rows = min(r.shape[0], p1)

@@ -32,6 +32,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from ident.blas import one_blas_thread
 from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.estimation.accumulate import Accumulation, accumulate, empty
 from ident.estimation.base import Estimator
@@ -123,6 +124,22 @@ def solve_factor(
         raise InputError(
             f"variance_inflation must be a positive number, got {variance_inflation!r}"
         )
+    with one_blas_thread():  # p x p factorizations: one BLAS thread is the fastest
+        return _solve(R, z, rss, n_rows, rcond, weak_rcond, variance_inflation, names)
+
+
+def _solve(
+    R: NDArray[np.float64],
+    z: NDArray[np.float64],
+    rss: float,
+    n_rows: int,
+    rcond: float,
+    weak_rcond: float,
+    variance_inflation: float,
+    names: list[str],
+) -> Solution:
+    """The factorizations of :func:`solve_factor` (arguments checked there)."""
+    p = R.shape[1]
     norms = np.linalg.norm(R, axis=0)
     zero = norms <= np.finfo(float).tiny
     scale = np.where(zero, 1.0, norms)
