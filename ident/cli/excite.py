@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -14,6 +14,9 @@ from rich.table import Table
 from ident.cli.app import app
 from ident.cli.simulate import _floats
 from ident.errors import InputError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 FORMATS = ("csv", "ros2")
 console = Console(stderr=True)
@@ -117,6 +120,8 @@ def excite_command(
 
 
 def _print_summary(design, usage: dict[str, np.ndarray]) -> None:
+    import numpy as np
+
     table = Table(
         title=f"{design.robot_name}: {design.model} model, {design.n_base} base parameters, "
         f"{design.options.duration:g} s, {design.options.harmonics} harmonics"

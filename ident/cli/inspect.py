@@ -11,7 +11,6 @@ from rich.console import Console
 from rich.table import Table
 
 from ident.cli.app import app
-from ident.ingest import inspect_file
 
 console = Console()
 
@@ -101,6 +100,8 @@ def inspect(
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Summarize a log file: topics or columns, message types, counts, rates, duration, gaps."""
+    from ident.ingest import inspect_file  # numpy, numba: not for --help
+
     summary = inspect_file(file)
     if as_json:
         typer.echo(json.dumps(summary, indent=2))

@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import json
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
-from ident.baseparams import MODELS, base_parameters, deduce
 from ident.cli.app import app
 from ident.errors import InputError
-from ident.params import LINK_PARAM_NAMES
-from ident.robot import BUILTIN_ROBOTS, Robot, bundled_urdfs, load_robot
+
+if TYPE_CHECKING:
+    from ident.robot import Robot
 
 console = Console()
 
@@ -24,6 +24,8 @@ def parse_known(robot: Robot, items: list[str] | None) -> dict[str, float]:
     A name without a link number (``my=0``) applies to every link; ``none`` clears the
     robot's defaults.
     """
+    from ident.params import LINK_PARAM_NAMES
+
     known = dict(robot.known)
     for item in items or []:
         if item.strip().lower() == "none":
@@ -51,6 +53,8 @@ def robots_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
 ) -> None:
     """List the built-in robots and the bundled URDFs."""
+    from ident.robot import BUILTIN_ROBOTS, bundled_urdfs, load_robot
+
     entries = []
     for name in BUILTIN_ROBOTS:
         entries.append((name, "built-in", load_robot(name)))
@@ -97,6 +101,9 @@ def baseparams_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
 ) -> None:
     """Print the base parameters of a robot: name = expression, value where nominal is known."""
+    from ident.baseparams import MODELS, base_parameters, deduce
+    from ident.robot import load_robot
+
     if model not in MODELS:
         raise InputError(f"--model must be one of {', '.join(MODELS)}, got {model!r}")
     described = load_robot(robot)

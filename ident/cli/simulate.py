@@ -6,7 +6,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -97,6 +96,8 @@ def simulate_command(
     With different joint and wrench rates a .mcap gets one topic per sensor at its own rate;
     a .csv gets the joint stamps with the latest wrench sample held.
     """
+    import numpy as np
+
     from ident.baseparams import base_parameters
     from ident.control import CompositeAdaptive, Parameterization, PDPlus
     from ident.ingest.dispatch import write_log
