@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +14,13 @@ import pytest
 from ident.robot import datasets_dir, planar3
 
 REPO = Path(__file__).resolve().parents[1]
+
+if "IDENT_CACHE_DIR" not in os.environ:
+    # the run's own cache of parsed URDFs and base parameters (ident.diskcache), shared by
+    # the xdist workers and the CLI subprocesses (they inherit it), never the user's
+    _CACHE = tempfile.mkdtemp(prefix="ident-test-cache-")
+    os.environ["IDENT_CACHE_DIR"] = _CACHE
+    atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 
 
 def shared_path() -> Path:

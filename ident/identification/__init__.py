@@ -8,6 +8,7 @@ identification; every user-facing option of the rows is parsed here once.
 - :mod:`.rows` -- regressor rows from a log, chunk by chunk (:func:`iter_rows`,
   :class:`RowStream`);
 - :mod:`.problem` -- base parameters, known values (:func:`make_problem`);
+- :mod:`.basecache` -- base parameters kept in the user's cache between processes;
 - :mod:`.methods` -- the table of estimation methods (:data:`METHODS`);
 - :mod:`.fitting` -- an estimator fed rows, with the side accumulation of recursive methods;
 - :mod:`.batch` -- :func:`identify` (the loop over the logs' rows);

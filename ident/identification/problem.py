@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.baseparams import BaseParameters, base_parameters
+from ident.baseparams import BaseParameters
 from ident.errors import InputError, ParameterError
+from ident.identification.basecache import cached_base_parameters
 from ident.identification.rowspec import RowSpec
 from ident.robot import Robot
 
@@ -120,7 +121,7 @@ def split_known(
 def make_problem(robot: Robot, spec: RowSpec, known: Mapping[str, float] | None = None) -> Problem:
     """Base parameters of ``robot`` for ``spec``'s model, with known parameters removed."""
     standard, base_known = split_known(robot, known)
-    bp = base_parameters(robot, spec.model, known=standard)
+    bp = cached_base_parameters(robot, spec.model, known=standard)
     for j in base_known:
         if j >= bp.n_base:
             raise ParameterError(

@@ -2,7 +2,8 @@
 
 The one module of :mod:`ident.robot` that looks at files; it sits above the description
 (:mod:`ident.robot.description`) and the URDF reader (:mod:`ident.robot.urdf`), which do not
-import it.
+import it. A URDF's parse is kept in the user's cache (:mod:`ident.diskcache`), keyed by the
+file's bytes: Pinocchio is imported only to parse a file not seen before.
 """
 
 from __future__ import annotations
@@ -11,8 +12,10 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from ident.errors import RobotError
+from ident import diskcache
+from ident.errors import IdentError, RobotError
 from ident.robot.description import Robot, Sensor, planar3
+from ident.robot.parsed import ParsedUrdf, robot_from_parsed
 
 BUILTIN_ROBOTS: dict[str, Callable[[], Robot]] = {"planar3": planar3}
 
@@ -57,8 +60,31 @@ def load_robot(spec: str | os.PathLike, *, sensor: Sensor | None = None) -> Robo
             f"unknown robot {text!r}: expected a built-in ({', '.join(BUILTIN_ROBOTS)}), a "
             f"bundled URDF ({', '.join(bundled_urdfs()) or 'none'}) or a path to a .urdf file"
         )
-    # Pinocchio (~0.3 s to import) is loaded only when a URDF is read; no cycle: the URDF
-    # reader imports the description, never this module
-    from ident.robot.urdf import from_urdf
+    return _read_urdf(path, sensor)
 
-    return from_urdf(path, sensor=sensor)
+
+def _read_urdf(path: Path, sensor: Sensor | None) -> Robot:
+    """The robot of a URDF file, from the cache when its bytes were parsed before."""
+    try:
+        entry = diskcache.key("urdf", path.read_bytes())
+    except OSError as exc:
+        raise RobotError(
+            f"URDF file {str(path)!r} cannot be read ({exc.strerror or exc})"
+        ) from None
+    cached = diskcache.load("urdf", entry)
+    if cached is not None:
+        try:
+            return robot_from_parsed(cached, sensor=sensor)
+        except (IdentError, KeyError, TypeError, ValueError):  # a damaged entry: parse again
+            pass
+    parsed = _parse(path)
+    diskcache.store("urdf", entry, parsed)
+    return robot_from_parsed(parsed, sensor=sensor)
+
+
+def _parse(path: Path) -> ParsedUrdf:
+    # Pinocchio (~0.3 s to import) is loaded only when a URDF is parsed; no cycle: the URDF
+    # reader imports the description, never this module
+    from ident.robot.urdf import parse_urdf
+
+    return parse_urdf(path)

@@ -1,5 +1,8 @@
 """URDF robots through Pinocchio's parser, and Pinocchio models of any :class:`Robot`.
 
+:func:`parse_urdf` reads a file into plain data (:class:`~ident.robot.parsed.ParsedUrdf`),
+:func:`from_urdf` makes the :class:`Robot` of it.
+
 Pinocchio merges links attached by fixed joints into their parent body (inertias summed about
 the parent joint frame); continuous joints become revolute joints with one coordinate here.
 """
@@ -13,7 +16,8 @@ import numpy as np
 import pinocchio as pin
 
 from ident.errors import InputError, RobotError
-from ident.robot.description import Joint, Robot, Sensor
+from ident.robot.description import Robot, Sensor
+from ident.robot.parsed import ParsedJoint, ParsedUrdf, robot_from_parsed
 
 _AXIS_OF = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -62,6 +66,17 @@ def from_urdf(
     RobotError
         If the file does not exist, does not parse, or uses unsupported joints.
     """
+    return robot_from_parsed(parse_urdf(path), sensor=sensor, gravity=gravity, name=name)
+
+
+def parse_urdf(path: str | os.PathLike) -> ParsedUrdf:
+    """The robot of a URDF file as plain data (:mod:`ident.robot.parsed`), through Pinocchio.
+
+    Raises
+    ------
+    RobotError
+        If the file does not exist, does not parse, or uses unsupported joints.
+    """
     path = Path(path)
     if not path.is_file():
         raise RobotError(f"URDF file {str(path)!r} does not exist")
@@ -71,8 +86,8 @@ def from_urdf(
         raise RobotError(f"URDF file {path.name!r} does not parse: {exc}") from None
     if model.njoints < 2:
         raise RobotError(f"URDF file {path.name!r} has no moving joints")
-    joints = []
-    nominal = []
+    joints: list[ParsedJoint] = []
+    nominal: list[float] = []
     for jid in range(1, model.njoints):
         jmodel = model.joints[jid]
         if jmodel.nq != 1 and not jmodel.shortname().startswith(
@@ -88,33 +103,28 @@ def from_urdf(
         iq = jmodel.idx_q
         bounded = jmodel.nq == 1
         joints.append(
-            Joint(
+            ParsedJoint(
                 name=model.names[jid],
                 kind=kind,
                 parent=int(model.parents[jid]) - 1,
-                rotation=np.array(placement.rotation),
-                translation=np.array(placement.translation),
-                axis=axis,
+                rotation=np.array(placement.rotation, dtype=float).tolist(),
+                translation=np.array(placement.translation, dtype=float).tolist(),
+                axis=np.asarray(axis, dtype=float).tolist(),
                 lower=float(model.lowerPositionLimit[iq]) if bounded else -np.inf,
                 upper=float(model.upperPositionLimit[iq]) if bounded else np.inf,
                 velocity=float(model.velocityLimit[iv]),
                 effort=float(model.effortLimit[iv]),
             )
         )
-        nominal.append(np.array(model.inertias[jid].toDynamicParameters()))
+        nominal += np.array(model.inertias[jid].toDynamicParameters(), dtype=float).tolist()
     link_names = []
     for jid in range(1, model.njoints):
         bodies = [
             f.name for f in model.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY
         ]
         link_names.append(bodies[0] if bodies else model.names[jid])
-    return Robot(
-        name=name or model.name or path.stem,
-        joints=tuple(joints),
-        gravity=gravity,
-        sensor=sensor or Sensor(),
-        nominal=np.concatenate(nominal),
-        link_names=tuple(link_names),
+    return ParsedUrdf(
+        name=model.name or path.stem, joints=joints, nominal=nominal, link_names=link_names
     )
 
 
