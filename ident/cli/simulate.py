@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -96,6 +95,8 @@ def simulate_command(
     a .csv gets the joint stamps with the latest wrench sample held.
     """
     import dataclasses
+
+    import numpy as np
 
     from ident.robot import load_robot
     from ident.simulate import Plant

@@ -25,6 +25,9 @@ Two row forms, named by how they take the derivative of ``H``:
 
 :mod:`ident.filtering.design` holds the filter specifications, their discretization and
 :func:`sosfilt_time_major` (scipy's ``sosfilt`` along axis 0 with a required state, compiled).
+
+:mod:`ident.filtering.zpk` holds the design steps (Butterworth poles, bilinear transform,
+second-order sections, steady states) in numpy, equal to scipy.signal's to the last bit.
 """
 
 from ident.filtering.bilinear import BilinearState, bilinear_rows, bilinear_zero_phase_rows
@@ -36,6 +39,7 @@ from ident.filtering.design import (
     FirstOrder,
     backward,
     design,
+    impulse_response,
     parse_filter,
     sosfilt_time_major,
     steady_zi,
@@ -56,6 +60,7 @@ __all__ = [
     "central_rows",
     "central_zero_phase_rows",
     "design",
+    "impulse_response",
     "parse_filter",
     "sosfilt_time_major",
     "steady_zi",
