@@ -18,8 +18,9 @@ computed t.   ``dq``        ``ddq_d - Kp e - Kd de``  0
 Slotine-Li    ``dq_d - L e``  ``ddq_d - L de``      ``-Kd s``, ``s = de + L e``
 ============  ============  ======================  =========================
 
-with ``e = q - q_d``. Adaptation (Eq. 14 and the composite Eq. 19 with the sign DESIGN.md
-section 7 derives): ``dtheta_2/dt = -P (Y_2^T s + W_2^T R eps)``; ``sign="printed"`` uses
+with ``e = q - q_d``. Adaptation (Eq. 14 and the composite Eq. 19 with the sign that
+``V = 1/2 (s^T M s + a~^T P^-1 a~)`` requires, so that ``dV/dt = -s^T Kd s - eps^T R eps``):
+``dtheta_2/dt = -P (Y_2^T s + W_2^T R eps)``; ``sign="printed"`` uses
 Eq. 19 as printed (``+P (...)``), which diverges. ``eps = W (offset + E theta) - F`` is the
 base-wrench prediction error on the sensor's measured axes, or, with
 ``prediction="torque"``, the joint-torque prediction error ``Y(q, dq, ddq) pi_hat - tau``.

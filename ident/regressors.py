@@ -6,7 +6,7 @@ All functions take time-major arrays (``q`` of shape ``(N, robot.n_joints)``) an
 samples in parallel; nothing loops over samples in Python.
 
 The base wrench is the wrench the robot exerts on its mount, in the root frame B about B's
-origin (DESIGN.md section 4)::
+origin (the convention of the README)::
 
     F_B = W(q, dq, ddq) pi,     W = G(q) - d/dt H(q, dq)
 
