@@ -47,9 +47,22 @@ class Rows(NamedTuple):
 
 
 def check_log(robot: Robot, log, spec: RowSpec):
-    """The log in the robot's joint order and axes, checked for what ``spec`` needs."""
+    """The log in the robot's joint order and axes, checked for what ``spec`` needs.
+
+    The torque model takes logs of joint data only (no wrench); a wrench the torque model does
+    not use is dropped, whatever its axes.
+    """
+    where = f"{log.metadata['source']}: " if log.metadata.get("source") else ""
+    if spec.model == "torque" and log.has_wrench:
+        log = log.joints_only()
+    if spec.model != "torque" and not log.has_wrench:
+        raise LogError(
+            f"{where}the {spec.model} model needs the base wrench, and the log holds joint data "
+            "only (no wrench columns or topic found): use --model torque, or say where the "
+            "wrench is (--columns fx=COLUMN,..., --wrench-topic TOPIC)"
+        )
     if tuple(log.joint_names) != tuple(robot.joint_names) or tuple(log.axes) != tuple(
-        robot.sensor.axes
+        robot.sensor.axes if log.has_wrench else ()
     ):
         log = log.for_robot(robot)  # a reordered copy; an already matching log is used as is
     if spec.uses_accelerations and log.ddq is None:
@@ -58,7 +71,11 @@ def check_log(robot: Robot, log, spec: RowSpec):
             f"(--filter {DEFAULT_FILTER} or first:30) instead of accelerations"
         )
     if spec.model != "wrench" and log.tau is None:
-        raise LogError(f"the {spec.model} model needs joint torques (tau); the log has none")
+        raise LogError(
+            f"{where}the {spec.model} model needs joint torques (tau); the log has none "
+            "(name the columns with --columns tau={joint}_effort, or a JointState topic with "
+            "efforts)"
+        )
     return log
 
 

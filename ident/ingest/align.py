@@ -8,6 +8,9 @@ one time base and returns a :class:`~ident.ingest.log.Log`:
 * ``"uniform"``: both streams are interpolated linearly onto a uniform grid at ``rate`` Hz
   (default: the joint rate) over the time span they share.
 
+Without a wrench stream (a log of joint data only) the joint samples are kept as they are, or
+interpolated onto the uniform grid.
+
 A gap is a step longer than ``max_gap_periods`` times the stream's median period; the log is
 split into segments there. A constant ``clock_offset`` (s) is added to the wrench stamps to
 bring them onto the joint clock. Everything done is recorded in ``metadata["alignment"]``.
@@ -152,7 +155,7 @@ def _differentiate(joints: JointStream, breaks: NDArray[np.bool_]) -> NDArray[np
 
 def align(
     joints: JointStream,
-    wrench: WrenchStream,
+    wrench: WrenchStream | None,
     *,
     mode: str = "wrench_to_joints",
     rate: float | None = None,
@@ -166,7 +169,8 @@ def align(
     Parameters
     ----------
     joints : JointStream
-    wrench : WrenchStream
+    wrench : WrenchStream or None
+        None for a log of joint data only.
     mode : {"wrench_to_joints", "uniform"}
         Interpolate the wrench onto the joint stamps, or both onto a uniform grid.
     rate : float, optional
@@ -198,6 +202,11 @@ def align(
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise LogError(f"rate must be a positive number of Hz, got {rate!r}")
     check_stamps(joints.t, joints.source)
+    joint_only = wrench is None
+    if joint_only:  # joint data only: the joint stamps are the log's, or the grid's
+        same_stamps = same_stamps or mode == "wrench_to_joints"
+        wrench = WrenchStream(joints.t, np.zeros((joints.t.size, 0)), (), joints.source)
+        clock_offset = 0.0  # no second clock
     tw = wrench.t + clock_offset
     check_stamps(tw, wrench.source)
     period_j, period_w = median_period(joints.t), median_period(tw)
@@ -217,6 +226,8 @@ def align(
         "joint_gaps": _gap_list(joints.t, breaks_j),
         "wrench_gaps": _gap_list(tw, breaks_w),
     }
+    if joint_only:
+        notes.update(wrench_rate=None, wrench_samples=0, wrench_gaps=[], wrench="none")
     dq = joints.dq
     if dq is None:
         dq = _differentiate(joints, breaks_j)

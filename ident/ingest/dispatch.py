@@ -28,8 +28,8 @@ def read_log(
     path: PathLike | Sequence[PathLike],
     *,
     robot: Any = None,
-    joint_topic: str = "/joint_states",
-    wrench_topic: str = "/base_wrench",
+    joint_topic: str | None = None,
+    wrench_topic: str | None = None,
     column_map: Mapping[str, Any] | str | None = None,
     time_source: str = "header",
     align: str = "wrench_to_joints",
@@ -44,8 +44,10 @@ def read_log(
     path : path-like, or a pair ``(joints_csv, wrench_csv)``
     robot : Robot, optional
         Joints matched to the robot's by name and put in its order; wrench on its sensor's axes.
-    joint_topic, wrench_topic : str
-        MCAP topics of ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``.
+    joint_topic, wrench_topic : str, optional
+        MCAP topics of ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``
+        (default: the one topic of each type in the bag, whatever its name; no wrench topic
+        means joint data only).
     column_map : mapping or str, optional
         CSV column names (see :mod:`ident.ingest.csv.io`).
     time_source : {"header", "log"}

@@ -2,7 +2,9 @@
 
 A log is what every reader returns and what the regressors consume: one time base ``t``, the
 joint positions and velocities (optionally accelerations and torques) on it, and the base
-wrench on the sensor's measured axes, in the sensor frame. Gaps in the recording split the
+wrench on the sensor's measured axes, in the sensor frame. A log may hold joint data only (no
+wrench: ``axes == ()``, ``wrench`` of shape ``(N, 0)``), which is what robots with joint
+torque sensors log; such a log serves the joint-torque model. Gaps in the recording split the
 samples into *segments* (half-open index ranges); filters and differentiators must not run
 across a segment boundary, which :meth:`Log.segment_logs` makes easy.
 
@@ -113,13 +115,14 @@ class Log:
         Joint positions, rad or m, columns in the order of ``joint_names``.
     dq : array_like, shape (N, n)
         Joint velocities, rad/s or m/s.
-    wrench : array_like, shape (N, k)
-        Base wrench on the measured ``axes``, in the sensor frame, N and N·m.
+    wrench : array_like, shape (N, k), or None
+        Base wrench on the measured ``axes``, in the sensor frame, N and N·m. None (or
+        ``k = 0``) for a log of joint data only.
     joint_names : sequence of str, length n
         Joint names (default ``joint1 .. joint<n>``).
     axes : sequence of str, length k
         Measured axes, a subset of ``("fx", "fy", "fz", "tx", "ty", "tz")`` in that order
-        (default: all six, which needs ``k = 6``).
+        (default: all six, which needs ``k = 6``; none when there is no wrench).
     ddq : array_like, shape (N, n), optional
         Joint accelerations, rad/s² or m/s².
     tau : array_like, shape (N, n), optional
@@ -147,7 +150,7 @@ class Log:
     t: NDArray[np.float64]
     q: NDArray[np.float64]
     dq: NDArray[np.float64]
-    wrench: NDArray[np.float64]
+    wrench: NDArray[np.float64] | None = None
     joint_names: tuple[str, ...] = ()
     axes: tuple[str, ...] = ()
     ddq: NDArray[np.float64] | None = None
@@ -166,16 +169,18 @@ class Log:
             raise LogError("a log needs at least one joint, got q of shape (N, 0)")
         for name in ("ddq", "tau"):
             arrays[name] = _array(getattr(self, name), name, 2)
-        wrench = _array(self.wrench, "wrench", 2)
+        wrench = _array(
+            np.zeros((n_samples, 0)) if self.wrench is None else self.wrench, "wrench", 2
+        )
         for name, array in arrays.items():
             if array is not None and array.shape != (n_samples, n):
                 raise LogError(
                     f"log {name} must have shape (N, n) = {(n_samples, n)} like t and q, "
                     f"got {array.shape}"
                 )
-        if wrench.shape[0] != n_samples or not 1 <= wrench.shape[1] <= 6:
+        if wrench.shape[0] != n_samples or not 0 <= wrench.shape[1] <= 6:
             raise LogError(
-                f"log wrench must have shape (N, k) = ({n_samples}, 1..6), got {wrench.shape}"
+                f"log wrench must have shape (N, k) = ({n_samples}, 0..6), got {wrench.shape}"
             )
         for name, array in [("t", t), *arrays.items(), ("wrench", wrench)]:
             if array is not None and not np.all(np.isfinite(array)):
@@ -201,7 +206,7 @@ class Log:
             )
         k = wrench.shape[1]
         axes = tuple(str(a).lower() for a in self.axes)
-        if not axes:
+        if not axes and k:
             if k != 6:
                 raise LogError(f"log axes must be given for a wrench with {k} columns (not 6)")
             axes = WRENCH_AXES
@@ -251,6 +256,11 @@ class Log:
         return int(self.wrench.shape[1])
 
     @property
+    def has_wrench(self) -> bool:
+        """Whether the log holds a base wrench (False for joint data only)."""
+        return bool(self.axes)
+
+    @property
     def dt(self) -> float:
         """Median sample spacing inside the segments, s (NaN with fewer than two samples)."""
         steps = [np.diff(self.t[a:b]) for a, b in self.segments if b - a > 1]
@@ -267,7 +277,8 @@ class Log:
     def __repr__(self) -> str:
         rate = 1.0 / self.dt if np.isfinite(self.dt) and self.dt > 0 else float("nan")
         return (
-            f"Log({self.n_samples} samples, {self.n_joints} joints, axes={','.join(self.axes)}, "
+            f"Log({self.n_samples} samples, {self.n_joints} joints, "
+            f"axes={','.join(self.axes) or 'none'}, "
             f"{self.duration:.3f} s at {rate:.4g} Hz, {len(self.segments)} segment(s))"
         )
 
@@ -309,12 +320,16 @@ class Log:
         columns = [self.axes.index(a) for a in wanted]
         return self.replace(wrench=self.wrench[:, columns], axes=wanted)
 
+    def joints_only(self) -> Log:
+        """The log without its wrench (joint data only)."""
+        return self.replace(wrench=None, axes=())
+
     def for_robot(self, robot: Any) -> Log:
         """The log with joints in ``robot``'s order and wrench on ``robot.sensor.axes``.
 
         Joints of the log that the robot does not have (e.g. gripper fingers in
         ``/joint_states``) are dropped and listed in ``metadata["dropped_joints"]`` with a
-        :class:`LogWarning`.
+        :class:`LogWarning`. A log of joint data only stays without a wrench.
 
         Raises
         ------
@@ -337,7 +352,7 @@ class Log:
         columns = np.array([self.joint_names.index(name) for name in robot_names], dtype=np.intp)
         sensor_axes = tuple(robot.sensor.axes)
         absent = [a for a in sensor_axes if a not in self.axes]
-        if absent:
+        if absent and self.has_wrench:
             raise LogError(
                 f"{where}robot {robot.name!r} measures axes {list(sensor_axes)} but the log has "
                 f"only {list(self.axes)} (missing {absent})"
@@ -359,7 +374,9 @@ class Log:
             joint_names=robot_names,
             metadata=metadata,
         )
-        return out if sensor_axes == self.axes else out.select_axes(sensor_axes)
+        if not self.has_wrench or sensor_axes == self.axes:
+            return out
+        return out.select_axes(sensor_axes)
 
     def equals(self, other: Log, *, atol_t: float = 0.0) -> bool:
         """True when both logs hold the same arrays, names, axes and segments.

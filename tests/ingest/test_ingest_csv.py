@@ -161,7 +161,6 @@ def test_bad_rows_name_file_line_and_column(tmp_path, rows, pattern):
         ("q1,dq1,fx", "no time column"),
         ("t,dq1,fx", "no joint position columns"),
         ("t,q1,fx", "no joint velocity columns"),
-        ("t,q1,dq1", "no wrench columns"),
         ("t,q1,dq1,fx,FX", "duplicate column names"),
         ("t,q1,q3,dq1,dq3,fx", "numbered joint columns must be q1..q2"),
     ],
@@ -172,6 +171,18 @@ def test_bad_headers_say_what_was_expected(tmp_path, header, pattern):
     _write_rows(path, header, [",".join(["1"] * n)])
     with pytest.raises(LogError, match=pattern):
         read_log(path)
+
+
+def test_without_wrench_columns_a_wide_file_is_joint_data_and_a_wrench_file_is_refused(tmp_path):
+    joints = tmp_path / "joints.csv"
+    _write_rows(joints, "t,q1,dq1", ["0,1,1", "0.1,1,1"])
+    log = read_log(joints)
+    assert log.axes == () and log.wrench.shape == (2, 0)  # a valid log of joint data only
+    wrench = tmp_path / "wrench.csv"
+    _write_rows(wrench, "t,force", ["0,1", "0.1,1"])
+    with pytest.raises(LogError, match="no wrench columns") as info:
+        read_log((joints, wrench))
+    assert str(wrench) in str(info.value)
 
 
 def test_other_formats_and_missing_files(tmp_path):

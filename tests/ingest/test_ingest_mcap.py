@@ -345,12 +345,14 @@ def test_missing_and_mistyped_topics_list_what_is_there(tmp_path):
     ws = WrenchStream(js.t, np.ones((10, 3)), ("fx", "fy", "tz"), "t")
     path = tmp_path / "topics.mcap"
     write_mcap_streams(path, js, ws, wrench_topic="/ft/wrench")
-    with pytest.raises(LogError) as info:
-        read_log(path)
+    with pytest.raises(LogError) as info:  # a topic named by the user must be there
+        read_log(path, wrench_topic="/base_wrench")
     text = str(info.value)
     assert str(path) in text and "/ft/wrench" in text and "geometry_msgs/msg/WrenchStamped" in text
     assert "pass that topic" in text
     assert read_log(path, wrench_topic="/ft/wrench").n_samples == 10
+    picked = read_log(path)  # by default the one WrenchStamped topic, whatever its name
+    assert picked.metadata["wrench_topic"] == "/ft/wrench" and picked.axes == ("fx", "fy", "tz")
     with pytest.raises(LogError, match="has type 'sensor_msgs/msg/JointState'"):
         read_log(path, wrench_topic="/joint_states")
 

@@ -254,7 +254,9 @@ def read_csv(
     rate: float | None = None,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
 ) -> Log:
-    """Read a wide CSV log (joints and wrench on the same rows).
+    """Read a wide CSV log (joints and wrench on the same rows, or joints only).
+
+    A file without wrench columns gives a log of joint data only (for the torque model).
 
     Parameters
     ----------
@@ -277,12 +279,12 @@ def read_csv(
     """
     table = CsvTable(path)
     cols = ColumnLayout(table, _resolve_map(column_map), robot)
-    t, parts = _load(table, cols, need_joints=True, need_wrench=True)
+    t, parts = _load(table, cols, need_joints=True, need_wrench=bool(cols.axes))
     joints = JointStream(
         t, parts["q"], parts["dq"], parts.get("ddq"), parts.get("tau"), cols.names, table.path
     )
     axes = tuple(a for a, _ in cols.axes)
-    wrench = WrenchStream(t, parts["wrench"], axes, table.path)
+    wrench = WrenchStream(t, parts["wrench"], axes, table.path) if axes else None
     meta = {"source": table.path, "format": "csv", "layout": "wide"}
     log = align(
         joints,

@@ -38,7 +38,7 @@ from ident.ingest.align import (
 )
 from ident.ingest.log import Log, LogWarning
 from ident.ingest.mcap.records import McapScanner
-from ident.ingest.mcap.ros_types import normalize_type
+from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
 from ident.ingest.mcap.streams import (
     JointStateCollector,
     WrenchCollector,
@@ -82,19 +82,21 @@ def describe_channels(scanner: McapScanner, counts: dict[int, int] | None) -> st
 def read_mcap_streams(
     path: str | os.PathLike,
     *,
-    joint_topic: str = "/joint_states",
-    wrench_topic: str = "/base_wrench",
+    joint_topic: str | None = None,
+    wrench_topic: str | None = None,
     time_source: str = "header",
     required_joints: Sequence[str] | None = None,
-) -> tuple[JointStream, WrenchStream, dict[str, Any]]:
+) -> tuple[JointStream, WrenchStream | None, dict[str, Any]]:
     """The raw joint and wrench streams of a ROS 2 bag, each at its own rate, unaligned.
 
     Parameters
     ----------
     path : path-like
-    joint_topic, wrench_topic : str
+    joint_topic, wrench_topic : str, optional
         Topics of the ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``
-        messages (CDR or JSON encoded).
+        messages (CDR or JSON encoded). None (the default): the one topic of that type in
+        the file, whatever its name (an error lists them when there are several); without a
+        ``WrenchStamped`` topic the bag is read as joint data only.
     time_source : {"header", "log"}
         ``header.stamp`` of the messages, or the MCAP log time.
     required_joints : sequence of str, optional
@@ -105,8 +107,9 @@ def read_mcap_streams(
     joints : JointStream
         ``t`` in s since ``metadata["time_origin_ns"]``; ``dq`` None when no message carries
         velocities, ``tau`` None unless every message carries efforts.
-    wrench : WrenchStream
-        Axes that are NaN in every message are left out.
+    wrench : WrenchStream or None
+        Axes that are NaN in every message are left out; None when ``wrench_topic`` is None
+        and the bag has no ``WrenchStamped`` topic.
     metadata : dict
         Source, topics, time source and origin, message counts, fast-path count.
 
@@ -167,7 +170,7 @@ def read_mcap_streams(
     t_joint, t_wrench = collected_times(joints), collected_times(wrenches)
     origin = _origin(scanner, t_joint)
     js = joints.stream(t_joint, origin)
-    ws = wrenches.stream(t_wrench, origin)
+    ws = wrenches.stream(t_wrench, origin) if wrenches.count else None
     notes: dict[str, Any] = {}
     order = merge_order(joints, t_joint)
     if order is not None:
@@ -181,7 +184,7 @@ def read_mcap_streams(
             js.names,
             js.source,
         )
-    order = merge_order(wrenches, t_wrench)
+    order = merge_order(wrenches, t_wrench) if ws is not None else None
     if order is not None:
         notes["wrench_channels_merged"] = True
         ws = WrenchStream(ws.t[order], ws.values[order], ws.axes, ws.source)
@@ -191,7 +194,8 @@ def read_mcap_streams(
         else ("; if the publisher leaves header.stamp unset, pass time_source='log'")
     )
     check_stamps(js.t, js.source, hint)
-    check_stamps(ws.t, ws.source, hint)
+    if ws is not None:
+        check_stamps(ws.t, ws.source, hint)
     if joints.skipped:
         warnings.warn(
             f"{joints.source}: skipped {joints.skipped} messages that lack joints {list(js.names)}",
@@ -203,8 +207,8 @@ def read_mcap_streams(
         "format": "mcap",
         "profile": scanner.profile,
         "library": scanner.library,
-        "joint_topic": joint_topic,
-        "wrench_topic": wrench_topic,
+        "joint_topic": joints.topic,
+        "wrench_topic": wrenches.topic if ws is not None else None,
         "time_source": time_source,
         "time_origin_ns": int(origin),
         "wrench_frame_id": wrenches.frame_id or "",
@@ -220,8 +224,8 @@ def read_mcap(
     path: str | os.PathLike,
     *,
     robot: Any = None,
-    joint_topic: str = "/joint_states",
-    wrench_topic: str = "/base_wrench",
+    joint_topic: str | None = None,
+    wrench_topic: str | None = None,
     time_source: str = "header",
     align_mode: str = "wrench_to_joints",
     rate: float | None = None,
@@ -279,8 +283,24 @@ def _origin(scanner: McapScanner, t_joint: NDArray[np.int64]) -> int:
 
 def _check_found(scanner: McapScanner, streams, counts, final: bool = False) -> None:
     for s in streams:
+        if s.others:
+            flag = "--joint-topic" if s.type_name == JOINT_STATE else "--wrench-topic"
+            raise LogError(
+                f"{scanner.path}: several {s.type_name} topics: {[s.topic, *s.others]}; say "
+                f"which one with {flag} (joint_topic / wrench_topic)"
+            )
+        if s.auto and not s.wanted():
+            if (not final and counts is None) or s.type_name == WRENCH_STAMPED:
+                continue  # channels may still appear; no wrench topic: joint data only
+            raise LogError(
+                f"{scanner.path}: no {s.type_name} topic (the usual /joint_states, or any "
+                f"other name); say which topic holds the joints with --joint-topic. Topics "
+                f"found: {describe_channels(scanner, counts)}"
+            )
         if s.wanted() and not (final and s.count == 0):
             continue
+        if s.auto and s.type_name == WRENCH_STAMPED:
+            continue  # an empty wrench topic: joint data only
         if s.wanted() and final and s.count == 0:
             problem = f"topic {s.topic!r} has no {s.type_name} messages"
         elif s.rejected:

@@ -77,11 +77,18 @@ class GrowingColumns:
 
 
 class TopicCollector:
-    """Collects the messages of one topic of one expected type."""
+    """Collects the messages of one topic of one expected type.
 
-    def __init__(self, scanner: McapScanner, topic: str, type_name: str) -> None:
+    With ``topic=None`` the topic is picked automatically: the one topic whose channels carry
+    ``type_name`` (by schema name, CDR or JSON), whatever it is called; topics of that type met
+    after the first are listed in :attr:`others` (an ambiguity the reader reports).
+    """
+
+    def __init__(self, scanner: McapScanner, topic: str | None, type_name: str) -> None:
         self.scanner = scanner
+        self.auto = topic is None
         self.topic = topic
+        self.others: list[str] = []
         self.type_name = type_name
         self.modes: dict[int, str] = {}  # channel id -> "fast" | "cdr" | "json"
         self.rejected: dict[int, str] = {}
@@ -94,8 +101,28 @@ class TopicCollector:
         self.skipped = 0
         self.source = f"{scanner.path}:{topic}"
 
+    def _pick(self, channel: ChannelInfo) -> bool:
+        """Auto mode: whether ``channel`` is of the type, taking its topic if none is yet."""
+        schema = self.scanner.schemas.get(channel.schema_id)
+        if schema is None or normalize_type(schema.name) != self.type_name:
+            return False
+        if channel.message_encoding not in ("cdr", "json"):
+            return False
+        if self.topic is None:
+            self.topic = channel.topic
+            self.source = f"{self.scanner.path}:{channel.topic}"
+        elif channel.topic != self.topic:
+            if channel.topic not in self.others:
+                self.others.append(channel.topic)
+            return False
+        return True
+
     def resolve(self, channel: ChannelInfo) -> None:
-        if channel.id in self.modes or channel.id in self.rejected or channel.topic != self.topic:
+        if channel.id in self.modes or channel.id in self.rejected:
+            return
+        if self.auto and not self._pick(channel):
+            return
+        if channel.topic != self.topic:
             return
         schema = self.scanner.schemas.get(channel.schema_id)
         name = normalize_type(schema.name) if schema else ""
@@ -192,7 +219,7 @@ def _floats(values: Any) -> list[float]:
 
 
 class JointStateCollector(TopicCollector):
-    def __init__(self, scanner: McapScanner, topic: str, robot_joints: Sequence[str] | None):
+    def __init__(self, scanner: McapScanner, topic: str | None, robot_joints: Sequence[str] | None):
         super().__init__(scanner, topic, JOINT_STATE)
         self.robot_joints = None if robot_joints is None else list(robot_joints)
         self.names: list[str] | None = None
@@ -383,7 +410,7 @@ def getattr_or(msg: Any, name: str) -> Any:
 
 
 class WrenchCollector(TopicCollector):
-    def __init__(self, scanner: McapScanner, topic: str) -> None:
+    def __init__(self, scanner: McapScanner, topic: str | None) -> None:
         super().__init__(scanner, topic, WRENCH_STAMPED)
         self.frame_id: str | None = None
 

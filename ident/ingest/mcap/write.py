@@ -77,7 +77,7 @@ def full_wrench(values: NDArray[np.float64], axes: tuple[str, ...]) -> NDArray[n
 def write_mcap_streams(
     path: str | os.PathLike,
     joints: JointStream,
-    wrench: WrenchStream,
+    wrench: WrenchStream | None,
     *,
     joint_topic: str = "/joint_states",
     wrench_topic: str = "/base_wrench",
@@ -96,7 +96,8 @@ def write_mcap_streams(
     path : path-like
     joints : JointStream
         ``t`` in s relative to ``time_origin_ns``; ``ddq`` is not stored (JointState has none).
-    wrench : WrenchStream
+    wrench : WrenchStream or None
+        None: joint states only (no wrench topic).
     joint_topic, wrench_topic : str
     encoding : {"cdr", "json"}
     time_origin_ns : int
@@ -116,6 +117,8 @@ def write_mcap_streams(
     kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
     if compression not in kinds:
         raise LogError(f"compression must be one of {tuple(kinds)}, got {compression!r}")
+    if wrench is None:
+        wrench = WrenchStream(np.zeros(0), np.zeros((0, 0)), (), "")
     t_joint = _stamps(joints.t, time_origin_ns)
     t_wrench = _stamps(wrench.t, time_origin_ns)
     w6 = full_wrench(wrench.values, wrench.axes)
@@ -127,7 +130,10 @@ def write_mcap_streams(
             {"time_origin_ns": str(int(time_origin_ns)), "axes": ",".join(wrench.axes)},
         )
         ids = {}
-        for topic, type_name in ((joint_topic, JOINT_STATE), (wrench_topic, WRENCH_STAMPED)):
+        topics = [(joint_topic, JOINT_STATE)] + (
+            [(wrench_topic, WRENCH_STAMPED)] if wrench.axes else []
+        )
+        for topic, type_name in topics:
             if encoding == "cdr":
                 sid = writer.register_schema(type_name, "ros2msg", MSGDEFS[type_name].encode())
             else:
@@ -197,12 +203,12 @@ def write_mcap(
 ) -> None:
     """Write a :class:`Log` as a ROS 2 bag: one JointState and one WrenchStamped per sample.
 
-    ``ddq`` is not stored (JointState has no acceleration field); ``time_origin_ns`` is taken
-    from ``log.metadata`` when present. Other keyword options go to
-    :func:`write_mcap_streams`.
+    A log of joint data only gets no wrench topic. ``ddq`` is not stored (JointState has no
+    acceleration field); ``time_origin_ns`` is taken from ``log.metadata`` when present. Other
+    keyword options go to :func:`write_mcap_streams`.
     """
     joints = JointStream(log.t, log.q, log.dq, None, log.tau, log.joint_names, str(path))
-    wrench = WrenchStream(log.t, log.wrench, log.axes, str(path))
+    wrench = WrenchStream(log.t, log.wrench, log.axes, str(path)) if log.has_wrench else None
     options.setdefault("time_origin_ns", int(log.metadata.get("time_origin_ns", 0)))
     if "wrench_frame_id" not in options and log.metadata.get("wrench_frame_id"):
         options["wrench_frame_id"] = str(log.metadata["wrench_frame_id"])
