@@ -2,28 +2,40 @@
 
 The formats live in :mod:`ident.ingest.mcap` and :mod:`ident.ingest.csv`; the format-free
 parts here: :mod:`~ident.ingest.log` (the :class:`Log`), :mod:`~ident.ingest.align` (two
-streams onto one time base), :mod:`~ident.ingest.dispatch` (the reader or writer from the file
-name) and :mod:`~ident.ingest.inspect` (summaries of files).
+streams onto one time base), :mod:`~ident.ingest.columns` (:class:`ColumnMap`, which column
+holds which role), :mod:`~ident.ingest.mapping` (:class:`LogMapping`, the user's mapping
+options: columns, topics, time source), :mod:`~ident.ingest.dispatch` (the reader or writer
+from the file name) and :mod:`~ident.ingest.inspect` (summaries of files).
 
 >>> from ident.ingest import read_log, write_log, inspect_file   # doctest: +SKIP
 >>> log = read_log("datasets/logs/planar3_excitation.mcap", robot=planar3())  # doctest: +SKIP
+>>> mapping = LogMapping.parse("q={joint}_pos,dq={joint}_vel,tau={joint}_effort")
+>>> log = mapping.read("panda_exciting_traj1.csv", robot=panda)  # doctest: +SKIP
 
-Public API: :class:`Log`, :func:`read_log`, :func:`write_log`, :func:`read_csv`,
-:func:`read_csv_pair`, :func:`write_csv`, :func:`write_csv_pair`, :func:`read_mcap`,
-:func:`write_mcap`, :func:`write_mcap_streams`, :func:`inspect_file`, :func:`align`.
+Public API: :class:`Log`, :class:`ColumnMap`, :class:`LogMapping`, :func:`read_log`,
+:func:`write_log`, :func:`read_csv`, :func:`read_csv_pair`, :func:`write_csv`,
+:func:`write_csv_pair`, :func:`read_mcap`, :func:`write_mcap`, :func:`write_mcap_streams`,
+:func:`inspect_file`, :func:`align`.
 """
 
 from ident.ingest.align import JointStream, WrenchStream, align
+from ident.ingest.columns import COLUMN_MAPS, ColumnMap, ColumnRoles
 from ident.ingest.csv import read_csv, read_csv_pair, write_csv, write_csv_pair
 from ident.ingest.dispatch import read_log, write_log
 from ident.ingest.inspect import inspect_file
 from ident.ingest.log import WRENCH_AXES, Log, LogWarning
+from ident.ingest.mapping import MAPPING_OPTIONS, LogMapping
 from ident.ingest.mcap import read_mcap, read_mcap_streams, write_mcap, write_mcap_streams
 
 __all__ = [
+    "COLUMN_MAPS",
+    "MAPPING_OPTIONS",
     "WRENCH_AXES",
+    "ColumnMap",
+    "ColumnRoles",
     "JointStream",
     "Log",
+    "LogMapping",
     "LogWarning",
     "WrenchStream",
     "align",

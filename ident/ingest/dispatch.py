@@ -9,6 +9,7 @@ from typing import Any
 
 from ident.errors import LogError
 from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
+from ident.ingest.columns import ColumnMap
 from ident.ingest.csv.io import read_csv, read_csv_pair, write_csv, write_csv_pair
 from ident.ingest.log import Log
 from ident.ingest.mcap.read import read_mcap, resolve_bag
@@ -30,7 +31,7 @@ def read_log(
     robot: Any = None,
     joint_topic: str | None = None,
     wrench_topic: str | None = None,
-    column_map: Mapping[str, Any] | str | None = None,
+    column_map: ColumnMap | Mapping[str, Any] | str | None = None,
     time_source: str = "header",
     align: str = "wrench_to_joints",
     rate: float | None = None,
@@ -48,8 +49,9 @@ def read_log(
         MCAP topics of ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``
         (default: the one topic of each type in the bag, whatever its name; no wrench topic
         means joint data only).
-    column_map : mapping or str, optional
-        CSV column names (see :mod:`ident.ingest.csv.io`).
+    column_map : ColumnMap, str or mapping, optional
+        Which CSV column is which (:meth:`ident.ingest.columns.ColumnMap.parse`, e.g.
+        ``"q={joint}_pos,dq={joint}_vel,tau={joint}_effort"``).
     time_source : {"header", "log"}
         MCAP: ``header.stamp`` or the log time.
     align : {"wrench_to_joints", "uniform"}

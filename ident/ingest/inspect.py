@@ -4,13 +4,17 @@ the HTTP service.
 MCAP: per topic the message type, encodings, count, rate, duration and gaps (from the log
 times), and whether it can serve as the joint or wrench stream of a log. CSV: the columns, the
 layout they form, rows, rate, duration and gaps of the time column.
+
+Under a :class:`~ident.ingest.mapping.LogMapping` the summary's ``roles`` say which columns or
+topics a read would take for each role (the time, ``q``, ``dq``, ``ddq``, ``tau``, the wrench
+axes; the joint and wrench topics), or what stops it (``problem``).
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,7 +24,8 @@ from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
 from ident.ingest.csv.io import JOINT_KINDS, ColumnLayout
 from ident.ingest.csv.table import CsvTable
 from ident.ingest.log import WRENCH_AXES
-from ident.ingest.mcap.cdr import joint_names_le
+from ident.ingest.mapping import LogMapping
+from ident.ingest.mcap.cdr import frame_id_le, joint_names_le
 from ident.ingest.mcap.read import resolve_bag
 from ident.ingest.mcap.records import McapScanner
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
@@ -56,7 +61,7 @@ def _role(type_name: str, message_encoding: str) -> str | None:
     return {JOINT_STATE: "joints", WRENCH_STAMPED: "wrench"}.get(type_name)
 
 
-def inspect_mcap(path: str | os.PathLike) -> dict[str, Any]:
+def inspect_mcap(path: str | os.PathLike, mapping: LogMapping | None = None) -> dict[str, Any]:
     """Summary of an MCAP file (streams the whole file once, one chunk at a time)."""
     scanner = McapScanner(path)
     summary = scanner.read_summary()
@@ -98,9 +103,11 @@ def inspect_mcap(path: str | os.PathLike) -> dict[str, Any]:
             found = joint_names_le(first[cid])
             if found is not None:
                 info["joint_names"] = found[0]
+        if info["role"] == "wrench" and cid in first and channel.message_encoding == "cdr":
+            info["frame_id"] = frame_id_le(first[cid])
         topics.append(info)
     stamps = np.concatenate(all_times) if all_times else np.zeros(0, np.int64)
-    return {
+    summary = {
         "path": os.fspath(path),
         "format": "mcap",
         "size_bytes": scanner.size,
@@ -117,12 +124,64 @@ def inspect_mcap(path: str | os.PathLike) -> dict[str, Any]:
         "joint_topics": [t["topic"] for t in topics if t["role"] == "joints" and t["count"]],
         "wrench_topics": [t["topic"] for t in topics if t["role"] == "wrench" and t["count"]],
     }
+    summary["roles"] = mcap_roles(summary, mapping or LogMapping())
+    return summary
 
 
-def inspect_csv(path: str | os.PathLike) -> dict[str, Any]:
-    """Summary of a CSV file: columns, recognized layout, rows and timing of the time column."""
+class _Pick(NamedTuple):
+    topic: str | None
+    problem: str | None = None
+    note: str | None = None
+
+
+def _pick_topic(summary: dict[str, Any], role: str, named: str | None) -> _Pick:
+    """The topic a read takes for ``role`` ("joints" or "wrench"), or what stops it."""
+    kind = {"joints": "sensor_msgs/msg/JointState", "wrench": "geometry_msgs/msg/WrenchStamped"}
+    flag = {"joints": "--joint-topic", "wrench": "--wrench-topic"}[role]
+    candidates = summary["joint_topics" if role == "joints" else "wrench_topics"]
+    if named is not None:
+        if named in candidates:
+            return _Pick(named)
+        found = [t for t in summary["topics"] if t["topic"] == named]
+        if found:
+            return _Pick(None, f"topic {named!r} is a {found[0]['type']}, not a {kind[role]}")
+        return _Pick(None, f"no topic {named!r}; {kind[role]} topics: {candidates}")
+    if len(candidates) == 1:
+        return _Pick(candidates[0])
+    if candidates:
+        return _Pick(None, f"several {kind[role]} topics {candidates}: say which with {flag}")
+    if role == "wrench":
+        return _Pick(None, note="no wrench topic: joint data only (for the torque model)")
+    return _Pick(None, f"no {kind[role]} topic")
+
+
+def mcap_roles(summary: dict[str, Any], mapping: LogMapping) -> dict[str, Any]:
+    """Which topics a read of the bag under ``mapping`` takes for the joints and the wrench."""
+    joints = _pick_topic(summary, "joints", mapping.joint_topic)
+    wrench = _pick_topic(summary, "wrench", mapping.wrench_topic)
+    frame = next((t.get("frame_id") for t in summary["topics"] if t["topic"] == wrench.topic), None)
+    problems = [p.problem for p in (joints, wrench) if p.problem]
+    return {
+        "joint_topic": joints.topic,
+        "wrench_topic": wrench.topic,
+        "time_source": mapping.time_source,
+        "wrench_frame_id": frame,
+        "note": wrench.note,
+        "problem": "; ".join(problems) or None,
+    }
+
+
+def inspect_csv(
+    path: str | os.PathLike, mapping: LogMapping | None = None, robot: Any = None
+) -> dict[str, Any]:
+    """Summary of a CSV file: columns, the layout they form under ``mapping`` (default: the
+    default names), rows and timing of the time column.
+
+    ``robot`` restricts named joints to its own (as a read does).
+    """
+    mapping = mapping or LogMapping()
     table = CsvTable(path)
-    cols = ColumnLayout(table, {}, None)
+    cols = ColumnLayout(table, mapping.columns, robot)
     joints = {k: len(v) for k, v in cols.joints.items() if k in JOINT_KINDS}
     axes = [a for a, _ in cols.axes]
     if joints.get("q") and axes:
@@ -143,7 +202,10 @@ def inspect_csv(path: str | os.PathLike) -> dict[str, Any]:
         "joint_columns": joints,
         "joint_names": list(cols.names),
         "axes": [a for a in WRENCH_AXES if a in axes],
+        "roles": cols.roles.describe(),
     }
+    if mapping.columns.words:
+        out["columns_map"] = str(mapping.columns)
     if cols.t is not None:
         t = table.parse([cols.t])[:, 0]
         out.update(timing(t))
@@ -153,8 +215,13 @@ def inspect_csv(path: str | os.PathLike) -> dict[str, Any]:
     return out
 
 
-def inspect_file(path: str | os.PathLike) -> dict[str, Any]:
+def inspect_file(
+    path: str | os.PathLike, mapping: LogMapping | None = None, *, robot: Any = None
+) -> dict[str, Any]:
     """A JSON-serializable summary of a log file (``.mcap`` or ``.csv``).
+
+    ``mapping`` (and, for CSV files, the ``robot``'s joints) decide the ``roles``: which
+    columns or topics a read would take for the time, the joints and the wrench.
 
     Raises
     ------
@@ -163,11 +230,11 @@ def inspect_file(path: str | os.PathLike) -> dict[str, Any]:
     """
     p = Path(path)
     if p.is_dir() or p.suffix.lower() == ".mcap":
-        return inspect_mcap(resolve_bag(p))
+        return inspect_mcap(resolve_bag(p), mapping)
     if p.suffix.lower() == ".csv":
         if not p.exists():
             raise LogError(f"{p}: no such file")
-        return inspect_csv(p)
+        return inspect_csv(p, mapping, robot)
     raise LogError(
         f"{p}: unknown log format {p.suffix or '(no extension)'!r}; expected .csv or .mcap"
     )

@@ -2,7 +2,8 @@
 
 Modules: :mod:`~ident.ingest.csv.parse` (numba kernels that parse the numbers),
 :mod:`~ident.ingest.csv.table` (a file as a header and float columns) and
-:mod:`~ident.ingest.csv.io` (column layouts and maps, reading and writing logs).
+:mod:`~ident.ingest.csv.io` (column layouts from the column maps of
+:mod:`ident.ingest.columns`, reading and writing logs).
 """
 
 from ident.ingest.csv.io import COLUMN_MAPS, read_csv, read_csv_pair, write_csv, write_csv_pair

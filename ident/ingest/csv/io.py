@@ -11,25 +11,22 @@ the joints are then the robot's, in its order, or ``joint1 ..``). The time colum
 Two-file layout (:func:`read_csv_pair`): a joints file (``t``, ``q..``, ``dq..``, ...) and a
 wrench file (``t``, axes), each with its own stamps, aligned like MCAP streams.
 
-Column maps rename other exports onto these columns: a mapping from our names to the file's
-(``{"t": "timestamp", "q": "actual_q_{i}", "dq": "actual_qd_{i}"}``; ``{i}`` is the 0-based
-joint index, ``{j}`` the 1-based one; ``"name": "field.name{i}"`` reads joint names from the
-first data row; ``"time_scale": 1e-9`` converts the time column to seconds), or the name of a
-preset in :data:`COLUMN_MAPS` (``"ur_rtde"``, ``"rostopic"`` for ``rostopic echo -p`` / ROS 2
-CSV exports).
+Column maps (:class:`~ident.ingest.columns.ColumnMap`) name other exports' columns
+(``q={joint}_pos,dq={joint}_vel,tau={joint}_effort``, ``fx=force.x``, ``t=time``; presets
+``"ur_rtde"``, ``"rostopic"``); this module takes the map's column indices
+(:class:`~ident.ingest.columns.ColumnRoles`) and parses those columns.
 """
 
 from __future__ import annotations
 
 import os
-import re
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.errors import LogError
+from ident.errors import LogError, UnknownJointError
 from ident.ingest.align import (
     DEFAULT_MAX_GAP_PERIODS,
     JointStream,
@@ -37,142 +34,63 @@ from ident.ingest.align import (
     align,
     check_stamps,
 )
+from ident.ingest.columns import COLUMN_MAPS, JOINT_KINDS, TIME_NAMES, ColumnMap
 from ident.ingest.csv.table import CsvTable
 from ident.ingest.log import WRENCH_AXES, Log
 
-JOINT_KINDS: tuple[str, ...] = ("q", "dq", "ddq", "tau")
-TIME_NAMES: tuple[str, ...] = ("t", "time", "timestamp")
+__all__ = [
+    "COLUMN_MAPS",
+    "ColumnLayout",
+    "read_csv",
+    "read_csv_pair",
+    "write_csv",
+    "write_csv_pair",
+]
 
-COLUMN_MAPS: dict[str, dict[str, Any]] = {
-    "ur_rtde": {
-        "t": "timestamp",
-        "q": "actual_q_{i}",
-        "dq": "actual_qd_{i}",
-        "ddq": "target_qdd_{i}",
-    },
-    "rostopic": {
-        "t": "%time",
-        "time_scale": 1e-9,
-        "name": "field.name{i}",
-        "q": "field.position{i}",
-        "dq": "field.velocity{i}",
-        "tau": "field.effort{i}",
-        "fx": "field.wrench.force.x",
-        "fy": "field.wrench.force.y",
-        "fz": "field.wrench.force.z",
-        "tx": "field.wrench.torque.x",
-        "ty": "field.wrench.torque.y",
-        "tz": "field.wrench.torque.z",
-    },
-}
-"""Column-map presets: UR RTDE recorder exports and ``rostopic echo -p`` style exports."""
-
-_NUMBERED = re.compile(r"^(q|dq|ddq|tau)(\d+)$", re.IGNORECASE)
-_NAMED = re.compile(r"^(q|dq|ddq|tau)_(.+)$", re.IGNORECASE)
-
-
-def _resolve_map(column_map: Mapping[str, Any] | str | None) -> dict[str, Any]:
-    if column_map is None:
-        return {}
-    if isinstance(column_map, str):
-        if column_map not in COLUMN_MAPS:
-            raise LogError(f"unknown column map {column_map!r}; presets: {sorted(COLUMN_MAPS)}")
-        return dict(COLUMN_MAPS[column_map])
-    if not isinstance(column_map, Mapping):
-        raise LogError(
-            f"column_map must be a mapping or a preset name, got {type(column_map).__name__}"
-        )
-    return dict(column_map)
-
-
-def _template(table: CsvTable, pattern: str) -> list[int]:
-    found = []
-    for i in range(10_000):
-        c = table.find(pattern.format(i=i, j=i + 1))
-        if c is None:
-            break
-        found.append(c)
-    return found
+ColumnMapLike = ColumnMap | Mapping[str, Any] | str | None
 
 
 class ColumnLayout:
-    """Where t, the joint channels and the axes are in a table."""
+    """Where t, the joint channels and the axes are in a table (a column map resolved on it).
 
-    def __init__(self, table: CsvTable, column_map: dict[str, Any], robot: Any) -> None:
+    Attributes
+    ----------
+    table : CsvTable
+    roles : ColumnRoles
+    t : int or None
+        Column of the time.
+    time_scale : float
+    joints : mapping of str to tuple of (str, int)
+    names : tuple of str
+        The joint names: from the columns, the file's name columns, the robot, or
+        ``joint1 ..`` for numbered columns.
+    axes : tuple of (str, int)
+    """
+
+    def __init__(self, table: CsvTable, column_map: ColumnMapLike, robot: Any) -> None:
         self.table = table
-        self.time_scale = float(column_map.get("time_scale", 1.0))
-        if not np.isfinite(self.time_scale) or self.time_scale <= 0:
-            raise LogError(
-                f"column_map time_scale must be a positive number, got {self.time_scale!r}"
+        cmap = ColumnMap.parse(column_map)
+        try:
+            self.roles = cmap.resolve(
+                table.columns,
+                table.first_row,
+                joint_names=None if robot is None else robot.joint_names,
             )
-        # time
-        t_name = column_map.get("t")
-        self.t = (
-            table.find(t_name)
-            if t_name
-            else next((table.find(n) for n in TIME_NAMES if table.find(n) is not None), None)
-        )
-        if t_name and self.t is None:
-            raise LogError(
-                f"{table.path}: column map names time column {t_name!r}, "
-                f"the file has {table.columns}"
-            )
-        # joints: kind -> list of (name, column)
-        self.joints: dict[str, list[tuple[str, int]]] = {}
-        names_from_file = None
-        if "name" in column_map:
-            cols = _template(table, str(column_map["name"]))
-            row = table.first_row()
-            names_from_file = [row[c].strip() for c in cols if c < len(row)]
-        for kind in JOINT_KINDS:
-            if kind in column_map:
-                cols = _template(table, str(column_map[kind]))
-                if not cols:
-                    continue
-                self.joints[kind] = [(str(i + 1), c) for i, c in enumerate(cols)]
-        for c, name in enumerate(table.columns):
-            for pattern, numbered in ((_NUMBERED, True), (_NAMED, False)):
-                m = pattern.match(name)
-                if m and m.group(1).lower() not in column_map:
-                    kind = m.group(1).lower()
-                    key = str(int(m.group(2))) if numbered else m.group(2)
-                    self.joints.setdefault(kind, []).append((key, c))
-                    break
-        for key, value in column_map.items():
-            m = _NUMBERED.match(key) or _NAMED.match(key)
-            if m:
-                c = table.find(str(value))
-                if c is None:
-                    raise LogError(f"{table.path}: column map {key!r} -> {value!r}: no such column")
-                self.joints.setdefault(m.group(1).lower(), []).append((m.group(2), c))
-        self.names = self._joint_names(names_from_file, robot)
-        # axes
-        self.axes: list[tuple[str, int]] = []
-        for axis in WRENCH_AXES:
-            c = table.find(str(column_map.get(axis, axis)))
-            if c is not None:
-                self.axes.append((axis, c))
+        except LogError as exc:
+            raise LogError(f"{table.path}: {exc}") from None
+        except UnknownJointError as exc:
+            raise UnknownJointError(f"{table.path}: {exc}") from None
+        self.t = self.roles.time
+        self.time_scale = self.roles.time_scale
+        self.joints = self.roles.joints
+        self.axes = self.roles.axes
+        self.names = self._joint_names(robot)
 
-    def _joint_names(self, from_file: list[str] | None, robot: Any) -> tuple[str, ...]:
-        q = self.joints.get("q", [])
-        if not q:
-            return ()
-        keys = [k for k, _ in q]
-        numbered = all(k.isdigit() for k in keys)
-        for kind, cols in self.joints.items():
-            if [k for k, _ in cols] != keys and sorted(k for k, _ in cols) != sorted(keys):
-                raise LogError(
-                    f"{self.table.path}: the {kind} columns "
-                    f"{[self.table.columns[c] for _, c in cols]} "
-                    f"do not match the q columns {[self.table.columns[c] for _, c in q]}"
-                )
-        if not numbered:
-            return tuple(keys)
-        order = sorted(keys, key=int)
-        if order != [str(i + 1) for i in range(len(order))]:
-            raise LogError(
-                f"{self.table.path}: numbered joint columns must be q1..q{len(order)}, got {keys}"
-            )
+    def _joint_names(self, robot: Any) -> tuple[str, ...]:
+        keys = self.roles.names
+        if not keys or not self.roles.numbered:
+            return keys
+        from_file = self.roles.names_from_file
         if from_file and len(from_file) == len(keys):
             return tuple(from_file)
         if robot is not None and robot.n_joints == len(keys):
@@ -180,14 +98,7 @@ class ColumnLayout:
         return tuple(f"joint{i + 1}" for i in range(len(keys)))
 
     def joint_columns(self, kind: str) -> list[int] | None:
-        cols = self.joints.get(kind)
-        if not cols:
-            return None
-        by_key = dict(cols)
-        q_keys = [k for k, _ in self.joints["q"]]
-        if all(k.isdigit() for k in q_keys):
-            q_keys = sorted(q_keys, key=int)
-        return [by_key[k] for k in q_keys]
+        return self.roles.joint_columns(kind)
 
 
 def _check_finite(table: CsvTable, values: NDArray[np.float64], cols: list[int]) -> None:
@@ -203,18 +114,19 @@ def _check_finite(table: CsvTable, values: NDArray[np.float64], cols: list[int])
 def _load(table: CsvTable, cols: ColumnLayout, need_joints: bool, need_wrench: bool):
     if cols.t is None:
         raise LogError(
-            f"{table.path}: no time column; expected one of {list(TIME_NAMES)} (or a column map "
-            f"entry 't'), the file has {table.columns}"
+            f"{table.path}: no time column; expected one of {list(TIME_NAMES)} (or name it, "
+            f"--columns t=COLUMN), the file has {table.columns}"
         )
     if need_joints and "q" not in cols.joints:
         raise LogError(
             f"{table.path}: no joint position columns; expected q1..qn or q_<joint> (and dq..) "
-            f"or a column map entry 'q', the file has {table.columns}"
+            f"or a column map (--columns 'q={{joint}}_pos,dq={{joint}}_vel'), the file has "
+            f"{table.columns}"
         )
     if need_joints and "dq" not in cols.joints:
         raise LogError(
-            f"{table.path}: no joint velocity columns; expected dq1..dqn or dq_<joint>, the file "
-            f"has {table.columns}"
+            f"{table.path}: no joint velocity columns; expected dq1..dqn or dq_<joint> (or "
+            f"--columns dq=PATTERN), the file has {table.columns}"
         )
     if need_wrench and not cols.axes:
         raise LogError(
@@ -249,7 +161,7 @@ def read_csv(
     path: str | os.PathLike,
     *,
     robot: Any = None,
-    column_map: Mapping[str, Any] | str | None = None,
+    column_map: ColumnMapLike = None,
     align_mode: str = "wrench_to_joints",
     rate: float | None = None,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
@@ -263,8 +175,9 @@ def read_csv(
     path : path-like
     robot : Robot, optional
         Joints put in the robot's order by name; wrench restricted to its sensor's axes.
-    column_map : mapping or str, optional
-        See the module documentation.
+    column_map : ColumnMap, str or mapping, optional
+        Which column is which (:meth:`ColumnMap.parse` words, e.g.
+        ``"q={joint}_pos,dq={joint}_vel,tau={joint}_effort"``).
     align_mode : {"wrench_to_joints", "uniform"}
         ``"uniform"`` resamples onto a grid at ``rate`` Hz; otherwise rows are kept as they are.
     rate : float, optional
@@ -278,7 +191,7 @@ def read_csv(
         times; the message names the file, the line and the column.
     """
     table = CsvTable(path)
-    cols = ColumnLayout(table, _resolve_map(column_map), robot)
+    cols = ColumnLayout(table, column_map, robot)
     t, parts = _load(table, cols, need_joints=True, need_wrench=bool(cols.axes))
     joints = JointStream(
         t, parts["q"], parts["dq"], parts.get("ddq"), parts.get("tau"), cols.names, table.path
@@ -301,7 +214,7 @@ def read_csv_pair(
     wrench_csv: str | os.PathLike,
     *,
     robot: Any = None,
-    column_map: Mapping[str, Any] | str | None = None,
+    column_map: ColumnMapLike = None,
     align_mode: str = "wrench_to_joints",
     rate: float | None = None,
     clock_offset: float = 0.0,
@@ -312,12 +225,12 @@ def read_csv_pair(
     ``clock_offset`` (s) is added to the wrench file's times. Other parameters as in
     :func:`read_csv` and :func:`ident.ingest.align.align`.
     """
-    cmap = _resolve_map(column_map)
+    cmap = ColumnMap.parse(column_map)
     jt = CsvTable(joints_csv)
-    jcols = ColumnLayout(jt, cmap, robot)
+    jcols = ColumnLayout(jt, cmap.without_wrench(), robot)
     t, parts = _load(jt, jcols, need_joints=True, need_wrench=False)
     wt = CsvTable(wrench_csv)
-    wcols = ColumnLayout(wt, cmap, None)
+    wcols = ColumnLayout(wt, cmap.without_joints(), None)
     tw, wparts = _load(wt, wcols, need_joints=False, need_wrench=True)
     joints = JointStream(
         t, parts["q"], parts["dq"], parts.get("ddq"), parts.get("tau"), jcols.names, jt.path
