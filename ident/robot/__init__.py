@@ -5,8 +5,10 @@
   :func:`planar3`. No I/O.
 - :mod:`ident.robot.urdf`: :func:`~ident.robot.urdf.from_urdf` and
   :func:`~ident.robot.urdf.to_pinocchio` (imports Pinocchio, so it is not loaded here).
-- :mod:`ident.robot.loader`: :func:`load_robot` by built-in name, bundled URDF or path, and
-  :func:`datasets_dir`; above both, imported by neither.
+- :mod:`ident.robot.mount`: :class:`RobotMount`, the sensor's pose, sign and axes and the
+  gravity vector from the user's words, applied to a description. No I/O.
+- :mod:`ident.robot.loader`: :func:`load_robot` by built-in name, bundled URDF or path,
+  :func:`read_sensor_file` and :func:`datasets_dir`; above both, imported by neither.
 
 Examples
 --------
@@ -19,20 +21,30 @@ from ident.robot.description import (
     JOINT_KINDS,
     WRENCH_AXES,
     Joint,
+    LinkFrame,
     Robot,
     Sensor,
     nominal_or_raise,
     planar,
     planar3,
 )
-from ident.robot.loader import BUILTIN_ROBOTS, bundled_urdfs, datasets_dir, load_robot
+from ident.robot.loader import (
+    BUILTIN_ROBOTS,
+    bundled_urdfs,
+    datasets_dir,
+    load_robot,
+    read_sensor_file,
+)
+from ident.robot.mount import RobotMount, rpy_matrix
 
 __all__ = [
     "BUILTIN_ROBOTS",
     "JOINT_KINDS",
     "WRENCH_AXES",
     "Joint",
+    "LinkFrame",
     "Robot",
+    "RobotMount",
     "Sensor",
     "bundled_urdfs",
     "datasets_dir",
@@ -40,4 +52,6 @@ __all__ = [
     "nominal_or_raise",
     "planar",
     "planar3",
+    "read_sensor_file",
+    "rpy_matrix",
 ]

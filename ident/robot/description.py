@@ -27,6 +27,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import MappingProxyType
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -188,6 +189,24 @@ class Joint:
                 raise RobotError(f"joint {self.name!r}: {what} limit must be >= 0, got {value}")
 
 
+class LinkFrame(NamedTuple):
+    """A link frame of the description (a URDF link, fixed-joint children included).
+
+    Attributes
+    ----------
+    rotation : ndarray, shape (3, 3)
+        Orientation of the link frame in the root frame B at ``q = 0``.
+    translation : ndarray, shape (3,)
+        Origin of the link frame in B at ``q = 0``, m.
+    joint : int
+        Index of the joint that moves the link, -1 when the link is fixed to the root.
+    """
+
+    rotation: NDArray[np.float64]
+    translation: NDArray[np.float64]
+    joint: int
+
+
 @dataclass(frozen=True, eq=False)
 class Robot:
     """An immutable fixed-base robot standing on a force/torque sensor.
@@ -207,6 +226,10 @@ class Robot:
         default of :func:`ident.baseparams.base_parameters`.
     link_names : sequence of str, optional
         Names of the moving links (default: the joint names).
+    frames : mapping of str to LinkFrame, optional
+        Every link frame of the description by name (a URDF's links, with the ones attached
+        by fixed joints), for placing a sensor where a ``frame_id`` names it
+        (:meth:`fixed_frame`).
     """
 
     name: str
@@ -216,6 +239,7 @@ class Robot:
     nominal: NDArray[np.float64] | None = None
     known: Mapping[str, float] = field(default_factory=dict)
     link_names: tuple[str, ...] = ()
+    frames: Mapping[str, LinkFrame] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         joints = tuple(self.joints)
@@ -249,6 +273,14 @@ class Robot:
         if len(link_names) != len(joints):
             raise RobotError(f"link_names must have {len(joints)} entries, got {len(link_names)}")
         object.__setattr__(self, "link_names", link_names)
+        frames = {}
+        for frame_name, frame in dict(self.frames).items():
+            rotation = _frozen_array(frame[0], (3, 3), f"frame {frame_name!r} rotation")
+            translation = _frozen_array(frame[1], (3,), f"frame {frame_name!r} translation")
+            if not -1 <= int(frame[2]) < len(joints):
+                raise RobotError(f"frame {frame_name!r}: joint {frame[2]} is not a joint index")
+            frames[str(frame_name)] = LinkFrame(rotation, translation, int(frame[2]))
+        object.__setattr__(self, "frames", MappingProxyType(frames))
 
     # -- sizes and names -------------------------------------------------------------------
     @property
@@ -351,6 +383,30 @@ class Robot:
         """Known standard parameters as ``{column: value}`` (default: ``self.known``)."""
         known = self.known if known is None else known
         return {self.param_index(k): float(v) for k, v in known.items()}
+
+    def fixed_frame(self, name: str) -> LinkFrame:
+        """The link frame ``name``, which must be fixed to the root (the base side of joint 1).
+
+        Raises
+        ------
+        RobotError
+            If the robot has no such frame, or the link moves with a joint (its pose is not
+            constant in the root frame).
+        """
+        frame = self.frames.get(name)
+        fixed = [n for n, f in self.frames.items() if f.joint < 0]
+        if frame is None:
+            raise RobotError(
+                f"robot {self.name!r} has no link frame {name!r}; the links fixed to its root "
+                f"are {fixed}" + ("" if self.frames else " (only URDF robots list their links)")
+            )
+        if frame.joint >= 0:
+            raise RobotError(
+                f"link {name!r} of robot {self.name!r} moves with joint "
+                f"{self.joints[frame.joint].name!r}: a base sensor frame must be fixed to the "
+                f"root; the links fixed to the root are {fixed}"
+            )
+        return frame
 
     def replace(self, **changes) -> Robot:
         """A copy with some fields changed (e.g. ``robot.replace(sensor=...)``)."""

@@ -1,4 +1,4 @@
-"""Robots by name: the built-in arms, the bundled URDFs, or a URDF path.
+"""Robots by name: the built-in arms, the bundled URDFs, or a URDF path; sensor files.
 
 The one module of :mod:`ident.robot` that looks at files; it sits above the description
 (:mod:`ident.robot.description`) and the URDF reader (:mod:`ident.robot.urdf`), which do not
@@ -7,11 +7,13 @@ import it.
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-from ident.errors import RobotError
+from ident.errors import InputError, RobotError
 from ident.robot.description import Robot, Sensor, planar3
 
 BUILTIN_ROBOTS: dict[str, Callable[[], Robot]] = {"planar3": planar3}
@@ -62,3 +64,31 @@ def load_robot(spec: str | os.PathLike, *, sensor: Sensor | None = None) -> Robo
     from ident.robot.urdf import from_urdf
 
     return from_urdf(path, sensor=sensor)
+
+
+def read_sensor_file(path: str | os.PathLike) -> dict[str, Any]:
+    """A sensor description from a YAML or JSON file (see :mod:`ident.robot.mount`).
+
+    Raises
+    ------
+    InputError
+        If the file cannot be read, does not parse, or does not hold a mapping.
+    """
+    import yaml
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        reason = exc.strerror or exc
+        raise InputError(f"sensor file {str(path)!r}: cannot read ({reason})") from None
+    try:
+        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+    except (json.JSONDecodeError, yaml.YAMLError) as exc:
+        raise InputError(f"sensor file {str(path)!r} does not parse: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError(
+            f"sensor file {str(path)!r} must hold a mapping (xyz, rpy, frame, sign, axes), got "
+            f"{type(data).__name__}"
+        )
+    return data

@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from ident.errors import InputError, RobotError
-from ident.robot.description import Joint, Robot, Sensor
+from ident.robot.description import Joint, LinkFrame, Robot, Sensor
 
 _AXIS_OF = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -109,6 +109,7 @@ def from_urdf(
         ]
         link_names.append(bodies[0] if bodies else model.names[jid])
     return Robot(
+        frames=_link_frames(model),
         name=name or model.name or path.stem,
         joints=tuple(joints),
         gravity=gravity,
@@ -116,6 +117,22 @@ def from_urdf(
         nominal=np.concatenate(nominal),
         link_names=tuple(link_names),
     )
+
+
+def _link_frames(model) -> dict[str, LinkFrame]:
+    """Every link (BODY frame) of the model: its pose in the root frame at ``q = 0`` and the
+    joint that moves it (-1: fixed to the root)."""
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    out = {}
+    for fid, frame in enumerate(model.frames):
+        if frame.type != pin.FrameType.BODY:
+            continue
+        pose = data.oMf[fid]
+        out[frame.name] = LinkFrame(
+            np.array(pose.rotation), np.array(pose.translation), int(frame.parentJoint) - 1
+        )
+    return out
 
 
 def _inertia(pi_link: np.ndarray, name: str) -> pin.Inertia:
