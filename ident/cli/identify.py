@@ -9,6 +9,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+from ident.cli import mapping as opts
 from ident.cli.app import app
 from ident.errors import InputError, ParameterError
 from ident.identification.words import ACCEL, DEFAULT_FILTER
@@ -105,15 +106,27 @@ def identify(
         "none", "--true-params", help="'nominal': report errors against the robot's nominal values."
     ),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar or summary."),
+    columns: opts.Columns = None,
+    joint_topic: opts.JointTopic = None,
+    wrench_topic: opts.WrenchTopic = None,
+    time_source: opts.TimeSource = "header",
+    sensor: opts.SensorFile = None,
+    sensor_frame: opts.SensorFrame = None,
+    gravity: opts.Gravity = None,
 ) -> None:
-    """Identify base parameters from base wrench (and joint) logs; write an estimate JSON."""
+    """Identify base parameters from base wrench (and joint) logs; write an estimate JSON.
+
+    The mapping options (--columns, --joint-topic, --wrench-topic, --time-source) say where
+    the joints, the wrench and the time are in the files; --sensor, --sensor-frame and
+    --gravity say how the robot stands on its sensor.
+    """
     from ident.identification import IdentifyConfig, RowSpec, validate
     from ident.identification import identify as run
-    from ident.ingest import read_log
     from ident.report.identification import summary_text, write_report
-    from ident.robot import load_robot, nominal_or_raise
+    from ident.robot import nominal_or_raise
 
-    rob = load_robot(robot)
+    rob = opts.mounted_robot(robot, sensor, sensor_frame, gravity)
+    mapping = opts.log_mapping(columns, joint_topic, wrench_topic, time_source)
     spec = RowSpec.parse(filter, zero_phase=zero_phase, model=model, bias=bias, trim=trim)
     if prior not in ("urdf", "none"):
         raise InputError(f"--prior must be 'urdf' or 'none', got {prior!r}")
@@ -130,7 +143,7 @@ def identify(
         true_params=nominal_or_raise(rob) if true_params == "nominal" else None,
         log_names=[str(p) for p in logs],
     )
-    loaded = [read_log(path, robot=rob) for path in logs]
+    loaded = [mapping.read(path, robot=rob) for path in logs]
     total = sum(log.n_samples for log in loaded)
     with Progress(
         TextColumn("[bold]identify[/]"),
@@ -148,7 +161,7 @@ def identify(
     validation = None
     if validate_log is not None:
         estimate, validation = validate(
-            estimate, rob, read_log(validate_log, robot=rob), name=str(validate_log)
+            estimate, rob, mapping.read(validate_log, robot=rob), name=str(validate_log)
         )
     out.parent.mkdir(parents=True, exist_ok=True)
     estimate.to_json(out)

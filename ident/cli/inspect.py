@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from ident.cli import mapping as opts
 from ident.cli.app import app
 from ident.ingest import inspect_file
 
@@ -60,18 +61,23 @@ def _print_mcap(summary: dict[str, Any]) -> None:
             t["role"] or "-",
         )
     console.print(table)
-    if summary["joint_topics"] and summary["wrench_topics"]:
+    roles = summary["roles"]
+    if roles["joint_topic"] is None:
         console.print(
-            f"readable as a log: joints {summary['joint_topics']}, "
-            f"wrench {summary['wrench_topics']}",
+            f"[yellow]not readable as a log:[/] {roles['problem']} (a log needs a "
+            "sensor_msgs/msg/JointState topic, and a geometry_msgs/msg/WrenchStamped topic for "
+            "the wrench)",
             highlight=False,
         )
-    else:
-        console.print(
-            "[yellow]not readable as a log:[/] it needs a sensor_msgs/msg/JointState and a "
-            "geometry_msgs/msg/WrenchStamped topic",
-            highlight=False,
-        )
+        return
+    wrench = roles["wrench_topic"] or roles["note"] or "-"
+    frame = f" (frame_id {roles['wrench_frame_id']!r})" if roles.get("wrench_frame_id") else ""
+    console.print(
+        f"roles: joints {roles['joint_topic']}, wrench {wrench}{frame}, stamps from "
+        f"{roles['time_source']}" + (f"\n[yellow]problem:[/] {roles['problem']}"
+                                      if roles["problem"] else ""),
+        highlight=False,
+    )  # fmt: skip
 
 
 def _print_csv(summary: dict[str, Any]) -> None:
@@ -93,15 +99,34 @@ def _print_csv(summary: dict[str, Any]) -> None:
     table.add_row("duration s", _num(summary.get("duration_s"), ".3f"))
     table.add_row("gaps", _gaps(summary))
     console.print(table)
+    roles = Table(title="roles", show_header=True)
+    roles.add_column("role")
+    roles.add_column("columns", overflow="fold")
+    for role, columns in summary["roles"].items():
+        shown = ", ".join(columns) if isinstance(columns, list) else columns or "-"
+        roles.add_row(role, shown)
+    console.print(roles)
 
 
 @app.command()
 def inspect(
     file: Annotated[Path, typer.Argument(help="A .mcap bag (or rosbag2 folder) or a .csv log.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    robot: Annotated[
+        str | None,
+        typer.Option("--robot", help="Take only this robot's joints (a CSV's named columns)."),
+    ] = None,
+    columns: opts.Columns = None,
+    joint_topic: opts.JointTopic = None,
+    wrench_topic: opts.WrenchTopic = None,
+    time_source: opts.TimeSource = "header",
 ) -> None:
-    """Summarize a log file: topics or columns, message types, counts, rates, duration, gaps."""
-    summary = inspect_file(file)
+    """Summarize a log file: topics or columns, message types, counts, rates, duration, gaps,
+    and which columns or topics hold which role under the mapping options."""
+    from ident.robot import load_robot
+
+    mapping = opts.log_mapping(columns, joint_topic, wrench_topic, time_source)
+    summary = inspect_file(file, mapping, robot=None if robot is None else load_robot(robot))
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
     elif summary["format"] == "mcap":
