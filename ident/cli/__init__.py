@@ -6,6 +6,7 @@ from ident.cli import (  # noqa: F401  (each module registers its commands on `a
     feedforward,
     identify,
     inspect,
+    predict,
     robots,
     serve,
     simulate,

@@ -21,10 +21,13 @@ Modules
   from the same bilinear transform (O(dt²)).
 - :mod:`ident.filtering.central`: ``L`` applied to ``F``, ``G`` and a five-point central
   derivative of ``H`` (O(dt⁴), two samples late); what :mod:`ident.identification` uses.
+- :mod:`ident.filtering.derivative`: a zero-phase derivative on true (irregular) stamps by
+  local polynomial fits (Savitzky-Golay without the uniform step), for predictions.
 """
 
 from ident.filtering.bilinear import FilterState, filtered_regressor, zero_phase_regressor
 from ident.filtering.central import DELAY, RowFilterState, filtered_rows, zero_phase_rows
+from ident.filtering.derivative import local_polynomial_derivative, window_samples
 from ident.filtering.design import (
     Butterworth,
     FilterPair,
@@ -50,10 +53,12 @@ __all__ = [
     "design",
     "filtered_regressor",
     "filtered_rows",
+    "local_polynomial_derivative",
     "parse_filter",
     "sosfilt",
     "steady_zi",
     "transient_samples",
+    "window_samples",
     "zero_phase_regressor",
     "zero_phase_rows",
 ]

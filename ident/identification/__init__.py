@@ -12,6 +12,8 @@ identification; every user-facing option of the rows is parsed here once.
 - :mod:`.fitting` -- an estimator fed rows, with the side accumulation of recursive methods;
 - :mod:`.batch` -- :func:`identify` (the loop over the logs' rows);
 - :mod:`.validation` -- :func:`predict`, :func:`validate` (a held-out log);
+- :mod:`.prediction` -- :func:`predict_measurements`, what a log measured by the model at its
+  stamps (``ident predict``);
 - :mod:`.streaming` -- :class:`StreamIdentifier`, what the websocket wraps.
 
 The names are imported on first use (:pep:`562`), so ``from ident.identification import
@@ -36,6 +38,7 @@ _HOME: dict[str, str] = {
     "IdentifyConfig": "batch",
     "METHODS": "methods",
     "Method": "methods",
+    "PredictedMeasurements": "prediction",
     "Prediction": "validation",
     "PredictionError": "streaming",
     "Problem": "problem",
@@ -53,6 +56,7 @@ _HOME: dict[str, str] = {
     "make_problem": "problem",
     "method_named": "methods",
     "predict": "validation",
+    "predict_measurements": "prediction",
     "split_known": "problem",
     "validate": "validation",
     "validation_summary": "validation",
@@ -65,6 +69,7 @@ __all__ = [
     "Estimate",
     "IdentifyConfig",
     "Method",
+    "PredictedMeasurements",
     "Prediction",
     "PredictionError",
     "Problem",
@@ -82,6 +87,7 @@ __all__ = [
     "make_problem",
     "method_named",
     "predict",
+    "predict_measurements",
     "split_known",
     "validate",
     "validation_summary",
@@ -90,6 +96,7 @@ __all__ = [
 if TYPE_CHECKING:
     from ident.identification.batch import Estimate, IdentifyConfig, identify
     from ident.identification.methods import METHODS, Method, method_named
+    from ident.identification.prediction import PredictedMeasurements, predict_measurements
     from ident.identification.problem import Problem, make_problem, split_known
     from ident.identification.rows import Rows, RowStream, check_log, iter_rows
     from ident.identification.rowspec import RowSpec

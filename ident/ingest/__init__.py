@@ -20,7 +20,7 @@ Public API: :class:`Log`, :class:`ColumnMap`, :class:`LogMapping`, :func:`read_l
 
 from ident.ingest.align import JointStream, WrenchStream, align
 from ident.ingest.columns import COLUMN_MAPS, ColumnMap, ColumnRoles
-from ident.ingest.csv import read_csv, read_csv_pair, write_csv, write_csv_pair
+from ident.ingest.csv import read_csv, read_csv_pair, write_csv, write_csv_pair, write_table
 from ident.ingest.dispatch import read_log, write_log
 from ident.ingest.inspect import inspect_file
 from ident.ingest.log import WRENCH_AXES, Log, LogWarning
@@ -50,4 +50,5 @@ __all__ = [
     "write_log",
     "write_mcap",
     "write_mcap_streams",
+    "write_table",
 ]

@@ -406,10 +406,11 @@ class _Resolver:
                     if k.isdigit() or k.lower() in self.wanted]  # fmt: skip
             if kept:
                 out[kind] = kept
-            elif kind in self.cmap.joints:
+            elif kind in self.cmap.joints or kind == "q":
+                how = f"{kind}={self.cmap.joints[kind]}" if kind in self.cmap.joints else "the file"
                 raise UnknownJointError(
-                    f"{kind}={self.cmap.joints[kind]} finds the joints {[k for k, _ in cols]}, "
-                    f"none of the robot's {sorted(self.wanted.values())}"
+                    f"{how} names the joints {[k for k, _ in cols]}, none of the robot's "
+                    f"{sorted(self.wanted.values())}"
                 )
         return out
 

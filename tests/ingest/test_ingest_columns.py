@@ -185,7 +185,7 @@ def test_the_panda_log_without_columns_has_no_joints_and_says_how_to_name_them()
     csv, urdf = _panda_files()
     with pytest.raises(LogError, match=r"no joint position columns.*--columns"):
         read_log(csv, robot=load_robot(urdf))
-    with pytest.raises(UnknownJointError, match=r"finds the joints.*none of the robot's"):
+    with pytest.raises(UnknownJointError, match=r"names the joints.*none of the robot's"):
         read_log(csv, robot=planar3(), column_map=PANDA_MAP)
 
 

@@ -6,6 +6,13 @@ Modules: :mod:`~ident.ingest.csv.parse` (numba kernels that parse the numbers),
 :mod:`ident.ingest.columns`, reading and writing logs).
 """
 
-from ident.ingest.csv.io import COLUMN_MAPS, read_csv, read_csv_pair, write_csv, write_csv_pair
+from ident.ingest.csv.io import (
+    COLUMN_MAPS,
+    read_csv,
+    read_csv_pair,
+    write_csv,
+    write_csv_pair,
+    write_table,
+)
 
-__all__ = ["COLUMN_MAPS", "read_csv", "read_csv_pair", "write_csv", "write_csv_pair"]
+__all__ = ["COLUMN_MAPS", "read_csv", "read_csv_pair", "write_csv", "write_csv_pair", "write_table"]

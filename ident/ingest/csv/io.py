@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +45,7 @@ __all__ = [
     "read_csv_pair",
     "write_csv",
     "write_csv_pair",
+    "write_table",
 ]
 
 ColumnMapLike = ColumnMap | Mapping[str, Any] | str | None
@@ -243,11 +244,30 @@ def read_csv_pair(
     return log if robot is None else log.for_robot(robot)
 
 
-def _write(path: str | os.PathLike, header: list[str], columns: list[NDArray[np.float64]]) -> None:
-    data = np.column_stack(columns)
+def write_table(
+    path: str | os.PathLike | TextIO, header: list[str], data: NDArray[np.float64]
+) -> None:
+    """Write a header and float rows as CSV (17 significant digits: the floats read back).
+
+    Parameters
+    ----------
+    path : path-like or text file
+    header : list of str, length c
+    data : ndarray, shape (N, c)
+    """
+    data = np.asarray(data, dtype=float)
+    if data.ndim != 2 or data.shape[1] != len(header):
+        raise LogError(f"a table of {len(header)} columns needs rows of as many, got {data.shape}")
+    if not isinstance(path, str | os.PathLike):
+        path.write(",".join(header) + "\n")
+        np.savetxt(path, data, delimiter=",", fmt="%.17g")
+        return
     with open(path, "w", newline="\n") as fh:
-        fh.write(",".join(header) + "\n")
-        np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+        write_table(fh, header, data)
+
+
+def _write(path: str | os.PathLike, header: list[str], columns: list[NDArray[np.float64]]) -> None:
+    write_table(path, header, np.column_stack(columns))
 
 
 def _joint_header(log: Log) -> tuple[list[str], list[NDArray[np.float64]]]:

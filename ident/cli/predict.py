@@ -1,0 +1,63 @@
+"""``ident predict``: what an estimate predicts a log measured, at the log's stamps, as CSV."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ident.cli import mapping as opts
+from ident.cli.app import app
+
+DERIVATIVE_HELP = (
+    "Logs without accelerations: seconds spanned by the local quadratic fits that differentiate "
+    "dq on the log's true stamps (zero phase; gain 0.707 at about 0.58/window Hz)."
+)
+
+
+@app.command()
+def predict(
+    estimate: Annotated[
+        Path, typer.Argument(exists=True, dir_okay=False, help="Estimate JSON (ident identify).")
+    ],
+    log: Annotated[Path, typer.Argument(help="Log file (.mcap, .csv, rosbag2 folder).")],
+    robot: Annotated[str, typer.Option("--robot", help="planar3, a bundled URDF or a .urdf.")],
+    out: Annotated[Path, typer.Option("--out", help="Where to write the prediction (CSV).")],
+    derivative_window: Annotated[
+        float, typer.Option("--derivative-window", min=1e-6, help=DERIVATIVE_HELP)
+    ] = 0.05,
+    columns: opts.Columns = None,
+    joint_topic: opts.JointTopic = None,
+    wrench_topic: opts.WrenchTopic = None,
+    time_source: opts.TimeSource = "header",
+    sensor: opts.SensorFile = None,
+    sensor_frame: opts.SensorFrame = None,
+    gravity: opts.Gravity = None,
+) -> None:
+    """Write the model's prediction of what LOG measured: CSV with t and the measured names
+    (fx..tz on the sensor's measured axes, tau_<joint>), one row per stamp of the log.
+
+    The accelerations are the log's; a log without them has dq differentiated by local
+    quadratic least-squares fits on its true stamps (a Savitzky-Golay derivative that takes
+    irregular stamps as they are), zero phase so that the prediction is not late. Give the
+    robot, sensor and gravity of the identification.
+    """
+    from ident.estimation import Estimate
+    from ident.identification import predict_measurements
+    from ident.identification.prediction import check_estimate
+    from ident.ingest import write_table
+
+    rob = opts.mounted_robot(robot, sensor, sensor_frame, gravity)
+    mapping = opts.log_mapping(columns, joint_topic, wrench_topic, time_source)
+    est = Estimate.from_json(estimate.read_text())
+    check_estimate(est, rob)  # before reading the log
+    prediction = predict_measurements(
+        est, rob, mapping.read(log, robot=rob), derivative_window=derivative_window
+    )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_table(out, *prediction.table())
+    typer.echo(
+        f"{len(prediction.t)} predicted samples of {', '.join(prediction.names)} written to "
+        f"{out} (accelerations: {prediction.accelerations})"
+    )
