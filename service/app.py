@@ -19,7 +19,7 @@ import ident
 from service.errors import install_handlers
 from service.jobs import JobRunner
 from service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
-from service.routers import estimates, feedforward, health, logs, robots, stream
+from service.routers import estimates, feedforward, health, logs, predict, robots, stream
 from service.settings import Settings, get_settings
 from service.storage import Storage
 
@@ -37,7 +37,9 @@ parameters converge. When the service has an API key, send it as `X-API-Key` eve
 `{"type": "config", "robot": "planar3", "estimator": "rls", "options": {"noise_var": 1e-4},
 "filter": "first:31.4", "known": {}, "report_every": 500}` (estimators `rls`, `kalman`,
 `gradient`, or `ols`/`wls` accumulated in constant memory; `filter: "none"` streams
-accelerations instead). The server answers `{"type": "ready", "columns": [...], "row_width": w}`.
+accelerations instead; `sensor`, `sensor_frame` and `gravity` as the CLI's `--sensor`,
+`--sensor-frame`, `--gravity`).
+The server answers `{"type": "ready", "columns": [...], "row_width": w}`.
 Then send binary frames of little-endian float64 rows `t, q..., dq..., [ddq...,] wrench...`
 (the robot's measured axes, sensor frame) or JSON `{"type": "samples", "rows": [[...]]}`;
 every `report_every` samples comes `{"type": "estimate", "values", "std", "prediction_error"}`.
@@ -84,7 +86,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.dependency_overrides[get_settings] = lambda: settings
     install_handlers(app)
-    for module in (health, robots, logs, estimates, feedforward):
+    for module in (health, robots, logs, estimates, feedforward, predict):
         app.include_router(module.router)
     app.include_router(stream.router)
     app.add_middleware(BodySizeLimitMiddleware, limit=settings.max_upload_bytes)

@@ -8,11 +8,14 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ident.errors import LogError
+from ident.errors import IdentError, LogError
 from service.errors import UnsupportedMedia
 from service.storage import StagedFile
+
+if TYPE_CHECKING:
+    from ident.ingest import LogMapping
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -56,7 +59,9 @@ def scrub(text: str, path: Path, display: str) -> str:
     return text.replace(str(path), display).replace(path.name, display)
 
 
-def inspect_staged(staged: StagedFile, fmt: str, display: str) -> tuple[Path, dict[str, Any]]:
+def inspect_staged(
+    staged: StagedFile, fmt: str, display: str, mapping: LogMapping | None = None
+) -> tuple[Path, dict[str, Any]]:
     """Give the staged file its format's suffix and summarize it with ``ident.ingest``.
 
     Server paths never leave: messages and the summary name the file by ``display``.
@@ -66,13 +71,29 @@ def inspect_staged(staged: StagedFile, fmt: str, display: str) -> tuple[Path, di
     LogError
         If the file does not read as a log.
     """
-    from ident.ingest import inspect_file, read_log
-
     path = staged.path.with_suffix(f".{fmt}")
     os.replace(staged.path, path)
     try:
-        summary = inspect_file(path)
-        log = read_log(path)  # a file that inspects but does not read as a Log is refused too
+        return path, summarize(path, display, mapping)
+    except BaseException:
+        path.unlink(missing_ok=True)
+        raise
+
+
+def summarize(path: Path, display: str, mapping: LogMapping | None = None) -> dict[str, Any]:
+    """The summary of a stored log under ``mapping``: inspected, and read as a Log.
+
+    Raises
+    ------
+    LogError
+        If the file does not read as a log (the message names it by ``display``).
+    """
+    from ident.ingest import LogMapping, inspect_file
+
+    mapping = mapping or LogMapping()
+    try:
+        summary = inspect_file(path, mapping)
+        log = mapping.read(path)  # a file that inspects but does not read as a Log is refused too
         summary["log"] = {
             "samples": log.n_samples,
             "joints": list(log.joint_names),
@@ -81,15 +102,16 @@ def inspect_staged(staged: StagedFile, fmt: str, display: str) -> tuple[Path, di
             "segments": len(log.segments),
             "has_ddq": log.ddq is not None,
             "has_tau": log.tau is not None,
+            "has_wrench": log.has_wrench,
         }
-    except LogError as exc:
-        path.unlink(missing_ok=True)
-        raise LogError(scrub(str(exc), path, display)) from None
+        summary["mapping"] = mapping.words
+    except IdentError as exc:
+        raise type(exc)(scrub(str(exc), path, display)) from None
     except Exception as exc:  # a reader bug must not become a 500 nor keep the file
-        path.unlink(missing_ok=True)
-        message = scrub(f"the {fmt.upper()} file could not be read: {exc}", path, display)
+        fmt = path.suffix.lstrip(".").upper()
+        message = scrub(f"the {fmt} file could not be read: {exc}", path, display)
         raise LogError(message) from None
-    return path, _jsonable(summary, lambda text: scrub(text, path, display))
+    return _jsonable(summary, lambda text: scrub(text, path, display))
 
 
 def _jsonable(value: Any, clean) -> Any:

@@ -142,6 +142,96 @@ class RobotOut(BaseModel):
     created_at: dt.datetime | None = None
 
 
+# -- mapping and mount options (the CLI's --columns ... --gravity) ------------------------------
+
+Axis = Literal["fx", "fy", "fz", "tx", "ty", "tz"]
+LINK_PATTERN = r"^[A-Za-z0-9_.:/-]{1,128}$"
+TOPIC_PATTERN = r"^[^\s]{1,256}$"
+COLUMNS_DESCRIPTION = (
+    "Which CSV column holds which role, as `ident identify --columns`: "
+    "'q={joint}_pos,dq={joint}_vel,tau={joint}_effort' ({joint}: the URDF joint name; {i}/{j}: "
+    "its 0/1-based index), plain names for the time and wrench axes ('t=time,fx=force.x'), a "
+    'preset (ur_rtde, rostopic), or the same as an object {"q": "{joint}_pos"}.'
+)
+
+
+class SensorSpec(Strict):
+    """A sensor description, as the file of `ident identify --sensor FILE` (every key optional;
+    what is not given keeps the robot's sensor)."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={
+            "examples": [{"xyz": [0, 0, -0.05], "rpy": [0, 0, 3.14159], "sign": -1}]
+        },
+    )
+
+    xyz: FloatList | None = Field(
+        None, min_length=3, max_length=3, description="Sensor origin in the root frame, m."
+    )
+    rpy: FloatList | None = Field(
+        None, min_length=3, max_length=3, description="Orientation, URDF roll-pitch-yaw, rad."
+    )
+    frame: str | None = Field(
+        None,
+        pattern=LINK_PATTERN,
+        description="A URDF link fixed to the root (instead of xyz/rpy).",
+    )
+    sign: Literal[1, -1] | None = Field(
+        None, description="-1: the sensor reports the wrench it exerts on the robot."
+    )
+    axes: list[Axis] | None = Field(None, min_length=1, max_length=6, description="Measured axes.")
+
+
+class MappingOptions(Strict):
+    """Where the roles are in a log file: the same words as the CLI's mapping options."""
+
+    columns: (
+        str
+        | dict[Annotated[str, Field(max_length=32)], Annotated[str, Field(max_length=256)]]
+        | None
+    ) = Field(None, description=COLUMNS_DESCRIPTION)
+    joint_topic: str | None = Field(
+        None,
+        pattern=TOPIC_PATTERN,
+        description="MCAP topic of the JointState messages (default: the only one).",
+    )
+    wrench_topic: str | None = Field(
+        None,
+        pattern=TOPIC_PATTERN,
+        description="MCAP topic of the WrenchStamped messages (default: the only one; none: "
+        "joint data only).",
+    )
+    time_source: Literal["header", "log"] | None = Field(
+        None, description="MCAP stamps: header.stamp (default) or the log time."
+    )
+
+    @field_validator("columns")
+    @classmethod
+    def _columns_size(cls, value):
+        if isinstance(value, str) and len(value) > 2048:
+            raise ValueError("columns must be at most 2048 characters")
+        if isinstance(value, dict) and len(value) > 64:
+            raise ValueError("columns must have at most 64 entries")
+        return value
+
+
+class MountOptions(Strict):
+    """How the robot stands on its sensor: `--sensor`, `--sensor-frame`, `--gravity`."""
+
+    sensor: SensorSpec | None = Field(None, description="The sensor's pose, sign and axes.")
+    sensor_frame: str | None = Field(
+        None,
+        pattern=LINK_PATTERN,
+        description="URDF link whose frame is the sensor frame (as a WrenchStamped frame_id "
+        "names it); it must be fixed to the robot's root.",
+    )
+    gravity: FloatList | None = Field(
+        None, min_length=3, max_length=3, description="Gravity in the root frame, m/s²."
+    )
+
+
 # -- logs --------------------------------------------------------------------------------------
 
 
@@ -168,6 +258,11 @@ class LogOut(BaseModel):
     filename: str = Field(description="The uploaded file's name, for display only.")
     size: int = Field(description="Bytes.")
     summary: dict[str, Any] = Field(description="What `ident inspect` reports for the file.")
+    mapping: dict[str, Any] = Field(
+        default_factory=dict,
+        description="The log's mapping options (columns, joint_topic, wrench_topic, "
+        "time_source) given at upload; estimates use them unless they give their own.",
+    )
     created_at: dt.datetime
 
 
@@ -181,8 +276,11 @@ class LogList(BaseModel):
 Method = Literal["ols", "wls", "constrained", "gradient", "rls", "kalman"]
 
 
-class EstimateRequest(Strict):
-    """An identification job: the same choices as ``ident identify``."""
+class EstimateRequest(MappingOptions, MountOptions):
+    """An identification job: the same choices as ``ident identify``.
+
+    The mapping options override the logs' own (given at upload) for every log of the job.
+    """
 
     model_config = ConfigDict(
         extra="forbid",
@@ -223,7 +321,8 @@ class EstimateRequest(Strict):
     )
     model: Literal["wrench", "torque", "combined"] = Field(
         "wrench",
-        description="Rows: base wrench, joint torques, or both (the last two need ddq, tau).",
+        description="Rows: base wrench, joint torques, or both (the last two need ddq, tau; "
+        "logs of joint data only serve the torque model).",
     )
     physical: bool = Field(False, description="Physically consistent fit (cvxpy).")
     prior: Literal["nominal"] | None = Field(
@@ -244,6 +343,43 @@ class EstimateRequest(Strict):
     def _finite_known(cls, value):
         _finite(list(value.values()), "known parameter values")
         return value
+
+
+class PredictRequest(MappingOptions, MountOptions):
+    """A prediction of what a log measured under an estimate, as `ident predict`.
+
+    The mount options default to the estimation job's, the mapping options to the log's.
+    """
+
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={"examples": [{"log_id": "log-3f9c2a1b7d4e5f60", "format": "csv"}]},
+    )
+
+    log_id: str = Field(pattern=ID_PATTERN, description="An uploaded log (POST /logs).")
+    robot: str | None = Field(
+        None,
+        pattern=ROBOT_ID_PATTERN,
+        description="Robot id (default: the robot of the estimation job).",
+    )
+    format: Literal["csv", "json"] = "csv"
+    derivative_window: float = Field(
+        0.05,
+        gt=0,
+        le=10.0,
+        description="Logs without accelerations: seconds spanned by the zero-phase local "
+        "quadratic fits that differentiate dq on the log's true stamps.",
+    )
+
+
+class PredictionOut(BaseModel):
+    """The prediction, time-major: one row of ``values`` per stamp ``t``."""
+
+    names: list[str] = Field(description="fx..tz (the measured axes) and/or tau_<joint>.")
+    t: FloatList
+    values: list[FloatList]
+    accelerations: str = Field(description="Where the accelerations came from.")
 
 
 JobStatus = Literal["queued", "running", "done", "failed", "interrupted"]

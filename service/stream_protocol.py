@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from ident.identification.words import ACCEL, DEFAULT_FILTER
+from service.schemas import LINK_PATTERN, SensorSpec
 
 Array = NDArray[np.float64]
 MAX_BATCH_ROWS = 100_000
@@ -88,6 +89,17 @@ class StreamConfig(BaseModel):
         None, gt=0, le=10.0, description="Sample spacing, s (default: from the first samples)."
     )
     bias: bool = Field(False, description="Also estimate a constant sensor bias per axis.")
+    sensor: SensorSpec | None = Field(
+        None, description="The sensor's pose (xyz, rpy or frame), sign and axes, as --sensor."
+    )
+    sensor_frame: str | None = Field(
+        None,
+        pattern=LINK_PATTERN,
+        description="URDF link whose frame is the sensor frame (fixed to the robot's root).",
+    )
+    gravity: list[float] | None = Field(
+        None, min_length=3, max_length=3, description="Gravity in the root frame, m/s²."
+    )
 
     @field_validator("known")
     @classmethod

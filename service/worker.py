@@ -18,12 +18,12 @@ from ident.errors import IdentError
 
 def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     from ident.identification import IdentifyConfig, RowSpec, assess, identify, validate
-    from ident.ingest import read_log
     from ident.robot import nominal_or_raise
+    from service.mapping import mounted
     from service.robots import build_robot
 
-    robot = build_robot(spec["robot"])
-    logs = [read_log(Path(entry["path"]), robot=robot) for entry in spec["logs"]]
+    robot = mounted(build_robot(spec["robot"]), spec.get("mount") or {})
+    logs = [_read(entry, robot) for entry in spec["logs"]]
     config = IdentifyConfig(
         method=spec["method"],
         spec=RowSpec.parse(
@@ -42,7 +42,7 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     estimate = identify(logs, robot, config)
     validation = None
     if spec.get("validate"):  # as `ident identify --validate`: the summary joins the estimate
-        held_out = read_log(Path(spec["validate"]["path"]), robot=robot)
+        held_out = _read(spec["validate"], robot)
         estimate, validation = validate(estimate, robot, held_out, name=spec["validate"]["id"])
     figures: list[str] = []
     if spec.get("report") and spec.get("figures_dir"):
@@ -53,6 +53,13 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         except Exception as exc:
             print(f"job {spec.get('job_id')}: no report figures: {exc!r}", file=sys.stderr)
     return estimate.to_dict(), figures
+
+
+def _read(entry: dict[str, Any], robot):
+    """The log of a job entry, read under its mapping."""
+    from ident.ingest import LogMapping
+
+    return LogMapping.from_words(entry.get("mapping")).read(Path(entry["path"]), robot=robot)
 
 
 def _figures(estimate, validation, folder: Path) -> list[str]:

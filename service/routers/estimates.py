@@ -11,7 +11,8 @@ from sqlalchemy import func, select
 
 from service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
 from service.errors import BadRequest, Conflict, NotFound, PayloadTooLarge
-from service.robots import robot_spec
+from service.mapping import log_mapping, mount_words, mounted
+from service.robots import get_robot, robot_spec
 from service.schemas import ID_PATTERN, Error, EstimateRequest, JobList, JobOut
 from service.storage import JobLogRow, JobRow, LogRow, Storage
 from service.storage.db import new_id
@@ -42,29 +43,35 @@ def job_out(row: JobRow, runner=None) -> JobOut:
     )
 
 
-def _log_entry(storage: Storage, s, log_id: str) -> dict[str, Any]:
+def log_entry(storage: Storage, s, log_id: str, request: dict[str, Any]) -> dict[str, Any]:
+    """A log for a worker: its path, and its mapping (its own with the request's on top)."""
     row = s.get(LogRow, log_id)
     if row is None:
         raise NotFound(f"no log {log_id!r}; upload it with POST /logs first")
+    mapping = log_mapping(row.summary.get("mapping"), request)  # 422 on malformed words
     return {
         "id": row.id,
         "format": row.format,
         "path": str(storage.blobs.path(row.sha256, f".{row.format}")),
+        "mapping": mapping.words,
     }
 
 
 def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str, Any]:
     """Everything a worker needs, with paths made by the service (never by the user)."""
     with storage.session() as s:
-        logs = [_log_entry(storage, s, log_id) for log_id in request["log_ids"]]
+        logs = [log_entry(storage, s, log_id, request) for log_id in request["log_ids"]]
         validate = (
-            _log_entry(storage, s, request["validate_log_id"])
+            log_entry(storage, s, request["validate_log_id"], request)
             if request.get("validate_log_id")
             else None
         )
+    mount = mount_words(request)
+    mounted(get_robot(storage, request["robot"]), mount)  # 422 on a bad sensor frame, now
     return {
         "job_id": job_id,
         "robot": robot_spec(storage, request["robot"]),
+        "mount": mount,
         "logs": logs,
         "validate": validate,
         "method": request["method"],

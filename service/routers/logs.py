@@ -5,13 +5,21 @@ from __future__ import annotations
 import dataclasses
 from typing import Annotated
 
-from fastapi import APIRouter, File, Path, Query, Response, UploadFile, status
+from fastapi import APIRouter, File, Form, Path, Query, Response, UploadFile, status
 from sqlalchemy import func, select
 
 from service.deps import ApiKeyDep, SettingsDep, StorageDep
 from service.errors import NotFound, PayloadTooLarge
-from service.logs_store import detect_format, inspect_staged, safe_display_name
-from service.schemas import ID_PATTERN, Error, LogList, LogOut
+from service.logs_store import detect_format, inspect_staged, safe_display_name, summarize
+from service.mapping import log_mapping
+from service.schemas import (
+    COLUMNS_DESCRIPTION,
+    ID_PATTERN,
+    TOPIC_PATTERN,
+    Error,
+    LogList,
+    LogOut,
+)
 from service.storage import LogRow, UploadTooLarge
 from service.storage.db import new_id
 
@@ -32,6 +40,7 @@ def log_out(row: LogRow) -> LogOut:
         filename=row.filename,
         size=row.size,
         summary=row.summary,
+        mapping=dict(row.summary.get("mapping") or {}),
         created_at=row.created_at,
     )
 
@@ -44,14 +53,30 @@ def log_out(row: LogRow) -> LogOut:
         **ERRORS,
         200: {"model": LogOut, "description": "The same bytes were uploaded before."},
     },
-    summary="Upload a CSV or MCAP log (multipart field `file`)",
+    summary="Upload a CSV or MCAP log (multipart field `file`, optional mapping fields)",
 )
 def upload_log(
     storage: StorageDep,
     settings: SettingsDep,
     response: Response,
     file: Annotated[UploadFile, File(description="CSV or MCAP (ROS 2) log.")],
+    columns: Annotated[str | None, Form(max_length=2048, description=COLUMNS_DESCRIPTION)] = None,
+    joint_topic: Annotated[
+        str | None, Form(pattern=TOPIC_PATTERN, description="MCAP JointState topic.")
+    ] = None,
+    wrench_topic: Annotated[
+        str | None, Form(pattern=TOPIC_PATTERN, description="MCAP WrenchStamped topic.")
+    ] = None,
+    time_source: Annotated[
+        str | None, Form(pattern="^(header|log)$", description="MCAP stamps: header or log.")
+    ] = None,
 ) -> LogOut:
+    """The log is inspected and read under the mapping options (the same as the CLI's), which
+    it keeps for the estimates that use it. The same bytes uploaded again are the same log; a
+    new mapping then replaces its own."""
+    words = {"columns": columns, "joint_topic": joint_topic, "wrench_topic": wrench_topic,
+             "time_source": time_source}  # fmt: skip
+    mapping = log_mapping(None, words)  # 422 on malformed words, before anything is stored
     try:
         staged = storage.blobs.stage(file.file, limit=settings.max_upload_bytes)
     except UploadTooLarge as exc:
@@ -61,6 +86,12 @@ def upload_log(
     if existing is not None:
         storage.blobs.discard(staged)
         response.status_code = status.HTTP_200_OK
+        if mapping.words != (existing.summary.get("mapping") or {}):
+            path = storage.blobs.path(existing.sha256, f".{existing.format}")
+            summary = summarize(path, existing.filename, mapping)
+            with storage.session() as s:
+                existing = s.get(LogRow, existing.id)
+                existing.summary = summary
         return log_out(existing)
     try:
         fmt = detect_format(staged.head)
@@ -68,7 +99,7 @@ def upload_log(
         storage.blobs.discard(staged)
         raise
     display = safe_display_name(file.filename, fmt)
-    path, summary = inspect_staged(staged, fmt, display)
+    path, summary = inspect_staged(staged, fmt, display, mapping)
     storage.blobs.commit(dataclasses.replace(staged, path=path), f".{fmt}")
     row = LogRow(
         id=new_id("log"),

@@ -2,8 +2,9 @@
 
 Protocol
 --------
-1. The client sends a JSON configuration (:class:`service.streaming.StreamConfig`); the
-   server answers ``{"type": "ready", "columns": [...], "row_width": w, "names": [...]}``.
+1. The client sends a JSON configuration (:class:`service.streaming.StreamConfig`; with
+   ``sensor``, ``sensor_frame`` and ``gravity`` as the CLI's mount options); the server
+   answers ``{"type": "ready", "columns": [...], "row_width": w, "names": [...]}``.
 2. The client sends batches: JSON ``{"type": "samples", "rows": [[...], ...]}`` (or the
    arrays ``t, q, dq, wrench``), or binary frames of little-endian float64 rows of ``w``
    values. Every ``report_every`` samples the server sends
@@ -29,6 +30,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from ident.errors import IdentError
 from service.errors import NotFound
+from service.mapping import mount_words, mounted
 from service.robots import get_robot
 from service.streaming import (
     CLOSE_BAD_CONFIG,
@@ -68,6 +70,7 @@ def _configure(websocket: WebSocket, message: dict) -> StreamSession:
         ) from None
     try:
         robot = get_robot(websocket.app.state.storage, config.robot)
+        robot = mounted(robot, mount_words(config.model_dump()))  # the sensor, gravity
         return StreamSession(robot=robot, config=config)
     except (NotFound, IdentError) as exc:
         raise ProtocolError(CLOSE_BAD_CONFIG, str(exc)[:120]) from None
