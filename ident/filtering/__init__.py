@@ -28,10 +28,14 @@ Two row forms, named by how they take the derivative of ``H``:
 
 :mod:`ident.filtering.zpk` holds the design steps (Butterworth poles, bilinear transform,
 second-order sections, steady states) in numpy, equal to scipy.signal's to the last bit.
+
+:mod:`ident.filtering.derivative` holds a zero-phase derivative on true (irregular) stamps by
+local polynomial fits (Savitzky-Golay without the uniform step), for predictions.
 """
 
 from ident.filtering.bilinear import BilinearState, bilinear_rows, bilinear_zero_phase_rows
 from ident.filtering.central import DELAY, CentralState, central_rows, central_zero_phase_rows
+from ident.filtering.derivative import local_polynomial_derivative, window_samples
 from ident.filtering.design import (
     Butterworth,
     FilterPair,
@@ -61,8 +65,10 @@ __all__ = [
     "central_zero_phase_rows",
     "design",
     "impulse_response",
+    "local_polynomial_derivative",
     "parse_filter",
     "sosfilt_time_major",
     "steady_zi",
     "transient_samples",
+    "window_samples",
 ]

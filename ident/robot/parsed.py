@@ -15,7 +15,7 @@ from typing import TypedDict
 
 import numpy as np
 
-from ident.robot.description import Joint, Robot, Sensor
+from ident.robot.description import Joint, LinkFrame, Robot, Sensor
 
 
 class ParsedJoint(TypedDict):
@@ -33,13 +33,23 @@ class ParsedJoint(TypedDict):
     effort: float
 
 
+class ParsedFrame(TypedDict):
+    """One link frame as :class:`~ident.robot.description.LinkFrame` takes it."""
+
+    rotation: list[list[float]]
+    translation: list[float]
+    joint: int
+
+
 class ParsedUrdf(TypedDict):
-    """A URDF's robot: name, joints (parents first), nominal parameters (10 per link), links."""
+    """A URDF's robot: name, joints (parents first), nominal parameters (10 per link), links,
+    and every link frame (fixed-joint children included) by name."""
 
     name: str
     joints: list[ParsedJoint]
     nominal: list[float]
     link_names: list[str]
+    frames: dict[str, ParsedFrame]
 
 
 def robot_from_parsed(
@@ -71,7 +81,16 @@ def robot_from_parsed(
         )
         for j in parsed["joints"]
     )
+    frames = {
+        str(link): LinkFrame(
+            np.array(f["rotation"], dtype=float),
+            np.array(f["translation"], dtype=float),
+            int(f["joint"]),
+        )
+        for link, f in parsed["frames"].items()
+    }
     return Robot(
+        frames=frames,
         name=name or str(parsed["name"]),
         joints=joints,
         gravity=gravity,

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from ident.errors import InputError, RobotError
 from ident.robot.description import Robot, Sensor
-from ident.robot.parsed import ParsedJoint, ParsedUrdf, robot_from_parsed
+from ident.robot.parsed import ParsedFrame, ParsedJoint, ParsedUrdf, robot_from_parsed
 
 _AXIS_OF = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -124,8 +124,30 @@ def parse_urdf(path: str | os.PathLike) -> ParsedUrdf:
         ]
         link_names.append(bodies[0] if bodies else model.names[jid])
     return ParsedUrdf(
-        name=model.name or path.stem, joints=joints, nominal=nominal, link_names=link_names
+        name=model.name or path.stem,
+        joints=joints,
+        nominal=nominal,
+        link_names=link_names,
+        frames=_link_frames(model),
     )
+
+
+def _link_frames(model) -> dict[str, ParsedFrame]:
+    """Every link (BODY frame) of the model: its pose in the root frame at ``q = 0`` and the
+    joint that moves it (-1: fixed to the root)."""
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    out = {}
+    for fid, frame in enumerate(model.frames):
+        if frame.type != pin.FrameType.BODY:
+            continue
+        pose = data.oMf[fid]
+        out[frame.name] = ParsedFrame(
+            rotation=np.array(pose.rotation, dtype=float).tolist(),
+            translation=np.array(pose.translation, dtype=float).tolist(),
+            joint=int(frame.parentJoint) - 1,
+        )
+    return out
 
 
 def _inertia(pi_link: np.ndarray, name: str) -> pin.Inertia:
