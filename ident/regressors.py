@@ -11,7 +11,10 @@ origin (DESIGN.md section 4)::
     F_B = W(q, dq, ddq) pi,     W = G(q) - d/dt H(q, dq)
 
 with ``H`` the spatial momentum and ``G`` the gravity wrench of the moving links. The joint
-torques are ``tau = Y(q, dq, ddq) pi``.
+torques are ``tau = Y(q, dq, ddq) pi``, or without accelerations, from the generalized momentum
+``p = M(q) dq = P(q, dq) pi``::
+
+    tau = d/dt (P pi) + B(q, dq) pi,     B pi = g(q) - C(q, dq)^T dq
 
 Examples
 --------
@@ -25,6 +28,8 @@ Examples
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -231,6 +236,48 @@ def joint_torque(
     out = _output(out, (q.shape[0], robot.n_joints, robot.n_params))
     kernels.torque_regressor(pack_tree(robot), q, dq, dq, ddq, False, out)
     return out
+
+
+class MomentumRows(NamedTuple):
+    """The acceleration-free joint-torque rows of :func:`momentum_torque`.
+
+    Attributes
+    ----------
+    p : ndarray, shape (N, n, p)
+        Generalized momentum rows: ``p @ pi = M(q) dq`` (kg·m²/s or kg·m/s per joint).
+    b : ndarray, shape (N, n, p)
+        ``b @ pi = g(q) - C(q, dq)^T dq`` (N·m or N), so ``tau = d/dt (p @ pi) + b @ pi``.
+    """
+
+    p: Array
+    b: Array
+
+
+def momentum_torque(robot: Robot, q: ArrayLike, dq: ArrayLike) -> MomentumRows:
+    """Joint torques without accelerations: ``tau = d/dt (P pi) + B pi``.
+
+    By Lagrange, with ``T = dq^T M dq / 2`` and ``dT/d(dq) = M dq = P pi``, the rest of the
+    torque is ``B pi = -dT/dq + dU/dq = g - C^T dq``. Row j is ``P_j = S_j^T h_j`` and
+    ``B_j = -S_j^T g_j - Sdot_j^T h_j``, with ``h_j``, ``g_j`` the momentum and weight
+    regressors of the links that joint j moves (root frame) and ``Sdot_j = V_j x S_j``.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq : array_like, shape (N, robot.n_joints)
+        Joint positions (rad or m) and velocities (/s).
+
+    Returns
+    -------
+    MomentumRows
+        ``p`` and ``b``, each of shape (N, robot.n_joints, robot.n_params).
+    """
+    q, dq = joint_arrays(robot, q, dq)
+    shape = (q.shape[0], robot.n_joints, robot.n_params)
+    p = np.empty(shape)
+    b = np.empty(shape)
+    kernels.momentum_torque_regressor(pack_tree(robot), q, dq, p, b)
+    return MomentumRows(p, b)
 
 
 def joint_torque_reference(

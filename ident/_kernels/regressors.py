@@ -1,5 +1,7 @@
 """Compiled batched regressors: base wrench, momentum, gravity wrench and joint torques.
 
+Also the acceleration-free joint-torque rows: generalized momentum ``P`` and ``B``.
+
 The kernels behind :mod:`ident.regressors`. Each runs the samples in parallel chunks of
 :data:`~ident._kernels.flags.CHUNK`; a chunk is one call of a serial ``_..._chunk`` function
 (see :mod:`ident._kernels` for why a prange body touches no named tuple itself).
@@ -16,6 +18,7 @@ from ident._kernels.kinematics import (
     _psi_add,
     blocks_to_root,
     forward_kinematics,
+    joint_motion,
     link_motion,
     root_blocks,
 )
@@ -232,4 +235,81 @@ def torque_regressor(tree, q, dq, dqr, ddqr, christoffel, out):
     for chunk in prange((nsamp + CHUNK - 1) // CHUNK):
         _torque_chunk(
             tree, q, dq, dqr, ddqr, christoffel, out, chunk * CHUNK, min(nsamp, (chunk + 1) * CHUNK)
+        )
+
+
+@njit(cache=True, fastmath=FAST, inline="always")
+def _motion_rates(n, ancestors, dq, k, motion, sdot):
+    """``sdot[j] = V_j x S_j``: the rate of each joint's root-frame motion subspace.
+
+    ``V_j = sum_{a moves j} S_a dq_a`` is link j's spatial velocity in the root frame about
+    its origin; ``x`` is the motion cross product with ``[linear; angular]`` ordering.
+    """
+    for j in range(n):
+        v0 = v1 = v2 = w0 = w1 = w2 = 0.0
+        for a in range(n):
+            if ancestors[a, j]:
+                d = dq[k, a]
+                v0 += motion[a, 0] * d
+                v1 += motion[a, 1] * d
+                v2 += motion[a, 2] * d
+                w0 += motion[a, 3] * d
+                w1 += motion[a, 4] * d
+                w2 += motion[a, 5] * d
+        l0, l1, l2 = _cross(w0, w1, w2, motion[j, 0], motion[j, 1], motion[j, 2])
+        m0, m1, m2 = _cross(v0, v1, v2, motion[j, 3], motion[j, 4], motion[j, 5])
+        a0, a1, a2 = _cross(w0, w1, w2, motion[j, 3], motion[j, 4], motion[j, 5])
+        sdot[j, 0], sdot[j, 1], sdot[j, 2] = l0 + m0, l1 + m1, l2 + m2
+        sdot[j, 3], sdot[j, 4], sdot[j, 5] = a0, a1, a2
+
+
+@njit(cache=True, fastmath=FAST)
+def _momentum_torque_chunk(tree, q, dq, out_p, out_b, start, stop):
+    n = q.shape[1]
+    ancestors = tree.ancestors
+    ws = workspace(n)
+    blocks, motion = ws.blocks, ws.motion
+    gbuf = np.empty((1, 6, 10 * n))
+    sdot = np.empty((n, 6))
+    zero6 = np.zeros(6)
+    for k in range(start, stop):
+        forward_kinematics(tree, q, k, ws)
+        _gravity_columns(gbuf, 0, n, tree.a_root, ws)
+        link_motion(tree, dq, dq, dq, k, zero6, ws)
+        _momentum_blocks(n, ws)
+        joint_motion(tree.prismatic, tree.axes, ws.rot_link, ws.pos_link, motion)
+        _motion_rates(n, ancestors, dq, k, motion, sdot)
+        for j in range(n):
+            for i in range(n):
+                col = 10 * i
+                if ancestors[j, i]:
+                    for c in range(10):
+                        acc_p = 0.0
+                        acc_b = 0.0
+                        for a in range(6):
+                            acc_p += motion[j, a] * blocks[i, a, c]
+                            acc_b -= (
+                                motion[j, a] * gbuf[0, a, col + c] + sdot[j, a] * blocks[i, a, c]
+                            )
+                        out_p[k, j, col + c] = acc_p
+                        out_b[k, j, col + c] = acc_b
+                else:
+                    for c in range(10):
+                        out_p[k, j, col + c] = 0.0
+                        out_b[k, j, col + c] = 0.0
+
+
+@njit(cache=True, fastmath=FAST, parallel=True)
+def momentum_torque_regressor(tree, q, dq, out_p, out_b):
+    """Generalized-momentum rows ``P`` and ``B`` into ``out_p``, ``out_b`` (N, n, p).
+
+    ``P_j = S_j^T sum_{i>=j} H_i`` (so ``P pi = M dq``) and
+    ``B_j = -S_j^T sum_{i>=j} G_i - Sdot_j^T sum_{i>=j} H_i`` (so ``B pi = g - C^T dq``), with
+    ``H_i``, ``G_i`` link i's momentum and weight regressors in the root frame and
+    ``Sdot_j = V_j x S_j``. Then ``tau = d/dt (P pi) + B pi``.
+    """
+    nsamp = q.shape[0]
+    for chunk in prange((nsamp + CHUNK - 1) // CHUNK):
+        _momentum_torque_chunk(
+            tree, q, dq, out_p, out_b, chunk * CHUNK, min(nsamp, (chunk + 1) * CHUNK)
         )

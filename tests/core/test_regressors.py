@@ -193,3 +193,38 @@ def test_selected_columns_of_gravity_and_momentum(any_robot):
         np.testing.assert_allclose(part[..., -1], full[..., known] @ values, rtol=1e-13, atol=1e-13)
     with pytest.raises(InputError, match="column indices"):
         regressors.gravity_and_momentum_columns(any_robot, q, dq, [any_robot.n_params], [], [])
+
+
+def test_momentum_rows_match_pinocchio(any_robot):
+    """P = Y(q, 0, dq) without gravity (P pi = M dq); B pi = g - C^T dq (Coriolis matrix)."""
+    q, dq, _ = random_states(any_robot, 25, seed=7)
+    rows = regressors.momentum_torque(any_robot, q, dq)
+    assert rows.p.shape == rows.b.shape == (25, any_robot.n_joints, any_robot.n_params)
+    model = to_pinocchio(any_robot)
+    data = model.createData()
+    gravity = model.gravity.linear.copy()
+    pi = any_robot.nominal
+    for k in range(len(q)):
+        model.gravity.linear = np.zeros(3)
+        expected_p = pin.computeJointTorqueRegressor(model, data, q[k], np.zeros_like(q[k]), dq[k])
+        model.gravity.linear = gravity
+        assert _rel(rows.p[k], expected_p) <= 1e-12
+        coriolis = pin.computeCoriolisMatrix(model, data, q[k], dq[k])
+        g = pin.computeGeneralizedGravity(model, data, q[k])
+        assert _rel(rows.b[k] @ pi, g - coriolis.T @ dq[k]) <= 1e-12
+
+
+def test_momentum_rows_rate_is_the_torque_regressor(any_robot):
+    """Along a smooth path, d/dt P + B = Y(q, dq, ddq) (five-point derivative, 1.3e-11 on panda)."""
+    t = np.linspace(0.0, 1.0, 2001)
+    dt = t[1] - t[0]
+    n = any_robot.n_joints
+    freq = 1.0 + np.arange(n)[None, :] * 0.37
+    q = 0.6 * np.sin(freq * t[:, None] + 0.3)
+    dq = 0.6 * freq * np.cos(freq * t[:, None] + 0.3)
+    ddq = -0.6 * freq**2 * np.sin(freq * t[:, None] + 0.3)
+    rows = regressors.momentum_torque(any_robot, q, dq)
+    p = rows.p
+    rate = (p[:-4] - 8 * p[1:-3] + 8 * p[3:-1] - p[4:]) / (12 * dt)
+    y = regressors.joint_torque(any_robot, q, dq, ddq)[2:-2]
+    assert _rel(rate + rows.b[2:-2], y) <= 1e-10
