@@ -28,7 +28,15 @@ Two row forms, named by how they take the derivative of ``H``:
 """
 
 from ident.filtering.bilinear import BilinearState, bilinear_rows, bilinear_zero_phase_rows
-from ident.filtering.central import DELAY, CentralState, central_rows, central_zero_phase_rows
+from ident.filtering.central import (
+    DELAY,
+    CentralState,
+    JointColumns,
+    central_rows,
+    central_torque_rows,
+    central_torque_zero_phase_rows,
+    central_zero_phase_rows,
+)
 from ident.filtering.design import (
     Butterworth,
     FilterPair,
@@ -50,10 +58,13 @@ __all__ = [
     "FilterPair",
     "FilterSpec",
     "FirstOrder",
+    "JointColumns",
     "backward",
     "bilinear_rows",
     "bilinear_zero_phase_rows",
     "central_rows",
+    "central_torque_rows",
+    "central_torque_zero_phase_rows",
     "central_zero_phase_rows",
     "design",
     "parse_filter",

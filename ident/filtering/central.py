@@ -14,11 +14,17 @@ Because ``L`` is linear and applied alike to both sides, the only approximation 
 ``D4 H ~ dH/dt`` at the delayed sample, ``(omega dt)^4 / 30`` relative: 1e-11 at 1 kHz.
 The rows are two samples late (their times are shifted accordingly). The state carries the
 last four samples and the filter states, so chunked streaming equals one pass.
+
+The joint torques have the same shape without accelerations: with the generalized momentum
+rows ``P`` and ``B`` of :func:`ident.regressors.momentum_torque`, ``tau = d/dt (P pi) + B pi``,
+so :func:`central_torque_rows` forms ``L[z^-2 tau] = L[z^-2 B + D4 P] pi`` with the same
+``L``, the same derivative and the same state (``G -> B``, ``H -> -P``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +36,7 @@ from ident.regressors import (
     gravity_and_momentum,
     gravity_and_momentum_columns,
     joint_arrays,
+    momentum_torque,
     sensor_rows,
 )
 from ident.robot import Robot
@@ -112,6 +119,19 @@ def central_rows(
     c = g.shape[2]
     g = g.reshape(n, k * c)
     h = h.reshape(n, k * c)
+    lf, rows, new = _filter_step(f, g, h, dt=dt, pair=pair, state=state)
+    rows = rows.reshape(n, k, c)
+    if reduce is not None:  # the last column is the known parameters' contribution
+        lf = lf - rows[:, :, -1]
+        rows = rows[:, :, :-1]
+    if bias:
+        rows = append_bias_columns(rows)
+    return rows, lf, new
+
+
+def _filter_step(f, g, h, *, dt, pair, state):
+    """``L[z^-2 f]`` and ``L[z^-2 g - D4 h]`` of one chunk (flat columns), and the new state."""
+    n = f.shape[0]
     if state is None:
         if n == 0:
             raise InputError("the first chunk must have at least one sample")
@@ -133,14 +153,113 @@ def central_rows(
     g_del = ext_g[2 : n + 2]
     lf, zf = sosfilt_time_major(pair.sos_l, f_del, state.zi_f)
     rows, zr = sosfilt_time_major(pair.sos_l, g_del - d4, state.zi_rows)
-    rows = rows.reshape(n, k, c)
-    if reduce is not None:  # the last column is the known parameters' contribution
-        lf = lf - rows[:, :, -1]
-        rows = rows[:, :, :-1]
-    if bias:
-        rows = append_bias_columns(rows)
     new = CentralState(ext_f[-4:].copy(), ext_g[-4:].copy(), ext_h[-4:].copy(), zf, zr)
+    return lf, rows, new
+
+
+class JointColumns(NamedTuple):
+    """Extra joint-side columns of the torque rows (friction, armature), per sample.
+
+    Attributes
+    ----------
+    p : ndarray, shape (N, n, e)
+        Their part of the generalized momentum (armature ``Ia_j``: ``dq_j`` on row j).
+    b : ndarray, shape (N, n, e)
+        Their part of ``B`` (viscous ``dq_j``, Coulomb shape, offset 1 on row j).
+    """
+
+    p: Array
+    b: Array
+
+
+def _torque_columns(robot, q, dq, reduce, joint):
+    """``P`` and ``B`` on the kept columns (known part last), then the joint-side columns."""
+    mom = momentum_torque(robot, q, dq)
+    p, b = mom.p, mom.b
+    if reduce is not None:
+        columns, known, values = reduce
+        p = np.concatenate([p[:, :, columns], (p[:, :, known] @ values)[:, :, None]], axis=2)
+        b = np.concatenate([b[:, :, columns], (b[:, :, known] @ values)[:, :, None]], axis=2)
+    if joint is not None:
+        p = np.concatenate([p, joint.p], axis=2)
+        b = np.concatenate([b, joint.b], axis=2)
+    return p, b
+
+
+def central_torque_rows(
+    robot: Robot,
+    q: Array,
+    dq: Array,
+    tau: Array,
+    *,
+    dt: float,
+    spec: FilterSpec,
+    state: CentralState | None = None,
+    reduce: tuple[Array, Array, Array] | None = None,
+    joint: JointColumns | None = None,
+) -> tuple[Array, Array, CentralState]:
+    """Causal filtered joint-torque rows and targets of one chunk, two samples late.
+
+    ``L[z^-2 tau] = L[z^-2 B + D4 P] pi`` (:func:`ident.regressors.momentum_torque`), with the
+    filter and the derivative of :func:`central_rows`: no accelerations needed.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq, tau : ndarray, shape (N, robot.n_joints)
+        Joint positions, velocities and measured torques (N·m or N).
+    dt : float
+        Sample spacing, s.
+    spec : FirstOrder or Butterworth
+    state : CentralState, optional
+        From the previous chunk; None starts at rest at the first sample.
+    reduce : (columns, known_columns, known_values), optional
+        As :func:`central_rows`: only these standard columns, the known part off the target.
+    joint : JointColumns, optional
+        Joint-side columns appended after the rigid-body columns.
+
+    Returns
+    -------
+    rows : ndarray, shape (N, n, c)
+        ``c = p`` (or ``len(columns)``) plus the joint-side columns.
+    target : ndarray, shape (N, n)
+    state : CentralState
+    """
+    q, dq, tau = joint_arrays(robot, q, dq, tau, names=("q", "dq", "tau"))
+    n, nj = q.shape
+    p, b = _torque_columns(robot, q, dq, reduce, joint)
+    c = p.shape[2]
+    pair = design(spec, dt)
+    lf, rows, new = _filter_step(
+        tau, b.reshape(n, nj * c), -p.reshape(n, nj * c), dt=dt, pair=pair, state=state
+    )
+    rows = rows.reshape(n, nj, c)
+    if reduce is not None:
+        known = c - (0 if joint is None else joint.p.shape[2]) - 1
+        lf = lf - rows[:, :, known]
+        rows = np.delete(rows, known, axis=2)
     return rows, lf, new
+
+
+def central_torque_zero_phase_rows(
+    robot: Robot,
+    q: Array,
+    dq: Array,
+    tau: Array,
+    *,
+    dt: float,
+    spec: FilterSpec,
+    reduce: tuple[Array, Array, Array] | None = None,
+    joint: JointColumns | None = None,
+) -> tuple[Array, Array]:
+    """Forward (:func:`central_torque_rows`) then backward ``L``, rows two samples late."""
+    rows, target, _ = central_torque_rows(
+        robot, q, dq, tau, dt=dt, spec=spec, reduce=reduce, joint=joint
+    )
+    n, k, p = rows.shape
+    pair = design(spec, dt)
+    rows = backward(pair.sos_l, rows.reshape(n, k * p)).reshape(n, k, p)
+    return rows, backward(pair.sos_l, target)
 
 
 def central_zero_phase_rows(

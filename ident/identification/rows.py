@@ -17,7 +17,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import LogError
-from ident.filtering import central_rows, central_zero_phase_rows
+from ident.filtering import (
+    central_rows,
+    central_torque_rows,
+    central_torque_zero_phase_rows,
+    central_zero_phase_rows,
+)
 from ident.identification.rowspec import RowSpec
 from ident.identification.words import DEFAULT_FILTER, ZERO_PHASE
 from ident.regressors import base_wrench, joint_torque, sensor_rows
@@ -95,7 +100,8 @@ def iter_rows(robot: Robot, log, spec: RowSpec, reduce: Reduce | None = None) ->
             sl = slice(start, min(start + spec.chunk_size, seg.n_samples))
             ddq = None if seg.ddq is None else seg.ddq[sl]
             tau = None if seg.tau is None else seg.tau[sl]
-            rows = stream.push(seg.t[sl], seg.q[sl], seg.dq[sl], seg.wrench[sl], ddq=ddq, tau=tau)
+            wrench = None if seg.wrench is None else seg.wrench[sl]
+            rows = stream.push(seg.t[sl], seg.q[sl], seg.dq[sl], wrench, ddq=ddq, tau=tau)
             if rows.t.size:
                 yield rows
 
@@ -124,6 +130,7 @@ class RowStream:
         self.skip = spec.trim_samples(dt)
         self.shift = spec.delay(dt)
         self.state = None
+        self.torque_state = None
 
     def push(
         self,
@@ -148,22 +155,64 @@ class RowStream:
             if self.reduce is not None:
                 rows, target = _reduce_rows(rows, target, robot.n_params, self.reduce)
         else:
+            rows, target = self._filtered(q, dq, wrench, tau, n_bias)
+        lo = min(self.skip, rows.shape[0])
+        self.skip -= lo
+        return Rows(t[lo:] - self.shift, rows[lo:], target[lo:])
+
+    def _filtered(self, q, dq, wrench, tau, n_bias) -> tuple[Array, Array]:
+        """Causal filtered rows of the model's groups (wrench axes, then joints), stacked."""
+        robot, spec = self.robot, self.spec
+        parts, targets = [], []
+        if spec.model != "torque":
             rows, target, self.state = central_rows(
                 robot, q, dq, wrench, dt=self.dt, spec=spec.spec, state=self.state,
                 bias=n_bias > 0, reduce=self.reduce,
             )  # fmt: skip
-        lo = min(self.skip, rows.shape[0])
-        self.skip -= lo
-        return Rows(t[lo:] - self.shift, rows[lo:], target[lo:])
+            parts.append(rows)
+            targets.append(target)
+        if spec.model != "wrench":
+            rows, target, self.torque_state = central_torque_rows(
+                robot, q, dq, tau, dt=self.dt, spec=spec.spec, state=self.torque_state,
+                reduce=self.reduce,
+            )  # fmt: skip
+            parts.append(_pad_bias(rows, n_bias))
+            targets.append(target)
+        return _stack(parts, targets)
+
+
+def _pad_bias(rows: Array, n_bias: int) -> Array:
+    """Torque rows with ``n_bias`` zero columns (the sensor bias does not enter them)."""
+    if not n_bias:
+        return rows
+    return np.concatenate([rows, np.zeros((*rows.shape[:2], n_bias))], axis=2)
+
+
+def _stack(parts: list[Array], targets: list[Array]) -> tuple[Array, Array]:
+    if len(parts) == 1:
+        return parts[0], targets[0]
+    return np.concatenate(parts, axis=1), np.concatenate(targets, axis=1)
 
 
 def _zero_phase(robot, seg, spec, dt, reduce) -> Iterator[Rows]:
     skip = spec.trim_samples(dt)
     shift = spec.delay(dt)
-    rows, target = central_zero_phase_rows(
-        robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=spec.n_bias(robot) > 0,
-        reduce=reduce,
-    )  # fmt: skip
+    n_bias = spec.n_bias(robot)
+    parts, targets = [], []
+    if spec.model != "torque":
+        rows, target = central_zero_phase_rows(
+            robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=n_bias > 0,
+            reduce=reduce,
+        )  # fmt: skip
+        parts.append(rows)
+        targets.append(target)
+    if spec.model != "wrench":
+        rows, target = central_torque_zero_phase_rows(
+            robot, seg.q, seg.dq, seg.tau, dt=dt, spec=spec.spec, reduce=reduce
+        )
+        parts.append(_pad_bias(rows, n_bias))
+        targets.append(target)
+    rows, target = _stack(parts, targets)
     for start in range(skip, seg.n_samples, spec.chunk_size):
         stop = min(start + spec.chunk_size, seg.n_samples)
         yield Rows(seg.t[start:stop] - shift, rows[start:stop], target[start:stop])
@@ -174,7 +223,8 @@ class _Segment:
 
     def __init__(self, log, start: int, stop: int) -> None:
         sl = slice(start, stop)
-        self.t, self.q, self.dq, self.wrench = log.t[sl], log.q[sl], log.dq[sl], log.wrench[sl]
+        self.t, self.q, self.dq = log.t[sl], log.q[sl], log.dq[sl]
+        self.wrench = None if log.wrench is None else log.wrench[sl]
         self.ddq = None if log.ddq is None else log.ddq[sl]
         self.tau = None if log.tau is None else log.tau[sl]
         self.n_samples = stop - start

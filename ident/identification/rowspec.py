@@ -9,12 +9,16 @@
 - ``form=accel``: ``F = W(q, dq, ddq) pi`` with the log's accelerations.
 
 The model picks the row groups: ``"wrench"`` (the measured axes), ``"torque"`` (one group per
-joint, needs ``tau`` and ``ddq``) or ``"combined"`` (both stacked).
+joint, needs ``tau``) or ``"combined"`` (both stacked). The filtered forms of the torque rows
+use the generalized momentum, ``L[tau] = L[B + dP/dt] pi``
+(:func:`ident.filtering.central_torque_rows`), so no model needs accelerations.
 
 Examples
 --------
 >>> RowSpec.parse(filter="none", model="torque").uses_accelerations
 True
+>>> RowSpec.parse(model="combined").uses_accelerations
+False
 >>> RowSpec.parse("first:30", zero_phase=True).form
 'zero-phase'
 """
@@ -82,11 +86,6 @@ class RowSpec:
             raise InputError(f"row form must be one of {FORMS}, got {self.form!r}")
         if self.model not in MODELS:
             raise InputError(f"model must be one of {MODELS}, got {self.model!r}")
-        if self.model != "wrench" and self.form != ACCEL:
-            raise InputError(
-                f"the {self.model} model needs joint accelerations: use form={ACCEL!r} (the "
-                "acceleration-free filtered form exists for the base wrench only)"
-            )
         if self.chunk_size < 1:
             raise InputError(f"chunk_size must be >= 1, got {self.chunk_size}")
         if self.trim is not None and not self.trim >= 0:

@@ -58,8 +58,6 @@ def test_form_by_name_as_the_http_api_gives_it():
         ({"filter": "accelerate"}, "filter"),
         ({"form": "raw"}, "row form must be one of"),
         ({"model": "force"}, "model must be one of"),
-        ({"model": "torque"}, "needs joint accelerations"),
-        ({"filter": "first:30", "model": "combined"}, "needs joint accelerations"),
         ({"trim": -1.0}, "trim"),
         ({"filter": "none", "form": "raw"}, "row form must be one of"),
     ],
@@ -83,3 +81,10 @@ def test_the_package_exports_every_name_and_the_words_load_without_the_estimator
         [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True
     )
     assert out.stdout.split() == ["False", "False"]
+
+
+@pytest.mark.parametrize("model", ["torque", "combined"])
+def test_torque_and_combined_models_need_no_accelerations(model):
+    spec = RowSpec.parse("first:30", model=model)
+    assert spec.form == "filtered" and not spec.uses_accelerations
+    assert RowSpec.parse(model=model, zero_phase=True).form == "zero-phase"
