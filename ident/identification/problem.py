@@ -21,6 +21,8 @@ from ident.robot import Robot
 
 Array = NDArray[np.float64]
 _BETA = re.compile(r"^beta([1-9][0-9]*)$")
+_JOINT_WORDS = {"fv": "viscous friction", "fc": "Coulomb friction", "fo": "torque offset",
+                "Ia": "armature (rotor inertia)"}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -37,6 +39,8 @@ class Problem:
         Sensor-bias columns after the base parameters.
     known_base : dict of int to float
         Known base parameters by 0-based index (imposed by the estimator).
+    joint_names : tuple of str
+        Joint-side columns after the biases (``fv3``, ``fc3``, ``fo3``, ``Ia3``).
     """
 
     robot: Robot
@@ -44,18 +48,21 @@ class Problem:
     base: BaseParameters
     n_bias: int
     known_base: dict[int, float]
+    joint_names: tuple[str, ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:
-        """``beta1..betaB`` then ``bias_<axis>``."""
+        """``beta1..betaB``, then ``bias_<axis>``, then the joint-side names."""
         bias = tuple(f"bias_{a}" for a in self.robot.sensor.axes[: self.n_bias])
-        return tuple(f"beta{j + 1}" for j in range(self.base.n_base)) + bias
+        beta = tuple(f"beta{j + 1}" for j in range(self.base.n_base))
+        return beta + bias + self.joint_names
 
     @property
     def expressions(self) -> tuple[str, ...]:
-        """What each column is: the base parameters' expressions, then the sensor biases."""
+        """What each column is: base-parameter expressions, sensor biases, joint side."""
         bias = tuple(f"sensor bias {a}" for a in self.robot.sensor.axes[: self.n_bias])
-        return tuple(self.base.names) + bias
+        return tuple(self.base.names) + bias + tuple(_JOINT_WORDS[n[:2]] + f" of joint {n[2:]}"
+                                                     for n in self.joint_names)  # fmt: skip
 
     @property
     def feature_names(self) -> tuple[str, ...]:
@@ -67,7 +74,7 @@ class Problem:
 
     @property
     def n_columns(self) -> int:
-        return self.base.n_base + self.n_bias
+        return self.base.n_base + self.n_bias + len(self.joint_names)
 
     @property
     def reduce(self) -> tuple[Array, Array, Array]:
@@ -84,14 +91,15 @@ class Problem:
         std = rows[..., :p]
         a = self.base.regressor(std)
         y = target - self.base.known_contribution(std)
-        if self.n_bias:
+        if self.n_bias or self.joint_names:
             a = np.concatenate([a, rows[..., p:]], axis=-1)
         return np.ascontiguousarray(a), y
 
     def true_values(self, params: Array) -> Array:
         """The columns' values for standard parameters ``params`` (10 n,); biases NaN."""
         beta = self.base.values(np.asarray(params, dtype=float))
-        return np.concatenate([beta, np.full(self.n_bias, np.nan)])
+        extra = self.n_bias + len(self.joint_names)
+        return np.concatenate([beta, np.full(extra, np.nan)])
 
 
 def split_known(
@@ -126,4 +134,5 @@ def make_problem(robot: Robot, spec: RowSpec, known: Mapping[str, float] | None 
             raise ParameterError(
                 f"known base parameter beta{j + 1} does not exist: the model has {bp.n_base}"
             )
-    return Problem(robot, spec, bp, spec.n_bias(robot), base_known)
+    joint = () if spec.joint_side.empty else spec.joint_side.names(robot)
+    return Problem(robot, spec, bp, spec.n_bias(robot), base_known, joint)

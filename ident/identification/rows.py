@@ -18,11 +18,13 @@ from numpy.typing import NDArray
 
 from ident.errors import LogError
 from ident.filtering import (
+    JointColumns,
     central_rows,
     central_torque_rows,
     central_torque_zero_phase_rows,
     central_zero_phase_rows,
 )
+from ident.identification.jointside import joint_side_columns
 from ident.identification.rowspec import RowSpec
 from ident.identification.words import DEFAULT_FILTER, ZERO_PHASE
 from ident.regressors import base_wrench, joint_torque, sensor_rows
@@ -131,6 +133,8 @@ class RowStream:
         self.shift = spec.delay(dt)
         self.state = None
         self.torque_state = None
+        self.dahl_state = None
+        self.layout = spec.joint_side.layout(robot) if not spec.joint_side.empty else ()
 
     def push(
         self,
@@ -154,6 +158,11 @@ class RowStream:
             rows, target = _accel_rows(robot, spec, q, dq, ddq, wrench, tau, n_bias)
             if self.reduce is not None:
                 rows, target = _reduce_rows(rows, target, robot.n_params, self.reduce)
+            if self.layout:
+                jp, jb, self.dahl_state = joint_side_columns(
+                    spec.joint_side, self.layout, q, dq, ddq, self.dahl_state
+                )
+                rows = _with_joint(rows, jp + jb, len(robot.sensor.axes), spec.model)
         else:
             rows, target = self._filtered(q, dq, wrench, tau, n_bias)
         lo = min(self.skip, rows.shape[0])
@@ -169,23 +178,50 @@ class RowStream:
                 robot, q, dq, wrench, dt=self.dt, spec=spec.spec, state=self.state,
                 bias=n_bias > 0, reduce=self.reduce,
             )  # fmt: skip
-            parts.append(rows)
+            parts.append(_pad_joint(rows, len(self.layout)))
             targets.append(target)
         if spec.model != "wrench":
+            joint = None
+            if self.layout:
+                jp, jb, self.dahl_state = joint_side_columns(
+                    spec.joint_side, self.layout, q, dq, None, self.dahl_state
+                )
+                joint = JointColumns(jp, jb)
             rows, target, self.torque_state = central_torque_rows(
                 robot, q, dq, tau, dt=self.dt, spec=spec.spec, state=self.torque_state,
-                reduce=self.reduce,
+                reduce=self.reduce, joint=joint,
             )  # fmt: skip
-            parts.append(_pad_bias(rows, n_bias))
+            parts.append(_pad_bias(rows, n_bias, len(self.layout)))
             targets.append(target)
         return _stack(parts, targets)
 
 
-def _pad_bias(rows: Array, n_bias: int) -> Array:
-    """Torque rows with ``n_bias`` zero columns (the sensor bias does not enter them)."""
+def _pad_bias(rows: Array, n_bias: int, n_joint: int = 0) -> Array:
+    """Torque rows with ``n_bias`` zero columns before their last ``n_joint`` columns.
+
+    The sensor bias does not enter the torques; the column order is rigid body, sensor
+    bias, joint side.
+    """
     if not n_bias:
         return rows
-    return np.concatenate([rows, np.zeros((*rows.shape[:2], n_bias))], axis=2)
+    c = rows.shape[2] - n_joint
+    zeros = np.zeros((*rows.shape[:2], n_bias))
+    return np.concatenate([rows[:, :, :c], zeros, rows[:, :, c:]], axis=2)
+
+
+def _pad_joint(rows: Array, n_joint: int) -> Array:
+    """Wrench rows with ``n_joint`` zero joint-side columns (the base does not see them)."""
+    if not n_joint:
+        return rows
+    return np.concatenate([rows, np.zeros((*rows.shape[:2], n_joint))], axis=2)
+
+
+def _with_joint(rows: Array, joint: Array, k: int, model: str) -> Array:
+    """Append the joint-side columns ``(m, n, e)`` on the torque groups of ``rows``."""
+    m, g, _ = rows.shape
+    extra = np.zeros((m, g, joint.shape[2]))
+    extra[:, g - joint.shape[1] :, :] = joint
+    return np.concatenate([rows, extra], axis=2)
 
 
 def _stack(parts: list[Array], targets: list[Array]) -> tuple[Array, Array]:
@@ -198,19 +234,24 @@ def _zero_phase(robot, seg, spec, dt, reduce) -> Iterator[Rows]:
     skip = spec.trim_samples(dt)
     shift = spec.delay(dt)
     n_bias = spec.n_bias(robot)
+    layout = spec.joint_side.layout(robot) if not spec.joint_side.empty else ()
     parts, targets = [], []
     if spec.model != "torque":
         rows, target = central_zero_phase_rows(
             robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=n_bias > 0,
             reduce=reduce,
         )  # fmt: skip
-        parts.append(rows)
+        parts.append(_pad_joint(rows, len(layout)))
         targets.append(target)
     if spec.model != "wrench":
+        joint = None
+        if layout:
+            jp, jb, _ = joint_side_columns(spec.joint_side, layout, seg.q, seg.dq, None, None)
+            joint = JointColumns(jp, jb)
         rows, target = central_torque_zero_phase_rows(
-            robot, seg.q, seg.dq, seg.tau, dt=dt, spec=spec.spec, reduce=reduce
+            robot, seg.q, seg.dq, seg.tau, dt=dt, spec=spec.spec, reduce=reduce, joint=joint
         )
-        parts.append(_pad_bias(rows, n_bias))
+        parts.append(_pad_bias(rows, n_bias, len(layout)))
         targets.append(target)
     rows, target = _stack(parts, targets)
     for start in range(skip, seg.n_samples, spec.chunk_size):

@@ -40,6 +40,7 @@ from ident.filtering import (
     parse_filter,
     transient_samples,
 )
+from ident.identification.jointside import JointSide
 from ident.identification.words import (
     ACCEL,
     DEFAULT_FILTER,
@@ -71,6 +72,12 @@ class RowSpec:
         transient, 9 decades, for the filtered forms; 0 for ``accel``).
     chunk_size : int
         Samples per chunk.
+    friction : str or None
+        Joint friction terms of the torque rows, ``--friction`` words
+        (:class:`~ident.identification.jointside.JointSide`): any of ``viscous``, ``coulomb``
+        (``coulomb:tanh:EPS`` or ``coulomb:dahl:XC``), ``offset``, comma-separated.
+    armature : bool
+        Estimate each joint's rotor inertia ``Ia<j>`` (torque and combined models).
     """
 
     form: str = FILTERED
@@ -79,7 +86,10 @@ class RowSpec:
     bias: bool = False
     trim: float | None = None
     chunk_size: int = 4096
+    friction: str | None = None
+    armature: bool = False
     _spec: FilterSpec = field(default=Butterworth(), repr=False, compare=False)
+    _joint: JointSide = field(default=JointSide(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.form not in FORMS:
@@ -91,6 +101,13 @@ class RowSpec:
         if self.trim is not None and not self.trim >= 0:
             raise InputError(f"trim must be >= 0 s, got {self.trim!r}")
         object.__setattr__(self, "_spec", parse_filter(self.filter))
+        joint = JointSide.parse(self.friction, self.armature)
+        if self.model == "wrench" and not joint.empty:
+            raise InputError(
+                "friction and armature are joint-side parameters: the base wrench does not see "
+                "them; use --model torque or combined"
+            )
+        object.__setattr__(self, "_joint", joint)
 
     @classmethod
     def parse(
@@ -102,6 +119,8 @@ class RowSpec:
         bias: bool = False,
         trim: float | None = None,
         form: str | None = None,
+        friction: str | None = None,
+        armature: bool = False,
     ) -> RowSpec:
         """The row spec from the words of the CLI, the HTTP API or the websocket.
 
@@ -121,6 +140,10 @@ class RowSpec:
         form : str, optional
             The form by name (the HTTP API's ``form``); an accelerations word in ``filter``
             wins over it.
+        friction : str, optional
+            ``--friction`` words (``viscous,coulomb:dahl:0.002,offset``).
+        armature : bool
+            ``--armature``.
 
         Raises
         ------
@@ -136,12 +159,18 @@ class RowSpec:
             form = ZERO_PHASE
         else:
             form = form or FILTERED
-        return cls(form=form, filter=filter or DEFAULT_FILTER, model=model, bias=bias, trim=trim)
+        return cls(form=form, filter=filter or DEFAULT_FILTER, model=model, bias=bias, trim=trim,
+                   friction=friction or None, armature=armature)  # fmt: skip
 
     @property
     def spec(self) -> FilterSpec:
         """The parsed filter."""
         return self._spec
+
+    @property
+    def joint_side(self) -> JointSide:
+        """The parsed friction and armature choice."""
+        return self._joint
 
     @property
     def uses_accelerations(self) -> bool:

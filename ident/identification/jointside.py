@@ -1,0 +1,219 @@
+"""Joint-side parameters of the torque rows: friction and armature, parsed once.
+
+The joint torques of a real robot carry more than the rigid-body dynamics. Per joint j::
+
+    tau_j = (rigid body)_j + fv_j dq_j + fc_j s_j + fo_j + Ia_j ddq_j
+
+- ``viscous`` (``fv<j>``, N·m·s/rad): ``dq_j``.
+- ``coulomb`` (``fc<j>``, N·m): the shape ``s_j`` in [-1, 1]. ``coulomb`` or
+  ``coulomb:tanh:EPS`` is the smooth ``tanh(dq_j / EPS)`` (EPS in rad/s, default
+  :data:`TANH_EPS`); ``coulomb:dahl:XC`` is Dahl's displacement shape (Dahl 1968, exponent 1),
+  ``ds/dq = (sgn(dq) - s) / XC``, integrated exactly per step,
+  ``s_k = sg + (s_(k-1) - sg) exp(-|q_k - q_(k-1)| / XC)`` with ``sg = sgn(q_k - q_(k-1))``
+  (XC in rad, default :data:`DAHL_XC`): the friction builds up over XC of travel after each
+  reversal. It needs only q, carries ``s`` and the last q between chunks, and is the better
+  shape on real joints (no velocity threshold, insensitive to stale samples).
+- ``offset`` (``fo<j>``, N·m): 1.
+- armature (``Ia<j>``, kg·m²): rotor inertia; ``Ia_j dq_j`` joins the momentum ``P``
+  (``Ia_j ddq_j`` in the acceleration form).
+
+The base wrench does not see any of them (they are internal to the joints).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.errors import InputError
+from ident.regressors import joint_torque
+from ident.robot import Robot
+
+Array = NDArray[np.float64]
+
+FRICTION_TERMS: tuple[str, ...] = ("viscous", "coulomb", "offset")
+"""Words of ``--friction`` (comma-separated, any subset)."""
+TANH_EPS = 0.01
+"""Default velocity scale of the smooth Coulomb shape ``tanh(dq / eps)``, rad/s."""
+DAHL_XC = 0.002
+"""Default Dahl displacement ``xc``, rad (chosen on the Panda log's training part)."""
+_PREFIX = {"viscous": "fv", "coulomb": "fc", "offset": "fo"}
+
+
+@dataclass(frozen=True)
+class JointSide:
+    """Which joint-side columns the torque rows carry.
+
+    Parameters
+    ----------
+    terms : tuple of str
+        Friction terms, a subset of :data:`FRICTION_TERMS` in that order.
+    coulomb_shape : {"tanh", "dahl"}
+    width : float
+        ``eps`` (rad/s) of ``tanh`` or ``xc`` (rad) of ``dahl``.
+    armature : bool
+    """
+
+    terms: tuple[str, ...] = ()
+    coulomb_shape: str = "tanh"
+    width: float = TANH_EPS
+    armature: bool = False
+
+    @classmethod
+    def parse(cls, friction: str | None, armature: bool = False) -> JointSide:
+        """From the words of ``--friction`` (e.g. ``viscous,coulomb:dahl:0.002,offset``).
+
+        Raises
+        ------
+        InputError
+            On an unknown term, shape or a width that is not a positive number.
+        """
+        terms, shape, width = [], "tanh", TANH_EPS
+        for word in (friction or "").split(","):
+            word = word.strip().lower()
+            if not word:
+                continue
+            name, *rest = word.split(":")
+            if name not in FRICTION_TERMS or (rest and name != "coulomb"):
+                raise InputError(
+                    f"friction terms are {', '.join(FRICTION_TERMS)} (coulomb:tanh:EPS or "
+                    f"coulomb:dahl:XC for the shape), got {word!r}"
+                )
+            if rest:
+                shape = rest[0]
+                if shape not in ("tanh", "dahl") or len(rest) > 2:
+                    raise InputError(f"coulomb shape must be tanh[:EPS] or dahl[:XC], got {word!r}")
+                width = TANH_EPS if shape == "tanh" else DAHL_XC
+                if len(rest) == 2:
+                    try:
+                        width = float(rest[1])
+                    except ValueError:
+                        width = float("nan")
+                    if not width > 0 or not np.isfinite(width):
+                        raise InputError(f"coulomb width must be a positive number, got {word!r}")
+            if name not in terms:
+                terms.append(name)
+        ordered = tuple(t for t in FRICTION_TERMS if t in terms)
+        return cls(ordered, shape, width, bool(armature))
+
+    @property
+    def empty(self) -> bool:
+        return not self.terms and not self.armature
+
+    @property
+    def per_joint(self) -> tuple[str, ...]:
+        """Name prefixes of one joint's columns: ``fv``, ``fc``, ``fo``, ``Ia`` as selected."""
+        return tuple(_PREFIX[t] for t in self.terms) + (("Ia",) if self.armature else ())
+
+    def layout(self, robot: Robot) -> tuple[tuple[int, str], ...]:
+        """The columns as ``(joint index, prefix)``, joint by joint.
+
+        An armature column that the rigid-body torque columns already span (``Ia1`` of a
+        first joint about its link's z axis adds to that link's ``Izz``) is left out: it
+        folds into a rigid-body base parameter.
+        """
+        keep = identifiable_armature(robot) if self.armature else ()
+        return tuple((j, p) for j in range(robot.n_joints) for p in self.per_joint
+                     if p != "Ia" or j in keep)  # fmt: skip
+
+    def names(self, robot: Robot) -> tuple[str, ...]:
+        """Column names, joint by joint: ``fv1, fc1, fo1, Ia1, fv2, ...``."""
+        return tuple(f"{p}{j + 1}" for j, p in self.layout(robot))
+
+    def text(self) -> str | None:
+        """The friction words back (for the Estimate's options)."""
+        if not self.terms:
+            return None
+        words = [t if t != "coulomb" else f"coulomb:{self.coulomb_shape}:{self.width:g}"
+                 for t in self.terms]  # fmt: skip
+        return ",".join(words)
+
+
+@dataclass(frozen=True)
+class DahlState:
+    """Dahl shape state between chunks: the last positions and shapes, each (n,)."""
+
+    q: Array
+    s: Array
+
+
+def dahl_shape(q: Array, dq: Array, xc: float, state: DahlState | None) -> tuple[Array, DahlState]:
+    """Dahl Coulomb shape ``s`` (N, n) of a chunk; starts at ``sgn(dq_0)`` without state."""
+    n = q.shape[0]
+    out = np.empty_like(q)
+    if n == 0:
+        return out, state
+    if state is None:
+        state = DahlState(q[0].copy(), np.sign(dq[0]))
+    prev_q, s = state.q, state.s.copy()
+    steps = np.diff(np.concatenate([prev_q[None, :], q]), axis=0)
+    sign = np.sign(steps)
+    decay = np.exp(-np.abs(steps) / xc)
+    for k in range(n):
+        s = sign[k] + (s - sign[k]) * decay[k]
+        out[k] = s
+    return out, DahlState(q[-1].copy(), s)
+
+
+def identifiable_armature(robot: Robot, n_samples: int = 40) -> tuple[int, ...]:
+    """Joints whose armature column is not in the span of the rigid-body torque columns.
+
+    Checked on random states (fixed seed): the relative least-squares residual of the column
+    ``ddq_j`` on row j against the standard torque regressor must exceed 1e-6.
+    """
+    rng = np.random.default_rng(0)
+    n = robot.n_joints
+    q = rng.uniform(-np.pi, np.pi, (n_samples, n))
+    dq, ddq = rng.normal(size=(2, n_samples, n))
+    y = joint_torque(robot, q, dq, ddq).reshape(n_samples * n, -1)
+    keep = []
+    for j in range(n):
+        col = np.zeros((n_samples, n))
+        col[:, j] = ddq[:, j]
+        col = col.reshape(-1)
+        coef, *_ = np.linalg.lstsq(y, col, rcond=None)
+        if np.linalg.norm(y @ coef - col) > 1e-6 * np.linalg.norm(col):
+            keep.append(j)
+    return tuple(keep)
+
+
+def joint_side_columns(
+    side: JointSide,
+    layout: tuple[tuple[int, str], ...],
+    q: Array,
+    dq: Array,
+    ddq: Array | None,
+    state: DahlState | None,
+) -> tuple[Array, Array, DahlState | None]:
+    """The joint-side columns of a chunk.
+
+    Returns
+    -------
+    p : ndarray, shape (N, n, e)
+        Their momentum part (armature: ``dq_j``; with ``ddq`` given, ``ddq_j``: the
+        acceleration form's column instead).
+    b : ndarray, shape (N, n, e)
+        Their other part (friction).
+    state : DahlState or None
+    """
+    n, nj = q.shape
+    p = np.zeros((n, nj, len(layout)))
+    b = np.zeros((n, nj, len(layout)))
+    shape = None
+    if "coulomb" in side.terms:
+        if side.coulomb_shape == "dahl":
+            shape, state = dahl_shape(q, dq, side.width, state)
+        else:
+            shape = np.tanh(dq / side.width)
+    for col, (j, prefix) in enumerate(layout):
+        if prefix == "fv":
+            b[:, j, col] = dq[:, j]
+        elif prefix == "fc":
+            b[:, j, col] = shape[:, j]
+        elif prefix == "fo":
+            b[:, j, col] = 1.0
+        else:
+            p[:, j, col] = dq[:, j] if ddq is None else ddq[:, j]
+    return p, b, state
