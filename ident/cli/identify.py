@@ -11,7 +11,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ident.cli.app import app
 from ident.errors import InputError, ParameterError
-from ident.identification.words import ACCEL, DEFAULT_FILTER
+from ident.identification.words import ACCEL, DAHL_XC, DEFAULT_FILTER, TANH_EPS
 
 
 def parse_known(items: list[str]) -> dict[str, float]:
@@ -85,6 +85,16 @@ def identify(
     zero_phase: bool = typer.Option(False, "--zero-phase", help="Filter forward and backward."),
     model: str = typer.Option("wrench", "--model", help="wrench | torque | combined."),
     bias: bool = typer.Option(False, "--bias", help="Also estimate a constant sensor bias."),
+    friction: str | None = typer.Option(
+        None,
+        "--friction",
+        help="Joint friction of the torque rows, any of viscous,coulomb,offset; coulomb is "
+        f"tanh(dq/{TANH_EPS:g}) or coulomb:tanh:EPS, coulomb:dahl:XC (Dahl, XC rad, "
+        f"{DAHL_XC:g} by default; best on real joints).",
+    ),
+    armature: bool = typer.Option(
+        False, "--armature", help="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
+    ),
     known: list[str] = typer.Option(
         [], "--known", help="NAME=VALUE (m3=1.2, beta6=2.5) or a file of them; repeatable."
     ),
@@ -114,7 +124,8 @@ def identify(
     from ident.robot import load_robot, nominal_or_raise
 
     rob = load_robot(robot)
-    spec = RowSpec.parse(filter, zero_phase=zero_phase, model=model, bias=bias, trim=trim)
+    spec = RowSpec.parse(filter, zero_phase=zero_phase, model=model, bias=bias, trim=trim,
+                         friction=friction, armature=armature)  # fmt: skip
     if prior not in ("urdf", "none"):
         raise InputError(f"--prior must be 'urdf' or 'none', got {prior!r}")
     if true_params not in ("nominal", "none"):

@@ -244,7 +244,14 @@ def _options_summary(config: IdentifyConfig, run: _Run) -> dict[str, Any]:
         "known_base": {f"beta{j + 1}": v for j, v in run.problem.known_base.items()},
         "noise_inflation": run.inflation,
         **{k: _plain_option(v) for k, v in run.options.items() if k not in ("prior",)},
+        **_joint_side_summary(spec),
     }
+
+
+def _joint_side_summary(spec: RowSpec) -> dict[str, Any]:
+    """``friction`` and ``armature`` when asked for (absent otherwise: older estimates alike)."""
+    side = spec.joint_side
+    return {} if side.empty else {"friction": side.text(), "armature": side.armature}
 
 
 def _data_summary(robot: Robot, config: IdentifyConfig, run: _Run, n_used: int) -> dict:

@@ -28,17 +28,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import InputError
+from ident.identification.words import DAHL_XC, FRICTION_TERMS, TANH_EPS
 from ident.regressors import joint_torque
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
 
-FRICTION_TERMS: tuple[str, ...] = ("viscous", "coulomb", "offset")
-"""Words of ``--friction`` (comma-separated, any subset)."""
-TANH_EPS = 0.01
-"""Default velocity scale of the smooth Coulomb shape ``tanh(dq / eps)``, rad/s."""
-DAHL_XC = 0.002
-"""Default Dahl displacement ``xc``, rad (chosen on the Panda log's training part)."""
 _PREFIX = {"viscous": "fv", "coulomb": "fc", "offset": "fo"}
 
 

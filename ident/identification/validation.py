@@ -72,6 +72,8 @@ def predict(estimate: Estimate, robot: Robot, log, spec: RowSpec | None = None) 
         model=estimate.model,
         bias=bool(opts.get("bias", False)),
         trim=opts.get("trim_s"),
+        friction=opts.get("friction"),
+        armature=bool(opts.get("armature", False)),
     )
     log = check_log(robot, log, spec)
     known = {**estimate.known}
@@ -115,7 +117,14 @@ def assess(estimate: Estimate, robot: Robot, log, *, name: str | None = None) ->
     """
     spec = None
     if log.ddq is not None:
-        spec = RowSpec(form=ACCEL, model=estimate.model, bias=bool(estimate.options.get("bias")))
+        opts = estimate.options
+        spec = RowSpec(
+            form=ACCEL,
+            model=estimate.model,
+            bias=bool(opts.get("bias")),
+            friction=opts.get("friction"),
+            armature=bool(opts.get("armature", False)),
+        )
     prediction = predict(estimate, robot, log, spec)
     summary = validation_summary(prediction.measured, prediction.predicted, estimate.data["groups"])
     if name is not None:

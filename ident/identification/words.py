@@ -27,3 +27,11 @@ FILTER_PATTERN = rf"^([a-z-]+(:[0-9.eE+-]+){{1,2}}|{'|'.join(ACCEL_WORDS)})$"
 def means_accelerations(filter: str | None) -> bool:
     """Whether a filter text asks for the log's accelerations instead of a filter."""
     return filter is not None and filter.strip().lower() in ACCEL_WORDS
+
+
+FRICTION_TERMS: tuple[str, ...] = ("viscous", "coulomb", "offset")
+"""Words of ``--friction`` (comma-separated, any subset)."""
+TANH_EPS = 0.01
+"""Default velocity scale of the smooth Coulomb shape ``tanh(dq / eps)``, rad/s."""
+DAHL_XC = 0.002
+"""Default Dahl displacement ``xc``, rad (chosen on the Panda log's training part)."""

@@ -94,3 +94,36 @@ def test_dahl_shape_chunked_equals_one_shot_and_builds_up_over_xc():
 def test_bad_friction_words_are_input_errors(words, match):
     with pytest.raises(InputError, match=match):
         RowSpec.parse(**words)
+
+
+def test_cli_identify_combined_with_friction_and_armature_without_accelerations(synth, tmp_path):
+    """``ident identify --model combined --friction ... --armature`` on a log with no ddq."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from ident.cli import app
+    from ident.ingest.csv import write_csv
+
+    robot = load_robot("planar3")
+    log = synth.make_log(robot, duration=10.0)
+    fv = np.array([0.3, 0.2, 0.1])
+    log = log.replace(tau=log.tau + fv * log.dq, ddq=None)
+    write_csv(log, tmp_path / "log.csv")
+    out = tmp_path / "est.json"
+    result = CliRunner().invoke(app, [
+        "identify", str(tmp_path / "log.csv"), "--robot", "planar3", "--model", "combined",
+        "--friction", "viscous", "--armature", "--method", "ols", "--out", str(out), "--quiet",
+    ])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    est = json.loads(out.read_text())
+    names = est["names"]
+    assert est["options"]["friction"] == "viscous" and est["options"]["armature"] is True
+    values = dict(zip(names, est["values"], strict=True))
+    np.testing.assert_allclose([values["fv1"], values["fv2"], values["fv3"]], fv, rtol=1e-6)
+    assert abs(values["Ia2"]) < 1e-6 and "Ia1" not in values
+    bad = CliRunner().invoke(app, [
+        "identify", str(tmp_path / "log.csv"), "--robot", "planar3", "--friction", "viscous",
+        "--out", str(out),
+    ])  # fmt: skip
+    assert bad.exit_code == 1 and "base wrench does not" in bad.output
