@@ -223,13 +223,23 @@ class EstimateRequest(Strict):
     )
     model: Literal["wrench", "torque", "combined"] = Field(
         "wrench",
-        description="Rows: base wrench, joint torques, or both (the last two need ddq, tau).",
+        description="Rows: base wrench, joint torques, or both (the last two need tau).",
     )
     physical: bool = Field(False, description="Physically consistent fit (cvxpy).")
     prior: Literal["nominal"] | None = Field(
         None, description="Use the robot's nominal (URDF) parameters as the prior of the fit."
     )
     bias: bool = Field(False, description="Also estimate a constant sensor bias per axis.")
+    friction: str | None = Field(
+        None,
+        max_length=64,
+        pattern=r"^[a-z:0-9.eE+-]+(,[a-z:0-9.eE+-]+)*$",
+        description="Joint friction of the torque rows (as `ident identify --friction`): any of "
+        "viscous,coulomb,offset; coulomb:tanh:EPS or coulomb:dahl:XC for the Coulomb shape.",
+    )
+    armature: bool = Field(
+        False, description="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
+    )
     options: dict[Annotated[str, Field(max_length=32)], float | int | bool | str] = Field(
         default_factory=dict,
         description="Estimator options, e.g. forgetting, noise_var, gain, prior_weight.",

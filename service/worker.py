@@ -31,6 +31,8 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
             form=spec.get("form"),
             model=spec.get("model", "wrench"),
             bias=bool(spec.get("bias")),
+            friction=spec.get("friction"),
+            armature=bool(spec.get("armature")),
         ),
         known=spec.get("known") or None,
         physical=bool(spec.get("physical")),

@@ -75,6 +75,8 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "physical": request.get("physical", False),
         "prior": request.get("prior"),
         "bias": request.get("bias", False),
+        "friction": request.get("friction"),
+        "armature": request.get("armature", False),
         "options": request.get("options") or {},
         "report": request.get("report", True),
         "figures_dir": str(storage.job_dir(job_id)),

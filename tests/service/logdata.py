@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ident.ingest import Log, write_log
-from ident.regressors import base_wrench, sensor_rows
+from ident.regressors import base_wrench, joint_torque, sensor_rows
 from ident.robot import Robot, planar3
 
 
@@ -18,8 +18,12 @@ def exciting_log(
     dt: float = 1e-3,
     noise: float = 0.0,
     seed: int = 0,
+    torques: bool = False,
 ) -> Log:
-    """Sinusoids of different frequencies per joint, starting at rest; exact base wrench."""
+    """Sinusoids of different frequencies per joint, starting at rest; exact base wrench.
+
+    ``torques``: also the exact joint torques (no accelerations logged then).
+    """
     robot = robot or planar3()
     n = robot.n_joints
     t = np.arange(0.0, duration, dt)
@@ -32,6 +36,7 @@ def exciting_log(
     wrench = sensor_rows(robot, base_wrench(robot, q, dq, ddq)) @ robot.nominal
     if noise:
         wrench = wrench + np.random.default_rng(seed).normal(0.0, noise, wrench.shape)
+    tau = joint_torque(robot, q, dq, ddq) @ robot.nominal if torques else None
     return Log(
         t=t,
         q=q,
@@ -39,7 +44,8 @@ def exciting_log(
         wrench=wrench,
         joint_names=robot.joint_names,
         axes=robot.sensor.axes,
-        ddq=ddq,
+        ddq=None if torques else ddq,
+        tau=tau,
     )
 
 

@@ -26,6 +26,7 @@ def env(tmp_path_factory):
     logs = {
         "exact": write_exciting_log(root / "exact.csv", duration=3.0),
         "noisy": write_exciting_log(root / "noisy.csv", duration=6.0, noise=0.02, seed=3),
+        "torques": write_exciting_log(root / "torques.csv", duration=6.0, torques=True),
     }
     with TestClient(create_app(Settings(data_dir=root / "data"))) as c:
         ids = {
@@ -419,3 +420,24 @@ def test_the_estimate_is_the_json_of_ident_identify(env, tmp_path):
         assert api_json[key] == cli_json[key], key
     np.testing.assert_allclose(api_json["values"], cli_json["values"], rtol=1e-12)
     np.testing.assert_allclose(api_json["std"], cli_json["std"], rtol=1e-9, atol=1e-300)
+
+
+def test_torque_estimate_with_friction_and_armature_names_them(env):
+    """``friction`` and ``armature`` as `ident identify --friction --armature`; no ddq used."""
+    client, ids = env
+    r = client.post("/estimates", json={
+        "log_ids": [ids["torques"]], "robot": "planar3", "method": "ols", "model": "combined",
+        "friction": "viscous,offset", "armature": True, "report": False,
+    })  # fmt: skip
+    assert r.status_code == 202, r.text
+    job = wait(client, r.json()["id"])
+    assert job["status"] == "done", job["error"]
+    est = job["estimate"]
+    assert est["options"]["friction"] == "viscous,offset" and est["options"]["armature"]
+    assert {"fv1", "fo3", "Ia2"} <= set(est["names"]) and "Ia1" not in est["names"]
+    values = dict(zip(est["names"], est["values"], strict=True))
+    assert max(abs(values[f"fv{j}"]) for j in (1, 2, 3)) < 1e-6  # the log has no friction
+    bad = client.post("/estimates", json={
+        "log_ids": [ids["exact"]], "robot": "planar3", "friction": "viscous;rm",
+    })  # fmt: skip
+    assert bad.status_code == 422
