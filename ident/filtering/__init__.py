@@ -34,7 +34,15 @@ local polynomial fits (Savitzky-Golay without the uniform step), for predictions
 """
 
 from ident.filtering.bilinear import BilinearState, bilinear_rows, bilinear_zero_phase_rows
-from ident.filtering.central import DELAY, CentralState, central_rows, central_zero_phase_rows
+from ident.filtering.central import (
+    DELAY,
+    CentralState,
+    JointColumns,
+    central_rows,
+    central_torque_rows,
+    central_torque_zero_phase_rows,
+    central_zero_phase_rows,
+)
 from ident.filtering.derivative import local_polynomial_derivative, window_samples
 from ident.filtering.design import (
     Butterworth,
@@ -58,10 +66,13 @@ __all__ = [
     "FilterPair",
     "FilterSpec",
     "FirstOrder",
+    "JointColumns",
     "backward",
     "bilinear_rows",
     "bilinear_zero_phase_rows",
     "central_rows",
+    "central_torque_rows",
+    "central_torque_zero_phase_rows",
     "central_zero_phase_rows",
     "design",
     "impulse_response",

@@ -9,12 +9,16 @@
 - ``form=accel``: ``F = W(q, dq, ddq) pi`` with the log's accelerations.
 
 The model picks the row groups: ``"wrench"`` (the measured axes), ``"torque"`` (one group per
-joint, needs ``tau`` and ``ddq``) or ``"combined"`` (both stacked).
+joint, needs ``tau``) or ``"combined"`` (both stacked). The filtered forms of the torque rows
+use the generalized momentum, ``L[tau] = L[B + dP/dt] pi``
+(:func:`ident.filtering.central_torque_rows`), so no model needs accelerations.
 
 Examples
 --------
 >>> RowSpec.parse(filter="none", model="torque").uses_accelerations
 True
+>>> RowSpec.parse(model="combined").uses_accelerations
+False
 >>> RowSpec.parse("first:30", zero_phase=True).form
 'zero-phase'
 """
@@ -36,6 +40,7 @@ from ident.filtering import (
     parse_filter,
     transient_samples,
 )
+from ident.identification.jointside import JointSide
 from ident.identification.words import (
     ACCEL,
     DEFAULT_FILTER,
@@ -67,6 +72,12 @@ class RowSpec:
         transient, 9 decades, for the filtered forms; 0 for ``accel``).
     chunk_size : int
         Samples per chunk.
+    friction : str or None
+        Joint friction terms of the torque rows, ``--friction`` words
+        (:class:`~ident.identification.jointside.JointSide`): any of ``viscous``, ``coulomb``
+        (``coulomb:tanh:EPS`` or ``coulomb:dahl:XC``), ``offset``, comma-separated.
+    armature : bool
+        Estimate each joint's rotor inertia ``Ia<j>`` (torque and combined models).
     """
 
     form: str = FILTERED
@@ -75,23 +86,28 @@ class RowSpec:
     bias: bool = False
     trim: float | None = None
     chunk_size: int = 4096
+    friction: str | None = None
+    armature: bool = False
     _spec: FilterSpec = field(default=Butterworth(), repr=False, compare=False)
+    _joint: JointSide = field(default=JointSide(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.form not in FORMS:
             raise InputError(f"row form must be one of {FORMS}, got {self.form!r}")
         if self.model not in MODELS:
             raise InputError(f"model must be one of {MODELS}, got {self.model!r}")
-        if self.model != "wrench" and self.form != ACCEL:
-            raise InputError(
-                f"the {self.model} model needs joint accelerations: use form={ACCEL!r} (the "
-                "acceleration-free filtered form exists for the base wrench only)"
-            )
         if self.chunk_size < 1:
             raise InputError(f"chunk_size must be >= 1, got {self.chunk_size}")
         if self.trim is not None and not self.trim >= 0:
             raise InputError(f"trim must be >= 0 s, got {self.trim!r}")
         object.__setattr__(self, "_spec", parse_filter(self.filter))
+        joint = JointSide.parse(self.friction, self.armature)
+        if self.model == "wrench" and not joint.empty:
+            raise InputError(
+                "friction and armature are joint-side parameters: the base wrench does not see "
+                "them; use --model torque or combined"
+            )
+        object.__setattr__(self, "_joint", joint)
 
     @classmethod
     def parse(
@@ -103,6 +119,8 @@ class RowSpec:
         bias: bool = False,
         trim: float | None = None,
         form: str | None = None,
+        friction: str | None = None,
+        armature: bool = False,
     ) -> RowSpec:
         """The row spec from the words of the CLI, the HTTP API or the websocket.
 
@@ -122,6 +140,10 @@ class RowSpec:
         form : str, optional
             The form by name (the HTTP API's ``form``); an accelerations word in ``filter``
             wins over it.
+        friction : str, optional
+            ``--friction`` words (``viscous,coulomb:dahl:0.002,offset``).
+        armature : bool
+            ``--armature``.
 
         Raises
         ------
@@ -137,12 +159,18 @@ class RowSpec:
             form = ZERO_PHASE
         else:
             form = form or FILTERED
-        return cls(form=form, filter=filter or DEFAULT_FILTER, model=model, bias=bias, trim=trim)
+        return cls(form=form, filter=filter or DEFAULT_FILTER, model=model, bias=bias, trim=trim,
+                   friction=friction or None, armature=armature)  # fmt: skip
 
     @property
     def spec(self) -> FilterSpec:
         """The parsed filter."""
         return self._spec
+
+    @property
+    def joint_side(self) -> JointSide:
+        """The parsed friction and armature choice."""
+        return self._joint
 
     @property
     def uses_accelerations(self) -> bool:
