@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError, NotFittedError
-from ident.estimation.accumulate import check_rows
+from ident.estimation.accumulate import Accumulation, check_rows
 
 DEFAULT_CHUNK = 4096
 
@@ -173,6 +173,50 @@ class Estimator:
                 f"this {type(self).__name__} is not fitted yet: {name} exists after fit"
             )
         raise AttributeError(name)
+
+
+class BatchEstimator(Estimator):
+    """An estimator whose whole data state is an :class:`Accumulation` (``accumulation_``).
+
+    Such states merge: the ``accumulation_`` of estimators with the same hyperparameters fed
+    different rows (two logs, two workers of a cluster), combined with
+    :meth:`Accumulation.merge`, is the state of one estimator fed all the rows (to round-off),
+    and :meth:`from_accumulation` fits from it. Subclasses keep the state in ``_acc``, on the
+    unknown columns with the known contribution removed when they partition the rows
+    (``_partitions_rows``), on every column otherwise.
+    """
+
+    _acc: Accumulation
+
+    def from_accumulation(self, acc: Accumulation, n_samples: int) -> BatchEstimator:
+        """Fit from ``acc``, the (merged) :attr:`accumulation_` of estimators like this one.
+
+        Parameters
+        ----------
+        acc : Accumulation
+            In this estimator's own form (see the class docstring), e.g. the
+            ``accumulation_`` of several estimators with these hyperparameters, merged.
+        n_samples : int
+            Samples (time steps) behind ``acc``.
+
+        Raises
+        ------
+        InputError
+            When ``acc`` does not have this estimator's columns.
+        """
+        n_known = len(self.known or {}) if self._partitions_rows else 0
+        self.reset()
+        self._start(acc.n_groups, acc.n_params + n_known)
+        if self._acc.kind != acc.kind:
+            raise InputError(
+                f"the accumulation is of kind {acc.kind!r}, this estimator accumulates "
+                f"{self._acc.kind!r}"
+            )
+        self._acc = acc
+        self._state["n_samples"] = int(n_samples)
+        self._fitted = True
+        self._finish()
+        return self
 
 
 def partition(

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError, NotExcitedError, SolverError
 from ident.estimation.accumulate import accumulate, empty
-from ident.estimation.base import Estimator
+from ident.estimation.base import BatchEstimator
 from ident.estimation.lstsq import LeastSquares
 from ident.params import PARAMS_PER_LINK, min_pseudo_inertia_eigenvalues
 
@@ -92,7 +92,7 @@ def _as_bounds(bounds: Mapping[int, float] | ArrayLike | None, p: int, what: str
     return out
 
 
-class ConstrainedLeastSquares(Estimator):
+class ConstrainedLeastSquares(BatchEstimator):
     """Least squares under bounds, known values and physical consistency (cvxpy).
 
     Parameters

@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.estimation.accumulate import Accumulation, accumulate, empty
-from ident.estimation.base import Estimator
+from ident.estimation.base import BatchEstimator
 
 WEIGHTINGS: tuple[str, ...] = ("ols", "wls")
 
@@ -193,7 +193,7 @@ def _directions(vt: NDArray[np.float64], scale: NDArray[np.float64], names: list
     return out
 
 
-class LeastSquares(Estimator):
+class LeastSquares(BatchEstimator):
     """Batch OLS or two-step WLS over chunks, with diagnostics.
 
     Parameters

@@ -9,8 +9,10 @@ identification; every user-facing option of the rows is parsed here once.
   :class:`RowStream`);
 - :mod:`.problem` -- base parameters, known values (:func:`make_problem`);
 - :mod:`.methods` -- the table of estimation methods (:data:`METHODS`);
+- :mod:`.plan` -- :class:`Plan`, what a run settles from the choices alone (:func:`make_plan`);
 - :mod:`.fitting` -- an estimator fed rows, with the side accumulation of recursive methods;
-- :mod:`.batch` -- :func:`identify` (the loop over the logs' rows);
+- :mod:`.summary` -- a log's accumulated rows (:class:`LogSummary`) and the merge tree;
+- :mod:`.batch` -- :func:`identify` (summaries, merge, solve; recursive methods in order);
 - :mod:`.validation` -- :func:`predict`, :func:`validate` (a held-out log);
 - :mod:`.streaming` -- :class:`StreamIdentifier`, what the websocket wraps.
 
@@ -34,8 +36,10 @@ _HOME: dict[str, str] = {
     "Estimate": "batch",
     "FORMS": "words",
     "IdentifyConfig": "batch",
+    "LogSummary": "summary",
     "METHODS": "methods",
     "Method": "methods",
+    "Plan": "plan",
     "Prediction": "validation",
     "PredictionError": "streaming",
     "Problem": "problem",
@@ -50,10 +54,15 @@ _HOME: dict[str, str] = {
     "check_log": "rows",
     "identify": "batch",
     "iter_rows": "rows",
+    "make_plan": "plan",
     "make_problem": "problem",
+    "merge_summaries": "summary",
     "method_named": "methods",
+    "pairwise_tree": "summary",
     "predict": "validation",
+    "solve_summary": "batch",
     "split_known": "problem",
+    "summarize_log": "summary",
     "validate": "validation",
     "validation_summary": "validation",
 }
@@ -64,7 +73,9 @@ __all__ = [
     "METHODS",
     "Estimate",
     "IdentifyConfig",
+    "LogSummary",
     "Method",
+    "Plan",
     "Prediction",
     "PredictionError",
     "Problem",
@@ -79,21 +90,33 @@ __all__ = [
     "check_log",
     "identify",
     "iter_rows",
+    "make_plan",
     "make_problem",
+    "merge_summaries",
     "method_named",
+    "pairwise_tree",
     "predict",
+    "solve_summary",
     "split_known",
+    "summarize_log",
     "validate",
     "validation_summary",
 ]
 
 if TYPE_CHECKING:
-    from ident.identification.batch import Estimate, IdentifyConfig, identify
+    from ident.identification.batch import Estimate, IdentifyConfig, identify, solve_summary
     from ident.identification.methods import METHODS, Method, method_named
+    from ident.identification.plan import Plan, make_plan
     from ident.identification.problem import Problem, make_problem, split_known
     from ident.identification.rows import Rows, RowStream, check_log, iter_rows
     from ident.identification.rowspec import RowSpec
     from ident.identification.streaming import PredictionError, StreamIdentifier, StreamReport
+    from ident.identification.summary import (
+        LogSummary,
+        merge_summaries,
+        pairwise_tree,
+        summarize_log,
+    )
     from ident.identification.validation import (
         Prediction,
         Validated,

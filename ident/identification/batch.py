@@ -25,6 +25,7 @@ import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -33,14 +34,14 @@ from numpy.typing import ArrayLike, NDArray
 from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.estimation.estimate import Estimate
 from ident.identification.fitting import Fitting
-from ident.identification.methods import METHODS, Fit, Method, method_named
-from ident.identification.problem import Problem, make_problem
+from ident.identification.methods import Fit
+from ident.identification.plan import Plan, make_plan, solve_options
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
+from ident.identification.summary import LogSummary, merge_summaries, pairwise_tree, summarize_log
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
-MAX_PATH_POINTS = 2000
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,23 +87,28 @@ class IdentifyConfig:
     progress: Callable[[int, int], None] | None = None
 
 
-class _Run(NamedTuple):
-    """What :func:`identify` settles before the first row."""
+class _Data(NamedTuple):
+    """What the logs were, for the estimate's data summary and the solve's options."""
 
-    logs: list
-    spec: RowSpec
-    problem: Problem
-    method: Method
-    options: dict[str, Any]
+    n_logs: int
+    n_samples: int
+    n_rows: int
+    duration: float
     dt: float
     inflation: float
-    total: int
+    options: dict[str, Any]
 
 
 def identify(
     logs: Sequence[Any], robot: Robot, config: IdentifyConfig | None = None, **choices: Any
 ) -> Estimate:
     """Identify the base parameters of ``robot`` from one or more logs.
+
+    A batch method (``ols``, ``wls``, ``constrained``) accumulates every log on its own
+    (:func:`~ident.identification.summary.summarize_log`), merges the accumulations as a
+    fixed binary tree and solves once (:func:`solve_summary`): the steps that
+    :func:`~ident.identification.distributed.identify_on_cluster` runs on a cluster. A
+    recursive method runs through the logs in order.
 
     Parameters
     ----------
@@ -121,89 +127,131 @@ def identify(
         On logs that do not fit the robot or the method.
     """
     config = replace(config, **choices) if config is not None else IdentifyConfig(**choices)
-    run = _prepare(logs, robot, config)
-    fitting = Fitting(run.method, run.problem, run.options, run.dt,
-                      n_groups=len(run.spec.group_names(robot)))  # fmt: skip
+    if not logs:
+        raise InputError("identify needs at least one log")
+    plan = make_plan(robot, config)
+    logs = [check_log(robot, log, plan.spec) for log in logs]
     started = time.perf_counter()
+    if plan.method.recursive:
+        return _identify_recursive(logs, robot, config, plan, started)
+    total, done = sum(log.n_samples for log in logs), 0
+    summaries = []
+    for log in logs:
+        report = None
+        if config.progress is not None:
+            report = partial(_report, config.progress, done, total)
+        summaries.append(summarize_log(robot, plan, log, report))
+        done += log.n_samples
+        if config.progress is not None:
+            config.progress(done, total)
+    return solve_summary(robot, config, plan, pairwise_tree(summaries, merge_summaries), started)
+
+
+def _report(progress: Callable[[int, int], None], before: int, total: int, done: int) -> None:
+    progress(min(before + done, total), total)
+
+
+def solve_summary(
+    robot: Robot, config: IdentifyConfig, plan: Plan, summary: LogSummary, started: float
+) -> Estimate:
+    """The estimate from the merged :class:`LogSummary` of every log of a batch method.
+
+    Parameters
+    ----------
+    robot : Robot
+    config : IdentifyConfig
+    plan : Plan
+        Of ``robot`` and ``config`` (:func:`~ident.identification.plan.make_plan`).
+    summary : LogSummary
+        Of all the logs, merged in their order.
+    started : float
+        :func:`time.perf_counter` when the run began (for ``wall_time_s``).
+
+    Raises
+    ------
+    NotExcitedError
+        When no log gave a usable row, or the rows do not determine the parameters.
+    """
+    data = _data(plan, summary.n_logs, summary.n_samples, summary.durations, summary.dts)
+    data = data._replace(n_rows=summary.n_rows)
+    if summary.acc is None:
+        _no_rows(plan, data.dt)
+    estimator = plan.method.build(plan.problem, data.options, data.dt)
+
+    def fit() -> Fit:
+        estimator.from_accumulation(summary.acc, summary.n_rows)
+        return plan.method.collect(estimator, summary.acc, plan.problem, data.inflation)
+
+    result = _collect(fit)
+    result.diagnostics["wall_time_s"] = time.perf_counter() - started
+    return _estimate(robot, config, plan, data, result, None)
+
+
+def _identify_recursive(
+    logs: list, robot: Robot, config: IdentifyConfig, plan: Plan, started: float
+) -> Estimate:
+    """A recursive method through the logs in order, with the side accumulation's diagnostics."""
+    total = sum(log.n_samples for log in logs)
+    data = _data(plan, len(logs), total, [log.duration for log in logs], [log.dt for log in logs])
+    fitting = Fitting(plan.method, plan.problem, data.options, data.dt, n_groups=plan.n_groups)
     progress, done = config.progress, 0
-    for log in run.logs:
-        for rows in iter_rows(robot, log, run.spec, run.problem.reduce):
+    for log in logs:
+        for rows in iter_rows(robot, log, plan.spec, plan.problem.reduce):
             fitting.feed(rows)
             if progress is not None:
                 at = done + round((rows.t[-1] - log.t[0]) / log.dt) + 1
-                progress(min(at, run.total), run.total)
+                progress(min(at, total), total)
         done += log.n_samples
         if progress is not None:
-            progress(done, run.total)
+            progress(done, total)
     if fitting.n_rows == 0:
-        raise NotExcitedError(
-            "no usable samples: every segment is shorter than the filter's start-up transient "
-            f"({run.spec.trim_samples(run.dt)} samples); use --trim 0 or longer logs",
-            rank=0,
-            n_params=run.problem.n_columns,
-        )
-    fit = _collect(fitting, run.inflation)
+        _no_rows(plan, data.dt)
+    fit = _collect(partial(fitting.result, data.inflation))
     fit.diagnostics["wall_time_s"] = time.perf_counter() - started
-    return _estimate(robot, config, run, fitting, fit)
+    return _estimate(robot, config, plan, data._replace(n_rows=fitting.n_rows), fit, fitting.path)
 
 
-def _prepare(logs: Sequence[Any], robot: Robot, config: IdentifyConfig) -> _Run:
-    """The method, the checked logs, the problem and the estimator's options."""
-    method = method_named(config.method)
-    options = dict(config.options or {})
-    if config.physical:
-        method = _physical(method, options)
-    spec = config.spec or RowSpec()
-    if not logs:
-        raise InputError("identify needs at least one log")
-    logs = [check_log(robot, log, spec) for log in logs]
-    problem = make_problem(robot, spec, config.known)
-    if problem.base.n_base == 0:
-        raise NotExcitedError(
-            f"no parameter of the model is identifiable from the measured axes {robot.sensor.axes}",
-            rank=0,
-            n_params=0,
-        )
-    dt = float(np.median([log.dt for log in logs]))
-    inflation = spec.noise_inflation(dt)
-    total = sum(log.n_samples for log in logs)
-    if method.recursive:
-        options.setdefault("record_every", max(1, total // MAX_PATH_POINTS))
-    if "variance_inflation" in method.options:
-        options.setdefault("variance_inflation", inflation)
-    if "physical" in method.options:
-        options["physical"] = config.physical
-        if config.prior is not None:
-            options["prior"] = np.asarray(config.prior, dtype=float)
-    return _Run(logs, spec, problem, method, options, dt, inflation, total)
+def _data(
+    plan: Plan, n_logs: int, n_samples: int, durations: Sequence[float], dts: Sequence[float]
+) -> _Data:
+    """The logs' summary (rows used: 0 until known) with the options that depend on them."""
+    dt = float(np.median(dts))
+    inflation = plan.spec.noise_inflation(dt)
+    options = solve_options(plan, inflation, n_samples)
+    return _Data(n_logs, n_samples, 0, float(sum(durations)), dt, inflation, options)
 
 
-def _physical(method: Method, options: dict[str, Any]) -> Method:
-    """The method of a physically consistent fit in place of ``method`` (keeps its weighting)."""
-    constrained = METHODS["constrained"]
-    if method is constrained:
-        return method
-    if method.recursive:
-        raise InputError(f"physical consistency needs a batch method, not {method.name!r}")
-    options.setdefault("weighting", method.name)
-    return constrained
+def _no_rows(plan: Plan, dt: float) -> None:
+    raise NotExcitedError(
+        "no usable samples: every segment is shorter than the filter's start-up transient "
+        f"({plan.spec.trim_samples(dt)} samples); use --trim 0 or longer logs",
+        rank=0,
+        n_params=plan.problem.n_columns,
+    )
 
 
-def _collect(fitting: Fitting, inflation: float) -> Fit:
+def _collect(fit: Callable[[], Fit]) -> Fit:
     """The fit, with the poor-excitation warnings also kept in its diagnostics."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PoorExcitationWarning)
-        fit = fitting.result(inflation)
+        result = fit()
     weak = [str(w.message) for w in caught if issubclass(w.category, PoorExcitationWarning)]
     for w in caught:
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if weak:
-        fit.diagnostics["warnings"] = weak
-    return fit
+        result.diagnostics["warnings"] = weak
+    return result
 
 
-def _estimate(robot: Robot, config: IdentifyConfig, run: _Run, fitting: Fitting, fit: Fit):
-    problem, spec = run.problem, run.spec
+def _estimate(
+    robot: Robot,
+    config: IdentifyConfig,
+    plan: Plan,
+    data: _Data,
+    fit: Fit,
+    path: dict[str, list] | None,
+) -> Estimate:
+    problem, spec = plan.problem, plan.spec
     true_values = None
     if config.true_params is not None:
         true_values = problem.true_values(config.true_params)
@@ -218,21 +266,21 @@ def _estimate(robot: Robot, config: IdentifyConfig, run: _Run, fitting: Fitting,
         values=fit.values,
         std=fit.std,
         covariance=fit.covariance,
-        method=run.method.name,
-        options=_options_summary(config, run),
+        method=plan.method.name,
+        options=_options_summary(config, plan, data),
         diagnostics=fit.diagnostics,
-        data=_data_summary(robot, config, run, fitting.n_rows),
+        data=_data_summary(robot, config, plan, data),
         known={robot.param_names[c]: v for c, v in problem.base.known.items()},
         columns=tuple(robot.param_names[c] for c in problem.base.columns),
         base_matrix=problem.base.matrix,
         standard=fit.standard,
         true_values=true_values,
-        path=fitting.path,
+        path=path,
     )
 
 
-def _options_summary(config: IdentifyConfig, run: _Run) -> dict[str, Any]:
-    spec = run.spec
+def _options_summary(config: IdentifyConfig, plan: Plan, data: _Data) -> dict[str, Any]:
+    spec = plan.spec
     return {
         "form": spec.form,
         "filter": spec.filter_text,
@@ -241,22 +289,22 @@ def _options_summary(config: IdentifyConfig, run: _Run) -> dict[str, Any]:
         "trim_s": spec.trim,
         "physical": config.physical,
         "prior": config.prior is not None,
-        "known_base": {f"beta{j + 1}": v for j, v in run.problem.known_base.items()},
-        "noise_inflation": run.inflation,
-        **{k: _plain_option(v) for k, v in run.options.items() if k not in ("prior",)},
+        "known_base": {f"beta{j + 1}": v for j, v in plan.problem.known_base.items()},
+        "noise_inflation": data.inflation,
+        **{k: _plain_option(v) for k, v in data.options.items() if k not in ("prior",)},
     }
 
 
-def _data_summary(robot: Robot, config: IdentifyConfig, run: _Run, n_used: int) -> dict:
-    logs, names = run.logs, config.log_names
+def _data_summary(robot: Robot, config: IdentifyConfig, plan: Plan, data: _Data) -> dict:
+    names = config.log_names
     return {
-        "logs": list(names) if names else [f"log{i + 1}" for i in range(len(logs))],
-        "n_logs": len(logs),
-        "n_samples": int(run.total),
-        "n_samples_used": int(n_used),
-        "duration_s": float(sum(log.duration for log in logs)),
-        "dt_s": run.dt,
-        "groups": list(run.spec.group_names(robot)),
+        "logs": list(names) if names else [f"log{i + 1}" for i in range(data.n_logs)],
+        "n_logs": data.n_logs,
+        "n_samples": int(data.n_samples),
+        "n_samples_used": int(data.n_rows),
+        "duration_s": data.duration,
+        "dt_s": data.dt,
+        "groups": list(plan.spec.group_names(robot)),
     }
 
 

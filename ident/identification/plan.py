@@ -1,0 +1,104 @@
+"""What an identification settles before the first row, from the choices alone: :class:`Plan`.
+
+The plan needs no log: the method, the estimator's options, the row spec and the
+parameterization are fixed by the robot and the :class:`~ident.identification.batch.IdentifyConfig`.
+That is what lets the logs be read and accumulated anywhere (one process, or the workers of a
+cluster) with the same plan; what depends on the logs (their sample spacing, the noise
+inflation of the filter) joins at the solve.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+
+from ident.errors import InputError, NotExcitedError
+from ident.identification.methods import METHODS, Method, method_named
+from ident.identification.problem import Problem, make_problem
+from ident.identification.rowspec import RowSpec
+from ident.robot import Robot
+
+if TYPE_CHECKING:
+    from ident.identification.batch import IdentifyConfig
+
+MAX_PATH_POINTS = 2000
+"""Points of the recorded path of a recursive estimator (``record_every``)."""
+
+
+class Plan(NamedTuple):
+    """The method, the estimator's options, the rows and the parameterization of one run.
+
+    Attributes
+    ----------
+    method : Method
+        After ``physical`` (the constrained method in place of a batch one).
+    options : dict
+        The estimator's options from the config (the log-dependent ones join at the solve:
+        :func:`solve_options`).
+    spec : RowSpec
+    problem : Problem
+    n_groups : int
+        Row groups (measured axes and/or joint torques).
+    """
+
+    method: Method
+    options: dict[str, Any]
+    spec: RowSpec
+    problem: Problem
+    n_groups: int
+
+
+def make_plan(robot: Robot, config: IdentifyConfig) -> Plan:
+    """The plan of ``config`` for ``robot``.
+
+    Raises
+    ------
+    InputError
+        On an unknown method, a recursive method with ``physical``.
+    ParameterError, NotExcitedError
+        On unknown known-parameter names, or a model with no identifiable parameter.
+    """
+    method = method_named(config.method)
+    options = dict(config.options or {})
+    if config.physical:
+        method = _physical(method, options)
+    spec = config.spec or RowSpec()
+    problem = make_problem(robot, spec, config.known)
+    if problem.base.n_base == 0:
+        raise NotExcitedError(
+            f"no parameter of the model is identifiable from the measured axes {robot.sensor.axes}",
+            rank=0,
+            n_params=0,
+        )
+    if "physical" in method.options:
+        options["physical"] = config.physical
+        if config.prior is not None:
+            options["prior"] = np.asarray(config.prior, dtype=float)
+    return Plan(method, options, spec, problem, len(spec.group_names(robot)))
+
+
+def solve_options(plan: Plan, inflation: float, total: int) -> dict[str, Any]:
+    """The estimator's options once the logs are known.
+
+    ``inflation`` is the filter's noise-variance factor at the logs' sample spacing
+    (:meth:`RowSpec.noise_inflation`), ``total`` their number of samples (the recorded path's
+    spacing of a recursive method).
+    """
+    options = dict(plan.options)
+    if plan.method.recursive:
+        options.setdefault("record_every", max(1, total // MAX_PATH_POINTS))
+    if "variance_inflation" in plan.method.options:
+        options.setdefault("variance_inflation", inflation)
+    return options
+
+
+def _physical(method: Method, options: dict[str, Any]) -> Method:
+    """The method of a physically consistent fit in place of ``method`` (keeps its weighting)."""
+    constrained = METHODS["constrained"]
+    if method is constrained:
+        return method
+    if method.recursive:
+        raise InputError(f"physical consistency needs a batch method, not {method.name!r}")
+    options.setdefault("weighting", method.name)
+    return constrained
