@@ -13,6 +13,7 @@ from ident.ingest.csv.io import read_csv, read_csv_pair, write_csv, write_csv_pa
 from ident.ingest.log import Log
 from ident.ingest.mcap.read import read_mcap, resolve_bag
 from ident.ingest.mcap.write import write_mcap
+from ident.ingest.urls import MAX_URL_BYTES, fetch, is_url
 
 PathLike = str | os.PathLike
 FORMATS: tuple[str, ...] = (".csv", ".mcap")
@@ -36,12 +37,15 @@ def read_log(
     rate: float | None = None,
     clock_offset: float = 0.0,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+    max_url_bytes: int = MAX_URL_BYTES,
 ) -> Log:
     """Read a log from a ``.mcap`` bag (or rosbag2 folder), a wide ``.csv``, or a CSV pair.
 
     Parameters
     ----------
-    path : path-like, or a pair ``(joints_csv, wrench_csv)``
+    path : path-like, URL, or a pair ``(joints_csv, wrench_csv)``
+        A URL (``file://``, ``memory://``, ``s3://`` with s3fs: any :mod:`fsspec` filesystem)
+        names one ``.mcap`` or ``.csv`` file (:mod:`ident.ingest.urls`).
     robot : Robot, optional
         Joints matched to the robot's by name and put in its order; wrench on its sensor's axes.
     joint_topic, wrench_topic : str
@@ -58,6 +62,8 @@ def read_log(
         Added to the wrench stamps, s (MCAP and CSV pairs).
     max_gap_periods : float
         A step longer than this many median periods splits the log into segments.
+    max_url_bytes : int
+        Largest file fetched by URL into memory, bytes.
 
     Raises
     ------
@@ -66,6 +72,13 @@ def read_log(
     """
     pair = _pair(path)
     opts = dict(align_mode=align, rate=rate, max_gap_periods=max_gap_periods)
+    if pair is None and is_url(path):
+        path, suffix, data = fetch(path, max_url_bytes)  # a local path, or the URL and its bytes
+        if data is not None:
+            return _read_fetched(
+                path, suffix, data, robot, joint_topic, wrench_topic, column_map, time_source,
+                clock_offset, opts,
+            )  # fmt: skip
     is_mcap = pair is None and (Path(path).suffix.lower() == ".mcap" or Path(path).is_dir())
     if time_source != "header" and not is_mcap:
         raise LogError(f"{path}: time_source={time_source!r} applies to MCAP files only")
@@ -95,6 +108,27 @@ def read_log(
         )
     raise LogError(
         f"{path}: unknown log format {suffix or '(no extension)'!r}; expected one of {FORMATS}"
+    )
+
+
+def _read_fetched(
+    url, suffix, data, robot, joint_topic, wrench_topic, column_map, time_source, clock_offset,
+    opts,
+) -> Log:  # fmt: skip
+    """:func:`read_log` of a file fetched by URL (its bytes in memory)."""
+    if suffix == ".csv":
+        if time_source != "header":
+            raise LogError(f"{url}: time_source={time_source!r} applies to MCAP files only")
+        if clock_offset != 0.0:
+            raise LogError(f"{url}: a wide CSV has one time column, it takes no clock_offset")
+        return read_csv(url, robot=robot, column_map=column_map, data=data, **opts)
+    if suffix == ".mcap":
+        return read_mcap(
+            url, robot=robot, joint_topic=joint_topic, wrench_topic=wrench_topic,
+            time_source=time_source, clock_offset=clock_offset, data=data, **opts,
+        )  # fmt: skip
+    raise LogError(
+        f"{url}: unknown log format {suffix or '(no extension)'!r}; expected one of {FORMATS}"
     )
 
 

@@ -253,6 +253,7 @@ def read_csv(
     align_mode: str = "wrench_to_joints",
     rate: float | None = None,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+    data: bytes | None = None,
 ) -> Log:
     """Read a wide CSV log (joints and wrench on the same rows).
 
@@ -268,6 +269,8 @@ def read_csv(
     rate : float, optional
     max_gap_periods : float
         Steps longer than this many median periods split the log into segments.
+    data : bytes, optional
+        The file's content, already fetched (``path`` then only names it in messages).
 
     Raises
     ------
@@ -275,7 +278,7 @@ def read_csv(
         On missing columns, non-numeric or non-finite fields, ragged lines, non-increasing
         times; the message names the file, the line and the column.
     """
-    table = CsvTable(path)
+    table = CsvTable(path, data)
     cols = ColumnLayout(table, _resolve_map(column_map), robot)
     t, parts = _load(table, cols, need_joints=True, need_wrench=True)
     joints = JointStream(

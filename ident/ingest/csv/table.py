@@ -68,12 +68,12 @@ def split_fields(line: str) -> list[str]:
 
 
 class CsvTable:
-    """The header and raw bytes of a CSV file."""
+    """The header and raw bytes of a CSV file (read from ``path``, or ``data`` when given)."""
 
-    def __init__(self, path: str | os.PathLike) -> None:
+    def __init__(self, path: str | os.PathLike, data: bytes | None = None) -> None:
         self.path = os.fspath(path)
         try:
-            self.data = Path(path).read_bytes()
+            self.data = data if data is not None else Path(path).read_bytes()
         except OSError as exc:
             raise LogError(f"{self.path}: cannot read ({exc.strerror or exc})") from None
         end = self.data.find(b"\n")

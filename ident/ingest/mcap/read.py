@@ -86,6 +86,7 @@ def read_mcap_streams(
     wrench_topic: str = "/base_wrench",
     time_source: str = "header",
     required_joints: Sequence[str] | None = None,
+    data: bytes | None = None,
 ) -> tuple[JointStream, WrenchStream, dict[str, Any]]:
     """The raw joint and wrench streams of a ROS 2 bag, each at its own rate, unaligned.
 
@@ -99,6 +100,8 @@ def read_mcap_streams(
         ``header.stamp`` of the messages, or the MCAP log time.
     required_joints : sequence of str, optional
         Joint messages lacking one of these are skipped (with a :class:`LogWarning`).
+    data : bytes, optional
+        The file's content, already fetched (``path`` then only names it in messages).
 
     Returns
     -------
@@ -119,7 +122,7 @@ def read_mcap_streams(
     """
     if time_source not in TIME_SOURCES:
         raise LogError(f"time_source must be one of {TIME_SOURCES}, got {time_source!r}")
-    scanner = McapScanner(path)
+    scanner = McapScanner(path, data)
     summary = scanner.read_summary()
     joints = JointStateCollector(scanner, joint_topic, required_joints)
     wrenches = WrenchCollector(scanner, wrench_topic)
@@ -227,6 +230,7 @@ def read_mcap(
     rate: float | None = None,
     clock_offset: float = 0.0,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+    data: bytes | None = None,
 ) -> Log:
     """Read a ROS 2 bag (one ``.mcap`` file) into an aligned :class:`Log`.
 
@@ -240,6 +244,8 @@ def read_mcap(
         See :func:`read_mcap_streams`.
     align_mode, rate, clock_offset, max_gap_periods
         See :func:`ident.ingest.align.align`.
+    data : bytes, optional
+        The file's content, already fetched (see :func:`read_mcap_streams`).
 
     Raises
     ------
@@ -252,6 +258,7 @@ def read_mcap(
         wrench_topic=wrench_topic,
         time_source=time_source,
         required_joints=None if robot is None else robot.joint_names,
+        data=data,
     )
     log = align(
         js,

@@ -12,6 +12,7 @@ See https://mcap.dev/spec for the format.
 
 from __future__ import annotations
 
+import io
 import os
 import struct
 import zlib
@@ -185,6 +186,9 @@ class McapScanner:
     Parameters
     ----------
     path : path-like
+    data : bytes, optional
+        The file's content, already fetched (a log by URL): read from memory, ``path`` only
+        names it in messages.
 
     Attributes
     ----------
@@ -198,16 +202,20 @@ class McapScanner:
         False when the file ended without a footer (an unfinished recording).
     """
 
-    def __init__(self, path: str | os.PathLike) -> None:
+    def __init__(self, path: str | os.PathLike, data: bytes | None = None) -> None:
         self.path = os.fspath(path)
         self.name = os.path.basename(self.path)
+        self._data = data  # the file's bytes when it was fetched (a URL), else read from path
         self.schemas: dict[int, SchemaInfo] = {}
         self.channels: dict[int, ChannelInfo] = {}
         self.metadata: dict[str, dict[str, str]] = {}
         self.profile = ""
         self.library = ""
         self.complete = True
-        self.size = os.path.getsize(self.path)
+        self.size = len(data) if data is not None else os.path.getsize(self.path)
+
+    def _open(self):
+        return io.BytesIO(self._data) if self._data is not None else open(self.path, "rb")
 
     def error(self, what: str) -> LogError:
         return LogError(f"{self.path}: not a readable MCAP file: {what}")
@@ -217,7 +225,7 @@ class McapScanner:
         """The summary section, or None if the file has none or it does not parse."""
         if self.size < len(MAGIC) * 2 + _FOOTER_BYTES:
             return None
-        with open(self.path, "rb") as fh:
+        with self._open() as fh:
             fh.seek(self.size - len(MAGIC) - _FOOTER_BYTES)
             tail = fh.read(_FOOTER_BYTES + len(MAGIC))
             if tail[-len(MAGIC) :] != MAGIC or tail[0] != OP_FOOTER:
@@ -292,7 +300,7 @@ class McapScanner:
     def _blocks(self, skip_chunk) -> Iterator[Block]:
         pending = bytearray()
         pending_at = 0
-        with open(self.path, "rb") as fh:
+        with self._open() as fh:
             magic = fh.read(len(MAGIC))
             if magic != MAGIC:
                 raise Malformed(f"expected the MCAP magic {MAGIC!r} at the start, found {magic!r}")
