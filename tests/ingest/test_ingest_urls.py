@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import uuid
 
 import fsspec
@@ -54,7 +55,7 @@ def test_file_urls_are_streamed_from_the_local_path():
 
 def test_url_errors_name_the_url(memory_url):
     missing = memory_url("nowhere.mcap")
-    with pytest.raises(LogError, match=f"^{missing}: no such file"):
+    with pytest.raises(LogError, match=f"^{re.escape(missing)}: no such file"):
         read_log(missing)
     big = memory_url("big.csv")
     with fsspec.open(big, "wb") as fh:
@@ -64,7 +65,7 @@ def test_url_errors_name_the_url(memory_url):
     other = memory_url("log.txt")
     with fsspec.open(other, "wb") as fh:
         fh.write(b"t,q\n")
-    with pytest.raises(LogError, match="unknown log format '.txt'"):
+    with pytest.raises(LogError, match=r"unknown log format '\.txt'"):
         read_log(other)
     with pytest.raises(LogError, match="a folder"):
         read_log(memory_url(""))
