@@ -69,6 +69,10 @@ class SolverError(EstimationError):
     """A convex solver failed or returned a non-optimal status."""
 
 
+class ClusterError(IdentError):
+    """A cluster could not run the tasks of an identification (workers lost, scheduler gone)."""
+
+
 class SimulationError(IdentError):
     """A simulation was configured wrongly or diverged."""
 

@@ -69,7 +69,9 @@ def _floats(text: str | None) -> list[float] | float | None:
 
 @app.command()
 def identify(
-    logs: list[Path] = typer.Argument(..., help="Log files (.mcap, .csv, rosbag2 folder)."),
+    logs: list[str] = typer.Argument(
+        ..., help="Log files (.mcap, .csv, rosbag2 folder) or URLs (s3://..., memory://...)."
+    ),
     robot: str = typer.Option(
         ..., "--robot", help="planar3, a bundled URDF stem, or a .urdf path."
     ),
@@ -92,7 +94,7 @@ def identify(
         False, "--physical", help="Physically consistent standard parameters (cvxpy)."
     ),
     prior: str = typer.Option("none", "--prior", help="Prior for --physical: urdf | none."),
-    validate_log: Path | None = typer.Option(None, "--validate", help="Held-out log to predict."),
+    validate_log: str | None = typer.Option(None, "--validate", help="Held-out log to predict."),
     out: Path = typer.Option(..., "--out", help="Where to write the estimate (JSON)."),
     report: Path | None = typer.Option(None, "--report", help="Folder for plots and summary."),
     trim: float | None = typer.Option(
@@ -105,6 +107,12 @@ def identify(
         "none", "--true-params", help="'nominal': report errors against the robot's nominal values."
     ),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar or summary."),
+    cluster: str | None = typer.Option(
+        None,
+        "--cluster",
+        help="Run on Dask: tcp://HOST:PORT (a running scheduler) or local[:N] (N worker "
+        "processes for this run). Batch methods only; the workers read the logs.",
+    ),
 ) -> None:
     """Identify base parameters from base wrench (and joint) logs; write an estimate JSON."""
     from ident.identification import IdentifyConfig, RowSpec, validate
@@ -128,28 +136,23 @@ def identify(
         options=_estimator_options(method, gain, forgetting, process_noise),
         robot_spec=robot,
         true_params=nominal_or_raise(rob) if true_params == "nominal" else None,
-        log_names=[str(p) for p in logs],
+        log_names=list(logs),
     )
-    loaded = [read_log(path, robot=rob) for path in logs]
-    total = sum(log.n_samples for log in loaded)
-    with Progress(
-        TextColumn("[bold]identify[/]"),
-        BarColumn(),
-        TextColumn("{task.completed:,}/{task.total:,} samples"),
-        TimeRemainingColumn(),
-        console=Console(stderr=True),
-        disable=quiet or total < 20_000,
-        transient=True,
-    ) as bar:
-        task = bar.add_task("identify", total=total)
-        estimate = run(
-            loaded, rob, config, progress=lambda done, _total: bar.update(task, completed=done)
-        )
-    validation = None
-    if validate_log is not None:
-        estimate, validation = validate(
-            estimate, rob, read_log(validate_log, robot=rob), name=str(validate_log)
-        )
+    if cluster is not None:
+        estimate, validation = _on_cluster(cluster, logs, rob, config, validate_log, report, quiet)
+    else:
+        loaded = [read_log(path, robot=rob) for path in logs]
+        total = sum(log.n_samples for log in loaded)
+        with _bar("samples", quiet or total < 20_000) as bar:
+            task = bar.add_task("identify", total=total)
+            estimate = run(
+                loaded, rob, config, progress=lambda done, _total: bar.update(task, completed=done)
+            )
+        validation = None
+        if validate_log is not None:
+            estimate, validation = validate(
+                estimate, rob, read_log(validate_log, robot=rob), name=validate_log
+            )
     out.parent.mkdir(parents=True, exist_ok=True)
     estimate.to_json(out)
     summary = None if validation is None else validation.summary
@@ -159,6 +162,43 @@ def identify(
     if not quiet:
         typer.echo(summary_text(estimate, summary))
         typer.echo(f"estimate written to {out}" + (f", report in {report}" if report else ""))
+
+
+def _bar(unit: str, disable: bool) -> Progress:
+    return Progress(
+        TextColumn("[bold]identify[/]"),
+        BarColumn(),
+        TextColumn("{task.completed:,}/{task.total:,} " + unit),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        disable=disable,
+        transient=True,
+    )
+
+
+def _on_cluster(address, logs, robot, config, validate_log, report, quiet):
+    """The estimate (and validation) with the logs read and accumulated by Dask workers."""
+    from ident.identification.distributed import (
+        check_batch,
+        connect,
+        identify_on_cluster,
+        validate_on_cluster,
+    )
+
+    check_batch(config)  # before starting or reaching a cluster
+    with connect(address) as client:
+        with _bar("tasks", quiet) as bar:
+            task = bar.add_task("identify", total=2 * len(logs) - 1)  # logs, then merges
+            estimate = identify_on_cluster(
+                logs, robot, config, client=client,
+                progress=lambda done, total: bar.update(task, completed=done, total=total),
+            )  # fmt: skip
+        if validate_log is None:
+            return estimate, None
+        return validate_on_cluster(
+            estimate, robot, validate_log, client=client, name=validate_log,
+            keep_prediction=report is not None,
+        )  # fmt: skip
 
 
 def _estimator_options(

@@ -64,6 +64,10 @@ class Accumulation:
         """Number of columns p of ``A``."""
         return self.blocks.shape[1] - 1
 
+    def __sizeof__(self) -> int:
+        # with the arrays (what a cluster's memory accounting, e.g. dask's sizeof, should see)
+        return object.__sizeof__(self) + self.blocks.nbytes + self.n_rows.nbytes
+
     @property
     def n_groups(self) -> int:
         return self.blocks.shape[0]

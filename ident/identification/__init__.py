@@ -14,7 +14,9 @@ identification; every user-facing option of the rows is parsed here once.
 - :mod:`.summary` -- a log's accumulated rows (:class:`LogSummary`) and the merge tree;
 - :mod:`.batch` -- :func:`identify` (summaries, merge, solve; recursive methods in order);
 - :mod:`.validation` -- :func:`predict`, :func:`validate` (a held-out log);
-- :mod:`.streaming` -- :class:`StreamIdentifier`, what the websocket wraps.
+- :mod:`.streaming` -- :class:`StreamIdentifier`, what the websocket wraps;
+- :mod:`.distributed` -- :func:`~.distributed.identify_on_cluster` (the batch methods on a Dask
+  cluster; imported by name, it is not loaded with the package).
 
 The names are imported on first use (:pep:`562`), so ``from ident.identification import
 DEFAULT_FILTER`` does not load the estimators (cvxpy) for a CLI's ``--help``.
@@ -65,6 +67,7 @@ _HOME: dict[str, str] = {
     "summarize_log": "summary",
     "validate": "validation",
     "validation_summary": "validation",
+    "with_validation": "validation",
 }
 __all__ = [
     "ACCEL_WORDS",
@@ -101,6 +104,7 @@ __all__ = [
     "summarize_log",
     "validate",
     "validation_summary",
+    "with_validation",
 ]
 
 if TYPE_CHECKING:
@@ -125,6 +129,7 @@ if TYPE_CHECKING:
         predict,
         validate,
         validation_summary,
+        with_validation,
     )
     from ident.identification.words import ACCEL_WORDS, DEFAULT_FILTER, FORMS
 

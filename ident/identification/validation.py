@@ -41,9 +41,13 @@ class Prediction(NamedTuple):
 
 
 class Validation(NamedTuple):
-    """A prediction and its summary (:func:`validation_summary` plus ``log`` and ``form``)."""
+    """A prediction and its summary (:func:`validation_summary` plus ``log`` and ``form``).
 
-    prediction: Prediction
+    ``prediction`` is None when only the summary came back (a validation on a cluster,
+    :func:`~ident.identification.distributed.validate_on_cluster`).
+    """
+
+    prediction: Prediction | None
     summary: dict[str, Any]
 
 
@@ -126,6 +130,10 @@ def assess(estimate: Estimate, robot: Robot, log, *, name: str | None = None) ->
 
 def validate(estimate: Estimate, robot: Robot, log, *, name: str) -> Validated:
     """Assess ``estimate`` on a held-out ``log`` and attach the summary to its diagnostics."""
-    validation = assess(estimate, robot, log, name=name)
+    return with_validation(estimate, assess(estimate, robot, log, name=name))
+
+
+def with_validation(estimate: Estimate, validation: Validation) -> Validated:
+    """``estimate`` with ``validation``'s summary in ``diagnostics["validation"]``."""
     diagnostics = {**estimate.diagnostics, "validation": validation.summary}
     return Validated(replace(estimate, diagnostics=diagnostics), validation)
