@@ -16,8 +16,8 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 import ident
+from service.cluster import make_runner
 from service.errors import install_handlers
-from service.jobs import JobRunner
 from service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
 from service.routers import estimates, feedforward, health, logs, robots, stream
 from service.settings import Settings, get_settings
@@ -66,7 +66,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "marked %d unfinished jobs as interrupted: %s", len(interrupted), interrupted
             )
         app.state.storage = storage
-        app.state.runner = JobRunner(storage, settings.workers)
+        app.state.runner = make_runner(storage, settings)
         try:
             yield
         finally:

@@ -35,6 +35,8 @@ class JobRunner:
         Size of the process pool.
     """
 
+    job = staticmethod(run_job)  # what runs a job spec (service.cluster.DaskRunner: on Dask)
+
     def __init__(self, storage: Storage, workers: int = 1) -> None:
         self.storage = storage
         self.workers = workers
@@ -53,11 +55,11 @@ class JobRunner:
     def submit(self, job_id: str, spec: dict[str, Any]) -> None:
         """Queue ``job_id`` (already in the table with status ``queued``)."""
         try:
-            future = self._executor().submit(run_job, spec)
+            future = self._executor().submit(self.job, spec)
         except (BrokenProcessPool, RuntimeError):
             with self._lock:
                 self._pool = None
-            future = self._executor().submit(run_job, spec)
+            future = self._executor().submit(self.job, spec)
         with self._lock:
             self._futures[job_id] = future
         future.add_done_callback(lambda f, job_id=job_id: self._finished(job_id, f))

@@ -31,6 +31,10 @@ class Settings(BaseSettings):
         Largest accepted upload, MiB (``IDENT_MAX_UPLOAD_MB``, default 200).
     workers : int
         Worker processes for estimation jobs (``IDENT_WORKERS``, default 1).
+    dask_scheduler : str or None
+        ``tcp://host:port`` of a Dask scheduler (``IDENT_DASK_SCHEDULER``): estimation jobs
+        run on its workers (which read the stored logs: they must see ``data_dir``) instead
+        of the local worker processes. Unset: the local processes.
     """
 
     model_config = SettingsConfigDict(env_prefix="IDENT_", extra="ignore")
@@ -40,11 +44,19 @@ class Settings(BaseSettings):
     api_key: SecretStr | None = None
     max_upload_mb: float = Field(default=200.0, gt=0)
     workers: int = Field(default=1, ge=1, le=64)
+    dask_scheduler: str | None = None
 
-    @field_validator("api_key", mode="before")
+    @field_validator("api_key", "dask_scheduler", mode="before")
     @classmethod
-    def _empty_key_is_none(cls, value):
+    def _empty_is_none(cls, value):
         return None if value in ("", None) else value
+
+    @field_validator("dask_scheduler")
+    @classmethod
+    def _scheduler_address(cls, value):
+        if value is not None and "://" not in value:
+            raise ValueError(f"a Dask scheduler address is tcp://HOST:PORT, got {value!r}")
+        return value
 
     @property
     def max_upload_bytes(self) -> int:

@@ -16,14 +16,13 @@ from typing import Any
 from ident.errors import IdentError
 
 
-def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any], list[str]]:
     from ident.identification import IdentifyConfig, RowSpec, assess, identify, validate
     from ident.ingest import read_log
     from ident.robot import nominal_or_raise
     from service.robots import build_robot
 
     robot = build_robot(spec["robot"])
-    logs = [read_log(Path(entry["path"]), robot=robot) for entry in spec["logs"]]
     config = IdentifyConfig(
         method=spec["method"],
         spec=RowSpec.parse(
@@ -39,7 +38,15 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         robot_spec=spec["robot"]["id"],
         log_names=[entry["id"] for entry in spec["logs"]],
     )
-    estimate = identify(logs, robot, config)
+    paths = [entry["path"] for entry in spec["logs"]]
+    if client is None:
+        logs = [read_log(Path(path), robot=robot) for path in paths]
+        estimate = identify(logs, robot, config)
+    else:  # on a Dask cluster: the logs are read and accumulated by its workers
+        from ident.identification.distributed import identify_on_cluster
+
+        estimate = identify_on_cluster(paths, robot, config, client=client)
+        logs = None
     validation = None
     if spec.get("validate"):  # as `ident identify --validate`: the summary joins the estimate
         held_out = read_log(Path(spec["validate"]["path"]), robot=robot)
@@ -48,7 +55,8 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     if spec.get("report") and spec.get("figures_dir"):
         try:  # the figures are a view of the estimate: failing to draw them must not lose it
             # measured vs predicted on the held-out log, else on the first log of the fit
-            shown = validation or assess(estimate, robot, logs[0])
+            first = logs[0] if logs else read_log(Path(paths[0]), robot=robot)
+            shown = validation or assess(estimate, robot, first)
             figures = _figures(estimate, shown, Path(spec["figures_dir"]))
         except Exception as exc:
             print(f"job {spec.get('job_id')}: no report figures: {exc!r}", file=sys.stderr)
@@ -78,12 +86,16 @@ def _scrub(message: str, spec: dict[str, Any]) -> str:
     return message
 
 
-def run_job(spec: dict[str, Any]) -> dict[str, Any]:
-    """Run one job; returns ``{"status": "done"|"failed", ...}``."""
+def run_job(spec: dict[str, Any], client: Any = None) -> dict[str, Any]:
+    """Run one job; returns ``{"status": "done"|"failed", ...}``.
+
+    With a :class:`distributed.Client`, the logs are read and accumulated by the cluster's
+    workers (:func:`~ident.identification.distributed.identify_on_cluster`).
+    """
     started = dt.datetime.now(dt.UTC)
     t0 = time.perf_counter()
     try:
-        estimate, figures = _estimate(spec)
+        estimate, figures = _estimate(spec, client)
         outcome = {"status": "done", "estimate": estimate, "figures": figures}
     except IdentError as exc:
         outcome = {"status": "failed", "error": str(exc), "error_type": type(exc).__name__}
