@@ -7,6 +7,7 @@ from __future__ import annotations
 import re
 import threading
 import time
+import uuid
 
 import numpy as np
 import pytest
@@ -153,3 +154,30 @@ def test_bytes_back_per_log_do_not_grow_with_the_log(dask_client, tmp_path):
     moved = {r["key"]: r["nbytes"] for r in ran(dask_client, start, "ident-log-")}
     assert len(moved) == 2 and len(set(moved.values())) == 1, moved  # what the scheduler saw
     assert floats * 8 <= next(iter(moved.values())) < floats * 8 + 2000
+
+
+def test_logs_by_url_on_a_cluster_and_in_the_cli(planar_logs, tmp_path):
+    """memory:// is per process: a cluster of threads shares it (a process cluster would not)."""
+    import fsspec
+
+    robot = planar3()
+    root = f"memory://ident-cluster-{uuid.uuid4().hex}"
+    urls = []
+    for path in planar_logs[:3]:
+        urls.append(f"{root}/{path.name}")
+        with fsspec.open(urls[-1], "wb") as fh:
+            fh.write(path.read_bytes())
+    local = identify([read_log(p, robot=robot) for p in planar_logs[:3]], robot, method="ols")
+    try:
+        with distributed.Client(processes=False, n_workers=2, threads_per_worker=1,
+                                dashboard_address=None) as client:  # fmt: skip
+            by_url = identify_on_cluster(urls, robot, client=client, method="ols")
+        assert np.array_equal(by_url.values, local.values)
+        out = tmp_path / "url.json"
+        args = ["identify", *urls, "--robot", "planar3", "--method", "ols", "--quiet"]
+        result = runner.invoke(app, [*args, "--out", str(out)])
+        assert result.exit_code == 0, result.output
+        assert Estimate.from_json(out.read_text()).data["logs"] == urls
+        assert np.array_equal(Estimate.from_json(out.read_text()).values, local.values)
+    finally:
+        fsspec.filesystem("memory").rm(root.removeprefix("memory://"), recursive=True)
