@@ -18,7 +18,7 @@ COPY datasets ./datasets
 # Install, then compile the numba kernels once at build time (cached in site-packages, read-only
 # for the service user) so the first request does not pay for it.
 
-RUN pip install --no-cache-dir . \
+RUN pip install --no-cache-dir "./.[cluster]" \
     && ident baseparams --robot planar3 > /dev/null \
     && ident baseparams --robot panda --model combined > /dev/null \
     && groupadd --gid 10001 ident \
