@@ -15,8 +15,8 @@ identification; every user-facing option of the rows is parsed here once.
 - :mod:`.batch` -- :func:`identify` (summaries, merge, solve; recursive methods in order);
 - :mod:`.validation` -- :func:`predict`, :func:`validate` (a held-out log);
 - :mod:`.streaming` -- :class:`StreamIdentifier`, what the websocket wraps;
-- :mod:`.distributed` -- :func:`~.distributed.identify_on_cluster` (the batch methods on a Dask
-  cluster; imported by name, it is not loaded with the package).
+- :mod:`.distributed` -- :func:`identify_on_cluster`, :func:`validate_on_cluster`: the batch
+  methods on a Dask cluster (``distributed`` imported on first use).
 
 The names are imported on first use (:pep:`562`), so ``from ident.identification import
 DEFAULT_FILTER`` does not load the estimators (cvxpy) for a CLI's ``--help``.
@@ -55,6 +55,7 @@ _HOME: dict[str, str] = {
     "assess": "validation",
     "check_log": "rows",
     "identify": "batch",
+    "identify_on_cluster": "distributed",
     "iter_rows": "rows",
     "make_plan": "plan",
     "make_problem": "problem",
@@ -66,6 +67,7 @@ _HOME: dict[str, str] = {
     "split_known": "problem",
     "summarize_log": "summary",
     "validate": "validation",
+    "validate_on_cluster": "distributed",
     "validation_summary": "validation",
     "with_validation": "validation",
 }
@@ -92,6 +94,7 @@ __all__ = [
     "assess",
     "check_log",
     "identify",
+    "identify_on_cluster",
     "iter_rows",
     "make_plan",
     "make_problem",
@@ -103,12 +106,14 @@ __all__ = [
     "split_known",
     "summarize_log",
     "validate",
+    "validate_on_cluster",
     "validation_summary",
     "with_validation",
 ]
 
 if TYPE_CHECKING:
     from ident.identification.batch import Estimate, IdentifyConfig, identify, solve_summary
+    from ident.identification.distributed import identify_on_cluster, validate_on_cluster
     from ident.identification.methods import METHODS, Method, method_named
     from ident.identification.plan import Plan, make_plan
     from ident.identification.problem import Problem, make_problem, split_known
