@@ -16,14 +16,13 @@ from typing import Any
 from ident.errors import IdentError
 
 
-def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any], list[str]]:
     from ident.identification import IdentifyConfig, RowSpec, assess, identify, validate
     from ident.robot import nominal_or_raise
     from service.mapping import mounted
     from service.robots import build_robot
 
     robot = mounted(build_robot(spec["robot"]), spec.get("mount") or {})
-    logs = [_read(entry, robot) for entry in spec["logs"]]
     config = IdentifyConfig(
         method=spec["method"],
         spec=RowSpec.parse(
@@ -41,7 +40,16 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         robot_spec=spec["robot"]["id"],
         log_names=[entry["id"] for entry in spec["logs"]],
     )
-    estimate = identify(logs, robot, config)
+    if client is None:
+        logs = [_read(entry, robot) for entry in spec["logs"]]
+        estimate = identify(logs, robot, config)
+    else:  # on a Dask cluster: the logs are read and accumulated by its workers
+        from ident.identification.distributed import identify_on_cluster
+
+        paths = [entry["path"] for entry in spec["logs"]]
+        mappings = [_mapping(entry) for entry in spec["logs"]]
+        estimate = identify_on_cluster(paths, robot, config, client=client, mappings=mappings)
+        logs = None
     validation = None
     if spec.get("validate"):  # as `ident identify --validate`: the summary joins the estimate
         held_out = _read(spec["validate"], robot)
@@ -50,18 +58,24 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     if spec.get("report") and spec.get("figures_dir"):
         try:  # the figures are a view of the estimate: failing to draw them must not lose it
             # measured vs predicted on the held-out log, else on the first log of the fit
-            shown = validation or assess(estimate, robot, logs[0])
+            first = logs[0] if logs else _read(spec["logs"][0], robot)
+            shown = validation or assess(estimate, robot, first)
             figures = _figures(estimate, shown, Path(spec["figures_dir"]))
         except Exception as exc:
             print(f"job {spec.get('job_id')}: no report figures: {exc!r}", file=sys.stderr)
     return estimate.to_dict(), figures
 
 
-def _read(entry: dict[str, Any], robot):
-    """The log of a job entry, read under its mapping."""
+def _mapping(entry: dict[str, Any]):
+    """The mapping of a job entry's log (columns, topics, time source)."""
     from ident.ingest import LogMapping
 
-    return LogMapping.from_words(entry.get("mapping")).read(Path(entry["path"]), robot=robot)
+    return LogMapping.from_words(entry.get("mapping"))
+
+
+def _read(entry: dict[str, Any], robot):
+    """The log of a job entry, read under its mapping."""
+    return _mapping(entry).read(Path(entry["path"]), robot=robot)
 
 
 def _figures(estimate, validation, folder: Path) -> list[str]:
@@ -87,12 +101,16 @@ def _scrub(message: str, spec: dict[str, Any]) -> str:
     return message
 
 
-def run_job(spec: dict[str, Any]) -> dict[str, Any]:
-    """Run one job; returns ``{"status": "done"|"failed", ...}``."""
+def run_job(spec: dict[str, Any], client: Any = None) -> dict[str, Any]:
+    """Run one job; returns ``{"status": "done"|"failed", ...}``.
+
+    With a :class:`distributed.Client`, the logs are read and accumulated by the cluster's
+    workers (:func:`~ident.identification.distributed.identify_on_cluster`).
+    """
     started = dt.datetime.now(dt.UTC)
     t0 = time.perf_counter()
     try:
-        estimate, figures = _estimate(spec)
+        estimate, figures = _estimate(spec, client)
         outcome = {"status": "done", "estimate": estimate, "figures": figures}
     except IdentError as exc:
         outcome = {"status": "failed", "error": str(exc), "error_type": type(exc).__name__}

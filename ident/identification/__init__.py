@@ -10,12 +10,16 @@ identification; every user-facing option of the rows is parsed here once.
 - :mod:`.problem` -- base parameters, known values (:func:`make_problem`);
 - :mod:`.basecache` -- base parameters kept in the user's cache between processes;
 - :mod:`.methods` -- the table of estimation methods (:data:`METHODS`);
+- :mod:`.plan` -- :class:`Plan`, what a run settles from the choices alone (:func:`make_plan`);
 - :mod:`.fitting` -- an estimator fed rows, with the side accumulation of recursive methods;
-- :mod:`.batch` -- :func:`identify` (the loop over the logs' rows);
+- :mod:`.summary` -- a log's accumulated rows (:class:`LogSummary`) and the merge tree;
+- :mod:`.batch` -- :func:`identify` (summaries, merge, solve; recursive methods in order);
 - :mod:`.validation` -- :func:`predict`, :func:`validate` (a held-out log);
 - :mod:`.prediction` -- :func:`predict_measurements`, what a log measured by the model at its
   stamps (``ident predict``);
-- :mod:`.streaming` -- :class:`StreamIdentifier`, what the websocket wraps.
+- :mod:`.streaming` -- :class:`StreamIdentifier`, what the websocket wraps;
+- :mod:`.distributed` -- :func:`identify_on_cluster`, :func:`validate_on_cluster`: the batch
+  methods on a Dask cluster (``distributed`` imported on first use).
 
 The names are imported on first use (:pep:`562`), so ``from ident.identification import
 DEFAULT_FILTER`` does not load the estimators (cvxpy) for a CLI's ``--help``.
@@ -37,9 +41,11 @@ _HOME: dict[str, str] = {
     "Estimate": "batch",
     "FORMS": "words",
     "IdentifyConfig": "batch",
+    "LogSummary": "summary",
     "METHODS": "methods",
     "Method": "methods",
     "PredictedMeasurements": "prediction",
+    "Plan": "plan",
     "Prediction": "validation",
     "PredictionError": "streaming",
     "Problem": "problem",
@@ -53,14 +59,22 @@ _HOME: dict[str, str] = {
     "assess": "validation",
     "check_log": "rows",
     "identify": "batch",
+    "identify_on_cluster": "distributed",
     "iter_rows": "rows",
+    "make_plan": "plan",
     "make_problem": "problem",
+    "merge_summaries": "summary",
     "method_named": "methods",
+    "pairwise_tree": "summary",
     "predict": "validation",
     "predict_measurements": "prediction",
+    "solve_summary": "batch",
     "split_known": "problem",
+    "summarize_log": "summary",
     "validate": "validation",
+    "validate_on_cluster": "distributed",
     "validation_summary": "validation",
+    "with_validation": "validation",
 }
 __all__ = [
     "ACCEL_WORDS",
@@ -69,7 +83,9 @@ __all__ = [
     "METHODS",
     "Estimate",
     "IdentifyConfig",
+    "LogSummary",
     "Method",
+    "Plan",
     "PredictedMeasurements",
     "Prediction",
     "PredictionError",
@@ -84,24 +100,40 @@ __all__ = [
     "assess",
     "check_log",
     "identify",
+    "identify_on_cluster",
     "iter_rows",
+    "make_plan",
     "make_problem",
+    "merge_summaries",
     "method_named",
+    "pairwise_tree",
     "predict",
     "predict_measurements",
+    "solve_summary",
     "split_known",
+    "summarize_log",
     "validate",
+    "validate_on_cluster",
     "validation_summary",
+    "with_validation",
 ]
 
 if TYPE_CHECKING:
-    from ident.identification.batch import Estimate, IdentifyConfig, identify
+    from ident.identification.batch import Estimate, IdentifyConfig, identify, solve_summary
+    from ident.identification.distributed import identify_on_cluster, validate_on_cluster
     from ident.identification.methods import METHODS, Method, method_named
+    from ident.identification.plan import Plan, make_plan
     from ident.identification.prediction import PredictedMeasurements, predict_measurements
     from ident.identification.problem import Problem, make_problem, split_known
     from ident.identification.rows import Rows, RowStream, check_log, iter_rows
     from ident.identification.rowspec import RowSpec
     from ident.identification.streaming import PredictionError, StreamIdentifier, StreamReport
+    from ident.identification.summary import (
+        LogSummary,
+        merge_summaries,
+        pairwise_tree,
+        summarize_log,
+    )
     from ident.identification.validation import (
         Prediction,
         Validated,
@@ -110,6 +142,7 @@ if TYPE_CHECKING:
         predict,
         validate,
         validation_summary,
+        with_validation,
     )
     from ident.identification.words import ACCEL_WORDS, DEFAULT_FILTER, FORMS
 
