@@ -3,6 +3,10 @@
 ``get_settings`` is cached so every request sees the same value; tests override it with
 ``app.dependency_overrides[get_settings] = lambda: Settings(...)`` or pass settings to
 :func:`service.app.create_app` directly.
+
+Every bound on the work one request may cause is a field of :class:`Limits` (``settings.limits``),
+read from its own ``IDENT_MAX_*`` variable; the service checks each one *before* the work it
+bounds, and passes the ingest ones to the library as keyword arguments of the same names.
 """
 
 from __future__ import annotations
@@ -12,6 +16,69 @@ from pathlib import Path
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+MiB = 1024 * 1024
+
+
+class Limits(BaseSettings):
+    """Bounds on the memory and time of every input, each checked before the work it bounds.
+
+    Attributes
+    ----------
+    max_decompressed_chunk_bytes : int
+        Largest decompressed MCAP chunk, bytes (``IDENT_MAX_DECOMPRESSED_CHUNK_BYTES``, 64 MiB);
+        the ingest library's ``max_decompressed_chunk_bytes``.
+    max_decompressed_bytes : int
+        Largest total of decompressed bytes in one file, bytes (``IDENT_MAX_DECOMPRESSED_BYTES``,
+        1 GiB); the ingest library's ``max_decompressed_bytes``.
+    max_joints : int
+        Most joints of an uploaded URDF (``IDENT_MAX_JOINTS``, 64), checked before the URDF
+        parser sees the file.
+    max_columns : int
+        Most columns of a CSV log (``IDENT_MAX_COLUMNS``, 1024).
+    max_line_bytes : int
+        Longest CSV line, bytes (``IDENT_MAX_LINE_BYTES``, 1 MiB).
+    max_request_rows : int
+        Most rows of a table one request makes or sends: the feedforward table out, a table
+        trajectory in (``IDENT_MAX_REQUEST_ROWS``, 200 000).
+    max_frame_rows : int
+        Most samples in one websocket frame (``IDENT_MAX_FRAME_ROWS``, 100 000).
+    max_frame_bytes : int
+        Largest binary websocket frame, bytes (``IDENT_MAX_FRAME_BYTES``, 8 MiB: 100 000 rows of
+        10 values): refused before it is decoded (close code 1009).
+    max_text_frame_bytes : int
+        Largest JSON (text) websocket frame, bytes (``IDENT_MAX_TEXT_FRAME_BYTES``, 1 MiB):
+        JSON decoding holds the interpreter lock, so this bounds how long one frame can delay
+        other requests (0.3 s measured on a loaded 2-core machine); send volume as binary frames.
+    max_json_depth : int
+        Deepest nesting of a JSON websocket message or request body (``IDENT_MAX_JSON_DEPTH``,
+        32).
+    max_json_body_bytes : int
+        Largest JSON request body, bytes (``IDENT_MAX_JSON_BODY_BYTES``, 32 MiB); uploads
+        (multipart) have ``IDENT_MAX_UPLOAD_MB``.
+    max_job_seconds : float
+        Longest an estimation job may run, s (``IDENT_MAX_JOB_SECONDS``, 3600); past it the
+        worker is stopped and the job fails with ``JobTimeout``.
+    max_error_chars : int
+        Longest ``detail`` of an error answer, characters (``IDENT_MAX_ERROR_CHARS``, 300):
+        echoed input is cut to this.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="IDENT_", extra="ignore", frozen=True)
+
+    max_decompressed_chunk_bytes: int = Field(default=64 * MiB, ge=1)
+    max_decompressed_bytes: int = Field(default=1024 * MiB, ge=1)
+    max_joints: int = Field(default=64, ge=1)
+    max_columns: int = Field(default=1024, ge=2)
+    max_line_bytes: int = Field(default=1 * MiB, ge=64)
+    max_request_rows: int = Field(default=200_000, ge=2)
+    max_frame_rows: int = Field(default=100_000, ge=1)
+    max_frame_bytes: int = Field(default=8 * MiB, ge=1024)
+    max_text_frame_bytes: int = Field(default=1 * MiB, ge=1024)
+    max_json_depth: int = Field(default=32, ge=4, le=1000)
+    max_json_body_bytes: int = Field(default=32 * MiB, ge=1024)
+    max_job_seconds: float = Field(default=3600.0, gt=0)
+    max_error_chars: int = Field(default=300, ge=80)
 
 
 class Settings(BaseSettings):
@@ -31,6 +98,15 @@ class Settings(BaseSettings):
         Largest accepted upload, MiB (``IDENT_MAX_UPLOAD_MB``, default 200).
     workers : int
         Worker processes for estimation jobs (``IDENT_WORKERS``, default 1).
+    heartbeat_s : float
+        Seconds between two heartbeats of this process on the jobs it owns
+        (``IDENT_HEARTBEAT_S``, default 2); a job whose owner has not beaten for
+        ``stale_after_s`` (``IDENT_STALE_AFTER_S``, default 30) is taken as orphaned.
+    limits : Limits
+        Bounds on every input (the ``IDENT_MAX_*`` variables).
+    test_hooks : bool
+        Test-only (``IDENT_TEST_HOOKS``, default off): lets a job's ``options`` carry
+        ``test_hook`` (``"exit"`` or ``"sleep:SECONDS"``) to crash or stall its worker.
     """
 
     model_config = SettingsConfigDict(env_prefix="IDENT_", extra="ignore")
@@ -40,6 +116,10 @@ class Settings(BaseSettings):
     api_key: SecretStr | None = None
     max_upload_mb: float = Field(default=200.0, gt=0)
     workers: int = Field(default=1, ge=1, le=64)
+    heartbeat_s: float = Field(default=2.0, gt=0, le=60)
+    stale_after_s: float = Field(default=30.0, gt=0)
+    limits: Limits = Field(default_factory=Limits)
+    test_hooks: bool = False
 
     @field_validator("api_key", mode="before")
     @classmethod
@@ -49,7 +129,7 @@ class Settings(BaseSettings):
     @property
     def max_upload_bytes(self) -> int:
         """The upload limit in bytes."""
-        return int(self.max_upload_mb * 1024 * 1024)
+        return int(self.max_upload_mb * MiB)
 
     @property
     def resolved_database_url(self) -> str:

@@ -97,25 +97,40 @@ class StreamConfig(BaseModel):
         return value
 
 
-def decode_binary(data: bytes, width: int) -> Array:
-    """Rows from a binary frame of little-endian float64 values."""
+def _too_many(n: int, max_rows: int) -> None:
+    if n > max_rows:
+        raise ProtocolError(
+            CLOSE_TOO_BIG, f"at most {max_rows} rows per batch (IDENT_MAX_FRAME_ROWS), got {n}"
+        )
+    if n == 0:
+        raise ProtocolError(CLOSE_INVALID, "a samples message must hold at least one row")
+
+
+def decode_binary(data: bytes, width: int, max_rows: int = MAX_BATCH_ROWS) -> Array:
+    """Rows from a binary frame of little-endian float64 values (row count checked first)."""
     if len(data) % (8 * width):
         raise ProtocolError(
             CLOSE_INVALID,
             f"a binary frame must hold whole rows of {width} float64 values ({8 * width} "
             f"bytes), got {len(data)} bytes",
         )
+    _too_many(len(data) // (8 * width), max_rows)
     return np.frombuffer(data, dtype="<f8").reshape(-1, width).astype(np.float64)
 
 
 def decode_json_rows(message: dict[str, Any], session) -> Array:
-    """Rows from a JSON ``samples`` message: ``rows`` or the arrays ``t, q, dq, [ddq,] wrench``."""
+    """Rows from a JSON ``samples`` message: ``rows`` or the arrays ``t, q, dq, [ddq,] wrench``.
+
+    The row count is checked (``session.max_rows``) before the lists become arrays.
+    """
+    max_rows = getattr(session, "max_rows", MAX_BATCH_ROWS)
     try:
         if "rows" in message:
-            rows = np.asarray(message["rows"], dtype=np.float64)
-            if rows.ndim == 1 and rows.size == 0:
-                rows = rows.reshape(0, session.width)
-            return rows
+            if isinstance(message["rows"], list):
+                _too_many(len(message["rows"]), max_rows)
+            return np.asarray(message["rows"], dtype=np.float64)
+        if isinstance(message["t"], list):
+            _too_many(len(message["t"]), max_rows)
         parts = [np.asarray(message["t"], dtype=np.float64)[:, None]]
         keys = ["q", "dq", *(["ddq"] if session.uses_ddq else []), "wrench"]
         for key in keys:
@@ -128,7 +143,7 @@ def decode_json_rows(message: dict[str, Any], session) -> Array:
         raise ProtocolError(
             CLOSE_INVALID, f"a samples message needs 'rows' or t, q, dq, wrench; missing {exc}"
         ) from None
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, IndexError) as exc:
         raise ProtocolError(
             CLOSE_INVALID, f"samples must be arrays of numbers: {exc}"[:120]
         ) from None

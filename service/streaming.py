@@ -36,6 +36,8 @@ if TYPE_CHECKING:
     from ident.identification.streaming import StreamIdentifier
 
 Array = NDArray[np.float64]
+FEED_SLICE_ROWS = 8192
+"""Rows fed to the identifier per call; a larger frame is fed in slices of this many."""
 __all__ = [
     "CLOSE_BAD_CONFIG",
     "CLOSE_INTERNAL",
@@ -61,10 +63,13 @@ class StreamSession:
     ----------
     robot : Robot
     config : StreamConfig
+    max_rows : int
+        Most rows of one batch (``Limits.max_frame_rows``).
     """
 
     robot: Robot
     config: StreamConfig
+    max_rows: int = MAX_BATCH_ROWS
     identifier: StreamIdentifier = field(init=False)
     since_report: int = field(init=False, default=0)
 
@@ -130,10 +135,12 @@ class StreamSession:
                 f"rows must have {self.width} values ({','.join(self.columns[:4])},...), "
                 f"got shape {rows.shape}",
             )
-        if rows.shape[0] > MAX_BATCH_ROWS:
+        if rows.shape[0] > self.max_rows:
             raise ProtocolError(
-                CLOSE_TOO_BIG, f"at most {MAX_BATCH_ROWS} rows per batch, got {rows.shape[0]}"
+                CLOSE_TOO_BIG, f"at most {self.max_rows} rows per batch, got {rows.shape[0]}"
             )
+        if rows.shape[0] == 0:
+            raise ProtocolError(CLOSE_INVALID, "a samples message must hold at least one row")
         bad = np.argwhere(~np.isfinite(rows))
         if bad.size:
             i, j = bad[0]
@@ -161,10 +168,14 @@ class StreamSession:
             return None
         n = self.robot.n_joints
         k = len(self.robot.sensor.axes)
-        ddq = rows[:, 1 + 2 * n : 1 + 3 * n] if self.uses_ddq else None
-        self.identifier.feed(
-            rows[:, 0], rows[:, 1 : 1 + n], rows[:, 1 + n : 1 + 2 * n], rows[:, -k:], ddq
-        )
+        # in slices: the compiled kernels hold the GIL, and the event loop must get it back
+        # between them (a 100 000-row frame in one call stalled /health for 0.6 s)
+        for start in range(0, rows.shape[0], FEED_SLICE_ROWS):
+            part = rows[start : start + FEED_SLICE_ROWS]
+            ddq = part[:, 1 + 2 * n : 1 + 3 * n] if self.uses_ddq else None
+            self.identifier.feed(
+                part[:, 0], part[:, 1 : 1 + n], part[:, 1 + n : 1 + 2 * n], part[:, -k:], ddq
+            )
         self.since_report += rows.shape[0]
         if self.since_report >= self.config.report_every:
             return self.report()

@@ -45,5 +45,6 @@ def serve(
         host=host,
         port=port,
         log_level=log_level,
-        ws_max_size=64 * 1024 * 1024,
+        # bigger frames are refused (1009) before they are decoded
+        ws_max_size=max(settings.limits.max_frame_bytes, settings.limits.max_text_frame_bytes),
     )

@@ -133,4 +133,11 @@ def transient_samples(spec: FilterSpec, dt: float, decades: float = 6.0) -> int:
     """Samples after which the filter's start-up transient has decayed by ``10**-decades``."""
     _, p, _ = spec.analog_zpk()
     slowest = np.min(np.abs(np.real(p)))
-    return int(np.ceil(decades * np.log(10.0) / slowest / dt))
+    with np.errstate(over="ignore", divide="ignore"):
+        samples = decades * np.log(10.0) / slowest / dt
+    if not samples < 2.0**53:  # also NaN: a bandwidth like 1e-320 rad/s never settles
+        raise InputError(
+            f"the filter's slowest pole ({slowest:.3g} rad/s) never settles at dt = {dt} s: "
+            "raise the filter bandwidth"
+        )
+    return int(np.ceil(samples))

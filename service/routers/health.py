@@ -1,4 +1,4 @@
-"""``GET /health``."""
+"""``GET /health``: answered on the event loop, so it stays fast while threads work."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ router = APIRouter(tags=["health"], dependencies=[ApiKeyDep])
 
 
 @router.get("/health", response_model=Health, summary="Liveness and job counts")
-def health(storage: StorageDep, runner: RunnerDep) -> Health:
+async def health(storage: StorageDep, runner: RunnerDep) -> Health:
     counts = runner.counts()
     return Health(
         version=ident.__version__,

@@ -19,22 +19,26 @@ width, NaN, times not increasing), 1009 batch too large, 4400 invalid configurat
 
 from __future__ import annotations
 
-import json
 import logging
 
+import numpy as np
 from fastapi import APIRouter, WebSocket
+from numpy.typing import NDArray
 from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 from starlette.websockets import WebSocketDisconnect
 
 from ident.errors import IdentError
+from service import jsonsafe
 from service.errors import NotFound
 from service.robots import get_robot
+from service.settings import Limits
 from service.streaming import (
     CLOSE_BAD_CONFIG,
     CLOSE_INTERNAL,
     CLOSE_INVALID,
     CLOSE_NORMAL,
+    CLOSE_TOO_BIG,
     CLOSE_UNSUPPORTED,
     ProtocolError,
     StreamConfig,
@@ -43,15 +47,20 @@ from service.streaming import (
     decode_json_rows,
 )
 
+Array = NDArray[np.float64]
 router = APIRouter(tags=["stream"])
 log = logging.getLogger("service.stream")
 
 
-def _json(text: str) -> dict:
+def _json(text: str, limits: Limits) -> dict:
+    """A JSON object from a text frame, size and nesting checked before decoding (thread)."""
     try:
-        message = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ProtocolError(CLOSE_INVALID, f"text frames must be JSON: {exc}"[:120]) from None
+        message = jsonsafe.loads(
+            text, max_bytes=limits.max_text_frame_bytes, max_depth=limits.max_json_depth
+        )
+    except jsonsafe.JSONLimitError as exc:
+        code = CLOSE_TOO_BIG if exc.kind == "size" else CLOSE_INVALID
+        raise ProtocolError(code, f"text frames must be JSON objects: {exc}"[:120]) from None
     if not isinstance(message, dict):
         raise ProtocolError(CLOSE_INVALID, "a JSON message must be an object with a 'type'")
     return message
@@ -68,7 +77,8 @@ def _configure(websocket: WebSocket, message: dict) -> StreamSession:
         ) from None
     try:
         robot = get_robot(websocket.app.state.storage, config.robot)
-        return StreamSession(robot=robot, config=config)
+        limits: Limits = websocket.app.state.settings.limits
+        return StreamSession(robot=robot, config=config, max_rows=limits.max_frame_rows)
     except (NotFound, IdentError) as exc:
         raise ProtocolError(CLOSE_BAD_CONFIG, str(exc)[:120]) from None
 
@@ -81,8 +91,77 @@ async def _close(websocket: WebSocket, code: int, reason: str) -> None:
         pass
 
 
+def _check_size(frame: dict, limits: Limits) -> None:
+    """Refuse a frame over ``max_frame_bytes`` before anything decodes it (1009)."""
+    text, data = frame.get("text"), frame.get("bytes")
+    if data is not None:
+        size, limit, name = len(data), limits.max_frame_bytes, "IDENT_MAX_FRAME_BYTES"
+    else:  # characters: at least one byte each, so the check is never looser than in bytes
+        size, limit, name = (
+            len(text or ""),
+            limits.max_text_frame_bytes,
+            "IDENT_MAX_TEXT_FRAME_BYTES",
+        )
+    if size > limit:
+        kind = "a binary" if data is not None else "a text"
+        raise ProtocolError(
+            CLOSE_TOO_BIG, f"{kind} frame may hold at most {limit} bytes ({name}), got {size}"
+        )
+    if not size:
+        raise ProtocolError(CLOSE_INVALID, "empty frame: send JSON messages or binary rows")
+
+
+def _rows_of(message: dict, session: StreamSession) -> Array:
+    """The rows of a JSON ``samples`` message (worker thread); other types raise."""
+    kind = message.get("type", "samples")
+    if kind == "config":
+        raise ProtocolError(
+            CLOSE_UNSUPPORTED, "already configured; open a new connection to change it"
+        )
+    if kind != "samples":
+        raise ProtocolError(CLOSE_UNSUPPORTED, f"unknown message type {str(kind)[:40]!r}")
+    return decode_json_rows(message, session)
+
+
+def _feed(session: StreamSession, rows: Array) -> dict | None:
+    """Check and feed one batch (worker thread); the estimate message when one is due."""
+    session.check_rows(rows)
+    try:
+        return session.process(rows)
+    except IdentError as exc:
+        raise ProtocolError(CLOSE_INVALID, str(exc)[:120]) from None
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        log.warning("stream batch refused: %s: %s", type(exc).__name__, exc)
+        raise ProtocolError(
+            CLOSE_INVALID, f"the samples could not be processed: {exc}"[:120]
+        ) from None
+
+
+async def _on_frame(websocket: WebSocket, session: StreamSession, frame: dict) -> bool:
+    """Handle one frame after the configuration; False once the stream has ended."""
+    limits: Limits = websocket.app.state.settings.limits
+    if frame.get("bytes") is not None:
+        rows = await run_in_threadpool(
+            decode_binary, frame["bytes"], session.width, session.max_rows
+        )
+    else:
+        message = await run_in_threadpool(_json, frame["text"], limits)
+        kind = message.get("type", "samples")
+        if kind in ("report", "end"):
+            await websocket.send_json(await run_in_threadpool(session.report))
+            if kind == "end":
+                await websocket.close(code=CLOSE_NORMAL)
+            return kind != "end"
+        rows = await run_in_threadpool(_rows_of, message, session)
+    reply = await run_in_threadpool(_feed, session, rows)
+    if reply is not None:
+        await websocket.send_json(reply)
+    return True
+
+
 @router.websocket("/stream/identify")
 async def stream_identify(websocket: WebSocket) -> None:
+    limits: Limits = websocket.app.state.settings.limits
     await websocket.accept()
     session: StreamSession | None = None
     try:
@@ -90,41 +169,18 @@ async def stream_identify(websocket: WebSocket) -> None:
             frame = await websocket.receive()
             if frame["type"] == "websocket.disconnect":
                 return
-            text, data = frame.get("text"), frame.get("bytes")
-            if session is None:
-                if text is None:
-                    raise ProtocolError(
-                        CLOSE_UNSUPPORTED, "the first message must be the JSON configuration"
-                    )
-                session = await run_in_threadpool(_configure, websocket, _json(text))
-                await websocket.send_json(session.ready_message())
-                continue
-            if data is not None:
-                rows = decode_binary(data, session.width)
-            else:
-                message = _json(text)
-                kind = message.get("type", "samples")
-                if kind == "report":
-                    await websocket.send_json(session.report())
-                    continue
-                if kind == "end":
-                    await websocket.send_json(session.report())
-                    await websocket.close(code=CLOSE_NORMAL)
+            _check_size(frame, limits)
+            if session is not None:
+                if not await _on_frame(websocket, session, frame):
                     return
-                if kind == "config":
-                    raise ProtocolError(
-                        CLOSE_UNSUPPORTED, "already configured; open a new connection to change it"
-                    )
-                if kind != "samples":
-                    raise ProtocolError(CLOSE_UNSUPPORTED, f"unknown message type {kind!r}")
-                rows = decode_json_rows(message, session)
-            session.check_rows(rows)
-            try:
-                reply = await run_in_threadpool(session.process, rows)
-            except IdentError as exc:
-                raise ProtocolError(CLOSE_INVALID, str(exc)[:120]) from None
-            if reply is not None:
-                await websocket.send_json(reply)
+                continue
+            if frame.get("text") is None:
+                raise ProtocolError(
+                    CLOSE_UNSUPPORTED, "the first message must be the JSON configuration"
+                )
+            message = await run_in_threadpool(_json, frame["text"], limits)
+            session = await run_in_threadpool(_configure, websocket, message)
+            await websocket.send_json(session.ready_message())
     except ProtocolError as exc:
         await _close(websocket, exc.code, exc.reason)
     except WebSocketDisconnect:
