@@ -19,6 +19,7 @@ import ident
 from service.errors import install_handlers
 from service.jobs import JobRunner
 from service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
+from service.owner import this_process
 from service.routers import estimates, feedforward, health, logs, robots, stream
 from service.settings import Settings, get_settings
 from service.storage import Storage
@@ -58,20 +59,28 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        storage = Storage(settings.data_dir, settings.resolved_database_url)
+        owner = this_process().id
+        storage = Storage(settings.data_dir, settings.resolved_database_url, owner=owner)
         storage.blobs.clean_tmp()
-        interrupted = storage.mark_interrupted()
+        interrupted = storage.interrupt_orphans(settings.stale_after_s)
         if interrupted:
             log.warning(
-                "marked %d unfinished jobs as interrupted: %s", len(interrupted), interrupted
+                "marked %d unfinished jobs of stopped processes as interrupted: %s",
+                len(interrupted),
+                interrupted,
             )
         app.state.storage = storage
-        app.state.runner = JobRunner(storage, settings.workers)
+        app.state.runner = JobRunner(
+            storage,
+            settings.workers,
+            max_job_seconds=settings.limits.max_job_seconds,
+            heartbeat_s=settings.heartbeat_s,
+            stale_after_s=settings.stale_after_s,
+        )
         try:
             yield
         finally:
             app.state.runner.shutdown()
-            storage.mark_interrupted()
             storage.close()
 
     app = FastAPI(

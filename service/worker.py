@@ -7,6 +7,7 @@ the message, so the job table always learns why.
 from __future__ import annotations
 
 import datetime as dt
+import os
 import sys
 import time
 import traceback
@@ -78,10 +79,19 @@ def _scrub(message: str, spec: dict[str, Any]) -> str:
     return message
 
 
+def _test_hook(hook: str | None) -> None:
+    """Only with ``IDENT_TEST_HOOKS``: crash (``exit``) or stall (``sleep:SECONDS``) the worker."""
+    if hook == "exit":
+        os._exit(3)
+    if hook and hook.startswith("sleep:"):
+        time.sleep(float(hook.split(":", 1)[1]))
+
+
 def run_job(spec: dict[str, Any]) -> dict[str, Any]:
     """Run one job; returns ``{"status": "done"|"failed", ...}``."""
     started = dt.datetime.now(dt.UTC)
     t0 = time.perf_counter()
+    _test_hook(spec.get("test_hook"))
     try:
         estimate, figures = _estimate(spec)
         outcome = {"status": "done", "estimate": estimate, "figures": figures}

@@ -22,13 +22,10 @@ ERRORS = {404: {"model": Error}, 409: {"model": Error}, 422: {"model": Error}}
 FIGURE_PATTERN = r"^[A-Za-z0-9_-]{1,64}\.png$"
 
 
-def job_out(row: JobRow, runner=None) -> JobOut:
-    status_ = row.status
-    if status_ == "queued" and runner is not None and runner.is_running(row.id):
-        status_ = "running"
+def job_out(row: JobRow) -> JobOut:
     return JobOut(
         id=row.id,
-        status=status_,
+        status=row.status,
         request=row.request,
         estimate=row.result,
         error=row.error,
@@ -96,18 +93,52 @@ def _get_job(storage: Storage, job_id: str) -> JobRow:
     responses=ERRORS,
     summary="Start an identification job (runs in a worker process)",
 )
-def create_estimate(body: EstimateRequest, storage: StorageDep, runner: RunnerDep) -> JobOut:
+def create_estimate(
+    body: EstimateRequest, storage: StorageDep, runner: RunnerDep, settings: SettingsDep
+) -> JobOut:
     request = body.model_dump()
+    hook = _take_test_hook(request, settings)
+    check_options(request)
     job_id = new_id("est")
     spec = job_spec(storage, job_id, request)  # 404 on unknown logs or robot, before any write
-    row = JobRow(id=job_id, status="queued", request=request, figures=[], attempts=1)
+    spec["test_hook"] = hook
+    row = JobRow(
+        id=job_id,
+        status="queued",
+        request=request,
+        figures=[],
+        attempts=1,
+        owner=runner.owner,
+        heartbeat_at=utcnow(),
+    )
     with storage.session() as s:
         s.add(row)
         s.flush()
         for position, log_id in enumerate(body.log_ids):
             s.add(JobLogRow(job_id=job_id, position=position, log_id=log_id))
     runner.submit(job_id, spec)
-    return job_out(row, runner)
+    return job_out(row)
+
+
+def _take_test_hook(request: dict[str, Any], settings) -> str | None:
+    """``options.test_hook`` when the test hooks are on (IDENT_TEST_HOOKS), else left as is."""
+    if not settings.test_hooks or "test_hook" not in request["options"]:
+        return None
+    return str(request["options"].pop("test_hook"))
+
+
+def check_options(request: dict[str, Any]) -> None:
+    """Refuse options the method does not take (422), rather than ignore them in the worker."""
+    from ident.identification import METHODS
+
+    takes = set(METHODS[request["method"]].options)
+    if request.get("physical"):
+        takes |= set(METHODS["constrained"].options)
+    unknown = sorted(set(request.get("options") or {}) - takes)
+    if unknown:
+        raise BadRequest(
+            f"unknown options {unknown} for method {request['method']!r}; it takes {sorted(takes)}"
+        )
 
 
 @router.post(
@@ -166,7 +197,7 @@ def list_estimates(
         rows = list(
             s.scalars(select(JobRow).order_by(JobRow.created_at.desc()).offset(offset).limit(limit))
         )
-    return JobList(items=[job_out(r, runner) for r in rows], total=total)
+    return JobList(items=[job_out(r) for r in rows], total=total)
 
 
 @router.get(
@@ -175,7 +206,7 @@ def list_estimates(
 def read_estimate(
     storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
 ) -> JobOut:
-    return job_out(_get_job(storage, job_id), runner)
+    return job_out(_get_job(storage, job_id))
 
 
 @router.post(
@@ -191,20 +222,15 @@ def rerun_estimate(
     row = _get_job(storage, job_id)
     if row.request.get("imported"):
         raise Conflict(f"estimate {job_id!r} was imported, there is nothing to run")
-    if row.status not in ("interrupted", "failed"):
-        raise Conflict(
-            f"estimate {job_id!r} is {row.status}; only interrupted or failed jobs are re-run"
-        )
-    spec = job_spec(storage, job_id, row.request)
-    with storage.session() as s:
-        row = s.get(JobRow, job_id)
-        row.status = "queued"
-        row.error = row.error_type = None
-        row.result = None
-        row.started_at = row.finished_at = None
-        row.attempts = (row.attempts or 0) + 1
-    runner.submit(job_id, spec)
-    return job_out(row, runner)
+    if row.status in ("interrupted", "failed"):
+        spec = job_spec(storage, job_id, row.request)
+        if storage.requeue(job_id, runner.owner):  # atomic: two re-runs cannot both start
+            runner.submit(job_id, spec)
+            return job_out(_get_job(storage, job_id))
+        row = _get_job(storage, job_id)
+    raise Conflict(
+        f"estimate {job_id!r} is {row.status}; only interrupted or failed jobs are re-run"
+    )
 
 
 @router.get(

@@ -7,6 +7,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, File, Path, Query, Response, UploadFile, status
 from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
 
 from service.deps import ApiKeyDep, SettingsDep, StorageDep
 from service.errors import NotFound, PayloadTooLarge
@@ -78,8 +79,14 @@ def upload_log(
         size=staged.size,
         summary=summary,
     )
-    with storage.session() as s:
-        s.add(row)
+    try:
+        with storage.session() as s:
+            s.add(row)
+    except IntegrityError:  # the same bytes, uploaded at the same time: one row (unique sha256)
+        with storage.session() as s:
+            existing = s.scalars(select(LogRow).where(LogRow.sha256 == staged.sha256)).one()
+        response.status_code = status.HTTP_200_OK
+        return log_out(existing)
     return log_out(row)
 
 

@@ -5,13 +5,17 @@ bytes and ``suffix`` one of a fixed set chosen by the service (never a user's na
 to a temporary file in ``<root>/../tmp`` (same file system), are flushed and fsync'ed, then
 moved into place with :func:`os.replace`, so a reader never sees a partial file and a crash
 leaves at most a stray temporary file, which :meth:`BlobStore.clean_tmp` removes on start-up.
+Each server process writes in its own folder ``tmp/<owner id>``, so a start-up removes what a
+dead process left (being inspected or not) and never what another live process is writing.
 """
 
 from __future__ import annotations
 
+import datetime as dt
 import hashlib
 import os
 import re
+import shutil
 import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -48,11 +52,14 @@ class BlobStore:
     ----------
     root : Path
         Folder of the stored files; ``root.parent / "tmp"`` holds files being written.
+    owner : str, optional
+        Owner id of this process: its files being written go to ``tmp/<owner>``.
     """
 
-    def __init__(self, root: Path) -> None:
+    def __init__(self, root: Path, owner: str | None = None) -> None:
         self.root = Path(root)
-        self.tmp = self.root.parent / "tmp"
+        self.tmp_root = self.root.parent / "tmp"
+        self.tmp = self.tmp_root / owner if owner else self.tmp_root
         self.root.mkdir(parents=True, exist_ok=True)
         self.tmp.mkdir(parents=True, exist_ok=True)
 
@@ -115,10 +122,27 @@ class BlobStore:
     def discard(self, staged: StagedFile) -> None:
         staged.path.unlink(missing_ok=True)
 
-    def clean_tmp(self) -> int:
-        """Remove temporary files left by a crash; returns how many."""
+    def clean_tmp(self, stale_after: float = 86400.0) -> int:
+        """Remove what crashed processes left in ``tmp/``; returns how many files.
+
+        Loose files (from any process) and the folders of owners that are gone go; the folder
+        of a live owner stays. A remote owner's folder counts as gone after ``stale_after``
+        seconds without a change.
+        """
+        from service.owner import Owner, owner_gone
+
         count = 0
-        for leftover in self.tmp.glob("upload-*.part"):
-            leftover.unlink(missing_ok=True)
-            count += 1
+        for entry in self.tmp_root.iterdir():
+            if entry == self.tmp:
+                for leftover in entry.iterdir():  # this process has written nothing yet
+                    leftover.unlink(missing_ok=True)
+                    count += 1
+            elif entry.is_dir() and Owner.parse(entry.name) is not None:
+                changed = dt.datetime.fromtimestamp(entry.stat().st_mtime, dt.UTC)
+                if owner_gone(entry.name, changed, stale_after=stale_after):
+                    count += sum(1 for p in entry.rglob("*") if p.is_file())
+                    shutil.rmtree(entry, ignore_errors=True)
+            elif entry.is_file():  # the layout of older versions: one shared folder
+                entry.unlink(missing_ok=True)
+                count += 1
         return count

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import datetime as dt
 
-from sqlalchemy import JSON, DateTime, Float, ForeignKey, Integer, String, Text
+from sqlalchemy import JSON, DateTime, Float, ForeignKey, Index, Integer, String, Text
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 from sqlalchemy.types import TypeDecorator
 
@@ -53,12 +53,17 @@ class RobotRow(Base):
 
 
 class LogRow(Base):
-    """An uploaded log file (CSV or MCAP) and its ``ident inspect`` summary."""
+    """An uploaded log file (CSV or MCAP) and its ``ident inspect`` summary.
+
+    One row per content: ``sha256`` is unique (index ``ux_logs_sha256``), so concurrent
+    uploads of the same bytes make one row.
+    """
 
     __tablename__ = "logs"
+    __table_args__ = (Index("ux_logs_sha256", "sha256", unique=True),)
 
     id: Mapped[str] = mapped_column(String(40), primary_key=True)
-    sha256: Mapped[str] = mapped_column(String(64), index=True)
+    sha256: Mapped[str] = mapped_column(String(64))
     format: Mapped[str] = mapped_column(String(8))
     filename: Mapped[str] = mapped_column(String(255))
     size: Mapped[int] = mapped_column(Integer)
@@ -71,6 +76,9 @@ class JobRow(Base):
 
     ``status`` is one of ``queued``, ``running``, ``done``, ``failed``, ``interrupted``
     (the service stopped while the job was queued or running; it can be re-run).
+    ``owner`` is the server process that queued it (:mod:`service.owner`), which renews
+    ``heartbeat_at`` while the job is queued or running; only that process runs the job and
+    writes its outcome, and only a job whose owner is gone is marked interrupted.
     """
 
     __tablename__ = "jobs"
@@ -87,6 +95,12 @@ class JobRow(Base):
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime(), default=utcnow)
     started_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     finished_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    owner: Mapped[str | None] = mapped_column(String(200), nullable=True, index=True)
+    heartbeat_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+
+
+#: Columns added after the first release: added to an older database at start-up.
+ADDED_COLUMNS: dict[str, tuple[str, ...]] = {"jobs": ("owner", "heartbeat_at")}
 
 
 class JobLogRow(Base):

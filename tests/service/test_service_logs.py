@@ -85,7 +85,7 @@ def test_garbage_is_refused_and_nothing_is_stored(
         assert message in body["detail"]
     assert str(settings.data_dir) not in body["detail"]
     assert stored_files(settings) == before
-    assert list((settings.data_dir / "tmp").iterdir()) == []
+    assert [p for p in (settings.data_dir / "tmp").rglob("*") if p.is_file()] == []
     assert client.get("/logs").json()["total"] == 1
     assert client.get(f"/logs/{good['id']}").json() == good  # what was stored is intact
 
@@ -102,7 +102,10 @@ def test_oversized_upload_is_413_and_stores_nothing(client, settings):
     r = client.post("/logs", files={"file": ("big.csv", big)})
     assert r.status_code == 413
     assert "upload limit" in r.json()["detail"]
-    assert stored_files(settings) == [] and list((settings.data_dir / "tmp").iterdir()) == []
+    assert (
+        stored_files(settings) == []
+        and [p for p in (settings.data_dir / "tmp").rglob("*") if p.is_file()] == []
+    )
 
 
 def test_oversized_upload_without_content_length_is_413(client, settings):

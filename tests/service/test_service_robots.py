@@ -80,7 +80,7 @@ def test_bad_robot_uploads_are_422_and_store_nothing(client, settings, content, 
     assert message in r.json()["detail"]
     assert [x["source"] for x in client.get("/robots").json()].count("uploaded") == 0
     assert not list((settings.data_dir / "blobs").rglob("*.urdf"))
-    assert not list((settings.data_dir / "tmp").iterdir())
+    assert not [p for p in (settings.data_dir / "tmp").rglob("*") if p.is_file()]
 
 
 def test_uploaded_robot_matches_the_library(client):
