@@ -170,3 +170,65 @@ def min_pseudo_inertia_eigenvalues(pi: ArrayLike) -> NDArray[np.float64]:
 def is_physically_consistent(pi: ArrayLike, tol: float = 1e-12) -> bool:
     """Whether every link's pseudo-inertia is positive semidefinite (to ``-tol``)."""
     return bool(np.all(min_pseudo_inertia_eigenvalues(pi) >= -tol))
+
+
+def inertial_problems(
+    pi: ArrayLike, link_names: tuple[str, ...] | None = None, rtol: float = 1e-9
+) -> list[str]:
+    """What is not physical in each link's inertial parameters, one message per bad link.
+
+    A link is physical when its parameters are finite, its mass is > 0 and its inertia about the
+    centre of mass has principal moments ``J1, J2, J3 >= 0`` that satisfy the triangle
+    inequality ``Ji <= Jj + Jk`` (a non-negative mass density realizes them). A link with all ten
+    parameters zero (a massless link, e.g. no ``<inertial>`` in a URDF) is allowed. ``rtol``
+    scales the tolerance with the largest moment, so round-off in a file's decimals passes.
+
+    Parameters
+    ----------
+    pi : array_like, shape (10 * n_links,)
+    link_names : tuple of str, optional
+        Names used in the messages (default ``link 1``, ``link 2``, ...).
+
+    Examples
+    --------
+    >>> inertial_problems(from_mass_com_inertia(1.0, [0, 0, 0.1], np.diag([1.0, 1.0, 1.5])))
+    []
+    >>> inertial_problems(from_mass_com_inertia(-1.0, [0, 0, 0], np.eye(3)), ("arm",))
+    ['arm: mass must be > 0 kg, got -1']
+    """
+    p = np.asarray(pi, dtype=float)
+    if p.ndim != 1 or p.size % PARAMS_PER_LINK:
+        raise InputError(f"pi must have shape (10 * n_links,), got {p.shape!r}")
+    links = p.reshape(-1, PARAMS_PER_LINK)
+    names = link_names or tuple(f"link {i + 1}" for i in range(len(links)))
+    problems = []
+    for name, link in zip(names, links, strict=True):
+        problem = _link_problem(link, rtol)
+        if problem:
+            problems.append(f"{name}: {problem}")
+    return problems
+
+
+def _link_problem(link: NDArray[np.float64], rtol: float) -> str | None:
+    if not np.all(np.isfinite(link)):
+        return "inertial parameters must be finite numbers (NaN or infinity found)"
+    if not np.any(link):
+        return None
+    mass = link[0]
+    if not mass > 0:
+        return f"mass must be > 0 kg, got {mass:g}"
+    c = link[1:4] / mass
+    central = inertia_matrix(link) - mass * (c @ c * np.eye(3) - np.outer(c, c))
+    moments = np.linalg.eigvalsh(central)  # ascending
+    tol = rtol * max(1.0, float(np.max(np.abs(moments))))
+    if moments[0] < -tol:
+        return (
+            f"inertia about the centre of mass must be positive semidefinite, principal "
+            f"moments {np.round(moments, 12).tolist()} kg m^2"
+        )
+    if moments[2] > moments[0] + moments[1] + tol:
+        return (
+            f"principal moments {np.round(moments, 12).tolist()} kg m^2 violate the triangle "
+            "inequality (the largest exceeds the sum of the other two)"
+        )
+    return None

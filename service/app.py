@@ -20,6 +20,7 @@ from service.errors import install_handlers
 from service.jobs import JobRunner
 from service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
 from service.owner import this_process
+from service.redact import install_log_redaction
 from service.routers import estimates, feedforward, health, logs, robots, stream
 from service.settings import Settings, get_settings
 from service.storage import Storage
@@ -59,6 +60,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        install_log_redaction()  # after the server configured its loggers
         owner = this_process().id
         storage = Storage(settings.data_dir, settings.resolved_database_url, owner=owner)
         storage.blobs.clean_tmp()
@@ -96,7 +98,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (health, robots, logs, estimates, feedforward):
         app.include_router(module.router)
     app.include_router(stream.router)
-    app.add_middleware(BodySizeLimitMiddleware, limit=settings.max_upload_bytes)
+    app.add_middleware(
+        BodySizeLimitMiddleware,
+        limit=settings.max_upload_bytes,
+        json_limit=settings.limits.max_json_body_bytes,
+    )
     if settings.api_key is not None:
         app.add_middleware(ApiKeyMiddleware, api_key=settings.api_key.get_secret_value())
     return app

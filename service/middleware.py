@@ -92,10 +92,13 @@ class BodySizeLimitMiddleware:
     so the limit is the file limit plus ``slack`` bytes.
     """
 
-    def __init__(self, app: ASGIApp, limit: int, slack: int = 64 * 1024) -> None:
+    def __init__(
+        self, app: ASGIApp, limit: int, slack: int = 64 * 1024, json_limit: int | None = None
+    ) -> None:
         self.app = app
         self.limit = limit + slack
         self.file_limit = limit
+        self.json_limit = json_limit
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -107,7 +110,16 @@ class BodySizeLimitMiddleware:
             "error": "PayloadTooLarge",
         }
         length = _header(scope, b"content-length")
-        if length is not None and length.isdigit() and int(length) > self.limit:
+        limit = self.limit
+        kind = (_header(scope, b"content-type") or b"").split(b";")[0].strip().lower()
+        if self.json_limit is not None and kind.endswith(b"json"):
+            limit = min(limit, self.json_limit)  # JSON is decoded in memory: its own limit
+            body = {
+                "detail": f"JSON body exceeds the limit of {limit} bytes "
+                "(IDENT_MAX_JSON_BODY_BYTES)",
+                "error": "PayloadTooLarge",
+            }
+        if length is not None and length.isdigit() and int(length) > limit:
             await _send_json(send, 413, body)
             return
         seen = 0
@@ -118,7 +130,7 @@ class BodySizeLimitMiddleware:
             message = await receive()
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
-                if seen > self.limit:
+                if seen > limit:
                     raise _TooLarge(body["detail"])
             return message
 

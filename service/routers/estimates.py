@@ -11,13 +11,16 @@ from sqlalchemy import func, select
 
 from service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
 from service.errors import BadRequest, Conflict, NotFound, PayloadTooLarge
+from service.json_body import JSONRoute
 from service.robots import robot_spec
 from service.schemas import ID_PATTERN, Error, EstimateRequest, JobList, JobOut
 from service.storage import JobLogRow, JobRow, LogRow, Storage
 from service.storage.db import new_id
 from service.storage.tables import utcnow
 
-router = APIRouter(prefix="/estimates", tags=["estimates"], dependencies=[ApiKeyDep])
+router = APIRouter(
+    prefix="/estimates", tags=["estimates"], dependencies=[ApiKeyDep], route_class=JSONRoute
+)
 ERRORS = {404: {"model": Error}, 409: {"model": Error}, 422: {"model": Error}}
 FIGURE_PATTERN = r"^[A-Za-z0-9_-]{1,64}\.png$"
 

@@ -9,14 +9,37 @@ from fastapi import APIRouter, Path
 from fastapi.responses import JSONResponse, Response
 
 from ident import feedforward as ff
-from service.deps import ApiKeyDep, StorageDep
+from service.deps import ApiKeyDep, SettingsDep, StorageDep
 from service.errors import BadRequest
+from service.json_body import JSONRoute
 from service.robots import get_robot
 from service.routers.estimates import _get_job, estimate_of
 from service.schemas import ID_PATTERN, Error, FeedforwardOut, FeedforwardRequest
 
-router = APIRouter(prefix="/estimates", tags=["feedforward"], dependencies=[ApiKeyDep])
-MAX_ROWS = 200_000
+router = APIRouter(
+    prefix="/estimates", tags=["feedforward"], dependencies=[ApiKeyDep], route_class=JSONRoute
+)
+
+
+def table_rows(traj, rate: float | None) -> float:
+    """Rows of the table a trajectory asks for (a table without a rate keeps its own times)."""
+    if traj.kind == "paper":
+        return 6.0 * traj.repeats * (rate or 1000.0) + 1
+    if traj.kind == "quintic":
+        return traj.duration * (rate or 1000.0) + 1
+    if rate is None:
+        return float(len(traj.t))
+    return max(traj.t[-1] - traj.t[0], 0.0) * rate + 1
+
+
+def check_rows(traj, rate: float | None, limit: int) -> None:
+    """:class:`BadRequest` when the table, in or out, has more than ``limit`` rows."""
+    rows = max(table_rows(traj, rate), float(len(getattr(traj, "t", ()))))
+    if rows > limit:
+        raise BadRequest(
+            f"the table would have {rows:.0f} rows, more than {limit} (IDENT_MAX_REQUEST_ROWS); "
+            "lower the rate or send fewer samples"
+        )
 
 
 @router.post(
@@ -37,7 +60,10 @@ MAX_ROWS = 200_000
     summary="PD+ feedforward table tau_ff = M^ ddq_d + C^ dq_d + G^ along a trajectory",
 )
 def feedforward_table(
-    body: FeedforwardRequest, storage: StorageDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+    body: FeedforwardRequest,
+    storage: StorageDep,
+    settings: SettingsDep,
+    job_id: Annotated[str, Path(pattern=ID_PATTERN)],
 ) -> Response:
     estimate = estimate_of(storage, job_id)
     robot_id = body.robot or _get_job(storage, job_id).request.get("robot") or estimate.get("robot")
@@ -48,12 +74,7 @@ def feedforward_table(
     robot = get_robot(storage, str(robot_id))
     rate = body.rate
     traj = body.trajectory
-    duration = {
-        "paper": 6.0 * getattr(traj, "repeats", 1),
-        "quintic": getattr(traj, "duration", 0.0),
-    }.get(traj.kind)
-    if duration is not None and duration * (rate or 1000.0) + 1 > MAX_ROWS:
-        raise BadRequest(f"the table would have more than {MAX_ROWS} rows; lower the rate")
+    check_rows(traj, rate, settings.limits.max_request_rows)  # before any table is made
     if traj.kind == "paper":
         desired = ff.paper_trajectory(robot.n_joints, rate=rate or 1000.0, repeats=traj.repeats)
     elif traj.kind == "quintic":
@@ -66,9 +87,6 @@ def feedforward_table(
         )
         if q is None or q.shape[0] != len(traj.t):
             raise BadRequest(f"table: q must be {len(traj.t)} rows of equal length, like t")
-        span = traj.t[-1] - traj.t[0]
-        if rate is not None and span > 0 and span * rate + 1 > MAX_ROWS:
-            raise BadRequest(f"the table would have more than {MAX_ROWS} rows; lower the rate")
         desired = ff.table_trajectory(traj.t, q, rate=rate)
     if desired.n_joints != robot.n_joints:
         raise BadRequest(

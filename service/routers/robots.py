@@ -10,10 +10,13 @@ from pydantic import ValidationError
 from sqlalchemy import select
 
 from ident.errors import RobotError
+from ident.params import inertial_problems
 from ident.robot import BUILTIN_ROBOTS, Robot
+from ident.robot.inertials import urdf_inertial_problems
 from ident.robot.urdf import from_urdf
 from service.deps import ApiKeyDep, SettingsDep, StorageDep
 from service.errors import BadRequest, PayloadTooLarge
+from service.logs_store import safe_display_name, scrub
 from service.robots import builtin_ids, get_robot, sensor_from_dict, sensor_to_dict
 from service.schemas import ROBOT_ID_PATTERN, Error, RobotOut, SensorIn
 from service.storage import RobotRow, UploadTooLarge
@@ -75,6 +78,20 @@ def _parse_json_field(text: str | None, what: str):
         raise BadRequest(f"{what} must be JSON: {exc}") from None
 
 
+def check_inertials(robot: Robot) -> None:
+    """Refuse non-physical inertials (negative or NaN mass, impossible inertia): 422."""
+    if robot.nominal is None:
+        return
+    problems = inertial_problems(robot.nominal, robot.link_names)
+    if problems:
+        raise RobotError(not_physical(problems))
+
+
+def not_physical(problems: list[str]) -> str:
+    more = f" (and {len(problems) - 3} more links)" if len(problems) > 3 else ""
+    return "the URDF's inertials are not physical: " + "; ".join(problems[:3]) + more
+
+
 @router.post(
     "",
     response_model=RobotOut,
@@ -120,7 +137,15 @@ def create_robot(
         sensor_obj = sensor_from_dict(sensor_in.model_dump())
         if b"<robot" not in staged.head:
             raise RobotError("the file is not a URDF: no <robot> element in its first 4 KiB")
+        problems = urdf_inertial_problems(staged.path.read_bytes())  # before the parser
+        if problems:
+            raise RobotError(not_physical(problems))
         robot = from_urdf(staged.path, sensor=sensor_obj, gravity=grav, name=name or None)
+        check_inertials(robot)
+    except RobotError as exc:  # the user knows the file by its name, not the staged path
+        storage.blobs.discard(staged)
+        display = safe_display_name(file.filename, "urdf")
+        raise RobotError(scrub(str(exc), staged.path, display)) from None
     except Exception:
         storage.blobs.discard(staged)
         raise

@@ -31,6 +31,7 @@ from starlette.websockets import WebSocketDisconnect
 from ident.errors import IdentError
 from service import jsonsafe
 from service.errors import NotFound
+from service.redact import clean_message
 from service.robots import get_robot
 from service.settings import Limits
 from service.streaming import (
@@ -84,6 +85,7 @@ def _configure(websocket: WebSocket, message: dict) -> StreamSession:
 
 
 async def _close(websocket: WebSocket, code: int, reason: str) -> None:
+    reason = clean_message(reason, 120)
     try:
         await websocket.send_json({"type": "error", "code": code, "detail": reason})
         await websocket.close(code=code, reason=reason[:120])
