@@ -34,10 +34,11 @@ def scrub_paths(text: str) -> str:
 
 
 def shorten(text: str, limit: int) -> str:
-    """At most about ``limit`` characters: an echoed header or payload is cut."""
+    """At most ``limit`` characters: an echoed header or payload is cut."""
     if len(text) <= limit:
         return text
-    return f"{text[: limit - 16]}... ({len(text)} chars)"
+    tail = f"... ({len(text)} chars)"
+    return text[: max(limit - len(tail), 0)] + tail
 
 
 def redact_secrets(text: str) -> str:
