@@ -1,0 +1,136 @@
+"""A real ``ident serve`` under abuse: the largest frames, two servers on one data directory,
+identical concurrent uploads, kill -9 with a job in flight."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import httpx
+import psutil
+import pytest
+
+from ident.robot import datasets_dir
+from service.settings import Limits
+from tests.service.conftest import LiveServer
+
+pytestmark = pytest.mark.slow
+MCAP = datasets_dir() / "logs" / "planar3_excitation.mcap"
+
+
+def poll_health(url: str, stop: threading.Event, latencies: list[float]) -> None:
+    with httpx.Client(timeout=30) as client:
+        while not stop.is_set():
+            t0 = time.perf_counter()
+            assert client.get(f"{url}/health").status_code == 200
+            latencies.append(time.perf_counter() - t0)
+            time.sleep(0.02)
+
+
+def test_health_answers_within_a_second_during_the_largest_frames(live_server_factory):
+    server = live_server_factory().start()
+    limits = Limits()
+    for kind, size in (("bytes", limits.max_frame_bytes), ("text", limits.max_text_frame_bytes)):
+        sender = subprocess.Popen(
+            [sys.executable, "-m", "tests.service.ws_sender", f"{server.ws_url}/stream/identify",
+             kind, str(size), str(limits.max_frame_rows)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        try:
+            ready = sender.stdout.readline().split()
+            assert ready[0] == "READY"  # the largest allowed: by bytes or by rows
+            assert int(ready[1]) > 0.9 * min(size, 8 * 10 * limits.max_frame_rows)
+            stop, latencies = threading.Event(), []
+            poller = threading.Thread(target=poll_health, args=(server.url, stop, latencies))
+            poller.start()
+            time.sleep(0.5)
+            sender.stdin.write("\n")
+            sender.stdin.flush()
+            reply = sender.stdout.readline()
+            time.sleep(0.2)
+            stop.set()
+            poller.join()
+        finally:
+            sender.kill()
+            sender.wait()
+        assert reply.startswith("REPLY"), reply
+        message = json.loads(reply.split(" ", 1)[1])
+        assert message["type"] == "estimate", message
+        assert message["n_samples"] > 1000  # it was processed
+        assert len(latencies) >= 5 and max(latencies) < 1.0, (kind, max(latencies))
+        print(f"{kind} frame of {ready[1]} bytes: /health max {max(latencies):.3f} s")
+
+
+def wait_status(client: httpx.Client, job_id: str, statuses, timeout: float = 120.0) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = client.get(f"/estimates/{job_id}").json()
+        if job["status"] in statuses:
+            return job
+        time.sleep(0.2)
+    raise AssertionError(f"job {job_id} is {job['status']}, not {statuses}")
+
+
+def test_two_servers_on_one_data_dir(live_server_factory, tmp_path):
+    data = tmp_path / "shared-data"
+    a = live_server_factory(data, IDENT_TEST_HOOKS="1").start()
+    b = live_server_factory(data, IDENT_TEST_HOOKS="1").start()
+    payload = MCAP.read_bytes()
+
+    def upload(url: str) -> httpx.Response:
+        return httpx.post(f"{url}/logs", files={"file": (MCAP.name, payload)}, timeout=120)
+
+    with ThreadPoolExecutor(4) as pool:  # 4 identical uploads at once, to both servers
+        answers = list(pool.map(upload, [a.url, b.url, a.url, b.url]))
+    assert sorted(r.status_code for r in answers) in ([200, 200, 200, 201], [200, 200, 201, 201])
+    assert len({r.json()["id"] for r in answers}) == 1  # before: 4 rows with the same sha256
+    log_id = answers[0].json()["id"]
+    with (
+        httpx.Client(base_url=a.url, timeout=60) as ca,
+        httpx.Client(base_url=b.url, timeout=60) as cb,
+    ):
+        assert ca.get("/logs").json()["total"] == 1 == cb.get("/logs").json()["total"]
+        body = {"log_ids": [log_id], "robot": "planar3", "method": "ols", "report": False,
+                "options": {"test_hook": "sleep:6"}}  # fmt: skip
+        job = ca.post("/estimates", json=body).json()
+        wait_status(ca, job["id"], ("running",))
+        b.stop()  # a graceful shutdown of the other server, while A runs the job
+        running = ca.get(f"/estimates/{job['id']}").json()
+        assert running["status"] == "running"  # before: marked interrupted by B's shutdown
+        b2 = LiveServer(data, {"IDENT_TEST_HOOKS": "1"}).start()  # and a fresh start of B
+        try:
+            with httpx.Client(base_url=b2.url, timeout=60) as cb2:
+                assert cb2.get(f"/estimates/{job['id']}").json()["status"] == "running"
+                assert cb2.post(f"/estimates/{job['id']}/rerun").status_code == 409  # not twice
+                done = wait_status(cb2, job["id"], ("done", "failed", "interrupted"))
+        finally:
+            b2.stop()
+    assert done["status"] == "done" and done["attempts"] == 1, done
+
+
+def test_kill_9_of_the_server_leaves_no_worker(live_server_factory):
+    server = live_server_factory(IDENT_TEST_HOOKS="1").start()
+    with httpx.Client(base_url=server.url, timeout=60) as client:
+        log = client.post("/logs", files={"file": (MCAP.name, MCAP.read_bytes())}).json()
+        body = {"log_ids": [log["id"]], "robot": "planar3", "report": False,
+                "options": {"test_hook": "sleep:300"}}  # fmt: skip
+        job = client.post("/estimates", json=body).json()
+        wait_status(client, job["id"], ("running",))
+    workers = psutil.Process(server.proc.pid).children(recursive=True)
+    assert workers, "no worker process was running"
+    server.proc.send_signal(signal.SIGKILL)
+    server.proc.wait()
+    server.proc = None
+    _gone, alive = psutil.wait_procs(workers, timeout=10)
+    assert not alive, alive  # before: spawned workers outlived a kill -9 of the server
+    again = LiveServer(server.data_dir).start()  # and the job it ran is marked interrupted
+    try:
+        row = httpx.get(f"{again.url}/estimates/{job['id']}", timeout=30).json()
+        assert row["status"] == "interrupted"
+    finally:
+        again.stop()
