@@ -13,12 +13,14 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 
 import ident
+from service.deps import no_unknown_query
 from service.errors import install_handlers
 from service.jobs import JobRunner
 from service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
+from service.openapi import COMMON_ERRORS, install_openapi
 from service.owner import this_process
 from service.redact import install_log_redaction
 from service.routers import estimates, feedforward, health, logs, robots, stream
@@ -90,11 +92,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version=ident.__version__,
         description=DESCRIPTION,
         lifespan=lifespan,
-        responses={401: {"description": "Missing or wrong X-API-Key (when a key is configured)."}},
+        responses=COMMON_ERRORS,
+        dependencies=[Depends(no_unknown_query)],
     )
     app.state.settings = settings
     app.dependency_overrides[get_settings] = lambda: settings
     install_handlers(app)
+    install_openapi(app)
     for module in (health, robots, logs, estimates, feedforward):
         app.include_router(module.router)
     app.include_router(stream.router)

@@ -27,6 +27,30 @@ api_key_header = APIKeyHeader(
     description="Required on every route and the websocket when IDENT_API_KEY is set.",
 )
 
+
+def _query_names(dependant) -> set[str]:
+    """Names of the query parameters of a route and of its dependencies."""
+    names = {p.alias for p in dependant.query_params}
+    for sub in dependant.dependencies:
+        names |= _query_names(sub)
+    return names
+
+
+async def no_unknown_query(request: Request) -> None:
+    """422 for a query parameter the operation does not take (rather than ignoring it)."""
+    route = request.scope.get("route")
+    dependant = getattr(route, "dependant", None)
+    if dependant is None or not request.query_params:
+        return
+    known = _query_names(dependant)
+    unknown = sorted(set(request.query_params) - known)
+    if unknown:
+        from service.errors import BadRequest
+
+        takes = f"it takes {sorted(known)}" if known else "it takes none"
+        raise BadRequest(f"unknown query parameters {unknown[:5]}; {takes}")
+
+
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 StorageDep = Annotated[Storage, Depends(get_storage)]
 RunnerDep = Annotated[JobRunner, Depends(get_runner)]

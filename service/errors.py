@@ -134,6 +134,7 @@ def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         name = {
+            400: "BadRequest",
             404: "NotFound",
             405: "MethodNotAllowed",
             413: "PayloadTooLarge",

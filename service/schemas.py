@@ -32,11 +32,23 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
-class Error(BaseModel):
-    """Every 4xx answer."""
+class FieldError(BaseModel):
+    """One invalid field of a request (validation errors only)."""
 
-    detail: str = Field(description="What was expected and what arrived.")
-    error: str = Field(description="Error class, e.g. LogError, NotFound.")
+    loc: list[str] = Field(description="Where: body, query or path, then the field names.")
+    msg: str
+    type: str
+
+
+class Error(BaseModel):
+    """Every error answer (4xx and 5xx)."""
+
+    detail: str = Field(description="What was expected and what arrived (cut to a few hundred "
+                        "characters, without server paths).")  # fmt: skip
+    error: str = Field(description="Error class, e.g. LogError, NotFound, ValidationError.")
+    errors: list[FieldError] | None = Field(
+        None, description="Each invalid field, for validation errors (422)."
+    )
 
 
 class Health(BaseModel):
