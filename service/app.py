@@ -13,12 +13,16 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 
 import ident
 from service.cluster import make_runner
+from service.deps import no_unknown_query
 from service.errors import install_handlers
 from service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
+from service.openapi import COMMON_ERRORS, install_openapi
+from service.owner import this_process
+from service.redact import install_log_redaction
 from service.routers import estimates, feedforward, health, logs, predict, robots, stream
 from service.settings import Settings, get_settings
 from service.storage import Storage
@@ -60,12 +64,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        storage = Storage(settings.data_dir, settings.resolved_database_url)
+        install_log_redaction()  # after the server configured its loggers
+        owner = this_process().id
+        storage = Storage(settings.data_dir, settings.resolved_database_url, owner=owner)
         storage.blobs.clean_tmp()
-        interrupted = storage.mark_interrupted()
+        interrupted = storage.interrupt_orphans(settings.stale_after_s)
         if interrupted:
             log.warning(
-                "marked %d unfinished jobs as interrupted: %s", len(interrupted), interrupted
+                "marked %d unfinished jobs of stopped processes as interrupted: %s",
+                len(interrupted),
+                interrupted,
             )
         app.state.storage = storage
         app.state.runner = make_runner(storage, settings)
@@ -73,7 +81,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             app.state.runner.shutdown()
-            storage.mark_interrupted()
             storage.close()
 
     app = FastAPI(
@@ -81,15 +88,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version=ident.__version__,
         description=DESCRIPTION,
         lifespan=lifespan,
-        responses={401: {"description": "Missing or wrong X-API-Key (when a key is configured)."}},
+        responses=COMMON_ERRORS,
+        dependencies=[Depends(no_unknown_query)],
     )
     app.state.settings = settings
     app.dependency_overrides[get_settings] = lambda: settings
     install_handlers(app)
+    install_openapi(app)
     for module in (health, robots, logs, estimates, feedforward, predict):
         app.include_router(module.router)
     app.include_router(stream.router)
-    app.add_middleware(BodySizeLimitMiddleware, limit=settings.max_upload_bytes)
+    app.add_middleware(
+        BodySizeLimitMiddleware,
+        limit=settings.max_upload_bytes,
+        json_limit=settings.limits.max_json_body_bytes,
+    )
     if settings.api_key is not None:
         app.add_middleware(ApiKeyMiddleware, api_key=settings.api_key.get_secret_value())
     return app

@@ -32,9 +32,14 @@ CONNECT_TIMEOUT_S = 10.0
 
 def make_runner(storage: Storage, settings: Settings) -> JobRunner:
     """A :class:`DaskRunner` when ``settings.dask_scheduler`` is set, else the process pool."""
+    timing = {
+        "max_job_seconds": settings.limits.max_job_seconds,
+        "heartbeat_s": settings.heartbeat_s,
+        "stale_after_s": settings.stale_after_s,
+    }
     if settings.dask_scheduler:
-        return DaskRunner(storage, settings.dask_scheduler)
-    return JobRunner(storage, settings.workers)
+        return DaskRunner(storage, settings.dask_scheduler, **timing)
+    return JobRunner(storage, settings.workers, **timing)
 
 
 def run_cluster_job(spec: dict[str, Any]) -> dict[str, Any]:
@@ -138,18 +143,18 @@ class DaskRunner(JobRunner):
 
     job = staticmethod(run_cluster_job)
 
-    def __init__(self, storage: Storage, address: str) -> None:
-        super().__init__(storage, workers=1)
+    def __init__(self, storage: Storage, address: str, **timing: float) -> None:
         self.address = address
         self.dask = DaskExecutor(address)  # connects on the first job
+        super().__init__(storage, workers=1, **timing)
 
-    def _executor(self) -> DaskExecutor:
+    def _executor_of(self, slot) -> DaskExecutor:
         return self.dask
 
     def is_running(self, job_id: str) -> bool:
         """Whether a worker of the cluster is executing ``job_id`` right now."""
-        with self._lock:
-            future = self._futures.get(job_id)
+        with self._cv:
+            future = next((s.future for s in self._slots if s.job_id == job_id), None)
         if future is None or future.done():
             return False
         try:
@@ -157,7 +162,8 @@ class DaskRunner(JobRunner):
         except (OSError, TimeoutError):
             return False
 
-    def shutdown(self) -> None:
+    def shutdown(self) -> list[str]:
         """Cancel the jobs on the cluster (their rows are marked interrupted) and disconnect."""
-        super().shutdown()
+        interrupted = super().shutdown()
         self.dask.shutdown(wait=False, cancel_futures=True)
+        return interrupted
