@@ -10,13 +10,12 @@ from fastapi import APIRouter, Path
 from fastapi.responses import JSONResponse, Response
 
 from ident.errors import IdentError
-from service.deps import ApiKeyDep, StorageDep
+from service.deps import ApiKeyDep, SettingsDep, StorageDep
 from service.errors import BadRequest, NotFound
 from service.logs_store import scrub
 from service.mapping import log_mapping, merge_mounts, mount_words, mounted
 from service.robots import get_robot
 from service.routers.estimates import _get_job, estimate_of
-from service.routers.feedforward import MAX_ROWS
 from service.schemas import ID_PATTERN, Error, PredictionOut, PredictRequest
 from service.storage import LogRow
 
@@ -38,7 +37,10 @@ router = APIRouter(prefix="/estimates", tags=["predict"], dependencies=[ApiKeyDe
     summary="The model's prediction of what a log measured, at its stamps (`ident predict`)",
 )
 def predict_log(
-    body: PredictRequest, storage: StorageDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+    body: PredictRequest,
+    storage: StorageDep,
+    settings: SettingsDep,
+    job_id: Annotated[str, Path(pattern=ID_PATTERN)],
 ) -> Response:
     """``t`` and the measured names (``fx``..``tz`` on the sensor's axes, ``tau_<joint>``), one
     row per stamp of the log, from its accelerations or a zero-phase derivative of its
@@ -66,9 +68,10 @@ def predict_log(
     if row is None:
         raise NotFound(f"no log {body.log_id!r}; upload it with POST /logs first")
     samples = (row.summary.get("log") or {}).get("samples") or 0
-    if samples > MAX_ROWS:
+    max_rows = settings.limits.max_request_rows
+    if samples > max_rows:
         raise BadRequest(
-            f"the log has {samples} samples, more than the {MAX_ROWS} rows of a response; "
+            f"the log has {samples} samples, more than the {max_rows} rows of a response; "
             "predict it with `ident predict`"
         )
     path = storage.blobs.path(row.sha256, f".{row.format}")
