@@ -6,6 +6,8 @@
   paper's (all joints 0 -> pi/2 in 3 s and back, the whole repeated).
 - :class:`FourierTrajectory`: Swevers' finite Fourier series, and :func:`fourier_excitation`
   to draw one that starts at rest and stays inside joint position and velocity limits.
+- :class:`SampledTrajectory`: samples of ``q, dq, ddq`` (a trajectory file, e.g. what
+  ``ident excite`` writes), interpolated: ``q`` cubic Hermite with ``dq``, ``ddq`` linear.
 
 Every trajectory evaluates batched over time: ``traj.evaluate(t) -> (q, dq, ddq)`` with
 shapes ``(N, n)``, and hands its coefficients to the simulator's kernels via ``kernel_spec``.
@@ -32,6 +34,7 @@ from ident.errors import TrajectoryError
 
 KIND_QUINTIC = 0
 KIND_FOURIER = 1
+KIND_SAMPLED = 2
 
 
 class TrajectorySpec(NamedTuple):
@@ -40,11 +43,11 @@ class TrajectorySpec(NamedTuple):
     Attributes
     ----------
     kind : int
-        :data:`KIND_QUINTIC` or :data:`KIND_FOURIER`.
+        :data:`KIND_QUINTIC`, :data:`KIND_FOURIER` or :data:`KIND_SAMPLED`.
     times : ndarray, shape (K + 1,)
-        Way-point times, s (quintic).
-    points : ndarray, shape (K + 1, n)
-        Way-points (quintic).
+        Way-point times, s (quintic); sample times from 0, s (sampled).
+    points : ndarray, shape (K + 1, n) or (K + 1, 3 n)
+        Way-points (quintic); the samples ``[q, dq, ddq]`` side by side (sampled).
     a, b : ndarray, shape (n, L)
         Sine and cosine coefficients of the velocity (Fourier).
     q0 : ndarray, shape (n,)
@@ -265,6 +268,86 @@ class FourierTrajectory:
         )
 
 
+@dataclass(frozen=True, eq=False)
+class SampledTrajectory:
+    """A trajectory given by samples, interpolated between them.
+
+    Between samples ``k`` and ``k + 1`` the position is the cubic Hermite interpolant of
+    ``q`` with slopes ``dq`` (so ``q`` and ``dq`` match every sample and ``q`` is C1), its
+    velocity that cubic's derivative, and the acceleration ``ddq`` linear between the samples.
+    Before the first sample the trajectory rests at it, after the last at the last (zero
+    velocity and acceleration).
+
+    Parameters
+    ----------
+    t : array_like, shape (K + 1,)
+        Strictly increasing sample times, s; the trajectory's time 0 is ``t[0]``.
+    q, dq, ddq : array_like, shape (K + 1, n)
+        rad (m), rad/s (m/s), rad/s² (m/s²).
+    """
+
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    dq: NDArray[np.float64]
+    ddq: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        t = np.array(self.t, dtype=float)
+        if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)):
+            raise TrajectoryError(f"t must be finite and 1-D with >= 2 samples, got {t.shape!r}")
+        if np.any(np.diff(t) <= 0):
+            raise TrajectoryError("sample times must increase strictly")
+        arrays = {}
+        for name in ("q", "dq", "ddq"):
+            arr = np.array(getattr(self, name), dtype=float)
+            if arr.ndim != 2 or arr.shape[0] != t.size or not np.all(np.isfinite(arr)):
+                raise TrajectoryError(
+                    f"{name} must be finite with shape ({t.size}, n_joints), got {arr.shape!r}"
+                )
+            arrays[name] = arr
+        if len({a.shape for a in arrays.values()}) != 1:
+            raise TrajectoryError("q, dq and ddq must have the same shape")
+        t = t - t[0]
+        for name, arr in [("t", t), *arrays.items()]:
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @classmethod
+    def from_samples(cls, samples) -> SampledTrajectory:
+        """From a :class:`~ident.excitation.samples.TrajectorySamples` (a trajectory file)."""
+        return cls(samples.t, samples.q, samples.dq, samples.ddq)
+
+    @property
+    def n_joints(self) -> int:
+        return self.q.shape[1]
+
+    @property
+    def start(self) -> float:
+        return 0.0
+
+    @property
+    def duration(self) -> float:
+        """From the first to the last sample, s."""
+        return float(self.t[-1])
+
+    def evaluate(self, t: ArrayLike):
+        """Desired ``(q, dq, ddq)`` at times ``t`` (N,) from the first sample, each (N, n)."""
+        return _evaluate_batched(self, t)
+
+    def kernel_spec(self) -> TrajectorySpec:
+        """Samples for :func:`evaluate_kernel`."""
+        n = self.n_joints
+        return TrajectorySpec(
+            KIND_SAMPLED,
+            np.ascontiguousarray(self.t),
+            np.ascontiguousarray(np.hstack([self.q, self.dq, self.ddq])),
+            np.zeros((n, 0)),
+            np.zeros((n, 0)),
+            np.zeros(n),
+            0.0,
+        )
+
+
 def fourier_excitation(
     n_joints: int,
     *,
@@ -360,6 +443,39 @@ def _evaluate_batched(traj, t: ArrayLike):
 
 
 @njit(cache=True, inline="always")
+def _sampled_kernel(times, samples, t, q, dq, ddq):
+    """Cubic Hermite ``q, dq`` and linear ``ddq`` between samples (``KIND_SAMPLED``)."""
+    n = q.shape[0]
+    K = times.shape[0] - 1
+    if t <= times[0] or t >= times[K]:
+        k = 0 if t <= times[0] else K
+        for i in range(n):
+            q[i] = samples[k, i]
+            dq[i] = 0.0
+            ddq[i] = 0.0
+        return
+    lo, hi = 0, K  # times[lo] <= t < times[hi]
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if times[mid] <= t:
+            lo = mid
+        else:
+            hi = mid
+    h = times[hi] - times[lo]
+    s = (t - times[lo]) / h
+    s2 = s * s
+    s3 = s2 * s
+    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, 3 * s2 - 2 * s3, s3 - s2
+    d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, 6 * s - 6 * s2, 3 * s2 - 2 * s
+    for i in range(n):
+        p0, p1 = samples[lo, i], samples[hi, i]
+        v0, v1 = samples[lo, n + i], samples[hi, n + i]
+        q[i] = h00 * p0 + h10 * h * v0 + h01 * p1 + h11 * h * v1
+        dq[i] = (d00 * p0 + d01 * p1) / h + d10 * v0 + d11 * v1
+        ddq[i] = (1 - s) * samples[lo, 2 * n + i] + s * samples[hi, 2 * n + i]
+
+
+@njit(cache=True, inline="always")
 def evaluate_kernel(spec, t, q, dq, ddq):
     """Per-sample evaluation of a :class:`TrajectorySpec` into ``q, dq, ddq`` (n,) (numba)."""
     times, points, a, b, q0, omega_f = (
@@ -371,7 +487,9 @@ def evaluate_kernel(spec, t, q, dq, ddq):
         spec.omega_f,
     )
     n = q.shape[0]
-    if spec.kind == KIND_QUINTIC:
+    if spec.kind == KIND_SAMPLED:
+        _sampled_kernel(times, points, t, q, dq, ddq)
+    elif spec.kind == KIND_QUINTIC:
         K = times.shape[0] - 1
         if t <= times[0]:
             for i in range(n):

@@ -78,8 +78,18 @@ def _friction(text: str | None) -> dict:
 def simulate_command(
     robot: str = typer.Option("planar3", help="planar3, a bundled URDF name, or a .urdf path."),
     experiment: str = typer.Option("pdplus-online", help="pdplus-online | composite | excitation"),
+    trajectory: Path = typer.Option(
+        None,
+        help="Track this trajectory file (t, q_, dq_, ddq_ per joint, as ident excite writes) "
+        "instead of running --experiment.",
+    ),
+    controller: str = typer.Option(
+        "pdplus", help="With --trajectory: pdplus | computed-torque (true model, no adaptation)."
+    ),
     out: Path = typer.Option(..., help="Log to write: run.csv or run.mcap."),
-    duration: float = typer.Option(None, help="Seconds (default: 12 s, the paper's maneuver)."),
+    duration: float = typer.Option(
+        None, help="Seconds (default: 12 s, the paper's maneuver; the trajectory file's length)."
+    ),
     rate: float = typer.Option(1000.0, help="Sensor/log rate, Hz."),
     noise: str = typer.Option(
         None, help="e.g. 'wrench=0.05;bias=0.1;encoder=1e-4;velocity=differentiated'."
@@ -91,26 +101,39 @@ def simulate_command(
 ) -> None:
     """Simulate a closed-loop run and write what the sensors saw (ideal unless --noise).
 
+    With --trajectory the robot tracks the file's motion (q cubic Hermite with dq between the
+    samples, ddq linear) with --controller; the log has the base wrench and joint torques.
+
     With different joint and wrench rates a .mcap gets one topic per sensor at its own rate;
     a .csv gets the joint stamps with the latest wrench sample held.
     """
-    import dataclasses
-
     import numpy as np
 
     from ident.robot import load_robot
     from ident.simulate import Plant
     from ident.simulate.experiments import EXPERIMENTS, run_experiment
 
+    if trajectory is not None:
+        _track(
+            robot,
+            trajectory,
+            controller,
+            out,
+            duration,
+            rate,
+            noise,
+            friction,
+            joint_rate,
+            wrench_rate,
+        )
+        return
     if experiment not in EXPERIMENTS:
         raise InputError(f"--experiment must be one of {EXPERIMENTS}, got {experiment!r}")
     if duration is not None and not duration > 0:
         raise InputError(f"--duration must be > 0 s, got {duration}")
     rob = load_robot(robot)
     plant = Plant(rob, **_friction(friction))
-    sensors = _noise(noise)
-    if joint_rate is not None or wrench_rate is not None:
-        sensors = dataclasses.replace(sensors, joint_rate=joint_rate, wrench_rate=wrench_rate)
+    sensors = _sensors(noise, joint_rate, wrench_rate)
     length = duration or 12.0
     with Progress(
         SpinnerColumn(),
@@ -132,6 +155,75 @@ def simulate_command(
         f"wrote {out} ({result.log.n_samples} samples, {length:g} s, "
         f"{result.info['wall_s']:.2f} s wall); estimate error |theta - theta*| / |theta*|: "
         f"{100 * start:.3g} % at the start, {100 * end:.3g} % at the end"
+    )
+
+
+def _sensors(noise: str | None, joint_rate: float | None, wrench_rate: float | None):
+    import dataclasses
+
+    sensors = _noise(noise)
+    if joint_rate is not None or wrench_rate is not None:
+        sensors = dataclasses.replace(sensors, joint_rate=joint_rate, wrench_rate=wrench_rate)
+    return sensors
+
+
+def _track(
+    robot: str,
+    trajectory: Path,
+    controller: str,
+    out: Path,
+    duration: float | None,
+    rate: float,
+    noise: str | None,
+    friction: str | None,
+    joint_rate: float | None,
+    wrench_rate: float | None,
+) -> None:
+    """``ident simulate --trajectory``: track the file's motion and write the log."""
+    import numpy as np
+
+    from ident.ingest.trajectory_files import read_trajectory_csv
+    from ident.robot import load_robot
+    from ident.simulate import Plant
+    from ident.simulate.experiments import TRACKING_CONTROLLERS, tracking_run
+    from ident.trajectory import SampledTrajectory
+
+    if controller not in TRACKING_CONTROLLERS:
+        raise InputError(f"--controller must be one of {TRACKING_CONTROLLERS}, got {controller!r}")
+    if duration is not None and not duration > 0:
+        raise InputError(f"--duration must be > 0 s, got {duration}")
+    samples = read_trajectory_csv(trajectory)
+    rob = load_robot(robot)
+    names = list(samples.joint_names)
+    if sorted(names) != sorted(rob.joint_names):
+        raise InputError(
+            f"{trajectory}: joints {names} do not match robot {rob.name!r}'s "
+            f"{list(rob.joint_names)}"
+        )
+    order = [names.index(name) for name in rob.joint_names]
+    traj = SampledTrajectory(
+        samples.t, samples.q[:, order], samples.dq[:, order], samples.ddq[:, order]
+    )
+    plant = Plant(rob, **_friction(friction))
+    sensors = _sensors(noise, joint_rate, wrench_rate)
+    length = duration or traj.duration
+    with Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
+        bar.add_task(f"tracking {trajectory.name} on {rob.name} ({length:g} s)", total=None)
+        result = tracking_run(
+            plant, traj, controller=controller, duration=length, rate=rate, sensors=sensors
+        )
+        _write(result, out)
+    err = np.abs(result.tracking_error)
+    typer.echo(
+        f"wrote {out} ({result.log.n_samples} samples, {length:g} s, "
+        f"{result.info['wall_s']:.2f} s wall); {controller} tracking error: max |q - q_d| "
+        f"{err.max():.3g}, rms {np.sqrt(np.mean(err**2)):.3g} (rad or m)"
     )
 
 

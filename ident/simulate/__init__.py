@@ -17,7 +17,13 @@ True
 
 from ident.simulate.core import SimulationConfig, SimulationResult, simulate
 from ident.simulate.estimator import OnlineGradientLaw
-from ident.simulate.experiments import excitation_run, paper_vi_a, paper_vi_b, run_experiment
+from ident.simulate.experiments import (
+    excitation_run,
+    paper_vi_a,
+    paper_vi_b,
+    run_experiment,
+    tracking_run,
+)
 from ident.simulate.plant import Plant
 from ident.simulate.sensors import SensorModel
 
@@ -32,4 +38,5 @@ __all__ = [
     "paper_vi_b",
     "run_experiment",
     "simulate",
+    "tracking_run",
 ]

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from ident.arrays import per_entry
 from ident.baseparams import base_parameters
-from ident.control import CompositeAdaptive, Parameterization, PDPlus
+from ident.control import CompositeAdaptive, ComputedTorque, Parameterization, PDPlus
 from ident.dynamics import mass_matrix
 from ident.errors import InputError
 from ident.regressors import base_wrench, sensor_rows
@@ -33,6 +33,7 @@ VI_A_GAINS = {"gamma_inv": [12.0, 3.0, 10.0, 3.0, 55.0, 15.0], "kp": 10.0, "kd":
 VI_B_GAINS = {"kd": 10.0, "lam": 5.0, "p": [5.0, 5.0, 20.0, 5.0, 20.0], "r": 1.0}
 PAPER_NAMES = ("I3", "cx3", "I2 + m3*l2^2", "cx2 + m3*l2", "I1 + (m2+m3)*l1^2", "cx1 + (m2+m3)*l1")
 EXPERIMENTS: tuple[str, ...] = ("pdplus-online", "composite", "excitation")
+TRACKING_CONTROLLERS: tuple[str, ...] = ("pdplus", "computed-torque")
 URDF_ESTIMATOR_GAIN = 0.05  # gradient-law gain (and composite P) for robots other than the paper's
 
 
@@ -293,6 +294,61 @@ def run_experiment(
     if name == "composite":
         return composite_excitation_run(robot, duration=duration, seed=seed, config=config)
     return excitation_run(robot, duration=duration, seed=seed, config=config)
+
+
+def tracking_run(
+    robot: Robot | Plant,
+    trajectory,
+    *,
+    controller: str = "pdplus",
+    kp=None,
+    kd=None,
+    config: SimulationConfig | None = None,
+    **options,
+) -> SimulationResult:
+    """Track a given trajectory in closed loop with the description's model, no adaptation.
+
+    The controller's model is the robot's true base parameters (all known, never adapted);
+    on a :class:`~ident.simulate.plant.Plant` with friction or a torque-constant error, those
+    act as unmodelled disturbances the feedback rejects.
+
+    Parameters
+    ----------
+    robot : Robot or Plant
+    trajectory
+        Any trajectory of :mod:`ident.trajectory`, e.g. a
+        :class:`~ident.trajectory.SampledTrajectory` read from a file.
+    controller : {"pdplus", "computed-torque"}
+        PD+ with :func:`urdf_defaults`' bandwidth-scaled gains (N·m/rad, N·m·s/rad), or
+        computed torque with ``Kp = 100`` 1/s², ``Kd = 20`` 1/s.
+    kp, kd : float or array_like, optional
+        Override the gains (units of the chosen law).
+    config : SimulationConfig, optional
+        Default duration: the trajectory's.
+    **options
+        :class:`~ident.simulate.core.SimulationConfig` fields (``rate``, ``sensors``, ...).
+
+    Raises
+    ------
+    InputError
+        On an unknown controller name (or a trajectory that does not fit the robot).
+    """
+    if controller not in TRACKING_CONTROLLERS:
+        raise InputError(f"controller must be one of {TRACKING_CONTROLLERS}, got {controller!r}")
+    rob = as_plant(robot).robot
+    if getattr(trajectory, "n_joints", None) != rob.n_joints:
+        raise InputError(
+            f"trajectory has {getattr(trajectory, 'n_joints', None)} joints, robot "
+            f"{rob.name!r} has {rob.n_joints}"
+        )
+    base = base_parameters(rob)
+    param = Parameterization.from_base(base, known=range(base.n_base))
+    if controller == "pdplus":
+        gains = urdf_defaults(rob, trajectory)
+        ctrl = PDPlus(kp=gains["kp"] if kp is None else kp, kd=gains["kd"] if kd is None else kd)
+    else:
+        ctrl = ComputedTorque(kp=100.0 if kp is None else kp, kd=20.0 if kd is None else kd)
+    return simulate(robot, ctrl, trajectory, param, config=_config(config, options))
 
 
 def leg_rms(result: SimulationResult, values: Array, leg: float = 3.0) -> Array:
