@@ -50,10 +50,12 @@ def test_sampled_trajectory_interpolates_the_samples(traj_file):
     traj = SampledTrajectory(t + 5.0, q, dq, ddq)  # times are taken from the first sample
     assert traj.duration == pytest.approx(3.0)
     back = traj.evaluate(t[1:-1])
-    for got, want in zip(back, (q, dq, ddq)):
+    for got, want in zip(back, (q, dq, ddq), strict=True):
         np.testing.assert_allclose(got, want[1:-1], rtol=0, atol=1e-12)
     mid = t[:-1] + 0.0005  # measured: 1.0e-12 rad, 2.6e-12 rad/s, 4.9e-5 rad/s²
-    for got, want, tol in zip(traj.evaluate(mid), fourier.evaluate(mid), (1e-11, 3e-11, 5e-4)):
+    for got, want, tol in zip(
+        traj.evaluate(mid), fourier.evaluate(mid), (1e-11, 3e-11, 5e-4), strict=True
+    ):
         assert np.max(np.abs(got - want)) < tol
 
 
