@@ -135,14 +135,7 @@ def simulate_command(
     plant = Plant(rob, **_friction(friction))
     sensors = _sensors(noise, joint_rate, wrench_rate)
     length = duration or 12.0
-    with Progress(
-        SpinnerColumn(),
-        TextColumn("{task.description}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-    ) as bar:
-        bar.add_task(f"simulating {experiment} on {rob.name} ({length:g} s)", total=None)
+    with _spinner(f"simulating {experiment} on {rob.name} ({length:g} s)"):
         result = run_experiment(
             experiment, plant, duration=length, seed=seed, rate=rate, sensors=sensors
         )
@@ -156,6 +149,19 @@ def simulate_command(
         f"{result.info['wall_s']:.2f} s wall); estimate error |theta - theta*| / |theta*|: "
         f"{100 * start:.3g} % at the start, {100 * end:.3g} % at the end"
     )
+
+
+def _spinner(description: str) -> Progress:
+    """A spinner with elapsed time on the console while a simulation runs."""
+    bar = Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    )
+    bar.add_task(description, total=None)
+    return bar
 
 
 def _sensors(noise: str | None, joint_rate: float | None, wrench_rate: float | None):
@@ -207,14 +213,7 @@ def _track(
     plant = Plant(rob, **_friction(friction))
     sensors = _sensors(noise, joint_rate, wrench_rate)
     length = duration or traj.duration
-    with Progress(
-        SpinnerColumn(),
-        TextColumn("{task.description}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-    ) as bar:
-        bar.add_task(f"tracking {trajectory.name} on {rob.name} ({length:g} s)", total=None)
+    with _spinner(f"tracking {trajectory.name} on {rob.name} ({length:g} s)"):
         result = tracking_run(
             plant, traj, controller=controller, duration=length, rate=rate, sensors=sensors
         )
