@@ -45,6 +45,9 @@ Array = NDArray[np.float64]
 Model = Literal["wrench", "torque", "combined"]
 MODELS: tuple[str, ...] = ("wrench", "torque", "combined")
 
+DEPENDENCE_TOLERANCE = 1e-4
+"""Default relative tolerance of the grouping (see :func:`base_parameters`)."""
+
 # Preference order of the parameter kinds: the first kept wins a name (the paper's grouping).
 _KIND_PREFERENCE = ("Izz", "Iyy", "Ixx", "Iyz", "Ixz", "Ixy", "mx", "my", "mz", "m")
 
@@ -173,9 +176,13 @@ def stacked_regressor(
     return np.concatenate(blocks, axis=1).reshape(-1, robot.n_params)
 
 
+# Significant digits of the coefficients in the expressions: enough to tell the groupings
+# apart, few enough that a URDF with rounded joint rotations names them as the exact one does.
+_NAME_DIGITS = 4
+
+
 def _format_coefficient(value: float) -> str:
-    text = f"{abs(value):.6g}"
-    return text
+    return f"{abs(value):.{_NAME_DIGITS}g}"
 
 
 def _expression(kept: str, deps: list[tuple[float, str]]) -> str:
@@ -200,6 +207,7 @@ def base_parameters(
     n_samples: int = 300,
     seed: int = 0,
     tol: float = 1e-8,
+    tolerance: float = DEPENDENCE_TOLERANCE,
 ) -> BaseParameters:
     """Compute the base parameters of ``robot`` for one model.
 
@@ -217,7 +225,16 @@ def base_parameters(
     seed : int
         Seed of the random states (the result is deterministic).
     tol : float
-        Relative tolerance of the independence test.
+        Relative tolerance (to the largest regressor entry) below which a column is zero: its
+        parameter is unidentifiable.
+    tolerance : float
+        Relative dependence tolerance: a column whose part orthogonal to the columns kept
+        before it is at most ``tolerance`` times its norm is grouped (dependent), and a
+        coefficient of the grouping whose contribution is at most ``tolerance`` times the
+        dependent column is dropped. The default (:data:`DEPENDENCE_TOLERANCE`) groups the
+        columns of URDFs whose joint rotations are rounded to 4 decimals (``rpy="1.5708 0 0"``,
+        dependent to ~1e-5) like those of the exact URDF (~1e-15), while independent columns
+        of the bundled robots keep at least ~0.1 of their norm.
 
     Returns
     -------
@@ -239,11 +256,12 @@ def base_parameters(
         n_samples,
         seed,
         tol,
+        tolerance,
     )
     cached = _CACHE.setdefault(robot, {})
     if key not in cached:
         with one_blas_thread():  # a least squares of ~2000 x 50: one thread is the fastest
-            cached[key] = _compute(robot, model, axes, known, n_samples, seed, tol)
+            cached[key] = _compute(robot, model, axes, known, n_samples, seed, tol, tolerance)
     return cached[key]
 
 
@@ -255,7 +273,10 @@ def _compute(
     n_samples: int,
     seed: int,
     tol: float,
+    tolerance: float,
 ) -> BaseParameters:
+    if not 0.0 < tolerance < 1.0:
+        raise InputError(f"tolerance must be in (0, 1), got {tolerance!r}")
     if axes is not None:
         bad = [a for a in axes if a not in WRENCH_AXES]
         if bad:
@@ -280,7 +301,7 @@ def _compute(
         # orthogonalize twice against the kept columns (classical Gram-Schmidt, reorthogonalized)
         resid = col - basis @ (basis.T @ col)
         resid -= basis @ (basis.T @ resid)
-        if np.linalg.norm(resid) > np.sqrt(tol) * 1e-2 * np.linalg.norm(col):
+        if np.linalg.norm(resid) > tolerance * np.linalg.norm(col):
             kept.append(c)
             basis = np.column_stack([basis, resid / np.linalg.norm(resid)])
 
@@ -291,7 +312,14 @@ def _compute(
         k_matrix, *_ = scipy.linalg.lstsq(x_kept, x[:, dependent])
     else:
         k_matrix = np.zeros((len(kept), len(dependent)))
-    k_matrix[np.abs(k_matrix) < 1e-9] = 0.0
+    # A rounded joint rotation (1.5708 for pi/2, off by 3.7e-6 rad) adds coefficients of about
+    # the rotation error (times a link length) that contribute within the tolerance: noise.
+    kept_norms = np.linalg.norm(x_kept, axis=0)[:, None]
+    dep_norms = np.linalg.norm(x[:, dependent], axis=0)[None, :]
+    rounding = (np.abs(k_matrix) <= 0.1 * tolerance) & (
+        np.abs(k_matrix) * kept_norms <= tolerance * dep_norms
+    )
+    k_matrix[(np.abs(k_matrix) < 1e-9) | rounding] = 0.0
     matrix = np.zeros((len(kept), p))
     for j, c in enumerate(kept_arr):
         matrix[j, c] = 1.0
