@@ -192,6 +192,27 @@ def _solve(
     )
 
 
+WEAK_SHOWN = 5
+"""How many weakly excited directions a warning or a summary lists (the rest are counted)."""
+_TERMS_SHOWN = 4
+
+
+def weak_lines(directions: Sequence[str], shown: int = WEAK_SHOWN) -> list[str]:
+    """One readable line per weakly excited direction, at most ``shown``, the rest counted.
+
+    Parameters
+    ----------
+    directions : sequence of str
+        The directions, as :attr:`Solution.weak` gives them.
+    shown : int
+        Lines listed before ``"... and N more weakly excited directions"``.
+    """
+    lines = [f"  {d}" for d in directions[:shown]]
+    if len(directions) > shown:
+        lines.append(f"  ... and {len(directions) - shown} more weakly excited directions")
+    return lines
+
+
 def _directions(vt: NDArray[np.float64], scale: NDArray[np.float64], names: list[str]) -> list[str]:
     """Readable parameter combinations for right singular vectors (in scaled coordinates)."""
     out = []
@@ -200,13 +221,17 @@ def _directions(vt: NDArray[np.float64], scale: NDArray[np.float64], names: list
         k = int(np.argmax(np.abs(d)))
         d = d / d[k]
         terms = [(i, c) for i, c in enumerate(d) if abs(c) >= 1e-3]
+        # the largest few terms, in column order: one readable line
+        top = sorted(sorted(terms, key=lambda t: -abs(t[1]))[:_TERMS_SHOWN])
+        more = len(terms) - len(top)
+        terms = top
         text = " ".join(
             (f"{'+' if c > 0 else '-'} " if j else ("" if c > 0 else "-"))
             + (f"{abs(c):.3g}*" if not np.isclose(abs(c), 1.0) else "")
             + names[i]
             for j, (i, c) in enumerate(terms)
         )
-        out.append(text)
+        out.append(text + (f" (+ {more} smaller terms)" if more else ""))
     return out
 
 
@@ -383,8 +408,8 @@ class LeastSquares(Estimator):
                 sigma = np.sqrt(group_rss / dof_g)
         if sol.weak:
             warnings.warn(
-                "weakly excited parameter directions (scaled singular value below "
-                f"{self.weak_rcond:g} of the largest): " + "; ".join(sol.weak),
+                f"{len(sol.weak)} weakly excited parameter direction(s) (scaled singular value "
+                f"below {self.weak_rcond:g} of the largest):\n" + "\n".join(weak_lines(sol.weak)),
                 PoorExcitationWarning,
                 stacklevel=3,
             )

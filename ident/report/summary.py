@@ -7,6 +7,7 @@ command imports matplotlib only for ``--report``.
 from __future__ import annotations
 
 from ident.estimation.estimate import Estimate
+from ident.estimation.lstsq import WEAK_SHOWN
 
 
 def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
@@ -33,8 +34,10 @@ def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
     if "residual_rms" in d:
         rms = ", ".join(f"{g} {v:.3g}" for g, v in zip(groups, d["residual_rms"], strict=False))
         lines.append(f"residual RMS per axis: {rms}")
-    for w in d.get("weak_directions", []):
-        lines.append(f"weakly excited: {w}")
+    weak = d.get("weak_directions", [])
+    lines.extend(f"weakly excited: {w}" for w in weak[:WEAK_SHOWN])
+    if len(weak) > WEAK_SHOWN:
+        lines.append(f"... and {len(weak) - WEAK_SHOWN} more weakly excited directions")
     if validation:
         val = ", ".join(
             f"{g} {v:.3g} ({r:.2f} %)"

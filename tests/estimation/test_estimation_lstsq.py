@@ -145,3 +145,21 @@ def test_monte_carlo_reported_std_matches_the_spread(weighting):
     print(weighting, "std ratio", np.round(ratio, 3), "bias/sigma", np.round(bias, 3))
     assert np.all((ratio > 0.8) & (ratio < 1.2)), ratio
     assert np.all(bias < 0.3), bias
+
+
+def test_many_weak_directions_warn_in_a_few_readable_lines():
+    """Eight barely independent columns: five listed, one line each, the rest counted."""
+    a, y, _ = _problem(n=2000, p=16)
+    rng = np.random.default_rng(6)
+    for k in range(8, 16):
+        a[:, :, k] = a[:, :, k - 8] + 1e-5 * rng.normal(size=a.shape[:2]) * np.std(a[:, :, 0])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        est = LeastSquares(weak_rcond=1e-3).fit(a, y)
+    weak = [str(w.message) for w in caught if issubclass(w.category, PoorExcitationWarning)]
+    assert len(weak) == 1
+    lines = weak[0].splitlines()
+    assert lines[0].startswith("8 weakly excited parameter direction(s)")
+    assert len(lines) == 1 + 5 + 1
+    assert lines[-1].strip() == "... and 3 more weakly excited directions"
+    assert len(est.diagnostics_["weak_directions"]) == 8
