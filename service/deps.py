@@ -6,6 +6,7 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 from fastapi.security import APIKeyHeader
+from starlette.requests import HTTPConnection
 
 from service.jobs import JobRunner
 from service.settings import Settings, get_settings
@@ -36,8 +37,10 @@ def _query_names(dependant) -> set[str]:
     return names
 
 
-async def no_unknown_query(request: Request) -> None:
-    """422 for a query parameter the operation does not take (rather than ignoring it)."""
+async def no_unknown_query(request: HTTPConnection) -> None:
+    """422 for a query parameter an HTTP operation does not take (rather than ignoring it)."""
+    if request.scope["type"] != "http":
+        return  # the websocket takes ?api_key= (see ApiKeyMiddleware)
     route = request.scope.get("route")
     dependant = getattr(route, "dependant", None)
     if dependant is None or not request.query_params:

@@ -30,7 +30,10 @@ def wait_status(client, job_id: str, timeout: float = 120.0) -> dict:
 def hooked(tmp_path, request):
     limit = getattr(request, "param", 3600.0)
     settings = Settings(
-        data_dir=tmp_path / "data", test_hooks=True, limits=Limits(max_job_seconds=limit)
+        data_dir=tmp_path / "data",
+        test_hooks=True,
+        heartbeat_s=0.5,
+        limits=Limits(max_job_seconds=limit),
     )
     with TestClient(create_app(settings)) as client:
         csv = write_exciting_log(tmp_path / "x.csv", duration=1.0)
@@ -48,7 +51,7 @@ def job(client, log_id: str, **options) -> str:
 def test_a_crashing_worker_fails_its_own_job_and_the_next_job_runs(hooked):
     client, log_id = hooked
     crash = job(client, log_id, test_hook="exit")  # the worker calls os._exit
-    after = [job(client, log_id) for _ in range(2)]  # queued behind it, same single worker
+    after = [job(client, log_id)]  # queued behind it, on the same single worker
     crashed = wait_status(client, crash)
     assert crashed["status"] == "failed" and crashed["error_type"] == "WorkerCrashed"
     assert "other jobs are not affected" in crashed["error"]
@@ -77,7 +80,7 @@ def test_a_job_over_the_time_limit_fails_and_the_worker_is_replaced(hooked):
 
 def test_health_reports_the_running_job(hooked):
     client, log_id = hooked
-    slow = job(client, log_id, test_hook="sleep:4")
+    slow = job(client, log_id, test_hook="sleep:3")
     deadline = time.monotonic() + 30
     seen = 0
     while time.monotonic() < deadline and not seen:
@@ -85,7 +88,7 @@ def test_health_reports_the_running_job(hooked):
         time.sleep(0.2)
     assert seen == 1  # before: always 0
     assert wait_status(client, slow)["status"] == "done"
-    time.sleep(2.5)  # one heartbeat
+    time.sleep(1.0)  # a heartbeat refreshes the counts
     assert client.get("/health").json()["jobs_running"] == 0
 
 

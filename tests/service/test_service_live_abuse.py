@@ -17,7 +17,6 @@ import pytest
 
 from ident.robot import datasets_dir
 from service.settings import Limits
-from tests.service.conftest import LiveServer
 
 pytestmark = pytest.mark.slow
 MCAP = datasets_dir() / "logs" / "planar3_excitation.mcap"
@@ -76,7 +75,14 @@ def wait_status(client: httpx.Client, job_id: str, statuses, timeout: float = 12
     raise AssertionError(f"job {job_id} is {job['status']}, not {statuses}")
 
 
-def test_two_servers_on_one_data_dir(live_server_factory, tmp_path):
+def running_job(client: httpx.Client, log_id: str, seconds: float) -> dict:
+    body = {"log_ids": [log_id], "robot": "planar3", "method": "ols", "report": False,
+            "options": {"test_hook": f"sleep:{seconds}"}}  # fmt: skip
+    job = client.post("/estimates", json=body).json()
+    return wait_status(client, job["id"], ("running",))
+
+
+def test_two_servers_on_one_data_dir_and_a_kill_9(live_server_factory, tmp_path):
     data = tmp_path / "shared-data"
     a = live_server_factory(data, IDENT_TEST_HOOKS="1").start()
     b = live_server_factory(data, IDENT_TEST_HOOKS="1").start()
@@ -90,47 +96,28 @@ def test_two_servers_on_one_data_dir(live_server_factory, tmp_path):
     assert sorted(r.status_code for r in answers) in ([200, 200, 200, 201], [200, 200, 201, 201])
     assert len({r.json()["id"] for r in answers}) == 1  # before: 4 rows with the same sha256
     log_id = answers[0].json()["id"]
-    with (
-        httpx.Client(base_url=a.url, timeout=60) as ca,
-        httpx.Client(base_url=b.url, timeout=60) as cb,
-    ):
-        assert ca.get("/logs").json()["total"] == 1 == cb.get("/logs").json()["total"]
-        body = {"log_ids": [log_id], "robot": "planar3", "method": "ols", "report": False,
-                "options": {"test_hook": "sleep:6"}}  # fmt: skip
-        job = ca.post("/estimates", json=body).json()
-        wait_status(ca, job["id"], ("running",))
-        b.stop()  # a graceful shutdown of the other server, while A runs the job
-        running = ca.get(f"/estimates/{job['id']}").json()
-        assert running["status"] == "running"  # before: marked interrupted by B's shutdown
-        b2 = LiveServer(data, {"IDENT_TEST_HOOKS": "1"}).start()  # and a fresh start of B
-        try:
-            with httpx.Client(base_url=b2.url, timeout=60) as cb2:
-                assert cb2.get(f"/estimates/{job['id']}").json()["status"] == "running"
-                assert cb2.post(f"/estimates/{job['id']}/rerun").status_code == 409  # not twice
-                done = wait_status(cb2, job["id"], ("done", "failed", "interrupted"))
-        finally:
-            b2.stop()
-    assert done["status"] == "done" and done["attempts"] == 1, done
+    ca = httpx.Client(base_url=a.url, timeout=60)
+    job = running_job(ca, log_id, 6)
+    b.stop()  # a graceful shutdown of the other server, while A runs the job
+    assert ca.get(f"/estimates/{job['id']}").json()["status"] == "running"  # before: interrupted
+    b2 = live_server_factory(data, IDENT_TEST_HOOKS="1").start()  # and a fresh start of B
+    with httpx.Client(base_url=b2.url, timeout=60) as cb:
+        assert cb.get(f"/estimates/{job['id']}").json()["status"] == "running"
+        assert cb.get("/logs").json()["total"] == 1
+        assert cb.post(f"/estimates/{job['id']}/rerun").status_code == 409  # never twice
+        done = wait_status(cb, job["id"], ("done", "failed", "interrupted"))
+        assert done["status"] == "done" and done["attempts"] == 1, done
 
-
-def test_kill_9_of_the_server_leaves_no_worker(live_server_factory):
-    server = live_server_factory(IDENT_TEST_HOOKS="1").start()
-    with httpx.Client(base_url=server.url, timeout=60) as client:
-        log = client.post("/logs", files={"file": (MCAP.name, MCAP.read_bytes())}).json()
-        body = {"log_ids": [log["id"]], "robot": "planar3", "report": False,
-                "options": {"test_hook": "sleep:300"}}  # fmt: skip
-        job = client.post("/estimates", json=body).json()
-        wait_status(client, job["id"], ("running",))
-    workers = psutil.Process(server.proc.pid).children(recursive=True)
-    assert workers, "no worker process was running"
-    server.proc.send_signal(signal.SIGKILL)
-    server.proc.wait()
-    server.proc = None
-    _gone, alive = psutil.wait_procs(workers, timeout=10)
-    assert not alive, alive  # before: spawned workers outlived a kill -9 of the server
-    again = LiveServer(server.data_dir).start()  # and the job it ran is marked interrupted
-    try:
-        row = httpx.get(f"{again.url}/estimates/{job['id']}", timeout=30).json()
-        assert row["status"] == "interrupted"
-    finally:
-        again.stop()
+        # kill -9 of A while its worker runs a job: the worker dies with it, and B (alive on
+        # the same host) sees the owner gone and marks the job interrupted
+        job = running_job(ca, log_id, 300)
+        ca.close()
+        workers = psutil.Process(a.proc.pid).children(recursive=True)
+        assert workers, "no worker process was running"
+        a.proc.send_signal(signal.SIGKILL)
+        a.proc.wait()
+        a.proc = None
+        _gone, alive = psutil.wait_procs(workers, timeout=10)
+        assert not alive, alive  # before: spawned workers outlived a kill -9 of the server
+        row = wait_status(cb, job["id"], ("interrupted", "failed", "done"), timeout=30)
+        assert row["status"] == "interrupted" and "rerun" in row["error"]
