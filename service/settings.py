@@ -6,7 +6,7 @@
 
 Every bound on the work one request may cause is a field of :class:`Limits` (``settings.limits``),
 read from its own ``IDENT_MAX_*`` variable; the service checks each one *before* the work it
-bounds, and passes the ingest ones to the library as keyword arguments of the same names.
+bounds; the ingest ones have the names of the library's read limits.
 """
 
 from __future__ import annotations
@@ -25,19 +25,21 @@ class Limits(BaseSettings):
 
     Attributes
     ----------
-    max_decompressed_chunk_bytes : int
-        Largest decompressed MCAP chunk, bytes (``IDENT_MAX_DECOMPRESSED_CHUNK_BYTES``, 64 MiB);
-        the ingest library's ``max_decompressed_chunk_bytes``.
+    max_chunk_bytes : int
+        Largest decompressed MCAP chunk, bytes (``IDENT_MAX_CHUNK_BYTES``, 32 MiB).
     max_decompressed_bytes : int
         Largest total of decompressed bytes in one file, bytes (``IDENT_MAX_DECOMPRESSED_BYTES``,
-        1 GiB); the ingest library's ``max_decompressed_bytes``.
+        16 GiB).
     max_joints : int
-        Most joints of an uploaded URDF (``IDENT_MAX_JOINTS``, 64), checked before the URDF
-        parser sees the file.
+        Most joints of an uploaded URDF, fixed ones included (``IDENT_MAX_JOINTS``, 256), checked
+        before the URDF parser sees the file.
     max_columns : int
-        Most columns of a CSV log (``IDENT_MAX_COLUMNS``, 1024).
+        Most columns of a CSV log (``IDENT_MAX_COLUMNS``, 4096).
     max_line_bytes : int
-        Longest CSV line, bytes (``IDENT_MAX_LINE_BYTES``, 1 MiB).
+        Longest CSV header line, bytes (``IDENT_MAX_LINE_BYTES``, 1 MiB).
+
+    These five are the fields of the same names of the ingest library's read limits, which
+    its readers take as an argument; the service passes its values.
     max_request_rows : int
         Most rows of a table one request makes or sends: the feedforward table out, a table
         trajectory in (``IDENT_MAX_REQUEST_ROWS``, 200 000).
@@ -66,10 +68,10 @@ class Limits(BaseSettings):
 
     model_config = SettingsConfigDict(env_prefix="IDENT_", extra="ignore", frozen=True)
 
-    max_decompressed_chunk_bytes: int = Field(default=64 * MiB, ge=1)
-    max_decompressed_bytes: int = Field(default=1024 * MiB, ge=1)
-    max_joints: int = Field(default=64, ge=1)
-    max_columns: int = Field(default=1024, ge=2)
+    max_chunk_bytes: int = Field(default=32 * MiB, ge=1)
+    max_decompressed_bytes: int = Field(default=16 * 1024 * MiB, ge=1)
+    max_joints: int = Field(default=256, ge=1)
+    max_columns: int = Field(default=4096, ge=2)
     max_line_bytes: int = Field(default=1 * MiB, ge=64)
     max_request_rows: int = Field(default=200_000, ge=2)
     max_frame_rows: int = Field(default=100_000, ge=1)
