@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ident.errors import IdentError
+from service.redact import scrub_paths
 
 
 def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
@@ -107,7 +108,7 @@ def run_job(spec: dict[str, Any]) -> dict[str, Any]:
             "error_type": "InternalError",
         }
     if "error" in outcome:
-        outcome["error"] = _scrub(outcome["error"], spec)
+        outcome["error"] = scrub_paths(_scrub(outcome["error"], spec))  # library paths too
     outcome["started_at"] = started
     outcome["duration_s"] = time.perf_counter() - t0
     return outcome

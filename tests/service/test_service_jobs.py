@@ -165,3 +165,12 @@ def test_an_old_database_gets_the_new_columns_and_the_unique_index(tmp_path):
     assert indexes.get("ux_logs_sha256") == 1  # unique
     assert storage.interrupt_orphans(30.0) == ["est-00000000000000ff"]  # no owner: orphaned
     storage.close()
+
+
+def test_a_worker_bug_is_recorded_without_server_paths():
+    from service.worker import run_job
+
+    outcome = run_job({"robot": {"kind": "builtin", "name": "planar3", "id": "planar3"}})
+    assert outcome["status"] == "failed" and outcome["error_type"] == "InternalError"
+    assert "KeyError" in outcome["error"] and "<server path>" in outcome["error"]
+    assert "/service/" not in outcome["error"] and ".py" not in outcome["error"]  # before: both
