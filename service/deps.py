@@ -38,10 +38,9 @@ def _query_names(dependant) -> set[str]:
 
 
 async def no_unknown_query(request: HTTPConnection) -> None:
-    """422 for a query parameter the operation does not take (rather than ignoring it).
-
-    An :class:`~starlette.requests.HTTPConnection`, so that websocket routes get it too.
-    """
+    """422 for a query parameter an HTTP operation does not take (rather than ignoring it)."""
+    if request.scope["type"] != "http":
+        return  # the websocket takes ?api_key= (see ApiKeyMiddleware)
     route = request.scope.get("route")
     dependant = getattr(route, "dependant", None)
     if dependant is None or not request.query_params:
