@@ -191,9 +191,10 @@ def test_predict_refuses_what_does_not_fit(mounted_job, monkeypatch):
     assert r.status_code == 422 and "wrong robot" in r.json()["detail"]
     r = client.post(url, json={"log_id": log_id, "derivative_window": -1})
     assert r.status_code == 422
-    import service.routers.predict as predict_router
-
-    monkeypatch.setattr(predict_router, "MAX_ROWS", 100)
+    settings = client.app.state.settings
+    monkeypatch.setattr(
+        settings, "limits", settings.limits.model_copy(update={"max_request_rows": 100})
+    )
     r = client.post(url, json={"log_id": log_id})
     assert r.status_code == 422 and "more than the 100 rows" in r.json()["detail"]
     assert client.post("/estimates/est-0000000000000000/predict",
