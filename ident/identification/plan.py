@@ -9,7 +9,7 @@ inflation of the filter) joins at the solve.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -19,8 +19,6 @@ from ident.identification.problem import Problem, make_problem
 from ident.identification.rowspec import RowSpec
 from ident.robot import Robot
 
-if TYPE_CHECKING:
-    from ident.identification.batch import IdentifyConfig
 
 MAX_PATH_POINTS = 2000
 """Points of the recorded path of a recursive estimator (``record_every``)."""
@@ -49,7 +47,7 @@ class Plan(NamedTuple):
     n_groups: int
 
 
-def make_plan(robot: Robot, config: IdentifyConfig) -> Plan:
+def make_plan(robot: Robot, config: Any) -> Plan:  # an IdentifyConfig (batch imports plan)
     """The plan of ``config`` for ``robot``.
 
     Raises
