@@ -19,7 +19,6 @@ from ident.identification.problem import Problem, make_problem
 from ident.identification.rowspec import RowSpec
 from ident.robot import Robot
 
-
 MAX_PATH_POINTS = 2000
 """Points of the recorded path of a recursive estimator (``record_every``)."""
 
