@@ -17,7 +17,9 @@ err_console = Console(stderr=True)
 
 
 def _fail(message: str) -> typer.Exit:
-    err_console.print(Text("error: ", style="bold red") + Text(message), highlight=False)
+    err_console.print(
+        Text("error: ", style="bold red") + Text(message), highlight=False, soft_wrap=True
+    )
     return typer.Exit(code=1)
 
 

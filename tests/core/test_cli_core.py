@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -64,3 +65,17 @@ def test_bad_input_is_a_message_and_exit_1_not_a_traceback(tmp_path):
         assert proc.returncode == 1, (args, proc.stderr)
         assert "error:" in proc.stderr
         assert "Traceback" not in proc.stderr
+
+
+def test_an_error_is_one_line_however_long(tmp_path):
+    deep = tmp_path.joinpath(*(["a-rather-long-directory-name"] * 8), "robot.urdf")
+    proc = subprocess.run(
+        [sys.executable, "-m", "ident.cli", "baseparams", "--robot", str(deep)],
+        capture_output=True,
+        text=True,
+        check=False,
+        env={**os.environ, "COLUMNS": "60"},
+    )
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:"), proc.stderr
