@@ -32,6 +32,10 @@ services:
     <<: *ident-image
     command: ["dask", "worker", "tcp://scheduler:8786", "--nthreads", "1",
               "--local-directory", "/tmp/dask-worker"]
+    environment:
+      # the nanny's MALLOC_TRIM_THRESHOLD_ turns off glibc's adaptive mmap threshold, and
+      # every chunk-sized temporary of the rows is then mmapped: about 2x slower without this
+      MALLOC_MMAP_THRESHOLD_: "33554432"
     deploy:
       replicas: 2
     volumes:

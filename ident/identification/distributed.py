@@ -47,6 +47,14 @@ from ident.robot import Robot
 LOCAL = "local"
 RETRIES = 2
 """Reruns of a task that raised (a lost worker's tasks are rerun by the scheduler anyway)."""
+LOCAL_WORKER_CONFIG = {
+    # No dashboard, so no use for the statistical profiler: its 10 ms samples take the GIL.
+    "distributed.worker.profile.enabled": False,
+    # The nanny's MALLOC_TRIM_THRESHOLD_ turns off glibc's adaptive mmap threshold: every
+    # chunk-sized temporary is then mmapped and unmapped, about 2x slower rows here.
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
+"""Dask settings of the workers of ``local[:N]`` (:func:`connect`)."""
 
 
 class ClusterAddress(NamedTuple):
@@ -121,6 +129,7 @@ def connect(address: str | ClusterAddress, *, timeout: float = 60.0) -> Iterator
     InputError
         When the scheduler cannot be reached, no worker joins, or a worker lacks ``ident``.
     """
+    import dask
     import distributed
 
     if not isinstance(address, ClusterAddress):
@@ -128,10 +137,11 @@ def connect(address: str | ClusterAddress, *, timeout: float = 60.0) -> Iterator
     cluster = None
     try:
         if address.scheduler is None:
-            cluster = distributed.LocalCluster(
-                n_workers=address.n_workers, threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=40,
-            )  # fmt: skip
+            with dask.config.set(LOCAL_WORKER_CONFIG):
+                cluster = distributed.LocalCluster(
+                    n_workers=address.n_workers, threads_per_worker=1, processes=True,
+                    dashboard_address=None, silence_logs=50,
+                )  # fmt: skip
             client = distributed.Client(cluster)
         else:
             client = distributed.Client(address.scheduler, timeout=timeout)
