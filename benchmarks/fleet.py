@@ -67,14 +67,26 @@ def single_process(robot, paths, repeat: int):
 
 
 def on_cluster(robot, paths, client, repeat: int):
-    """Best wall time of identify_on_cluster (the workers read the logs), and the estimate."""
-    identify_on_cluster(paths[:2], robot, client=client, method=METHOD)  # warm the workers
-    best, est = math.inf, None
+    """Best wall time of identify_on_cluster (the workers read the logs), the estimate, and
+    the time per task not spent computing (scheduling, transfers, idle workers)."""
+    workers = len(client.scheduler_info(n_workers=-1)["workers"])
+    client.gather(client.map(_warm, range(4 * workers), pure=False))  # load ident everywhere
+    identify_on_cluster(paths[: 2 * workers], robot, client=client, method=METHOD)
+    best, est, idle = math.inf, None, math.nan
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        est = identify_on_cluster(paths, robot, client=client, method=METHOD)
-        best = min(best, time.perf_counter() - t0)
-    return best, est
+        with distributed.get_task_stream(client) as stream:
+            t0 = time.perf_counter()
+            est = identify_on_cluster(paths, robot, client=client, method=METHOD)
+            wall = time.perf_counter() - t0
+        if wall < best:
+            busy = sum(s["stop"] - s["start"] for r in stream.data for s in r["startstops"]
+                       if s["action"] == "compute")  # fmt: skip
+            best, idle = wall, (wall * workers - busy) / max(len(stream.data), 1)
+    return best, est, idle
+
+
+def _warm(_: int) -> None:
+    import ident.identification.distributed  # noqa: F401
 
 
 def noop_round_trip(client, n: int = 400) -> float:
@@ -146,13 +158,12 @@ def main() -> None:
         t0 = time.perf_counter()
         with connect("local:2") as client:
             started = time.perf_counter() - t0
-            t_cluster, est_cluster = on_cluster(robot, paths, client, repeat)
+            t_cluster, est_cluster, overhead = on_cluster(robot, paths, client, repeat)
             noop_s = noop_round_trip(client)
         merge_s, summary_bytes, log_bytes = merge_cost(robot, paths[0])
     diff = float(np.max(np.abs(est_cluster.values - est_single.values)
                         / np.abs(est_single.values)))  # fmt: skip
     rate_single, rate_cluster = samples / t_single, samples / t_cluster
-    overhead = (t_cluster - t_single / 2) / (2 * count - 1)
     rows = [
         (f"one process: read + identify ({METHOD}), {count} logs x {duration:g} s, "
          f"{samples:,} samples", f"{t_single:.2f} s", f"{rate_single:,.0f} samples/s"),
@@ -160,8 +171,8 @@ def main() -> None:
          f"{rate_cluster:,.0f} samples/s ({rate_cluster / rate_single:.2f}x)"),
         ("estimate, cluster vs one process", "max relative difference", f"{diff:.1e}"),
         ("cluster start (2 workers), not in the times above", f"{started:.1f} s", ""),
-        (f"tasks of a run: {count} logs + {count - 1} merges",
-         f"{overhead * 1e3:.0f} ms per task", "(cluster time - one-process time / 2) / tasks"),
+        (f"overhead per task ({count} logs + {count - 1} merges)", f"{overhead * 1e3:.0f} ms",
+         "(wall x workers - compute in the task stream) / tasks"),
         ("no-op task round trip through the scheduler", f"{noop_s * 1e3:.2f} ms", "400 tasks"),
         ("one merge of two accumulations (6 groups, 48 columns)", f"{merge_s * 1e3:.2f} ms", ""),
         ("bytes back per log task (pickled accumulation)", f"{summary_bytes:,} B",

@@ -140,7 +140,7 @@ def connect(address: str | ClusterAddress, *, timeout: float = 60.0) -> Iterator
             with dask.config.set(LOCAL_WORKER_CONFIG):
                 cluster = distributed.LocalCluster(
                     n_workers=address.n_workers, threads_per_worker=1, processes=True,
-                    dashboard_address=None, silence_logs=50,
+                    dashboard_address=":0", silence_logs=50,
                 )  # fmt: skip
             client = distributed.Client(cluster)
         else:
