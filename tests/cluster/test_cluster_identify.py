@@ -170,7 +170,7 @@ def test_logs_by_url_on_a_cluster_and_in_the_cli(planar_logs, tmp_path):
     local = identify([read_log(p, robot=robot) for p in planar_logs[:3]], robot, method="ols")
     try:
         with distributed.Client(processes=False, n_workers=2, threads_per_worker=1,
-                                dashboard_address=None) as client:  # fmt: skip
+                                dashboard_address=":0") as client:  # fmt: skip
             by_url = identify_on_cluster(urls, robot, client=client, method="ols")
         assert np.array_equal(by_url.values, local.values)
         out = tmp_path / "url.json"
