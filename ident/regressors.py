@@ -2,16 +2,19 @@
 
 All functions take time-major arrays (``q`` of shape ``(N, robot.n_joints)``) and return
 ``(N, rows, p)`` with ``p = 10 * robot.n_joints`` columns in the order of
-:mod:`ident.params`. The work runs in compiled kernels (:mod:`ident._kernels`), over the
+:mod:`ident.params`. The work runs in compiled kernels (:mod:`ident._kernels.regressors`), over the
 samples in parallel; nothing loops over samples in Python.
 
 The base wrench is the wrench the robot exerts on its mount, in the root frame B about B's
-origin (DESIGN.md section 4)::
+origin (the convention of the README)::
 
     F_B = W(q, dq, ddq) pi,     W = G(q) - d/dt H(q, dq)
 
 with ``H`` the spatial momentum and ``G`` the gravity wrench of the moving links. The joint
-torques are ``tau = Y(q, dq, ddq) pi``.
+torques are ``tau = Y(q, dq, ddq) pi``, or without accelerations, from the generalized momentum
+``p = M(q) dq = P(q, dq) pi``::
+
+    tau = d/dt (P pi) + B(q, dq) pi,     B pi = g(q) - C(q, dq)^T dq
 
 Examples
 --------
@@ -26,10 +29,13 @@ Examples
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident import _kernels
+from ident._kernels import regressors as kernels
+from ident._kernels.tree import pack_tree
 from ident.errors import InputError
 from ident.robot import Robot
 
@@ -88,11 +94,6 @@ def _output(out: Array | None, shape: tuple[int, ...]) -> Array:
     return out
 
 
-def _tree(robot: Robot):
-    rot0, trans0, axes = robot.placements
-    return robot.parents.astype(np.int64), robot.is_prismatic, rot0, trans0, axes
-
-
 def base_wrench(
     robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike, *, out: Array | None = None
 ) -> Array:
@@ -114,7 +115,7 @@ def base_wrench(
     """
     q, dq, ddq = joint_arrays(robot, q, dq, ddq)
     out = _output(out, (q.shape[0], 6, robot.n_params))
-    _kernels.wrench_regressor(*_tree(robot), q, dq, ddq, robot.gravity, out)
+    kernels.wrench_regressor(pack_tree(robot), q, dq, ddq, out)
     return out
 
 
@@ -132,7 +133,7 @@ def gravity_wrench(robot: Robot, q: ArrayLike) -> Array:
     """
     (q,) = joint_arrays(robot, q)
     out = np.empty((q.shape[0], 6, robot.n_params))
-    _kernels.gravity_regressor(*_tree(robot), q, robot.gravity, out)
+    kernels.gravity_regressor(pack_tree(robot), q, out)
     return out
 
 
@@ -152,7 +153,7 @@ def gravity_and_momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> tuple[Arr
     q, dq = joint_arrays(robot, q, dq)
     g = np.empty((q.shape[0], 6, robot.n_params))
     h = np.empty_like(g)
-    _kernels.gravity_momentum_regressor(*_tree(robot), q, dq, robot.gravity, g, h)
+    kernels.gravity_momentum_regressor(pack_tree(robot), q, dq, g, h)
     return g, h
 
 
@@ -192,9 +193,7 @@ def gravity_and_momentum_columns(
         raise InputError(f"known_values must have shape {known.shape!r}, got {values.shape!r}")
     g = np.empty((q.shape[0], 6, cols.size + 1))
     h = np.empty_like(g)
-    _kernels.gravity_momentum_columns(
-        *_tree(robot), q, dq, robot.gravity, cols, known, values, g, h
-    )
+    kernels.gravity_momentum_columns(pack_tree(robot), q, dq, cols, known, values, g, h)
     return g, h
 
 
@@ -214,7 +213,7 @@ def momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> Array:
     """
     q, dq = joint_arrays(robot, q, dq)
     out = np.empty((q.shape[0], 6, robot.n_params))
-    _kernels.momentum_regressor(*_tree(robot), q, dq, out)
+    kernels.momentum_regressor(pack_tree(robot), q, dq, out)
     return out
 
 
@@ -235,10 +234,50 @@ def joint_torque(
     """
     q, dq, ddq = joint_arrays(robot, q, dq, ddq)
     out = _output(out, (q.shape[0], robot.n_joints, robot.n_params))
-    _kernels.torque_regressor(
-        *_tree(robot), robot.ancestors, q, dq, dq, ddq, robot.gravity, False, out
-    )
+    kernels.torque_regressor(pack_tree(robot), q, dq, dq, ddq, False, out)
     return out
+
+
+class MomentumRows(NamedTuple):
+    """The acceleration-free joint-torque rows of :func:`momentum_torque`.
+
+    Attributes
+    ----------
+    p : ndarray, shape (N, n, p)
+        Generalized momentum rows: ``p @ pi = M(q) dq`` (kg·m²/s or kg·m/s per joint).
+    b : ndarray, shape (N, n, p)
+        ``b @ pi = g(q) - C(q, dq)^T dq`` (N·m or N), so ``tau = d/dt (p @ pi) + b @ pi``.
+    """
+
+    p: Array
+    b: Array
+
+
+def momentum_torque(robot: Robot, q: ArrayLike, dq: ArrayLike) -> MomentumRows:
+    """Joint torques without accelerations: ``tau = d/dt (P pi) + B pi``.
+
+    By Lagrange, with ``T = dq^T M dq / 2`` and ``dT/d(dq) = M dq = P pi``, the rest of the
+    torque is ``B pi = -dT/dq + dU/dq = g - C^T dq``. Row j is ``P_j = S_j^T h_j`` and
+    ``B_j = -S_j^T g_j - Sdot_j^T h_j``, with ``h_j``, ``g_j`` the momentum and weight
+    regressors of the links that joint j moves (root frame) and ``Sdot_j = V_j x S_j``.
+
+    Parameters
+    ----------
+    robot : Robot
+    q, dq : array_like, shape (N, robot.n_joints)
+        Joint positions (rad or m) and velocities (/s).
+
+    Returns
+    -------
+    MomentumRows
+        ``p`` and ``b``, each of shape (N, robot.n_joints, robot.n_params).
+    """
+    q, dq = joint_arrays(robot, q, dq)
+    shape = (q.shape[0], robot.n_joints, robot.n_params)
+    p = np.empty(shape)
+    b = np.empty(shape)
+    kernels.momentum_torque_regressor(pack_tree(robot), q, dq, p, b)
+    return MomentumRows(p, b)
 
 
 def joint_torque_reference(
@@ -261,9 +300,7 @@ def joint_torque_reference(
     """
     q, dq, dq_r, ddq_r = joint_arrays(robot, q, dq, dq_r, ddq_r, names=("q", "dq", "dq_r", "ddq_r"))
     out = np.empty((q.shape[0], robot.n_joints, robot.n_params))
-    _kernels.torque_regressor(
-        *_tree(robot), robot.ancestors, q, dq, dq_r, ddq_r, robot.gravity, True, out
-    )
+    kernels.torque_regressor(pack_tree(robot), q, dq, dq_r, ddq_r, True, out)
     return out
 
 

@@ -9,9 +9,10 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+from ident.cli import mapping as opts
 from ident.cli.app import app
 from ident.errors import InputError, ParameterError
-from ident.identification.words import ACCEL, DEFAULT_FILTER
+from ident.identification.words import ACCEL, DAHL_XC, DEFAULT_FILTER, TANH_EPS
 
 
 def parse_known(items: list[str]) -> dict[str, float]:
@@ -87,6 +88,16 @@ def identify(
     zero_phase: bool = typer.Option(False, "--zero-phase", help="Filter forward and backward."),
     model: str = typer.Option("wrench", "--model", help="wrench | torque | combined."),
     bias: bool = typer.Option(False, "--bias", help="Also estimate a constant sensor bias."),
+    friction: str | None = typer.Option(
+        None,
+        "--friction",
+        help="Joint friction of the torque rows, any of viscous,coulomb,offset; coulomb is "
+        f"tanh(dq/{TANH_EPS:g}) or coulomb:tanh:EPS, coulomb:dahl:XC (Dahl, XC rad, "
+        f"{DAHL_XC:g} by default; best on real joints).",
+    ),
+    armature: bool = typer.Option(
+        False, "--armature", help="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
+    ),
     known: list[str] = typer.Option(
         [], "--known", help="NAME=VALUE (m3=1.2, beta6=2.5) or a file of them; repeatable."
     ),
@@ -107,6 +118,13 @@ def identify(
         "none", "--true-params", help="'nominal': report errors against the robot's nominal values."
     ),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar or summary."),
+    columns: opts.Columns = None,
+    joint_topic: opts.JointTopic = None,
+    wrench_topic: opts.WrenchTopic = None,
+    time_source: opts.TimeSource = "header",
+    sensor: opts.SensorFile = None,
+    sensor_frame: opts.SensorFrame = None,
+    gravity: opts.Gravity = None,
     cluster: str | None = typer.Option(
         None,
         "--cluster",
@@ -114,15 +132,20 @@ def identify(
         "processes for this run). Batch methods only; the workers read the logs.",
     ),
 ) -> None:
-    """Identify base parameters from base wrench (and joint) logs; write an estimate JSON."""
+    """Identify base parameters from base wrench (and joint) logs; write an estimate JSON.
+
+    The mapping options (--columns, --joint-topic, --wrench-topic, --time-source) say where
+    the joints, the wrench and the time are in the files; --sensor, --sensor-frame and
+    --gravity say how the robot stands on its sensor.
+    """
     from ident.identification import IdentifyConfig, RowSpec, validate
     from ident.identification import identify as run
-    from ident.ingest import read_log
-    from ident.report.identification import summary_text, write_report
-    from ident.robot import load_robot, nominal_or_raise
+    from ident.robot import nominal_or_raise
 
-    rob = load_robot(robot)
-    spec = RowSpec.parse(filter, zero_phase=zero_phase, model=model, bias=bias, trim=trim)
+    rob = opts.mounted_robot(robot, sensor, sensor_frame, gravity)
+    mapping = opts.log_mapping(columns, joint_topic, wrench_topic, time_source)
+    spec = RowSpec.parse(filter, zero_phase=zero_phase, model=model, bias=bias, trim=trim,
+                         friction=friction, armature=armature)  # fmt: skip
     if prior not in ("urdf", "none"):
         raise InputError(f"--prior must be 'urdf' or 'none', got {prior!r}")
     if true_params not in ("nominal", "none"):
@@ -139,9 +162,11 @@ def identify(
         log_names=list(logs),
     )
     if cluster is not None:
-        estimate, validation = _on_cluster(cluster, logs, rob, config, validate_log, report, quiet)
+        estimate, validation = _on_cluster(
+            cluster, logs, rob, config, validate_log, report, quiet, mapping
+        )
     else:
-        loaded = [read_log(path, robot=rob) for path in logs]
+        loaded = [mapping.read(path, robot=rob) for path in logs]
         total = sum(log.n_samples for log in loaded)
         with _bar("samples", quiet or total < 20_000) as bar:
             task = bar.add_task("identify", total=total)
@@ -151,15 +176,19 @@ def identify(
         validation = None
         if validate_log is not None:
             estimate, validation = validate(
-                estimate, rob, read_log(validate_log, robot=rob), name=validate_log
+                estimate, rob, mapping.read(validate_log, robot=rob), name=validate_log
             )
     out.parent.mkdir(parents=True, exist_ok=True)
     estimate.to_json(out)
     summary = None if validation is None else validation.summary
     if report is not None:
+        from ident.report.identification import write_report  # matplotlib: only for --report
+
         shown = None if validation is None else validation.prediction
         write_report(estimate, report, validation=shown, validation_summary=summary)
     if not quiet:
+        from ident.report.summary import summary_text
+
         typer.echo(summary_text(estimate, summary))
         typer.echo(f"estimate written to {out}" + (f", report in {report}" if report else ""))
 
@@ -176,7 +205,7 @@ def _bar(unit: str, disable: bool) -> Progress:
     )
 
 
-def _on_cluster(address, logs, robot, config, validate_log, report, quiet):
+def _on_cluster(address, logs, robot, config, validate_log, report, quiet, mapping):
     """The estimate (and validation) with the logs read and accumulated by Dask workers."""
     from ident.identification.distributed import (
         check_batch,
@@ -190,14 +219,14 @@ def _on_cluster(address, logs, robot, config, validate_log, report, quiet):
         with _bar("tasks", quiet) as bar:
             task = bar.add_task("identify", total=2 * len(logs) - 1)  # logs, then merges
             estimate = identify_on_cluster(
-                logs, robot, config, client=client,
+                logs, robot, config, client=client, mappings=[mapping] * len(logs),
                 progress=lambda done, total: bar.update(task, completed=done, total=total),
             )  # fmt: skip
         if validate_log is None:
             return estimate, None
         return validate_on_cluster(
             estimate, robot, validate_log, client=client, name=validate_log,
-            keep_prediction=report is not None,
+            keep_prediction=report is not None, mapping=mapping,
         )  # fmt: skip
 
 

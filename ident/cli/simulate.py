@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -14,7 +12,6 @@ from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from ident.cli.app import app
 from ident.errors import InputError
 
-EXPERIMENTS = ("pdplus-online", "composite", "excitation")
 console = Console(stderr=True)
 
 
@@ -81,8 +78,18 @@ def _friction(text: str | None) -> dict:
 def simulate_command(
     robot: str = typer.Option("planar3", help="planar3, a bundled URDF name, or a .urdf path."),
     experiment: str = typer.Option("pdplus-online", help="pdplus-online | composite | excitation"),
+    trajectory: Path = typer.Option(
+        None,
+        help="Track this trajectory file (t, q_, dq_, ddq_ per joint, as ident excite writes) "
+        "instead of running --experiment.",
+    ),
+    controller: str = typer.Option(
+        "pdplus", help="With --trajectory: pdplus | computed-torque (true model, no adaptation)."
+    ),
     out: Path = typer.Option(..., help="Log to write: run.csv or run.mcap."),
-    duration: float = typer.Option(None, help="Seconds (default: 12 s, the paper's maneuver)."),
+    duration: float = typer.Option(
+        None, help="Seconds (default: 12 s, the paper's maneuver; the trajectory file's length)."
+    ),
     rate: float = typer.Option(1000.0, help="Sensor/log rate, Hz."),
     noise: str = typer.Option(
         None, help="e.g. 'wrench=0.05;bias=0.1;encoder=1e-4;velocity=differentiated'."
@@ -94,85 +101,45 @@ def simulate_command(
 ) -> None:
     """Simulate a closed-loop run and write what the sensors saw (ideal unless --noise).
 
+    With --trajectory the robot tracks the file's motion (q cubic Hermite with dq between the
+    samples, ddq linear) with --controller; the log has the base wrench and joint torques.
+
     With different joint and wrench rates a .mcap gets one topic per sensor at its own rate;
     a .csv gets the joint stamps with the latest wrench sample held.
     """
-    from ident.baseparams import base_parameters
-    from ident.control import CompositeAdaptive, Parameterization, PDPlus
-    from ident.ingest.dispatch import write_log
-    from ident.robot import load_robot
-    from ident.simulate import GradientEstimator, Plant, simulate
-    from ident.simulate.experiments import VI_A_GAINS, VI_B_GAINS
-    from ident.trajectory import paper_maneuver
+    import numpy as np
 
+    from ident.robot import load_robot
+    from ident.simulate import Plant
+    from ident.simulate.experiments import EXPERIMENTS, run_experiment
+
+    if trajectory is not None:
+        _track(
+            robot,
+            trajectory,
+            controller,
+            out,
+            duration,
+            rate,
+            noise,
+            friction,
+            joint_rate,
+            wrench_rate,
+        )
+        return
     if experiment not in EXPERIMENTS:
         raise InputError(f"--experiment must be one of {EXPERIMENTS}, got {experiment!r}")
     if duration is not None and not duration > 0:
         raise InputError(f"--duration must be > 0 s, got {duration}")
     rob = load_robot(robot)
     plant = Plant(rob, **_friction(friction))
-    sensors = _noise(noise)
-    if joint_rate is not None or wrench_rate is not None:
-        import dataclasses
-
-        sensors = dataclasses.replace(sensors, joint_rate=joint_rate, wrench_rate=wrench_rate)
-    paper = rob.name == "planar3"
-    n = rob.n_joints
+    sensors = _sensors(noise, joint_rate, wrench_rate)
     length = duration or 12.0
-    if experiment == "excitation" or not paper:
-        from ident.simulate.experiments import optimized_excitation, urdf_defaults
-
-        gain = VI_A_GAINS["gamma_inv"] if paper else 0.05
-        traj, _ = optimized_excitation(rob, period=4.0, duration=length, seed=seed, gain=gain)
-    else:
-        traj = paper_maneuver(n, repeats=max(1, math.ceil(length / 6.0)))
-    extra = {} if paper else urdf_defaults(rob, traj)
-    with Progress(
-        SpinnerColumn(),
-        TextColumn("{task.description}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-    ) as bar:
-        bar.add_task(f"simulating {experiment} on {rob.name} ({length:g} s)", total=None)
-        theta0 = extra.get("theta0")
-        if experiment == "composite":
-            base = base_parameters(rob)
-            known = [base.n_base - 1] if paper else []
-            param = Parameterization.from_base(base, known=known)
-            p = VI_B_GAINS["p"] if paper else 0.05
-            kd = VI_B_GAINS["kd"] if paper else extra["kd"]
-            ctrl = CompositeAdaptive(kd=kd, lam=VI_B_GAINS["lam"], p=p, r=1.0)
-            result = simulate(
-                plant, ctrl, traj, param, duration=length, rate=rate, sensors=sensors, theta0=theta0
-            )
-        else:
-            param = Parameterization.from_base(base_parameters(rob))
-            gain = VI_A_GAINS["gamma_inv"] if paper else extra["gain"]
-            kp, kd = (VI_A_GAINS["kp"], VI_A_GAINS["kd"]) if paper else (extra["kp"], extra["kd"])
-            result = simulate(
-                plant,
-                PDPlus(kp=kp, kd=kd),
-                traj,
-                param,
-                estimator=GradientEstimator(gain=gain),
-                duration=length,
-                rate=rate,
-                sensors=sensors,
-                theta0=theta0,
-            )
-        if (
-            out.suffix.lower() == ".mcap"
-            and (sensors.joint_rate or sensors.wrench_rate)
-            and ((sensors.joint_rate or rate) != (sensors.wrench_rate or rate))
-        ):
-            from ident.ingest.mcap.write import write_mcap_streams
-            from ident.simulate.sensors import sense_streams
-
-            joints, wrench = sense_streams(result, rob, sensors, rate=rate)
-            write_mcap_streams(out, joints, wrench)
-        else:
-            write_log(result.log, out)
+    with _spinner(f"simulating {experiment} on {rob.name} ({length:g} s)"):
+        result = run_experiment(
+            experiment, plant, duration=length, seed=seed, rate=rate, sensors=sensors
+        )
+        _write(result, out)
     true = result.true_values
     scale = float(np.linalg.norm(true)) or 1.0
     start = np.linalg.norm(result.estimates[0] - true) / scale
@@ -182,6 +149,100 @@ def simulate_command(
         f"{result.info['wall_s']:.2f} s wall); estimate error |theta - theta*| / |theta*|: "
         f"{100 * start:.3g} % at the start, {100 * end:.3g} % at the end"
     )
+
+
+def _spinner(description: str) -> Progress:
+    """A spinner with elapsed time on the console while a simulation runs."""
+    bar = Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    )
+    bar.add_task(description, total=None)
+    return bar
+
+
+def _sensors(noise: str | None, joint_rate: float | None, wrench_rate: float | None):
+    import dataclasses
+
+    sensors = _noise(noise)
+    if joint_rate is not None or wrench_rate is not None:
+        sensors = dataclasses.replace(sensors, joint_rate=joint_rate, wrench_rate=wrench_rate)
+    return sensors
+
+
+def _track(
+    robot: str,
+    trajectory: Path,
+    controller: str,
+    out: Path,
+    duration: float | None,
+    rate: float,
+    noise: str | None,
+    friction: str | None,
+    joint_rate: float | None,
+    wrench_rate: float | None,
+) -> None:
+    """``ident simulate --trajectory``: track the file's motion and write the log."""
+    import numpy as np
+
+    from ident.ingest.trajectory_files import read_trajectory_csv
+    from ident.robot import load_robot
+    from ident.simulate import Plant
+    from ident.simulate.experiments import TRACKING_CONTROLLERS, tracking_run
+    from ident.trajectory import SampledTrajectory
+
+    if controller not in TRACKING_CONTROLLERS:
+        raise InputError(f"--controller must be one of {TRACKING_CONTROLLERS}, got {controller!r}")
+    if duration is not None and not duration > 0:
+        raise InputError(f"--duration must be > 0 s, got {duration}")
+    samples = read_trajectory_csv(trajectory)
+    rob = load_robot(robot)
+    names = list(samples.joint_names)
+    if sorted(names) != sorted(rob.joint_names):
+        raise InputError(
+            f"{trajectory}: joints {names} do not match robot {rob.name!r}'s "
+            f"{list(rob.joint_names)}"
+        )
+    order = [names.index(name) for name in rob.joint_names]
+    traj = SampledTrajectory(
+        samples.t, samples.q[:, order], samples.dq[:, order], samples.ddq[:, order]
+    )
+    plant = Plant(rob, **_friction(friction))
+    sensors = _sensors(noise, joint_rate, wrench_rate)
+    length = duration or traj.duration
+    with _spinner(f"tracking {trajectory.name} on {rob.name} ({length:g} s)"):
+        result = tracking_run(
+            plant, traj, controller=controller, duration=length, rate=rate, sensors=sensors
+        )
+        _write(result, out)
+    err = np.abs(result.tracking_error)
+    typer.echo(
+        f"wrote {out} ({result.log.n_samples} samples, {length:g} s, "
+        f"{result.info['wall_s']:.2f} s wall); {controller} tracking error: max |q - q_d| "
+        f"{err.max():.3g}, rms {np.sqrt(np.mean(err**2)):.3g} (rad or m)"
+    )
+
+
+def _write(result, out: Path) -> None:
+    """The run's log to ``out``; an .mcap with two sensor rates gets one topic per sensor."""
+    from ident.ingest.dispatch import write_log
+
+    sensors, rate = result.config.sensors, result.config.rate
+    if (
+        out.suffix.lower() == ".mcap"
+        and (sensors.joint_rate or sensors.wrench_rate)
+        and ((sensors.joint_rate or rate) != (sensors.wrench_rate or rate))
+    ):
+        from ident.ingest.mcap.write import write_mcap_streams
+        from ident.simulate.sensors import sense_streams
+
+        joints, wrench = sense_streams(result, result.robot, sensors, rate=rate)
+        write_mcap_streams(out, joints, wrench)
+    else:
+        write_log(result.log, out)
 
 
 @app.command("reproduce-paper")

@@ -32,6 +32,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from ident.blas import one_blas_thread
 from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.estimation.accumulate import Accumulation, accumulate, empty
 from ident.estimation.base import BatchEstimator
@@ -123,6 +124,22 @@ def solve_factor(
         raise InputError(
             f"variance_inflation must be a positive number, got {variance_inflation!r}"
         )
+    with one_blas_thread():  # p x p factorizations: one BLAS thread is the fastest
+        return _solve(R, z, rss, n_rows, rcond, weak_rcond, variance_inflation, names)
+
+
+def _solve(
+    R: NDArray[np.float64],
+    z: NDArray[np.float64],
+    rss: float,
+    n_rows: int,
+    rcond: float,
+    weak_rcond: float,
+    variance_inflation: float,
+    names: list[str],
+) -> Solution:
+    """The factorizations of :func:`solve_factor` (arguments checked there)."""
+    p = R.shape[1]
     norms = np.linalg.norm(R, axis=0)
     zero = norms <= np.finfo(float).tiny
     scale = np.where(zero, 1.0, norms)
@@ -175,6 +192,27 @@ def solve_factor(
     )
 
 
+WEAK_SHOWN = 5
+"""How many weakly excited directions a warning or a summary lists (the rest are counted)."""
+_TERMS_SHOWN = 4
+
+
+def weak_lines(directions: Sequence[str], shown: int = WEAK_SHOWN) -> list[str]:
+    """One readable line per weakly excited direction, at most ``shown``, the rest counted.
+
+    Parameters
+    ----------
+    directions : sequence of str
+        The directions, as :attr:`Solution.weak` gives them.
+    shown : int
+        Lines listed before ``"... and N more weakly excited directions"``.
+    """
+    lines = [f"  {d}" for d in directions[:shown]]
+    if len(directions) > shown:
+        lines.append(f"  ... and {len(directions) - shown} more weakly excited directions")
+    return lines
+
+
 def _directions(vt: NDArray[np.float64], scale: NDArray[np.float64], names: list[str]) -> list[str]:
     """Readable parameter combinations for right singular vectors (in scaled coordinates)."""
     out = []
@@ -183,13 +221,17 @@ def _directions(vt: NDArray[np.float64], scale: NDArray[np.float64], names: list
         k = int(np.argmax(np.abs(d)))
         d = d / d[k]
         terms = [(i, c) for i, c in enumerate(d) if abs(c) >= 1e-3]
+        # the largest few terms, in column order: one readable line
+        top = sorted(sorted(terms, key=lambda t: -abs(t[1]))[:_TERMS_SHOWN])
+        more = len(terms) - len(top)
+        terms = top
         text = " ".join(
             (f"{'+' if c > 0 else '-'} " if j else ("" if c > 0 else "-"))
             + (f"{abs(c):.3g}*" if not np.isclose(abs(c), 1.0) else "")
             + names[i]
             for j, (i, c) in enumerate(terms)
         )
-        out.append(text)
+        out.append(text + (f" (+ {more} smaller terms)" if more else ""))
     return out
 
 
@@ -366,8 +408,8 @@ class LeastSquares(BatchEstimator):
                 sigma = np.sqrt(group_rss / dof_g)
         if sol.weak:
             warnings.warn(
-                "weakly excited parameter directions (scaled singular value below "
-                f"{self.weak_rcond:g} of the largest): " + "; ".join(sol.weak),
+                f"{len(sol.weak)} weakly excited parameter direction(s) (scaled singular value "
+                f"below {self.weak_rcond:g} of the largest):\n" + "\n".join(weak_lines(sol.weak)),
                 PoorExcitationWarning,
                 stacklevel=3,
             )

@@ -6,11 +6,11 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import scipy.signal
 from numpy.typing import NDArray
 
 from ident.errors import InputError
-from ident.filtering._sos import sosfilt_time_major
+from ident.filtering import zpk
+from ident.filtering._sos import sosfilt_kernel
 
 Array = NDArray[np.float64]
 
@@ -40,9 +40,7 @@ class Butterworth:
                 f"Butterworth needs order >= 1 and cutoff > 0 Hz, "
                 f"got {self.order}, {self.cutoff_hz}"
             )
-        z, p, k = scipy.signal.butter(
-            self.order, 2 * np.pi * self.cutoff_hz, analog=True, output="zpk"
-        )
+        z, p, k = zpk.butter_analog_zpk(self.order, 2 * np.pi * self.cutoff_hz)
         return z, p, float(k)
 
 
@@ -98,34 +96,44 @@ def design(spec: FilterSpec, dt: float) -> FilterPair:
             f"(need |pole| * dt <= 2)"
         )
     fs = 1.0 / dt
-    zl, pl, kl = scipy.signal.bilinear_zpk(z, p, k, fs)
-    zs, ps, ks = scipy.signal.bilinear_zpk(np.append(z, 0.0), p, k, fs)
-    sos_l = scipy.signal.zpk2sos(zl, pl, kl)
-    sos_sl = scipy.signal.zpk2sos(zs, ps, ks)
+    zl, pl, kl = zpk.bilinear_zpk(z, p, k, fs)
+    zs, ps, ks = zpk.bilinear_zpk(np.append(z, 0.0), p, k, fs)
+    sos_l = zpk.zpk2sos(zl, pl, kl)
+    sos_sl = zpk.zpk2sos(zs, ps, ks)
     return FilterPair(sos_l=sos_l, sos_sl=sos_sl, dt=float(dt))
 
 
 def steady_zi(sos: Array, first: Array) -> Array:
     """State of a filter at rest with constant input ``first`` (channels,)."""
-    return scipy.signal.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
+    return zpk.sosfilt_zi(sos)[:, :, None] * first[None, None, :]
 
 
-def sosfilt(sos: Array, x: Array, zi: Array) -> tuple[Array, Array]:
+def sosfilt_time_major(sos: Array, x: Array, zi: Array) -> tuple[Array, Array]:
     """``scipy.signal.sosfilt(sos, x, axis=0, zi=zi)`` for a time-major ``x`` (N, C), compiled.
 
-    Returns the output (N, C) and the final state (sections, 2, C); ``zi`` is not modified.
+    Unlike scipy's ``sosfilt`` the state ``zi`` (sections, 2, C) is required and the axis is
+    always 0. Returns the output (N, C) and the final state; ``zi`` is not modified.
     """
     x2 = np.ascontiguousarray(x, dtype=np.float64).reshape(x.shape[0], -1)
     state = np.array(zi, dtype=np.float64, order="C").reshape(sos.shape[0], 2, x2.shape[1])
     y = np.empty_like(x2)
-    sosfilt_time_major(np.ascontiguousarray(sos, dtype=np.float64), x2, state, y)
+    sosfilt_kernel(np.ascontiguousarray(sos, dtype=np.float64), x2, state, y)
     return y.reshape(x.shape), state.reshape(np.shape(zi))
+
+
+def impulse_response(sos: Array, n: int) -> Array:
+    """The first ``n`` samples of the response of ``sos`` to a unit impulse, shape (n,)
+    (``scipy.signal.sosfilt(sos, impulse)``)."""
+    impulse = np.zeros((n, 1))
+    impulse[0] = 1.0
+    h, _ = sosfilt_time_major(sos, impulse, np.zeros((sos.shape[0], 2, 1)))
+    return h[:, 0]
 
 
 def backward(sos: Array, x: Array) -> Array:
     """Filter ``x`` (N, C) backward in time, starting at rest at its last sample."""
     rev = x[::-1]
-    y, _ = sosfilt(sos, rev, steady_zi(sos, rev[0]))
+    y, _ = sosfilt_time_major(sos, rev, steady_zi(sos, rev[0]))
     return y[::-1]
 
 
@@ -133,4 +141,11 @@ def transient_samples(spec: FilterSpec, dt: float, decades: float = 6.0) -> int:
     """Samples after which the filter's start-up transient has decayed by ``10**-decades``."""
     _, p, _ = spec.analog_zpk()
     slowest = np.min(np.abs(np.real(p)))
-    return int(np.ceil(decades * np.log(10.0) / slowest / dt))
+    with np.errstate(over="ignore", divide="ignore"):
+        samples = decades * np.log(10.0) / slowest / dt
+    if not samples < 2.0**53:  # also NaN: a bandwidth like 1e-320 rad/s never settles
+        raise InputError(
+            f"the filter's slowest pole ({slowest:.3g} rad/s) never settles at dt = {dt} s: "
+            "raise the filter bandwidth"
+        )
+    return int(np.ceil(samples))

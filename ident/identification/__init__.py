@@ -8,12 +8,15 @@ identification; every user-facing option of the rows is parsed here once.
 - :mod:`.rows` -- regressor rows from a log, chunk by chunk (:func:`iter_rows`,
   :class:`RowStream`);
 - :mod:`.problem` -- base parameters, known values (:func:`make_problem`);
+- :mod:`.basecache` -- base parameters kept in the user's cache between processes;
 - :mod:`.methods` -- the table of estimation methods (:data:`METHODS`);
 - :mod:`.plan` -- :class:`Plan`, what a run settles from the choices alone (:func:`make_plan`);
 - :mod:`.fitting` -- an estimator fed rows, with the side accumulation of recursive methods;
 - :mod:`.summary` -- a log's accumulated rows (:class:`LogSummary`) and the merge tree;
 - :mod:`.batch` -- :func:`identify` (summaries, merge, solve; recursive methods in order);
 - :mod:`.validation` -- :func:`predict`, :func:`validate` (a held-out log);
+- :mod:`.prediction` -- :func:`predict_measurements`, what a log measured by the model at its
+  stamps (``ident predict``);
 - :mod:`.streaming` -- :class:`StreamIdentifier`, what the websocket wraps;
 - :mod:`.distributed` -- :func:`identify_on_cluster`, :func:`validate_on_cluster`: the batch
   methods on a Dask cluster (``distributed`` imported on first use).
@@ -41,6 +44,7 @@ _HOME: dict[str, str] = {
     "LogSummary": "summary",
     "METHODS": "methods",
     "Method": "methods",
+    "PredictedMeasurements": "prediction",
     "Plan": "plan",
     "Prediction": "validation",
     "PredictionError": "streaming",
@@ -63,6 +67,7 @@ _HOME: dict[str, str] = {
     "method_named": "methods",
     "pairwise_tree": "summary",
     "predict": "validation",
+    "predict_measurements": "prediction",
     "solve_summary": "batch",
     "split_known": "problem",
     "summarize_log": "summary",
@@ -81,6 +86,7 @@ __all__ = [
     "LogSummary",
     "Method",
     "Plan",
+    "PredictedMeasurements",
     "Prediction",
     "PredictionError",
     "Problem",
@@ -102,6 +108,7 @@ __all__ = [
     "method_named",
     "pairwise_tree",
     "predict",
+    "predict_measurements",
     "solve_summary",
     "split_known",
     "summarize_log",
@@ -116,6 +123,7 @@ if TYPE_CHECKING:
     from ident.identification.distributed import identify_on_cluster, validate_on_cluster
     from ident.identification.methods import METHODS, Method, method_named
     from ident.identification.plan import Plan, make_plan
+    from ident.identification.prediction import PredictedMeasurements, predict_measurements
     from ident.identification.problem import Problem, make_problem, split_known
     from ident.identification.rows import Rows, RowStream, check_log, iter_rows
     from ident.identification.rowspec import RowSpec

@@ -181,6 +181,7 @@ def identify_on_cluster(
     client: Any,
     progress: Callable[[int, int], None] | None = None,
     retries: int = RETRIES,
+    mappings: Sequence[Any] | None = None,
     **choices: Any,
 ) -> Estimate:
     """Identify the base parameters of ``robot`` from logs read by the workers of ``client``.
@@ -201,6 +202,9 @@ def identify_on_cluster(
         then ``n - 1`` merges).
     retries : int
         Reruns of a task that raised.
+    mappings : sequence of LogMapping, optional
+        Where the roles are in each log (:class:`~ident.ingest.LogMapping`, one per source);
+        default: the readers' own detection.
 
     Raises
     ------
@@ -219,10 +223,13 @@ def identify_on_cluster(
     started = time.perf_counter()
     token = uuid.uuid4().hex[:12]
     context = client.submit(_same, _Context(robot, plan), key=f"ident-plan-{token}", pure=False)
+    if mappings is not None and len(mappings) != len(sources):
+        raise InputError(f"{len(mappings)} mappings for {len(sources)} logs")
+    maps = list(mappings) if mappings is not None else [None] * len(sources)
     logs = [
-        client.submit(_summarize, _located(source), context, key=f"ident-log-{token}-{i}",
-                      retries=retries, pure=False)
-        for i, source in enumerate(sources)
+        client.submit(_summarize, _located(source), context, mapping,
+                      key=f"ident-log-{token}-{i}", retries=retries, pure=False)
+        for i, (source, mapping) in enumerate(zip(sources, maps, strict=True))
     ]  # fmt: skip
     count = itertools.count()
     merges: list[Any] = []
@@ -246,6 +253,7 @@ def validate_on_cluster(
     name: str,
     keep_prediction: bool = False,
     retries: int = RETRIES,
+    mapping: Any = None,
 ) -> Validated:
     """:func:`~ident.identification.validate` with the held-out log read by a worker.
 
@@ -254,6 +262,7 @@ def validate_on_cluster(
     report figures); otherwise ``validation.prediction`` is None.
     """
     future = client.submit(_assess, estimate, robot, _located(source), name, keep_prediction,
+                           mapping,
                            key=f"ident-validate-{uuid.uuid4().hex[:12]}", retries=retries,
                            pure=False)  # fmt: skip
     validation = _gather(client, future, [future], None)
@@ -304,25 +313,29 @@ def _worker() -> str:
         return "(not on a worker)"
 
 
-def _read(source: str, robot: Robot):
+def _read(source: str, robot: Robot, mapping: Any = None):
     from ident.ingest import read_log
 
     try:
+        if mapping is not None:
+            return mapping.read(source, robot=robot)
         return read_log(source, robot=robot)
     except (LogError, OSError) as exc:
         raise LogError(f"worker {_worker()}: {exc}") from None
 
 
-def _summarize(source: str, context: _Context) -> LogSummary:
+def _summarize(source: str, context: _Context, mapping: Any = None) -> LogSummary:
     """A worker's task: read one log and accumulate it (the same code as one process)."""
-    log = _read(source, context.robot)
+    log = _read(source, context.robot, mapping)
     try:
         return summarize_log(context.robot, context.plan, log)
     except (LogError, RobotError, InputError) as exc:  # say which of the fleet's logs
         raise type(exc)(f"{source}: {exc}") from None
 
 
-def _assess(estimate: Estimate, robot: Robot, source: str, name: str, keep: bool) -> Validation:
+def _assess(
+    estimate: Estimate, robot: Robot, source: str, name: str, keep: bool, mapping: Any = None
+) -> Validation:
     """A worker's task: the prediction of a held-out log under ``estimate``, summarized."""
-    validation = assess(estimate, robot, _read(source, robot), name=name)
+    validation = assess(estimate, robot, _read(source, robot, mapping), name=name)
     return validation if keep else Validation(None, validation.summary)

@@ -17,7 +17,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import LogError
-from ident.filtering import filtered_rows, zero_phase_rows
+from ident.filtering import (
+    JointColumns,
+    central_rows,
+    central_torque_rows,
+    central_torque_zero_phase_rows,
+    central_zero_phase_rows,
+)
+from ident.identification.jointside import joint_side_columns
 from ident.identification.rowspec import RowSpec
 from ident.identification.words import DEFAULT_FILTER, ZERO_PHASE
 from ident.regressors import base_wrench, joint_torque, sensor_rows
@@ -47,9 +54,22 @@ class Rows(NamedTuple):
 
 
 def check_log(robot: Robot, log, spec: RowSpec):
-    """The log in the robot's joint order and axes, checked for what ``spec`` needs."""
+    """The log in the robot's joint order and axes, checked for what ``spec`` needs.
+
+    The torque model takes logs of joint data only (no wrench); a wrench the torque model does
+    not use is dropped, whatever its axes.
+    """
+    where = f"{log.metadata['source']}: " if log.metadata.get("source") else ""
+    if spec.model == "torque" and log.has_wrench:
+        log = log.joints_only()
+    if spec.model != "torque" and not log.has_wrench:
+        raise LogError(
+            f"{where}the {spec.model} model needs the base wrench, and the log holds joint data "
+            "only (no wrench columns or topic found): use --model torque, or say where the "
+            "wrench is (--columns fx=COLUMN,..., --wrench-topic TOPIC)"
+        )
     if tuple(log.joint_names) != tuple(robot.joint_names) or tuple(log.axes) != tuple(
-        robot.sensor.axes
+        robot.sensor.axes if log.has_wrench else ()
     ):
         log = log.for_robot(robot)  # a reordered copy; an already matching log is used as is
     if spec.uses_accelerations and log.ddq is None:
@@ -58,7 +78,11 @@ def check_log(robot: Robot, log, spec: RowSpec):
             f"(--filter {DEFAULT_FILTER} or first:30) instead of accelerations"
         )
     if spec.model != "wrench" and log.tau is None:
-        raise LogError(f"the {spec.model} model needs joint torques (tau); the log has none")
+        raise LogError(
+            f"{where}the {spec.model} model needs joint torques (tau); the log has none "
+            "(name the columns with --columns tau={joint}_effort, or a JointState topic with "
+            "efforts)"
+        )
     return log
 
 
@@ -95,7 +119,8 @@ def iter_rows(robot: Robot, log, spec: RowSpec, reduce: Reduce | None = None) ->
             sl = slice(start, min(start + spec.chunk_size, seg.n_samples))
             ddq = None if seg.ddq is None else seg.ddq[sl]
             tau = None if seg.tau is None else seg.tau[sl]
-            rows = stream.push(seg.t[sl], seg.q[sl], seg.dq[sl], seg.wrench[sl], ddq=ddq, tau=tau)
+            wrench = None if seg.wrench is None else seg.wrench[sl]
+            rows = stream.push(seg.t[sl], seg.q[sl], seg.dq[sl], wrench, ddq=ddq, tau=tau)
             if rows.t.size:
                 yield rows
 
@@ -124,6 +149,9 @@ class RowStream:
         self.skip = spec.trim_samples(dt)
         self.shift = spec.delay(dt)
         self.state = None
+        self.torque_state = None
+        self.dahl_state = None
+        self.layout = spec.joint_side.layout(robot) if not spec.joint_side.empty else ()
 
     def push(
         self,
@@ -147,23 +175,102 @@ class RowStream:
             rows, target = _accel_rows(robot, spec, q, dq, ddq, wrench, tau, n_bias)
             if self.reduce is not None:
                 rows, target = _reduce_rows(rows, target, robot.n_params, self.reduce)
+            if self.layout:
+                jp, jb, self.dahl_state = joint_side_columns(
+                    spec.joint_side, self.layout, q, dq, ddq, self.dahl_state
+                )
+                rows = _with_joint(rows, jp + jb, len(robot.sensor.axes), spec.model)
         else:
-            rows, target, self.state = filtered_rows(
-                robot, q, dq, wrench, dt=self.dt, spec=spec.spec, state=self.state,
-                bias=n_bias > 0, reduce=self.reduce,
-            )  # fmt: skip
+            rows, target = self._filtered(q, dq, wrench, tau, n_bias)
         lo = min(self.skip, rows.shape[0])
         self.skip -= lo
         return Rows(t[lo:] - self.shift, rows[lo:], target[lo:])
+
+    def _filtered(self, q, dq, wrench, tau, n_bias) -> tuple[Array, Array]:
+        """Causal filtered rows of the model's groups (wrench axes, then joints), stacked."""
+        robot, spec = self.robot, self.spec
+        parts, targets = [], []
+        if spec.model != "torque":
+            rows, target, self.state = central_rows(
+                robot, q, dq, wrench, dt=self.dt, spec=spec.spec, state=self.state,
+                bias=n_bias > 0, reduce=self.reduce,
+            )  # fmt: skip
+            parts.append(_pad_joint(rows, len(self.layout)))
+            targets.append(target)
+        if spec.model != "wrench":
+            joint = None
+            if self.layout:
+                jp, jb, self.dahl_state = joint_side_columns(
+                    spec.joint_side, self.layout, q, dq, None, self.dahl_state
+                )
+                joint = JointColumns(jp, jb)
+            rows, target, self.torque_state = central_torque_rows(
+                robot, q, dq, tau, dt=self.dt, spec=spec.spec, state=self.torque_state,
+                reduce=self.reduce, joint=joint,
+            )  # fmt: skip
+            parts.append(_pad_bias(rows, n_bias, len(self.layout)))
+            targets.append(target)
+        return _stack(parts, targets)
+
+
+def _pad_bias(rows: Array, n_bias: int, n_joint: int = 0) -> Array:
+    """Torque rows with ``n_bias`` zero columns before their last ``n_joint`` columns.
+
+    The sensor bias does not enter the torques; the column order is rigid body, sensor
+    bias, joint side.
+    """
+    if not n_bias:
+        return rows
+    c = rows.shape[2] - n_joint
+    zeros = np.zeros((*rows.shape[:2], n_bias))
+    return np.concatenate([rows[:, :, :c], zeros, rows[:, :, c:]], axis=2)
+
+
+def _pad_joint(rows: Array, n_joint: int) -> Array:
+    """Wrench rows with ``n_joint`` zero joint-side columns (the base does not see them)."""
+    if not n_joint:
+        return rows
+    return np.concatenate([rows, np.zeros((*rows.shape[:2], n_joint))], axis=2)
+
+
+def _with_joint(rows: Array, joint: Array, k: int, model: str) -> Array:
+    """Append the joint-side columns ``(m, n, e)`` on the torque groups of ``rows``."""
+    m, g, _ = rows.shape
+    extra = np.zeros((m, g, joint.shape[2]))
+    extra[:, g - joint.shape[1] :, :] = joint
+    return np.concatenate([rows, extra], axis=2)
+
+
+def _stack(parts: list[Array], targets: list[Array]) -> tuple[Array, Array]:
+    if len(parts) == 1:
+        return parts[0], targets[0]
+    return np.concatenate(parts, axis=1), np.concatenate(targets, axis=1)
 
 
 def _zero_phase(robot, seg, spec, dt, reduce) -> Iterator[Rows]:
     skip = spec.trim_samples(dt)
     shift = spec.delay(dt)
-    rows, target = zero_phase_rows(
-        robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=spec.n_bias(robot) > 0,
-        reduce=reduce,
-    )  # fmt: skip
+    n_bias = spec.n_bias(robot)
+    layout = spec.joint_side.layout(robot) if not spec.joint_side.empty else ()
+    parts, targets = [], []
+    if spec.model != "torque":
+        rows, target = central_zero_phase_rows(
+            robot, seg.q, seg.dq, seg.wrench, dt=dt, spec=spec.spec, bias=n_bias > 0,
+            reduce=reduce,
+        )  # fmt: skip
+        parts.append(_pad_joint(rows, len(layout)))
+        targets.append(target)
+    if spec.model != "wrench":
+        joint = None
+        if layout:
+            jp, jb, _ = joint_side_columns(spec.joint_side, layout, seg.q, seg.dq, None, None)
+            joint = JointColumns(jp, jb)
+        rows, target = central_torque_zero_phase_rows(
+            robot, seg.q, seg.dq, seg.tau, dt=dt, spec=spec.spec, reduce=reduce, joint=joint
+        )
+        parts.append(_pad_bias(rows, n_bias, len(layout)))
+        targets.append(target)
+    rows, target = _stack(parts, targets)
     for start in range(skip, seg.n_samples, spec.chunk_size):
         stop = min(start + spec.chunk_size, seg.n_samples)
         yield Rows(seg.t[start:stop] - shift, rows[start:stop], target[start:stop])
@@ -174,7 +281,8 @@ class _Segment:
 
     def __init__(self, log, start: int, stop: int) -> None:
         sl = slice(start, stop)
-        self.t, self.q, self.dq, self.wrench = log.t[sl], log.q[sl], log.dq[sl], log.wrench[sl]
+        self.t, self.q, self.dq = log.t[sl], log.q[sl], log.dq[sl]
+        self.wrench = None if log.wrench is None else log.wrench[sl]
         self.ddq = None if log.ddq is None else log.ddq[sl]
         self.tau = None if log.tau is None else log.tau[sl]
         self.n_samples = stop - start
