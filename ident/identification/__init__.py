@@ -40,7 +40,7 @@ _HOME: dict[str, str] = {
     "DEFAULT_FILTER": "words",
     "Estimate": "batch",
     "FORMS": "words",
-    "IdentifyConfig": "batch",
+    "IdentifyConfig": "plan",
     "LogSummary": "summary",
     "METHODS": "methods",
     "Method": "methods",
@@ -119,10 +119,10 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from ident.identification.batch import Estimate, IdentifyConfig, identify, solve_summary
+    from ident.identification.batch import Estimate, identify, solve_summary
     from ident.identification.distributed import identify_on_cluster, validate_on_cluster
     from ident.identification.methods import METHODS, Method, method_named
-    from ident.identification.plan import Plan, make_plan
+    from ident.identification.plan import IdentifyConfig, Plan, make_plan
     from ident.identification.prediction import PredictedMeasurements, predict_measurements
     from ident.identification.problem import Problem, make_problem, split_known
     from ident.identification.rows import Rows, RowStream, check_log, iter_rows

@@ -23,68 +23,25 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 from functools import partial
 from typing import Any, NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.estimation.estimate import Estimate
 from ident.identification.fitting import Fitting
 from ident.identification.methods import Fit
-from ident.identification.plan import Plan, make_plan, solve_options
+from ident.identification.plan import IdentifyConfig, Plan, make_plan, solve_options
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
 from ident.identification.summary import LogSummary, merge_summaries, pairwise_tree, summarize_log
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True, eq=False)
-class IdentifyConfig:
-    """The user's choices for one identification (:func:`identify`).
-
-    Parameters
-    ----------
-    method : str
-        A name of :data:`~ident.identification.methods.METHODS`: ``ols``, ``wls``,
-        ``constrained``, ``gradient``, ``rls``, ``kalman``.
-    spec : RowSpec, optional
-        How rows are formed (default: causal Butterworth-filtered base-wrench rows).
-    known : mapping of str to float, optional
-        Known standard parameters (``m3``) or base parameters (``beta6``).
-    physical : bool
-        Physically consistent standard parameters (implies ``method="constrained"``).
-    prior : array_like, shape (10 n,), optional
-        Prior standard parameters for the physical fit (e.g. ``robot.nominal``).
-    options : mapping, optional
-        Estimator options (``gain``, ``forgetting``, ``noise_var``, ``process_noise``,
-        ``prior_weight``, ``lower``/``upper``, ``accumulation``; see :attr:`Method.options`).
-        Options the method's estimator does not take are ignored.
-    robot_spec : str, optional
-        How the robot was given, stored in the estimate (default: its name).
-    true_params : array_like, shape (10 n,), optional
-        True standard parameters (simulated data): stored as ``true_values`` for reports.
-    log_names : sequence of str, optional
-        Names of the logs for the data summary.
-    progress : callable, optional
-        ``progress(samples_done, samples_total)`` after every chunk.
-    """
-
-    method: str = "ols"
-    spec: RowSpec | None = None
-    known: Mapping[str, float] | None = None
-    physical: bool = False
-    prior: ArrayLike | None = None
-    options: Mapping[str, Any] | None = None
-    robot_spec: str | None = None
-    true_params: ArrayLike | None = None
-    log_names: Sequence[str] | None = None
-    progress: Callable[[int, int], None] | None = None
 
 
 class _Data(NamedTuple):

@@ -37,9 +37,9 @@ from typing import Any, NamedTuple
 
 from ident.errors import ClusterError, InputError, LogError, RobotError
 from ident.estimation.estimate import Estimate
-from ident.identification.batch import IdentifyConfig, solve_summary
+from ident.identification.batch import solve_summary
 from ident.identification.methods import method_named
-from ident.identification.plan import Plan, make_plan
+from ident.identification.plan import IdentifyConfig, Plan, make_plan
 from ident.identification.summary import LogSummary, merge_summaries, pairwise_tree, summarize_log
 from ident.identification.validation import Validated, Validation, assess, with_validation
 from ident.robot import Robot

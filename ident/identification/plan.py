@@ -1,7 +1,8 @@
-"""What an identification settles before the first row, from the choices alone: :class:`Plan`.
+"""The user's choices (:class:`IdentifyConfig`) and what they settle before the first row
+(:class:`Plan`).
 
 The plan needs no log: the method, the estimator's options, the row spec and the
-parameterization are fixed by the robot and the :class:`~ident.identification.batch.IdentifyConfig`.
+parameterization are fixed by the robot and the :class:`IdentifyConfig`.
 That is what lets the logs be read and accumulated anywhere (one process, or the workers of a
 cluster) with the same plan; what depends on the logs (their sample spacing, the noise
 inflation of the filter) joins at the solve.
@@ -9,9 +10,12 @@ inflation of the filter) joins at the solve.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, NamedTuple
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ident.errors import InputError, NotExcitedError
 from ident.identification.methods import METHODS, Method, method_named
@@ -19,11 +23,51 @@ from ident.identification.problem import Problem, make_problem
 from ident.identification.rowspec import RowSpec
 from ident.robot import Robot
 
-if TYPE_CHECKING:
-    from ident.identification.batch import IdentifyConfig
-
 MAX_PATH_POINTS = 2000
 """Points of the recorded path of a recursive estimator (``record_every``)."""
+
+
+@dataclass(frozen=True, eq=False)
+class IdentifyConfig:
+    """The user's choices for one identification (:func:`identify`).
+
+    Parameters
+    ----------
+    method : str
+        A name of :data:`~ident.identification.methods.METHODS`: ``ols``, ``wls``,
+        ``constrained``, ``gradient``, ``rls``, ``kalman``.
+    spec : RowSpec, optional
+        How rows are formed (default: causal Butterworth-filtered base-wrench rows).
+    known : mapping of str to float, optional
+        Known standard parameters (``m3``) or base parameters (``beta6``).
+    physical : bool
+        Physically consistent standard parameters (implies ``method="constrained"``).
+    prior : array_like, shape (10 n,), optional
+        Prior standard parameters for the physical fit (e.g. ``robot.nominal``).
+    options : mapping, optional
+        Estimator options (``gain``, ``forgetting``, ``noise_var``, ``process_noise``,
+        ``prior_weight``, ``lower``/``upper``, ``accumulation``; see :attr:`Method.options`).
+        Options the method's estimator does not take are ignored.
+    robot_spec : str, optional
+        How the robot was given, stored in the estimate (default: its name).
+    true_params : array_like, shape (10 n,), optional
+        True standard parameters (simulated data): stored as ``true_values`` for reports.
+    log_names : sequence of str, optional
+        Names of the logs for the data summary.
+    progress : callable, optional
+        ``progress(samples_done, samples_total)`` after every chunk.
+    """
+
+    method: str = "ols"
+    spec: RowSpec | None = None
+    known: Mapping[str, float] | None = None
+    physical: bool = False
+    prior: ArrayLike | None = None
+    options: Mapping[str, Any] | None = None
+    robot_spec: str | None = None
+    true_params: ArrayLike | None = None
+    log_names: Sequence[str] | None = None
+    progress: Callable[[int, int], None] | None = None
 
 
 class Plan(NamedTuple):
