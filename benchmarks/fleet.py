@@ -25,8 +25,10 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import distributed
+import numba
 import numpy as np
 
 from ident.identification import IdentifyConfig, identify, make_plan, merge_summaries, summarize_log
@@ -56,33 +58,40 @@ def make_logs(robot, folder: Path, count: int, duration: float) -> list[Path]:
     return paths
 
 
-def single_process(robot, paths, repeat: int):
-    """Best wall time of read + identify in this process, and the estimate."""
-    best, est = math.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        est = identify([read_log(p, robot=robot) for p in paths], robot, method=METHOD)
-        best = min(best, time.perf_counter() - t0)
-    return best, est
+class Timings(NamedTuple):
+    """Best wall times (s) of one process and of the cluster, their estimates, and the
+    cluster's time per task not spent computing (scheduling, transfers, idle workers), s."""
+
+    single: float
+    cluster: float
+    est_single: Any
+    est_cluster: Any
+    idle_per_task: float
 
 
-def on_cluster(robot, paths, client, repeat: int):
-    """Best wall time of identify_on_cluster (the workers read the logs), the estimate, and
-    the time per task not spent computing (scheduling, transfers, idle workers)."""
+def timings(robot, paths, client, repeat: int) -> Timings:
+    """Read + identify in this process and identify_on_cluster (the workers read the logs),
+    alternated so that both see the same load of this shared machine; the best of each."""
     workers = len(client.scheduler_info(n_workers=-1)["workers"])
     client.gather(client.map(_warm, range(4 * workers), pure=False))  # load ident everywhere
     identify_on_cluster(paths[: 2 * workers], robot, client=client, method=METHOD)
-    best, est, idle = math.inf, None, math.nan
+    identify([read_log(p, robot=robot) for p in paths[:2]], robot, method=METHOD)
+    single = cluster = math.inf
+    est_single = est_cluster = None
+    idle = math.nan
     for _ in range(repeat):
+        t0 = time.perf_counter()
+        est_single = identify([read_log(p, robot=robot) for p in paths], robot, method=METHOD)
+        single = min(single, time.perf_counter() - t0)
         with distributed.get_task_stream(client) as stream:
             t0 = time.perf_counter()
-            est = identify_on_cluster(paths, robot, client=client, method=METHOD)
+            est_cluster = identify_on_cluster(paths, robot, client=client, method=METHOD)
             wall = time.perf_counter() - t0
-        if wall < best:
+        if wall < cluster:
             busy = sum(s["stop"] - s["start"] for r in stream.data for s in r["startstops"]
                        if s["action"] == "compute")  # fmt: skip
-            best, idle = wall, (wall * workers - busy) / max(len(stream.data), 1)
-    return best, est, idle
+            cluster, idle = wall, (wall * workers - busy) / max(len(stream.data), 1)
+    return Timings(single, cluster, est_single, est_cluster, idle)
 
 
 def _warm(_: int) -> None:
@@ -153,21 +162,22 @@ def main() -> None:
         paths = make_logs(robot, folder, count, duration)
         simulated = time.perf_counter() - t0
         samples = sum(read_log(p, robot=robot).n_samples for p in paths)
-        repeat = 1 if args.quick else 3
-        t_single, est_single = single_process(robot, paths, repeat)
+        repeat = 1 if args.quick else 5
         t0 = time.perf_counter()
         with connect("local:2") as client:
             started = time.perf_counter() - t0
-            t_cluster, est_cluster, overhead = on_cluster(robot, paths, client, repeat)
+            times = timings(robot, paths, client, repeat)
             noop_s = noop_round_trip(client)
         merge_s, summary_bytes, log_bytes = merge_cost(robot, paths[0])
+    t_single, t_cluster, est_single, est_cluster, overhead = times
     diff = float(np.max(np.abs(est_cluster.values - est_single.values)
                         / np.abs(est_single.values)))  # fmt: skip
     rate_single, rate_cluster = samples / t_single, samples / t_cluster
     rows = [
         (f"one process: read + identify ({METHOD}), {count} logs x {duration:g} s, "
          f"{samples:,} samples", f"{t_single:.2f} s", f"{rate_single:,.0f} samples/s"),
-        ("LocalCluster, 2 worker processes (1 thread each): the same", f"{t_cluster:.2f} s",
+        ("LocalCluster, 2 worker processes (1 thread each): the same, alternated with it",
+         f"{t_cluster:.2f} s",
          f"{rate_cluster:,.0f} samples/s ({rate_cluster / rate_single:.2f}x)"),
         ("estimate, cluster vs one process", "max relative difference", f"{diff:.1e}"),
         ("cluster start (2 workers), not in the times above", f"{started:.1f} s", ""),
@@ -189,12 +199,16 @@ def main() -> None:
         f"`benchmarks/fleet.py` on {platform.machine()}, {os.cpu_count()} cores, Python "
         f"{platform.python_version()}, numpy {np.__version__}, distributed "
         f"{distributed.__version__}{' (quick run)' if args.quick else ''}; best of {repeat}; "
-        f"logs simulated in {simulated:.0f} s; load average at the end {load:.1f}:"
+        f"{numba.get_num_threads()} numba threads in the one process, 1 per worker; "
+        + (f"logs simulated in {simulated:.0f} s" if simulated > 1 else "logs reused")
+        + f"; load average at the end {load:.1f}:"
     )
     text = (
         header + "\n\n" + "\n".join(table) + "\n\n"
         f"Scaling model for {WORKERS} workers and {FLEET_SAMPLES:.0e} samples (Panda, base "
-        f"wrench, {METHOD}; one worker's rate taken as the one-process rate above):\n\n"
+        f"wrench, {METHOD}; one worker's rate taken as the one-process rate above). One process "
+        "already runs its compiled kernels on both cores, and the machine is shared, so two "
+        "workers here show the overhead more than the gain; the model shows where it goes:\n\n"
         + "\n".join(table2) + "\n"
     )  # fmt: skip
     print(text)

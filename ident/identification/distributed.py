@@ -53,6 +53,9 @@ LOCAL_WORKER_CONFIG = {
     # The nanny's MALLOC_TRIM_THRESHOLD_ turns off glibc's adaptive mmap threshold: every
     # chunk-sized temporary is then mmapped and unmapped, about 2x slower rows here.
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    # One thread per worker (as the nanny sets for BLAS and OpenMP): the logs are the
+    # parallelism, not the kernels.
+    "distributed.nanny.pre-spawn-environ.NUMBA_NUM_THREADS": 1,
 }
 """Dask settings of the workers of ``local[:N]`` (:func:`connect`)."""
 
