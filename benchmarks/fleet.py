@@ -59,11 +59,12 @@ def make_logs(robot, folder: Path, count: int, duration: float) -> list[Path]:
 
 
 class Timings(NamedTuple):
-    """Best wall times (s) of one process and of the cluster, their estimates, and the
-    cluster's time per task not spent computing (scheduling, transfers, idle workers), s."""
+    """Wall times (s) of every run in one process and on the cluster, their estimates, and
+    the cluster's time per task not spent computing (scheduling, transfers, idle workers), s,
+    in its best run."""
 
-    single: float
-    cluster: float
+    single: list[float]
+    cluster: list[float]
     est_single: Any
     est_cluster: Any
     idle_per_task: float
@@ -76,21 +77,22 @@ def timings(robot, paths, client, repeat: int) -> Timings:
     client.gather(client.map(_warm, range(4 * workers), pure=False))  # load ident everywhere
     identify_on_cluster(paths[: 2 * workers], robot, client=client, method=METHOD)
     identify([read_log(p, robot=robot) for p in paths[:2]], robot, method=METHOD)
-    single = cluster = math.inf
+    single: list[float] = []
+    cluster: list[float] = []
     est_single = est_cluster = None
     idle = math.nan
     for _ in range(repeat):
         t0 = time.perf_counter()
         est_single = identify([read_log(p, robot=robot) for p in paths], robot, method=METHOD)
-        single = min(single, time.perf_counter() - t0)
+        single.append(time.perf_counter() - t0)
         with distributed.get_task_stream(client) as stream:
             t0 = time.perf_counter()
             est_cluster = identify_on_cluster(paths, robot, client=client, method=METHOD)
-            wall = time.perf_counter() - t0
-        if wall < cluster:
+            cluster.append(time.perf_counter() - t0)
+        if cluster[-1] == min(cluster):
             busy = sum(s["stop"] - s["start"] for r in stream.data for s in r["startstops"]
                        if s["action"] == "compute")  # fmt: skip
-            cluster, idle = wall, (wall * workers - busy) / max(len(stream.data), 1)
+            idle = (cluster[-1] * workers - busy) / max(len(stream.data), 1)
     return Timings(single, cluster, est_single, est_cluster, idle)
 
 
@@ -138,13 +140,13 @@ def scaling_model(rate_per_worker: float, noop_s: float, merge_s: float, summary
          f"the rows would be {rows_bytes / 1e12:.1f} TB; they never leave their worker"),
         ("compute", f"{compute / 60:.1f} min",
          f"{n_logs:,} logs in {waves} waves of {WORKERS} at {rate_per_worker:,.0f} samples/s "
-         "per worker (measured here)"),
+         "per worker (measured here, one thread each)"),
         ("merge critical path", f"{depth * merge_s * 1e3:.0f} ms",
          f"{depth} levels x {merge_s * 1e3:.1f} ms per merge (measured)"),
         ("scheduler", f"{tasks * noop_s:.1f} s",
          f"{tasks:,} tasks x {noop_s * 1e3:.2f} ms (measured round trip, an upper bound)"),
         ("total", f"{(compute + depth * merge_s + tasks * noop_s) / 60:.1f} min",
-         f"vs {FLEET_SAMPLES / rate_per_worker / 3600:.1f} h in one process"),
+         f"vs {FLEET_SAMPLES / rate_per_worker / 3600:.1f} h on one worker"),
     ]  # fmt: skip
 
 
@@ -169,15 +171,17 @@ def main() -> None:
             times = timings(robot, paths, client, repeat)
             noop_s = noop_round_trip(client)
         merge_s, summary_bytes, log_bytes = merge_cost(robot, paths[0])
-    t_single, t_cluster, est_single, est_cluster, overhead = times
+    runs_single, runs_cluster, est_single, est_cluster, overhead = times
+    t_single, t_cluster = min(runs_single), min(runs_cluster)
     diff = float(np.max(np.abs(est_cluster.values - est_single.values)
                         / np.abs(est_single.values)))  # fmt: skip
     rate_single, rate_cluster = samples / t_single, samples / t_cluster
     rows = [
         (f"one process: read + identify ({METHOD}), {count} logs x {duration:g} s, "
-         f"{samples:,} samples", f"{t_single:.2f} s", f"{rate_single:,.0f} samples/s"),
+         f"{samples:,} samples", f"{t_single:.2f} s (runs up to {max(runs_single):.2f})",
+         f"{rate_single:,.0f} samples/s"),
         ("LocalCluster, 2 worker processes (1 thread each): the same, alternated with it",
-         f"{t_cluster:.2f} s",
+         f"{t_cluster:.2f} s (runs up to {max(runs_cluster):.2f})",
          f"{rate_cluster:,.0f} samples/s ({rate_cluster / rate_single:.2f}x)"),
         ("estimate, cluster vs one process", "max relative difference", f"{diff:.1e}"),
         ("cluster start (2 workers), not in the times above", f"{started:.1f} s", ""),
@@ -191,7 +195,7 @@ def main() -> None:
     table = ["| measurement | value | note |", "|---|---|---|"]
     table += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     p, g = est_single.values.size, len(robot.sensor.axes)
-    model = scaling_model(rate_single, noop_s, merge_s, summary_bytes, p, g)
+    model = scaling_model(rate_cluster / 2, noop_s, merge_s, summary_bytes, p, g)  # per worker
     table2 = ["| quantity | value | how |", "|---|---|---|"]
     table2 += [f"| {a} | {b} | {c} |" for a, b, c in model]
     load = os.getloadavg()[0]
@@ -206,9 +210,10 @@ def main() -> None:
     text = (
         header + "\n\n" + "\n".join(table) + "\n\n"
         f"Scaling model for {WORKERS} workers and {FLEET_SAMPLES:.0e} samples (Panda, base "
-        f"wrench, {METHOD}; one worker's rate taken as the one-process rate above). One process "
-        "already runs its compiled kernels on both cores, and the machine is shared, so two "
-        "workers here show the overhead more than the gain; the model shows where it goes:\n\n"
+        f"wrench, {METHOD}; a worker's rate: the 2-worker cluster's above, halved). One process "
+        "already runs its compiled kernels on both cores and this machine is shared with other "
+        "work (see the load), so the ratio of the two varies from run to run; at scale the time "
+        "goes as follows:\n\n"
         + "\n".join(table2) + "\n"
     )  # fmt: skip
     print(text)
