@@ -30,8 +30,7 @@ services:
 
   worker:
     <<: *ident-image
-    command: ["dask", "worker", "tcp://scheduler:8786", "--nthreads", "1",
-              "--local-directory", "/tmp/dask-worker"]
+    command: ["dask", "worker", "tcp://scheduler:8786", "--nthreads", "1"]
     environment:
       # the nanny's MALLOC_TRIM_THRESHOLD_ turns off glibc's adaptive mmap threshold, and
       # every chunk-sized temporary of the rows is then mmapped: about 2x slower without this
