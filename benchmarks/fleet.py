@@ -25,8 +25,10 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import distributed
+import numba
 import numpy as np
 
 from ident.identification import IdentifyConfig, identify, make_plan, merge_summaries, summarize_log
@@ -56,25 +58,46 @@ def make_logs(robot, folder: Path, count: int, duration: float) -> list[Path]:
     return paths
 
 
-def single_process(robot, paths, repeat: int):
-    """Best wall time of read + identify in this process, and the estimate."""
-    best, est = math.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        est = identify([read_log(p, robot=robot) for p in paths], robot, method=METHOD)
-        best = min(best, time.perf_counter() - t0)
-    return best, est
+class Timings(NamedTuple):
+    """Wall times (s) of every run in one process and on the cluster, their estimates, and
+    the cluster's time per task not spent computing (scheduling, transfers, idle workers), s,
+    in its best run."""
+
+    single: list[float]
+    cluster: list[float]
+    est_single: Any
+    est_cluster: Any
+    idle_per_task: float
 
 
-def on_cluster(robot, paths, client, repeat: int):
-    """Best wall time of identify_on_cluster (the workers read the logs), and the estimate."""
-    identify_on_cluster(paths[:2], robot, client=client, method=METHOD)  # warm the workers
-    best, est = math.inf, None
+def timings(robot, paths, client, repeat: int) -> Timings:
+    """Read + identify in this process and identify_on_cluster (the workers read the logs),
+    alternated so that both see the same load of this shared machine; the best of each."""
+    workers = len(client.scheduler_info(n_workers=-1)["workers"])
+    client.gather(client.map(_warm, range(4 * workers), pure=False))  # load ident everywhere
+    identify_on_cluster(paths[: 2 * workers], robot, client=client, method=METHOD)
+    identify([read_log(p, robot=robot) for p in paths[:2]], robot, method=METHOD)
+    single: list[float] = []
+    cluster: list[float] = []
+    est_single = est_cluster = None
+    idle = math.nan
     for _ in range(repeat):
         t0 = time.perf_counter()
-        est = identify_on_cluster(paths, robot, client=client, method=METHOD)
-        best = min(best, time.perf_counter() - t0)
-    return best, est
+        est_single = identify([read_log(p, robot=robot) for p in paths], robot, method=METHOD)
+        single.append(time.perf_counter() - t0)
+        with distributed.get_task_stream(client) as stream:
+            t0 = time.perf_counter()
+            est_cluster = identify_on_cluster(paths, robot, client=client, method=METHOD)
+            cluster.append(time.perf_counter() - t0)
+        if cluster[-1] == min(cluster):
+            busy = sum(s["stop"] - s["start"] for r in stream.data for s in r["startstops"]
+                       if s["action"] == "compute")  # fmt: skip
+            idle = (cluster[-1] * workers - busy) / max(len(stream.data), 1)
+    return Timings(single, cluster, est_single, est_cluster, idle)
+
+
+def _warm(_: int) -> None:
+    import ident.identification.distributed  # noqa: F401
 
 
 def noop_round_trip(client, n: int = 400) -> float:
@@ -117,13 +140,13 @@ def scaling_model(rate_per_worker: float, noop_s: float, merge_s: float, summary
          f"the rows would be {rows_bytes / 1e12:.1f} TB; they never leave their worker"),
         ("compute", f"{compute / 60:.1f} min",
          f"{n_logs:,} logs in {waves} waves of {WORKERS} at {rate_per_worker:,.0f} samples/s "
-         "per worker (measured here)"),
+         "per worker (measured here, one thread each)"),
         ("merge critical path", f"{depth * merge_s * 1e3:.0f} ms",
          f"{depth} levels x {merge_s * 1e3:.1f} ms per merge (measured)"),
         ("scheduler", f"{tasks * noop_s:.1f} s",
          f"{tasks:,} tasks x {noop_s * 1e3:.2f} ms (measured round trip, an upper bound)"),
         ("total", f"{(compute + depth * merge_s + tasks * noop_s) / 60:.1f} min",
-         f"vs {FLEET_SAMPLES / rate_per_worker / 3600:.1f} h in one process"),
+         f"vs {FLEET_SAMPLES / rate_per_worker / 3600:.1f} h on one worker"),
     ]  # fmt: skip
 
 
@@ -141,27 +164,29 @@ def main() -> None:
         paths = make_logs(robot, folder, count, duration)
         simulated = time.perf_counter() - t0
         samples = sum(read_log(p, robot=robot).n_samples for p in paths)
-        repeat = 1 if args.quick else 3
-        t_single, est_single = single_process(robot, paths, repeat)
+        repeat = 1 if args.quick else 5
         t0 = time.perf_counter()
         with connect("local:2") as client:
             started = time.perf_counter() - t0
-            t_cluster, est_cluster = on_cluster(robot, paths, client, repeat)
+            times = timings(robot, paths, client, repeat)
             noop_s = noop_round_trip(client)
         merge_s, summary_bytes, log_bytes = merge_cost(robot, paths[0])
+    runs_single, runs_cluster, est_single, est_cluster, overhead = times
+    t_single, t_cluster = min(runs_single), min(runs_cluster)
     diff = float(np.max(np.abs(est_cluster.values - est_single.values)
                         / np.abs(est_single.values)))  # fmt: skip
     rate_single, rate_cluster = samples / t_single, samples / t_cluster
-    overhead = (t_cluster - t_single / 2) / (2 * count - 1)
     rows = [
         (f"one process: read + identify ({METHOD}), {count} logs x {duration:g} s, "
-         f"{samples:,} samples", f"{t_single:.2f} s", f"{rate_single:,.0f} samples/s"),
-        ("LocalCluster, 2 worker processes (1 thread each): the same", f"{t_cluster:.2f} s",
+         f"{samples:,} samples", f"{t_single:.2f} s (runs up to {max(runs_single):.2f})",
+         f"{rate_single:,.0f} samples/s"),
+        ("LocalCluster, 2 worker processes (1 thread each): the same, alternated with it",
+         f"{t_cluster:.2f} s (runs up to {max(runs_cluster):.2f})",
          f"{rate_cluster:,.0f} samples/s ({rate_cluster / rate_single:.2f}x)"),
         ("estimate, cluster vs one process", "max relative difference", f"{diff:.1e}"),
         ("cluster start (2 workers), not in the times above", f"{started:.1f} s", ""),
-        (f"tasks of a run: {count} logs + {count - 1} merges",
-         f"{overhead * 1e3:.0f} ms per task", "(cluster time - one-process time / 2) / tasks"),
+        (f"overhead per task ({count} logs + {count - 1} merges)", f"{overhead * 1e3:.0f} ms",
+         "(wall x workers - compute in the task stream) / tasks"),
         ("no-op task round trip through the scheduler", f"{noop_s * 1e3:.2f} ms", "400 tasks"),
         ("one merge of two accumulations (6 groups, 48 columns)", f"{merge_s * 1e3:.2f} ms", ""),
         ("bytes back per log task (pickled accumulation)", f"{summary_bytes:,} B",
@@ -170,7 +195,7 @@ def main() -> None:
     table = ["| measurement | value | note |", "|---|---|---|"]
     table += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     p, g = est_single.values.size, len(robot.sensor.axes)
-    model = scaling_model(rate_single, noop_s, merge_s, summary_bytes, p, g)
+    model = scaling_model(rate_cluster / 2, noop_s, merge_s, summary_bytes, p, g)  # per worker
     table2 = ["| quantity | value | how |", "|---|---|---|"]
     table2 += [f"| {a} | {b} | {c} |" for a, b, c in model]
     load = os.getloadavg()[0]
@@ -178,12 +203,17 @@ def main() -> None:
         f"`benchmarks/fleet.py` on {platform.machine()}, {os.cpu_count()} cores, Python "
         f"{platform.python_version()}, numpy {np.__version__}, distributed "
         f"{distributed.__version__}{' (quick run)' if args.quick else ''}; best of {repeat}; "
-        f"logs simulated in {simulated:.0f} s; load average at the end {load:.1f}:"
+        f"{numba.get_num_threads()} numba threads in the one process, 1 per worker; "
+        + (f"logs simulated in {simulated:.0f} s" if simulated > 1 else "logs reused")
+        + f"; load average at the end {load:.1f}:"
     )
     text = (
         header + "\n\n" + "\n".join(table) + "\n\n"
         f"Scaling model for {WORKERS} workers and {FLEET_SAMPLES:.0e} samples (Panda, base "
-        f"wrench, {METHOD}; one worker's rate taken as the one-process rate above):\n\n"
+        f"wrench, {METHOD}; a worker's rate: the 2-worker cluster's above, halved). One process "
+        "already runs its compiled kernels on both cores and this machine is shared with other "
+        "work (see the load), so the ratio of the two varies from run to run; at scale the time "
+        "goes as follows:\n\n"
         + "\n".join(table2) + "\n"
     )  # fmt: skip
     print(text)
