@@ -27,6 +27,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -117,6 +118,27 @@ def _best(fn, repeats: int) -> tuple[float, object]:
     return best, out
 
 
+class Timing(NamedTuple):
+    """Median wall and CPU (user + system, all threads of this process) times, s."""
+
+    wall: float
+    cpu: float
+
+
+def alternated(cases: dict, repeats: int) -> dict[str, Timing]:
+    """Medians of ``repeats`` calls of each case, their order alternating between repeats."""
+    got: dict[str, list[tuple[float, float]]] = {name: [] for name in cases}
+    for r in range(repeats):
+        for name in cases if r % 2 == 0 else reversed(list(cases)):
+            wall, cpu = time.perf_counter(), time.process_time()
+            cases[name]()
+            got[name].append((time.perf_counter() - wall, time.process_time() - cpu))
+    return {
+        name: Timing(*(float(np.median([t[i] for t in ts])) for i in range(2)))
+        for name, ts in got.items()
+    }
+
+
 _CHILD = """
 import json, sys, time
 from ident.ingest import read_log
@@ -176,25 +198,24 @@ def run(quick: bool) -> tuple[list[list[str]], list[str]]:
         )
         csv_path = folder / "bench.csv"
         write_csv(_csv_log(n_csv), csv_path)
-        ours, log = _best(lambda: read_log(csv_path), 3)
-        assert log.n_samples == n_csv
-        try:
-            import pandas as pd
+        import pandas as pd
 
-            anchor, frame = _best(lambda: pd.read_csv(csv_path), 3)
-            assert frame.shape == (n_csv, 21)
-            rows.append(
-                [
-                    f"CSV -> Log, {n_csv:.0e} rows x 21 columns "
-                    f"({csv_path.stat().st_size / 1e6:.0f} MB)",
-                    f"{ours:.2f} s",
-                    f"{anchor:.2f} s (pandas.read_csv defaults)",
-                    f"{anchor / ours:.2f}x",
-                    f"{n_csv / ours / 1e6:.2f} M rows/s",
-                ]
-            )
-        except ImportError:
-            notes.append("pandas is not installed: CSV anchor skipped")
+        read_log(csv_path)  # warm-up: imports, page cache
+        times = alternated(
+            {"ours": lambda: read_log(csv_path), "pandas": lambda: pd.read_csv(csv_path)}, 5
+        )
+        ours, anchor = times["ours"], times["pandas"]
+        rows.append(
+            [
+                f"CSV -> Log, {n_csv:.0e} rows x 21 columns "
+                f"({csv_path.stat().st_size / 1e6:.0f} MB)",
+                f"{ours.wall:.2f} s ({ours.cpu:.2f} s CPU)",
+                f"{anchor.wall:.2f} s ({anchor.cpu:.2f} s CPU) (pandas.read_csv defaults)",
+                f"{anchor.wall / ours.wall:.2f}x ({anchor.cpu / ours.cpu:.2f}x CPU)",
+                f"{n_csv / ours.wall / 1e6:.2f} M rows/s; medians of 5 alternated pairs; ours "
+                "is pandas.read_csv (C engine) behind the column-map and validation layer",
+            ]
+        )
         if not quick:
             per_message = path.stat().st_size / messages
             n_big = int(1e9 / per_message / 2)
@@ -248,11 +269,12 @@ def main() -> None:
     rows, notes = run(args.quick)
     text = table(rows)
     text += (
-        '\n\nCommand: `.venv/bin/python benchmarks/ingest.py`. "ours" is the best of 3 reads '
-        "into a validated, aligned `Log` (wrench interpolated onto the joint stamps); the MCAP "
-        "anchor decodes each message with mcap-ros2-support and only collects the fields; "
-        "pandas only parses. Memory is the peak resident set (`VmHWM`) of a fresh process that "
-        "reads the file."
+        '\n\nCommand: `.venv/bin/python benchmarks/ingest.py`. MCAP: "ours" is the best of 3 '
+        "reads into a validated, aligned `Log` (wrench interpolated onto the joint stamps); the "
+        "anchor decodes each message with mcap-ros2-support and only collects the fields. CSV: "
+        "medians of 5 reads into a validated `Log` alternating with 5 `pandas.read_csv` calls "
+        "with its defaults (which only parse), in the same process. Memory is the peak "
+        "resident set (`VmHWM`) of a fresh process that reads the file."
     )
     import os
 

@@ -136,7 +136,7 @@ def inspect_csv(path: str | os.PathLike) -> dict[str, Any]:
     out: dict[str, Any] = {
         "path": os.fspath(path),
         "format": "csv",
-        "size_bytes": len(table.data),
+        "size_bytes": table.size_bytes,
         "columns": table.columns,
         "layout": layout,
         "time_column": None if cols.t is None else table.columns[cols.t],

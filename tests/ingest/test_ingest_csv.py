@@ -1,4 +1,4 @@
-"""CSV: round trips, layouts, column maps, exact number parsing and clear errors."""
+"""CSV: round trips, layouts, column maps, dialects, exact number parsing and clear errors."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from ident.ingest import (
     write_csv_pair,
     write_log,
 )
-from ident.ingest.csv.parse import _EXACT_POW10, POW10_HI, POW10_LO, parse_body
+from ident.ingest.csv.table import CsvTable
 from ident.robot import planar3
 from tests.ingest.ingest_helpers import joint_stream, linear_wrench
 
@@ -214,51 +214,33 @@ def test_inspect_csv(tmp_path):
 _finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
 
+def _parse_one_column(folder, texts):
+    path = folder / "col.csv"
+    path.write_text("x\n" + "\n".join(texts) + "\n")
+    return CsvTable(path).parse([0])[:, 0]
+
+
 @settings(max_examples=300, deadline=None)
 @given(
     st.lists(_finite, min_size=1, max_size=50),
     st.sampled_from(["%r", "%.17g", "%.6e", "%.3f", "%.25g"]),
 )
-def test_parser_equals_python_float(values, fmt):
+def test_parser_equals_python_float(tmp_path_factory, values, fmt):
     """Correct rounding: every field parses to exactly what float() gives."""
     texts = [(repr(v) if fmt == "%r" else fmt % v) for v in values]
-    data = ("\n".join(texts) + "\n").encode()
-    buf = np.frombuffer(data, np.uint8)
-    out = np.zeros((len(texts), 1))
-    slow = np.zeros((len(texts), 4), np.int64)
-    rows, n_slow, code = parse_body(
-        buf, 0, 1, np.array([0]), out, slow, POW10_HI, POW10_LO, _EXACT_POW10
-    )
-    assert code == 0 and rows == len(texts)
-    for r, k, a, b in slow[:n_slow]:
-        out[r, k] = float(data[a:b])
+    got = _parse_one_column(tmp_path_factory.mktemp("num"), texts)
     expected = np.array([float(s) for s in texts])
-    np.testing.assert_array_equal(out[:, 0], expected)
-    assert np.array_equal(np.signbit(out[:, 0]), np.signbit(expected))
+    np.testing.assert_array_equal(got, expected)
+    assert np.array_equal(np.signbit(got), np.signbit(expected))
 
 
 @settings(max_examples=200, deadline=None)
 @given(st.integers(0, 10**19 - 1), st.integers(-330, 310), st.booleans())
-def test_parser_mantissa_exponent_edges(m, e, neg):
+def test_parser_mantissa_exponent_edges(tmp_path_factory, m, e, neg):
     text = f"{'-' if neg else ''}{m}e{e}"
-    data = (text + "\n").encode()
-    out = np.zeros((1, 1))
-    slow = np.zeros((1, 4), np.int64)
-    _, n_slow, code = parse_body(
-        np.frombuffer(data, np.uint8),
-        0,
-        1,
-        np.array([0]),
-        out,
-        slow,
-        POW10_HI,
-        POW10_LO,
-        _EXACT_POW10,
-    )
-    assert code == 0
-    if n_slow:
-        out[0, 0] = float(text)
-    assert out[0, 0] == float(text) or (np.isinf(float(text)) and np.isinf(out[0, 0]))
+    (got,) = _parse_one_column(tmp_path_factory.mktemp("edge"), [text])
+    assert got == float(text) or (np.isinf(float(text)) and np.isinf(got))
+    assert np.signbit(got) == np.signbit(float(text))
 
 
 def test_dispatch_errors(tmp_path):
@@ -278,9 +260,7 @@ def test_dispatch_errors(tmp_path):
         read_log(folder)
 
 
-def test_threaded_pieces_equal_one_piece(tmp_path, monkeypatch):
-    import ident.ingest.csv.table as csv_table
-
+def test_blank_lines_close_up_and_errors_name_the_line(tmp_path):
     log = _log(n=3000)
     path = tmp_path / "big.csv"
     write_log(log, path)
@@ -288,11 +268,97 @@ def test_threaded_pieces_equal_one_piece(tmp_path, monkeypatch):
     text.insert(1500, "")  # a blank line inside: rows must close up
     text.insert(10, "   ")
     path.write_text("\n".join(text) + "\n")
-    monkeypatch.setattr(csv_table, "_PIECE_BYTES", 50_000)
-    monkeypatch.setattr(csv_table.os, "cpu_count", lambda: 4)
-    assert len(csv_table._pieces(path.read_bytes(), 10)) == 4
     assert read_log(path).equals(log)
-    text[2500] = text[2500].replace(",", ",x", 1)
-    path.write_text("\n".join(text) + "\n")
-    with pytest.raises(LogError, match=r"line 2501, column 'q_joint1': expected a number"):
-        read_log(path)
+    fields = text[2500].split(",")
+    for value, message in (("x", "expected a number, found 'x'"), ("inf", "inf; expected finite")):
+        fields[1] = value
+        text[2500] = ",".join(fields)
+        path.write_text("\n".join(text) + "\n")
+        with pytest.raises(LogError, match=rf"line 2501, column 'q_joint1': {message}"):
+            read_log(path)
+
+
+def _dialect(text: str, sep: str, decimal: str = ".") -> str:
+    """The comma-separated ``text`` written with another separator and decimal mark."""
+    lines = []
+    for line in text.splitlines():
+        fields = line.split(",")
+        if decimal != ".":
+            fields = [f.replace(".", decimal) for f in fields]
+        lines.append(sep.join(fields))
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize(
+    ("sep", "decimal", "encoding"),
+    [
+        (";", ".", "utf-8"),
+        (";", ",", "utf-8"),  # spreadsheet export with a decimal comma
+        ("\t", ".", "utf-8"),
+        ("\t", ",", "utf-16"),  # "Unicode text" spreadsheet export: UTF-16 with a BOM, tabs
+        ("  ", ".", "utf-8"),  # blank-aligned table
+        (",", ".", "utf-8-sig"),  # UTF-8 with a byte-order mark
+        (",", ".", "utf-32"),
+    ],
+)
+def test_separators_decimal_commas_and_encodings(tmp_path, sep, decimal, encoding):
+    log = _log(n=40)
+    plain = tmp_path / "plain.csv"
+    write_log(log, plain)
+    path = tmp_path / "other.csv"
+    path.write_bytes(_dialect(plain.read_text(), sep, decimal).encode(encoding))
+    table = CsvTable(path)
+    assert table.dialect.decimal == decimal and table.columns[0] == "t"
+    assert read_log(path).equals(log)
+
+
+def test_comments_quotes_and_line_ends(tmp_path):
+    log = _log(n=30)
+    plain = tmp_path / "plain.csv"
+    write_log(log, plain)
+    header, *rows = plain.read_text().splitlines()
+    rows[3] = ", ".join(f'"{f}"' for f in rows[3].split(","))  # quoted and padded fields
+    rows[7] += "  # a note at the end of a line"
+    rows.insert(12, "# a comment line")
+    lines = ["# exported by a logger", "# rate 1 kHz", header, *rows]
+    path = tmp_path / "commented.csv"
+    path.write_bytes(("\r\n".join(lines) + "\r\n").encode())
+    assert read_log(path).equals(log)
+    saved = tmp_path / "savetxt.csv"  # numpy.savetxt(header=...): the header is a comment
+    saved.write_text("\n".join(["# " + header, *plain.read_text().splitlines()[1:]]) + "\n")
+    assert read_log(saved).equals(log)
+
+
+def test_latin1_header_and_text_columns(tmp_path):
+    path = tmp_path / "latin.csv"
+    rows = ["t,q1,dq1,fx,Temperatur (°C),Bemerkung"]
+    rows += [f"{0.01 * i},{i},1,2,21.5,Grüße" for i in range(5)]
+    path.write_bytes(("\n".join(rows) + "\n").encode("latin-1"))
+    table = CsvTable(path)
+    assert table.columns[4] == "Temperatur (°C)"
+    log = read_log(path)
+    np.testing.assert_array_equal(log.q[:, 0], np.arange(5.0))
+
+
+def test_integer_columns_huge_integers_and_late_text(tmp_path):
+    """pandas types a column of integers as int64: a "-0" keeps its sign; integers beyond 64
+    bits are floats like float() makes them; an unread column may turn to text late."""
+    path = tmp_path / "ints.csv"
+    rows = ["t,q1,dq1,fx,note"]
+    for i in range(6):
+        q = "-0" if i == 2 else str(i - 3)
+        rows.append(f"{i},{q},{10**20 + i},{-(10**19) * i},{'7' if i < 4 else 'late text'}")
+    path.write_text("\n".join(rows) + "\n")
+    log = read_log(path)
+    texts = [r.split(",") for r in rows[1:]]
+    for column, got in ((1, log.q[:, 0]), (2, log.dq[:, 0]), (3, log.wrench[:, 0])):
+        expected = np.array([float(r[column]) for r in texts])
+        np.testing.assert_array_equal(got, expected)
+        assert np.array_equal(np.signbit(got), np.signbit(expected))
+    assert np.signbit(log.q[2, 0]) and log.q[2, 0] == 0.0
+    small = tmp_path / "small_ints.csv"  # int64 columns only: the re-read of the zeros
+    small.write_text("t,q1,dq1,fx\n0,3,-0,1\n1,-0,0,2\n2,5,7,-0\n")
+    log = read_log(small)
+    assert list(np.signbit(log.q[:, 0])) == [False, True, False]
+    assert list(np.signbit(log.dq[:, 0])) == [True, False, False]
+    assert list(np.signbit(log.wrench[:, 0])) == [False, False, True]

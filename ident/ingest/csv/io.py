@@ -191,6 +191,9 @@ class ColumnLayout:
 
 
 def _check_finite(table: CsvTable, values: NDArray[np.float64], cols: list[int]) -> None:
+    with np.errstate(invalid="ignore", over="ignore"):
+        if np.isfinite(np.add.reduce(values, axis=None)):  # a NaN or an inf: a non-finite sum
+            return
     bad = ~np.isfinite(values)
     if bad.any():
         r, k = np.argwhere(bad)[0]

@@ -1,93 +1,143 @@
-"""The raw side of CSV logs: the header, line-aligned pieces, and the parsed number columns.
+"""The raw side of CSV logs: a file as a header and float columns, parsed by pandas.
 
-:class:`CsvTable` reads a file once, splits its header like the parser splits fields, and
-parses chosen columns into floats with the numba kernel of :mod:`ident.ingest.csv.parse` (on
-several threads for big files). Errors name the file, the line and the column.
+:class:`CsvTable` reads the head of a file to find its layout, then parses the columns with
+:func:`pandas.read_csv` (C engine; numbers correctly rounded, like :func:`float`). What a
+user's export may look like:
+
+- separator: found from the header line: ``,``, ``;`` or tab (the most frequent outside
+  quotes), else runs of blanks (space-aligned tables);
+- decimal comma: with ``;``, tab or blank separators, when the first data row writes its
+  numbers ``1,5`` (spreadsheet exports in many locales);
+- comments: lines starting with ``#`` before the header and in the body are skipped, and
+  ``# ...`` ends a data line; a header written as a comment (``numpy.savetxt(header=...)``:
+  ``# t,q1,...`` above numbers) is taken as the header;
+- blank lines are skipped; fields may be quoted and padded with blanks;
+- encodings: UTF-8 with or without a byte-order mark, UTF-16/32 with one; a file whose head is
+  not UTF-8 is read as Latin-1 (the numbers are ASCII in every encoding).
+
+The parse is strict: a field of a read column that is not a number, or a line with another
+number of fields than the header, raises a :class:`~ident.errors.LogError` naming the file,
+the line and the column (the diagnosis of a failed parse reads the file again with Python's
+:mod:`csv`, which knows the line numbers). ``nan`` is refused there too; ``inf`` is returned
+(the log validation rejects it by name). Columns that are not read may hold text.
 """
 
 from __future__ import annotations
 
-import itertools
+import codecs
+import csv
 import os
-from pathlib import Path
+import re
+import warnings
+from collections.abc import Iterator
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import LogError
-from ident.ingest.csv.parse import (
-    _EXACT_POW10,
-    PARSE_FIELDS,
-    PARSE_NUMBER,
-    PARSE_OK,
-    PARSE_SLOW_OVERFLOW,
-    POW10_HI,
-    POW10_LO,
-    parse_body,
+
+_HEAD_BYTES = 1 << 16
+_CHUNK_VALUES = 8 << 20  # values per chunk of rows (64 MB of float64)
+_SEPARATORS = (",", ";", "\t")
+_BOMS = (
+    (codecs.BOM_UTF32_LE, "utf-32"),
+    (codecs.BOM_UTF32_BE, "utf-32"),
+    (codecs.BOM_UTF8, "utf-8-sig"),
+    (codecs.BOM_UTF16_LE, "utf-16"),
+    (codecs.BOM_UTF16_BE, "utf-16"),
 )
-
-_PIECE_BYTES = 8 << 20
-
-
-def _pieces(data: bytes, start: int) -> list[tuple[int, int]]:
-    """``[start, end)`` byte ranges of whole lines, one per thread for big files."""
-    workers = min(os.cpu_count() or 1, 4)
-    size = len(data) - start
-    if workers == 1 or size < 2 * _PIECE_BYTES:
-        return [(start, len(data))]
-    cuts = [start]
-    for i in range(1, workers):
-        j = data.find(b"\n", start + i * size // workers)
-        if j < 0 or j + 1 <= cuts[-1]:
-            break
-        cuts.append(j + 1)
-    cuts.append(len(data))
-    return [(a, b) for a, b in itertools.pairwise(cuts) if b > a]
+#: what the C parser reads as a number (blanks around allowed): decimal, exponent, infinities
+_NUMBER = re.compile(
+    r"^\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf(?:inity)?)\s*$", re.IGNORECASE
+)
+#: what pandas raises for a file it does not parse (its ParserError, EmptyDataError and
+#: UnicodeDecodeError are ValueErrors)
+_PANDAS_ERRORS = (ValueError, IndexError, OverflowError, csv.Error)
+_DECIMAL_COMMA = re.compile(r"^\s*[+-]?(?:\d+,\d*|,\d+)(?:[eE][+-]?\d+)?\s*$")
 
 
-def split_fields(line: str) -> list[str]:
-    """The fields of one CSV line, split at commas outside double quotes (as the parser does),
-    stripped of blanks and of their quotes."""
-    fields, current, quoted = [], [], False
-    for ch in line.rstrip("\r\n"):
-        if ch == '"':
-            quoted = not quoted
-        elif ch == "," and not quoted:
-            fields.append("".join(current))
-            current = []
-            continue
-        current.append(ch)
-    fields.append("".join(current))
-    out = []
-    for field in fields:
-        field = field.strip()
-        if len(field) >= 2 and field[0] == field[-1] == '"':
-            field = field[1:-1].replace('""', '"')
-        out.append(field)
-    return out
+class Dialect(NamedTuple):
+    """How a file writes its table.
+
+    Attributes
+    ----------
+    encoding : str
+    sep : str or None
+        The field separator; None for runs of blanks.
+    decimal : str
+        ``"."`` or ``","``.
+    header_line : int
+        1-based line of the header; the data follow it.
+    """
+
+    encoding: str
+    sep: str | None
+    decimal: str
+    header_line: int
+
+
+def _encoding(head: bytes) -> str:
+    for bom, name in _BOMS:
+        if head.startswith(bom):
+            return name
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 4:  # not merely a character cut at the end of the head
+            return "latin-1"
+    return "utf-8"
+
+
+def _is_comment(line: str) -> bool:
+    return line.lstrip().startswith("#")
+
+
+def _separator(header: str) -> str | None:
+    counts = {}
+    for sep in _SEPARATORS:  # outside double quotes
+        counts[sep] = sum(part.count(sep) for part in header.split('"')[::2])
+    best = max(_SEPARATORS, key=lambda s: counts[s])
+    if counts[best]:
+        return best
+    return None if len(header.split()) > 1 else ","
+
+
+def split_fields(line: str, sep: str | None = ",") -> list[str]:
+    """The fields of one line, split at ``sep`` outside double quotes (at runs of blanks for
+    None), stripped of blanks and of their quotes."""
+    line = line.rstrip("\r\n")
+    if sep is None:
+        return line.split()
+    return [f.strip() for f in next(csv.reader([line], delimiter=sep, skipinitialspace=True))]
+
+
+def _numeric(fields: list[str], decimal: str) -> bool:
+    pattern = _NUMBER if decimal == "." else _DECIMAL_COMMA
+    return bool(fields) and all(pattern.match(f) or _NUMBER.match(f) for f in fields if f)
 
 
 class CsvTable:
-    """The header and raw bytes of a CSV file."""
+    """The header of a CSV file and its columns on demand.
+
+    Attributes
+    ----------
+    path : str
+    columns : list of str
+        The header's column names.
+    dialect : Dialect
+    size_bytes : int
+    """
 
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = os.fspath(path)
         try:
-            self.data = Path(path).read_bytes()
+            self.size_bytes = os.path.getsize(self.path)
+            with open(self.path, "rb") as fh:
+                encoding, lines = _head_lines(fh)
         except OSError as exc:
             raise LogError(f"{self.path}: cannot read ({exc.strerror or exc})") from None
-        end = self.data.find(b"\n")
-        end = len(self.data) if end < 0 else end
-        try:
-            line = self.data[:end].decode("utf-8-sig").strip("\r")
-        except UnicodeDecodeError as exc:
-            raise LogError(f"{self.path}: the header line is not UTF-8 text ({exc})") from None
-        if not line.strip():
-            raise LogError(
-                f"{self.path}: empty file or empty header line; expected CSV column names"
-            )
-        self.columns = split_fields(line)
-        self.body = end + 1
+        self.columns, self.dialect, self._first_row = _layout(self.path, lines, encoding)
         lower = [c.lower() for c in self.columns]
         if len(set(lower)) != len(lower):
             dup = sorted({c for c in self.columns if lower.count(c.lower()) > 1})
@@ -95,112 +145,239 @@ class CsvTable:
         self.index = {c.lower(): i for i, c in enumerate(self.columns)}
 
     def find(self, name: str) -> int | None:
+        """The index of the column called ``name`` (case-insensitive), or None."""
         return self.index.get(name.lower())
 
     def first_row(self) -> list[str]:
-        rest = self.data[self.body :].decode("utf-8", errors="replace")
-        for line in rest.split("\n"):
-            if line.strip():
-                return split_fields(line)
-        return []
+        """The fields of the first data row (empty when there is none)."""
+        return list(self._first_row)
+
+    def _data_lines(self) -> Iterator[tuple[int, list[str]]]:
+        """``(line number, fields)`` of every data row, read by Python (the slow, exact way)."""
+        d = self.dialect
+        with open(self.path, encoding=d.encoding, errors="replace", newline="") as fh:
+            for _ in range(d.header_line):
+                fh.readline()
+            if d.sep is None:
+                for number, line in enumerate(fh, d.header_line + 1):
+                    line = line.split("#", 1)[0]
+                    if line.strip():
+                        yield number, line.split()
+                return
+            reader = csv.reader(fh, delimiter=d.sep, skipinitialspace=True)
+            for fields in reader:
+                if fields and fields[0].lstrip().startswith("#"):
+                    continue
+                fields = _cut_comment(fields)
+                if len(fields) > 1 or (fields and fields[0].strip()):  # not a blank line
+                    yield d.header_line + reader.line_num, [f.strip() for f in fields]
 
     def line_of(self, row: int) -> int:
-        """1-based file line of data row ``row`` (blank lines are skipped by the parser)."""
-        line, seen = 1, -1
-        for raw in self.data[self.body :].split(b"\n"):
-            line += 1
-            if raw.strip():
-                seen += 1
-                if seen == row:
-                    return line
-        return line
+        """1-based file line of data row ``row`` (blank and comment lines are skipped)."""
+        number = self.dialect.header_line
+        for i, (number, _) in enumerate(self._data_lines()):
+            if i == row:
+                return number
+        return number + 1
 
     def parse(self, wanted: list[int]) -> NDArray[np.float64]:
-        """The columns ``wanted`` (file indices) as floats, shape (rows, len(wanted)).
+        """The columns ``wanted`` (file indices) as floats, shape (rows, len(wanted)),
+        Fortran-ordered (each column contiguous).
 
-        Big files are cut at line ends into pieces parsed on several threads (the kernel
-        releases the GIL); every piece writes its own rows of one output array.
+        Every column is tokenized, so that pandas checks the number of fields of every line
+        (it does not with ``usecols``), and typed by pandas' inference (3.1 reads in parallel
+        then; an explicit float dtype costs 60 % more): chunks of rows bound the memory of wide
+        tables. Columns read as integers are read again as floats when they hold a zero (the
+        sign of ``-0``). When a read column is not all numbers, or a column that starts with a
+        number is not, the file is read again by Python to name the bad line and column; when
+        that finds nothing wrong (a comment in a data line, padded quotes, stray bytes, huge
+        integers), pandas reads the columns as floats with comments, blanks and encoding
+        errors allowed.
+
+        Raises
+        ------
+        LogError
+            Naming the line and the column of the first field that is not a number (``nan``
+            included), or the first line with another number of fields than the header.
         """
-        use = np.full(len(self.columns), -1, np.int64)
-        for k, c in enumerate(wanted):
-            use[c] = k
-        buf = np.frombuffer(self.data, np.uint8)
-        pieces = _pieces(self.data, self.body)
-        # rows of piece i start at the number of line ends before it (blank lines compacted after)
-        per_piece = [self.data.count(b"\n", a, b) for a, b in pieces]  # one pass over the file
-        first_rows = [sum(per_piece[:i]) for i in range(len(pieces))]
-        rows_max = sum(per_piece) + 1
-        out = np.empty((rows_max, len(wanted)))
+        import pandas as pd  # ~0.3 s: only for CSV files
 
-        def run(i: int):
-            a, b = pieces[i]
-            capacity = min(rows_max * len(wanted), 1 << 16)
-            while True:
-                slow = np.empty((capacity, 4), np.int64)
-                result = parse_body(
-                    buf[:b],
-                    a,
-                    len(self.columns),
-                    use,
-                    out[first_rows[i] :],
-                    slow,
-                    POW10_HI,
-                    POW10_LO,
-                    _EXACT_POW10,
-                )
-                if result[2] != PARSE_SLOW_OVERFLOW:
-                    return (*result, slow)
-                capacity = rows_max * len(wanted)
+        first = self._first_row[: len(self.columns)]
+        numeric = [c for c, f in enumerate(first) if _NUMBER.match(f)]
+        try:
+            return self._read(pd, wanted, numeric)
+        except _NotNumbers as exc:
+            reason: Exception = exc
+        except _PANDAS_ERRORS as exc:  # too many fields, bytes that are not UTF-8, ...
+            reason = exc
+        problem = self._diagnose(wanted, reason)
+        if problem is not None:
+            raise problem from None
+        try:
+            return self._floats(pd, wanted, lenient=True).T
+        except _PANDAS_ERRORS as exc:
+            raise LogError(f"{self.path}: does not parse as a CSV table ({exc})") from None
 
-        if len(pieces) == 1:
-            results = [run(0)]
-        else:
-            from concurrent.futures import ThreadPoolExecutor
+    def _options(self) -> dict:
+        """The arguments of :func:`pandas.read_csv` for this file's dialect."""
+        d = self.dialect
+        return dict(
+            sep=d.sep if d.sep is not None else r"\s+",
+            decimal=d.decimal,
+            header=None,
+            names=range(len(self.columns)),
+            index_col=False,
+            skiprows=d.header_line,
+            na_filter=False,
+            encoding=d.encoding,
+            engine="c",
+        )
 
-            with ThreadPoolExecutor(len(pieces)) as pool:
-                results = list(pool.map(run, range(len(pieces))))
-        rows, slow_parts = 0, []
-        for i, (n_rows, extra, code, slow) in enumerate(results):
-            if code != PARSE_OK:
-                rows, extra = rows + n_rows, extra
-                break
-            if rows != first_rows[i]:  # blank lines before: close the hole
-                out[rows : rows + n_rows] = out[first_rows[i] : first_rows[i] + n_rows]
-            slow = slow[:extra].copy()
-            slow[:, 0] += rows
-            slow_parts.append(slow)
-            rows += n_rows
-        else:
-            code, extra = PARSE_OK, 0
-        slow = np.concatenate(slow_parts) if slow_parts else np.zeros((0, 4), np.int64)
-        if code == PARSE_FIELDS:
-            raise LogError(
-                f"{self.path}: line {self.line_of(rows)} has "
-                f"{'more' if extra >= len(self.columns) else 'fewer'} "
-                f"fields than the {len(self.columns)} columns of the header {self.columns}"
+    def _read(self, pd, wanted: list[int], numeric: list[int]) -> NDArray[np.float64]:
+        """The ``wanted`` columns, every column tokenized; :class:`_NotNumbers` when a
+        ``wanted`` or ``numeric`` column holds something else than numbers."""
+        n = len(self.columns)
+        # in chunks of rows when most columns are not read (wide exports): bounded memory
+        chunked = n > 2 * len(set(wanted))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", pd.errors.ParserWarning)
+            frames = pd.read_csv(
+                self.path,
+                chunksize=max(10_000, _CHUNK_VALUES // n) if chunked else None,
+                **self._options(),
             )
-        if code == PARSE_NUMBER:
-            text = self._field(rows, extra)
-            raise LogError(
-                f"{self.path}: line {self.line_of(rows)}, column {self.columns[extra]!r}: "
-                f"expected a number, found {text!r}"
-            )
-        assert code == PARSE_OK
-        for r, k, a, b in slow:
-            try:
-                out[r, k] = float(self.data[a:b].strip().strip(b'"'))
-            except ValueError:
-                raise LogError(
-                    f"{self.path}: line {self.line_of(int(r))}, "
-                    f"column {self.columns[wanted[k]]!r}: "
-                    f"expected a number, found {self.data[a:b]!r}"
-                ) from None
-        if rows == 0:
+            if chunked:
+                with frames:
+                    parts = [_numbers(chunk, wanted, numeric) for chunk in frames]
+            else:
+                parts = [_numbers(frames, wanted, numeric)]
+        out = parts[0].values if len(parts) == 1 else np.concatenate([p.values for p in parts], 1)
+        if out.shape[1] == 0:  # also what pandas gives for blank lines only
             raise LogError(f"{self.path}: no data rows below the header {self.columns}")
-        return out[:rows]
+        redo = sorted(set().union(*(p.integer_zeros for p in parts)))
+        if redo:  # "-0" read as the integer 0 has lost its sign: those columns as floats
+            out = np.array(out)  # ours to write (the view of an all-float table is pandas')
+            for k, values in zip(redo, self._floats(pd, [wanted[k] for k in redo]), strict=True):
+                out[k] = values
+        return out.T
 
-    def _field(self, row: int, col: int) -> str:
-        line = self.line_of(row)
-        raw = self.data.split(b"\n", line)[line - 1] if line >= 1 else b""
-        fields = split_fields(raw.decode("utf-8", errors="replace"))
-        return fields[col] if col < len(fields) else raw.decode("utf-8", errors="replace")
+    def _floats(self, pd, wanted: list[int], lenient: bool = False) -> NDArray[np.float64]:
+        """The ``wanted`` columns read as floats, shape (k, rows); with ``lenient``, comments,
+        blanks around quotes and bytes that are not text allowed."""
+        used = sorted(set(wanted))
+        options = self._options()
+        if lenient:
+            options.update(comment="#", skipinitialspace=True, encoding_errors="replace")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", pd.errors.ParserWarning)
+            frame = pd.read_csv(self.path, usecols=used, dtype=np.float64, **options)
+        if len(frame) == 0:
+            raise LogError(f"{self.path}: no data rows below the header {self.columns}")
+        return np.stack([frame[c].to_numpy(dtype=np.float64) for c in wanted])
+
+    def _diagnose(self, wanted: list[int], exc: Exception) -> LogError | None:
+        """The LogError of the first bad line of a file pandas did not parse, read again with
+        Python's csv; None when every line has its fields and numbers in ``wanted``."""
+        n = len(self.columns)
+        for number, fields in self._data_lines():
+            if len(fields) != n:
+                return LogError(
+                    f"{self.path}: line {number} has {'more' if len(fields) > n else 'fewer'} "
+                    f"fields than the {n} columns of the header {self.columns}"
+                )
+            for c in wanted:
+                text = fields[c]
+                number_text = text if self.dialect.decimal == "." else text.replace(",", ".")
+                if not _NUMBER.match(number_text):
+                    where = f"{self.path}: line {number}, column {self.columns[c]!r}"
+                    if text.strip().lower() in ("nan", "-nan", "+nan"):
+                        return LogError(f"{where}: nan; expected finite numbers")
+                    return LogError(f"{where}: expected a number, found {text!r}")
+        return None
+
+
+class _NotNumbers(ValueError):
+    """A column that should hold numbers holds something else."""
+
+
+class _Numbers(NamedTuple):
+    """The read columns of a chunk of rows."""
+
+    values: NDArray[np.float64]  # (k, rows)
+    integer_zeros: set[int]  # indices k of columns typed as integers that hold a 0
+
+
+def _numbers(frame, wanted: list[int], numeric: list[int]) -> _Numbers:
+    """The ``wanted`` columns of a frame as float rows."""
+    if len(frame) == 0:  # no rows: pandas types the columns as text
+        return _Numbers(np.empty((len(wanted), 0)), set())
+    for c in (*wanted, *numeric):
+        if frame[c].dtype.kind not in "fiu":  # not float, int or unsigned: text, booleans
+            raise _NotNumbers(f"column {c} holds {frame[c].dtype} values")
+    zeros = {
+        k
+        for k, c in enumerate(wanted)
+        if frame[c].dtype.kind in "iu" and not np.all(frame[c].to_numpy())
+    }
+    first = wanted[0]
+    if wanted == list(range(first, first + len(wanted))) and all(
+        frame[c].dtype == np.float64 for c in range(len(frame.columns))
+    ):  # a run of columns of an all-float table (what write_csv writes): a view, no copy
+        values = frame.to_numpy(dtype=np.float64, copy=False).T[first : first + len(wanted)]
+        return _Numbers(values, zeros)
+    out = np.empty((len(wanted), len(frame)))
+    for k, c in enumerate(wanted):
+        out[k] = frame[c].to_numpy(dtype=np.float64)
+    return _Numbers(out, zeros)
+
+
+def _head_lines(fh) -> tuple[str, list[str]]:
+    """The encoding and the first lines of a file, up to its second line of content."""
+    data = fh.read(_HEAD_BYTES)
+    encoding = _encoding(data)
+    while True:
+        chunk = fh.read(max(_HEAD_BYTES, len(data)))
+        data += chunk
+        lines = data.decode(encoding, errors="replace").lstrip("\ufeff").splitlines()
+        if not chunk:  # the whole file
+            return encoding, lines
+        complete = lines[:-1]  # the last line may be cut
+        if sum(1 for ln in complete if ln.strip() and not _is_comment(ln)) >= 2:
+            return encoding, complete
+
+
+def _cut_comment(fields: list[str]) -> list[str]:
+    """Fields up to a ``#`` that starts a comment (what pandas' ``comment="#"`` cuts)."""
+    for i, field in enumerate(fields):
+        if "#" in field:
+            return [*fields[:i], field.split("#", 1)[0]]
+    return fields
+
+
+def _layout(path: str, lines: list[str], encoding: str) -> tuple[list[str], Dialect, list[str]]:
+    """Columns, dialect and first data row from the first lines of a file."""
+    numbered = [(i + 1, ln) for i, ln in enumerate(lines)]
+    content = [(i, ln) for i, ln in numbered if ln.strip() and not _is_comment(ln)]
+    if not content:
+        raise LogError(f"{path}: empty file or empty header line; expected CSV column names")
+    header_line, header = content[0]
+    sep = _separator(header)
+    columns = split_fields(header, sep)
+    first = split_fields(content[1][1], sep) if len(content) > 1 else []
+    if _numeric(columns, "."):  # numbers on the first line: a header written as a comment?
+        comments = [(i, ln) for i, ln in numbered[: header_line - 1] if _is_comment(ln)]
+        if comments:
+            i, ln = comments[-1]
+            named = split_fields(ln.lstrip()[1:], sep)
+            if len(named) == len(columns) and not _numeric(named, "."):
+                header_line, columns, first = i, named, columns
+    decimal = "."
+    if (
+        sep != ","
+        and any(_DECIMAL_COMMA.match(f) for f in first)
+        and not any("." in f for f in first if _NUMBER.match(f))
+    ):
+        decimal = ","
+    if not any(columns):
+        raise LogError(f"{path}: empty file or empty header line; expected CSV column names")
+    return columns, Dialect(encoding, sep, decimal, header_line), first
