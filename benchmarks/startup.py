@@ -204,8 +204,9 @@ def versions() -> str:
 
 def table(timing: dict, helps: list[Timing], imports: dict[str, Timing], pulled: dict) -> str:
     lines = [
-        "| case | ident wall | ident CPU | anchor wall | anchor CPU | ratio (wall) | note |",
-        "|---|---:|---:|---|---:|---:|---|",
+        "| case | ident wall | ident CPU | anchor wall | anchor CPU | ratio (wall) | ratio (CPU) "
+        "| note |",
+        "|---|---:|---:|---|---:|---:|---:|---|",
     ]
     for fmt, r in timing.items():
         ours, plain = r["median"]["ident"], r["median"]["plain"]
@@ -214,21 +215,22 @@ def table(timing: dict, helps: list[Timing], imports: dict[str, Timing], pulled:
         lines.append(
             f"| `ident identify` whole process, {fmt.upper()} | {ours.wall:.2f} s | "
             f"{ours.cpu:.2f} s | {plain.wall:.2f} s (plain pipeline, whole process) | "
-            f"{plain.cpu:.2f} s | {plain.wall / ours.wall:.2f}x | ident wall {lo:.2f}-{hi:.2f} "
-            f"s, first run {r['first']['ident'].wall:.2f} s; estimates differ by {d_plain:.1e} "
-            f"(vs truth: ident {d_ours:.1e}, plain {d_pl_truth:.1e}) |"
+            f"{plain.cpu:.2f} s | {plain.wall / ours.wall:.2f}x | {plain.cpu / ours.cpu:.2f}x | "
+            f"ident wall {lo:.2f}-{hi:.2f} s, first run {r['first']['ident'].wall:.2f} s; "
+            f"estimates differ by {d_plain:.1e} (vs truth: ident {d_ours:.1e}, plain "
+            f"{d_pl_truth:.1e}) |"
         )
     h = median(helps)
     lines.append(
         f"| `ident --help` whole process | {h.wall:.2f} s | {h.cpu:.2f} s | 0.5 s (target) | | "
-        f"{0.5 / h.wall:.2f}x | wall {min(t.wall for t in helps):.2f}-"
+        f"{0.5 / h.wall:.2f}x | | wall {min(t.wall for t in helps):.2f}-"
         f"{max(t.wall for t in helps):.2f} s |"
     )
     for m in MODULES:
         where = [name for name, mods in pulled.items() if m in mods]
         lines.append(
-            f"| `import {m}` alone | {imports[m].wall:.2f} s | {imports[m].cpu:.2f} s | | | | "
-            f"imported by: {', '.join(where) or 'neither'} |"
+            f"| `import {m}` alone | {imports[m].wall:.2f} s | {imports[m].cpu:.2f} s | | | | | "
+            f"imported by: {', '.join(where) or 'none of these'} |"
         )
     return "\n".join(lines)
 
@@ -236,8 +238,11 @@ def table(timing: dict, helps: list[Timing], imports: dict[str, Timing], pulled:
 def notes(repeat: int, bare: Timing) -> str:
     return (
         f"Medians of {repeat} whole processes each (pairs alternated, after one warm-up run "
-        'each: "first run" includes loading or compiling the numba cache). Ratio = anchor / '
-        "ident, wall (> 1: ident is faster; for `--help`, target / ident). The plain pipeline "
+        'each: "first run" includes loading or compiling the numba cache and filling the '
+        "user's cache of parsed URDFs and base parameters). Ratio = anchor / ident (> 1: ident "
+        "is faster; for `--help`, target / ident). On a loaded machine the CPU ratio is the "
+        "steadier one; on an idle one, wall is about CPU for these single-threaded start-ups. "
+        "The plain pipeline "
         "is `benchmarks/plain_pipeline.py` (pandas or mcap + mcap_ros2, scipy `sosfiltfilt` "
         "on every signal, a per-sample Pinocchio regressor loop, pivoted QR, lstsq); the "
         "estimates are compared as relative 2-norm distances in the plain pipeline's base "
@@ -261,6 +266,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="ident-startup-") as tmp:
         folder = Path(tmp)
         paths = make_logs(folder, duration)
+        # the timed processes keep their parsed URDF and base parameters here (filled by the
+        # warm-up run, as a user's first run fills ~/.cache/ident), not in the user's cache
+        os.environ["IDENT_CACHE_DIR"] = str(folder / "cache")
         timing = time_pairs(paths, folder, repeat)
         helps = [run([sys.executable, "-m", "ident.cli", "--help"]) for _ in range(repeat)]
         imports = import_times(repeat)

@@ -3,10 +3,13 @@
 - :mod:`ident.robot.description`: :class:`Robot`, :class:`Joint`, :class:`Sensor` (immutable
   kinematic trees on a base force/torque sensor) and the built-in arms :func:`planar`,
   :func:`planar3`. No I/O.
-- :mod:`ident.robot.urdf`: :func:`~ident.robot.urdf.from_urdf` and
-  :func:`~ident.robot.urdf.to_pinocchio` (imports Pinocchio, so it is not loaded here).
-- :mod:`ident.robot.loader`: :func:`load_robot` by built-in name, bundled URDF or path, and
-  :func:`datasets_dir`; above both, imported by neither.
+- :mod:`ident.robot.urdf`: :func:`~ident.robot.urdf.from_urdf`,
+  :func:`~ident.robot.urdf.parse_urdf` and :func:`~ident.robot.urdf.to_pinocchio` (imports
+  Pinocchio, so it is not loaded here).
+- :mod:`ident.robot.parsed`: a parsed URDF as plain data and the robot made of it (what the
+  user's cache keeps), and the :func:`~ident.robot.parsed.fingerprint` of a robot. No I/O.
+- :mod:`ident.robot.loader`: :func:`load_robot` by built-in name, bundled URDF or path (a
+  URDF's parse cached by its bytes), and :func:`datasets_dir`; above both, imported by neither.
 
 Examples
 --------
