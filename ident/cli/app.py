@@ -17,7 +17,10 @@ err_console = Console(stderr=True)
 
 
 def _fail(message: str) -> typer.Exit:
-    err_console.print(Text("error: ", style="bold red") + Text(message), highlight=False)
+    # one physical line, however long (no wrapping at the terminal width), for scripts
+    err_console.print(
+        Text("error: ", style="bold red") + Text(message), highlight=False, soft_wrap=True
+    )
     return typer.Exit(code=1)
 
 

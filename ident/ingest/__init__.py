@@ -8,7 +8,10 @@ name) and :mod:`~ident.ingest.inspect` (summaries of files).
 >>> from ident.ingest import read_log, write_log, inspect_file   # doctest: +SKIP
 >>> log = read_log("datasets/logs/planar3_excitation.mcap", robot=planar3())  # doctest: +SKIP
 
-Public API: :class:`Log`, :func:`read_log`, :func:`write_log`, :func:`read_csv`,
+Every reader takes ``limits=`` (a :class:`~ident.limits.ReadLimits`, re-exported here): what
+reading an untrusted file may cost, checked before the work.
+
+Public API: :class:`Log`, :class:`ReadLimits`, :func:`read_log`, :func:`write_log`, :func:`read_csv`,
 :func:`read_csv_pair`, :func:`write_csv`, :func:`write_csv_pair`, :func:`read_mcap`,
 :func:`write_mcap`, :func:`write_mcap_streams`, :func:`inspect_file`, :func:`align`.
 """
@@ -19,12 +22,15 @@ from ident.ingest.dispatch import read_log, write_log
 from ident.ingest.inspect import inspect_file
 from ident.ingest.log import WRENCH_AXES, Log, LogWarning
 from ident.ingest.mcap import read_mcap, read_mcap_streams, write_mcap, write_mcap_streams
+from ident.limits import DEFAULT_LIMITS, ReadLimits
 
 __all__ = [
+    "DEFAULT_LIMITS",
     "WRENCH_AXES",
     "JointStream",
     "Log",
     "LogWarning",
+    "ReadLimits",
     "WrenchStream",
     "align",
     "inspect_file",

@@ -13,6 +13,7 @@ from ident.ingest.csv.io import read_csv, read_csv_pair, write_csv, write_csv_pa
 from ident.ingest.log import Log
 from ident.ingest.mcap.read import read_mcap, resolve_bag
 from ident.ingest.mcap.write import write_mcap
+from ident.limits import ReadLimits
 
 PathLike = str | os.PathLike
 FORMATS: tuple[str, ...] = (".csv", ".mcap")
@@ -36,6 +37,7 @@ def read_log(
     rate: float | None = None,
     clock_offset: float = 0.0,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+    limits: ReadLimits | None = None,
 ) -> Log:
     """Read a log from a ``.mcap`` bag (or rosbag2 folder), a wide ``.csv``, or a CSV pair.
 
@@ -58,11 +60,15 @@ def read_log(
         Added to the wrench stamps, s (MCAP and CSV pairs).
     max_gap_periods : float
         A step longer than this many median periods splits the log into segments.
+    limits : ReadLimits, optional
+        What reading may cost: decompressed bytes, line length, columns, file sizes (default
+        :data:`~ident.limits.DEFAULT_LIMITS`).
 
     Raises
     ------
     LogError
-        On an unknown format or any malformed input (the message names the file).
+        On an unknown format, any malformed input (the message names the file), or input
+        that exceeds a limit.
     """
     pair = _pair(path)
     opts = dict(align_mode=align, rate=rate, max_gap_periods=max_gap_periods)
@@ -91,6 +97,7 @@ def read_log(
             wrench_topic=wrench_topic,
             time_source=time_source,
             clock_offset=clock_offset,
+            limits=limits,
             **opts,
         )
     raise LogError(

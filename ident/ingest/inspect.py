@@ -24,6 +24,7 @@ from ident.ingest.mcap.cdr import joint_names_le
 from ident.ingest.mcap.read import resolve_bag
 from ident.ingest.mcap.records import McapScanner
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
+from ident.limits import ReadLimits
 
 
 def timing(
@@ -56,9 +57,9 @@ def _role(type_name: str, message_encoding: str) -> str | None:
     return {JOINT_STATE: "joints", WRENCH_STAMPED: "wrench"}.get(type_name)
 
 
-def inspect_mcap(path: str | os.PathLike) -> dict[str, Any]:
+def inspect_mcap(path: str | os.PathLike, limits: ReadLimits | None = None) -> dict[str, Any]:
     """Summary of an MCAP file (streams the whole file once, one chunk at a time)."""
-    scanner = McapScanner(path)
+    scanner = McapScanner(path, limits)
     summary = scanner.read_summary()
     if summary is not None:  # channels without messages may be listed only there
         scanner.schemas.update(summary.schemas)
@@ -119,7 +120,7 @@ def inspect_mcap(path: str | os.PathLike) -> dict[str, Any]:
     }
 
 
-def inspect_csv(path: str | os.PathLike) -> dict[str, Any]:
+def inspect_csv(path: str | os.PathLike, limits: ReadLimits | None = None) -> dict[str, Any]:
     """Summary of a CSV file: columns, recognized layout, rows and timing of the time column."""
     table = CsvTable(path)
     cols = ColumnLayout(table, {}, None)
@@ -153,21 +154,28 @@ def inspect_csv(path: str | os.PathLike) -> dict[str, Any]:
     return out
 
 
-def inspect_file(path: str | os.PathLike) -> dict[str, Any]:
+def inspect_file(path: str | os.PathLike, *, limits: ReadLimits | None = None) -> dict[str, Any]:
     """A JSON-serializable summary of a log file (``.mcap`` or ``.csv``).
+
+    Parameters
+    ----------
+    path : path-like
+    limits : ReadLimits, optional
+        What reading may cost (default :data:`~ident.limits.DEFAULT_LIMITS`).
 
     Raises
     ------
     LogError
-        If the file does not exist, has an unknown extension, or does not parse.
+        If the file does not exist, has an unknown extension, does not parse, or exceeds a
+        limit.
     """
     p = Path(path)
     if p.is_dir() or p.suffix.lower() == ".mcap":
-        return inspect_mcap(resolve_bag(p))
+        return inspect_mcap(resolve_bag(p), limits)
     if p.suffix.lower() == ".csv":
         if not p.exists():
             raise LogError(f"{p}: no such file")
-        return inspect_csv(p)
+        return inspect_csv(p, limits)
     raise LogError(
         f"{p}: unknown log format {p.suffix or '(no extension)'!r}; expected .csv or .mcap"
     )

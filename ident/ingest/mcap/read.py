@@ -45,6 +45,7 @@ from ident.ingest.mcap.streams import (
     collected_times,
     merge_order,
 )
+from ident.limits import ReadLimits
 
 TIME_SOURCES: tuple[str, ...] = ("header", "log")
 IDENT_METADATA = "ident"
@@ -86,6 +87,7 @@ def read_mcap_streams(
     wrench_topic: str = "/base_wrench",
     time_source: str = "header",
     required_joints: Sequence[str] | None = None,
+    limits: ReadLimits | None = None,
 ) -> tuple[JointStream, WrenchStream, dict[str, Any]]:
     """The raw joint and wrench streams of a ROS 2 bag, each at its own rate, unaligned.
 
@@ -99,6 +101,9 @@ def read_mcap_streams(
         ``header.stamp`` of the messages, or the MCAP log time.
     required_joints : sequence of str, optional
         Joint messages lacking one of these are skipped (with a :class:`LogWarning`).
+    limits : ReadLimits, optional
+        Bounds on decompression (see :class:`~ident.limits.ReadLimits`; default
+        :data:`~ident.limits.DEFAULT_LIMITS`).
 
     Returns
     -------
@@ -114,12 +119,12 @@ def read_mcap_streams(
     ------
     LogError
         If the file is not a readable MCAP file, lacks one of the topics (the message lists the
-        topics found with their types), holds other message types on them, or holds invalid
-        samples.
+        topics found with their types), holds other message types on them, holds invalid
+        samples, or exceeds a limit.
     """
     if time_source not in TIME_SOURCES:
         raise LogError(f"time_source must be one of {TIME_SOURCES}, got {time_source!r}")
-    scanner = McapScanner(path)
+    scanner = McapScanner(path, limits)
     summary = scanner.read_summary()
     joints = JointStateCollector(scanner, joint_topic, required_joints)
     wrenches = WrenchCollector(scanner, wrench_topic)
@@ -227,6 +232,7 @@ def read_mcap(
     rate: float | None = None,
     clock_offset: float = 0.0,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+    limits: ReadLimits | None = None,
 ) -> Log:
     """Read a ROS 2 bag (one ``.mcap`` file) into an aligned :class:`Log`.
 
@@ -236,7 +242,7 @@ def read_mcap(
     robot : Robot, optional
         When given, the log's joints are matched to the robot's by name and put in its order,
         and the wrench is restricted to the sensor's measured axes.
-    joint_topic, wrench_topic, time_source
+    joint_topic, wrench_topic, time_source, limits
         See :func:`read_mcap_streams`.
     align_mode, rate, clock_offset, max_gap_periods
         See :func:`ident.ingest.align.align`.
@@ -252,6 +258,7 @@ def read_mcap(
         wrench_topic=wrench_topic,
         time_source=time_source,
         required_joints=None if robot is None else robot.joint_names,
+        limits=limits,
     )
     log = align(
         js,

@@ -7,6 +7,13 @@ and metadata records are parsed as they appear. Every length is checked against 
 left of the file before anything is read, so a corrupt length field is a
 :class:`~ident.errors.LogError`, never a huge allocation.
 
+Decompression is bounded by :class:`~ident.limits.ReadLimits`: a chunk's claimed
+``uncompressed_size`` is checked against ``max_chunk_bytes`` and against what is left of the
+file's budget (``max_compression_ratio`` x its size, at most ``max_decompressed_bytes``)
+*before* it is decompressed, and the zstd or lz4 stream is then decompressed into a buffer of
+exactly the claimed size, so a frame that inflates to more (whatever its own header says) is
+refused after at most one byte past the claim.
+
 See https://mcap.dev/spec for the format.
 """
 
@@ -22,18 +29,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import LogError
+from ident.ingest.files import regular_file
 from ident.ingest.mcap.cdr import MESSAGE_HEADER_BYTES, RECORD_OK, index_records
+from ident.limits import ReadLimits, limits_or_default
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
 OP_CHUNK_INDEX, OP_STATISTICS, OP_METADATA, OP_DATA_END = 8, 0x0B, 0x0C, 0x0F
+_READ_WHOLE = frozenset({OP_HEADER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_METADATA})
 _FOOTER_BYTES = 1 + 8 + 20
 _MESSAGE_BLOCK_BYTES = 4 << 20
-_MAX_CHUNK_BYTES = 1 << 32
+_RECORD_SLACK = 1 << 20  # a compressed chunk may be a little larger than its contents
 
 
 class Malformed(Exception):
     """Internal: a record does not parse (turned into a LogError naming the file)."""
+
+
+class TooLarge(Malformed):
+    """Internal: a record or the file's chunks exceed a limit (a LogError naming the limit)."""
 
 
 @dataclass(frozen=True)
@@ -154,29 +168,73 @@ def parse_channel(data) -> ChannelInfo:
     return ChannelInfo(cid, sid, topic, encoding, c.string_map())
 
 
-def decompress(compression: str, data: bytes, size: int) -> bytes:
-    """Decompress one chunk's records; :class:`Malformed` on any failure."""
+def decompress(compression: str, data: bytes, size: int) -> bytes | bytearray:
+    """Decompress one chunk's records into exactly ``size`` bytes; :class:`Malformed` otherwise.
+
+    The output buffer is allocated at ``size`` (the caller checks it against its limits
+    first) and never grows: data that inflate to more than ``size`` are refused as soon as
+    one byte more comes out, whatever the compressed frame's own header says.
+    """
     if compression == "":
-        out = data
-    elif compression == "zstd":
-        import zstandard
-
-        try:
-            out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-        except Exception as exc:  # zstandard raises ZstdError, MemoryError, ... on bad input
-            raise Malformed(f"zstd decompression failed ({exc})") from None
+        if len(data) != size:
+            raise Malformed(
+                f"an uncompressed chunk holds {len(data)} bytes, its header says {size}"
+            )
+        return data
+    if compression == "zstd":
+        out, more = _zstd(data, size)
     elif compression == "lz4":
-        import lz4.frame
-
-        try:
-            out = lz4.frame.decompress(data)
-        except Exception as exc:  # lz4 raises RuntimeError and others on bad input
-            raise Malformed(f"lz4 decompression failed ({exc})") from None
+        out, more = _lz4(data, size)
     else:
         raise Malformed(f"unsupported chunk compression {compression!r} (expected '', zstd, lz4)")
+    if more:
+        raise Malformed(f"a chunk inflates to more than the {size} bytes its header says")
     if len(out) != size:
         raise Malformed(f"a chunk decompressed to {len(out)} bytes, its header says {size}")
     return out
+
+
+def _zstd(data: bytes, size: int) -> tuple[bytearray, bool]:
+    """Up to ``size`` bytes of a zstd stream, and whether it holds more."""
+    import zstandard
+
+    out = bytearray(size)
+    view = memoryview(out)
+    n = 0
+    try:
+        with zstandard.ZstdDecompressor().stream_reader(data, read_across_frames=True) as reader:
+            while n < size:
+                got = reader.readinto(view[n:])
+                if not got:
+                    break
+                n += got
+            more = n == size and bool(reader.read(1))
+    except Exception as exc:  # zstandard raises ZstdError and others on bad input
+        raise Malformed(f"zstd decompression failed ({exc})") from None
+    finally:
+        view.release()
+    if n < size:
+        del out[n:]
+    return out, more
+
+
+def _lz4(data: bytes, size: int) -> tuple[bytes, bool]:
+    """Up to ``size`` bytes of an lz4 frame, and whether it holds more."""
+    import lz4.frame
+
+    try:
+        decompressor = lz4.frame.LZ4FrameDecompressor()
+        out = decompressor.decompress(data, max_length=size)
+        more = False
+        if not decompressor.eof:
+            more = bool(decompressor.decompress(b"", max_length=1))
+            if not more and not decompressor.eof:
+                raise Malformed("the lz4 frame is truncated")
+    except Malformed:
+        raise
+    except Exception as exc:  # lz4 raises RuntimeError and others on bad input
+        raise Malformed(f"lz4 decompression failed ({exc})") from None
+    return out, more
 
 
 class McapScanner:
@@ -185,6 +243,10 @@ class McapScanner:
     Parameters
     ----------
     path : path-like
+        A regular file (symlinks are followed; devices, FIFOs and directories are refused).
+    limits : ReadLimits, optional
+        ``max_chunk_bytes``, ``max_decompressed_bytes`` and ``max_compression_ratio`` bound
+        the decompression (default :data:`~ident.limits.DEFAULT_LIMITS`).
 
     Attributes
     ----------
@@ -198,7 +260,7 @@ class McapScanner:
         False when the file ended without a footer (an unfinished recording).
     """
 
-    def __init__(self, path: str | os.PathLike) -> None:
+    def __init__(self, path: str | os.PathLike, limits: ReadLimits | None = None) -> None:
         self.path = os.fspath(path)
         self.name = os.path.basename(self.path)
         self.schemas: dict[int, SchemaInfo] = {}
@@ -207,7 +269,10 @@ class McapScanner:
         self.profile = ""
         self.library = ""
         self.complete = True
-        self.size = os.path.getsize(self.path)
+        self.limits = limits_or_default(limits)
+        self.size = regular_file(path, "MCAP file")[1]
+        self.budget = self.limits.decompressed_budget(self.size)
+        self.decompressed = 0  # bytes of chunks decompressed so far
 
     def error(self, what: str) -> LogError:
         return LogError(f"{self.path}: not a readable MCAP file: {what}")
@@ -227,6 +292,8 @@ class McapScanner:
             footer_at = self.size - len(MAGIC) - _FOOTER_BYTES
             if summary_start == 0 or not len(MAGIC) <= summary_start < footer_at:
                 return None
+            if footer_at - summary_start > self.limits.max_chunk_bytes:
+                return None  # not trusted: the data section is streamed instead
             fh.seek(summary_start)
             data = fh.read(footer_at - summary_start)
         # The summary is trusted (to skip chunks) only when its CRC is there and holds.
@@ -284,6 +351,8 @@ class McapScanner:
         """
         try:
             yield from self._blocks(skip_chunk)
+        except TooLarge as exc:
+            raise LogError(f"{self.path}: refused: {exc}") from None
         except Malformed as exc:
             raise self.error(str(exc)) from None
         except OSError as exc:
@@ -313,6 +382,11 @@ class McapScanner:
                     raise Malformed(
                         f"the record at offset {pos} (opcode {op:#04x}) claims {length} bytes but "
                         f"only {left} are left: the file is truncated or corrupt"
+                    )
+                if length > self.limits.max_chunk_bytes + _RECORD_SLACK and op in _READ_WHOLE:
+                    raise TooLarge(
+                        f"the record at offset {pos} (opcode {op:#04x}) is {length} bytes, more "
+                        f"than the limit of {self.limits.max_chunk_bytes} (max_chunk_bytes)"
                     )
                 if op == OP_MESSAGE:
                     if not pending:
@@ -360,22 +434,34 @@ class McapScanner:
             self.profile = c.string()
             self.library = c.string()
 
-    def _chunk(self, body: bytes, pos: int) -> bytes:
+    def _chunk(self, body: bytes, pos: int) -> bytes | bytearray:
         c = _Cursor(body)
         c.take(16)  # message start and end time
         size = c.u64()
         crc = c.u32()
         compression = c.string()
         data_length = c.u64()
-        if size > _MAX_CHUNK_BYTES or (compression and size > max(1000 * len(body), 1 << 24)):
-            raise Malformed(f"the chunk at offset {pos} claims {size} uncompressed bytes")
+        limit = self.limits.max_chunk_bytes
+        if size > limit:
+            raise TooLarge(
+                f"the chunk at offset {pos} claims {size} uncompressed bytes, more than the "
+                f"limit of {limit} (max_chunk_bytes)"
+            )
+        if self.decompressed + size > self.budget:
+            raise TooLarge(
+                f"the chunks up to offset {pos} inflate to more than {self.budget} bytes, the "
+                f"most a file of {self.size} bytes may inflate to (max_compression_ratio "
+                f"{self.limits.max_compression_ratio:g} x its size, at least max_chunk_bytes, "
+                f"at most max_decompressed_bytes {self.limits.max_decompressed_bytes})"
+            )
         data = c.take(data_length)
         records = decompress(compression, data, size)
+        self.decompressed += size
         if crc != 0 and zlib.crc32(records) != crc:
             raise Malformed(f"the chunk at offset {pos} fails its CRC check (corrupt data)")
         return records
 
-    def _block(self, records: bytes, offset: int) -> Block:
+    def _block(self, records: bytes | bytearray, offset: int) -> Block:
         buf = np.frombuffer(records, dtype=np.uint8)
         opcode, start, length, channel, log_time, status, bad = index_records(buf)
         if status != RECORD_OK:
