@@ -11,9 +11,10 @@ name) and :mod:`~ident.ingest.inspect` (summaries of files).
 Every reader takes ``limits=`` (a :class:`~ident.limits.ReadLimits`, re-exported here): what
 reading an untrusted file may cost, checked before the work.
 
-Public API: :class:`Log`, :class:`ReadLimits`, :func:`read_log`, :func:`write_log`, :func:`read_csv`,
-:func:`read_csv_pair`, :func:`write_csv`, :func:`write_csv_pair`, :func:`read_mcap`,
-:func:`write_mcap`, :func:`write_mcap_streams`, :func:`inspect_file`, :func:`align`.
+Public API: :class:`Log`, :class:`ReadLimits`, :func:`read_log`, :func:`write_log`,
+:func:`read_csv`, :func:`read_csv_pair`, :func:`write_csv`, :func:`write_csv_pair`,
+:func:`read_mcap`, :func:`write_mcap`, :func:`write_mcap_streams`, :func:`inspect_file`,
+:func:`align`.
 """
 
 from ident.ingest.align import JointStream, WrenchStream, align

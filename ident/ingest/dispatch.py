@@ -77,7 +77,13 @@ def read_log(
         raise LogError(f"{path}: time_source={time_source!r} applies to MCAP files only")
     if pair is not None:
         return read_csv_pair(
-            pair[0], pair[1], robot=robot, column_map=column_map, clock_offset=clock_offset, **opts
+            pair[0],
+            pair[1],
+            robot=robot,
+            column_map=column_map,
+            clock_offset=clock_offset,
+            limits=limits,
+            **opts,
         )
     suffix = Path(path).suffix.lower()
     if suffix == ".csv":
@@ -86,9 +92,7 @@ def read_log(
                 f"{path}: a wide CSV has one time column, a clock_offset needs two streams "
                 "(use the two-file layout)"
             )
-        if not Path(path).exists():
-            raise LogError(f"{path}: no such file")
-        return read_csv(path, robot=robot, column_map=column_map, **opts)
+        return read_csv(path, robot=robot, column_map=column_map, limits=limits, **opts)
     if suffix == ".mcap" or Path(path).is_dir():
         return read_mcap(
             resolve_bag(path),

@@ -54,7 +54,7 @@ def regular_file(path: str | os.PathLike, what: str = "file") -> tuple[Path, int
     try:
         info = path.stat()
     except FileNotFoundError:
-        raise LogError(f"{path}: no such {what}") from None
+        raise LogError(f"{path}: no such file (expected a {what})") from None
     except OSError as exc:
         raise LogError(f"{path}: cannot read ({exc.strerror or exc})") from None
     if stat.S_ISDIR(info.st_mode):

@@ -122,7 +122,7 @@ def inspect_mcap(path: str | os.PathLike, limits: ReadLimits | None = None) -> d
 
 def inspect_csv(path: str | os.PathLike, limits: ReadLimits | None = None) -> dict[str, Any]:
     """Summary of a CSV file: columns, recognized layout, rows and timing of the time column."""
-    table = CsvTable(path)
+    table = CsvTable(path, limits)
     cols = ColumnLayout(table, {}, None)
     joints = {k: len(v) for k, v in cols.joints.items() if k in JOINT_KINDS}
     axes = [a for a, _ in cols.axes]

@@ -38,7 +38,9 @@ from ident.ingest.align import (
     check_stamps,
 )
 from ident.ingest.csv.table import CsvTable
+from ident.ingest.files import quote_list
 from ident.ingest.log import WRENCH_AXES, Log
+from ident.limits import ReadLimits
 
 JOINT_KINDS: tuple[str, ...] = ("q", "dq", "ddq", "tau")
 TIME_NAMES: tuple[str, ...] = ("t", "time", "timestamp")
@@ -115,7 +117,7 @@ class ColumnLayout:
         if t_name and self.t is None:
             raise LogError(
                 f"{table.path}: column map names time column {t_name!r}, "
-                f"the file has {table.columns}"
+                f"the file has {table.shown_columns()}"
             )
         # joints: kind -> list of (name, column)
         self.joints: dict[str, list[tuple[str, int]]] = {}
@@ -163,15 +165,16 @@ class ColumnLayout:
             if [k for k, _ in cols] != keys and sorted(k for k, _ in cols) != sorted(keys):
                 raise LogError(
                     f"{self.table.path}: the {kind} columns "
-                    f"{[self.table.columns[c] for _, c in cols]} "
-                    f"do not match the q columns {[self.table.columns[c] for _, c in q]}"
+                    f"{quote_list([self.table.columns[c] for _, c in cols])} do not match the q "
+                    f"columns {quote_list([self.table.columns[c] for _, c in q])}"
                 )
         if not numbered:
             return tuple(keys)
         order = sorted(keys, key=int)
         if order != [str(i + 1) for i in range(len(order))]:
             raise LogError(
-                f"{self.table.path}: numbered joint columns must be q1..q{len(order)}, got {keys}"
+                f"{self.table.path}: numbered joint columns must be q1..q{len(order)}, "
+                f"got {quote_list(keys)}"
             )
         if from_file and len(from_file) == len(keys):
             return tuple(from_file)
@@ -204,22 +207,22 @@ def _load(table: CsvTable, cols: ColumnLayout, need_joints: bool, need_wrench: b
     if cols.t is None:
         raise LogError(
             f"{table.path}: no time column; expected one of {list(TIME_NAMES)} (or a column map "
-            f"entry 't'), the file has {table.columns}"
+            f"entry 't'), the file has {table.shown_columns()}"
         )
     if need_joints and "q" not in cols.joints:
         raise LogError(
             f"{table.path}: no joint position columns; expected q1..qn or q_<joint> (and dq..) "
-            f"or a column map entry 'q', the file has {table.columns}"
+            f"or a column map entry 'q', the file has {table.shown_columns()}"
         )
     if need_joints and "dq" not in cols.joints:
         raise LogError(
             f"{table.path}: no joint velocity columns; expected dq1..dqn or dq_<joint>, the file "
-            f"has {table.columns}"
+            f"has {table.shown_columns()}"
         )
     if need_wrench and not cols.axes:
         raise LogError(
             f"{table.path}: no wrench columns; expected some of {list(WRENCH_AXES)}, the file has "
-            f"{table.columns}"
+            f"{table.shown_columns()}"
         )
     wanted = [cols.t]
     spans: dict[str, slice] = {}
@@ -253,6 +256,7 @@ def read_csv(
     align_mode: str = "wrench_to_joints",
     rate: float | None = None,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+    limits: ReadLimits | None = None,
 ) -> Log:
     """Read a wide CSV log (joints and wrench on the same rows).
 
@@ -268,14 +272,17 @@ def read_csv(
     rate : float, optional
     max_gap_periods : float
         Steps longer than this many median periods split the log into segments.
+    limits : ReadLimits, optional
+        ``max_csv_bytes``, ``max_line_bytes``, ``max_columns`` (default
+        :data:`~ident.limits.DEFAULT_LIMITS`).
 
     Raises
     ------
     LogError
         On missing columns, non-numeric or non-finite fields, ragged lines, non-increasing
-        times; the message names the file, the line and the column.
+        times (the message names the file, the line and the column), or a limit exceeded.
     """
-    table = CsvTable(path)
+    table = CsvTable(path, limits)
     cols = ColumnLayout(table, _resolve_map(column_map), robot)
     t, parts = _load(table, cols, need_joints=True, need_wrench=True)
     joints = JointStream(
@@ -304,17 +311,18 @@ def read_csv_pair(
     rate: float | None = None,
     clock_offset: float = 0.0,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+    limits: ReadLimits | None = None,
 ) -> Log:
     """Read the two-file layout: joints and wrench CSV files with their own stamps.
 
     ``clock_offset`` (s) is added to the wrench file's times. Other parameters as in
-    :func:`read_csv` and :func:`ident.ingest.align.align`.
+    :func:`read_csv` and :func:`ident.ingest.align.align`; ``limits`` apply to each file.
     """
     cmap = _resolve_map(column_map)
-    jt = CsvTable(joints_csv)
+    jt = CsvTable(joints_csv, limits)
     jcols = ColumnLayout(jt, cmap, robot)
     t, parts = _load(jt, jcols, need_joints=True, need_wrench=False)
-    wt = CsvTable(wrench_csv)
+    wt = CsvTable(wrench_csv, limits)
     wcols = ColumnLayout(wt, cmap, None)
     tw, wparts = _load(wt, wcols, need_joints=False, need_wrench=True)
     joints = JointStream(

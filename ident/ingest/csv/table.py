@@ -1,15 +1,16 @@
 """The raw side of CSV logs: the header, line-aligned pieces, and the parsed number columns.
 
-:class:`CsvTable` reads a file once, splits its header like the parser splits fields, and
-parses chosen columns into floats with the numba kernel of :mod:`ident.ingest.csv.parse` (on
-several threads for big files). Errors name the file, the line and the column.
+:class:`CsvTable` reads a file once (through :func:`~ident.ingest.csv.source.open_csv`, which
+checks its limits) and parses chosen columns into floats with the numba kernel of
+:mod:`ident.ingest.csv.parse` (on several threads for big files). Errors name the file, the
+line and the column.
 """
 
 from __future__ import annotations
 
 import itertools
 import os
-from pathlib import Path
+import re
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +26,9 @@ from ident.ingest.csv.parse import (
     POW10_LO,
     parse_body,
 )
+from ident.ingest.csv.source import open_csv, split_fields
+from ident.ingest.files import quote, quote_list
+from ident.limits import ReadLimits
 
 _PIECE_BYTES = 8 << 20
 
@@ -45,75 +49,69 @@ def _pieces(data: bytes, start: int) -> list[tuple[int, int]]:
     return [(a, b) for a, b in itertools.pairwise(cuts) if b > a]
 
 
-def split_fields(line: str) -> list[str]:
-    """The fields of one CSV line, split at commas outside double quotes (as the parser does),
-    stripped of blanks and of their quotes."""
-    fields, current, quoted = [], [], False
-    for ch in line.rstrip("\r\n"):
-        if ch == '"':
-            quoted = not quoted
-        elif ch == "," and not quoted:
-            fields.append("".join(current))
-            current = []
-            continue
-        current.append(ch)
-    fields.append("".join(current))
-    out = []
-    for field in fields:
-        field = field.strip()
-        if len(field) >= 2 and field[0] == field[-1] == '"':
-            field = field[1:-1].replace('""', '"')
-        out.append(field)
-    return out
+_WHITESPACE = np.array([32, 9, 10, 13, 11, 12], np.uint8)  # what bytes.strip() strips
+_SCAN_BYTES = 1 << 20
+_NON_BLANK = re.compile(rb"[^ \t\n\r\x0b\x0c]")
 
 
 class CsvTable:
-    """The header and raw bytes of a CSV file."""
+    """The header and raw bytes of a CSV file (opened by :func:`~ident.ingest.csv.source.open_csv`
+    within ``limits``)."""
 
-    def __init__(self, path: str | os.PathLike) -> None:
-        self.path = os.fspath(path)
-        try:
-            self.data = Path(path).read_bytes()
-        except OSError as exc:
-            raise LogError(f"{self.path}: cannot read ({exc.strerror or exc})") from None
-        end = self.data.find(b"\n")
-        end = len(self.data) if end < 0 else end
-        try:
-            line = self.data[:end].decode("utf-8-sig").strip("\r")
-        except UnicodeDecodeError as exc:
-            raise LogError(f"{self.path}: the header line is not UTF-8 text ({exc})") from None
-        if not line.strip():
-            raise LogError(
-                f"{self.path}: empty file or empty header line; expected CSV column names"
-            )
-        self.columns = split_fields(line)
-        self.body = end + 1
-        lower = [c.lower() for c in self.columns]
-        if len(set(lower)) != len(lower):
-            dup = sorted({c for c in self.columns if lower.count(c.lower()) > 1})
-            raise LogError(f"{self.path}: duplicate column names {dup}")
+    def __init__(self, path: str | os.PathLike, limits: ReadLimits | None = None) -> None:
+        source = open_csv(path, limits)
+        self.path = source.path
+        self.data = source.data
+        self.columns = source.columns
+        self.body = source.body
+        self.limits = source.limits
         self.index = {c.lower(): i for i, c in enumerate(self.columns)}
 
     def find(self, name: str) -> int | None:
         return self.index.get(name.lower())
 
+    def shown_columns(self) -> str:
+        """The column names for a message (cut to ~100 characters)."""
+        return quote_list(self.columns)
+
     def first_row(self) -> list[str]:
-        rest = self.data[self.body :].decode("utf-8", errors="replace")
-        for line in rest.split("\n"):
-            if line.strip():
-                return split_fields(line)
-        return []
+        """The fields of the first non-blank line below the header (at most
+        ``max_line_bytes`` of it)."""
+        found = _NON_BLANK.search(self.data, self.body)
+        if found is None:
+            return []
+        start = self.data.rfind(b"\n", self.body, found.start()) + 1 or self.body
+        end = self.data.find(b"\n", start, start + self.limits.max_line_bytes)
+        end = min(len(self.data), start + self.limits.max_line_bytes) if end < 0 else end
+        return split_fields(self.data[start:end].decode("utf-8", errors="replace"))
+
+    def _locate(self, row: int) -> tuple[int, int, int]:
+        """1-based file line and byte span of data row ``row`` (blank lines are skipped by
+        the parser), scanned in pieces of 1 MiB so memory stays flat in the file size."""
+        data, line, seen, pos = self.data, 1, -1, self.body
+        while pos < len(data):
+            stop = data.find(b"\n", min(len(data), pos + _SCAN_BYTES))
+            stop = len(data) if stop < 0 else stop + 1
+            piece = np.frombuffer(data, np.uint8, count=stop - pos, offset=pos)
+            ends = np.flatnonzero(piece == 10)
+            if ends.size == 0 or ends[-1] != piece.size - 1:
+                ends = np.append(ends, piece.size)
+            starts = np.concatenate(([0], ends[:-1] + 1))
+            filled = np.concatenate(([0], np.cumsum(~np.isin(piece, _WHITESPACE), dtype=np.int64)))
+            non_blank = np.flatnonzero(filled[ends] > filled[starts])
+            if seen + non_blank.size >= row:
+                i = int(non_blank[row - seen - 1])
+                return line + i + 1, pos + int(starts[i]), pos + int(ends[i])
+            seen += non_blank.size
+            line += starts.size
+            pos = stop
+        if pos == self.body or data.endswith(b"\n"):
+            line += 1  # the empty line after the last line end
+        return line, len(data), len(data)
 
     def line_of(self, row: int) -> int:
         """1-based file line of data row ``row`` (blank lines are skipped by the parser)."""
-        line, seen = 1, -1
-        for raw in self.data[self.body :].split(b"\n"):
-            line += 1
-            if raw.strip():
-                seen += 1
-                if seen == row:
-                    return line
-        return line
+        return self._locate(row)[0]
 
     def parse(self, wanted: list[int]) -> NDArray[np.float64]:
         """The columns ``wanted`` (file indices) as floats, shape (rows, len(wanted)).
@@ -177,13 +175,14 @@ class CsvTable:
             raise LogError(
                 f"{self.path}: line {self.line_of(rows)} has "
                 f"{'more' if extra >= len(self.columns) else 'fewer'} "
-                f"fields than the {len(self.columns)} columns of the header {self.columns}"
+                f"fields than the {len(self.columns)} columns of the header "
+                f"{self.shown_columns()}"
             )
         if code == PARSE_NUMBER:
             text = self._field(rows, extra)
             raise LogError(
                 f"{self.path}: line {self.line_of(rows)}, column {self.columns[extra]!r}: "
-                f"expected a number, found {text!r}"
+                f"expected a number, found {quote(text)}"
             )
         assert code == PARSE_OK
         for r, k, a, b in slow:
@@ -193,14 +192,16 @@ class CsvTable:
                 raise LogError(
                     f"{self.path}: line {self.line_of(int(r))}, "
                     f"column {self.columns[wanted[k]]!r}: "
-                    f"expected a number, found {self.data[a:b]!r}"
+                    f"expected a number, found {quote(self.data[a:b])}"
                 ) from None
         if rows == 0:
-            raise LogError(f"{self.path}: no data rows below the header {self.columns}")
+            raise LogError(f"{self.path}: no data rows below the header {self.shown_columns()}")
         return out[:rows]
 
     def _field(self, row: int, col: int) -> str:
-        line = self.line_of(row)
-        raw = self.data.split(b"\n", line)[line - 1] if line >= 1 else b""
-        fields = split_fields(raw.decode("utf-8", errors="replace"))
-        return fields[col] if col < len(fields) else raw.decode("utf-8", errors="replace")
+        """Field ``col`` of data row ``row`` (from at most ``max_line_bytes`` of the line)."""
+        _, start, end = self._locate(row)
+        raw = self.data[start : min(end, start + self.limits.max_line_bytes)]
+        text = raw.decode("utf-8", errors="replace")
+        fields = split_fields(text)
+        return fields[col] if col < len(fields) else text
