@@ -68,12 +68,12 @@ class ReadLimits:
     max_archive_members : int
         Most members of a zip archive (1000).
     max_urdf_bytes : int
-        Largest URDF file (8 MiB; the URDFs of example-robot-data are at most 0.2 MiB).
+        Largest URDF file (8 MiB; those of example-robot-data are at most 0.2 MiB).
     max_joints : int
         Most ``<joint>`` elements (fixed joints included) of a URDF's ``<robot>`` (256; a
-        manipulator has 6-12, the largest robot of example-robot-data, TIAGo dual, has under
-        200). Pinocchio's parser recurses once per joint of a chain: about 4000 overflow its
-        stack, and 3000 take 30 s.
+        manipulator has 6-12, the largest of example-robot-data's 70 URDFs 81). Pinocchio's
+        parser recurses once per joint of a chain: about 4000 overflow its stack (SIGSEGV) and
+        3000 take 24 s; 256 take 0.2 s. Links are limited to ``2 * max_joints + 2``.
     max_xml_depth : int
         Deepest element nesting of a URDF (32; URDF needs 4).
     """

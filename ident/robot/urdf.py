@@ -2,6 +2,12 @@
 
 Pinocchio merges links attached by fixed joints into their parent body (inertias summed about
 the parent joint frame); continuous joints become revolute joints with one coordinate here.
+
+Before Pinocchio sees a file, :func:`ident.robot.urdf_check.check_urdf` checks its size, XML
+nesting, joint count and inertial values against :class:`~ident.limits.ReadLimits` (Pinocchio's
+parser overflows its stack on a chain of about 4000 joints); Pinocchio then parses the very
+bytes that were checked. :func:`ident.robot.isolated.from_urdf_isolated` runs all of it in a
+separate process, for servers.
 """
 
 from __future__ import annotations
@@ -13,7 +19,9 @@ import numpy as np
 import pinocchio as pin
 
 from ident.errors import InputError, RobotError
+from ident.limits import ReadLimits
 from ident.robot.description import Joint, Robot, Sensor
+from ident.robot.urdf_check import check_urdf, read_urdf_bytes
 
 _AXIS_OF = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -43,6 +51,8 @@ def from_urdf(
     sensor: Sensor | None = None,
     gravity=(0.0, 0.0, -9.81),
     name: str | None = None,
+    limits: ReadLimits | None = None,
+    strict_inertials: bool = False,
 ) -> Robot:
     """Read a fixed-base robot from a URDF file.
 
@@ -56,21 +66,45 @@ def from_urdf(
         Gravity in the root frame, m/s².
     name : str, optional
         Robot name (default: the URDF's robot name).
+    limits : ReadLimits, optional
+        ``max_urdf_bytes``, ``max_joints``, ``max_xml_depth``, checked before Pinocchio parses
+        the file (default :data:`~ident.limits.DEFAULT_LIMITS`).
+    strict_inertials : bool
+        Refuse inertia tensors that no rigid body has (a negative principal moment, or one
+        larger than the sum of the other two); non-finite values and negative masses are
+        always refused.
 
     Raises
     ------
     RobotError
-        If the file does not exist, does not parse, or uses unsupported joints.
+        If the file does not exist, exceeds a limit, does not parse, has non-physical
+        inertial values, or uses unsupported joints.
     """
     path = Path(path)
-    if not path.is_file():
-        raise RobotError(f"URDF file {str(path)!r} does not exist")
+    data = read_urdf_bytes(path, limits)
+    check_urdf(data, repr(path.name), limits, strict_inertials=strict_inertials)
+    return robot_from_xml(data, path.stem, sensor=sensor, gravity=gravity, name=name)
+
+
+def robot_from_xml(
+    data: bytes,
+    stem: str,
+    *,
+    sensor: Sensor | None = None,
+    gravity=(0.0, 0.0, -9.81),
+    name: str | None = None,
+) -> Robot:
+    """The robot of URDF bytes already checked by :func:`~ident.robot.urdf_check.check_urdf`
+    (``stem`` names it in messages and is the default name)."""
+    where = repr(f"{stem}.urdf")
     try:
-        model = pin.buildModelFromUrdf(str(path))
+        model = pin.buildModelFromXML(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise RobotError(f"URDF file {where} is not UTF-8 text") from None
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with parser text
-        raise RobotError(f"URDF file {path.name!r} does not parse: {exc}") from None
+        raise RobotError(f"URDF file {where} does not parse: {str(exc)[:300]}") from None
     if model.njoints < 2:
-        raise RobotError(f"URDF file {path.name!r} has no moving joints")
+        raise RobotError(f"URDF file {where} has no moving joints")
     joints = []
     nominal = []
     for jid in range(1, model.njoints):
@@ -79,7 +113,7 @@ def from_urdf(
             ("JointModelRUB", "JointModelRevoluteUnbounded")
         ):
             raise RobotError(
-                f"joint {model.names[jid]!r} of {path.name!r} has {jmodel.nv} degrees of freedom; "
+                f"joint {model.names[jid]!r} of {where} has {jmodel.nv} degrees of freedom; "
                 "only 1-DOF revolute, continuous and prismatic joints are supported"
             )
         kind, axis = _joint_kind_and_axis(jmodel)
@@ -109,7 +143,7 @@ def from_urdf(
         ]
         link_names.append(bodies[0] if bodies else model.names[jid])
     return Robot(
-        name=name or model.name or path.stem,
+        name=name or model.name or stem,
         joints=tuple(joints),
         gravity=gravity,
         sensor=sensor or Sensor(),

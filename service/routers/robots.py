@@ -11,9 +11,10 @@ from sqlalchemy import select
 
 from ident.errors import RobotError
 from ident.robot import BUILTIN_ROBOTS, Robot
-from ident.robot.urdf import from_urdf
+from ident.robot.isolated import from_urdf_isolated
 from service.deps import ApiKeyDep, SettingsDep, StorageDep
 from service.errors import BadRequest, PayloadTooLarge
+from service.logs_store import safe_display_name
 from service.robots import builtin_ids, get_robot, sensor_from_dict, sensor_to_dict
 from service.schemas import ROBOT_ID_PATTERN, Error, RobotOut, SensorIn
 from service.storage import RobotRow, UploadTooLarge
@@ -120,7 +121,16 @@ def create_robot(
         sensor_obj = sensor_from_dict(sensor_in.model_dump())
         if b"<robot" not in staged.head:
             raise RobotError("the file is not a URDF: no <robot> element in its first 4 KiB")
-        robot = from_urdf(staged.path, sensor=sensor_obj, gravity=grav, name=name or None)
+        # limits checked here, Pinocchio's parse in a worker process: a file that crashes
+        # the parser cannot take the server down; non-physical inertias are refused
+        robot = from_urdf_isolated(
+            staged.path,
+            sensor=sensor_obj,
+            gravity=grav,
+            name=name or None,
+            strict_inertials=True,
+            label=safe_display_name(file.filename, "urdf"),
+        )
     except Exception:
         storage.blobs.discard(staged)
         raise

@@ -1,0 +1,136 @@
+"""Hostile uploads against a real ``ident serve`` (uvicorn) on loopback: every URDF and every
+log bomb gets a 4xx with a short JSON message, the server's memory stays bounded, and it
+answers the next request.
+
+Before: a URDF chain of 4000 joints (or 10 000) killed the server process (SIGSEGV in
+Pinocchio's parser, in-process); a 200 KB MCAP whose zstd chunk inflates to 6 GB took the
+server to 6.4 GB before its 422; a 190 MB CSV header line took 59 s and 2.3 GB and came back
+in a 199 MB error body.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import httpx
+import pytest
+
+from ident.limits import GiB, MiB
+from ident.robot import datasets_dir
+from tests.ingest import bombs
+from tests.service.conftest import LiveServer
+
+pytestmark = pytest.mark.slow
+BOUND_MB = 500.0  # peak memory of the server (and its children) above its idle peak
+BODY_BYTES = 2000  # an error body: a message quoting at most ~100 characters of the input
+
+
+def tree_peak_mb(pid: int) -> float:
+    """Sum of the peak RSS (VmHWM) of a process and of all its descendants, MiB."""
+    total, todo = 0.0, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            status = Path(f"/proc/{p}/status").read_text()
+            children = [
+                int(c)
+                for task in Path(f"/proc/{p}/task").iterdir()
+                for c in (task / "children").read_text().split()
+            ]
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        total += next(int(x.split()[1]) for x in status.splitlines() if x.startswith("VmHWM"))
+        todo += children
+    return total / 1024
+
+
+def alive(server: LiveServer, client: httpx.Client) -> None:
+    assert server.proc.poll() is None, "the server process died"
+    assert client.get("/health").status_code == 200
+
+
+def hostile_urdfs() -> dict[str, bytes]:
+    rpr = (datasets_dir() / "robots" / "rpr.urdf").read_text()
+    deep = "<robot name='d'>" + "<a>" * 200_000 + "</a>" * 200_000 + "</robot>"
+    laughs = (
+        '<?xml version="1.0"?><!DOCTYPE r [<!ENTITY a "'
+        + "a" * 100
+        + '">'
+        + "".join(f'<!ENTITY a{i} "{("&a;" if i == 0 else f"&a{i - 1};") * 10}">' for i in range(9))
+        + ']><robot name="&a8;"><link name="b"/></robot>'
+    )
+    return {
+        "chain-10000": bombs.chain_urdf(10_000).encode(),
+        "chain-4000": bombs.chain_urdf(4000).encode(),
+        "chain-3000": bombs.chain_urdf(3000).encode(),
+        "chain-257": bombs.chain_urdf(257).encode(),
+        "deep-200000": deep.encode(),
+        "billion-laughs": laughs.encode(),
+        "9MiB-comment": (rpr + "<!--" + "x" * (9 * MiB) + "-->").encode(),
+        "nan-mass": rpr.replace('<mass value="6"', '<mass value="nan"', 1).encode(),
+        "negative-mass": rpr.replace('<mass value="6"', '<mass value="-2"', 1).encode(),
+        "triangle": bombs.chain_urdf(2).replace('izz="0.002"', 'izz="0.5"', 1).encode(),
+        "garbage": bytes(range(256)) * 64,
+        "truncated": rpr[: len(rpr) // 2].encode(),
+    }
+
+
+def test_the_server_survives_every_urdf_and_answers_the_next_request(live_server_factory):
+    server = live_server_factory().start()
+    rpr = (datasets_dir() / "robots" / "rpr.urdf").read_bytes()
+    with httpx.Client(base_url=server.url, timeout=120.0) as client:
+        urdfs = hostile_urdfs()
+        assert all(data != rpr for data in urdfs.values())
+        for name, data in urdfs.items():
+            r = client.post("/robots", files={"file": (f"{name}.urdf", data)})
+            print(f"\nPOST /robots {name} ({len(data)} bytes): {r.status_code} {r.text[:150]}")
+            assert 400 <= r.status_code < 500, (name, r.text)
+            assert len(r.content) < BODY_BYTES and r.json()["detail"], name
+            assert str(server.data_dir) not in r.text
+            alive(server, client)
+        # positive control: a real URDF after all of that
+        r = client.post("/robots", files={"file": ("rpr.urdf", rpr)})
+        assert r.status_code == 201, r.text
+        assert client.get(f"/robots/{r.json()['id']}").json()["n_joints"] == 3
+
+
+@pytest.fixture(scope="module")
+def log_bombs(tmp_path_factory) -> dict[str, bytes]:
+    folder = tmp_path_factory.mktemp("log-bombs")
+    six_gb = bombs.zstd_zeros(6 * GiB)
+    long_header = b"t" + b",column" * (190 * MiB // 7) + b"\n0,1\n"
+    return {
+        "zstd-6GiB-claims-1MiB": bombs.mcap_with_chunks(
+            folder / "a.mcap", [bombs.chunk_record("zstd", six_gb, 1 * MiB)]
+        ).read_bytes(),
+        "zstd-6GiB-claims-6GiB": bombs.mcap_with_chunks(
+            folder / "b.mcap", [bombs.chunk_record("zstd", six_gb, 6 * GiB)]
+        ).read_bytes(),
+        "lz4-2GiB-claims-1MiB": bombs.lying_lz4_bomb(folder / "c.mcap", 2 * GiB).read_bytes(),
+        "zeros-32MiB": bombs.honest_zstd_bomb(folder / "d.mcap", 32 * MiB).read_bytes(),
+        "valid-messages-40-chunks": bombs.valid_chunks_bomb(folder / "e.mcap", 40).read_bytes(),
+        "csv-190MB-header": long_header,
+    }
+
+
+def test_log_bombs_get_a_short_4xx_with_bounded_server_memory(live_server_factory, log_bombs):
+    server = live_server_factory().start()
+    mcap = (datasets_dir() / "logs" / "planar3_excitation.mcap").read_bytes()
+    with httpx.Client(base_url=server.url, timeout=120.0) as client:
+        # warm up: one real upload, so that the readers' imports count in the idle peak
+        assert client.post("/logs", files={"file": ("ok.mcap", mcap)}).status_code == 201
+        idle = tree_peak_mb(server.proc.pid)
+        for name, data in log_bombs.items():
+            r = client.post("/logs", files={"file": (name, data)})
+            peak = tree_peak_mb(server.proc.pid)
+            print(
+                f"\nPOST /logs {name} ({len(data)} bytes): {r.status_code} in "
+                f"{r.elapsed.total_seconds():.1f} s, server peak {peak:.0f} MB = idle "
+                f"{idle:.0f} + {peak - idle:.0f} MB: {r.text[:160]}"
+            )
+            assert r.status_code == 422, r.text
+            assert len(r.content) < BODY_BYTES
+            assert r.elapsed.total_seconds() < 30.0
+            assert peak - idle < BOUND_MB
+            alive(server, client)
+        assert client.get("/logs").json()["total"] == 1  # nothing of the bombs was stored
