@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+import warnings
+
 from ident.cli import (  # noqa: F401  (each module registers its commands on `app`)
     feedforward,
     identify,
@@ -13,6 +16,12 @@ from ident.cli import (  # noqa: F401  (each module registers its commands on `a
 from ident.cli.app import app
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one line each on stderr (``warning: ...``), without source lines."""
+    print(f"warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main() -> None:
     """Entry point of the ``ident`` console script."""
+    warnings.showwarning = _show_warning
     app()

@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-from ident.cli.app import app
+from ident.cli.app import app, read_text_file
 from ident.errors import InputError, ParameterError
 from ident.identification.words import ACCEL, DEFAULT_FILTER
 
@@ -25,7 +25,7 @@ def parse_known(items: list[str]) -> dict[str, float]:
         path = Path(item)
         if not path.is_file():
             raise InputError(f"--known {item!r}: expected NAME=VALUE or an existing file")
-        text = path.read_text()
+        text = read_text_file(path, "--known file")
         if text.lstrip().startswith("{"):
             try:
                 data = json.loads(text)
@@ -69,7 +69,9 @@ def _floats(text: str | None) -> list[float] | float | None:
 
 @app.command()
 def identify(
-    logs: list[Path] = typer.Argument(..., help="Log files (.mcap, .csv, rosbag2 folder)."),
+    logs: list[Path] = typer.Argument(
+        ..., readable=False, help="Log files (.mcap, .csv), rosbag2 folders or their .zip."
+    ),
     robot: str = typer.Option(
         ..., "--robot", help="planar3, a bundled URDF stem, or a .urdf path."
     ),
@@ -92,9 +94,15 @@ def identify(
         False, "--physical", help="Physically consistent standard parameters (cvxpy)."
     ),
     prior: str = typer.Option("none", "--prior", help="Prior for --physical: urdf | none."),
-    validate_log: Path | None = typer.Option(None, "--validate", help="Held-out log to predict."),
-    out: Path = typer.Option(..., "--out", help="Where to write the estimate (JSON)."),
-    report: Path | None = typer.Option(None, "--report", help="Folder for plots and summary."),
+    validate_log: Path | None = typer.Option(
+        None, "--validate", readable=False, help="Held-out log to predict."
+    ),
+    out: Path = typer.Option(
+        ..., "--out", readable=False, help="Where to write the estimate (JSON)."
+    ),
+    report: Path | None = typer.Option(
+        None, "--report", readable=False, help="Folder for plots and summary."
+    ),
     trim: float | None = typer.Option(
         None, "--trim", help="Seconds dropped at each segment start (default: filter transient)."
     ),

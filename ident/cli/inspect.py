@@ -97,7 +97,12 @@ def _print_csv(summary: dict[str, Any]) -> None:
 
 @app.command()
 def inspect(
-    file: Annotated[Path, typer.Argument(help="A .mcap bag (or rosbag2 folder) or a .csv log.")],
+    file: Annotated[
+        Path,
+        typer.Argument(
+            readable=False, help="A .mcap bag, a rosbag2 folder (or its .zip) or a .csv log."
+        ),
+    ],
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Summarize a log file: topics or columns, message types, counts, rates, duration, gaps."""

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from ident.cli.app import app
+from ident.errors import InputError
 
 
 @app.command()
@@ -16,6 +17,7 @@ def serve(
     data_dir: Path | None = typer.Option(
         None,
         "--data-dir",
+        readable=False,
         help="Stored files and database (default: $IDENT_DATA_DIR or ./ident-data).",
     ),
     workers: int | None = typer.Option(
@@ -30,6 +32,7 @@ def serve(
     """
     # The service and its web stack are imported only here: the library never depends on them.
     import uvicorn
+    from pydantic import ValidationError
 
     from service.app import create_app
     from service.settings import Settings
@@ -39,7 +42,16 @@ def serve(
         overrides["data_dir"] = data_dir
     if workers is not None:
         overrides["workers"] = workers
-    settings = Settings(**overrides)
+    try:
+        settings = Settings(**overrides)
+    except ValidationError as exc:  # a bad IDENT_* variable: say which, in one line
+        problems = "; ".join(
+            f"{'.'.join(str(x) for x in e['loc'])}: {e['msg']}" for e in exc.errors()
+        )
+        raise InputError(f"invalid service settings: {problems}") from None
+    if settings.data_dir.exists() and not settings.data_dir.is_dir():
+        raise InputError(f"--data-dir {settings.data_dir}: not a directory")
+    settings.data_dir.mkdir(parents=True, exist_ok=True)  # an OSError here is one error line
     uvicorn.run(
         create_app(settings),
         host=host,

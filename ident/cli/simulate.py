@@ -81,7 +81,7 @@ def _friction(text: str | None) -> dict:
 def simulate_command(
     robot: str = typer.Option("planar3", help="planar3, a bundled URDF name, or a .urdf path."),
     experiment: str = typer.Option("pdplus-online", help="pdplus-online | composite | excitation"),
-    out: Path = typer.Option(..., help="Log to write: run.csv or run.mcap."),
+    out: Path = typer.Option(..., readable=False, help="Log to write: run.csv or run.mcap."),
     duration: float = typer.Option(None, help="Seconds (default: 12 s, the paper's maneuver)."),
     rate: float = typer.Option(1000.0, help="Sensor/log rate, Hz."),
     noise: str = typer.Option(
@@ -186,7 +186,9 @@ def simulate_command(
 
 @app.command("reproduce-paper")
 def reproduce_paper(
-    out: Path = typer.Option(..., help="Folder for fig2.png .. fig6.png and summary.json."),
+    out: Path = typer.Option(
+        ..., readable=False, help="Folder for fig2.png .. fig6.png and summary.json."
+    ),
     excitation: bool = typer.Option(True, help="Also run the Fourier-excitation comparison."),
 ) -> None:
     """Both experiments of the paper's Section VI with its gains: figures and summary.json."""

@@ -14,6 +14,27 @@ from ident.filtering._sos import sosfilt_time_major
 
 Array = NDArray[np.float64]
 
+MAX_BUTTER_ORDER = 12
+"""Highest Butterworth order (higher orders overflow the bilinear transform's gain)."""
+MAX_TRANSIENT_SAMPLES = 1_000_000
+"""Longest start-up transient a filter may have, in samples (at 1 kHz: 17 minutes): slower
+filters are degenerate for logs (and their impulse responses would not fit in memory)."""
+
+
+def _positive(value: float, what: str, unit: str) -> float:
+    """``value`` as a float if it is a finite number >= the smallest normal double."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be a number of {unit}, got {value!r}") from None
+    if not (np.isfinite(value) and value >= np.finfo(float).tiny):
+        raise InputError(f"{what} must be a positive finite number of {unit}, got {value!r}")
+    return value
+
+
+def _dt_text(dt: float) -> str:
+    return f"{dt * 1e3:.4g} ms"
+
 
 @dataclass(frozen=True)
 class FirstOrder:
@@ -22,9 +43,15 @@ class FirstOrder:
     bandwidth: float = 2 * np.pi * 5.0
 
     def analog_zpk(self) -> tuple[Array, Array, float]:
-        if not self.bandwidth > 0:
-            raise InputError(f"filter bandwidth must be > 0 rad/s, got {self.bandwidth!r}")
-        return np.zeros(0), np.array([-float(self.bandwidth)]), float(self.bandwidth)
+        lam = _positive(self.bandwidth, "filter bandwidth", "rad/s")
+        return np.zeros(0), np.array([-lam]), lam
+
+    def corner_hz(self) -> float:
+        """The corner frequency, Hz."""
+        return _positive(self.bandwidth, "filter bandwidth", "rad/s") / (2 * np.pi)
+
+    def describe(self) -> str:
+        return f"bandwidth {self.bandwidth:.4g} rad/s ({self.corner_hz():.4g} Hz)"
 
 
 @dataclass(frozen=True)
@@ -35,15 +62,21 @@ class Butterworth:
     cutoff_hz: float = 5.0
 
     def analog_zpk(self) -> tuple[Array, Array, float]:
-        if self.order < 1 or not self.cutoff_hz > 0:
+        if not 1 <= self.order <= MAX_BUTTER_ORDER:
             raise InputError(
-                f"Butterworth needs order >= 1 and cutoff > 0 Hz, "
-                f"got {self.order}, {self.cutoff_hz}"
+                f"Butterworth order must be between 1 and {MAX_BUTTER_ORDER}, got {self.order} "
+                "(the filter is butter:ORDER:CUTOFF_HZ)"
             )
-        z, p, k = scipy.signal.butter(
-            self.order, 2 * np.pi * self.cutoff_hz, analog=True, output="zpk"
-        )
+        cutoff = _positive(self.cutoff_hz, "Butterworth cutoff", "Hz")
+        z, p, k = scipy.signal.butter(self.order, 2 * np.pi * cutoff, analog=True, output="zpk")
         return z, p, float(k)
+
+    def corner_hz(self) -> float:
+        """The cutoff frequency, Hz."""
+        return _positive(self.cutoff_hz, "Butterworth cutoff", "Hz")
+
+    def describe(self) -> str:
+        return f"cutoff {self.cutoff_hz:.4g} Hz"
 
 
 FilterSpec = FirstOrder | Butterworth
@@ -79,6 +112,34 @@ class FilterPair:
     dt: float
 
 
+def check_rate(spec: FilterSpec, dt: float) -> None:
+    """Whether ``spec`` can be discretized at sample spacing ``dt`` (s); InputError if not.
+
+    The corner must be below the Nyquist frequency ``1 / (2 dt)``, the poles slow enough for
+    the bilinear transform (``|pole| dt <= 2``), and the start-up transient at most
+    :data:`MAX_TRANSIENT_SAMPLES` samples long.
+    """
+    if not (isinstance(dt, int | float | np.floating) and np.isfinite(dt) and dt > 0):
+        raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
+    nyquist = 0.5 / dt
+    corner = spec.corner_hz()
+    if corner >= nyquist:
+        raise InputError(
+            f"filter too fast for the log: {spec.describe()} must be below the Nyquist "
+            f"frequency {nyquist:.4g} Hz of the log (dt={_dt_text(dt)})"
+        )
+    _, p, _ = spec.analog_zpk()
+    fastest = float(np.max(np.abs(p)))
+    if fastest * dt > 2.0:
+        raise InputError(
+            f"filter too fast for the log: {spec.describe()} is too close to the Nyquist "
+            f"frequency {nyquist:.4g} Hz of the log (dt={_dt_text(dt)}): its poles reach "
+            f"{fastest:.4g} rad/s, the bilinear transform needs them below 2/dt = "
+            f"{2 / dt:.4g} rad/s"
+        )
+    transient_samples(spec, dt)  # raises when the filter is too slow for any log
+
+
 @lru_cache(maxsize=64)  # designs are cached and shared: callers must not modify the arrays
 def design(spec: FilterSpec, dt: float) -> FilterPair:
     """Discretize ``L`` and ``s L`` with the same bilinear transform.
@@ -88,15 +149,14 @@ def design(spec: FilterSpec, dt: float) -> FilterPair:
     spec : FirstOrder or Butterworth
     dt : float
         Sample spacing, s.
+
+    Raises
+    ------
+    InputError
+        If the filter cannot be discretized at ``dt`` (see :func:`check_rate`).
     """
-    if not dt > 0 or not np.isfinite(dt):
-        raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
+    check_rate(spec, dt)
     z, p, k = spec.analog_zpk()
-    if np.max(np.abs(p)) * dt > 2.0:
-        raise InputError(
-            f"filter poles up to {np.max(np.abs(p)):.3g} rad/s are too fast for dt = {dt} s "
-            f"(need |pole| * dt <= 2)"
-        )
     fs = 1.0 / dt
     zl, pl, kl = scipy.signal.bilinear_zpk(z, p, k, fs)
     zs, ps, ks = scipy.signal.bilinear_zpk(np.append(z, 0.0), p, k, fs)
@@ -130,7 +190,20 @@ def backward(sos: Array, x: Array) -> Array:
 
 
 def transient_samples(spec: FilterSpec, dt: float, decades: float = 6.0) -> int:
-    """Samples after which the filter's start-up transient has decayed by ``10**-decades``."""
+    """Samples after which the filter's start-up transient has decayed by ``10**-decades``.
+
+    Raises
+    ------
+    InputError
+        If that is more than :data:`MAX_TRANSIENT_SAMPLES` (a degenerate, too slow filter).
+    """
     _, p, _ = spec.analog_zpk()
-    slowest = np.min(np.abs(np.real(p)))
-    return int(np.ceil(decades * np.log(10.0) / slowest / dt))
+    slowest = float(np.min(np.abs(np.real(p))))
+    samples = decades * np.log(10.0) / slowest / dt
+    if not samples <= MAX_TRANSIENT_SAMPLES:
+        raise InputError(
+            f"filter {spec.describe()} is too slow for the log (dt={_dt_text(dt)}): its "
+            f"start-up transient is {samples:.3g} samples long, more than "
+            f"{MAX_TRANSIENT_SAMPLES:.0e}"
+        )
+    return int(np.ceil(samples))

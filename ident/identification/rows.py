@@ -52,6 +52,11 @@ def check_log(robot: Robot, log, spec: RowSpec):
         robot.sensor.axes
     ):
         log = log.for_robot(robot)  # a reordered copy; an already matching log is used as is
+    if not np.isfinite(log.dt):
+        raise LogError(
+            f"the log has {log.n_samples} sample(s) and no segment of two or more: at least two "
+            "are needed for the sample period"
+        )
     if spec.uses_accelerations and log.ddq is None:
         raise LogError(
             "the log has no joint accelerations (ddq): use the filtered form "

@@ -191,5 +191,5 @@ class RowSpec:
         impulse[0] = 1.0
         h = scipy.signal.sosfilt(pair.sos_l, impulse)
         if self.form == ZERO_PHASE:
-            h = np.convolve(h, h[::-1])
+            h = scipy.signal.fftconvolve(h, h[::-1])  # O(n log n): n is 10^3..10^6
         return float(h.sum() ** 2 / (h @ h))
