@@ -15,12 +15,16 @@ from service.errors import UnsupportedMedia
 from service.storage import StagedFile
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+ZIP_MAGIC = b"PK\x03\x04"
 
 
 def detect_format(head: bytes) -> str:
-    """``"mcap"`` or ``"csv"`` from the first bytes; :class:`UnsupportedMedia` otherwise."""
+    """``"mcap"``, ``"zip"`` (a zipped rosbag2 folder) or ``"csv"`` from the first bytes;
+    :class:`UnsupportedMedia` otherwise."""
     if head.startswith(MCAP_MAGIC):
         return "mcap"
+    if head.startswith(ZIP_MAGIC):
+        return "zip"
     text = head.lstrip(b"\xef\xbb\xbf")
     if not text:
         raise UnsupportedMedia("the file is empty; expected a CSV or MCAP log")

@@ -164,7 +164,10 @@ class LogOut(BaseModel):
 
     id: str
     sha256: str
-    format: Literal["csv", "mcap"]
+    format: Literal["csv", "mcap", "zip"] = Field(
+        description="csv, mcap, or zip (a zipped rosbag2 folder: MCAP or sqlite3 storage, "
+        "split or not)."
+    )
     filename: str = Field(description="The uploaded file's name, for display only.")
     size: int = Field(description="Bytes.")
     summary: dict[str, Any] = Field(description="What `ident inspect` reports for the file.")

@@ -30,8 +30,12 @@ def _gaps(info: dict[str, Any]) -> str:
 
 
 def _print_mcap(summary: dict[str, Any]) -> None:
+    kind = "MCAP"
+    if summary["format"] == "rosbag2":
+        n = len(summary["files"])
+        kind = f"rosbag2 ({summary['storage']} storage, {n} file{'s' if n != 1 else ''})"
     console.print(
-        f"[bold]{summary['path']}[/]: MCAP, profile {summary['profile'] or '-'!r}, written by "
+        f"[bold]{summary['path']}[/]: {kind}, profile {summary['profile'] or '-'!r}, written by "
         f"{summary['library'] or '-'}, {summary['messages']} messages over "
         f"{summary['duration_s']:.3f} s" + ("" if summary["complete"] else " [red](no footer)[/]"),
         highlight=False,
@@ -105,11 +109,16 @@ def inspect(
     ],
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
-    """Summarize a log file: topics or columns, message types, counts, rates, duration, gaps."""
+    """Summarize a log: topics or columns, message types, counts, rates, duration, gaps.
+
+    ROS 2 bags are read as ROS 2 writes them: an .mcap or .db3 file, or a rosbag2 folder
+    through its metadata.yaml (MCAP or sqlite3 storage, split into several files or not), or
+    a .zip of such a folder.
+    """
     summary = inspect_file(file)
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
-    elif summary["format"] == "mcap":
+    elif summary["format"] != "csv":
         _print_mcap(summary)
     else:
         _print_csv(summary)

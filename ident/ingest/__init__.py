@@ -1,9 +1,12 @@
-"""Ingestion: logs of joint motion and base wrenches from CSV and ROS 2 MCAP files.
+"""Ingestion: logs of joint motion and base wrenches from CSV files and ROS 2 bags.
 
-The formats live in :mod:`ident.ingest.mcap` and :mod:`ident.ingest.csv`; the format-free
-parts here: :mod:`~ident.ingest.log` (the :class:`Log`), :mod:`~ident.ingest.align` (two
-streams onto one time base), :mod:`~ident.ingest.dispatch` (the reader or writer from the file
-name) and :mod:`~ident.ingest.inspect` (summaries of files).
+The formats live in :mod:`ident.ingest.mcap`, :mod:`ident.ingest.rosbag2` (rosbag2 folders
+through their ``metadata.yaml``: MCAP or sqlite3 storage, split bags, zips of folders) and
+:mod:`ident.ingest.csv`; the format-free parts here: :mod:`~ident.ingest.log` (the
+:class:`Log`), :mod:`~ident.ingest.align` (two streams onto one time base),
+:mod:`~ident.ingest.dispatch` (the reader or writer from the file name),
+:mod:`~ident.ingest.inspect` (summaries of files) and :mod:`~ident.ingest.files` (opening
+files within their limits).
 
 >>> from ident.ingest import read_log, write_log, inspect_file   # doctest: +SKIP
 >>> log = read_log("datasets/logs/planar3_excitation.mcap", robot=planar3())  # doctest: +SKIP
@@ -11,10 +14,10 @@ name) and :mod:`~ident.ingest.inspect` (summaries of files).
 Every reader takes ``limits=`` (a :class:`~ident.limits.ReadLimits`, re-exported here): what
 reading an untrusted file may cost, checked before the work.
 
-Public API: :class:`Log`, :class:`ReadLimits`, :func:`read_log`, :func:`write_log`,
-:func:`read_csv`, :func:`read_csv_pair`, :func:`write_csv`, :func:`write_csv_pair`,
-:func:`read_mcap`, :func:`write_mcap`, :func:`write_mcap_streams`, :func:`inspect_file`,
-:func:`align`.
+Public API: :class:`Log`, :class:`ReadLimits`, :func:`read_log`, :func:`read_bag`,
+:func:`write_log`, :func:`read_csv`, :func:`read_csv_pair`, :func:`write_csv`,
+:func:`write_csv_pair`, :func:`read_mcap`, :func:`write_mcap`, :func:`write_mcap_streams`,
+:func:`inspect_file`, :func:`align`.
 """
 
 from ident.ingest.align import JointStream, WrenchStream, align
@@ -23,6 +26,7 @@ from ident.ingest.dispatch import read_log, write_log
 from ident.ingest.inspect import inspect_file
 from ident.ingest.log import WRENCH_AXES, Log, LogWarning
 from ident.ingest.mcap import read_mcap, read_mcap_streams, write_mcap, write_mcap_streams
+from ident.ingest.rosbag2 import read_bag, read_bag_streams
 from ident.limits import DEFAULT_LIMITS, ReadLimits
 
 __all__ = [
@@ -35,6 +39,8 @@ __all__ = [
     "WrenchStream",
     "align",
     "inspect_file",
+    "read_bag",
+    "read_bag_streams",
     "read_csv",
     "read_csv_pair",
     "read_log",

@@ -1,4 +1,8 @@
-"""``read_log`` and ``write_log``: pick the reader or writer from the file name."""
+"""``read_log`` and ``write_log``: pick the reader or writer from the file name.
+
+Bags (``.mcap``, ``.db3``, rosbag2 folders and their ``.zip``) go to
+:func:`ident.ingest.rosbag2.read_bag`, ``.csv`` files to the CSV readers.
+"""
 
 from __future__ import annotations
 
@@ -11,12 +15,13 @@ from ident.errors import LogError
 from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
 from ident.ingest.csv.io import read_csv, read_csv_pair, write_csv, write_csv_pair
 from ident.ingest.log import Log
-from ident.ingest.mcap.read import read_mcap, resolve_bag
 from ident.ingest.mcap.write import write_mcap
+from ident.ingest.rosbag2 import BAG_SUFFIXES, is_bag, read_bag
 from ident.limits import ReadLimits
 
 PathLike = str | os.PathLike
-FORMATS: tuple[str, ...] = (".csv", ".mcap")
+FORMATS: tuple[str, ...] = (".csv", *BAG_SUFFIXES)
+"""File suffixes read as logs (and folders: rosbag2 bags)."""
 
 
 def _pair(path: Any) -> tuple[PathLike, PathLike] | None:
@@ -39,11 +44,14 @@ def read_log(
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
     limits: ReadLimits | None = None,
 ) -> Log:
-    """Read a log from a ``.mcap`` bag (or rosbag2 folder), a wide ``.csv``, or a CSV pair.
+    """Read a log from a ROS 2 bag, a wide ``.csv``, or a CSV pair.
 
     Parameters
     ----------
     path : path-like, or a pair ``(joints_csv, wrench_csv)``
+        A bag is an ``.mcap`` or ``.db3`` file, a rosbag2 folder as ROS 2 writes it (read
+        through its ``metadata.yaml``: MCAP or sqlite3 storage, split into several files or
+        not), or a ``.zip`` of such a folder; see :mod:`ident.ingest.rosbag2`.
     robot : Robot, optional
         Joints matched to the robot's by name and put in its order; wrench on its sensor's axes.
     joint_topic, wrench_topic : str
@@ -72,9 +80,12 @@ def read_log(
     """
     pair = _pair(path)
     opts = dict(align_mode=align, rate=rate, max_gap_periods=max_gap_periods)
-    is_mcap = pair is None and (Path(path).suffix.lower() == ".mcap" or Path(path).is_dir())
-    if time_source != "header" and not is_mcap:
-        raise LogError(f"{path}: time_source={time_source!r} applies to MCAP files only")
+    bag = pair is None and is_bag(path)
+    if time_source != "header" and not bag:
+        raise LogError(
+            f"{path}: time_source={time_source!r} applies to ROS 2 bags (MCAP files only, or "
+            "rosbag2 folders), not to CSV logs"
+        )
     if pair is not None:
         return read_csv_pair(
             pair[0],
@@ -93,9 +104,9 @@ def read_log(
                 "(use the two-file layout)"
             )
         return read_csv(path, robot=robot, column_map=column_map, limits=limits, **opts)
-    if suffix == ".mcap" or Path(path).is_dir():
-        return read_mcap(
-            resolve_bag(path),
+    if bag:
+        return read_bag(
+            path,
             robot=robot,
             joint_topic=joint_topic,
             wrench_topic=wrench_topic,
@@ -125,5 +136,5 @@ def write_log(log: Log, path: PathLike | Sequence[PathLike], **options: Any) -> 
         write_mcap(log, path, **options)
     else:
         raise LogError(
-            f"{path}: unknown log format {suffix or '(no extension)'!r}; expected one of {FORMATS}"
+            f"{path}: unknown log format {suffix or '(no extension)'!r}; expected .csv or .mcap"
         )

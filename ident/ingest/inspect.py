@@ -1,9 +1,10 @@
 """Summaries of log files as plain data (JSON-serializable dicts), for ``ident inspect`` and
 the HTTP service.
 
-MCAP: per topic the message type, encodings, count, rate, duration and gaps (from the log
-times), and whether it can serve as the joint or wrench stream of a log. CSV: the columns, the
-layout they form, rows, rate, duration and gaps of the time column.
+ROS 2 bags (an ``.mcap`` or ``.db3`` file, a rosbag2 folder in either storage, split or not,
+or a ``.zip`` of one): per topic the message type, encodings, count, rate, duration and gaps
+(from the log times), and whether it can serve as the joint or wrench stream of a log. CSV:
+the columns, the layout they form, rows, rate, duration and gaps of the time column.
 """
 
 from __future__ import annotations
@@ -21,9 +22,8 @@ from ident.ingest.csv.io import JOINT_KINDS, ColumnLayout
 from ident.ingest.csv.table import CsvTable
 from ident.ingest.log import WRENCH_AXES
 from ident.ingest.mcap.cdr import joint_names_le
-from ident.ingest.mcap.read import resolve_bag
-from ident.ingest.mcap.records import McapScanner
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
+from ident.ingest.rosbag2 import BAG_SUFFIXES, is_bag, open_bag
 from ident.limits import ReadLimits
 
 
@@ -58,8 +58,14 @@ def _role(type_name: str, message_encoding: str) -> str | None:
 
 
 def inspect_mcap(path: str | os.PathLike, limits: ReadLimits | None = None) -> dict[str, Any]:
-    """Summary of an MCAP file (streams the whole file once, one chunk at a time)."""
-    scanner = McapScanner(path, limits)
+    """Summary of a ROS 2 bag: an ``.mcap`` or ``.db3`` file, a rosbag2 folder, or a zip of
+    one (streams the whole bag once, one chunk at a time)."""
+    with open_bag(path, limits) as scanner:
+        return inspect_scanner(scanner)
+
+
+def inspect_scanner(scanner: Any) -> dict[str, Any]:
+    """Summary of the messages of a scanner (see :func:`ident.ingest.rosbag2.open_bag`)."""
     summary = scanner.read_summary()
     if summary is not None:  # channels without messages may be listed only there
         scanner.schemas.update(summary.schemas)
@@ -101,9 +107,12 @@ def inspect_mcap(path: str | os.PathLike, limits: ReadLimits | None = None) -> d
                 info["joint_names"] = found[0]
         topics.append(info)
     stamps = np.concatenate(all_times) if all_times else np.zeros(0, np.int64)
+    files = getattr(scanner, "scanners", None)
     return {
-        "path": os.fspath(path),
-        "format": "mcap",
+        "path": scanner.path,
+        "format": scanner.format,
+        "storage": scanner.storage,
+        "files": [s.path for s in files] if files else [scanner.path],
         "size_bytes": scanner.size,
         "profile": scanner.profile,
         "library": scanner.library,
@@ -155,7 +164,8 @@ def inspect_csv(path: str | os.PathLike, limits: ReadLimits | None = None) -> di
 
 
 def inspect_file(path: str | os.PathLike, *, limits: ReadLimits | None = None) -> dict[str, Any]:
-    """A JSON-serializable summary of a log file (``.mcap`` or ``.csv``).
+    """A JSON-serializable summary of a log: a ``.csv`` file or a ROS 2 bag (``.mcap``,
+    ``.db3``, a rosbag2 folder, or a ``.zip`` of one).
 
     Parameters
     ----------
@@ -170,12 +180,11 @@ def inspect_file(path: str | os.PathLike, *, limits: ReadLimits | None = None) -
         limit.
     """
     p = Path(path)
-    if p.is_dir() or p.suffix.lower() == ".mcap":
-        return inspect_mcap(resolve_bag(p), limits)
     if p.suffix.lower() == ".csv":
-        if not p.exists():
-            raise LogError(f"{p}: no such file")
         return inspect_csv(p, limits)
+    if is_bag(p):
+        return inspect_mcap(p, limits)
     raise LogError(
-        f"{p}: unknown log format {p.suffix or '(no extension)'!r}; expected .csv or .mcap"
+        f"{p}: unknown log format {p.suffix or '(no extension)'!r}; expected .csv, "
+        f"{', '.join(BAG_SUFFIXES)} or a rosbag2 folder"
     )

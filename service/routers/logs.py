@@ -44,13 +44,19 @@ def log_out(row: LogRow) -> LogOut:
         **ERRORS,
         200: {"model": LogOut, "description": "The same bytes were uploaded before."},
     },
-    summary="Upload a CSV or MCAP log (multipart field `file`)",
+    summary="Upload a CSV or MCAP log, or a zip of a rosbag2 folder (multipart field `file`)",
 )
 def upload_log(
     storage: StorageDep,
     settings: SettingsDep,
     response: Response,
-    file: Annotated[UploadFile, File(description="CSV or MCAP (ROS 2) log.")],
+    file: Annotated[
+        UploadFile,
+        File(
+            description="CSV or MCAP (ROS 2) log, or a zip of a rosbag2 folder as ROS 2 writes "
+            "it (metadata.yaml; MCAP or sqlite3 storage, split or not)."
+        ),
+    ],
 ) -> LogOut:
     try:
         staged = storage.blobs.stage(file.file, limit=settings.max_upload_bytes)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
-SUFFIXES = frozenset({".csv", ".mcap", ".urdf", ".json", ".png"})
+SUFFIXES = frozenset({".csv", ".mcap", ".zip", ".urdf", ".json", ".png"})
 _SHA_RE = re.compile(r"^[0-9a-f]{64}$")
 CHUNK = 1 << 20
 

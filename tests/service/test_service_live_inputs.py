@@ -5,11 +5,12 @@ answers the next request.
 Before: a URDF chain of 4000 joints (or 10 000) killed the server process (SIGSEGV in
 Pinocchio's parser, in-process); a 200 KB MCAP whose zstd chunk inflates to 6 GB took the
 server to 6.4 GB before its 422; a 190 MB CSV header line took 59 s and 2.3 GB and came back
-in a 199 MB error body.
+in a 199 MB error body. Zips of rosbag2 folders are new: their bombs are here too.
 """
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import httpx
@@ -110,7 +111,28 @@ def log_bombs(tmp_path_factory) -> dict[str, bytes]:
         "zeros-32MiB": bombs.honest_zstd_bomb(folder / "d.mcap", 32 * MiB).read_bytes(),
         "valid-messages-40-chunks": bombs.valid_chunks_bomb(folder / "e.mcap", 40).read_bytes(),
         "csv-190MB-header": long_header,
+        "zip-of-1GiB-zeros": zip_bomb(folder / "f.zip", 1 * GiB),
+        "zip-of-the-6GiB-mcap-bomb": zipped_members(
+            folder / "g.zip", {"bag/bag_0.mcap": (folder / "a.mcap").read_bytes()}
+        ),
+        "zip-slip": zipped_members(folder / "h.zip", {"../../evil.mcap": b"x"}),
     }
+
+
+def zipped_members(path: Path, members: dict[str, bytes]) -> bytes:
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+    return path.read_bytes()
+
+
+def zip_bomb(path: Path, size: int) -> bytes:
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        with zf.open("bag/bag_0.mcap", "w") as member:
+            block = bytes(16 * MiB)
+            for _ in range(size // len(block)):
+                member.write(block)
+    return path.read_bytes()
 
 
 def test_log_bombs_get_a_short_4xx_with_bounded_server_memory(live_server_factory, log_bombs):

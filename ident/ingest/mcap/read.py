@@ -22,7 +22,6 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -51,23 +50,7 @@ TIME_SOURCES: tuple[str, ...] = ("header", "log")
 IDENT_METADATA = "ident"
 
 
-def resolve_bag(path: str | os.PathLike) -> Path:
-    """The ``.mcap`` file of ``path``: the path itself, or the one file of a rosbag2 folder."""
-    path = Path(path)
-    if path.is_dir():
-        files = sorted(path.glob("*.mcap"))
-        if len(files) != 1:
-            raise LogError(
-                f"{path}: a rosbag2 folder must hold exactly one .mcap file to be read as one log, "
-                f"found {[f.name for f in files]}"
-            )
-        return files[0]
-    if not path.exists():
-        raise LogError(f"{path}: no such file")
-    return path
-
-
-def describe_channels(scanner: McapScanner, counts: dict[int, int] | None) -> str:
+def describe_channels(scanner: Any, counts: dict[int, int] | None) -> str:
     """``"/chatter (std_msgs/msg/String, cdr, 10 messages), ..."`` for error messages."""
     if not scanner.channels:
         return "no topics at all"
@@ -94,6 +77,8 @@ def read_mcap_streams(
     Parameters
     ----------
     path : path-like
+        One ``.mcap`` file (:func:`ident.ingest.rosbag2.read_bag_streams` reads rosbag2
+        folders, split bags and sqlite3 storage).
     joint_topic, wrench_topic : str
         Topics of the ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``
         messages (CDR or JSON encoded).
@@ -122,9 +107,32 @@ def read_mcap_streams(
         topics found with their types), holds other message types on them, holds invalid
         samples, or exceeds a limit.
     """
+    return read_streams(
+        McapScanner(path, limits),
+        joint_topic=joint_topic,
+        wrench_topic=wrench_topic,
+        time_source=time_source,
+        required_joints=required_joints,
+    )
+
+
+def read_streams(
+    scanner: Any,
+    *,
+    joint_topic: str = "/joint_states",
+    wrench_topic: str = "/base_wrench",
+    time_source: str = "header",
+    required_joints: Sequence[str] | None = None,
+) -> tuple[JointStream, WrenchStream, dict[str, Any]]:
+    """:func:`read_mcap_streams` of any scanner: an :class:`McapScanner`, the
+    :class:`~ident.ingest.mcap.merged.MergedScanner` of a split bag, or a rosbag2 sqlite3
+    scanner (anything with their ``read_summary``, ``blocks``, ``schemas``, ``channels``).
+
+    A scanner with an ``only_channels`` attribute is told the channel ids that are wanted, so
+    it can leave out the others (the summary's chunk index does that for MCAP files).
+    """
     if time_source not in TIME_SOURCES:
         raise LogError(f"time_source must be one of {TIME_SOURCES}, got {time_source!r}")
-    scanner = McapScanner(path, limits)
     summary = scanner.read_summary()
     joints = JointStateCollector(scanner, joint_topic, required_joints)
     wrenches = WrenchCollector(scanner, wrench_topic)
@@ -144,11 +152,14 @@ def read_mcap_streams(
             for s in streams:
                 s.capacity_hint = sum(summary.message_counts.get(c, 0) for c in s.wanted())
 
-        def skip(offset: int, length: int) -> bool:
+        def skip(offset, length: int) -> bool:
             ids = summary.chunk_channels.get(offset)
             return (
                 ids is not None and summary.chunk_lengths.get(offset) == length and not ids & wanted
             )
+
+        if hasattr(scanner, "only_channels"):
+            scanner.only_channels = wanted
 
     counts: dict[int, int] = {}
     for block in scanner.blocks(skip):
@@ -204,8 +215,9 @@ def read_mcap_streams(
             stacklevel=2,
         )
     metadata = {
-        "source": os.fspath(path),
-        "format": "mcap",
+        "source": scanner.path,
+        "format": scanner.format,
+        "storage": scanner.storage,
         "profile": scanner.profile,
         "library": scanner.library,
         "joint_topic": joint_topic,
@@ -252,7 +264,7 @@ def read_mcap(
     LogError
         See :func:`read_mcap_streams`; also when the streams do not overlap in time.
     """
-    js, ws, metadata = read_mcap_streams(
+    streams = read_mcap_streams(
         path,
         joint_topic=joint_topic,
         wrench_topic=wrench_topic,
@@ -260,6 +272,27 @@ def read_mcap(
         required_joints=None if robot is None else robot.joint_names,
         limits=limits,
     )
+    return log_of_streams(
+        streams,
+        robot=robot,
+        align_mode=align_mode,
+        rate=rate,
+        clock_offset=clock_offset,
+        max_gap_periods=max_gap_periods,
+    )
+
+
+def log_of_streams(
+    streams: tuple[JointStream, WrenchStream, dict[str, Any]],
+    *,
+    robot: Any = None,
+    align_mode: str = "wrench_to_joints",
+    rate: float | None = None,
+    clock_offset: float = 0.0,
+    max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+) -> Log:
+    """The aligned :class:`Log` of a bag's streams (see :func:`read_mcap`)."""
+    js, ws, metadata = streams
     log = align(
         js,
         ws,
@@ -272,7 +305,7 @@ def read_mcap(
     return log if robot is None else log.for_robot(robot)
 
 
-def _origin(scanner: McapScanner, t_joint: NDArray[np.int64]) -> int:
+def _origin(scanner: Any, t_joint: NDArray[np.int64]) -> int:
     """Absolute time of t = 0, ns: from our writer's metadata record, else the first stamp."""
     meta = scanner.metadata.get(IDENT_METADATA, {})
     try:
@@ -284,7 +317,7 @@ def _origin(scanner: McapScanner, t_joint: NDArray[np.int64]) -> int:
     return int(t_joint.min()) if t_joint.size else 0
 
 
-def _check_found(scanner: McapScanner, streams, counts, final: bool = False) -> None:
+def _check_found(scanner: Any, streams, counts, final: bool = False) -> None:
     for s in streams:
         if s.wanted() and not (final and s.count == 0):
             continue

@@ -258,10 +258,16 @@ class McapScanner:
         From the header record.
     complete : bool
         False when the file ended without a footer (an unfinished recording).
+    format, storage : str
+        ``"mcap"`` (for the log's metadata; a rosbag2 bag's scanners say ``"rosbag2"``).
     """
 
+    format = "mcap"
+    storage = "mcap"
+
     def __init__(self, path: str | os.PathLike, limits: ReadLimits | None = None) -> None:
-        self.path = os.fspath(path)
+        self.file = os.fspath(path)  # what is read
+        self.path = self.file  # how messages name it (a bag may name it otherwise)
         self.name = os.path.basename(self.path)
         self.schemas: dict[int, SchemaInfo] = {}
         self.channels: dict[int, ChannelInfo] = {}
@@ -282,7 +288,7 @@ class McapScanner:
         """The summary section, or None if the file has none or it does not parse."""
         if self.size < len(MAGIC) * 2 + _FOOTER_BYTES:
             return None
-        with open(self.path, "rb") as fh:
+        with open(self.file, "rb") as fh:
             fh.seek(self.size - len(MAGIC) - _FOOTER_BYTES)
             tail = fh.read(_FOOTER_BYTES + len(MAGIC))
             if tail[-len(MAGIC) :] != MAGIC or tail[0] != OP_FOOTER:
@@ -361,7 +367,7 @@ class McapScanner:
     def _blocks(self, skip_chunk) -> Iterator[Block]:
         pending = bytearray()
         pending_at = 0
-        with open(self.path, "rb") as fh:
+        with open(self.file, "rb") as fh:
             magic = fh.read(len(MAGIC))
             if magic != MAGIC:
                 raise Malformed(f"expected the MCAP magic {MAGIC!r} at the start, found {magic!r}")
