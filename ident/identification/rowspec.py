@@ -191,5 +191,6 @@ class RowSpec:
         impulse[0] = 1.0
         h = scipy.signal.sosfilt(pair.sos_l, impulse)
         if self.form == ZERO_PHASE:
-            h = scipy.signal.fftconvolve(h, h[::-1])  # O(n log n): n is 10^3..10^6
+            spectrum = np.fft.rfft(h, 2 * h.size)  # h * reversed h by FFT: n is up to 10^6
+            h = np.fft.irfft(spectrum * spectrum.conj(), 2 * h.size)
         return float(h.sum() ** 2 / (h @ h))

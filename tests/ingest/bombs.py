@@ -20,12 +20,12 @@ MAGIC = b"\x89MCAP0\r\n"
 _BLOCK = 16 << 20
 
 
-def _string(text: str) -> bytes:
+def string_field(text: str) -> bytes:
     data = text.encode()
     return struct.pack("<I", len(data)) + data
 
 
-def _record(op: int, body: bytes) -> bytes:
+def record(op: int, body: bytes) -> bytes:
     return struct.pack("<BQ", op, len(body)) + body
 
 
@@ -63,18 +63,18 @@ def chunk_record(compression: str, data: bytes, claimed_size: int, crc: int = 0)
     """An MCAP chunk record (opcode 6) around compressed ``data``, claiming ``claimed_size``."""
     body = (
         struct.pack("<QQQI", 0, 0, claimed_size, crc)
-        + _string(compression)
+        + string_field(compression)
         + struct.pack("<Q", len(data))
         + data
     )
-    return _record(6, body)
+    return record(6, body)
 
 
 def mcap_with_chunks(path: Path, chunks: list[bytes]) -> Path:
     """An MCAP file: magic, header, the given chunk records, data end, footer, magic."""
-    header = _record(1, _string("ros2") + _string("bombs"))
-    data_end = _record(0x0F, struct.pack("<I", 0))
-    footer = _record(2, struct.pack("<QQI", 0, 0, 0))
+    header = record(1, string_field("ros2") + string_field("bombs"))
+    data_end = record(0x0F, struct.pack("<I", 0))
+    footer = record(2, struct.pack("<QQI", 0, 0, 0))
     path.write_bytes(MAGIC + header + b"".join(chunks) + data_end + footer + MAGIC)
     return path
 
@@ -164,20 +164,23 @@ def valid_chunks_bomb(path: Path, n_chunks: int, chunk_bytes: int = 32 << 20) ->
         ((JOINT_STATE, "/joint_states"), (WRENCH_STAMPED, "/base_wrench")), start=1
     ):
         text = MSGDEFS[type_name].encode()
-        head += _record(
+        head += record(
             3,
             struct.pack("<H", cid)
-            + _string(type_name)
-            + _string("ros2msg")
+            + string_field(type_name)
+            + string_field("ros2msg")
             + struct.pack("<I", len(text))
             + text,
         )
-        head += _record(
+        head += record(
             4,
-            struct.pack("<HH", cid, cid) + _string(topic) + _string("cdr") + struct.pack("<I", 0),
+            struct.pack("<HH", cid, cid)
+            + string_field(topic)
+            + string_field("cdr")
+            + struct.pack("<I", 0),
         )
     pair = b"".join(
-        _record(5, struct.pack("<HIQQ", cid, 0, 0, 0) + data)
+        record(5, struct.pack("<HIQQ", cid, 0, 0, 0) + data)
         for cid, data in enumerate(payloads, start=1)
     )
     records = head + pair * ((chunk_bytes - len(head)) // len(pair))

@@ -112,11 +112,11 @@ def test_max_decompressed_bytes_caps_a_file_whatever_its_ratio(tmp_path):
 
 def test_a_record_larger_than_the_limit_is_not_read(tmp_path):
     """A top-level schema record of 6 MiB (no chunk): refused by its length alone."""
-    big = bombs._record(
+    big = bombs.record(
         3,
         struct.pack("<H", 1)
-        + bombs._string("x")
-        + bombs._string("y")
+        + bombs.string_field("x")
+        + bombs.string_field("y")
         + struct.pack("<I", 6 * MiB)
         + bytes(6 * MiB),
     )
