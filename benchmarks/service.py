@@ -156,7 +156,7 @@ async def stream_pipelined(url: str, config: dict, rows: np.ndarray, batch: int)
 
 def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float, float]:
     """Samples/s of ``StreamSession.process`` on the same batches, and the share of it spent
-    forming the regressor rows (``ident.filtering.filtered_rows``, or
+    forming the regressor rows (``ident.filtering.central_rows``, or
     ``ident.regressors.base_wrench`` when the rows carry accelerations)."""
     from ident.identification import rows as row_building
     from service.streaming import StreamConfig, StreamSession
@@ -165,7 +165,7 @@ def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float
     session.process(rows[:batch])
     spent = [0.0]
     originals = {  # the names the identification layer's rows call
-        (row_building, "filtered_rows"): row_building.filtered_rows,
+        (row_building, "central_rows"): row_building.central_rows,
         (row_building, "base_wrench"): row_building.base_wrench,
     }
 
@@ -334,7 +334,7 @@ def main() -> None:
             "send the frame to receive its estimate. "
             "Pipelined: the client sends ahead. In-process: the same `StreamSession.process` "
             'calls without network or JSON; "rows share" is the part of it spent forming the '
-            "filtered regressor rows (`ident.filtering.filtered_rows` called by "
+            "filtered regressor rows (`ident.filtering.central_rows` called by "
             "`ident.identification.rows`; with ddq in the "
             "rows, `W(q, dq, ddq)` instead), the rest is the "
             "estimator update (RLS: Joseph or short-form covariance update; ols: a full solve "

@@ -10,8 +10,8 @@ produced. Exceeding a limit is a :class:`~ident.errors.LogError` (a
 
 The defaults suit a workstation: they accept every real log and robot description we know of
 by a wide margin (see each field) and keep a crafted file's peak memory to a few hundred MB.
-A service passes its own values, e.g. ``ReadLimits(max_chunk_bytes=settings.max_chunk_bytes,
-...)``, or ``DEFAULT_LIMITS.replace(...)``.
+A service passes its own values: ``ReadLimits.from_settings(settings.limits)`` takes every
+field of the same name, or ``DEFAULT_LIMITS.replace(...)``.
 
 Examples
 --------
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 from ident.errors import InputError
 
@@ -100,6 +101,17 @@ class ReadLimits:
     def replace(self, **changes) -> ReadLimits:
         """A copy with some limits changed."""
         return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_settings(cls, source: Any) -> ReadLimits:
+        """The limits an object has attributes of the same names for (a service's settings),
+        the defaults for the others: ``ReadLimits.from_settings(settings.limits)``."""
+        values = {
+            f.name: getattr(source, f.name)
+            for f in dataclasses.fields(cls)
+            if getattr(source, f.name, None) is not None
+        }
+        return cls(**values)
 
     def decompressed_budget(self, file_bytes: int) -> int:
         """Decompressed bytes a file of ``file_bytes`` on disk may inflate to in all."""

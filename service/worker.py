@@ -7,6 +7,7 @@ the message, so the job table always learns why.
 from __future__ import annotations
 
 import datetime as dt
+import os
 import sys
 import time
 import traceback
@@ -14,16 +15,16 @@ from pathlib import Path
 from typing import Any
 
 from ident.errors import IdentError
+from service.redact import scrub_paths
 
 
-def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any], list[str]]:
     from ident.identification import IdentifyConfig, RowSpec, assess, identify, validate
-    from ident.ingest import read_log
     from ident.robot import nominal_or_raise
+    from service.mapping import mounted
     from service.robots import build_robot
 
-    robot = build_robot(spec["robot"])
-    logs = [read_log(Path(entry["path"]), robot=robot) for entry in spec["logs"]]
+    robot = mounted(build_robot(spec["robot"]), spec.get("mount") or {})
     config = IdentifyConfig(
         method=spec["method"],
         spec=RowSpec.parse(
@@ -31,6 +32,8 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
             form=spec.get("form"),
             model=spec.get("model", "wrench"),
             bias=bool(spec.get("bias")),
+            friction=spec.get("friction"),
+            armature=bool(spec.get("armature")),
         ),
         known=spec.get("known") or None,
         physical=bool(spec.get("physical")),
@@ -39,20 +42,42 @@ def _estimate(spec: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         robot_spec=spec["robot"]["id"],
         log_names=[entry["id"] for entry in spec["logs"]],
     )
-    estimate = identify(logs, robot, config)
+    if client is None:
+        logs = [_read(entry, robot) for entry in spec["logs"]]
+        estimate = identify(logs, robot, config)
+    else:  # on a Dask cluster: the logs are read and accumulated by its workers
+        from ident.identification.distributed import identify_on_cluster
+
+        paths = [entry["path"] for entry in spec["logs"]]
+        mappings = [_mapping(entry) for entry in spec["logs"]]
+        estimate = identify_on_cluster(paths, robot, config, client=client, mappings=mappings)
+        logs = None
     validation = None
     if spec.get("validate"):  # as `ident identify --validate`: the summary joins the estimate
-        held_out = read_log(Path(spec["validate"]["path"]), robot=robot)
+        held_out = _read(spec["validate"], robot)
         estimate, validation = validate(estimate, robot, held_out, name=spec["validate"]["id"])
     figures: list[str] = []
     if spec.get("report") and spec.get("figures_dir"):
         try:  # the figures are a view of the estimate: failing to draw them must not lose it
             # measured vs predicted on the held-out log, else on the first log of the fit
-            shown = validation or assess(estimate, robot, logs[0])
+            first = logs[0] if logs else _read(spec["logs"][0], robot)
+            shown = validation or assess(estimate, robot, first)
             figures = _figures(estimate, shown, Path(spec["figures_dir"]))
         except Exception as exc:
             print(f"job {spec.get('job_id')}: no report figures: {exc!r}", file=sys.stderr)
     return estimate.to_dict(), figures
+
+
+def _mapping(entry: dict[str, Any]):
+    """The mapping of a job entry's log (columns, topics, time source)."""
+    from ident.ingest import LogMapping
+
+    return LogMapping.from_words(entry.get("mapping"))
+
+
+def _read(entry: dict[str, Any], robot):
+    """The log of a job entry, read under its mapping."""
+    return _mapping(entry).read(Path(entry["path"]), robot=robot)
 
 
 def _figures(estimate, validation, folder: Path) -> list[str]:
@@ -78,12 +103,25 @@ def _scrub(message: str, spec: dict[str, Any]) -> str:
     return message
 
 
-def run_job(spec: dict[str, Any]) -> dict[str, Any]:
-    """Run one job; returns ``{"status": "done"|"failed", ...}``."""
+def _test_hook(hook: str | None) -> None:
+    """Only with ``IDENT_TEST_HOOKS``: crash (``exit``) or stall (``sleep:SECONDS``) the worker."""
+    if hook == "exit":
+        os._exit(3)
+    if hook and hook.startswith("sleep:"):
+        time.sleep(float(hook.split(":", 1)[1]))
+
+
+def run_job(spec: dict[str, Any], client: Any = None) -> dict[str, Any]:
+    """Run one job; returns ``{"status": "done"|"failed", ...}``.
+
+    With a :class:`distributed.Client`, the logs are read and accumulated by the cluster's
+    workers (:func:`~ident.identification.distributed.identify_on_cluster`).
+    """
     started = dt.datetime.now(dt.UTC)
     t0 = time.perf_counter()
+    _test_hook(spec.get("test_hook"))
     try:
-        estimate, figures = _estimate(spec)
+        estimate, figures = _estimate(spec, client)
         outcome = {"status": "done", "estimate": estimate, "figures": figures}
     except IdentError as exc:
         outcome = {"status": "failed", "error": str(exc), "error_type": type(exc).__name__}
@@ -97,7 +135,7 @@ def run_job(spec: dict[str, Any]) -> dict[str, Any]:
             "error_type": "InternalError",
         }
     if "error" in outcome:
-        outcome["error"] = _scrub(outcome["error"], spec)
+        outcome["error"] = scrub_paths(_scrub(outcome["error"], spec))  # library paths too
     outcome["started_at"] = started
     outcome["duration_s"] = time.perf_counter() - t0
     return outcome

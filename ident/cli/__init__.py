@@ -6,9 +6,12 @@ import sys
 import warnings
 
 from ident.cli import (  # noqa: F401  (each module registers its commands on `app`)
+    excite,
+    export_urdf,
     feedforward,
     identify,
     inspect,
+    predict,
     robots,
     serve,
     simulate,

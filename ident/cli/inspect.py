@@ -10,8 +10,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from ident.cli import mapping as opts
 from ident.cli.app import app
-from ident.ingest import inspect_file
 
 console = Console()
 
@@ -64,18 +64,23 @@ def _print_mcap(summary: dict[str, Any]) -> None:
             t["role"] or "-",
         )
     console.print(table)
-    if summary["joint_topics"] and summary["wrench_topics"]:
+    roles = summary["roles"]
+    if roles["joint_topic"] is None:
         console.print(
-            f"readable as a log: joints {summary['joint_topics']}, "
-            f"wrench {summary['wrench_topics']}",
+            f"[yellow]not readable as a log:[/] {roles['problem']} (a log needs a "
+            "sensor_msgs/msg/JointState topic, and a geometry_msgs/msg/WrenchStamped topic for "
+            "the wrench)",
             highlight=False,
         )
-    else:
-        console.print(
-            "[yellow]not readable as a log:[/] it needs a sensor_msgs/msg/JointState and a "
-            "geometry_msgs/msg/WrenchStamped topic",
-            highlight=False,
-        )
+        return
+    wrench = roles["wrench_topic"] or roles["note"] or "-"
+    frame = f" (frame_id {roles['wrench_frame_id']!r})" if roles.get("wrench_frame_id") else ""
+    console.print(
+        f"roles: joints {roles['joint_topic']}, wrench {wrench}{frame}, stamps from "
+        f"{roles['time_source']}" + (f"\n[yellow]problem:[/] {roles['problem']}"
+                                      if roles["problem"] else ""),
+        highlight=False,
+    )  # fmt: skip
 
 
 def _print_csv(summary: dict[str, Any]) -> None:
@@ -97,6 +102,13 @@ def _print_csv(summary: dict[str, Any]) -> None:
     table.add_row("duration s", _num(summary.get("duration_s"), ".3f"))
     table.add_row("gaps", _gaps(summary))
     console.print(table)
+    roles = Table(title="roles", show_header=True)
+    roles.add_column("role")
+    roles.add_column("columns", overflow="fold")
+    for role, columns in summary["roles"].items():
+        shown = ", ".join(columns) if isinstance(columns, list) else columns or "-"
+        roles.add_row(role, shown)
+    console.print(roles)
 
 
 @app.command()
@@ -108,14 +120,27 @@ def inspect(
         ),
     ],
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    robot: Annotated[
+        str | None,
+        typer.Option("--robot", help="Take only this robot's joints (a CSV's named columns)."),
+    ] = None,
+    columns: opts.Columns = None,
+    joint_topic: opts.JointTopic = None,
+    wrench_topic: opts.WrenchTopic = None,
+    time_source: opts.TimeSource = "header",
 ) -> None:
-    """Summarize a log: topics or columns, message types, counts, rates, duration, gaps.
+    """Summarize a log file: topics or columns, message types, counts, rates, duration, gaps,
+    and which columns or topics hold which role under the mapping options.
 
     ROS 2 bags are read as ROS 2 writes them: an .mcap or .db3 file, or a rosbag2 folder
     through its metadata.yaml (MCAP or sqlite3 storage, split into several files or not), or
     a .zip of such a folder.
     """
-    summary = inspect_file(file)
+    from ident.ingest import inspect_file  # numpy, numba: not for --help
+    from ident.robot import load_robot
+
+    mapping = opts.log_mapping(columns, joint_topic, wrench_topic, time_source)
+    summary = inspect_file(file, mapping, robot=None if robot is None else load_robot(robot))
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
     elif summary["format"] != "csv":

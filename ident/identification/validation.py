@@ -41,9 +41,13 @@ class Prediction(NamedTuple):
 
 
 class Validation(NamedTuple):
-    """A prediction and its summary (:func:`validation_summary` plus ``log`` and ``form``)."""
+    """A prediction and its summary (:func:`validation_summary` plus ``log`` and ``form``).
 
-    prediction: Prediction
+    ``prediction`` is None when only the summary came back (a validation on a cluster,
+    :func:`~ident.identification.distributed.validate_on_cluster`).
+    """
+
+    prediction: Prediction | None
     summary: dict[str, Any]
 
 
@@ -72,6 +76,8 @@ def predict(estimate: Estimate, robot: Robot, log, spec: RowSpec | None = None) 
         model=estimate.model,
         bias=bool(opts.get("bias", False)),
         trim=opts.get("trim_s"),
+        friction=opts.get("friction"),
+        armature=bool(opts.get("armature", False)),
     )
     log = check_log(robot, log, spec)
     known = {**estimate.known}
@@ -115,7 +121,14 @@ def assess(estimate: Estimate, robot: Robot, log, *, name: str | None = None) ->
     """
     spec = None
     if log.ddq is not None:
-        spec = RowSpec(form=ACCEL, model=estimate.model, bias=bool(estimate.options.get("bias")))
+        opts = estimate.options
+        spec = RowSpec(
+            form=ACCEL,
+            model=estimate.model,
+            bias=bool(opts.get("bias")),
+            friction=opts.get("friction"),
+            armature=bool(opts.get("armature", False)),
+        )
     prediction = predict(estimate, robot, log, spec)
     summary = validation_summary(prediction.measured, prediction.predicted, estimate.data["groups"])
     if name is not None:
@@ -126,6 +139,10 @@ def assess(estimate: Estimate, robot: Robot, log, *, name: str | None = None) ->
 
 def validate(estimate: Estimate, robot: Robot, log, *, name: str) -> Validated:
     """Assess ``estimate`` on a held-out ``log`` and attach the summary to its diagnostics."""
-    validation = assess(estimate, robot, log, name=name)
+    return with_validation(estimate, assess(estimate, robot, log, name=name))
+
+
+def with_validation(estimate: Estimate, validation: Validation) -> Validated:
+    """``estimate`` with ``validation``'s summary in ``diagnostics["validation"]``."""
     diagnostics = {**estimate.diagnostics, "validation": validation.summary}
     return Validated(replace(estimate, diagnostics=diagnostics), validation)

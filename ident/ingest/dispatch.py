@@ -13,10 +13,13 @@ from typing import Any
 
 from ident.errors import LogError
 from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
+from ident.ingest.columns import ColumnMap
 from ident.ingest.csv.io import read_csv, read_csv_pair, write_csv, write_csv_pair
 from ident.ingest.log import Log
+from ident.ingest.mcap.read import read_mcap
 from ident.ingest.mcap.write import write_mcap
 from ident.ingest.rosbag2 import BAG_SUFFIXES, is_bag, read_bag
+from ident.ingest.urls import MAX_URL_BYTES, fetch, is_url
 from ident.limits import ReadLimits
 
 PathLike = str | os.PathLike
@@ -34,30 +37,36 @@ def read_log(
     path: PathLike | Sequence[PathLike],
     *,
     robot: Any = None,
-    joint_topic: str = "/joint_states",
-    wrench_topic: str = "/base_wrench",
-    column_map: Mapping[str, Any] | str | None = None,
+    joint_topic: str | None = None,
+    wrench_topic: str | None = None,
+    column_map: ColumnMap | Mapping[str, Any] | str | None = None,
     time_source: str = "header",
     align: str = "wrench_to_joints",
     rate: float | None = None,
     clock_offset: float = 0.0,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+    max_url_bytes: int = MAX_URL_BYTES,
     limits: ReadLimits | None = None,
 ) -> Log:
     """Read a log from a ROS 2 bag, a wide ``.csv``, or a CSV pair.
 
     Parameters
     ----------
-    path : path-like, or a pair ``(joints_csv, wrench_csv)``
+    path : path-like, URL, or a pair ``(joints_csv, wrench_csv)``
         A bag is an ``.mcap`` or ``.db3`` file, a rosbag2 folder as ROS 2 writes it (read
         through its ``metadata.yaml``: MCAP or sqlite3 storage, split into several files or
-        not), or a ``.zip`` of such a folder; see :mod:`ident.ingest.rosbag2`.
+        not), or a ``.zip`` of such a folder; see :mod:`ident.ingest.rosbag2`. A URL
+        (``file://``, ``memory://``, ``s3://`` with s3fs: any :mod:`fsspec` filesystem) names
+        one ``.mcap`` or ``.csv`` file (:mod:`ident.ingest.urls`).
     robot : Robot, optional
         Joints matched to the robot's by name and put in its order; wrench on its sensor's axes.
-    joint_topic, wrench_topic : str
-        MCAP topics of ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``.
-    column_map : mapping or str, optional
-        CSV column names (see :mod:`ident.ingest.csv.io`).
+    joint_topic, wrench_topic : str, optional
+        MCAP topics of ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``
+        (default: the one topic of each type in the bag, whatever its name; no wrench topic
+        means joint data only).
+    column_map : ColumnMap, str or mapping, optional
+        Which CSV column is which (:meth:`ident.ingest.columns.ColumnMap.parse`, e.g.
+        ``"q={joint}_pos,dq={joint}_vel,tau={joint}_effort"``).
     time_source : {"header", "log"}
         MCAP: ``header.stamp`` or the log time.
     align : {"wrench_to_joints", "uniform"}
@@ -68,6 +77,8 @@ def read_log(
         Added to the wrench stamps, s (MCAP and CSV pairs).
     max_gap_periods : float
         A step longer than this many median periods splits the log into segments.
+    max_url_bytes : int
+        Largest file fetched by URL into memory, bytes.
     limits : ReadLimits, optional
         What reading may cost: decompressed bytes, line length, columns, file sizes (default
         :data:`~ident.limits.DEFAULT_LIMITS`).
@@ -80,6 +91,13 @@ def read_log(
     """
     pair = _pair(path)
     opts = dict(align_mode=align, rate=rate, max_gap_periods=max_gap_periods)
+    if pair is None and is_url(path):
+        path, suffix, data = fetch(path, max_url_bytes)  # a local path, or the URL and its bytes
+        if data is not None:
+            return _read_fetched(
+                path, suffix, data, robot, joint_topic, wrench_topic, column_map, time_source,
+                clock_offset, opts, limits,
+            )  # fmt: skip
     bag = pair is None and is_bag(path)
     if time_source != "header" and not bag:
         raise LogError(
@@ -117,6 +135,28 @@ def read_log(
         )
     raise LogError(
         f"{path}: unknown log format {suffix or '(no extension)'!r}; expected one of {FORMATS}"
+    )
+
+
+def _read_fetched(
+    url, suffix, data, robot, joint_topic, wrench_topic, column_map, time_source, clock_offset,
+    opts, limits,
+) -> Log:  # fmt: skip
+    """:func:`read_log` of a file fetched by URL (its bytes in memory)."""
+    if suffix == ".csv":
+        if time_source != "header":
+            raise LogError(f"{url}: time_source={time_source!r} applies to MCAP files only")
+        if clock_offset != 0.0:
+            raise LogError(f"{url}: a wide CSV has one time column, it takes no clock_offset")
+        return read_csv(url, robot=robot, column_map=column_map, data=data, limits=limits, **opts)
+    if suffix == ".mcap":
+        return read_mcap(
+            url, robot=robot, joint_topic=joint_topic, wrench_topic=wrench_topic,
+            time_source=time_source, clock_offset=clock_offset, data=data, limits=limits, **opts,
+        )  # fmt: skip
+    raise LogError(
+        f"{url}: unknown log format {suffix or '(no extension)'!r}; expected .csv or .mcap "
+        "(a URL names one file)"
     )
 
 

@@ -5,13 +5,17 @@ ROS 2 bags (an ``.mcap`` or ``.db3`` file, a rosbag2 folder in either storage, s
 or a ``.zip`` of one): per topic the message type, encodings, count, rate, duration and gaps
 (from the log times), and whether it can serve as the joint or wrench stream of a log. CSV:
 the columns, the layout they form, rows, rate, duration and gaps of the time column.
+
+Under a :class:`~ident.ingest.mapping.LogMapping` the summary's ``roles`` say which columns or
+topics a read would take for each role (the time, ``q``, ``dq``, ``ddq``, ``tau``, the wrench
+axes; the joint and wrench topics), or what stops it (``problem``).
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,7 +25,8 @@ from ident.ingest.align import DEFAULT_MAX_GAP_PERIODS
 from ident.ingest.csv.io import JOINT_KINDS, ColumnLayout
 from ident.ingest.csv.table import CsvTable
 from ident.ingest.log import WRENCH_AXES
-from ident.ingest.mcap.cdr import joint_names_le
+from ident.ingest.mapping import LogMapping
+from ident.ingest.mcap.cdr import frame_id_le, joint_names_le
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
 from ident.ingest.rosbag2 import BAG_SUFFIXES, is_bag, open_bag
 from ident.limits import ReadLimits
@@ -57,14 +62,18 @@ def _role(type_name: str, message_encoding: str) -> str | None:
     return {JOINT_STATE: "joints", WRENCH_STAMPED: "wrench"}.get(type_name)
 
 
-def inspect_mcap(path: str | os.PathLike, limits: ReadLimits | None = None) -> dict[str, Any]:
+def inspect_mcap(
+    path: str | os.PathLike,
+    mapping: LogMapping | None = None,
+    limits: ReadLimits | None = None,
+) -> dict[str, Any]:
     """Summary of a ROS 2 bag: an ``.mcap`` or ``.db3`` file, a rosbag2 folder, or a zip of
     one (streams the whole bag once, one chunk at a time)."""
     with open_bag(path, limits) as scanner:
-        return inspect_scanner(scanner)
+        return inspect_scanner(scanner, mapping)
 
 
-def inspect_scanner(scanner: Any) -> dict[str, Any]:
+def inspect_scanner(scanner: Any, mapping: LogMapping | None = None) -> dict[str, Any]:
     """Summary of the messages of a scanner (see :func:`ident.ingest.rosbag2.open_bag`)."""
     summary = scanner.read_summary()
     if summary is not None:  # channels without messages may be listed only there
@@ -105,10 +114,12 @@ def inspect_scanner(scanner: Any) -> dict[str, Any]:
             found = joint_names_le(first[cid])
             if found is not None:
                 info["joint_names"] = found[0]
+        if info["role"] == "wrench" and cid in first and channel.message_encoding == "cdr":
+            info["frame_id"] = frame_id_le(first[cid])
         topics.append(info)
     stamps = np.concatenate(all_times) if all_times else np.zeros(0, np.int64)
     files = getattr(scanner, "scanners", None)
-    return {
+    summary = {
         "path": scanner.path,
         "format": scanner.format,
         "storage": scanner.storage,
@@ -127,12 +138,67 @@ def inspect_scanner(scanner: Any) -> dict[str, Any]:
         "joint_topics": [t["topic"] for t in topics if t["role"] == "joints" and t["count"]],
         "wrench_topics": [t["topic"] for t in topics if t["role"] == "wrench" and t["count"]],
     }
+    summary["roles"] = mcap_roles(summary, mapping or LogMapping())
+    return summary
 
 
-def inspect_csv(path: str | os.PathLike, limits: ReadLimits | None = None) -> dict[str, Any]:
-    """Summary of a CSV file: columns, recognized layout, rows and timing of the time column."""
-    table = CsvTable(path, limits)
-    cols = ColumnLayout(table, {}, None)
+class _Pick(NamedTuple):
+    topic: str | None
+    problem: str | None = None
+    note: str | None = None
+
+
+def _pick_topic(summary: dict[str, Any], role: str, named: str | None) -> _Pick:
+    """The topic a read takes for ``role`` ("joints" or "wrench"), or what stops it."""
+    kind = {"joints": "sensor_msgs/msg/JointState", "wrench": "geometry_msgs/msg/WrenchStamped"}
+    flag = {"joints": "--joint-topic", "wrench": "--wrench-topic"}[role]
+    candidates = summary["joint_topics" if role == "joints" else "wrench_topics"]
+    if named is not None:
+        if named in candidates:
+            return _Pick(named)
+        found = [t for t in summary["topics"] if t["topic"] == named]
+        if found:
+            return _Pick(None, f"topic {named!r} is a {found[0]['type']}, not a {kind[role]}")
+        return _Pick(None, f"no topic {named!r}; {kind[role]} topics: {candidates}")
+    if len(candidates) == 1:
+        return _Pick(candidates[0])
+    if candidates:
+        return _Pick(None, f"several {kind[role]} topics {candidates}: say which with {flag}")
+    if role == "wrench":
+        return _Pick(None, note="no wrench topic: joint data only (for the torque model)")
+    return _Pick(None, f"no {kind[role]} topic")
+
+
+def mcap_roles(summary: dict[str, Any], mapping: LogMapping) -> dict[str, Any]:
+    """Which topics a read of the bag under ``mapping`` takes for the joints and the wrench."""
+    joints = _pick_topic(summary, "joints", mapping.joint_topic)
+    wrench = _pick_topic(summary, "wrench", mapping.wrench_topic)
+    frame = next((t.get("frame_id") for t in summary["topics"] if t["topic"] == wrench.topic), None)
+    problems = [p.problem for p in (joints, wrench) if p.problem]
+    return {
+        "joint_topic": joints.topic,
+        "wrench_topic": wrench.topic,
+        "time_source": mapping.time_source,
+        "wrench_frame_id": frame,
+        "note": wrench.note,
+        "problem": "; ".join(problems) or None,
+    }
+
+
+def inspect_csv(
+    path: str | os.PathLike,
+    mapping: LogMapping | None = None,
+    robot: Any = None,
+    limits: ReadLimits | None = None,
+) -> dict[str, Any]:
+    """Summary of a CSV file: columns, the layout they form under ``mapping`` (default: the
+    default names), rows and timing of the time column.
+
+    ``robot`` restricts named joints to its own (as a read does).
+    """
+    mapping = mapping or LogMapping()
+    table = CsvTable(path, limits=limits)
+    cols = ColumnLayout(table, mapping.columns, robot)
     joints = {k: len(v) for k, v in cols.joints.items() if k in JOINT_KINDS}
     axes = [a for a, _ in cols.axes]
     if joints.get("q") and axes:
@@ -153,7 +219,10 @@ def inspect_csv(path: str | os.PathLike, limits: ReadLimits | None = None) -> di
         "joint_columns": joints,
         "joint_names": list(cols.names),
         "axes": [a for a in WRENCH_AXES if a in axes],
+        "roles": cols.roles.describe(),
     }
+    if mapping.columns.words:
+        out["columns_map"] = str(mapping.columns)
     if cols.t is not None:
         t = table.parse([cols.t])[:, 0]
         out.update(timing(t))
@@ -163,15 +232,20 @@ def inspect_csv(path: str | os.PathLike, limits: ReadLimits | None = None) -> di
     return out
 
 
-def inspect_file(path: str | os.PathLike, *, limits: ReadLimits | None = None) -> dict[str, Any]:
+def inspect_file(
+    path: str | os.PathLike,
+    mapping: LogMapping | None = None,
+    *,
+    robot: Any = None,
+    limits: ReadLimits | None = None,
+) -> dict[str, Any]:
     """A JSON-serializable summary of a log: a ``.csv`` file or a ROS 2 bag (``.mcap``,
     ``.db3``, a rosbag2 folder, or a ``.zip`` of one).
 
-    Parameters
-    ----------
-    path : path-like
-    limits : ReadLimits, optional
-        What reading may cost (default :data:`~ident.limits.DEFAULT_LIMITS`).
+    ``mapping`` (and, for CSV files, the ``robot``'s joints) decide the ``roles``: which
+    columns or topics a read would take for the time, the joints and the wrench; ``limits``
+    (a :class:`~ident.limits.ReadLimits`) what reading may cost (default
+    :data:`~ident.limits.DEFAULT_LIMITS`).
 
     Raises
     ------
@@ -181,9 +255,9 @@ def inspect_file(path: str | os.PathLike, *, limits: ReadLimits | None = None) -
     """
     p = Path(path)
     if p.suffix.lower() == ".csv":
-        return inspect_csv(p, limits)
+        return inspect_csv(p, mapping, robot, limits)
     if is_bag(p):
-        return inspect_mcap(p, limits)
+        return inspect_mcap(p, mapping, limits)
     raise LogError(
         f"{p}: unknown log format {p.suffix or '(no extension)'!r}; expected .csv, "
         f"{', '.join(BAG_SUFFIXES)} or a rosbag2 folder"

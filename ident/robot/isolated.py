@@ -11,14 +11,13 @@ it dies or overruns its time; it exits by itself when the caller goes away (its 
 closes).
 
 The file is read and checked in the caller; the worker parses exactly the checked bytes and
-returns the fields of the :class:`~ident.robot.description.Robot` (pickled arrays) over a
-private pipe.
+returns the :class:`~ident.robot.parsed.ParsedUrdf` (plain lists and floats, pickled) over a
+private pipe, of which the caller builds the :class:`~ident.robot.description.Robot`.
 """
 
 from __future__ import annotations
 
 import atexit
-import dataclasses
 import os
 import pickle
 import select
@@ -33,6 +32,7 @@ from typing import Any
 from ident.errors import RobotError
 from ident.limits import ReadLimits
 from ident.robot.description import Robot, Sensor
+from ident.robot.parsed import ParsedUrdf, robot_from_parsed
 from ident.robot.urdf_check import check_urdf, read_urdf_bytes
 
 PARSE_SECONDS = 20.0
@@ -67,28 +67,21 @@ def _read_frame(fd: int) -> Any:
 
 def _serve(requests: int, replies: int) -> None:
     """The worker's loop: parse requests until the request pipe closes."""
-    from ident.robot.urdf import robot_from_xml  # imports Pinocchio once, in the worker
+    from ident.robot.urdf import parse_urdf_bytes  # imports Pinocchio once, in the worker
 
     _write_frame(replies, ("ready", os.getpid()))
     while True:
         try:
-            data, stem, options = _read_frame(requests)
+            data, stem = _read_frame(requests)
         except EOFError:
             return
         try:
-            reply = ("ok", _fields(robot_from_xml(data, stem, **options)))
+            reply = ("ok", parse_urdf_bytes(data, stem))
         except RobotError as exc:
             reply = ("error", str(exc))
         except Exception as exc:  # a parser failure must come back as a message
             reply = ("error", f"URDF file {stem!r}: {type(exc).__name__}: {str(exc)[:300]}")
         _write_frame(replies, reply)
-
-
-def _fields(robot: Robot) -> dict[str, Any]:
-    """The robot as plain picklable values (its ``known`` mapping is read-only)."""
-    fields = {f.name: getattr(robot, f.name) for f in dataclasses.fields(robot)}
-    fields["known"] = dict(robot.known)
-    return fields
 
 
 def _signal_name(code: int | None) -> str:
@@ -159,15 +152,15 @@ class UrdfWorker:
             proc.wait(timeout=10.0)
         return _signal_name(proc.returncode)
 
-    def parse(self, data: bytes, stem: str, timeout: float, **options: Any) -> Robot:
-        """:func:`ident.robot.urdf.robot_from_xml` of checked bytes, in the worker."""
+    def parse(self, data: bytes, stem: str, timeout: float) -> ParsedUrdf:
+        """:func:`ident.robot.urdf.parse_urdf_bytes` of checked bytes, in the worker."""
         where = repr(f"{stem}.urdf")
         with self._lock:
             if self._proc is None or self._proc.poll() is not None:
                 self._stop()
                 self._start()
             try:
-                _write_frame(self._send, (data, stem, options))
+                _write_frame(self._send, (data, stem))
             except OSError:
                 raise RobotError(
                     f"URDF file {where}: the parser process is gone ({self._stop()})"
@@ -188,7 +181,7 @@ class UrdfWorker:
                 ) from None
         if status != "ok":
             raise RobotError(value)
-        return Robot(**value)
+        return value
 
     def close(self) -> None:
         """Stop the worker (a later parse starts a new one)."""
@@ -240,8 +233,8 @@ def from_urdf_isolated(
     shown = Path(label or path.name)
     data = read_urdf_bytes(path, limits, repr(shown.name))
     check_urdf(data, repr(shown.name), limits, strict_inertials=strict_inertials)
-    options = {"sensor": sensor, "gravity": gravity, "name": name}
-    return _WORKER.parse(data, shown.stem, timeout, **options)
+    parsed = _WORKER.parse(data, shown.stem, timeout)
+    return robot_from_parsed(parsed, sensor=sensor, gravity=gravity, name=name)
 
 
 if __name__ == "__main__":  # the worker: python -m ident.robot.isolated REQUEST_FD REPLY_FD

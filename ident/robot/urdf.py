@@ -1,13 +1,16 @@
 """URDF robots through Pinocchio's parser, and Pinocchio models of any :class:`Robot`.
 
+:func:`parse_urdf` reads a file into plain data (:class:`~ident.robot.parsed.ParsedUrdf`),
+:func:`from_urdf` makes the :class:`Robot` of it.
+
 Pinocchio merges links attached by fixed joints into their parent body (inertias summed about
 the parent joint frame); continuous joints become revolute joints with one coordinate here.
 
 Before Pinocchio sees a file, :func:`ident.robot.urdf_check.check_urdf` checks its size, XML
 nesting, joint count and inertial values against :class:`~ident.limits.ReadLimits` (Pinocchio's
 parser overflows its stack on a chain of about 4000 joints); Pinocchio then parses the very
-bytes that were checked. :func:`ident.robot.isolated.from_urdf_isolated` runs all of it in a
-separate process, for servers.
+bytes that were checked (:func:`parse_urdf_bytes`). :func:`ident.robot.isolated.from_urdf_isolated`
+runs that parse in a separate process, for servers.
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ import pinocchio as pin
 
 from ident.errors import InputError, RobotError
 from ident.limits import ReadLimits
-from ident.robot.description import Joint, Robot, Sensor
+from ident.robot.description import Robot, Sensor
+from ident.robot.parsed import ParsedFrame, ParsedJoint, ParsedUrdf, robot_from_parsed
 from ident.robot.urdf_check import check_urdf, read_urdf_bytes
 
 _AXIS_OF = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
@@ -70,9 +74,8 @@ def from_urdf(
         ``max_urdf_bytes``, ``max_joints``, ``max_xml_depth``, checked before Pinocchio parses
         the file (default :data:`~ident.limits.DEFAULT_LIMITS`).
     strict_inertials : bool
-        Refuse inertia tensors that no rigid body has (a negative principal moment, or one
-        larger than the sum of the other two); non-finite values and negative masses are
-        always refused.
+        Refuse non-physical inertials (:func:`ident.robot.inertials.urdf_inertial_problems`);
+        non-finite values and negative masses are always refused.
 
     Raises
     ------
@@ -80,22 +83,35 @@ def from_urdf(
         If the file does not exist, exceeds a limit, does not parse, has non-physical
         inertial values, or uses unsupported joints.
     """
+    parsed = parse_urdf(path, limits=limits, strict_inertials=strict_inertials)
+    return robot_from_parsed(parsed, sensor=sensor, gravity=gravity, name=name)
+
+
+def parse_urdf(
+    path: str | os.PathLike,
+    *,
+    limits: ReadLimits | None = None,
+    strict_inertials: bool = False,
+) -> ParsedUrdf:
+    """The robot of a URDF file as plain data (:mod:`ident.robot.parsed`), through Pinocchio,
+    after :func:`~ident.robot.urdf_check.check_urdf` (see :func:`from_urdf`).
+
+    Raises
+    ------
+    RobotError
+        If the file does not exist, exceeds a limit, does not parse, or uses unsupported
+        joints.
+    """
     path = Path(path)
     data = read_urdf_bytes(path, limits)
     check_urdf(data, repr(path.name), limits, strict_inertials=strict_inertials)
-    return robot_from_xml(data, path.stem, sensor=sensor, gravity=gravity, name=name)
+    return parse_urdf_bytes(data, path.stem)
 
 
-def robot_from_xml(
-    data: bytes,
-    stem: str,
-    *,
-    sensor: Sensor | None = None,
-    gravity=(0.0, 0.0, -9.81),
-    name: str | None = None,
-) -> Robot:
-    """The robot of URDF bytes already checked by :func:`~ident.robot.urdf_check.check_urdf`
-    (``stem`` names it in messages and is the default name)."""
+def parse_urdf_bytes(data: bytes, stem: str) -> ParsedUrdf:
+    """:func:`parse_urdf` of URDF bytes already checked by
+    :func:`~ident.robot.urdf_check.check_urdf` (``stem`` names them in messages and is the
+    default robot name)."""
     where = repr(f"{stem}.urdf")
     try:
         model = pin.buildModelFromXML(data.decode("utf-8"))
@@ -105,8 +121,8 @@ def robot_from_xml(
         raise RobotError(f"URDF file {where} does not parse: {str(exc)[:300]}") from None
     if model.njoints < 2:
         raise RobotError(f"URDF file {where} has no moving joints")
-    joints = []
-    nominal = []
+    joints: list[ParsedJoint] = []
+    nominal: list[float] = []
     for jid in range(1, model.njoints):
         jmodel = model.joints[jid]
         if jmodel.nq != 1 and not jmodel.shortname().startswith(
@@ -122,34 +138,51 @@ def robot_from_xml(
         iq = jmodel.idx_q
         bounded = jmodel.nq == 1
         joints.append(
-            Joint(
+            ParsedJoint(
                 name=model.names[jid],
                 kind=kind,
                 parent=int(model.parents[jid]) - 1,
-                rotation=np.array(placement.rotation),
-                translation=np.array(placement.translation),
-                axis=axis,
+                rotation=np.array(placement.rotation, dtype=float).tolist(),
+                translation=np.array(placement.translation, dtype=float).tolist(),
+                axis=np.asarray(axis, dtype=float).tolist(),
                 lower=float(model.lowerPositionLimit[iq]) if bounded else -np.inf,
                 upper=float(model.upperPositionLimit[iq]) if bounded else np.inf,
                 velocity=float(model.velocityLimit[iv]),
                 effort=float(model.effortLimit[iv]),
             )
         )
-        nominal.append(np.array(model.inertias[jid].toDynamicParameters()))
+        nominal += np.array(model.inertias[jid].toDynamicParameters(), dtype=float).tolist()
     link_names = []
     for jid in range(1, model.njoints):
         bodies = [
             f.name for f in model.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY
         ]
         link_names.append(bodies[0] if bodies else model.names[jid])
-    return Robot(
-        name=name or model.name or stem,
-        joints=tuple(joints),
-        gravity=gravity,
-        sensor=sensor or Sensor(),
-        nominal=np.concatenate(nominal),
-        link_names=tuple(link_names),
+    return ParsedUrdf(
+        name=model.name or stem,
+        joints=joints,
+        nominal=nominal,
+        link_names=link_names,
+        frames=_link_frames(model),
     )
+
+
+def _link_frames(model) -> dict[str, ParsedFrame]:
+    """Every link (BODY frame) of the model: its pose in the root frame at ``q = 0`` and the
+    joint that moves it (-1: fixed to the root)."""
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    out = {}
+    for fid, frame in enumerate(model.frames):
+        if frame.type != pin.FrameType.BODY:
+            continue
+        pose = data.oMf[fid]
+        out[frame.name] = ParsedFrame(
+            rotation=np.array(pose.rotation, dtype=float).tolist(),
+            translation=np.array(pose.translation, dtype=float).tolist(),
+            joint=int(frame.parentJoint) - 1,
+        )
+    return out
 
 
 def _inertia(pi_link: np.ndarray, name: str) -> pin.Inertia:

@@ -7,13 +7,13 @@ the standard library's expat parser (linear, no recursion, no entity expansion: 
 internal subset is refused) and enforces :class:`~ident.limits.ReadLimits`' ``max_urdf_bytes``,
 ``max_xml_depth`` and ``max_joints`` before any of it reaches Pinocchio.
 
-It also checks each link's inertial values, which Pinocchio accepts whatever they are: masses
-and inertias must be finite numbers and masses non-negative (always), and with
-``strict_inertials`` the inertia tensors (about the centre of mass) must be positive
-semidefinite and satisfy the triangle inequality of their principal moments
-(``I3 <= I1 + I2``), as any real body does. The strict check is off by default because many
-published URDFs break it (a quarter of example-robot-data's, and the classic PUMA 560 table,
-which gives link 1 only ``Izz``); the service applies it to uploads.
+It also checks each link's inertial values, which Pinocchio accepts whatever they are (or
+silently drops): masses and inertias must be finite numbers and masses non-negative, always;
+with ``strict_inertials`` every link must also be physical in the sense of
+:func:`ident.robot.inertials.urdf_inertial_problems` (mass > 0, inertia positive semidefinite
+within the triangle inequality). The strict check is off by default because many published
+URDFs break it (a quarter of example-robot-data's, and the classic PUMA 560 table, which
+gives link 1 only ``Izz``); the service applies it to uploads.
 """
 
 from __future__ import annotations
@@ -21,21 +21,14 @@ from __future__ import annotations
 import math
 import os
 import stat
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from xml.parsers import expat
-
-import numpy as np
 
 from ident.errors import RobotError
 from ident.limits import ReadLimits, limits_or_default
 
 _FEED_BYTES = 1 << 16
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-INERTIA_TOLERANCE = 1e-9
-"""Relative tolerance of the inertia checks (times the tensor's trace), kg m²."""
-
-
-NDArray3 = np.ndarray  # a 3x3 inertia tensor, kg m²
 
 
 @dataclass
@@ -46,8 +39,6 @@ class UrdfFacts:
     joints: int = 0
     links: int = 0
     depth: int = 0
-    inertials: dict[str, tuple[float, NDArray3 | None]] = field(default_factory=dict)
-    nonphysical: list[str] = field(default_factory=list)
 
 
 class _Scanner:
@@ -58,7 +49,6 @@ class _Scanner:
         self.path: list[str] = []
         self.link: str | None = None
         self.mass: float | None = None
-        self.inertia: NDArray3 | None = None
 
     def fail(self, what: str) -> RobotError:
         return RobotError(f"URDF file {self.where}: {what}")
@@ -87,26 +77,19 @@ class _Scanner:
                     f"max_joints = {self.limits.max_joints} joints has one link more)"
                 )
             self.link = attrs.get("name", "")[:200]
-            self.mass, self.inertia = None, None
+            self.mass = None
         elif self.path[-3:-1] == ["link", "inertial"] and depth == 4:
             if tag == "mass":
                 self.mass = self.number(attrs, "value", "mass")
             elif tag == "inertia":
-                i = [self.number(attrs, key, "inertia") for key in _INERTIA_KEYS]
-                self.inertia = np.array(
-                    [[i[0], i[1], i[2]], [i[1], i[3], i[4]], [i[2], i[4], i[5]]]
-                )
+                for key in _INERTIA_KEYS:
+                    self.number(attrs, key, "inertia")
 
     def end(self, tag: str) -> None:
         self.path.pop()
         if tag == "inertial" and self.path == ["robot", "link"]:
-            link = self.link or ""
             if self.mass is not None and self.mass < 0:
-                raise self.fail(f"link {link!r} has a negative mass {self.mass!r} kg")
-            problem = inertia_problem(self.inertia)
-            if problem:
-                self.facts.nonphysical.append(f"link {link!r}: {problem}")
-            self.facts.inertials[link] = (self.mass or 0.0, self.inertia)
+                raise self.fail(f"link {self.link!r} has a negative mass {self.mass!r} kg")
 
     def number(self, attrs: dict[str, str], key: str, what: str) -> float:
         text = attrs.get(key, "0" if what == "inertia" else "")
@@ -119,26 +102,6 @@ class _Scanner:
                 f"link {self.link!r}: {what} {key}={text[:50]!r} is not a finite number"
             )
         return value
-
-
-def inertia_problem(inertia: NDArray3 | None) -> str:
-    """Why a 3x3 inertia tensor about a centre of mass is no rigid body's ('' if it is one):
-    a negative principal moment, or ``I3 > I1 + I2`` (to a relative 1e-9 of the trace)."""
-    if inertia is None:
-        return ""
-    moments = np.linalg.eigvalsh(inertia)
-    tol = INERTIA_TOLERANCE * max(float(np.trace(np.abs(inertia))), 1e-300)
-    shown = np.round(moments, 9).tolist()
-    if moments[0] < -tol:
-        return (
-            f"the inertia tensor has a negative principal moment (principal moments {shown} kg m²)"
-        )
-    if moments[2] > moments[0] + moments[1] + tol:
-        return (
-            f"the principal moments of inertia {shown} kg m² violate the triangle inequality "
-            "I3 <= I1 + I2: no rigid body has them"
-        )
-    return ""
 
 
 def check_urdf(
@@ -156,20 +119,19 @@ def check_urdf(
         ``max_urdf_bytes``, ``max_xml_depth``, ``max_joints`` (default
         :data:`~ident.limits.DEFAULT_LIMITS`).
     strict_inertials : bool
-        Also refuse inertia tensors that no rigid body has (see the module documentation).
+        Also refuse non-physical inertials (see the module documentation).
 
     Returns
     -------
     UrdfFacts
-        The robot name, joint and link counts, depth, each link's mass and inertia, and the
-        links whose inertia is not physical (``nonphysical``).
+        The robot name, joint and link counts and the nesting depth.
 
     Raises
     ------
     RobotError
         If the data exceed a limit, are not well-formed XML, declare a DTD with an internal
         subset, have another root than ``<robot>``, hold a non-finite inertial value or a
-        negative mass, or (``strict_inertials``) a non-physical inertia tensor.
+        negative mass, or (``strict_inertials``) non-physical inertials.
     """
     limits = limits_or_default(limits)
     if len(data) > limits.max_urdf_bytes:
@@ -202,8 +164,13 @@ def check_urdf(
         ) from None
     if scanner.facts.depth == 0:
         raise RobotError(f"URDF file {where} does not parse: it is empty")
-    if strict_inertials and scanner.facts.nonphysical:
-        raise scanner.fail(scanner.facts.nonphysical[0])
+    if strict_inertials:
+        from ident.robot.inertials import urdf_inertial_problems  # (ElementTree: checked input)
+
+        problems = urdf_inertial_problems(data)
+        if problems:
+            more = f" (and {len(problems) - 3} more links)" if len(problems) > 3 else ""
+            raise scanner.fail("the inertials are not physical: " + "; ".join(problems[:3]) + more)
     return scanner.facts
 
 

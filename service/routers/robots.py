@@ -10,11 +10,15 @@ from pydantic import ValidationError
 from sqlalchemy import select
 
 from ident.errors import RobotError
+from ident.limits import ReadLimits
+from ident.params import inertial_problems
 from ident.robot import BUILTIN_ROBOTS, Robot
+from ident.robot.inertials import urdf_inertial_problems
 from ident.robot.isolated import from_urdf_isolated
+from ident.robot.urdf_check import read_urdf_bytes
 from service.deps import ApiKeyDep, SettingsDep, StorageDep
 from service.errors import BadRequest, PayloadTooLarge
-from service.logs_store import safe_display_name
+from service.logs_store import safe_display_name, scrub
 from service.robots import builtin_ids, get_robot, sensor_from_dict, sensor_to_dict
 from service.schemas import ROBOT_ID_PATTERN, Error, RobotOut, SensorIn
 from service.storage import RobotRow, UploadTooLarge
@@ -76,6 +80,20 @@ def _parse_json_field(text: str | None, what: str):
         raise BadRequest(f"{what} must be JSON: {exc}") from None
 
 
+def check_inertials(robot: Robot) -> None:
+    """Refuse non-physical inertials (negative or NaN mass, impossible inertia): 422."""
+    if robot.nominal is None:
+        return
+    problems = inertial_problems(robot.nominal, robot.link_names)
+    if problems:
+        raise RobotError(not_physical(problems))
+
+
+def not_physical(problems: list[str]) -> str:
+    more = f" (and {len(problems) - 3} more links)" if len(problems) > 3 else ""
+    return "the URDF's inertials are not physical: " + "; ".join(problems[:3]) + more
+
+
 @router.post(
     "",
     response_model=RobotOut,
@@ -121,16 +139,27 @@ def create_robot(
         sensor_obj = sensor_from_dict(sensor_in.model_dump())
         if b"<robot" not in staged.head:
             raise RobotError("the file is not a URDF: no <robot> element in its first 4 KiB")
-        # limits checked here, Pinocchio's parse in a worker process: a file that crashes
-        # the parser cannot take the server down; non-physical inertias are refused
+        display = safe_display_name(file.filename, "urdf")
+        limits = ReadLimits.from_settings(settings.limits)
+        data = read_urdf_bytes(staged.path, limits, repr(display))  # max_urdf_bytes first
+        problems = urdf_inertial_problems(data)  # before the parser
+        if problems:
+            raise RobotError(not_physical(problems))
+        # the limits (joints, nesting) checked here, Pinocchio's parse in a worker process:
+        # a file that crashes the parser cannot take the server down
         robot = from_urdf_isolated(
             staged.path,
             sensor=sensor_obj,
             gravity=grav,
             name=name or None,
-            strict_inertials=True,
-            label=safe_display_name(file.filename, "urdf"),
+            limits=limits,
+            label=display,
         )
+        check_inertials(robot)
+    except RobotError as exc:  # the user knows the file by its name, not the staged path
+        storage.blobs.discard(staged)
+        display = safe_display_name(file.filename, "urdf")
+        raise RobotError(scrub(str(exc), staged.path, display)) from None
     except Exception:
         storage.blobs.discard(staged)
         raise

@@ -139,14 +139,15 @@ def test_gradient_law_on_the_simulators_paper_log_reproduces_its_convergence():
     from ident.control import Parameterization, PDPlus
     from ident.identification import RowSpec, identify
     from ident.robot import planar3
-    from ident.simulate.estimator import GradientEstimator as OnlineGradient
+    from ident.simulate.estimator import OnlineGradientLaw as OnlineGradient
     from ident.trajectory import paper_maneuver
 
     robot = planar3()
     gain = [12.0, 3.0, 10.0, 3.0, 55.0, 15.0]
     param = Parameterization.from_base(base_parameters(robot))
     res = sim.simulate(robot, PDPlus(kp=10.0, kd=5.0), paper_maneuver(3), param,
-                       estimator=OnlineGradient(gain=gain), rate=1000.0)  # fmt: skip
+                       estimator=OnlineGradient(gain=gain),
+                       config=sim.SimulationConfig(rate=1000.0))  # fmt: skip
     est = identify(
         [res.log], robot, method="gradient", spec=RowSpec(form="accel"),
         options={"gain": gain, "record_every": 1}, true_params=robot.nominal,

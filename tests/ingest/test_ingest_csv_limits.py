@@ -66,8 +66,8 @@ LONG = ",".join(f"x{i}" * 30 for i in range(3000))  # 3000 columns of ~100 chara
         ("t,q1,dq1,fx," + LONG, "", None, "no data rows below the header ['t', 'q1'"),
         ("t,q1,dq1,fx," + LONG, "1,2\n", None, "fewer fields than the 3004 columns"),
         ("t,q1,dq1,fx", "0,0,0," + "z" * (5 * MiB) + "\n", None, "found 'zzzz"),
-        (LONG, "", {"q": "x{i}"}, "no time column"),
-        (LONG, "", {"t": "x0" * 30, "q": "q{i}"}, "no joint position columns"),
+        ("q1,dq1,fx," + LONG, "0,0,0\n", None, "no time column"),
+        ("t,fx," + LONG, "0,0\n", None, "no joint position columns"),
     ],
 )
 def test_error_messages_quote_at_most_about_100_characters(

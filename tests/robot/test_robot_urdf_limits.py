@@ -140,15 +140,14 @@ def test_non_finite_inertials_and_negative_masses_are_always_refused(tmp_path, v
     "values, pattern",
     [
         ({"ixx": "0.01", "iyy": "0.02", "izz": "0.04"}, "triangle inequality"),
-        ({"ixx": "-0.01", "iyy": "0.02", "izz": "0.02"}, "negative principal moment"),
+        ({"ixx": "-0.01", "iyy": "0.02", "izz": "0.02"}, "positive semidefinite"),
     ],
 )
 def test_non_physical_inertia_tensors_are_refused_when_strict(tmp_path, values, pattern):
     path = one_link(tmp_path, **values)
-    with pytest.raises(RobotError, match=pattern):
+    with pytest.raises(RobotError, match=rf"inertials are not physical: .*{pattern}"):
         from_urdf(path, strict_inertials=True)
     assert from_urdf(path).n_joints == 1  # the default accepts them, as published URDFs need
-    assert check_urdf(path.read_bytes(), "one").nonphysical
 
 
 def test_the_strict_check_holds_for_real_bodies_and_names_the_known_exception():
@@ -157,9 +156,9 @@ def test_the_strict_check_holds_for_real_bodies_and_names_the_known_exception():
         assert from_urdf(ROBOTS / f"{stem}.urdf", strict_inertials=True).nominal is not None
     with pytest.raises(RobotError, match=r"link1.*triangle inequality"):
         from_urdf(ROBOTS / "puma560.urdf", strict_inertials=True)
-    a, b, c = 0.3, 0.2, 0.1  # a solid box: I = m/12 (b² + c², ...), on the boundary for c -> 0
+    a, b, c = 0.3, 0.2, 0.1  # a solid box: I = m/12 (b² + c², ...)
     box = np.diag([b * b + c * c, a * a + c * c, a * a + b * b]) / 12
-    assert not check_urdf(one_link_bytes(*np.diag(box)), "box", strict_inertials=True).nonphysical
+    assert check_urdf(one_link_bytes(*np.diag(box)), "box", strict_inertials=True).joints == 1
 
 
 def one_link_bytes(ixx: float, iyy: float, izz: float) -> bytes:

@@ -93,7 +93,9 @@ def _header(path: str, head: bytes, limits: ReadLimits) -> tuple[list[str], int]
     return columns, end + 1
 
 
-def open_csv(path: str | os.PathLike, limits: ReadLimits | None = None) -> CsvSource:
+def open_csv(
+    path: str | os.PathLike, limits: ReadLimits | None = None, *, data: bytes | None = None
+) -> CsvSource:
     """Read a CSV log's header, then (if it passes) the whole file.
 
     Parameters
@@ -103,6 +105,9 @@ def open_csv(path: str | os.PathLike, limits: ReadLimits | None = None) -> CsvSo
     limits : ReadLimits, optional
         ``max_csv_bytes``, ``max_line_bytes`` and ``max_columns`` (default
         :data:`~ident.limits.DEFAULT_LIMITS`).
+    data : bytes, optional
+        The file's bytes, fetched already (from a URL): checked the same way, and ``path``
+        only names them in messages.
 
     Raises
     ------
@@ -112,6 +117,14 @@ def open_csv(path: str | os.PathLike, limits: ReadLimits | None = None) -> CsvSo
     """
     limits = limits_or_default(limits)
     shown = os.fspath(path)
+    if data is not None:
+        if len(data) > limits.max_csv_bytes:
+            raise LogError(
+                f"{shown}: the CSV file is {len(data)} bytes, more than the limit of "
+                f"{limits.max_csv_bytes} (max_csv_bytes)"
+            )
+        columns, body = _header(shown, data[: limits.max_line_bytes + 1], limits)
+        return CsvSource(shown, data, columns, body, limits)
     resolved, size = regular_file(path, "CSV file")
     if size > limits.max_csv_bytes:
         raise LogError(

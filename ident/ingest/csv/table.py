@@ -56,10 +56,15 @@ _NON_BLANK = re.compile(rb"[^ \t\n\r\x0b\x0c]")
 
 class CsvTable:
     """The header and raw bytes of a CSV file (opened by :func:`~ident.ingest.csv.source.open_csv`
-    within ``limits``)."""
+    within ``limits``; ``data`` are the file's bytes when they were fetched already)."""
 
-    def __init__(self, path: str | os.PathLike, limits: ReadLimits | None = None) -> None:
-        source = open_csv(path, limits)
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        data: bytes | None = None,
+        limits: ReadLimits | None = None,
+    ) -> None:
+        source = open_csv(path, limits, data=data)
         self.path = source.path
         self.data = source.data
         self.columns = source.columns

@@ -36,10 +36,11 @@ from ident.ingest.align import (
     check_stamps,
 )
 from ident.ingest.log import Log, LogWarning
-from ident.ingest.mcap.records import McapScanner
-from ident.ingest.mcap.ros_types import normalize_type
+from ident.ingest.mcap.records import McapScanner, Summary
+from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
 from ident.ingest.mcap.streams import (
     JointStateCollector,
+    TopicCollector,
     WrenchCollector,
     collected_times,
     merge_order,
@@ -66,12 +67,13 @@ def describe_channels(scanner: Any, counts: dict[int, int] | None) -> str:
 def read_mcap_streams(
     path: str | os.PathLike,
     *,
-    joint_topic: str = "/joint_states",
-    wrench_topic: str = "/base_wrench",
+    joint_topic: str | None = None,
+    wrench_topic: str | None = None,
     time_source: str = "header",
     required_joints: Sequence[str] | None = None,
+    data: bytes | None = None,
     limits: ReadLimits | None = None,
-) -> tuple[JointStream, WrenchStream, dict[str, Any]]:
+) -> tuple[JointStream, WrenchStream | None, dict[str, Any]]:
     """The raw joint and wrench streams of a ROS 2 bag, each at its own rate, unaligned.
 
     Parameters
@@ -79,13 +81,17 @@ def read_mcap_streams(
     path : path-like
         One ``.mcap`` file (:func:`ident.ingest.rosbag2.read_bag_streams` reads rosbag2
         folders, split bags and sqlite3 storage).
-    joint_topic, wrench_topic : str
+    joint_topic, wrench_topic : str, optional
         Topics of the ``sensor_msgs/msg/JointState`` and ``geometry_msgs/msg/WrenchStamped``
-        messages (CDR or JSON encoded).
+        messages (CDR or JSON encoded). None (the default): the one topic of that type in
+        the file, whatever its name (an error lists them when there are several); without a
+        ``WrenchStamped`` topic the bag is read as joint data only.
     time_source : {"header", "log"}
         ``header.stamp`` of the messages, or the MCAP log time.
     required_joints : sequence of str, optional
         Joint messages lacking one of these are skipped (with a :class:`LogWarning`).
+    data : bytes, optional
+        The file's content, already fetched (``path`` then only names it in messages).
     limits : ReadLimits, optional
         Bounds on decompression (see :class:`~ident.limits.ReadLimits`; default
         :data:`~ident.limits.DEFAULT_LIMITS`).
@@ -95,8 +101,9 @@ def read_mcap_streams(
     joints : JointStream
         ``t`` in s since ``metadata["time_origin_ns"]``; ``dq`` None when no message carries
         velocities, ``tau`` None unless every message carries efforts.
-    wrench : WrenchStream
-        Axes that are NaN in every message are left out.
+    wrench : WrenchStream or None
+        Axes that are NaN in every message are left out; None when ``wrench_topic`` is None
+        and the bag has no ``WrenchStamped`` topic.
     metadata : dict
         Source, topics, time source and origin, message counts, fast-path count.
 
@@ -108,7 +115,7 @@ def read_mcap_streams(
         samples, or exceeds a limit.
     """
     return read_streams(
-        McapScanner(path, limits),
+        McapScanner(path, limits, data),
         joint_topic=joint_topic,
         wrench_topic=wrench_topic,
         time_source=time_source,
@@ -119,14 +126,15 @@ def read_mcap_streams(
 def read_streams(
     scanner: Any,
     *,
-    joint_topic: str = "/joint_states",
-    wrench_topic: str = "/base_wrench",
+    joint_topic: str | None = None,
+    wrench_topic: str | None = None,
     time_source: str = "header",
     required_joints: Sequence[str] | None = None,
-) -> tuple[JointStream, WrenchStream, dict[str, Any]]:
+) -> tuple[JointStream, WrenchStream | None, dict[str, Any]]:
     """:func:`read_mcap_streams` of any scanner: an :class:`McapScanner`, the
     :class:`~ident.ingest.mcap.merged.MergedScanner` of a split bag, or a rosbag2 sqlite3
-    scanner (anything with their ``read_summary``, ``blocks``, ``schemas``, ``channels``).
+    scanner (anything with their ``read_summary``, ``blocks``, ``schemas``, ``channels``,
+    ``path``, ``format`` and ``storage``).
 
     A scanner with an ``only_channels`` attribute is told the channel ids that are wanted, so
     it can leave out the others (the summary's chunk index does that for MCAP files).
@@ -139,6 +147,67 @@ def read_streams(
     streams = (joints, wrenches)
     for s in streams:
         s.time_source = time_source
+    _collect(scanner, summary, streams)
+    if not scanner.complete:
+        warnings.warn(
+            f"{scanner.path}: no footer (an unfinished recording?); read what is there",
+            LogWarning,
+            stacklevel=2,
+        )
+    if joints.names is None:
+        joints.stream(np.zeros(0, np.int64), 0)  # raises UnknownJointError
+    t_joint, t_wrench = collected_times(joints), collected_times(wrenches)
+    origin = _origin(scanner, t_joint)
+    js = joints.stream(t_joint, origin)
+    ws = wrenches.stream(t_wrench, origin) if wrenches.count else None
+    notes: dict[str, Any] = {}
+    order = merge_order(joints, t_joint)
+    if order is not None:
+        notes["joint_channels_merged"] = True
+        js = _reordered_joints(js, order)
+    order = merge_order(wrenches, t_wrench) if ws is not None else None
+    if order is not None:
+        notes["wrench_channels_merged"] = True
+        ws = WrenchStream(ws.t[order], ws.values[order], ws.axes, ws.source)
+    hint = (
+        ""
+        if time_source == "log"
+        else ("; if the publisher leaves header.stamp unset, pass time_source='log'")
+    )
+    check_stamps(js.t, js.source, hint)
+    if ws is not None:
+        check_stamps(ws.t, ws.source, hint)
+    if joints.skipped:
+        warnings.warn(
+            f"{joints.source}: skipped {joints.skipped} messages that lack joints {list(js.names)}",
+            LogWarning,
+            stacklevel=2,
+        )
+    metadata = {
+        "source": scanner.path,
+        "format": scanner.format,
+        "storage": scanner.storage,
+        "profile": scanner.profile,
+        "library": scanner.library,
+        "joint_topic": joints.topic,
+        "wrench_topic": wrenches.topic if ws is not None else None,
+        "time_source": time_source,
+        "time_origin_ns": int(origin),
+        "wrench_frame_id": wrenches.frame_id or "",
+        "messages": {"joint": joints.count, "wrench": wrenches.count},
+        "fast_path_messages": joints.fast + wrenches.fast,
+        "skipped_joint_messages": joints.skipped,
+        **notes,
+    }
+    return js, ws, metadata
+
+
+def _collect(scanner: Any, summary: Summary | None, streams: tuple[TopicCollector, ...]) -> None:
+    """Feed the messages of the wanted topics to ``streams``; check that both were found.
+
+    With a summary, chunks holding none of the wanted channels are skipped and the output
+    columns are allocated once, at their final size.
+    """
     skip = None
     if summary is not None:
         scanner.schemas.update(summary.schemas)
@@ -147,7 +216,7 @@ def read_streams(
             for s in streams:
                 s.resolve(channel)
         _check_found(scanner, streams, summary.message_counts)
-        wanted = joints.wanted() | wrenches.wanted()
+        wanted = set().union(*(s.wanted() for s in streams))
         if summary.message_counts:  # allocate the output columns once, at their final size
             for s in streams:
                 s.capacity_hint = sum(summary.message_counts.get(c, 0) for c in s.wanted())
@@ -172,78 +241,33 @@ def read_streams(
         for cid, c in zip(ids.tolist(), n.tolist(), strict=True):
             counts[cid] = counts.get(cid, 0) + c
     _check_found(scanner, streams, counts if skip is None else summary.message_counts, final=True)
-    if not scanner.complete:
-        warnings.warn(
-            f"{scanner.path}: no footer (an unfinished recording?); read what is there",
-            LogWarning,
-            stacklevel=2,
-        )
-    if joints.names is None:
-        joints.stream(np.zeros(0, np.int64), 0)  # raises UnknownJointError
-    t_joint, t_wrench = collected_times(joints), collected_times(wrenches)
-    origin = _origin(scanner, t_joint)
-    js = joints.stream(t_joint, origin)
-    ws = wrenches.stream(t_wrench, origin)
-    notes: dict[str, Any] = {}
-    order = merge_order(joints, t_joint)
-    if order is not None:
-        notes["joint_channels_merged"] = True
-        js = JointStream(
-            js.t[order],
-            js.q[order],
-            None if js.dq is None else js.dq[order],
-            None,
-            None if js.tau is None else js.tau[order],
-            js.names,
-            js.source,
-        )
-    order = merge_order(wrenches, t_wrench)
-    if order is not None:
-        notes["wrench_channels_merged"] = True
-        ws = WrenchStream(ws.t[order], ws.values[order], ws.axes, ws.source)
-    hint = (
-        ""
-        if time_source == "log"
-        else ("; if the publisher leaves header.stamp unset, pass time_source='log'")
+
+
+def _reordered_joints(js: JointStream, order: NDArray[np.intp]) -> JointStream:
+    """``js`` with its samples in ``order`` (channels of one topic merged by stamp)."""
+    return JointStream(
+        js.t[order],
+        js.q[order],
+        None if js.dq is None else js.dq[order],
+        None,
+        None if js.tau is None else js.tau[order],
+        js.names,
+        js.source,
     )
-    check_stamps(js.t, js.source, hint)
-    check_stamps(ws.t, ws.source, hint)
-    if joints.skipped:
-        warnings.warn(
-            f"{joints.source}: skipped {joints.skipped} messages that lack joints {list(js.names)}",
-            LogWarning,
-            stacklevel=2,
-        )
-    metadata = {
-        "source": scanner.path,
-        "format": scanner.format,
-        "storage": scanner.storage,
-        "profile": scanner.profile,
-        "library": scanner.library,
-        "joint_topic": joint_topic,
-        "wrench_topic": wrench_topic,
-        "time_source": time_source,
-        "time_origin_ns": int(origin),
-        "wrench_frame_id": wrenches.frame_id or "",
-        "messages": {"joint": joints.count, "wrench": wrenches.count},
-        "fast_path_messages": joints.fast + wrenches.fast,
-        "skipped_joint_messages": joints.skipped,
-        **notes,
-    }
-    return js, ws, metadata
 
 
 def read_mcap(
     path: str | os.PathLike,
     *,
     robot: Any = None,
-    joint_topic: str = "/joint_states",
-    wrench_topic: str = "/base_wrench",
+    joint_topic: str | None = None,
+    wrench_topic: str | None = None,
     time_source: str = "header",
     align_mode: str = "wrench_to_joints",
     rate: float | None = None,
     clock_offset: float = 0.0,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+    data: bytes | None = None,
     limits: ReadLimits | None = None,
 ) -> Log:
     """Read a ROS 2 bag (one ``.mcap`` file) into an aligned :class:`Log`.
@@ -258,6 +282,8 @@ def read_mcap(
         See :func:`read_mcap_streams`.
     align_mode, rate, clock_offset, max_gap_periods
         See :func:`ident.ingest.align.align`.
+    data : bytes, optional
+        The file's content, already fetched (see :func:`read_mcap_streams`).
 
     Raises
     ------
@@ -270,6 +296,7 @@ def read_mcap(
         wrench_topic=wrench_topic,
         time_source=time_source,
         required_joints=None if robot is None else robot.joint_names,
+        data=data,
         limits=limits,
     )
     return log_of_streams(
@@ -283,7 +310,7 @@ def read_mcap(
 
 
 def log_of_streams(
-    streams: tuple[JointStream, WrenchStream, dict[str, Any]],
+    streams: tuple[JointStream, WrenchStream | None, dict[str, Any]],
     *,
     robot: Any = None,
     align_mode: str = "wrench_to_joints",
@@ -319,8 +346,24 @@ def _origin(scanner: Any, t_joint: NDArray[np.int64]) -> int:
 
 def _check_found(scanner: Any, streams, counts, final: bool = False) -> None:
     for s in streams:
+        if s.others:
+            flag = "--joint-topic" if s.type_name == JOINT_STATE else "--wrench-topic"
+            raise LogError(
+                f"{scanner.path}: several {s.type_name} topics: {[s.topic, *s.others]}; say "
+                f"which one with {flag} (joint_topic / wrench_topic)"
+            )
+        if s.auto and not s.wanted():
+            if (not final and counts is None) or s.type_name == WRENCH_STAMPED:
+                continue  # channels may still appear; no wrench topic: joint data only
+            raise LogError(
+                f"{scanner.path}: no {s.type_name} topic (the usual /joint_states, or any "
+                f"other name); say which topic holds the joints with --joint-topic. Topics "
+                f"found: {describe_channels(scanner, counts)}"
+            )
         if s.wanted() and not (final and s.count == 0):
             continue
+        if s.auto and s.type_name == WRENCH_STAMPED:
+            continue  # an empty wrench topic: joint data only
         if s.wanted() and final and s.count == 0:
             problem = f"topic {s.topic!r} has no {s.type_name} messages"
         elif s.rejected:

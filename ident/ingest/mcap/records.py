@@ -19,6 +19,7 @@ See https://mcap.dev/spec for the format.
 
 from __future__ import annotations
 
+import io
 import os
 import struct
 import zlib
@@ -247,6 +248,9 @@ class McapScanner:
     limits : ReadLimits, optional
         ``max_chunk_bytes``, ``max_decompressed_bytes`` and ``max_compression_ratio`` bound
         the decompression (default :data:`~ident.limits.DEFAULT_LIMITS`).
+    data : bytes, optional
+        The file's content, already fetched (a log by URL): read from memory, ``path`` only
+        names it in messages.
 
     Attributes
     ----------
@@ -265,10 +269,16 @@ class McapScanner:
     format = "mcap"
     storage = "mcap"
 
-    def __init__(self, path: str | os.PathLike, limits: ReadLimits | None = None) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        limits: ReadLimits | None = None,
+        data: bytes | None = None,
+    ) -> None:
         self.file = os.fspath(path)  # what is read
         self.path = self.file  # how messages name it (a bag may name it otherwise)
         self.name = os.path.basename(self.path)
+        self._data = data  # the file's bytes when it was fetched (a URL), else read from path
         self.schemas: dict[int, SchemaInfo] = {}
         self.channels: dict[int, ChannelInfo] = {}
         self.metadata: dict[str, dict[str, str]] = {}
@@ -276,9 +286,12 @@ class McapScanner:
         self.library = ""
         self.complete = True
         self.limits = limits_or_default(limits)
-        self.size = regular_file(path, "MCAP file")[1]
+        self.size = len(data) if data is not None else regular_file(path, "MCAP file")[1]
         self.budget = self.limits.decompressed_budget(self.size)
         self.decompressed = 0  # bytes of chunks decompressed so far
+
+    def _open(self):
+        return io.BytesIO(self._data) if self._data is not None else open(self.file, "rb")
 
     def error(self, what: str) -> LogError:
         return LogError(f"{self.path}: not a readable MCAP file: {what}")
@@ -288,7 +301,7 @@ class McapScanner:
         """The summary section, or None if the file has none or it does not parse."""
         if self.size < len(MAGIC) * 2 + _FOOTER_BYTES:
             return None
-        with open(self.file, "rb") as fh:
+        with self._open() as fh:
             fh.seek(self.size - len(MAGIC) - _FOOTER_BYTES)
             tail = fh.read(_FOOTER_BYTES + len(MAGIC))
             if tail[-len(MAGIC) :] != MAGIC or tail[0] != OP_FOOTER:
@@ -367,7 +380,7 @@ class McapScanner:
     def _blocks(self, skip_chunk) -> Iterator[Block]:
         pending = bytearray()
         pending_at = 0
-        with open(self.file, "rb") as fh:
+        with self._open() as fh:
             magic = fh.read(len(MAGIC))
             if magic != MAGIC:
                 raise Malformed(f"expected the MCAP magic {MAGIC!r} at the start, found {magic!r}")
