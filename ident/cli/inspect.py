@@ -30,8 +30,12 @@ def _gaps(info: dict[str, Any]) -> str:
 
 
 def _print_mcap(summary: dict[str, Any]) -> None:
+    kind = "MCAP"
+    if summary["format"] == "rosbag2":
+        n = len(summary["files"])
+        kind = f"rosbag2 ({summary['storage']} storage, {n} file{'s' if n != 1 else ''})"
     console.print(
-        f"[bold]{summary['path']}[/]: MCAP, profile {summary['profile'] or '-'!r}, written by "
+        f"[bold]{summary['path']}[/]: {kind}, profile {summary['profile'] or '-'!r}, written by "
         f"{summary['library'] or '-'}, {summary['messages']} messages over "
         f"{summary['duration_s']:.3f} s" + ("" if summary["complete"] else " [red](no footer)[/]"),
         highlight=False,
@@ -109,7 +113,12 @@ def _print_csv(summary: dict[str, Any]) -> None:
 
 @app.command()
 def inspect(
-    file: Annotated[Path, typer.Argument(help="A .mcap bag (or rosbag2 folder) or a .csv log.")],
+    file: Annotated[
+        Path,
+        typer.Argument(
+            readable=False, help="A .mcap bag, a rosbag2 folder (or its .zip) or a .csv log."
+        ),
+    ],
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     robot: Annotated[
         str | None,
@@ -121,7 +130,12 @@ def inspect(
     time_source: opts.TimeSource = "header",
 ) -> None:
     """Summarize a log file: topics or columns, message types, counts, rates, duration, gaps,
-    and which columns or topics hold which role under the mapping options."""
+    and which columns or topics hold which role under the mapping options.
+
+    ROS 2 bags are read as ROS 2 writes them: an .mcap or .db3 file, or a rosbag2 folder
+    through its metadata.yaml (MCAP or sqlite3 storage, split into several files or not), or
+    a .zip of such a folder.
+    """
     from ident.ingest import inspect_file  # numpy, numba: not for --help
     from ident.robot import load_robot
 
@@ -129,7 +143,7 @@ def inspect(
     summary = inspect_file(file, mapping, robot=None if robot is None else load_robot(robot))
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
-    elif summary["format"] == "mcap":
+    elif summary["format"] != "csv":
         _print_mcap(summary)
     else:
         _print_csv(summary)

@@ -40,6 +40,7 @@ from types import MappingProxyType
 from typing import Any
 
 from ident.errors import InputError, LogError, UnknownJointError
+from ident.ingest.files import quote_list
 from ident.ingest.log import WRENCH_AXES
 
 JOINT_KINDS: tuple[str, ...] = ("q", "dq", "ddq", "tau")
@@ -351,7 +352,7 @@ class _Resolver:
         return self.index.get(name.lower())
 
     def missing(self, what: str) -> LogError:
-        return LogError(f"the column map names {what}, the file has {self.columns}")
+        return LogError(f"the column map names {what}, the file has {quote_list(self.columns)}")
 
     def roles(self) -> ColumnRoles:
         cmap = self.cmap
@@ -446,13 +447,14 @@ class _Resolver:
         for kind, cols in joints.items():
             if sorted(k for k, _ in cols) != keys:
                 raise LogError(
-                    f"the {kind} columns {[self.columns[c] for _, c in cols]} do not match the "
-                    f"q columns {[self.columns[c] for _, c in q]} (one per joint, same joints)"
+                    f"the {kind} columns {quote_list([self.columns[c] for _, c in cols])} do "
+                    f"not match the q columns {quote_list([self.columns[c] for _, c in q])} "
+                    "(one per joint, same joints)"
                 )
         if all(k.isdigit() for k in keys):
             order = sorted(keys, key=int)
             if order != [str(i + 1) for i in range(len(order))]:
                 raise LogError(
                     f"numbered joint columns must be q1..q{len(order)}, got "
-                    f"{[self.columns[c] for _, c in q]}"
+                    f"{quote_list([self.columns[c] for _, c in q])}"
                 )

@@ -10,10 +10,12 @@ from pydantic import ValidationError
 from sqlalchemy import select
 
 from ident.errors import RobotError
+from ident.limits import ReadLimits
 from ident.params import inertial_problems
 from ident.robot import BUILTIN_ROBOTS, Robot
 from ident.robot.inertials import urdf_inertial_problems
-from ident.robot.urdf import from_urdf
+from ident.robot.isolated import from_urdf_isolated
+from ident.robot.urdf_check import read_urdf_bytes
 from service.deps import ApiKeyDep, SettingsDep, StorageDep
 from service.errors import BadRequest, PayloadTooLarge
 from service.logs_store import safe_display_name, scrub
@@ -137,10 +139,22 @@ def create_robot(
         sensor_obj = sensor_from_dict(sensor_in.model_dump())
         if b"<robot" not in staged.head:
             raise RobotError("the file is not a URDF: no <robot> element in its first 4 KiB")
-        problems = urdf_inertial_problems(staged.path.read_bytes())  # before the parser
+        display = safe_display_name(file.filename, "urdf")
+        limits = ReadLimits.from_settings(settings.limits)
+        data = read_urdf_bytes(staged.path, limits, repr(display))  # max_urdf_bytes first
+        problems = urdf_inertial_problems(data)  # before the parser
         if problems:
             raise RobotError(not_physical(problems))
-        robot = from_urdf(staged.path, sensor=sensor_obj, gravity=grav, name=name or None)
+        # the limits (joints, nesting) checked here, Pinocchio's parse in a worker process:
+        # a file that crashes the parser cannot take the server down
+        robot = from_urdf_isolated(
+            staged.path,
+            sensor=sensor_obj,
+            gravity=grav,
+            name=name or None,
+            limits=limits,
+            label=display,
+        )
         check_inertials(robot)
     except RobotError as exc:  # the user knows the file by its name, not the staged path
         storage.blobs.discard(staged)

@@ -37,6 +37,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import LogError
+from ident.ingest.files import quote, quote_list, regular_file
+from ident.limits import ReadLimits, limits_or_default
 
 _HEAD_BYTES = 1 << 16
 _CHUNK_VALUES = 8 << 20  # values per chunk of rows (64 MB of float64)
@@ -55,6 +57,9 @@ _NUMBER = re.compile(
 #: what pandas raises for a file it does not parse (its ParserError, EmptyDataError and
 #: UnicodeDecodeError are ValueErrors)
 _PANDAS_ERRORS = (ValueError, IndexError, OverflowError, csv.Error)
+# Python's csv refuses fields over 128 KiB by default; the size of a file is bounded by
+# ReadLimits.max_csv_bytes instead (a long field is then a bad number, named as such)
+csv.field_size_limit(max(csv.field_size_limit(), 2**31 - 1))
 _DECIMAL_COMMA = re.compile(r"^\s*[+-]?(?:\d+,\d*|,\d+)(?:[eE][+-]?\d+)?\s*$")
 
 
@@ -127,6 +132,10 @@ class CsvTable:
         The file, or the name of ``data`` in messages when ``data`` is given.
     data : bytes, optional
         The file's bytes, already read (a log fetched from a URL).
+    limits : ReadLimits, optional
+        ``max_csv_bytes`` (checked before anything is read), ``max_line_bytes`` (the header
+        line, found within that many bytes or refused) and ``max_columns``; default
+        :data:`~ident.limits.DEFAULT_LIMITS`.
 
     Attributes
     ----------
@@ -137,29 +146,59 @@ class CsvTable:
     size_bytes : int
     """
 
-    def __init__(self, path: str | os.PathLike, data: bytes | None = None) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        data: bytes | None = None,
+        limits: ReadLimits | None = None,
+    ) -> None:
         self.path = os.fspath(path)
         self.data = data
+        self.limits = limits_or_default(limits)
+        if data is None:
+            self.source, self.size_bytes = regular_file(path, "CSV file")
+        else:
+            self.source, self.size_bytes = None, len(data)
+        if self.size_bytes > self.limits.max_csv_bytes:
+            raise LogError(
+                f"{self.path}: the CSV file is {self.size_bytes} bytes, more than the limit of "
+                f"{self.limits.max_csv_bytes} (max_csv_bytes)"
+            )
         try:
-            self.size_bytes = len(data) if data is not None else os.path.getsize(self.path)
             with self._binary() as fh:
-                encoding, lines = _head_lines(fh)
+                encoding, lines = _head_lines(fh, self.path, self.limits.max_line_bytes)
         except OSError as exc:
             raise LogError(f"{self.path}: cannot read ({exc.strerror or exc})") from None
         self.columns, self.dialect, self._first_row = _layout(self.path, lines, encoding)
+        header_bytes = len(lines[self.dialect.header_line - 1].encode("utf-8", errors="replace"))
+        if header_bytes > self.limits.max_line_bytes:
+            raise LogError(
+                f"{self.path}: the header line is longer than {self.limits.max_line_bytes} "
+                f"bytes (max_line_bytes); it starts {quote(lines[self.dialect.header_line - 1])}"
+            )
+        if len(self.columns) > self.limits.max_columns:
+            raise LogError(
+                f"{self.path}: the header has {len(self.columns)} columns, more than the limit "
+                f"of {self.limits.max_columns} (max_columns); it starts "
+                f"{quote(', '.join(self.columns))}"
+            )
         lower = [c.lower() for c in self.columns]
         if len(set(lower)) != len(lower):
             dup = sorted({c for c in self.columns if lower.count(c.lower()) > 1})
-            raise LogError(f"{self.path}: duplicate column names {dup}")
+            raise LogError(f"{self.path}: duplicate column names {quote_list(dup)}")
         self.index = {c.lower(): i for i, c in enumerate(self.columns)}
 
     def _binary(self):
         """The file opened for reading bytes (its ``data`` when given)."""
-        return io.BytesIO(self.data) if self.data is not None else open(self.path, "rb")
+        return io.BytesIO(self.data) if self.data is not None else open(self.source, "rb")
 
     def _source(self):
         """What :func:`pandas.read_csv` reads: the path, or the bytes as a file."""
-        return io.BytesIO(self.data) if self.data is not None else self.path
+        return io.BytesIO(self.data) if self.data is not None else self.source
+
+    def shown_columns(self) -> str:
+        """The column names for a message (cut to ~100 characters)."""
+        return quote_list(self.columns)
 
     def find(self, name: str) -> int | None:
         """The index of the column called ``name`` (case-insensitive), or None."""
@@ -192,12 +231,13 @@ class CsvTable:
                     yield d.header_line + reader.line_num, [f.strip() for f in fields]
 
     def line_of(self, row: int) -> int:
-        """1-based file line of data row ``row`` (blank and comment lines are skipped)."""
-        number = self.dialect.header_line
+        """1-based file line of data row ``row`` (blank and comment lines are skipped); past
+        the last row, the line after the file's last line end."""
         for i, (number, _) in enumerate(self._data_lines()):
             if i == row:
                 return number
-        return number + 1
+        with self._binary() as fh:
+            return 1 + sum(block.count(b"\n") for block in iter(lambda: fh.read(1 << 20), b""))
 
     def parse(self, wanted: list[int]) -> NDArray[np.float64]:
         """The columns ``wanted`` (file indices) as floats, shape (rows, len(wanted)),
@@ -272,7 +312,7 @@ class CsvTable:
                 parts = [_numbers(frames, wanted, numeric)]
         out = parts[0].values if len(parts) == 1 else np.concatenate([p.values for p in parts], 1)
         if out.shape[1] == 0:  # also what pandas gives for blank lines only
-            raise LogError(f"{self.path}: no data rows below the header {self.columns}")
+            raise LogError(f"{self.path}: no data rows below the header {self.shown_columns()}")
         redo = sorted(set().union(*(p.integer_zeros for p in parts)))
         if redo:  # "-0" read as the integer 0 has lost its sign: those columns as floats
             out = np.array(out)  # ours to write (the view of an all-float table is pandas')
@@ -291,7 +331,7 @@ class CsvTable:
             warnings.simplefilter("ignore", pd.errors.ParserWarning)
             frame = pd.read_csv(self._source(), usecols=used, dtype=np.float64, **options)
         if len(frame) == 0:
-            raise LogError(f"{self.path}: no data rows below the header {self.columns}")
+            raise LogError(f"{self.path}: no data rows below the header {self.shown_columns()}")
         return np.stack([frame[c].to_numpy(dtype=np.float64) for c in wanted])
 
     def _diagnose(self, wanted: list[int], exc: Exception) -> LogError | None:
@@ -302,7 +342,7 @@ class CsvTable:
             if len(fields) != n:
                 return LogError(
                     f"{self.path}: line {number} has {'more' if len(fields) > n else 'fewer'} "
-                    f"fields than the {n} columns of the header {self.columns}"
+                    f"fields than the {n} columns of the header {self.shown_columns()}"
                 )
             for c in wanted:
                 text = fields[c]
@@ -311,7 +351,7 @@ class CsvTable:
                     where = f"{self.path}: line {number}, column {self.columns[c]!r}"
                     if text.strip().lower() in ("nan", "-nan", "+nan"):
                         return LogError(f"{where}: nan; expected finite numbers")
-                    return LogError(f"{where}: expected a number, found {text!r}")
+                    return LogError(f"{where}: expected a number, found {quote(text)}")
         return None
 
 
@@ -350,8 +390,16 @@ def _numbers(frame, wanted: list[int], numeric: list[int]) -> _Numbers:
     return _Numbers(out, zeros)
 
 
-def _head_lines(fh) -> tuple[str, list[str]]:
-    """The encoding and the first lines of a file, up to its second line of content."""
+def _head_lines(fh, path: str, max_line_bytes: int) -> tuple[str, list[str]]:
+    """The encoding and the first lines of a file, up to its second line of content (the first
+    data row, cut to ``max_line_bytes``).
+
+    Raises
+    ------
+    LogError
+        When the header line is not complete within ``max_line_bytes`` (the rest of the file
+        is not read).
+    """
     data = fh.read(_HEAD_BYTES)
     encoding = _encoding(data)
     while True:
@@ -361,8 +409,16 @@ def _head_lines(fh) -> tuple[str, list[str]]:
         if not chunk:  # the whole file
             return encoding, lines
         complete = lines[:-1]  # the last line may be cut
-        if sum(1 for ln in complete if ln.strip() and not _is_comment(ln)) >= 2:
+        content = sum(1 for ln in complete if ln.strip() and not _is_comment(ln))
+        if content >= 2:
             return encoding, complete
+        if len(data) - data.rfind(b"\n") - 1 > max_line_bytes:  # the unfinished line
+            if content == 0:
+                raise LogError(
+                    f"{path}: the header line is longer than {max_line_bytes} bytes "
+                    f"(max_line_bytes); it starts {quote(data)}"
+                )
+            return encoding, [*complete, lines[-1][:max_line_bytes]]
 
 
 def _cut_comment(fields: list[str]) -> list[str]:
