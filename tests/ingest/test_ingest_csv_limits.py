@@ -133,7 +133,8 @@ def test_line_of_matches_the_naive_lookup_across_pieces(tmp_path, seed):
     data = text.encode()
     rows = sum(1 for line in lines if line.strip())
     for row in [0, 1, rows // 3, rows // 2, rows - 1, rows, rows + 5, *rng.integers(0, rows, 20)]:
-        assert table.line_of(int(row)) == reference_line_of(data, table.dialect.header_line, int(row)), row
+        expected = reference_line_of(data, table.dialect.header_line, int(row))
+        assert table.line_of(int(row)) == expected, row
 
 
 @pytest.mark.slow
