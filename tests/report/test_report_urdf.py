@@ -213,7 +213,7 @@ def test_refusals_are_one_error_line(physical_estimate, payload_estimate, tmp_pa
         ([est, "--robot", "nosuch", "--out", out], "needs a URDF"),
         ([est, "--robot", str(PANDA_URDF), "--out", str(PANDA_URDF)], "own URDF"),
         ([est, "--robot", "panda", "--out", out, "--payload"], "not a payload estimate"),
-        ([str(tmp_path / "none.json"), "--robot", "panda", "--out", out], "not found"),
+        ([str(tmp_path / "none.json"), "--robot", "panda", "--out", out], "no such file"),
         ([str(payload_estimate / "est.json"), "--robot", "panda", "--out", out,
           "--payload-parent", "panda_link3"], "not fixed to the last"),
         ([str(payload_estimate / "est.json"), "--robot", "panda", "--out", out,
