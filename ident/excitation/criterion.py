@@ -25,24 +25,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
-from threadpoolctl import ThreadpoolController
 
 from ident.baseparams import BaseParameters, base_parameters, stacked_regressor
+from ident.blas import one_blas_thread
 from ident.errors import NotExcitedError
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
 
 _STEP = 1e-6  # forward-difference step in q (rad) and dq (rad/s)
-_THREADS: list[ThreadpoolController] = []
-
-
-def _one_blas_thread():
-    """Limit BLAS to one thread: its threads only contend with the kernels' on small matrices
-    (10x faster on a busy 2-core machine). The controller scans the libraries once."""
-    if not _THREADS:
-        _THREADS.append(ThreadpoolController())
-    return _THREADS[0].limit(limits=1, user_api="blas")
 
 
 @dataclass(frozen=True)
@@ -105,12 +96,12 @@ class ExcitationCriterion:
 
     def value(self, q: Array, dq: Array, ddq: Array) -> CriterionValue:
         """Both criteria of the motion sampled at ``q, dq, ddq`` (N, n)."""
-        with _one_blas_thread():
+        with one_blas_thread():
             return self._evaluate(self.regressor(q, dq, ddq), gradient=False)[0]
 
     def gradient(self, q: Array, dq: Array, ddq: Array) -> CriterionGradient:
         """``f``, the condition number, and ``df`` with respect to every sample of the motion."""
-        with _one_blas_thread():
+        with one_blas_thread():
             return self._gradient(q, dq, ddq)
 
     def _gradient(self, q: Array, dq: Array, ddq: Array) -> CriterionGradient:

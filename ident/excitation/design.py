@@ -21,8 +21,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.baseparams import MODELS
+from ident.blas import one_blas_thread
 from ident.errors import InputError, TrajectoryError
-from ident.excitation.criterion import CriterionValue, ExcitationCriterion, _one_blas_thread
+from ident.excitation.criterion import CriterionValue, ExcitationCriterion
 from ident.excitation.limits import JointLimits, grid_constraints
 from ident.excitation.optimizer import BudgetSpent, DesignProblem, minimize_slsqp
 from ident.excitation.series import RestToRestFourier
@@ -282,7 +283,7 @@ def design_excitation(
     if model not in MODELS:
         raise InputError(f"model must be one of {MODELS}, got {model!r}")
     options = options if options is not None else DesignOptions(**kwargs)
-    with _one_blas_thread():  # SLSQP's small dense steps too
+    with one_blas_thread():  # SLSQP's small dense steps too
         return _design(robot, model, options, progress)
 
 
