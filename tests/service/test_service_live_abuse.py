@@ -97,7 +97,7 @@ def test_two_servers_on_one_data_dir_and_a_kill_9(live_server_factory, tmp_path)
     assert len({r.json()["id"] for r in answers}) == 1  # before: 4 rows with the same sha256
     log_id = answers[0].json()["id"]
     ca = httpx.Client(base_url=a.url, timeout=60)
-    job = running_job(ca, log_id, 6)
+    job = running_job(ca, log_id, 15)  # long enough for B's stop and restart on a busy machine
     b.stop()  # a graceful shutdown of the other server, while A runs the job
     assert ca.get(f"/estimates/{job['id']}").json()["status"] == "running"  # before: interrupted
     b2 = live_server_factory(data, IDENT_TEST_HOOKS="1").start()  # and a fresh start of B
