@@ -1,61 +1,26 @@
-"""Run the CLI in child processes: one fresh interpreter per call (:func:`run_cli`), or many
-calls forked from one interpreter that imported the CLI once (:func:`run_cli_many`).
+"""Run the CLI in child processes: one fresh interpreter per call (:func:`run_cli`), or
+calls forked from one interpreter that imported the CLI once (:func:`run_cli_many`,
+:func:`run_forked`).
 
 A forked call is a real process with its own exit code, stdout and stderr (file descriptors
-1 and 2), running ``ident.cli.main()`` like the console script does; forking skips only the
-imports and the loading of the compiled readers (several seconds per call on a loaded
-machine).
+1 and 2), peak memory and wall time, running ``ident.cli.main()`` like the console script
+does; forking skips only the imports, the loading of the compiled readers and kernels and the
+commands' first-call set-up (1.5-4 s per call on a loaded machine). The fork server
+(tests/cli_driver.py) is started once per test process and reused by every call.
 """
 
 from __future__ import annotations
 
+import atexit
 import json
+import os
 import subprocess
 import sys
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-_DRIVER = r"""
-import json, os, sys, tempfile
-import ident.cli, ident.ingest, ident.identification, ident.robot.urdf  # the imports, once
-import ident.estimation, ident.feedforward, ident.report.identification  # (the lazy ones too)
-from ident.robot import datasets_dir, planar3
-for name in ("planar3_excitation.mcap", "planar3_excitation.csv"):  # compiled kernels, once
-    ident.ingest.read_log(datasets_dir() / "logs" / name, robot=planar3())
-    ident.ingest.inspect_file(datasets_dir() / "logs" / name)
-cases = json.loads(sys.stdin.read())
-out = []
-for args in cases:
-    fd_out, name_out = tempfile.mkstemp()
-    fd_err, name_err = tempfile.mkstemp()
-    pid = os.fork()
-    if pid == 0:
-        os.dup2(fd_out, 1)
-        os.dup2(fd_err, 2)
-        sys.argv = ["ident", *args]
-        code = 0
-        try:
-            ident.cli.main()
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-        except BaseException:
-            import traceback
-            traceback.print_exc()
-            code = 99
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-    _, status = os.waitpid(pid, 0)
-    code = os.waitstatus_to_exitcode(status)
-    texts = []
-    for fd, name in ((fd_out, name_out), (fd_err, name_err)):
-        os.close(fd)
-        with open(name, encoding="utf-8", errors="replace") as fh:
-            texts.append(fh.read())
-        os.unlink(name)
-    out.append([code, *texts])
-sys.stdout.write(json.dumps(out))
-"""
+DRIVER = Path(__file__).with_name("cli_driver.py")
 
 
 @dataclass(frozen=True)
@@ -66,6 +31,9 @@ class CliRun:
     returncode: int
     stdout: str
     stderr: str
+    seconds: float = float("nan")  # wall time of the call (forked calls only)
+    peak_rss_mb: float = float("nan")  # peak RSS of the process (forked calls only), MiB
+    timed_out: bool = False  # killed after its timeout (forked calls only)
 
 
 def run_cli(*args: str, timeout: float = 300.0, cwd: Path | None = None) -> CliRun:
@@ -80,21 +48,63 @@ def run_cli(*args: str, timeout: float = 300.0, cwd: Path | None = None) -> CliR
     return CliRun(tuple(args), proc.returncode, proc.stdout, proc.stderr)
 
 
-def run_cli_many(cases: list[list[str]], timeout: float = 600.0) -> list[CliRun]:
+class _ForkServer:
+    """The test process's one fork server (tests/cli_driver.py), started on first use."""
+
+    def __init__(self) -> None:
+        self.proc: subprocess.Popen | None = None
+        self.lock = threading.Lock()
+
+    def _start(self) -> subprocess.Popen:
+        proc = subprocess.Popen(
+            [sys.executable, str(DRIVER)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            encoding="utf-8",
+        )
+        if not proc.stdout.readline():
+            raise RuntimeError(f"the CLI fork server did not start (exit {proc.wait()})")
+        return proc
+
+    def run(self, args: list[str], timeout: float) -> CliRun:
+        request = {"args": list(args), "env": dict(os.environ), "cwd": os.getcwd(),
+                   "timeout": timeout}  # fmt: skip
+        with self.lock:
+            if self.proc is None or self.proc.poll() is not None:
+                self.proc = self._start()
+            self.proc.stdin.write(json.dumps(request) + "\n")
+            self.proc.stdin.flush()
+            line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"the CLI fork server died (exit {self.proc.wait()})")
+        a = json.loads(line)
+        return CliRun(tuple(args), a["code"], a["stdout"], a["stderr"], a["seconds"],
+                      a["peak_rss_mb"], a["timed_out"])  # fmt: skip
+
+    def close(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.stdin.close()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+_SERVER = _ForkServer()
+atexit.register(_SERVER.close)
+
+
+def run_forked(*args: str, timeout: float = 300.0) -> CliRun:
+    """``ident args...`` in a process forked from the fork server (this process's environment
+    and working directory); killed after ``timeout`` s (``timed_out``)."""
+    return _SERVER.run(list(args), timeout)
+
+
+def run_cli_many(cases: list[list[str]], timeout: float = 300.0) -> list[CliRun]:
     """Each ``args`` of ``cases`` as ``ident args...`` in its own forked process."""
-    proc = subprocess.run(
-        [sys.executable, "-c", _DRIVER],
-        input=json.dumps(cases),
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-    if proc.returncode != 0:
-        raise RuntimeError(f"the CLI driver failed: {proc.stderr[-2000:]}")
-    return [
-        CliRun(tuple(args), code, out, err)
-        for args, (code, out, err) in zip(cases, json.loads(proc.stdout), strict=True)
-    ]
+    return [run_forked(*args, timeout=timeout) for args in cases]
 
 
 def error_lines(stderr: str) -> list[str]:
