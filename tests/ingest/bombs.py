@@ -16,6 +16,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from tests.cli_runs import run_forked
+
 MAGIC = b"\x89MCAP0\r\n"
 _BLOCK = 16 << 20
 
@@ -236,9 +238,19 @@ def run_measured(args: list[str], *, timeout: float = 120.0, env=None, cwd=None)
     return ChildRun(int(code), proc.stdout, stderr, float(seconds), float(rss), late == "1")
 
 
-def cli_measured(*args: str, timeout: float = 120.0, env=None) -> ChildRun:
-    """``python -m ident.cli args...`` through :func:`run_measured`."""
-    return run_measured(["-m", "ident.cli", *args], timeout=timeout, env=env)
+def cli_measured(*args: str, timeout: float = 120.0, fresh: bool = False) -> ChildRun:
+    """``ident args...`` in a child process, its peak RSS and wall time measured.
+
+    By default the child is forked from the tests' CLI fork server (tests/cli_driver.py: the
+    imports done once; its peak RSS counts the server's pages it shares, so compare it with
+    the same command's idle run), ``fresh=True`` is a new ``python -m ident.cli`` through
+    :func:`run_measured`.
+    """
+    if fresh:
+        return run_measured(["-m", "ident.cli", *args], timeout=timeout)
+    run = run_forked(*args, timeout=timeout)
+    return ChildRun(run.returncode, run.stdout, run.stderr, run.seconds, run.peak_rss_mb,
+                    run.timed_out)  # fmt: skip
 
 
 def error_lines(stderr: str) -> list[str]:

@@ -1,11 +1,12 @@
 """Decompression bombs through the CLI: peak memory bounded, one ``error:`` line, within seconds.
 
-Each command runs in a child process whose peak RSS is measured (``getrusage(RUSAGE_CHILDREN)``
-in a runner between this test and the child), against the same command on an empty ``.mcap``
-file (which fails right after the imports): the bound is 500 MB above that idle peak. Before
-the bounded decompression, the 6 GiB zstd bomb (about 200 KB on disk) took ``ident inspect``
-and ``ident identify`` to more than 2.2 GB (the size check ran after decompressing) and the
-lz4 bomb likewise. Run with ``-s`` to print the measured figures.
+Each command runs in a child process forked from the tests' CLI fork server (imports done;
+tests/cli_runs.py) whose peak RSS is measured (``wait4``), against the same command on an
+empty ``.mcap`` file (which fails right after reading it): the bound is 500 MB above that
+idle peak. (The 190 MB CSV header in test_ingest_csv_limits.py is measured in a new
+interpreter, as a user runs it.) Before the bounded decompression, the 6 GiB zstd bomb
+(about 200 KB on disk) took ``ident inspect`` and ``ident identify`` to more than 2.2 GB (the
+size check ran after decompressing) and the lz4 bomb likewise. Run with ``-s`` to print the measured figures.
 """
 
 from __future__ import annotations

@@ -149,11 +149,11 @@ def test_the_190_MB_header_line_through_the_cli(tmp_path):
         fh.write(b"\n0,1\n")
     empty = tmp_path / "empty.csv"
     empty.write_text("")
-    idle = bombs.cli_measured("inspect", str(empty)).peak_rss_mb
+    idle = bombs.cli_measured("inspect", str(empty), fresh=True).peak_rss_mb
     for command in (["inspect", str(path)], ["identify", str(path), "--robot", "planar3"]):
         if command[0] == "identify":
             command += ["--out", str(tmp_path / "e.json")]
-        run = bombs.cli_measured(*command)
+        run = bombs.cli_measured(*command, fresh=True)  # as a user runs it: a new interpreter
         print(
             f"\n{command[0]} 190 MB header: exit {run.returncode}, {run.seconds:.1f} s, "
             f"peak {run.peak_rss_mb:.0f} MB (inspect idle {idle:.0f} MB), "
