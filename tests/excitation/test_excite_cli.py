@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -14,6 +12,7 @@ from typer.testing import CliRunner
 from ident.cli import app
 from ident.ingest.trajectory_files import read_ros2_trajectory, read_trajectory_csv
 from ident.robot import load_robot
+from tests.cli_runs import CliRun, run_cli, run_forked
 
 runner = CliRunner()
 SMALL = ["--duration", "4", "--harmonics", "4", "--iterations", "30", "--criterion-rate", "25"]
@@ -81,28 +80,38 @@ def test_same_seed_same_file_other_seed_other_file(tmp_path):
     assert paths[0].read_bytes() != paths[2].read_bytes()
 
 
-@pytest.mark.parametrize(
-    "args",
-    [
-        ["--model", "energy"],
-        ["--duration", "10", "--period", "3"],
-        ["--limits-scale", "1.5"],
-        ["--max-acc", "-1"],
-        ["--max-acc", "fast"],
-        ["--start", "1,2"],
-        ["--format", "xml"],
-        ["--harmonics", "1"],
-    ],
-)
+BAD_INPUT = [
+    ["--model", "energy"],
+    ["--duration", "10", "--period", "3"],
+    ["--limits-scale", "1.5"],
+    ["--max-acc", "-1"],
+    ["--max-acc", "fast"],
+    ["--start", "1,2"],
+    ["--format", "xml"],
+    ["--harmonics", "1"],
+]
+
+
+def _excite_process(tmp_path, args, run=run_forked) -> tuple[CliRun, bool]:
+    """``ident excite`` with ``args`` in a process of its own; and whether it wrote the file."""
+    out = tmp_path / "t.csv"
+    proc = run("excite", "--robot", "panda", *TINY, *args, "--out", str(out))
+    return proc, out.exists()
+
+
+@pytest.mark.parametrize("args", BAD_INPUT)
 def test_bad_input_is_one_error_line_and_exit_1(tmp_path, args):
-    proc = subprocess.run(
-        [sys.executable, "-m", "ident.cli", "excite", "--robot", "panda", *TINY, *args,
-         "--out", str(tmp_path / "t.csv")],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
+    proc, written = _excite_process(tmp_path, args)  # forked from the CLI fork server
     assert proc.returncode == 1, (args, proc.stderr)
     assert proc.stderr.startswith("error:") and "Traceback" not in proc.stderr
-    assert not (tmp_path / "t.csv").exists()
+    assert not written
+
+
+def test_bad_input_in_a_fresh_interpreter_too(tmp_path):
+    proc, written = _excite_process(tmp_path, BAD_INPUT[2], run=run_cli)
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.startswith("error:") and "Traceback" not in proc.stderr
+    assert not written
 
 
 def test_unknown_robot_and_a_summary_path_clash(tmp_path):
