@@ -112,7 +112,8 @@ class Settings(BaseSettings):
         Bounds on every input (the ``IDENT_MAX_*`` variables).
     test_hooks : bool
         Test-only (``IDENT_TEST_HOOKS``, default off): lets a job's ``options`` carry
-        ``test_hook`` (``"exit"`` or ``"sleep:SECONDS"``) to crash or stall its worker.
+        ``test_hook`` (``"exit"``, ``"sleep:SECONDS"`` or ``"wait:PATH"``) to crash its
+        worker or stall it for a time or until the file ``PATH`` exists.
     """
 
     model_config = SettingsConfigDict(env_prefix="IDENT_", extra="ignore")

@@ -104,11 +104,16 @@ def _scrub(message: str, spec: dict[str, Any]) -> str:
 
 
 def _test_hook(hook: str | None) -> None:
-    """Only with ``IDENT_TEST_HOOKS``: crash (``exit``) or stall (``sleep:SECONDS``) the worker."""
+    """Only with ``IDENT_TEST_HOOKS``: crash (``exit``) or stall the worker, for a time
+    (``sleep:SECONDS``) or until a file exists (``wait:PATH``, at most 10 minutes)."""
     if hook == "exit":
         os._exit(3)
     if hook and hook.startswith("sleep:"):
         time.sleep(float(hook.split(":", 1)[1]))
+    if hook and hook.startswith("wait:"):
+        gate, deadline = Path(hook.split(":", 1)[1]), time.monotonic() + 600.0
+        while not gate.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
 
 
 def run_job(spec: dict[str, Any], client: Any = None) -> dict[str, Any]:

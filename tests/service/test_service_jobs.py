@@ -78,15 +78,17 @@ def test_a_job_over_the_time_limit_fails_and_the_worker_is_replaced(hooked):
     assert nxt["error_type"] == "WorkerCrashed"
 
 
-def test_health_reports_the_running_job(hooked):
+def test_health_reports_the_running_job(hooked, tmp_path):
     client, log_id = hooked
-    slow = job(client, log_id, test_hook="sleep:3")
+    gate = tmp_path / "gate"  # the job runs until this file exists
+    slow = job(client, log_id, test_hook=f"wait:{gate}")
     deadline = time.monotonic() + 30
     seen = 0
     while time.monotonic() < deadline and not seen:
         seen = client.get("/health").json()["jobs_running"]
         time.sleep(0.2)
     assert seen == 1  # before: always 0
+    gate.touch()
     assert wait_status(client, slow)["status"] == "done"
     time.sleep(1.0)  # a heartbeat refreshes the counts
     assert client.get("/health").json()["jobs_running"] == 0

@@ -75,9 +75,10 @@ def wait_status(client: httpx.Client, job_id: str, statuses, timeout: float = 12
     raise AssertionError(f"job {job_id} is {job['status']}, not {statuses}")
 
 
-def running_job(client: httpx.Client, log_id: str, seconds: float) -> dict:
+def running_job(client: httpx.Client, log_id: str, hook: str) -> dict:
+    """A job whose worker stalls (``sleep:SECONDS`` or ``wait:PATH``), once it runs."""
     body = {"log_ids": [log_id], "robot": "planar3", "method": "ols", "report": False,
-            "options": {"test_hook": f"sleep:{seconds}"}}  # fmt: skip
+            "options": {"test_hook": hook}}  # fmt: skip
     job = client.post("/estimates", json=body).json()
     return wait_status(client, job["id"], ("running",))
 
@@ -97,7 +98,8 @@ def test_two_servers_on_one_data_dir_and_a_kill_9(live_server_factory, tmp_path)
     assert len({r.json()["id"] for r in answers}) == 1  # before: 4 rows with the same sha256
     log_id = answers[0].json()["id"]
     ca = httpx.Client(base_url=a.url, timeout=60)
-    job = running_job(ca, log_id, 15)  # long enough for B's stop and restart on a busy machine
+    gate = tmp_path / "gate"  # the job runs until the test creates this file
+    job = running_job(ca, log_id, f"wait:{gate}")
     b.stop()  # a graceful shutdown of the other server, while A runs the job
     assert ca.get(f"/estimates/{job['id']}").json()["status"] == "running"  # before: interrupted
     b2 = live_server_factory(data, IDENT_TEST_HOOKS="1").start()  # and a fresh start of B
@@ -105,12 +107,13 @@ def test_two_servers_on_one_data_dir_and_a_kill_9(live_server_factory, tmp_path)
         assert cb.get(f"/estimates/{job['id']}").json()["status"] == "running"
         assert cb.get("/logs").json()["total"] == 1
         assert cb.post(f"/estimates/{job['id']}/rerun").status_code == 409  # never twice
+        gate.touch()
         done = wait_status(cb, job["id"], ("done", "failed", "interrupted"))
         assert done["status"] == "done" and done["attempts"] == 1, done
 
         # kill -9 of A while its worker runs a job: the worker dies with it, and B (alive on
         # the same host) sees the owner gone and marks the job interrupted
-        job = running_job(ca, log_id, 300)
+        job = running_job(ca, log_id, f"wait:{tmp_path / 'never'}")
         ca.close()
         workers = psutil.Process(a.proc.pid).children(recursive=True)
         assert workers, "no worker process was running"
