@@ -10,6 +10,7 @@ import sys
 from typer.testing import CliRunner
 
 from ident.cli import app
+from tests.cli_runs import run_cli_many
 
 runner = CliRunner()
 
@@ -53,15 +54,13 @@ def test_robots_lists_builtins_and_urdfs():
 def test_bad_input_is_a_message_and_exit_1_not_a_traceback(tmp_path):
     broken = tmp_path / "broken.urdf"
     broken.write_text("<robot name='x'><link name='a'></robot>")
-    for args in (
+    cases = [
         ["baseparams", "--robot", "nosuch"],
         ["baseparams", "--robot", "planar3", "--known", "mass=1"],
         ["baseparams", "--robot", "planar3", "--model", "energy"],
         ["baseparams", "--robot", str(broken)],
-    ):
-        proc = subprocess.run(
-            [sys.executable, "-m", "ident.cli", *args], capture_output=True, text=True, check=False
-        )
+    ]
+    for args, proc in zip(cases, run_cli_many(cases), strict=True):  # forked processes
         assert proc.returncode == 1, (args, proc.stderr)
         assert "error:" in proc.stderr
         assert "Traceback" not in proc.stderr
