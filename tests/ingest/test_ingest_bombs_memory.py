@@ -6,7 +6,8 @@ empty ``.mcap`` file (which fails right after reading it): the bound is 500 MB a
 idle peak. (The 190 MB CSV header in test_ingest_csv_limits.py is measured in a new
 interpreter, as a user runs it.) Before the bounded decompression, the 6 GiB zstd bomb
 (about 200 KB on disk) took ``ident inspect`` and ``ident identify`` to more than 2.2 GB (the
-size check ran after decompressing) and the lz4 bomb likewise. Run with ``-s`` to print the measured figures.
+size check ran after decompressing) and the lz4 bomb likewise. Run with ``-s`` to print the
+measured figures.
 """
 
 from __future__ import annotations
