@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import atexit
-import hashlib
 import os
 import shutil
 import tempfile
@@ -13,52 +12,18 @@ import numpy as np
 import pytest
 
 from ident.robot import datasets_dir, planar3
+from tests._site._ident_compile_lock import install as install_compile_lock
 
 REPO = Path(__file__).resolve().parents[1]
+SITE = Path(__file__).resolve().parent / "_site"
+"""Start-up hook of the processes the tests start (``sitecustomize``), first on their path."""
 
-
-def _compile_each_kernel_once() -> None:
-    """Let one test process compile a numba kernel while the other waits, then loads it.
-
-    The xdist workers share numba's cache (``__pycache__`` beside the sources); without this
-    both compile the kernels they meet at the same time (the simulator's loop for minutes on a
-    fresh clone). A file lock per kernel (keyed by its source file and name) is held while one
-    process compiles; the other then finds the result in the cache. No deadlock: a process
-    takes the locks along the call graph (caller, then callee), a DAG, and numba's own
-    compiler lock first, so its threads never hold two.
-    """
-    try:
-        import fcntl
-
-        from numba.core.compiler_lock import global_compiler_lock
-        from numba.core.dispatcher import Dispatcher
-    except ImportError:  # not POSIX, or numba moved its internals: compile as usual
-        return
-    folder = Path(tempfile.gettempdir()) / "ident-numba-compile-locks"
-    folder.mkdir(exist_ok=True)
-    compile_ = Dispatcher.compile
-
-    held: set[str] = set()  # by this process (one thread at a time: numba's lock is taken)
-
-    def compile(self, sig):
-        code = self.py_func.__code__
-        key = f"{code.co_filename}:{self.py_func.__qualname__}"
-        with global_compiler_lock:
-            if key in held:  # a kernel compiled again inside its own compilation
-                return compile_(self, sig)
-            name = hashlib.sha1(key.encode()).hexdigest() + ".lock"
-            with open(folder / name, "a") as fh:
-                fcntl.flock(fh, fcntl.LOCK_EX)  # released when the file closes
-                held.add(key)
-                try:
-                    return compile_(self, sig)
-                finally:
-                    held.discard(key)
-
-    Dispatcher.compile = compile
-
-
-_compile_each_kernel_once()
+install_compile_lock()  # this process: numba compiles each kernel once per run, see the module
+if str(SITE) not in os.environ.get("PYTHONPATH", "").split(os.pathsep):
+    # and every Python process the tests start (they inherit the environment)
+    os.environ["PYTHONPATH"] = os.pathsep.join(
+        [str(SITE), *filter(None, os.environ.get("PYTHONPATH", "").split(os.pathsep))]
+    )
 
 if "IDENT_CACHE_DIR" not in os.environ:
     # the run's own cache of parsed URDFs and base parameters (ident.diskcache), shared by

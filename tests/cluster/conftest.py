@@ -18,7 +18,7 @@ import pytest
 
 from ident.ingest import write_log
 from ident.robot import load_robot, planar3
-from tests.conftest import REPO
+from tests.conftest import REPO, SITE
 from tests.estimation.conftest import make_log
 
 distributed = pytest.importorskip("distributed")  # declared in the 'cluster' extra (dev has it)
@@ -37,7 +37,8 @@ class DaskProcesses:
     def __init__(self, folder: Path) -> None:
         self.folder = folder
         self.scheduler_file = folder / "scheduler.json"
-        self.env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}
+        path = os.pathsep.join([str(SITE), str(REPO)])  # the compile lock's hook, then ident
+        self.env = {**os.environ, "PYTHONPATH": path, "PYTHONUNBUFFERED": "1"}
         self.scheduler: subprocess.Popen | None = None
         self.workers: dict[str, subprocess.Popen] = {}
         self._count = 0
