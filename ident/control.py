@@ -44,7 +44,8 @@ from ident._kernels.control import (
     adaptation_rate,
     control_torque,
 )
-from ident._kernels.tree import pack_tree, workspace
+from ident._kernels.kinematics import workspace
+from ident._kernels.tree import pack_tree
 from ident.arrays import per_entry
 from ident.baseparams import BaseParameters
 from ident.errors import InputError

@@ -10,8 +10,9 @@ Modules
 - :mod:`~ident._kernels.flags`: the fast-math sets and the parallel chunk size, once.
 - :mod:`~ident._kernels.tree`: :class:`~ident._kernels.tree.KinematicTree` and
   :func:`~ident._kernels.tree.pack_tree` (a robot's arrays, packed in one place),
-  :class:`~ident._kernels.tree.Workspace` (one thread's scratch arrays).
-- :mod:`~ident._kernels.kinematics`: per-sample poses, link motion and wrench blocks.
+  :class:`~ident._kernels.tree.Workspace` (one thread's scratch arrays); no numba.
+- :mod:`~ident._kernels.kinematics`: per-sample poses, link motion and wrench blocks, and
+  :func:`~ident._kernels.kinematics.workspace` (a thread's scratch arrays).
 - :mod:`~ident._kernels.regressors`: batched base-wrench, momentum, gravity and torque
   regressors.
 - :mod:`~ident._kernels.dynamics`: RNEA, mass matrix and forward dynamics, per sample and

@@ -11,8 +11,13 @@ import numpy as np
 from numba import njit, prange
 
 from ident._kernels.flags import CHUNK, FAST
-from ident._kernels.kinematics import _cross, body_blocks, forward_kinematics, link_motion
-from ident._kernels.tree import workspace
+from ident._kernels.kinematics import (
+    _cross,
+    body_blocks,
+    forward_kinematics,
+    link_motion,
+    workspace,
+)
 
 
 @njit(cache=True, fastmath=FAST)

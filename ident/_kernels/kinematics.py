@@ -13,6 +13,25 @@ import numpy as np
 from numba import njit
 
 from ident._kernels.flags import FAST
+from ident._kernels.tree import Workspace
+
+
+@njit(cache=True, fastmath=FAST)
+def workspace(n):
+    """A :class:`~ident._kernels.tree.Workspace` for ``n`` links (from Python or compiled code)."""
+    return Workspace(
+        np.empty((n, 3, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 3, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 6)),
+        np.empty((n, 6)),
+        np.empty((n, 6)),
+        np.empty((n, 6, 10)),
+        np.empty((6, 10)),
+        np.empty((n, 6)),
+        np.empty((n, 6)),
+    )
 
 
 @njit(cache=True, fastmath=FAST, inline="always")

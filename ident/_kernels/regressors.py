@@ -21,8 +21,8 @@ from ident._kernels.kinematics import (
     joint_motion,
     link_motion,
     root_blocks,
+    workspace,
 )
-from ident._kernels.tree import workspace
 
 
 @njit(cache=True, fastmath=FAST, inline="always")

@@ -2,7 +2,9 @@
 
 Both are named tuples, which numba passes and indexes in nopython mode like plain tuples (the
 field names cost nothing at run time). :func:`pack_tree` is the one place that turns a
-:class:`~ident.robot.Robot` into kernel arrays.
+:class:`~ident.robot.Robot` into kernel arrays. No numba here (the compiled
+:func:`~ident._kernels.kinematics.workspace` makes a :class:`Workspace`), so that packing a
+tree for the ahead-of-time kernels (:mod:`ident._kernels.aot`) does not import it.
 """
 
 from __future__ import annotations
@@ -10,10 +12,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
-
-from ident._kernels.flags import FAST
 
 if TYPE_CHECKING:
     from ident.robot import Robot
@@ -105,21 +104,3 @@ class Workspace(NamedTuple):
     scratch: NDArray[np.float64]
     wrench: NDArray[np.float64]
     motion: NDArray[np.float64]
-
-
-@njit(cache=True, fastmath=FAST)
-def workspace(n):
-    """A :class:`Workspace` for ``n`` links (callable from Python and from compiled code)."""
-    return Workspace(
-        np.empty((n, 3, 3)),
-        np.empty((n, 3)),
-        np.empty((n, 3, 3)),
-        np.empty((n, 3)),
-        np.empty((n, 6)),
-        np.empty((n, 6)),
-        np.empty((n, 6)),
-        np.empty((n, 6, 10)),
-        np.empty((6, 10)),
-        np.empty((n, 6)),
-        np.empty((n, 6)),
-    )

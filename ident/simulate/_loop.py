@@ -42,8 +42,8 @@ from ident._kernels.control import (
 )
 from ident._kernels.dynamics import rnea
 from ident._kernels.flags import FAST
-from ident._kernels.kinematics import joint_motion, root_blocks
-from ident._kernels.tree import KinematicTree, workspace
+from ident._kernels.kinematics import joint_motion, root_blocks, workspace
+from ident._kernels.tree import KinematicTree
 from ident.simulate._rigid import chol_solve, cholesky, composite_inertias, mass_from_composite
 from ident.simulate.estimator import estimator_rate
 from ident.trajectory import TrajectorySpec, evaluate_kernel

@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident._kernels.tree import pack_tree, workspace
+from ident._kernels.kinematics import workspace
+from ident._kernels.tree import pack_tree
 from ident.baseparams import stacked_regressor
 from ident.control import Controller, Parameterization, kernel_spec
 from ident.errors import InputError, SimulationError

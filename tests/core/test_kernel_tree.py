@@ -6,7 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ident._kernels.tree import KinematicTree, Workspace, pack_tree, workspace
+from ident._kernels.kinematics import workspace
+from ident._kernels.tree import KinematicTree, Workspace, pack_tree
 from ident.robot import Sensor, datasets_dir, load_robot
 
 ROBOTS = ["planar3", "ur5", "panda", "puma560", "rpr"]
