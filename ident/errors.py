@@ -85,5 +85,9 @@ class FeedforwardError(IdentError):
     """A feedforward table cannot be computed from the given estimate."""
 
 
+class KernelBuildError(IdentError):
+    """The compiled kernels could not be built ahead of time (no C compiler, cache off, ...)."""
+
+
 class PoorExcitationWarning(UserWarning):
     """The data excite some parameter directions only weakly (identifiable but poorly)."""

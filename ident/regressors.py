@@ -2,8 +2,9 @@
 
 All functions take time-major arrays (``q`` of shape ``(N, robot.n_joints)``) and return
 ``(N, rows, p)`` with ``p = 10 * robot.n_joints`` columns in the order of
-:mod:`ident.params`. The work runs in compiled kernels (:mod:`ident._kernels.regressors`), over the
-samples in parallel; nothing loops over samples in Python.
+:mod:`ident.params`. The work runs in compiled kernels (:mod:`ident._kernels.regressors`, through
+:mod:`ident._kernels.aot`: ahead of time when built, else numba's JIT with the samples in
+parallel); nothing loops over samples in Python.
 
 The base wrench is the wrench the robot exerts on its mount, in the root frame B about B's
 origin (the convention of the README)::
@@ -34,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident._kernels import regressors as kernels
+from ident._kernels.aot import kernel
 from ident._kernels.tree import pack_tree
 from ident.errors import InputError
 from ident.robot import Robot
@@ -115,7 +116,7 @@ def base_wrench(
     """
     q, dq, ddq = joint_arrays(robot, q, dq, ddq)
     out = _output(out, (q.shape[0], 6, robot.n_params))
-    kernels.wrench_regressor(pack_tree(robot), q, dq, ddq, out)
+    kernel("wrench_regressor")(pack_tree(robot), q, dq, ddq, out)
     return out
 
 
@@ -133,7 +134,7 @@ def gravity_wrench(robot: Robot, q: ArrayLike) -> Array:
     """
     (q,) = joint_arrays(robot, q)
     out = np.empty((q.shape[0], 6, robot.n_params))
-    kernels.gravity_regressor(pack_tree(robot), q, out)
+    kernel("gravity_regressor")(pack_tree(robot), q, out)
     return out
 
 
@@ -153,7 +154,7 @@ def gravity_and_momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> tuple[Arr
     q, dq = joint_arrays(robot, q, dq)
     g = np.empty((q.shape[0], 6, robot.n_params))
     h = np.empty_like(g)
-    kernels.gravity_momentum_regressor(pack_tree(robot), q, dq, g, h)
+    kernel("gravity_momentum_regressor")(pack_tree(robot), q, dq, g, h)
     return g, h
 
 
@@ -193,7 +194,7 @@ def gravity_and_momentum_columns(
         raise InputError(f"known_values must have shape {known.shape!r}, got {values.shape!r}")
     g = np.empty((q.shape[0], 6, cols.size + 1))
     h = np.empty_like(g)
-    kernels.gravity_momentum_columns(pack_tree(robot), q, dq, cols, known, values, g, h)
+    kernel("gravity_momentum_columns")(pack_tree(robot), q, dq, cols, known, values, g, h)
     return g, h
 
 
@@ -213,7 +214,7 @@ def momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> Array:
     """
     q, dq = joint_arrays(robot, q, dq)
     out = np.empty((q.shape[0], 6, robot.n_params))
-    kernels.momentum_regressor(pack_tree(robot), q, dq, out)
+    kernel("momentum_regressor")(pack_tree(robot), q, dq, out)
     return out
 
 
@@ -234,7 +235,7 @@ def joint_torque(
     """
     q, dq, ddq = joint_arrays(robot, q, dq, ddq)
     out = _output(out, (q.shape[0], robot.n_joints, robot.n_params))
-    kernels.torque_regressor(pack_tree(robot), q, dq, dq, ddq, False, out)
+    kernel("torque_regressor")(pack_tree(robot), q, dq, dq, ddq, False, out)
     return out
 
 
@@ -276,7 +277,7 @@ def momentum_torque(robot: Robot, q: ArrayLike, dq: ArrayLike) -> MomentumRows:
     shape = (q.shape[0], robot.n_joints, robot.n_params)
     p = np.empty(shape)
     b = np.empty(shape)
-    kernels.momentum_torque_regressor(pack_tree(robot), q, dq, p, b)
+    kernel("momentum_torque_regressor")(pack_tree(robot), q, dq, p, b)
     return MomentumRows(p, b)
 
 
@@ -300,7 +301,7 @@ def joint_torque_reference(
     """
     q, dq, dq_r, ddq_r = joint_arrays(robot, q, dq, dq_r, ddq_r, names=("q", "dq", "dq_r", "ddq_r"))
     out = np.empty((q.shape[0], robot.n_joints, robot.n_params))
-    kernels.torque_regressor(pack_tree(robot), q, dq, dq_r, ddq_r, True, out)
+    kernel("torque_regressor")(pack_tree(robot), q, dq, dq_r, ddq_r, True, out)
     return out
 
 

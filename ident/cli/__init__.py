@@ -6,6 +6,7 @@ import sys
 import warnings
 
 from ident.cli import (  # noqa: F401  (each module registers its commands on `app`)
+    compile,
     excite,
     export_urdf,
     feedforward,

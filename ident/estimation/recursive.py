@@ -3,9 +3,9 @@
 Each estimator exists twice: as a pure step function on a frozen state,
 ``step(state, A_chunk, y_chunk, ...) -> (state, path)`` (what the service keeps per
 connection), and as an estimator class with the scikit-learn contract (``fit``/``partial_fit``,
-``coef_``) that calls it. The per-sample loops are compiled (:mod:`._recursive_kernels`), so a
-chunk costs no Python per sample; feeding a log in any chunking gives bit-for-bit the result of
-one pass.
+``coef_``) that calls it. The per-sample loops are compiled (:mod:`._recursive_kernels`,
+imported with numba at the first step, not with this module), so a chunk costs no Python per
+sample; feeding a log in any chunking gives bit-for-bit the result of one pass.
 
 - :func:`gradient_step` -- Eq. 6 (Eq. 10 with known parameters), ``dbeta/dt = -Gamma^-1 W^T
   eps`` with ``eps = W beta - F``, integrated exactly over each sample interval for
@@ -26,12 +26,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError
-from ident.estimation import _recursive_kernels as _k
 from ident.estimation.accumulate import check_rows
 
 Array = NDArray[np.float64]
@@ -89,6 +89,13 @@ def initial_state(
         raise InputError(f"initial coef must be {n_params} finite numbers, got shape {c.shape!r}")
     cov = None if covariance is None else _as_matrix(covariance, n_params, "initial covariance")
     return _freeze(c, cov, 0, np.zeros(n_groups), np.zeros(n_groups))
+
+
+def _kernels() -> ModuleType:
+    """The compiled per-sample loops, imported at the first step (numba is not needed before)."""
+    from ident.estimation import _recursive_kernels
+
+    return _recursive_kernels
 
 
 def _freeze(coef, cov, n, innov, ssq, last=None) -> RecursiveState:
@@ -205,7 +212,7 @@ def gradient_step(
     else:
         prev_a, prev_y = np.zeros((n_groups, p)), np.zeros(n_groups)
         has_prev = np.zeros(1, dtype=np.int64)
-    _k.gradient_chunk(
+    _kernels().gradient_chunk(
         coef, g, A, y, float(dt), DISCRETIZATIONS[discretization], innov, path,
         state.n_samples, record_every, prev_a, prev_y, has_prev,
     )  # fmt: skip
@@ -253,7 +260,7 @@ def rls_step(
     coef = state.coef.copy()
     cov = state.covariance.copy()
     r = _as_noise(noise_var, y.shape[1])
-    _k.rls_chunk(
+    _kernels().rls_chunk(
         coef, cov, A, y, r, float(forgetting), float(max_trace or 0.0), _joseph(update),
         innov, path, state.n_samples, record_every,
     )  # fmt: skip
@@ -294,7 +301,7 @@ def kalman_step(
     coef = state.coef.copy()
     cov = state.covariance.copy()
     r = _as_noise(noise_var, y.shape[1])
-    _k.kalman_chunk(
+    _kernels().kalman_chunk(
         coef, cov, A, y, r, q, _joseph(update), innov, path, state.n_samples, record_every
     )  # fmt: skip
     return _finish_step(state, coef, cov, A, innov, path)

@@ -8,9 +8,9 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from ident._kernels.aot import kernel
 from ident.errors import InputError
 from ident.filtering import zpk
-from ident.filtering._sos import sosfilt_kernel
 
 Array = NDArray[np.float64]
 
@@ -180,7 +180,7 @@ def sosfilt_time_major(sos: Array, x: Array, zi: Array) -> tuple[Array, Array]:
     x2 = np.ascontiguousarray(x, dtype=np.float64).reshape(x.shape[0], -1)
     state = np.array(zi, dtype=np.float64, order="C").reshape(sos.shape[0], 2, x2.shape[1])
     y = np.empty_like(x2)
-    sosfilt_kernel(np.ascontiguousarray(sos, dtype=np.float64), x2, state, y)
+    kernel("sosfilt_kernel")(np.ascontiguousarray(sos, dtype=np.float64), x2, state, y)
     return y.reshape(x.shape), state.reshape(np.shape(zi))
 
 

@@ -2,9 +2,9 @@
 
 It walks the file record by record, holding at most one chunk (compressed and decompressed)
 in memory, and hands each chunk (or each run of top-level messages) over as one byte block
-with the record index computed by :func:`ident.ingest.mcap.cdr.index_records`. Schemas, channels
-and metadata records are parsed as they appear. Every length is checked against what is
-left of the file before anything is read, so a corrupt length field is a
+with the record index computed by :func:`ident.ingest.mcap._cdr_kernels.index_records`.
+Schemas, channels and metadata records are parsed as they appear. Every length is checked
+against what is left of the file before anything is read, so a corrupt length field is a
 :class:`~ident.errors.LogError`, never a huge allocation.
 
 Decompression is bounded by :class:`~ident.limits.ReadLimits`: a chunk's claimed
@@ -29,9 +29,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ident._kernels.aot import kernel
 from ident.errors import LogError
 from ident.ingest.files import regular_file
-from ident.ingest.mcap.cdr import MESSAGE_HEADER_BYTES, RECORD_OK, index_records
+from ident.ingest.mcap.cdr import MESSAGE_HEADER_BYTES, RECORD_OK
 from ident.limits import ReadLimits, limits_or_default
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -482,7 +483,7 @@ class McapScanner:
 
     def _block(self, records: bytes | bytearray, offset: int) -> Block:
         buf = np.frombuffer(records, dtype=np.uint8)
-        opcode, start, length, channel, log_time, status, bad = index_records(buf)
+        opcode, start, length, channel, log_time, status, bad = kernel("index_records")(buf)
         if status != RECORD_OK:
             raise Malformed(
                 f"a record at byte {bad} of the chunk at offset {offset} runs past the chunk's end"

@@ -18,16 +18,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ident._kernels.aot import kernel
 from ident.errors import LogError, UnknownJointError
 from ident.ingest.align import JointStream, WrenchStream
 from ident.ingest.log import WRENCH_AXES, LogWarning
-from ident.ingest.mcap.cdr import (
-    OK,
-    decode_joint_states,
-    decode_wrench_stamped,
-    frame_id_le,
-    joint_names_le,
-)
+from ident.ingest.mcap.cdr import OK, frame_id_le, joint_names_le
 from ident.ingest.mcap.records import Block, ChannelInfo, McapScanner
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
 
@@ -302,7 +297,7 @@ class JointStateCollector(TopicCollector):
         counts = np.zeros((m, 2), np.int32)
         fast_mask = self.fast_mask(block.channel[idx])
         if fast_mask.all() and self.ref.size:
-            decode_joint_states(
+            kernel("decode_joint_states")(
                 block.buf,
                 block.starts[idx],
                 block.lengths[idx],
@@ -325,7 +320,9 @@ class JointStateCollector(TopicCollector):
                 np.zeros(f.size, np.int8),
                 np.zeros((f.size, 2), np.int32),
             )
-            decode_joint_states(block.buf, block.starts[f], block.lengths[f], self.ref, n, *part)
+            kernel("decode_joint_states")(
+                block.buf, block.starts[f], block.lengths[f], self.ref, n, *part
+            )
             for target, values in zip((stamp, q, dq, tau, status, counts), part, strict=True):
                 target[fast_mask] = values
         valid = np.ones(m, dtype=bool)
@@ -441,13 +438,13 @@ class WrenchCollector(TopicCollector):
         values = cols.rows("w", m)
         fast_mask = self.fast_mask(block.channel[idx])
         if fast_mask.all():
-            decode_wrench_stamped(
+            kernel("decode_wrench_stamped")(
                 block.buf, block.starts[idx], block.lengths[idx], stamp, values, status
             )
         elif fast_mask.any():
             f = idx[fast_mask]
             part = (np.zeros(f.size, np.int64), np.zeros((f.size, 6)), np.zeros(f.size, np.int8))
-            decode_wrench_stamped(block.buf, block.starts[f], block.lengths[f], *part)
+            kernel("decode_wrench_stamped")(block.buf, block.starts[f], block.lengths[f], *part)
             stamp[fast_mask], values[fast_mask], status[fast_mask] = part
         if self.frame_id is None:
             self.frame_id = self._frame_id(block, int(idx[0]))
