@@ -117,6 +117,26 @@ def manifest(where: Path) -> dict[str, Any]:
     return record
 
 
+def load(where: Path) -> ModuleType:
+    """Import the extension in ``where`` after checking that it is current (:func:`manifest`).
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        As :func:`manifest`.
+    ImportError
+        The library does not load.
+    """
+    spec = importlib.util.spec_from_file_location(
+        EXTENSION, where / manifest(where)["library"]["file"]
+    )
+    if spec is None or spec.loader is None:
+        raise ImportError(f"not an extension module in {where}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def _load() -> ModuleType | None:
     if os.environ.get(ENV_OFF, "").strip() not in ("", "0"):
         return None
@@ -124,17 +144,12 @@ def _load() -> ModuleType | None:
     if where is None:
         return None
     try:
-        library = where / manifest(where)["library"]["file"]
-        spec = importlib.util.spec_from_file_location(EXTENSION, library)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+        return load(where)
     except FileNotFoundError:
         _log.debug("no ahead-of-time kernels in %s: numba JIT (run `ident compile`)", where)
-        return None
     except (OSError, ValueError, KeyError, TypeError, ImportError) as exc:
         _log.debug("ahead-of-time kernels in %s not used: %s", where, exc)
-        return None
-    return module
+    return None
 
 
 class Kernel:
@@ -144,12 +159,15 @@ class Kernel:
     ----------
     export : Export
         The kernel's entry in :data:`~ident._kernels.exports.EXPORTS`.
+    module : module, optional
+        The extension to take it from (default: this process's, :func:`extension`).
     """
 
-    __slots__ = ("_aot", "_call", "_checks", "_jit", "export")
+    __slots__ = ("_aot", "_call", "_checks", "_jit", "_module", "export")
 
-    def __init__(self, export: Export):
+    def __init__(self, export: Export, module: ModuleType | None = None):
         self.export = export
+        self._module = module
         self._checks = tuple(_check(parse(spec)) for spec in export.args)
         self._aot: Callable[..., Any] | None = None
         self._jit: Callable[..., Any] | None = None
@@ -161,7 +179,7 @@ class Kernel:
     @property
     def ahead_of_time(self) -> bool:
         """Whether calls with the compiled types run the extension (False: the JIT)."""
-        module = extension()
+        module = self._module or extension()
         return module is not None and hasattr(module, self.export.name)
 
     def jit(self) -> Callable[..., Any]:
@@ -179,7 +197,7 @@ class Kernel:
 
     def _first(self, *args: Any) -> Any:
         if self.ahead_of_time:
-            self._aot = getattr(extension(), self.export.name)
+            self._aot = getattr(self._module or extension(), self.export.name)
             self._call = self._parallel if self.export.parallel else self._serial
         else:
             self._call = self.jit()
