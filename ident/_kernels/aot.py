@@ -239,6 +239,8 @@ def _check(spec: ArraySpec | str) -> Callable[[Any], bool]:
         return _array_check(spec)
     if spec == "i8":
         return lambda v: isinstance(v, int | np.integer) and not isinstance(v, bool | np.bool_)
+    if spec == "f8":
+        return lambda v: isinstance(v, float)  # np.float64 too
     if spec == "b1":
         return lambda v: isinstance(v, bool | np.bool_)
     if spec == "tree":

@@ -170,7 +170,7 @@ def _signature(export: Export) -> Any:
             return types.Array(from_dtype(np.dtype(parsed.dtype)), parsed.ndim, "C")
         if parsed == "tree":
             return types.NamedTuple([numba_type(s) for s in TREE], KinematicTree)
-        return {"i8": types.int64, "b1": types.boolean}[parsed]
+        return {"i8": types.int64, "f8": types.float64, "b1": types.boolean}[parsed]
 
     out = returned(export)
     result = types.Tuple.from_types([numba_type(s) for s in out]) if out else types.void

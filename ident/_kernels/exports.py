@@ -8,7 +8,7 @@ Argument specs are short strings:
 - ``"f8[:, :]"``: a C-contiguous, aligned array of that dtype (``u1``, ``i1``, ``i4``, ``i8``,
   ``f8``, ``b1``) and number of dimensions; a trailing ``!`` marks an output (written by the
   kernel, so it must be writeable);
-- ``"i8"``, ``"b1"``: a Python or numpy integer, a bool;
+- ``"i8"``, ``"f8"``, ``"b1"``: a Python or numpy integer, a float, a bool;
 - ``"tree"``: a :class:`~ident._kernels.tree.KinematicTree` whose fields are :data:`TREE`.
 
 The compiled function takes exactly these types; any other call (another dtype, a strided
@@ -73,6 +73,7 @@ EXPORTS: tuple[Export, ...] = (
     ),
     Export(_CDR, "decode_wrench_stamped", (_BYTES, _IDX, _IDX, "i8[:]!", _OUT, "i1[:]!")),
     Export("ident.filtering._sos", "sosfilt_kernel", (_Q, _Q, "f8[:, :, :]!", _OUT)),
+    Export("ident.filtering._central", "delayed_minus_derivative", (_Q, _Q, _Q, _Q, "f8", _OUT)),
     Export(_REG, "wrench_regressor", ("tree", _Q, _Q, _Q, _ROWS), parallel=True),
     Export(_REG, "momentum_regressor", ("tree", _Q, _Q, _ROWS), parallel=True),
     Export(_REG, "gravity_regressor", ("tree", _Q, _ROWS), parallel=True),

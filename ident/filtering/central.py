@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from ident._kernels.aot import kernel
 from ident.errors import InputError
 from ident.filtering.design import FilterSpec, backward, design, sosfilt_time_major, steady_zi
 from ident.regressors import (
@@ -143,18 +144,19 @@ def _filter_step(f, g, h, *, dt, pair, state):
             zi_rows=steady_zi(pair.sos_l, g[0]),  # at rest: D4 H = 0
         )
     ext_f = np.concatenate([state.hist_f, f])
-    ext_g = np.concatenate([state.hist_g, g])
-    ext_h = np.concatenate([state.hist_h, h])
-    # output i (0..n-1) is centred on extended index i + 2 (= chunk sample i - 2)
-    d4 = (ext_h[0:n] - 8.0 * ext_h[1 : n + 1] + 8.0 * ext_h[3 : n + 3] - ext_h[4 : n + 4]) / (
-        12.0 * dt
-    )
-    f_del = ext_f[2 : n + 2]
-    g_del = ext_g[2 : n + 2]
-    lf, zf = sosfilt_time_major(pair.sos_l, f_del, state.zi_f)
-    rows, zr = sosfilt_time_major(pair.sos_l, g_del - d4, state.zi_rows)
-    new = CentralState(ext_f[-4:].copy(), ext_g[-4:].copy(), ext_h[-4:].copy(), zf, zr)
+    # output i (0..n-1) is centred on extended index i + 2 (= chunk sample i - 2):
+    # z^-2 G - D4 H, D4 H = (H[i] - 8 H[i+1] + 8 H[i+3] - H[i+4]) / (12 dt) over the extension
+    g_d4 = np.empty_like(g)
+    kernel("delayed_minus_derivative")(state.hist_g, g, state.hist_h, h, float(dt), g_d4)
+    lf, zf = sosfilt_time_major(pair.sos_l, ext_f[2 : n + 2], state.zi_f)
+    rows, zr = sosfilt_time_major(pair.sos_l, g_d4, state.zi_rows)
+    new = CentralState(ext_f[-4:].copy(), _last4(state.hist_g, g), _last4(state.hist_h, h), zf, zr)
     return lf, rows, new
+
+
+def _last4(hist: Array, chunk: Array) -> Array:
+    """The last four samples of the chunk extended by its history, a new (4, m) array."""
+    return np.concatenate([hist, chunk[-4:]])[-4:]
 
 
 class JointColumns(NamedTuple):

@@ -59,7 +59,8 @@ def aot_env() -> dict[str, str]:
     env = {"IDENT_CACHE_DIR": str(root)}
     proc = _cli(["compile"], env)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert proc.stdout.startswith(("compiled 11 kernels ahead of time", "up to date")), proc.stdout
+    compiled = f"compiled {len(EXPORTS)} kernels ahead of time"
+    assert proc.stdout.startswith((compiled, "up to date")), proc.stdout
     return env
 
 
@@ -137,6 +138,28 @@ def test_sosfilt_equals_the_jit_bit_for_bit(extension):
         extension, "sosfilt_kernel", lambda: (sos, x, zi.copy(), np.empty_like(x))
     )
     _assert_same(args_aot, args_jit)
+
+
+@pytest.mark.parametrize("n", [4096, 3, 1])
+def test_central_derivative_rows_equal_numpy_and_the_jit_bit_for_bit(extension, n):
+    """``z^-2 G - D4 H`` over the history and a chunk (also shorter than the history): the
+    numpy expression it replaces, to the last bit, ahead of time and JIT-compiled."""
+    rng = np.random.default_rng(n)
+    m, dt = 37, 1e-3
+    hist_g, hist_h = rng.normal(size=(4, m)), rng.normal(size=(4, m)) * 50.0
+    g, h = rng.normal(size=(n, m)), rng.normal(size=(n, m)) * 50.0
+    ext_g, ext_h = np.concatenate([hist_g, g]), np.concatenate([hist_h, h])
+    d4 = (ext_h[0:n] - 8.0 * ext_h[1 : n + 1] + 8.0 * ext_h[3 : n + 3] - ext_h[4 : n + 4]) / (
+        12.0 * dt
+    )
+    expected = ext_g[2 : n + 2] - d4
+    (args_aot, _), (args_jit, _) = _both(
+        extension,
+        "delayed_minus_derivative",
+        lambda: (hist_g, g, hist_h, h, dt, np.empty_like(g)),
+    )
+    _assert_same(args_aot, args_jit)
+    assert np.array_equal(args_aot[-1], expected)
 
 
 def _payloads(rng) -> tuple[list[bytes], list[bytes]]:
