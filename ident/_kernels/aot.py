@@ -18,12 +18,13 @@ second-order sections, the regressors) once into a Python extension in the user'
   for everything (no extension, no compiler, a stale extension, other argument types,
   ``IDENT_NO_AOT=1`` or ``IDENT_NO_CACHE=1``).
 
-``prange`` kernels run serially ahead of time. On a few thousand samples per call that is as
-fast as the parallel JIT and saves numba's start-up; on a long log the threads pay. The rule
-is the ski-rental one: once the serial calls of the parallel kernels have taken as long as
-numba's start-up (:data:`SERIAL_BUDGET`), the rest of the process runs them JIT-compiled in
-parallel (with more than one CPU), so a long run costs at most about twice that start-up more
-than the best choice made in advance.
+``prange`` kernels run serially ahead of time. On the 20 s log that saves numba's start-up
+(0.5 s) for 0.02 s more kernel time; on a long log, or in a long-lived process, the threads
+pay. The rule is the ski-rental one: once the serial calls of the parallel kernels have taken
+what switching would save, numba's start-up :data:`STARTUP` over the fraction ``1 - 1/cpus``
+of the kernel time that the threads remove (1 s on 2 CPUs, 0.57 s on 8), the rest of the
+process runs them JIT-compiled in parallel. Whatever the length of the work, that costs at
+most about twice the time of the better of the two choices made in advance.
 """
 
 from __future__ import annotations
@@ -50,9 +51,9 @@ from ident._kernels.tree import KinematicTree
 ENV_OFF = "IDENT_NO_AOT"
 EXTENSION = "ident_aot_kernels"  # the extension's module name (its PyInit_ symbol)
 MANIFEST = "manifest.json"
-#: s of serial calls to parallel kernels before they switch to the JIT: about what numba's
-#: start-up costs (import 0.15-0.3 s, first dispatch 0.2-0.35 s, loads)
-SERIAL_BUDGET = 0.5
+#: s of CPU that numba's start-up costs a process (import 0.15-0.3 s, first dispatch 0.2-0.35,
+#: loading the cached kernels), measured on the 2-core machine of benchmarks/README.md
+STARTUP = 0.5
 
 PACKAGE = Path(__file__).resolve().parents[1]  # the ``ident`` folder: manifest paths are in it
 _log = logging.getLogger(__name__)
@@ -209,7 +210,7 @@ class Kernel:
         return self.jit()(*args)
 
     def _parallel(self, *args: Any) -> Any:
-        if _SERIAL[0] >= SERIAL_BUDGET and _cpus() > 1:
+        if _SERIAL[0] >= serial_budget():
             self._call = self.jit()  # the threads pay from here on
             return self._call(*args)
         if not self.fits(args):
@@ -232,6 +233,12 @@ def kernel(name: str) -> Kernel:
     if name not in _KERNELS:
         _KERNELS[name] = Kernel(BY_NAME[name])
     return _KERNELS[name]
+
+
+def serial_budget() -> float:
+    """s of serial calls of the parallel kernels before they run on numba's threads."""
+    cpus = _cpus()
+    return STARTUP / (1.0 - 1.0 / cpus) if cpus > 1 else float("inf")
 
 
 def _check(spec: ArraySpec | str) -> Callable[[Any], bool]:

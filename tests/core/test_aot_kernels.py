@@ -274,8 +274,8 @@ def test_other_argument_types_run_the_jit(extension):
 
 
 def test_parallel_kernels_switch_to_the_jit_after_the_serial_budget(extension, monkeypatch):
-    """Ski rental: once serial calls of prange kernels have taken numba's start-up time, the
-    parallel JIT runs them (same results)."""
+    """Ski rental: once serial calls of prange kernels have taken what numba's threads would
+    save, the parallel JIT runs them (same results); never with one CPU."""
     robot = load_robot("panda")
     tree = pack_tree(robot)
     q, _, _ = random_states(robot, 700, seed=2)
@@ -284,11 +284,14 @@ def test_parallel_kernels_switch_to_the_jit_after_the_serial_budget(extension, m
     monkeypatch.setattr(aot, "_SERIAL", [0.0])
     kernel(tree, q, first)
     assert kernel._call == kernel._parallel
-    monkeypatch.setattr(aot, "_SERIAL", [aot.SERIAL_BUDGET])
     monkeypatch.setattr(aot, "_cpus", lambda: 2)
+    assert aot.serial_budget() == pytest.approx(2 * aot.STARTUP)
+    monkeypatch.setattr(aot, "_SERIAL", [aot.serial_budget()])
     kernel(tree, q, later)
     assert kernel._call is kernel.jit()
     assert np.array_equal(first, later)
+    monkeypatch.setattr(aot, "_cpus", lambda: 1)
+    assert aot.serial_budget() == float("inf")
 
 
 def test_the_table_matches_the_kernels():
