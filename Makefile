@@ -11,6 +11,7 @@ $(BIN)/ident: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/ident compile || echo "no ahead-of-time kernels: they run JIT-compiled by numba"
 	touch $(BIN)/ident
 
 setup: $(BIN)/ident
