@@ -26,6 +26,7 @@ from ident.filtering import (
 )
 from ident.identification.jointside import joint_side_columns
 from ident.identification.rowspec import RowSpec
+from ident.identification.segments import log_segments, segment_dt
 from ident.identification.words import DEFAULT_FILTER, ZERO_PHASE
 from ident.regressors import base_wrench, joint_torque, sensor_rows
 from ident.robot import Robot
@@ -86,31 +87,20 @@ def check_log(robot: Robot, log, spec: RowSpec):
     return log
 
 
-def _segment_dt(t: Array) -> float:
-    steps = np.diff(t)
-    dt = float(np.median(steps))
-    if not np.allclose(steps, dt, rtol=1e-3, atol=1e-9):
-        worst = float(np.max(np.abs(steps - dt)))
-        raise LogError(
-            f"filtering needs uniformly spaced samples: spacing {dt:.6g} s varies by up to "
-            f"{worst:.3g} s inside a segment (resample the log first)"
-        )
-    return dt
-
-
 def iter_rows(robot: Robot, log, spec: RowSpec, reduce: Reduce | None = None) -> Iterator[Rows]:
     """Chunks :class:`Rows` of regressor rows over every segment of ``log``.
+
+    The segments are :func:`~ident.identification.segments.log_segments`: the log's own,
+    split at the gaps longer than ``spec.max_gap`` and resampled as ``spec.resample`` says;
+    each is filtered on its own (fresh filter state, start-up trimmed).
 
     ``log`` must already be in the robot's order (:func:`check_log`). ``A`` has shape
     ``(m, g, p + n_bias)`` on the standard parameters, ``y`` ``(m, g)``, ``t`` ``(m,)``.
     With ``reduce = (columns, known_columns, known_values)`` the rows hold only ``columns``
     (then the bias columns) and ``y`` has the known parameters' contribution removed.
     """
-    for start_seg, stop_seg in log.segments:
-        if stop_seg - start_seg < 2:
-            continue
-        seg = _Segment(log, start_seg, stop_seg)  # views, no copy of the log
-        dt = _segment_dt(seg.t) if not spec.uses_accelerations else float(np.median(np.diff(seg.t)))
+    for seg in log_segments(log, spec):  # views of the log unless resampled
+        dt = segment_dt(seg, spec)
         if spec.form == ZERO_PHASE:
             yield from _zero_phase(robot, seg, spec, dt, reduce)
             continue
@@ -274,18 +264,6 @@ def _zero_phase(robot, seg, spec, dt, reduce) -> Iterator[Rows]:
     for start in range(skip, seg.n_samples, spec.chunk_size):
         stop = min(start + spec.chunk_size, seg.n_samples)
         yield Rows(seg.t[start:stop] - shift, rows[start:stop], target[start:stop])
-
-
-class _Segment:
-    """Array views of one segment of a log (``Log.slice`` would copy every array)."""
-
-    def __init__(self, log, start: int, stop: int) -> None:
-        sl = slice(start, stop)
-        self.t, self.q, self.dq = log.t[sl], log.q[sl], log.dq[sl]
-        self.wrench = None if log.wrench is None else log.wrench[sl]
-        self.ddq = None if log.ddq is None else log.ddq[sl]
-        self.tau = None if log.tau is None else log.tau[sl]
-        self.n_samples = stop - start
 
 
 def _accel_rows(robot, spec, q, dq, ddq, wrench, tau, n_bias):

@@ -46,6 +46,8 @@ from ident.identification.words import (
     DEFAULT_FILTER,
     FILTERED,
     FORMS,
+    RESAMPLE_NONE,
+    RESAMPLINGS,
     ZERO_PHASE,
     means_accelerations,
 )
@@ -78,6 +80,13 @@ class RowSpec:
         (``coulomb:tanh:EPS`` or ``coulomb:dahl:XC``), ``offset``, comma-separated.
     armature : bool
         Estimate each joint's rotor inertia ``Ia<j>`` (torque and combined models).
+    resample : {"none", "median"}
+        ``"median"``: segments with irregular stamps go onto a uniform grid at the log's
+        median step by linear interpolation, stale rows dropped
+        (:mod:`~ident.identification.segments`); ``"none"``: stamps as they are.
+    max_gap : float or None
+        A step longer than this, s, splits the log into segments, each filtered on its own
+        (default: :data:`~ident.identification.words.DEFAULT_MAX_GAP_STEPS` median steps).
     """
 
     form: str = FILTERED
@@ -88,6 +97,8 @@ class RowSpec:
     chunk_size: int = 4096
     friction: str | None = None
     armature: bool = False
+    resample: str = RESAMPLE_NONE
+    max_gap: float | None = None
     _spec: FilterSpec = field(default=Butterworth(), repr=False, compare=False)
     _joint: JointSide = field(default=JointSide(), repr=False, compare=False)
 
@@ -100,6 +111,10 @@ class RowSpec:
             raise InputError(f"chunk_size must be >= 1, got {self.chunk_size}")
         if self.trim is not None and not self.trim >= 0:
             raise InputError(f"trim must be >= 0 s, got {self.trim!r}")
+        if self.resample not in RESAMPLINGS:
+            raise InputError(f"resample must be one of {RESAMPLINGS}, got {self.resample!r}")
+        if self.max_gap is not None and not _positive(self.max_gap):
+            raise InputError(f"max_gap must be a positive number of seconds, got {self.max_gap!r}")
         object.__setattr__(self, "_spec", parse_filter(self.filter))
         joint = JointSide.parse(self.friction, self.armature)
         if self.model == "wrench" and not joint.empty:
@@ -121,6 +136,8 @@ class RowSpec:
         form: str | None = None,
         friction: str | None = None,
         armature: bool = False,
+        resample: str | None = None,
+        max_gap: float | None = None,
     ) -> RowSpec:
         """The row spec from the words of the CLI, the HTTP API or the websocket.
 
@@ -144,11 +161,16 @@ class RowSpec:
             ``--friction`` words (``viscous,coulomb:dahl:0.002,offset``).
         armature : bool
             ``--armature``.
+        resample : {"none", "median"}, optional
+            ``--resample`` (default ``none``).
+        max_gap : float, optional
+            ``--max-gap`` seconds (default: a multiple of the median step).
 
         Raises
         ------
         InputError
-            On an unknown form, model or filter text.
+            On an unknown form, model, filter text or resampling, or friction asked of the
+            wrench model.
         """
         if form is not None and form not in FORMS:
             raise InputError(f"row form must be one of {FORMS}, got {form!r}")
@@ -160,7 +182,8 @@ class RowSpec:
         else:
             form = form or FILTERED
         return cls(form=form, filter=filter or DEFAULT_FILTER, model=model, bias=bias, trim=trim,
-                   friction=friction or None, armature=armature)  # fmt: skip
+                   friction=friction or None, armature=armature,
+                   resample=(resample or RESAMPLE_NONE).strip().lower(), max_gap=max_gap)  # fmt: skip
 
     @property
     def spec(self) -> FilterSpec:
@@ -219,3 +242,8 @@ class RowSpec:
         if self.form == ZERO_PHASE:
             h = np.convolve(h, h[::-1])
         return float(h.sum() ** 2 / (h @ h))
+
+
+def _positive(value: object) -> bool:
+    """Whether ``value`` is a finite number > 0."""
+    return isinstance(value, int | float) and bool(np.isfinite(value)) and value > 0

@@ -35,3 +35,12 @@ TANH_EPS = 0.01
 """Default velocity scale of the smooth Coulomb shape ``tanh(dq / eps)``, rad/s."""
 DAHL_XC = 0.002
 """Default Dahl displacement ``xc``, rad (chosen on the Panda log's training part)."""
+
+RESAMPLE_NONE = "none"
+RESAMPLE_MEDIAN = "median"
+RESAMPLINGS: tuple[str, ...] = (RESAMPLE_NONE, RESAMPLE_MEDIAN)
+"""Words of ``--resample``: the stamps as they are (the filtered forms need them uniform), or
+every segment interpolated linearly onto a uniform grid at the log's median step."""
+DEFAULT_MAX_GAP_STEPS = 5.0
+"""A step longer than this many median steps splits a log into segments (``--max-gap``
+default; the readers split at the same multiple of each stream's median period)."""
