@@ -12,7 +12,15 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from ident.cli import mapping as opts
 from ident.cli.app import app
 from ident.errors import InputError, ParameterError
-from ident.identification.words import ACCEL, DAHL_XC, DEFAULT_FILTER, TANH_EPS
+from ident.identification.words import (
+    ACCEL,
+    DAHL_XC,
+    DEFAULT_FILTER,
+    DEFAULT_MAX_GAP_STEPS,
+    RESAMPLE_MEDIAN,
+    RESAMPLE_NONE,
+    TANH_EPS,
+)
 
 
 def parse_known(items: list[str]) -> dict[str, float]:
@@ -98,6 +106,20 @@ def identify(
     armature: bool = typer.Option(
         False, "--armature", help="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
     ),
+    resample: str = typer.Option(
+        RESAMPLE_NONE,
+        "--resample",
+        help=f"{RESAMPLE_NONE}: the stamps as they are (filtering needs them uniform); "
+        f"{RESAMPLE_MEDIAN}: segments with irregular stamps interpolated linearly onto a "
+        "uniform grid at the median step (repeated stale rows dropped first).",
+    ),
+    max_gap: float | None = typer.Option(
+        None,
+        "--max-gap",
+        help="A step longer than this (s) splits the log into segments, each filtered on its "
+        f"own; given, it alone decides (default: the log's segments, split at "
+        f"{DEFAULT_MAX_GAP_STEPS:g} median steps).",
+    ),
     known: list[str] = typer.Option(
         [], "--known", help="NAME=VALUE (m3=1.2, beta6=2.5) or a file of them; repeatable."
     ),
@@ -145,7 +167,8 @@ def identify(
     rob = opts.mounted_robot(robot, sensor, sensor_frame, gravity)
     mapping = opts.log_mapping(columns, joint_topic, wrench_topic, time_source)
     spec = RowSpec.parse(filter, zero_phase=zero_phase, model=model, bias=bias, trim=trim,
-                         friction=friction, armature=armature)  # fmt: skip
+                         friction=friction, armature=armature, resample=resample,
+                         max_gap=max_gap)  # fmt: skip
     if prior not in ("urdf", "none"):
         raise InputError(f"--prior must be 'urdf' or 'none', got {prior!r}")
     if true_params not in ("nominal", "none"):

@@ -15,6 +15,11 @@ DERIVATIVE_HELP = (
     "dq on the log's true stamps (zero phase; gain 0.707 at about 0.58/window Hz)."
 )
 
+FILTER_HELP = (
+    "A filter (butter:ORDER:HZ): predict the model's torques/wrench low-passed by it forward and "
+    "backward (no accelerations needed; compare with the measurement low-passed alike)."
+)
+
 
 @app.command()
 def predict(
@@ -27,6 +32,7 @@ def predict(
     derivative_window: Annotated[
         float, typer.Option("--derivative-window", min=1e-6, help=DERIVATIVE_HELP)
     ] = 0.05,
+    filter: Annotated[str | None, typer.Option("--filter", help=FILTER_HELP)] = None,
     columns: opts.Columns = None,
     joint_topic: opts.JointTopic = None,
     wrench_topic: opts.WrenchTopic = None,
@@ -40,7 +46,9 @@ def predict(
 
     The accelerations are the log's; a log without them has dq differentiated by local
     quadratic least-squares fits on its true stamps (a Savitzky-Golay derivative that takes
-    irregular stamps as they are), zero phase so that the prediction is not late. Give the
+    irregular stamps as they are), zero phase so that the prediction is not late. With
+    --filter, the prediction low-passed by that filter (zero phase) on the estimate's
+    segments and grid (its --resample, --max-gap), interpolated at the stamps. Give the
     robot, sensor and gravity of the identification.
     """
     from ident.estimation import Estimate
@@ -53,7 +61,7 @@ def predict(
     est = Estimate.from_json(estimate.read_text())
     check_estimate(est, rob)  # before reading the log
     prediction = predict_measurements(
-        est, rob, mapping.read(log, robot=rob), derivative_window=derivative_window
+        est, rob, mapping.read(log, robot=rob), derivative_window=derivative_window, filter=filter
     )
     out.parent.mkdir(parents=True, exist_ok=True)
     write_table(out, *prediction.table())

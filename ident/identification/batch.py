@@ -39,6 +39,7 @@ from ident.identification.plan import Plan, make_plan, solve_options
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
 from ident.identification.summary import LogSummary, merge_summaries, pairwise_tree, summarize_log
+from ident.identification.words import RESAMPLE_NONE
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -293,7 +294,18 @@ def _options_summary(config: IdentifyConfig, plan: Plan, data: _Data) -> dict[st
         "noise_inflation": data.inflation,
         **{k: _plain_option(v) for k, v in data.options.items() if k not in ("prior",)},
         **_joint_side_summary(spec),
+        **_segments_summary(spec),
     }
+
+
+def _segments_summary(spec: RowSpec) -> dict[str, Any]:
+    """``resample`` and ``max_gap_s`` when not at their defaults (older estimates alike)."""
+    out: dict[str, Any] = {}
+    if spec.resample != RESAMPLE_NONE:
+        out["resample"] = spec.resample
+    if spec.max_gap is not None:
+        out["max_gap_s"] = spec.max_gap
+    return out
 
 
 def _joint_side_summary(spec: RowSpec) -> dict[str, Any]:

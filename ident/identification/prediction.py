@@ -4,7 +4,8 @@ At every stamp of the log, the estimate's model gives the measured quantities fr
 motion: the base wrench on the sensor's measured axes (``fx`` .. ``tz``, with the sensor bias
 when the estimate has one) and/or the joint torques (``tau_<joint>``), through the same
 base-parameter regressor as the identification (:class:`~ident.identification.problem.Problem`
-columns of the ``accel`` rows), with the known parameters' contribution added back.
+columns of the ``accel`` rows, :class:`~ident.identification.rows.RowStream`), with the joint
+friction and armature of the estimate, and the known parameters' contribution added back.
 
 The accelerations are the log's when it has them; otherwise the velocities are differentiated
 with :func:`ident.filtering.derivative.local_polynomial_derivative`: a local quadratic
@@ -26,9 +27,9 @@ from ident.errors import InputError
 from ident.estimation.estimate import Estimate
 from ident.filtering.derivative import local_polynomial_derivative, window_samples
 from ident.identification.problem import make_problem
+from ident.identification.rows import RowStream
 from ident.identification.rowspec import RowSpec
 from ident.identification.words import ACCEL
-from ident.regressors import base_wrench, joint_torque, sensor_rows
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -76,7 +77,15 @@ def log_accelerations(log: Any, window: float = DEFAULT_DERIVATIVE_WINDOW) -> tu
 
 
 def _spec(estimate: Estimate) -> RowSpec:
-    return RowSpec(form=ACCEL, model=estimate.model, bias=bool(estimate.options.get("bias")))
+    """The acceleration form of the estimate's model, with its bias and joint side."""
+    opts = estimate.options
+    return RowSpec(
+        form=ACCEL,
+        model=estimate.model,
+        bias=bool(opts.get("bias")),
+        friction=opts.get("friction"),
+        armature=bool(opts.get("armature", False)),
+    )
 
 
 def check_estimate(estimate: Estimate, robot: Robot) -> None:
@@ -110,8 +119,12 @@ def predict_measurements(
     log: Any,
     *,
     derivative_window: float = DEFAULT_DERIVATIVE_WINDOW,
+    filter: str | None = None,
 ) -> PredictedMeasurements:
     """The model's prediction of what ``log`` measured, at its stamps.
+
+    With ``filter``, the prediction low-passed by that filter forward and backward instead
+    (:func:`filtered_prediction`), to compare with the measurement low-passed alike.
 
     Parameters
     ----------
@@ -123,6 +136,8 @@ def predict_measurements(
         Joint motion (``q``, ``dq``, and ``ddq`` if logged); what it measured is not used.
     derivative_window : float
         Seconds spanned by each fit differentiating ``dq`` when the log has no ``ddq``.
+    filter : str, optional
+        A filter text (``butter:4:10``): the zero-phase filtered prediction.
 
     Returns
     -------
@@ -138,23 +153,51 @@ def predict_measurements(
     spec = _spec(estimate)
     problem = make_problem(robot, spec, estimate.known)
     _check(estimate, robot, spec, problem.n_columns)
+    if filter is not None:
+        return filtered_prediction(estimate, robot, log, filter)
     log = log.joints_only().for_robot(robot)
     ddq, source = log_accelerations(log, derivative_window)
-    k = len(robot.sensor.axes) if spec.model != "torque" else 0
     out = np.empty((log.n_samples, len(spec.group_names(robot))))
-    for lo in range(0, log.n_samples, _CHUNK):
-        sl = slice(lo, min(lo + _CHUNK, log.n_samples))
-        q, dq = log.q[sl], log.dq[sl]
-        parts = []
-        if spec.model != "torque":
-            parts.append(sensor_rows(robot, base_wrench(robot, q, dq, ddq[sl])))
-        if spec.model != "wrench":
-            parts.append(joint_torque(robot, q, dq, ddq[sl]))
-        rows = np.concatenate(parts, axis=1)
-        if problem.n_bias:
-            bias = np.zeros((rows.shape[0], rows.shape[1], problem.n_bias))
-            bias[:, :k, :] = np.eye(k)
-            rows = np.concatenate([rows, bias], axis=2)
-        a, minus_known = problem.columns(rows, np.zeros(rows.shape[:2]))
-        out[sl] = a @ estimate.values - minus_known
+    k = len(robot.sensor.axes) if spec.model != "torque" else 0
+    for a, b in log.segments:  # the Dahl friction state starts afresh in each, as in identify
+        stream = RowStream(robot, spec, None, problem.reduce)
+        for lo in range(a, b, _CHUNK):
+            sl = slice(lo, min(lo + _CHUNK, b))
+            m = sl.stop - sl.start
+            rows = stream.push(log.t[sl], log.q[sl], log.dq[sl], np.zeros((m, k)),
+                               ddq=ddq[sl], tau=np.zeros((m, robot.n_joints)))  # fmt: skip
+            out[sl] = rows.a @ estimate.values - rows.y  # y: minus the known contribution
     return PredictedMeasurements(log.t, spec.group_names(robot), out, source)
+
+
+def filtered_prediction(
+    estimate: Estimate, robot: Robot, log: Any, filter: str
+) -> PredictedMeasurements:
+    """The prediction low-passed by ``filter`` forward and backward, at the log's stamps.
+
+    The estimate's rows in the zero-phase form (:func:`~ident.identification.validation.predict`:
+    no accelerations needed, ``L[(D4 P + B) pi]`` for the torques) with no trim, on the
+    segments and grid of the estimate's ``resample`` and ``max_gap``, interpolated linearly at
+    the log's stamps. The measurement low-passed by the same filter is what it predicts, so
+    noise and unmodelled vibration above the cutoff are compared out on both sides.
+    """
+    from ident.identification.validation import predict  # the validation's rows (no cycle)
+
+    opts = estimate.options
+    spec = RowSpec.parse(filter, zero_phase=True, model=estimate.model, bias=bool(opts.get("bias")),
+                         trim=0.0, friction=opts.get("friction"),
+                         armature=bool(opts.get("armature", False)),
+                         resample=opts.get("resample"), max_gap=opts.get("max_gap_s"))  # fmt: skip
+    if spec.uses_accelerations:
+        raise InputError(f"the filter of a filtered prediction must be a filter, got {filter!r}")
+    rows = predict(estimate, robot, _with_targets(log, estimate.model), spec)
+    values = np.column_stack([np.interp(log.t, rows.t, column) for column in rows.predicted.T])
+    how = f"none: the model's rows low-passed by {spec.filter} forward and backward"
+    return PredictedMeasurements(log.t, spec.group_names(robot), values, how)
+
+
+def _with_targets(log: Any, model: str) -> Any:
+    """``log`` with zero torques when it has none (what it measured is not used)."""
+    if model != "wrench" and log.tau is None:
+        return log.replace(tau=np.zeros_like(log.q))
+    return log

@@ -183,7 +183,8 @@ class RowSpec:
             form = form or FILTERED
         return cls(form=form, filter=filter or DEFAULT_FILTER, model=model, bias=bias, trim=trim,
                    friction=friction or None, armature=armature,
-                   resample=(resample or RESAMPLE_NONE).strip().lower(), max_gap=max_gap)  # fmt: skip
+                   resample=(resample or RESAMPLE_NONE).strip().lower(),
+                   max_gap=max_gap)  # fmt: skip
 
     @property
     def spec(self) -> FilterSpec:

@@ -28,6 +28,7 @@ not (see ``docs/realdata.md``).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterator
 from typing import Any, NamedTuple
 
@@ -83,7 +84,7 @@ def split_at_gaps(
     for a, b in segments:
         cuts = a + 1 + np.flatnonzero(np.diff(t[a:b]) > limit)
         edges = [a, *cuts.tolist(), b]
-        out.extend(zip(edges[:-1], edges[1:], strict=True))
+        out.extend(itertools.pairwise(edges))
     return out
 
 

@@ -18,7 +18,7 @@ from ident.estimation.estimate import Estimate
 from ident.identification.problem import make_problem
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
-from ident.identification.words import ACCEL, DEFAULT_FILTER, FILTERED
+from ident.identification.words import ACCEL, DEFAULT_FILTER, FILTERED, RESAMPLE_NONE
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -78,6 +78,8 @@ def predict(estimate: Estimate, robot: Robot, log, spec: RowSpec | None = None) 
         trim=opts.get("trim_s"),
         friction=opts.get("friction"),
         armature=bool(opts.get("armature", False)),
+        resample=opts.get("resample", RESAMPLE_NONE),
+        max_gap=opts.get("max_gap_s"),
     )
     log = check_log(robot, log, spec)
     known = {**estimate.known}
