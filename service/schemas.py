@@ -8,7 +8,17 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from ident.identification.words import ACCEL, DEFAULT_FILTER, FILTER_PATTERN, FILTERED, FORMS
+from ident.identification.words import (
+    ACCEL,
+    DEFAULT_FILTER,
+    DEFAULT_MAX_GAP_STEPS,
+    FILTER_PATTERN,
+    FILTERED,
+    FORMS,
+    RESAMPLE_MEDIAN,
+    RESAMPLE_NONE,
+    RESAMPLINGS,
+)
 
 ID_PATTERN = r"^[a-z]{3}-[0-9a-f]{16}$"
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_.-]{1,64}$"
@@ -288,7 +298,46 @@ class LogList(BaseModel):
 Method = Literal["ols", "wls", "constrained", "gradient", "rls", "kalman"]
 
 
-class EstimateRequest(MappingOptions, MountOptions):
+class RowOptions(Strict):
+    """What the rows are made of, as ``ident identify``: model, joint side, stamps and gaps.
+
+    The identification layer (``RowSpec.parse``) reads these words; what it refuses (friction
+    or armature asked of the wrench model, which cannot see joint friction) is a 422 here and a
+    4400 close code on the websocket.
+    """
+
+    model: Literal["wrench", "torque", "combined"] = Field(
+        "wrench",
+        description="Rows: base wrench, joint torques, or both (the last two need tau; logs of "
+        "joint data only serve the torque model).",
+    )
+    friction: str | None = Field(
+        None,
+        max_length=64,
+        pattern=r"^[a-z:0-9.eE+-]+(,[a-z:0-9.eE+-]+)*$",
+        description="Joint friction of the torque rows (as `ident identify --friction`): any of "
+        "viscous,coulomb,offset; coulomb:tanh:EPS or coulomb:dahl:XC for the Coulomb shape.",
+    )
+    armature: bool = Field(
+        False, description="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
+    )
+    resample: Literal[RESAMPLINGS] = Field(
+        RESAMPLE_NONE,
+        description=f"{RESAMPLE_MEDIAN!r}: segments with irregular stamps interpolated linearly "
+        "onto a uniform grid at the median step, stale rows dropped (as `--resample`); "
+        f"{RESAMPLE_NONE!r}: the stamps as they are (filtering needs them uniform).",
+    )
+    max_gap: float | None = Field(
+        None,
+        gt=0,
+        le=1e6,
+        description="A step longer than this, s, splits the log into segments, each filtered "
+        f"on its own (as `--max-gap`; default: the log's segments, split at "
+        f"{DEFAULT_MAX_GAP_STEPS:g} median steps).",
+    )
+
+
+class EstimateRequest(RowOptions, MappingOptions, MountOptions):
     """An identification job: the same choices as ``ident identify``.
 
     The mapping options override the logs' own (given at upload) for every log of the job.
@@ -331,26 +380,11 @@ class EstimateRequest(MappingOptions, MountOptions):
         default_factory=dict,
         description='Known standard parameters ({"m3": 1.0}) or base parameters ({"beta2": 0.5}).',
     )
-    model: Literal["wrench", "torque", "combined"] = Field(
-        "wrench",
-        description="Rows: base wrench, joint torques, or both (the last two need tau; logs of "
-        "joint data only serve the torque model).",
-    )
     physical: bool = Field(False, description="Physically consistent fit (cvxpy).")
     prior: Literal["nominal"] | None = Field(
         None, description="Use the robot's nominal (URDF) parameters as the prior of the fit."
     )
     bias: bool = Field(False, description="Also estimate a constant sensor bias per axis.")
-    friction: str | None = Field(
-        None,
-        max_length=64,
-        pattern=r"^[a-z:0-9.eE+-]+(,[a-z:0-9.eE+-]+)*$",
-        description="Joint friction of the torque rows (as `ident identify --friction`): any of "
-        "viscous,coulomb,offset; coulomb:tanh:EPS or coulomb:dahl:XC for the Coulomb shape.",
-    )
-    armature: bool = Field(
-        False, description="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
-    )
     options: dict[Annotated[str, Field(max_length=32)], float | int | bool | str] = Field(
         default_factory=dict,
         description="Estimator options, e.g. forgetting, noise_var, gain, prior_weight.",

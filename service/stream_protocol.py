@@ -1,9 +1,10 @@
 """The ``/stream/identify`` wire protocol: configuration, frames, close codes.
 
 Row layout of a sample (JSON ``rows`` or a binary frame of little-endian float64):
-``t, q_1..q_n, dq_1..dq_n, [ddq_1..ddq_n,] w_1..w_k`` with the wrench on the robot's
-measured axes in the sensor frame (N, N·m); ``ddq`` only when the configuration says
-``"filter": "none"`` (accelerations streamed by the client).
+``t, q_1..q_n, dq_1..dq_n, [ddq_1..ddq_n,] [tau_1..tau_n,] [w_1..w_k]`` with the wrench on
+the robot's measured axes in the sensor frame (N, N·m); ``ddq`` only when the configuration
+says ``"filter": "none"`` (accelerations streamed by the client), ``tau`` (N·m) for the torque
+and combined models, the wrench for the wrench and combined models.
 """
 
 from __future__ import annotations
@@ -13,10 +14,10 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import ConfigDict, Field, field_validator
 
 from ident.identification.words import ACCEL, DEFAULT_FILTER
-from service.schemas import LINK_PATTERN, SensorSpec
+from service.schemas import LINK_PATTERN, RowOptions, SensorSpec
 
 Array = NDArray[np.float64]
 MAX_BATCH_ROWS = 100_000
@@ -41,8 +42,13 @@ CLOSE_BAD_CONFIG = 4400  # the configuration names an unknown robot, estimator o
 CLOSE_UNAUTHORIZED = 4401
 
 
-class StreamConfig(BaseModel):
-    """First message of a ``/stream/identify`` connection."""
+class StreamConfig(RowOptions):
+    """First message of a ``/stream/identify`` connection.
+
+    ``model``, ``friction``, ``armature``, ``max_gap`` mean what they mean for ``POST
+    /estimates`` and ``ident identify``; ``resample`` other than ``none`` is refused (4400): a
+    stream takes its stamps as they come.
+    """
 
     model_config = ConfigDict(
         extra="forbid",
@@ -144,7 +150,9 @@ def decode_json_rows(message: dict[str, Any], session) -> Array:
         if isinstance(message["t"], list):
             _too_many(len(message["t"]), max_rows)
         parts = [np.asarray(message["t"], dtype=np.float64)[:, None]]
-        keys = ["q", "dq", *(["ddq"] if session.uses_ddq else []), "wrench"]
+        keys = ["q", "dq", *(["ddq"] if session.uses_ddq else []),
+                *(["tau"] if session.uses_tau else []),
+                *(["wrench"] if session.uses_wrench else [])]  # fmt: skip
         for key in keys:
             a = np.asarray(message[key], dtype=np.float64)
             if a.ndim == 1:
@@ -153,7 +161,8 @@ def decode_json_rows(message: dict[str, Any], session) -> Array:
         return np.hstack(parts)
     except KeyError as exc:
         raise ProtocolError(
-            CLOSE_INVALID, f"a samples message needs 'rows' or t, q, dq, wrench; missing {exc}"
+            CLOSE_INVALID,
+            f"a samples message needs 'rows' or t, q, dq, [tau,] wrench; missing {exc}",
         ) from None
     except (TypeError, ValueError, IndexError) as exc:
         raise ProtocolError(

@@ -85,7 +85,12 @@ class StreamSession:
             known=cfg.known,
             bias=cfg.bias,
             dt=cfg.dt,
-        )  # unknown options, filters and parameters fail here, at configuration time
+            model=cfg.model,
+            friction=cfg.friction,
+            armature=cfg.armature,
+            resample=cfg.resample,
+            max_gap=cfg.max_gap,
+        )  # unknown options, filters, parameters, row words fail here, at configuration time
 
     # -- layout --------------------------------------------------------------------------------
     @property
@@ -93,12 +98,29 @@ class StreamSession:
         return self.identifier.uses_accelerations
 
     @property
+    def uses_tau(self) -> bool:
+        """Whether every sample carries the joint torques (torque and combined models)."""
+        return self.config.model != "wrench"
+
+    @property
+    def uses_wrench(self) -> bool:
+        """Whether every sample carries the base wrench (wrench and combined models)."""
+        return self.config.model != "torque"
+
+    @property
+    def axes(self) -> list[str]:
+        """The measured axes in the rows (none for the torque model)."""
+        return list(self.robot.sensor.axes) if self.uses_wrench else []
+
+    @property
     def columns(self) -> list[str]:
         names = self.robot.joint_names
         cols = ["t", *(f"q_{j}" for j in names), *(f"dq_{j}" for j in names)]
         if self.uses_ddq:
             cols += [f"ddq_{j}" for j in names]
-        return cols + list(self.robot.sensor.axes)
+        if self.uses_tau:
+            cols += [f"tau_{j}" for j in names]
+        return cols + self.axes
 
     @property
     def width(self) -> int:
@@ -122,7 +144,9 @@ class StreamSession:
             "binary": "little-endian float64 rows of row_width values",
             "names": self.names,
             "expressions": self.expressions,
-            "axes": list(self.robot.sensor.axes),
+            "axes": self.axes,
+            "groups": list(self.identifier.groups),
+            "model": self.config.model,
             "report_every": self.config.report_every,
         }
 
@@ -167,14 +191,19 @@ class StreamSession:
         if rows.shape[0] == 0:
             return None
         n = self.robot.n_joints
-        k = len(self.robot.sensor.axes)
+        at = 1 + (3 if self.uses_ddq else 2) * n  # where tau, then the wrench, start
+        after = at + (n if self.uses_tau else 0)
         # in slices: the compiled kernels hold the GIL, and the event loop must get it back
         # between them (a 100 000-row frame in one call stalled /health for 0.6 s)
         for start in range(0, rows.shape[0], FEED_SLICE_ROWS):
             part = rows[start : start + FEED_SLICE_ROWS]
-            ddq = part[:, 1 + 2 * n : 1 + 3 * n] if self.uses_ddq else None
             self.identifier.feed(
-                part[:, 0], part[:, 1 : 1 + n], part[:, 1 + n : 1 + 2 * n], part[:, -k:], ddq
+                part[:, 0],
+                part[:, 1 : 1 + n],
+                part[:, 1 + n : 1 + 2 * n],
+                part[:, after:] if self.uses_wrench else None,
+                ddq=part[:, 1 + 2 * n : 1 + 3 * n] if self.uses_ddq else None,
+                tau=part[:, at:after] if self.uses_tau else None,
             )
         self.since_report += rows.shape[0]
         if self.since_report >= self.config.report_every:
@@ -207,7 +236,8 @@ class StreamSession:
             "values": _clean(report.values),
             "std": None if report.std is None else _clean(report.std),
             "prediction_error": {
-                "axes": list(self.robot.sensor.axes),
+                "axes": self.axes,
+                "groups": list(self.identifier.groups),
                 "rms": _clean(error.rms),
                 "last": _clean(error.last),
                 "n_samples": error.n_samples,

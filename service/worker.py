@@ -18,8 +18,34 @@ from ident.errors import IdentError
 from service.redact import scrub_paths
 
 
+def row_spec(words: dict[str, Any]) -> Any:
+    """The :class:`~ident.identification.RowSpec` of a request's (or job's) row words.
+
+    The one reading of ``form``, ``filter``, ``model``, ``bias``, ``friction``, ``armature``,
+    ``resample`` and ``max_gap``: ``POST /estimates`` calls it before queueing a job (what it
+    refuses is a 422 then), the worker to run it.
+
+    Raises
+    ------
+    InputError
+        As :meth:`RowSpec.parse` (e.g. friction or armature with the wrench model).
+    """
+    from ident.identification import RowSpec
+
+    return RowSpec.parse(
+        words.get("filter"),
+        form=words.get("form"),
+        model=words.get("model", "wrench"),
+        bias=bool(words.get("bias")),
+        friction=words.get("friction"),
+        armature=bool(words.get("armature")),
+        resample=words.get("resample"),
+        max_gap=words.get("max_gap"),
+    )
+
+
 def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any], list[str]]:
-    from ident.identification import IdentifyConfig, RowSpec, assess, identify, validate
+    from ident.identification import IdentifyConfig, assess, identify, validate
     from ident.robot import nominal_or_raise
     from service.mapping import mounted
     from service.robots import build_robot
@@ -27,14 +53,7 @@ def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any],
     robot = mounted(build_robot(spec["robot"]), spec.get("mount") or {})
     config = IdentifyConfig(
         method=spec["method"],
-        spec=RowSpec.parse(
-            spec.get("filter"),
-            form=spec.get("form"),
-            model=spec.get("model", "wrench"),
-            bias=bool(spec.get("bias")),
-            friction=spec.get("friction"),
-            armature=bool(spec.get("armature")),
-        ),
+        spec=row_spec(spec),
         known=spec.get("known") or None,
         physical=bool(spec.get("physical")),
         prior=nominal_or_raise(robot) if spec.get("prior") == "nominal" else None,

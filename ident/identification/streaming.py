@@ -17,6 +17,7 @@ Examples
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from collections.abc import Mapping
@@ -31,6 +32,7 @@ from ident.identification.methods import method_named
 from ident.identification.problem import make_problem
 from ident.identification.rows import Rows, RowStream
 from ident.identification.rowspec import RowSpec
+from ident.identification.words import DEFAULT_MAX_GAP_STEPS, RESAMPLE_NONE
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -39,18 +41,18 @@ STREAM_FIXED = frozenset({"record_every"})
 
 
 class PredictionError(NamedTuple):
-    """Prior prediction errors ``y - A beta`` per measured axis.
+    """Prior prediction errors ``y - A beta`` per row group (measured axes, joint torques).
 
     Attributes
     ----------
-    rms : ndarray, shape (k,)
+    rms : ndarray, shape (g,)
         Since the previous report (recursive methods: each sample's error before its update;
         batch methods: the errors of the estimate last reported).
-    last : ndarray, shape (k,)
+    last : ndarray, shape (g,)
         Of the last sample.
     n_samples : int
         Samples in ``rms``.
-    rms_total : ndarray, shape (k,)
+    rms_total : ndarray, shape (g,)
         The estimator's own residual RMS over all samples.
     """
 
@@ -87,7 +89,13 @@ class StreamReport(NamedTuple):
 
 
 class StreamIdentifier:
-    """Identification of the base-wrench parameters from a stream of samples.
+    """Identification of the base parameters from a stream of samples.
+
+    The rows are the batch identification's for the same words: the wrench, torque or
+    combined model, with joint friction and armature for the torque rows. A step longer than
+    ``max_gap`` (default :data:`~ident.identification.words.DEFAULT_MAX_GAP_STEPS` steps
+    ``dt``) starts a new segment, as in a batch log: the filter starts afresh and its start-up
+    is trimmed again. Resampling needs the whole log, so a stream refuses it.
 
     Parameters
     ----------
@@ -107,11 +115,22 @@ class StreamIdentifier:
         Also estimate a constant sensor bias per axis.
     dt : float, optional
         Sample spacing, s (default: from the first chunk, which then needs 2 samples).
+    model : {"wrench", "torque", "combined"}
+        The row groups (the torque rows need ``tau`` in every chunk).
+    friction : str, optional
+        ``--friction`` words (torque and combined models).
+    armature : bool
+        Estimate each joint's rotor inertia (torque and combined models).
+    resample : str, optional
+        Only ``"none"``: a stream takes its stamps as they come.
+    max_gap : float, optional
+        A step longer than this, s, starts a new segment.
 
     Raises
     ------
     InputError, ParameterError
-        On an unknown method, option, filter or parameter name (before any sample).
+        On an unknown method, option, filter or parameter name, friction or armature asked of
+        the wrench model, or a resampling (before any sample).
     """
 
     def __init__(
@@ -124,6 +143,11 @@ class StreamIdentifier:
         known: Mapping[str, float] | None = None,
         bias: bool = False,
         dt: float | None = None,
+        model: str = "wrench",
+        friction: str | None = None,
+        armature: bool = False,
+        resample: str | None = None,
+        max_gap: float | None = None,
     ) -> None:
         self.robot = robot
         self.method = method_named(method)
@@ -134,15 +158,24 @@ class StreamIdentifier:
             raise InputError(
                 f"unknown options {unknown} for estimator {method!r}; it takes {allowed}"
             )
-        self.spec = RowSpec.parse(filter, bias=bias)
+        self.spec = RowSpec.parse(
+            filter, bias=bias, model=model, friction=friction, armature=armature,
+            resample=resample, max_gap=max_gap,
+        )  # fmt: skip
+        if self.spec.resample != RESAMPLE_NONE:
+            raise InputError(
+                f"resample={self.spec.resample!r} needs the whole log; a stream takes its stamps "
+                "as they come: send uniformly spaced samples (or identify the log as a job)"
+            )
         self.problem = make_problem(robot, self.spec, known)
+        self.groups = self.spec.group_names(robot)
         self.dt = dt
         self.rows: RowStream | None = None
         self.fitting: Fitting | None = None
         self.n_samples = 0
         self.last_t = -math.inf
         self.last_coef: Array | None = None
-        k = len(robot.sensor.axes)
+        k = len(self.groups)
         self.err_sq = np.zeros(k)
         self.err_count = 0
         self.last_error = np.zeros(k)
@@ -165,30 +198,50 @@ class StreamIdentifier:
         """Samples of the filter's start-up still to drop (None before ``dt`` is known)."""
         return None if self.rows is None else self.rows.skip
 
-    def feed(self, t: Array, q: Array, dq: Array, wrench: Array, ddq: Array | None = None) -> None:
+    def feed(
+        self,
+        t: Array,
+        q: Array,
+        dq: Array,
+        wrench: Array | None,
+        ddq: Array | None = None,
+        tau: Array | None = None,
+    ) -> None:
         """Take the next chunk of samples.
 
-        ``t`` (m,) s, strictly increasing; ``q``, ``dq``, ``ddq`` (m, n) in the robot's joint
-        order; ``wrench`` (m, k) on its measured axes in the sensor frame.
+        ``t`` (m,) s, strictly increasing; ``q``, ``dq``, ``ddq``, ``tau`` (m, n) in the
+        robot's joint order; ``wrench`` (m, k) on its measured axes in the sensor frame (None
+        for the torque model). A gap longer than ``max_gap`` starts a new segment.
         """
         if t.shape[0] == 0:
             return
-        if self.rows is None:
-            self.rows = self._row_stream(t)
-        rows = self.rows.push(t, q, dq, wrench, ddq=ddq)
-        self.n_samples += t.shape[0]
-        self.last_t = float(t[-1])
-        if rows.t.size:
-            self._fit(rows)
+        self._infer_dt(t)
+        limit = self.spec.max_gap
+        if limit is None and self.dt is not None:
+            limit = DEFAULT_MAX_GAP_STEPS * self.dt
+        steps = np.diff(np.concatenate([[self.last_t], t]))  # the first: inf
+        starts = {0} if self.rows is None else set()
+        if limit is not None:
+            starts |= set(np.flatnonzero(steps > limit).tolist())
+        for a, b in itertools.pairwise(sorted(starts | {0, t.shape[0]})):
+            if a in starts:  # a new segment: the filter starts afresh, its start-up trimmed
+                self.rows = RowStream(self.robot, self.spec, self.dt, self.problem.reduce)
+            sl = slice(a, b)
+            rows = self.rows.push(t[sl], q[sl], dq[sl], _part(wrench, sl), ddq=_part(ddq, sl),
+                                  tau=_part(tau, sl))  # fmt: skip
+            self.n_samples += b - a
+            self.last_t = float(t[b - 1])
+            if rows.t.size:
+                self._fit(rows)
 
-    def _row_stream(self, t: Array) -> RowStream:
+    def _infer_dt(self, t: Array) -> None:
+        """``dt`` from the first chunk when the config gave none (the filtered forms)."""
         if self.dt is None and not self.uses_accelerations:
             if t.shape[0] < 2:
                 raise InputError(
                     "the first batch needs 2 samples to infer dt, or set dt in the config"
                 )
             self.dt = float(np.median(np.diff(t)))
-        return RowStream(self.robot, self.spec, self.dt, self.problem.reduce)
 
     def _fit(self, rows: Rows) -> None:
         if self.fitting is None:  # now with the stream's dt
@@ -197,7 +250,7 @@ class StreamIdentifier:
                 inflation = 1.0 if self.dt is None else self.spec.noise_inflation(self.dt)
                 options.setdefault("variance_inflation", inflation)
             self.fitting = Fitting(self.method, self.problem, options, self.dt,
-                                   n_groups=len(self.robot.sensor.axes), side=False)  # fmt: skip
+                                   n_groups=len(self.groups), side=False)  # fmt: skip
             fitted = False
         else:
             fitted = True
@@ -252,3 +305,7 @@ class StreamIdentifier:
             warnings=tuple(str(w.message) for w in caught),
             error=error,
         )
+
+
+def _part(x: Array | None, sl: slice) -> Array | None:
+    return None if x is None else x[sl]

@@ -18,6 +18,7 @@ from service.schemas import ID_PATTERN, Error, EstimateRequest, JobList, JobOut
 from service.storage import JobLogRow, JobRow, LogRow, Storage
 from service.storage.db import new_id
 from service.storage.tables import utcnow
+from service.worker import row_spec
 
 router = APIRouter(
     prefix="/estimates", tags=["estimates"], dependencies=[ApiKeyDep], route_class=JSONRoute
@@ -84,6 +85,8 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "bias": request.get("bias", False),
         "friction": request.get("friction"),
         "armature": request.get("armature", False),
+        "resample": request.get("resample"),
+        "max_gap": request.get("max_gap"),
         "options": request.get("options") or {},
         "report": request.get("report", True),
         "figures_dir": str(storage.job_dir(job_id)),
@@ -111,6 +114,7 @@ def create_estimate(
     request = body.model_dump()
     hook = _take_test_hook(request, settings)
     check_options(request)
+    row_spec(request)  # 422 on row words the identification refuses, before any job exists
     job_id = new_id("est")
     spec = job_spec(storage, job_id, request)  # 404 on unknown logs or robot, before any write
     spec["test_hook"] = hook
