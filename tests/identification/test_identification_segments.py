@@ -103,7 +103,11 @@ def test_an_irregular_log_with_stale_rows_is_identified_after_resampling(synth, 
     err = _rel_errors(est)
     # linear interpolation over steps of 1-3 ms: measured max 3.5e-5 (wrench), 2.2e-6
     # (torque); on the uniform stamps 4e-10
-    assert err.max() <= {"wrench": 3e-4, "torque": 3e-5}[model], (model, err.max(), est.names[int(np.argmax(err))])
+    assert err.max() <= {"wrench": 3e-4, "torque": 3e-5}[model], (
+        model,
+        err.max(),
+        est.names[int(np.argmax(err))],
+    )
     assert est.options["resample"] == "median" and est.options["max_gap_s"] == 0.01
 
 
@@ -128,7 +132,7 @@ def test_cli_resample_and_max_gap(synth, tmp_path):
     rng = np.random.default_rng(1)
     log = _log_at(robot, synth, np.sort(_irregular_stamps(6000, 1e-3, rng)))
     path = tmp_path / "irregular.csv"
-    write_csv(path, log)
+    write_csv(log, path)
     base = ["identify", str(path), "--robot", "planar3", "--method", "ols", "--quiet"]
     out = tmp_path / "est.json"
     bad = CliRunner().invoke(app, [*base, "--out", str(out)])
@@ -139,3 +143,31 @@ def test_cli_resample_and_max_gap(synth, tmp_path):
     assert good.exit_code == 0, good.output
     wrong = CliRunner().invoke(app, [*base, "--resample", "cubic", "--out", str(out)])
     assert wrong.exit_code == 1 and "error: resample must be one of" in wrong.output
+
+
+@pytest.mark.parametrize("max_gap", [None, 0.1])
+def test_a_stream_splits_at_a_gap_like_the_batch(synth, max_gap):
+    from ident.identification import StreamIdentifier
+
+    robot = load_robot("planar3")
+    log = _log_at(robot, synth, np.arange(0.0, 12.0, 1e-3))
+    keep = np.r_[0:5000, 5600 : log.n_samples]
+    gapped = Log(t=log.t[keep], q=log.q[keep], dq=log.dq[keep], tau=log.tau[keep],
+                 wrench=log.wrench[keep], joint_names=log.joint_names, axes=log.axes)  # fmt: skip
+    words = {"model": "combined", "max_gap": max_gap}
+    batch = identify([gapped], robot, method="ols", spec=RowSpec(**words))
+    stream = StreamIdentifier(robot, method="ols", **words)
+    for lo in range(0, gapped.n_samples, 700):  # the gap falls inside a chunk
+        sl = slice(lo, lo + 700)
+        stream.feed(gapped.t[sl], gapped.q[sl], gapped.dq[sl], gapped.wrench[sl],
+                    tau=gapped.tau[sl])  # fmt: skip
+    report = stream.report()
+    np.testing.assert_allclose(report.values, batch.values, rtol=1e-10, atol=1e-13)
+    assert stream.fitting.n_rows == batch.data["n_samples_used"]
+
+
+def test_a_stream_refuses_resampling():
+    from ident.identification import StreamIdentifier
+
+    with pytest.raises(InputError, match="needs the whole log"):
+        StreamIdentifier(load_robot("planar3"), model="torque", resample="median")
