@@ -25,7 +25,8 @@ from tests.identification.test_realdata_panda import ANCHOR, FRICTION, JOINTS
 
 COLUMNS = "q={joint}_pos,dq={joint}_vel,tau={joint}_effort"
 FIT = ["--model", "torque", "--zero-phase", "--filter", "butter:4:5", "--trim", "0.1",
-       "--friction", FRICTION, "--resample", "median", "--max-gap", "0.01", "--method", "ols"]  # fmt: skip
+       "--friction", FRICTION, "--resample", "median", "--max-gap", "0.01",
+       "--method", "ols"]  # fmt: skip
 """The recipe of docs/realdata.md. ``--max-gap 0.01``: the log's longest steps (8.5-8.8 ms,
 dropped ticks of the robot's 1 kHz clock) are interpolated over instead of splitting it."""
 
