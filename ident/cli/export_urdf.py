@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from ident.cli.app import app
+from ident.cli.app import app, read_text_file
 from ident.errors import InputError, RobotError
 
 
@@ -30,9 +30,13 @@ def urdf_path(spec: str) -> Path:
 
 @app.command("export-urdf")
 def export_urdf_command(
-    estimate: Path = typer.Argument(..., help="Estimate JSON made with --physical."),
+    estimate: Path = typer.Argument(
+        ..., readable=False, help="Estimate JSON made with --physical."
+    ),
     robot: str = typer.Option(..., help="The robot's URDF: a bundled name or a .urdf path."),
-    out: Path = typer.Option(..., help="The URDF to write (a copy with identified inertials)."),
+    out: Path = typer.Option(
+        ..., readable=False, help="The URDF to write (a copy with identified inertials)."
+    ),
     payload: bool = typer.Option(
         None,
         "--payload/--no-payload",
@@ -54,7 +58,7 @@ def export_urdf_command(
         raise InputError(f"--out {out} is the robot's own URDF; write a copy elsewhere")
     result = export_urdf(
         source,
-        Estimate.from_json(estimate),
+        Estimate.from_json(read_text_file(estimate, "estimate file")),
         payload=PayloadOptions(enabled=payload, link=payload_link, parent=payload_parent),
     )
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ident.cli import mapping as opts
-from ident.cli.app import app
+from ident.cli.app import app, read_text_file
 from ident.errors import InputError, ParameterError
 from ident.identification.words import (
     ACCEL,
@@ -34,7 +34,7 @@ def parse_known(items: list[str]) -> dict[str, float]:
         path = Path(item)
         if not path.is_file():
             raise InputError(f"--known {item!r}: expected NAME=VALUE or an existing file")
-        text = path.read_text()
+        text = read_text_file(path, "--known file")
         if text.lstrip().startswith("{"):
             try:
                 data = json.loads(text)
@@ -79,7 +79,9 @@ def _floats(text: str | None) -> list[float] | float | None:
 @app.command()
 def identify(
     logs: list[str] = typer.Argument(
-        ..., help="Log files (.mcap, .csv, rosbag2 folder) or URLs (s3://..., memory://...)."
+        ...,
+        help="Log files (.mcap, .csv), rosbag2 folders or their .zip, or URLs (s3://..., "
+        "memory://...).",
     ),
     robot: str = typer.Option(
         ..., "--robot", help="planar3, a bundled URDF stem, or a .urdf path."
@@ -128,8 +130,12 @@ def identify(
     ),
     prior: str = typer.Option("none", "--prior", help="Prior for --physical: urdf | none."),
     validate_log: str | None = typer.Option(None, "--validate", help="Held-out log to predict."),
-    out: Path = typer.Option(..., "--out", help="Where to write the estimate (JSON)."),
-    report: Path | None = typer.Option(None, "--report", help="Folder for plots and summary."),
+    out: Path = typer.Option(
+        ..., "--out", readable=False, help="Where to write the estimate (JSON)."
+    ),
+    report: Path | None = typer.Option(
+        None, "--report", readable=False, help="Folder for plots and summary."
+    ),
     trim: float | None = typer.Option(
         None, "--trim", help="Seconds dropped at each segment start (default: filter transient)."
     ),

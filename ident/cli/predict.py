@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from ident.cli import mapping as opts
-from ident.cli.app import app
+from ident.cli.app import app, read_text_file
 
 DERIVATIVE_HELP = (
     "Logs without accelerations: seconds spanned by the local quadratic fits that differentiate "
@@ -24,11 +24,16 @@ FILTER_HELP = (
 @app.command()
 def predict(
     estimate: Annotated[
-        Path, typer.Argument(exists=True, dir_okay=False, help="Estimate JSON (ident identify).")
+        Path, typer.Argument(readable=False, help="Estimate JSON (ident identify).")
     ],
-    log: Annotated[Path, typer.Argument(help="Log file (.mcap, .csv, rosbag2 folder).")],
+    log: Annotated[
+        Path,
+        typer.Argument(readable=False, help="Log (.mcap, .csv, rosbag2 folder or its .zip)."),
+    ],
     robot: Annotated[str, typer.Option("--robot", help="planar3, a bundled URDF or a .urdf.")],
-    out: Annotated[Path, typer.Option("--out", help="Where to write the prediction (CSV).")],
+    out: Annotated[
+        Path, typer.Option("--out", readable=False, help="Where to write the prediction (CSV).")
+    ],
     derivative_window: Annotated[
         float, typer.Option("--derivative-window", min=1e-6, help=DERIVATIVE_HELP)
     ] = 0.05,
@@ -58,7 +63,7 @@ def predict(
 
     rob = opts.mounted_robot(robot, sensor, sensor_frame, gravity)
     mapping = opts.log_mapping(columns, joint_topic, wrench_topic, time_source)
-    est = Estimate.from_json(estimate.read_text())
+    est = Estimate.from_json(read_text_file(estimate, "estimate file"))
     check_estimate(est, rob)  # before reading the log
     prediction = predict_measurements(
         est, rob, mapping.read(log, robot=rob), derivative_window=derivative_window, filter=filter

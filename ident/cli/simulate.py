@@ -80,13 +80,14 @@ def simulate_command(
     experiment: str = typer.Option("pdplus-online", help="pdplus-online | composite | excitation"),
     trajectory: Path = typer.Option(
         None,
+        readable=False,
         help="Track this trajectory file (t, q_, dq_, ddq_ per joint, as ident excite writes) "
         "instead of running --experiment.",
     ),
     controller: str = typer.Option(
         "pdplus", help="With --trajectory: pdplus | computed-torque (true model, no adaptation)."
     ),
-    out: Path = typer.Option(..., help="Log to write: run.csv or run.mcap."),
+    out: Path = typer.Option(..., readable=False, help="Log to write: run.csv or run.mcap."),
     duration: float = typer.Option(
         None, help="Seconds (default: 12 s, the paper's maneuver; the trajectory file's length)."
     ),
@@ -247,7 +248,9 @@ def _write(result, out: Path) -> None:
 
 @app.command("reproduce-paper")
 def reproduce_paper(
-    out: Path = typer.Option(..., help="Folder for fig2.png .. fig6.png and summary.json."),
+    out: Path = typer.Option(
+        ..., readable=False, help="Folder for fig2.png .. fig6.png and summary.json."
+    ),
     excitation: bool = typer.Option(True, help="Also run the Fourier-excitation comparison."),
 ) -> None:
     """Both experiments of the paper's Section VI with its gains: figures and summary.json."""

@@ -241,7 +241,8 @@ class RowSpec:
         n = max(4 * transient_samples(self.spec, dt, decades=8.0), 16)
         h = impulse_response(pair.sos_l, n)
         if self.form == ZERO_PHASE:
-            h = np.convolve(h, h[::-1])
+            spectrum = np.fft.rfft(h, 2 * h.size)  # h * reversed h by FFT: n is up to 10^6
+            h = np.fft.irfft(spectrum * spectrum.conj(), 2 * h.size)
         return float(h.sum() ** 2 / (h @ h))
 
 

@@ -67,12 +67,9 @@ def load_robot(spec: str | os.PathLike, *, sensor: Sensor | None = None) -> Robo
 
 def _read_urdf(path: Path, sensor: Sensor | None) -> Robot:
     """The robot of a URDF file, from the cache when its bytes were parsed before."""
-    try:
-        entry = diskcache.key("urdf", path.read_bytes())
-    except OSError as exc:
-        raise RobotError(
-            f"URDF file {str(path)!r} cannot be read ({exc.strerror or exc})"
-        ) from None
+    from ident.robot.urdf_check import read_urdf_bytes  # a regular file within max_urdf_bytes
+
+    entry = diskcache.key("urdf", read_urdf_bytes(path))
     cached = diskcache.load("urdf", entry)
     if cached is not None:
         try:

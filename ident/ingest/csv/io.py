@@ -37,6 +37,7 @@ from ident.ingest.align import (
 from ident.ingest.columns import COLUMN_MAPS, JOINT_KINDS, TIME_NAMES, ColumnMap
 from ident.ingest.csv.table import CsvTable
 from ident.ingest.log import WRENCH_AXES, Log
+from ident.limits import ReadLimits
 
 __all__ = [
     "COLUMN_MAPS",
@@ -103,6 +104,9 @@ class ColumnLayout:
 
 
 def _check_finite(table: CsvTable, values: NDArray[np.float64], cols: list[int]) -> None:
+    with np.errstate(invalid="ignore", over="ignore"):
+        if np.isfinite(np.add.reduce(values, axis=None)):  # a NaN or an inf: a non-finite sum
+            return
     bad = ~np.isfinite(values)
     if bad.any():
         r, k = np.argwhere(bad)[0]
@@ -116,23 +120,23 @@ def _load(table: CsvTable, cols: ColumnLayout, need_joints: bool, need_wrench: b
     if cols.t is None:
         raise LogError(
             f"{table.path}: no time column; expected one of {list(TIME_NAMES)} (or name it, "
-            f"--columns t=COLUMN), the file has {table.columns}"
+            f"--columns t=COLUMN), the file has {table.shown_columns()}"
         )
     if need_joints and "q" not in cols.joints:
         raise LogError(
             f"{table.path}: no joint position columns; expected q1..qn or q_<joint> (and dq..) "
             f"or a column map (--columns 'q={{joint}}_pos,dq={{joint}}_vel'), the file has "
-            f"{table.columns}"
+            f"{table.shown_columns()}"
         )
     if need_joints and "dq" not in cols.joints:
         raise LogError(
             f"{table.path}: no joint velocity columns; expected dq1..dqn or dq_<joint> (or "
-            f"--columns dq=PATTERN), the file has {table.columns}"
+            f"--columns dq=PATTERN), the file has {table.shown_columns()}"
         )
     if need_wrench and not cols.axes:
         raise LogError(
             f"{table.path}: no wrench columns; expected some of {list(WRENCH_AXES)}, the file has "
-            f"{table.columns}"
+            f"{table.shown_columns()}"
         )
     wanted = [cols.t]
     spans: dict[str, slice] = {}
@@ -167,6 +171,7 @@ def read_csv(
     rate: float | None = None,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
     data: bytes | None = None,
+    limits: ReadLimits | None = None,
 ) -> Log:
     """Read a wide CSV log (joints and wrench on the same rows, or joints only).
 
@@ -187,14 +192,17 @@ def read_csv(
         Steps longer than this many median periods split the log into segments.
     data : bytes, optional
         The file's content, already fetched (``path`` then only names it in messages).
+    limits : ReadLimits, optional
+        ``max_csv_bytes``, ``max_line_bytes``, ``max_columns`` (default
+        :data:`~ident.limits.DEFAULT_LIMITS`).
 
     Raises
     ------
     LogError
         On missing columns, non-numeric or non-finite fields, ragged lines, non-increasing
-        times; the message names the file, the line and the column.
+        times (the message names the file, the line and the column), or a limit exceeded.
     """
-    table = CsvTable(path, data)
+    table = CsvTable(path, data, limits)
     cols = ColumnLayout(table, column_map, robot)
     t, parts = _load(table, cols, need_joints=True, need_wrench=bool(cols.axes))
     joints = JointStream(
@@ -223,17 +231,18 @@ def read_csv_pair(
     rate: float | None = None,
     clock_offset: float = 0.0,
     max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS,
+    limits: ReadLimits | None = None,
 ) -> Log:
     """Read the two-file layout: joints and wrench CSV files with their own stamps.
 
     ``clock_offset`` (s) is added to the wrench file's times. Other parameters as in
-    :func:`read_csv` and :func:`ident.ingest.align.align`.
+    :func:`read_csv` and :func:`ident.ingest.align.align`; ``limits`` apply to each file.
     """
     cmap = ColumnMap.parse(column_map)
-    jt = CsvTable(joints_csv)
+    jt = CsvTable(joints_csv, limits=limits)
     jcols = ColumnLayout(jt, cmap.without_wrench(), robot)
     t, parts = _load(jt, jcols, need_joints=True, need_wrench=False)
-    wt = CsvTable(wrench_csv)
+    wt = CsvTable(wrench_csv, limits=limits)
     wcols = ColumnLayout(wt, cmap.without_joints(), None)
     tw, wparts = _load(wt, wcols, need_joints=False, need_wrench=True)
     joints = JointStream(
