@@ -430,6 +430,14 @@ class PredictRequest(MappingOptions, MountOptions):
         description="Logs without accelerations: seconds spanned by the zero-phase local "
         "quadratic fits that differentiate dq on the log's true stamps.",
     )
+    filter: str | None = Field(
+        None,
+        max_length=64,
+        description="A filter (`butter:ORDER:HZ`, as `ident predict --filter`): the model's "
+        "prediction low-passed by it forward and backward, to compare with a measurement "
+        "low-passed alike (instead of the derivative of dq).",
+        examples=["butter:4:10"],
+    )
 
 
 class PredictionOut(BaseModel):

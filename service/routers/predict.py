@@ -78,7 +78,7 @@ def predict_log(
     try:
         log = log_mapping(row.summary.get("mapping"), request).read(path, robot=robot)
         prediction = predict_measurements(
-            estimate, robot, log, derivative_window=body.derivative_window
+            estimate, robot, log, derivative_window=body.derivative_window, filter=body.filter
         )
     except IdentError as exc:  # server paths never leave
         raise type(exc)(scrub(str(exc), FilePath(path), row.filename)) from None

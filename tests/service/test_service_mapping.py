@@ -176,6 +176,15 @@ def test_predict_returns_the_prediction_with_the_jobs_mount(mounted_job):
 
     lib = predict_measurements(Estimate.from_dict(job["estimate"]), robot, log)
     np.testing.assert_array_equal(lib.values, data[:, 1:])
+    # --filter as in `ident predict`: the model low-passed forward and backward
+    low = client.post(f"/estimates/{job['id']}/predict",
+                      json={"log_id": log_id, "format": "json", "filter": "butter:4:5"})  # fmt: skip
+    assert low.status_code == 200, low.text
+    lib_low = predict_measurements(
+        Estimate.from_dict(job["estimate"]), robot, log, filter="butter:4:5"
+    )
+    np.testing.assert_array_equal(np.array(low.json()["values"]), lib_low.values)
+    assert np.abs(lib_low.values - lib.values).max() > 1e-3 * scale  # it did filter
     # a mount of the request replaces the job's: another sensor, another prediction
     other = client.post(f"/estimates/{job['id']}/predict",
                         json={"log_id": log_id, "sensor": {"sign": 1}})  # fmt: skip
@@ -191,6 +200,8 @@ def test_predict_refuses_what_does_not_fit(mounted_job, monkeypatch):
     assert r.status_code == 422 and "wrong robot" in r.json()["detail"]
     r = client.post(url, json={"log_id": log_id, "derivative_window": -1})
     assert r.status_code == 422
+    r = client.post(url, json={"log_id": log_id, "filter": "butter:4:9000"})
+    assert r.status_code == 422 and "Nyquist" in r.json()["detail"], r.text
     settings = client.app.state.settings
     monkeypatch.setattr(
         settings, "limits", settings.limits.model_copy(update={"max_request_rows": 100})
