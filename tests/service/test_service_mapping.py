@@ -177,8 +177,8 @@ def test_predict_returns_the_prediction_with_the_jobs_mount(mounted_job):
     lib = predict_measurements(Estimate.from_dict(job["estimate"]), robot, log)
     np.testing.assert_array_equal(lib.values, data[:, 1:])
     # --filter as in `ident predict`: the model low-passed forward and backward
-    low = client.post(f"/estimates/{job['id']}/predict",
-                      json={"log_id": log_id, "format": "json", "filter": "butter:4:5"})  # fmt: skip
+    body = {"log_id": log_id, "format": "json", "filter": "butter:4:5"}
+    low = client.post(f"/estimates/{job['id']}/predict", json=body)
     assert low.status_code == 200, low.text
     lib_low = predict_measurements(
         Estimate.from_dict(job["estimate"]), robot, log, filter="butter:4:5"
