@@ -38,12 +38,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.blas import one_blas_thread
 from ident.errors import InputError
-from ident.regressors import base_wrench, joint_torque
+from ident.regressors import base_wrench, gravity_wrench, joint_torque
 from ident.robot import WRENCH_AXES, Robot
 
 Array = NDArray[np.float64]
-Model = Literal["wrench", "torque", "combined"]
+Model = Literal["wrench", "torque", "combined", "gravity"]
 MODELS: tuple[str, ...] = ("wrench", "torque", "combined")
+"""The dynamic models: rows of a moving robot (what an excitation trajectory is designed for)."""
+GRAVITY = "gravity"
+ALL_MODELS: tuple[str, ...] = (*MODELS, GRAVITY)
+"""Every model: the dynamic ones and ``gravity``, the base wrench of static postures."""
 
 DEPENDENCE_TOLERANCE = 1e-4
 """Default relative tolerance of the grouping (see :func:`base_parameters`)."""
@@ -161,9 +165,15 @@ def stacked_regressor(
 ) -> Array:
     """The standard regressor of ``model`` at the given states, rows stacked, ``(N * rows, p)``.
 
-    Wrench rows are on ``axes`` of the sensor frame (default: the sensor's measured axes).
+    Wrench rows are on ``axes`` of the sensor frame (default: the sensor's measured axes). The
+    ``gravity`` model's rows are the static base wrench ``G(q)`` on those axes (``dq`` and
+    ``ddq`` unused).
     """
     blocks = []
+    if model == GRAVITY:
+        axes = robot.sensor.axes if axes is None else tuple(axes)
+        sensor = robot.sensor.replace(axes=axes)
+        blocks.append(np.einsum("ka,nap->nkp", sensor.matrix, gravity_wrench(robot, q)))
     if model in ("wrench", "combined"):
         axes = robot.sensor.axes if axes is None else tuple(axes)
         sensor = robot.sensor.replace(axes=axes)
@@ -172,8 +182,44 @@ def stacked_regressor(
     if model in ("torque", "combined"):
         blocks.append(joint_torque(robot, q, dq, ddq))
     if not blocks:
-        raise InputError(f"model must be one of {MODELS}, got {model!r}")
+        raise InputError(f"model must be one of {ALL_MODELS}, got {model!r}")
     return np.concatenate(blocks, axis=1).reshape(-1, robot.n_params)
+
+
+def gravity_vectors(robot: Robot, gravities: Sequence[ArrayLike] | None) -> tuple[Array, ...]:
+    """The distinct gravity vectors (3,) of ``gravities`` (m/s², root frame), in order.
+
+    None or empty: the robot's own gravity alone.
+
+    Raises
+    ------
+    InputError
+        On a vector that is not three finite numbers.
+    """
+    out: list[Array] = []
+    for g in gravities or (robot.gravity,):
+        v = np.asarray(g, dtype=float)
+        if v.shape != (3,) or not np.all(np.isfinite(v)):
+            raise InputError(f"a gravity vector must be 3 finite numbers, got {g!r}")
+        if not any(np.array_equal(v, w) for w in out):
+            out.append(v)
+    return tuple(out)
+
+
+def regressor_under(
+    robot: Robot,
+    model: str,
+    states: tuple[Array, Array, Array],
+    axes: Sequence[str] | None,
+    gravities: Sequence[Array],
+) -> Array:
+    """:func:`stacked_regressor` at ``states`` under every gravity vector, rows stacked."""
+    q, dq, ddq = states
+    blocks = []
+    for g in gravities:
+        under = robot if np.array_equal(g, robot.gravity) else robot.replace(gravity=g)
+        blocks.append(stacked_regressor(under, model, q, dq, ddq, axes))
+    return np.concatenate(blocks, axis=0)
 
 
 # Significant digits of the coefficients in the expressions: enough to tell the groupings
@@ -208,14 +254,16 @@ def base_parameters(
     seed: int = 0,
     tol: float = 1e-8,
     tolerance: float = DEPENDENCE_TOLERANCE,
+    gravities: Sequence[ArrayLike] | None = None,
 ) -> BaseParameters:
     """Compute the base parameters of ``robot`` for one model.
 
     Parameters
     ----------
     robot : Robot
-    model : {"wrench", "torque", "combined"}
-        Base-wrench rows on the measured axes, joint-torque rows, or both stacked.
+    model : {"wrench", "torque", "combined", "gravity"}
+        Base-wrench rows on the measured axes, joint-torque rows, both stacked, or the static
+        base wrench ``G(q)`` on the measured axes (postures).
     axes : sequence of str, optional
         Measured wrench axes (default ``robot.sensor.axes``).
     known : mapping of str to float, optional
@@ -235,6 +283,10 @@ def base_parameters(
         columns of URDFs whose joint rotations are rounded to 4 decimals (``rpy="1.5708 0 0"``,
         dependent to ~1e-5) like those of the exact URDF (~1e-15), while independent columns
         of the bundled robots keep at least ~0.1 of their norm.
+    gravities : sequence of array_like (3,), optional
+        Gravity vectors in the root frame, m/s² (default: ``robot.gravity``): the regressor is
+        stacked under each, so data taken on a base tilted several ways
+        (:func:`gravity_vectors`) identify what any of them does.
 
     Returns
     -------
@@ -247,10 +299,12 @@ def base_parameters(
     ParameterError
         For an unknown known-parameter name.
     """
-    if model not in MODELS:
-        raise InputError(f"model must be one of {MODELS}, got {model!r}")
+    if model not in ALL_MODELS:
+        raise InputError(f"model must be one of {ALL_MODELS}, got {model!r}")
+    vectors = gravity_vectors(robot, gravities)
     key = (
         model,
+        tuple(tuple(float(x) for x in g) for g in vectors),
         None if axes is None else tuple(axes),
         None if known is None else tuple(sorted((str(k), float(v)) for k, v in known.items())),
         n_samples,
@@ -261,7 +315,9 @@ def base_parameters(
     cached = _CACHE.setdefault(robot, {})
     if key not in cached:
         with one_blas_thread():  # a least squares of ~2000 x 50: one thread is the fastest
-            cached[key] = _compute(robot, model, axes, known, n_samples, seed, tol, tolerance)
+            cached[key] = _compute(
+                robot, model, axes, known, (n_samples, seed), (tol, tolerance), vectors
+            )
     return cached[key]
 
 
@@ -270,11 +326,11 @@ def _compute(
     model: str,
     axes: Sequence[str] | None,
     known: Mapping[str, float] | None,
-    n_samples: int,
-    seed: int,
-    tol: float,
-    tolerance: float,
+    sampling: tuple[int, int],
+    tolerances: tuple[float, float],
+    gravities: Sequence[Array],
 ) -> BaseParameters:
+    tol, tolerance = tolerances
     if not 0.0 < tolerance < 1.0:
         raise InputError(f"tolerance must be in (0, 1), got {tolerance!r}")
     if axes is not None:
@@ -282,8 +338,7 @@ def _compute(
         if bad:
             raise InputError(f"unknown wrench axes {bad}; expected names from {WRENCH_AXES}")
     known_cols = robot.known_vector(known)
-    q, dq, ddq = _random_states(robot, n_samples, seed)
-    x = stacked_regressor(robot, model, q, dq, ddq, axes)
+    x = regressor_under(robot, model, _random_states(robot, *sampling), axes, gravities)
     names = robot.param_names
     p = robot.n_params
     scale = np.abs(x).max() or 1.0

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import weakref
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
 
@@ -21,7 +21,7 @@ import numpy as np
 import scipy
 
 from ident import diskcache
-from ident.baseparams import BaseParameters, base_parameters
+from ident.baseparams import BaseParameters, base_parameters, gravity_vectors
 from ident.robot import Robot
 from ident.robot.parsed import fingerprint
 
@@ -30,17 +30,26 @@ _SEEN: weakref.WeakKeyDictionary[Robot, dict[str, BaseParameters]] = weakref.Wea
 
 
 def cached_base_parameters(
-    robot: Robot, model: str, *, known: Mapping[str, float]
+    robot: Robot,
+    model: str,
+    *,
+    known: Mapping[str, float],
+    gravities: Sequence[Any] | None = None,
 ) -> BaseParameters:
-    """``base_parameters(robot, model, known=known)``, from the cache when computed before."""
-    options = json.dumps([model, sorted((str(k), float(v)) for k, v in known.items())])
+    """``base_parameters(robot, model, known=known, gravities=gravities)``, from the cache when
+    computed before (``gravities``: vectors (3,) in m/s², default the robot's own)."""
+    vectors = [[float(x) for x in g] for g in gravity_vectors(robot, gravities)]
+    words: list[Any] = [model, sorted((str(k), float(v)) for k, v in known.items())]
+    if gravities is not None and vectors != [[float(x) for x in robot.gravity]]:
+        words.append(vectors)  # the key of the robot's own gravity is the one it always was
+    options = json.dumps(words)
     seen = _SEEN.setdefault(robot, {})
     if options in seen:
         return seen[options]
     entry = diskcache.key(_KIND, fingerprint(robot), options, np.__version__, scipy.__version__)
     bp = _from_record(diskcache.load(_KIND, entry), robot)
     if bp is None:
-        bp = base_parameters(robot, model, known=known)
+        bp = base_parameters(robot, model, known=known, gravities=gravities)
         diskcache.store(_KIND, entry, _record(bp))
     seen[options] = bp
     return bp

@@ -35,7 +35,7 @@ from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.estimation.estimate import Estimate
 from ident.identification.fitting import Fitting
 from ident.identification.methods import Fit
-from ident.identification.plan import Plan, make_plan, solve_options
+from ident.identification.plan import Plan, log_gravities, make_plan, robot_under, solve_options
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
 from ident.identification.summary import LogSummary, merge_summaries, pairwise_tree, summarize_log
@@ -71,6 +71,10 @@ class IdentifyConfig:
         True standard parameters (simulated data): stored as ``true_values`` for reports.
     log_names : sequence of str, optional
         Names of the logs for the data summary.
+    log_gravity : sequence of array_like (3,), optional
+        The gravity vector of each log in the root frame, m/s², in the logs' order (None
+        entries: the robot's): logs of postures on a base tilted several ways. The base
+        parameters are those the logs identify together.
     progress : callable, optional
         ``progress(samples_done, samples_total)`` after every chunk.
     """
@@ -84,6 +88,7 @@ class IdentifyConfig:
     robot_spec: str | None = None
     true_params: ArrayLike | None = None
     log_names: Sequence[str] | None = None
+    log_gravity: Sequence[ArrayLike | None] | None = None
     progress: Callable[[int, int], None] | None = None
 
 
@@ -131,20 +136,34 @@ def identify(
         raise InputError("identify needs at least one log")
     plan = make_plan(robot, config)
     logs = [check_log(robot, log, plan.spec) for log in logs]
+    robots = _log_robots(robot, config, len(logs))
     started = time.perf_counter()
     if plan.method.recursive:
-        return _identify_recursive(logs, robot, config, plan, started)
+        return _identify_recursive(logs, robots, config, plan, started)
     total, done = sum(log.n_samples for log in logs), 0
     summaries = []
-    for log in logs:
+    for log, under in zip(logs, robots, strict=True):
         report = None
         if config.progress is not None:
             report = partial(_report, config.progress, done, total)
-        summaries.append(summarize_log(robot, plan, log, report))
+        summaries.append(summarize_log(under, plan, log, report))
         done += log.n_samples
         if config.progress is not None:
             config.progress(done, total)
     return solve_summary(robot, config, plan, pairwise_tree(summaries, merge_summaries), started)
+
+
+def _log_robots(robot: Robot, config: IdentifyConfig, n_logs: int) -> list[Robot]:
+    """The robot of every log: under its own gravity (``config.log_gravity``) or the robot's."""
+    gravities = log_gravities(robot, config)
+    if gravities is None:
+        return [robot] * n_logs
+    if len(gravities) != n_logs:
+        raise InputError(
+            f"log_gravity gives {len(gravities)} gravity vectors for {n_logs} logs: give one "
+            "per log, in the logs' order"
+        )
+    return [robot_under(robot, g) for g in gravities]
 
 
 def _report(progress: Callable[[int, int], None], before: int, total: int, done: int) -> None:
@@ -188,15 +207,16 @@ def solve_summary(
 
 
 def _identify_recursive(
-    logs: list, robot: Robot, config: IdentifyConfig, plan: Plan, started: float
+    logs: list, robots: list[Robot], config: IdentifyConfig, plan: Plan, started: float
 ) -> Estimate:
     """A recursive method through the logs in order, with the side accumulation's diagnostics."""
+    robot = plan.problem.robot
     total = sum(log.n_samples for log in logs)
     data = _data(plan, len(logs), total, [log.duration for log in logs], [log.dt for log in logs])
     fitting = Fitting(plan.method, plan.problem, data.options, data.dt, n_groups=plan.n_groups)
     progress, done = config.progress, 0
-    for log in logs:
-        for rows in iter_rows(robot, log, plan.spec, plan.problem.reduce):
+    for log, under in zip(logs, robots, strict=True):
+        for rows in iter_rows(under, log, plan.spec, plan.problem.reduce):
             fitting.feed(rows)
             if progress is not None:
                 at = done + round((rows.t[-1] - log.t[0]) / log.dt) + 1
@@ -259,7 +279,7 @@ def _estimate(
         robot=config.robot_spec or robot.name,
         robot_name=robot.name,
         joint_names=robot.joint_names,
-        axes=robot.sensor.axes if spec.model != "torque" else (),
+        axes=robot.sensor.axes if spec.has_wrench else (),
         model=spec.model,
         names=problem.names,
         expressions=problem.expressions,
@@ -293,7 +313,19 @@ def _options_summary(config: IdentifyConfig, plan: Plan, data: _Data) -> dict[st
         "noise_inflation": data.inflation,
         **{k: _plain_option(v) for k, v in data.options.items() if k not in ("prior",)},
         **_joint_side_summary(spec),
+        **_static_summary(config, plan),
     }
+
+
+def _static_summary(config: IdentifyConfig, plan: Plan) -> dict[str, Any]:
+    """``static_threshold`` (gravity model) and ``log_gravity`` when given (absent otherwise)."""
+    out: dict[str, Any] = {}
+    if plan.spec.static:
+        out["static_threshold"] = plan.spec.static_threshold
+    gravities = log_gravities(plan.problem.robot, config)
+    if gravities is not None:
+        out["log_gravity"] = [[float(x) for x in g] for g in gravities]
+    return out
 
 
 def _joint_side_summary(spec: RowSpec) -> dict[str, Any]:

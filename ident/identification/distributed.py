@@ -107,6 +107,11 @@ def check_batch(config: IdentifyConfig) -> None:
             "order, which does not split over a cluster; use a batch method (ols, wls, "
             "constrained) or run without a cluster"
         )
+    if config.log_gravity:
+        raise InputError(
+            "a gravity vector per log (log_gravity) runs in one process only: run without a "
+            "cluster"
+        )
 
 
 @contextmanager

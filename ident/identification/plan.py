@@ -61,10 +61,18 @@ def make_plan(robot: Robot, config: Any) -> Plan:  # an IdentifyConfig (batch im
     if config.physical:
         method = _physical(method, options)
     spec = config.spec or RowSpec()
-    problem = make_problem(robot, spec, config.known)
+    gravities = log_gravities(robot, config)
+    problem = make_problem(robot, spec, config.known, gravities)
     if problem.base.n_base == 0:
+        hint = ""
+        if spec.static:
+            hint = (
+                f" under gravity {[float(g) for g in robot.gravity]}: the weight does not act on "
+                "them in any posture; add postures on a tilted base (--log-gravity per log)"
+            )
         raise NotExcitedError(
-            f"no parameter of the model is identifiable from the measured axes {robot.sensor.axes}",
+            f"no parameter of the {spec.model} model is identifiable from the measured axes "
+            f"{robot.sensor.axes}{hint}",
             rank=0,
             n_params=0,
         )
@@ -73,6 +81,32 @@ def make_plan(robot: Robot, config: Any) -> Plan:  # an IdentifyConfig (batch im
         if config.prior is not None:
             options["prior"] = np.asarray(config.prior, dtype=float)
     return Plan(method, options, spec, problem, len(spec.group_names(robot)))
+
+
+def log_gravities(robot: Robot, config: Any) -> list[Any] | None:
+    """The gravity vector of every log (``config.log_gravity``), None: the robot's for all.
+
+    Raises
+    ------
+    InputError
+        On a vector that is not three finite numbers.
+    """
+    if not config.log_gravity:
+        return None
+    out = []
+    for g in config.log_gravity:
+        v = np.asarray(robot.gravity if g is None else g, dtype=float)
+        if v.shape != (3,) or not np.all(np.isfinite(v)):
+            raise InputError(f"a log's gravity must be 3 finite numbers (m/s²), got {g!r}")
+        out.append(v)
+    return out
+
+
+def robot_under(robot: Robot, gravity: Any) -> Robot:
+    """``robot`` under ``gravity`` (3,), m/s² (``robot`` itself when it is its own or None)."""
+    if gravity is None or np.array_equal(gravity, robot.gravity):
+        return robot
+    return robot.replace(gravity=np.asarray(gravity, dtype=float))
 
 
 def solve_options(plan: Plan, inflation: float, total: int) -> dict[str, Any]:

@@ -27,7 +27,7 @@ from ident.estimation.estimate import Estimate
 from ident.filtering.derivative import local_polynomial_derivative, window_samples
 from ident.identification.problem import make_problem
 from ident.identification.rowspec import RowSpec
-from ident.identification.words import ACCEL
+from ident.identification.words import ACCEL, GRAVITY
 from ident.regressors import base_wrench, joint_torque, sensor_rows
 from ident.robot import Robot
 
@@ -81,9 +81,18 @@ def _spec(estimate: Estimate) -> RowSpec:
 
 def check_estimate(estimate: Estimate, robot: Robot) -> None:
     """Raise :class:`InputError` unless ``estimate`` was made for ``robot`` (joints, measured
-    axes, number of parameters)."""
+    axes, number of parameters) and a moving log's measurements follow from it."""
+    _refuse_static(estimate)
     spec = _spec(estimate)
     _check(estimate, robot, spec, make_problem(robot, spec, estimate.known).n_columns)
+
+
+def _refuse_static(estimate: Estimate) -> None:
+    if estimate.model == GRAVITY:
+        raise InputError(
+            "a gravity-model estimate holds the static parameters only: it does not predict what "
+            "a moving robot measures (identify --validate POSTURE_LOG checks it on postures)"
+        )
 
 
 def _check(estimate: Estimate, robot: Robot, spec: RowSpec, n_columns: int) -> None:
@@ -135,6 +144,7 @@ def predict_measurements(
     UnknownJointError
         When the log lacks a joint of the robot.
     """
+    _refuse_static(estimate)
     spec = _spec(estimate)
     problem = make_problem(robot, spec, estimate.known)
     _check(estimate, robot, spec, problem.n_columns)

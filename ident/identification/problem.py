@@ -8,11 +8,11 @@ paper's Eqs. 7-10) are imposed by the estimator.
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ident.baseparams import BaseParameters
 from ident.errors import InputError, ParameterError
@@ -126,10 +126,19 @@ def split_known(
     return standard, base
 
 
-def make_problem(robot: Robot, spec: RowSpec, known: Mapping[str, float] | None = None) -> Problem:
-    """Base parameters of ``robot`` for ``spec``'s model, with known parameters removed."""
+def make_problem(
+    robot: Robot,
+    spec: RowSpec,
+    known: Mapping[str, float] | None = None,
+    gravities: Sequence[ArrayLike] | None = None,
+) -> Problem:
+    """Base parameters of ``robot`` for ``spec``'s model, with known parameters removed.
+
+    ``gravities``: the gravity vectors (3,) the logs were taken under, m/s² (default the
+    robot's own); the base parameters are those the logs together identify.
+    """
     standard, base_known = split_known(robot, known)
-    bp = cached_base_parameters(robot, spec.model, known=standard)
+    bp = cached_base_parameters(robot, spec.model, known=standard, gravities=gravities)
     for j in base_known:
         if j >= bp.n_base:
             raise ParameterError(

@@ -27,7 +27,7 @@ from ident.filtering import (
 from ident.identification.jointside import joint_side_columns
 from ident.identification.rowspec import RowSpec
 from ident.identification.words import DEFAULT_FILTER, ZERO_PHASE
-from ident.regressors import base_wrench, joint_torque, sensor_rows
+from ident.regressors import base_wrench, gravity_wrench, joint_torque, sensor_rows
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -77,7 +77,7 @@ def check_log(robot: Robot, log, spec: RowSpec):
             "the log has no joint accelerations (ddq): use the filtered form "
             f"(--filter {DEFAULT_FILTER} or first:30) instead of accelerations"
         )
-    if spec.model != "wrench" and log.tau is None:
+    if spec.has_torque and log.tau is None:
         raise LogError(
             f"{where}the {spec.model} model needs joint torques (tau); the log has none "
             "(name the columns with --columns tau={joint}_effort, or a JointState topic with "
@@ -101,17 +101,22 @@ def _segment_dt(t: Array) -> float:
 def iter_rows(robot: Robot, log, spec: RowSpec, reduce: Reduce | None = None) -> Iterator[Rows]:
     """Chunks :class:`Rows` of regressor rows over every segment of ``log``.
 
+    The gravity model's rows are those of the static samples only (a chunk may hold none).
+
     ``log`` must already be in the robot's order (:func:`check_log`). ``A`` has shape
     ``(m, g, p + n_bias)`` on the standard parameters, ``y`` ``(m, g)``, ``t`` ``(m,)``.
     With ``reduce = (columns, known_columns, known_values)`` the rows hold only ``columns``
     (then the bias columns) and ``y`` has the known parameters' contribution removed.
     """
     for start_seg, stop_seg in log.segments:
-        if stop_seg - start_seg < 2:
+        if stop_seg - start_seg < (1 if spec.static else 2):
             continue
         seg = _Segment(log, start_seg, stop_seg)  # views, no copy of the log
-        dt = _segment_dt(seg.t) if not spec.uses_accelerations else float(np.median(np.diff(seg.t)))
-        if spec.form == ZERO_PHASE:
+        if spec.filtered:
+            dt = _segment_dt(seg.t)
+        else:
+            dt = float(np.median(np.diff(seg.t))) if seg.n_samples > 1 else None
+        if spec.form == ZERO_PHASE and spec.filtered:
             yield from _zero_phase(robot, seg, spec, dt, reduce)
             continue
         stream = RowStream(robot, spec, dt, reduce)
@@ -171,7 +176,14 @@ class RowStream:
         """
         robot, spec = self.robot, self.spec
         n_bias = spec.n_bias(robot)
-        if spec.uses_accelerations:
+        if spec.static:
+            keep = np.all(np.abs(dq) < spec.static_threshold, axis=1)
+            t, q, wrench = t[keep], q[keep], wrench[keep]
+            rows = sensor_rows(robot, gravity_wrench(robot, q), bias=n_bias > 0)
+            target = wrench
+            if self.reduce is not None:
+                rows, target = _reduce_rows(rows, target, robot.n_params, self.reduce)
+        elif spec.uses_accelerations:
             rows, target = _accel_rows(robot, spec, q, dq, ddq, wrench, tau, n_bias)
             if self.reduce is not None:
                 rows, target = _reduce_rows(rows, target, robot.n_params, self.reduce)

@@ -9,7 +9,10 @@
 - ``form=accel``: ``F = W(q, dq, ddq) pi`` with the log's accelerations.
 
 The model picks the row groups: ``"wrench"`` (the measured axes), ``"torque"`` (one group per
-joint, needs ``tau``) or ``"combined"`` (both stacked). The filtered forms of the torque rows
+joint, needs ``tau``) or ``"combined"`` (both stacked). The ``"gravity"`` model takes the
+static samples only (every ``|dq_j|`` below ``static_threshold``) and their rows are the
+static base wrench ``F = G(q) pi`` on the measured axes: no filter, no accelerations, the
+form is not used. The filtered forms of the torque rows
 use the generalized momentum, ``L[tau] = L[B + dP/dt] pi``
 (:func:`ident.filtering.central_torque_rows`), so no model needs accelerations.
 
@@ -29,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ident.baseparams import MODELS
+from ident.baseparams import ALL_MODELS
 from ident.errors import InputError
 from ident.filtering import (
     DELAY,
@@ -44,8 +47,10 @@ from ident.identification.jointside import JointSide
 from ident.identification.words import (
     ACCEL,
     DEFAULT_FILTER,
+    DEFAULT_STATIC_THRESHOLD,
     FILTERED,
     FORMS,
+    GRAVITY,
     ZERO_PHASE,
     means_accelerations,
 )
@@ -64,7 +69,7 @@ class RowSpec:
     filter : str
         Filter text for :func:`ident.filtering.parse_filter` (``butter:ORDER:HZ`` or
         ``first:LAMBDA``); unused by ``accel``.
-    model : {"wrench", "torque", "combined"}
+    model : {"wrench", "torque", "combined", "gravity"}
     bias : bool
         Estimate a constant sensor bias per measured axis.
     trim : float or None
@@ -78,6 +83,8 @@ class RowSpec:
         (``coulomb:tanh:EPS`` or ``coulomb:dahl:XC``), ``offset``, comma-separated.
     armature : bool
         Estimate each joint's rotor inertia ``Ia<j>`` (torque and combined models).
+    static_threshold : float
+        The gravity model's static samples: every ``|dq_j|`` below it, rad/s (m/s).
     """
 
     form: str = FILTERED
@@ -88,21 +95,24 @@ class RowSpec:
     chunk_size: int = 4096
     friction: str | None = None
     armature: bool = False
+    static_threshold: float = DEFAULT_STATIC_THRESHOLD
     _spec: FilterSpec = field(default=Butterworth(), repr=False, compare=False)
     _joint: JointSide = field(default=JointSide(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.form not in FORMS:
             raise InputError(f"row form must be one of {FORMS}, got {self.form!r}")
-        if self.model not in MODELS:
-            raise InputError(f"model must be one of {MODELS}, got {self.model!r}")
+        if self.model not in ALL_MODELS:
+            raise InputError(f"model must be one of {ALL_MODELS}, got {self.model!r}")
+        if not self.static_threshold > 0:
+            raise InputError(f"static_threshold must be > 0 rad/s, got {self.static_threshold!r}")
         if self.chunk_size < 1:
             raise InputError(f"chunk_size must be >= 1, got {self.chunk_size}")
         if self.trim is not None and not self.trim >= 0:
             raise InputError(f"trim must be >= 0 s, got {self.trim!r}")
         object.__setattr__(self, "_spec", parse_filter(self.filter))
         joint = JointSide.parse(self.friction, self.armature)
-        if self.model == "wrench" and not joint.empty:
+        if self.model in ("wrench", GRAVITY) and not joint.empty:
             raise InputError(
                 "friction and armature are joint-side parameters: the base wrench does not see "
                 "them; use --model torque or combined"
@@ -121,6 +131,7 @@ class RowSpec:
         form: str | None = None,
         friction: str | None = None,
         armature: bool = False,
+        static_threshold: float | None = None,
     ) -> RowSpec:
         """The row spec from the words of the CLI, the HTTP API or the websocket.
 
@@ -144,6 +155,9 @@ class RowSpec:
             ``--friction`` words (``viscous,coulomb:dahl:0.002,offset``).
         armature : bool
             ``--armature``.
+        static_threshold : float, optional
+            ``--static-threshold``, rad/s (default
+            :data:`~ident.identification.words.DEFAULT_STATIC_THRESHOLD`).
 
         Raises
         ------
@@ -159,8 +173,10 @@ class RowSpec:
             form = ZERO_PHASE
         else:
             form = form or FILTERED
+        threshold = DEFAULT_STATIC_THRESHOLD if static_threshold is None else static_threshold
         return cls(form=form, filter=filter or DEFAULT_FILTER, model=model, bias=bias, trim=trim,
-                   friction=friction or None, armature=armature)  # fmt: skip
+                   friction=friction or None, armature=armature,
+                   static_threshold=float(threshold))  # fmt: skip
 
     @property
     def spec(self) -> FilterSpec:
@@ -173,36 +189,56 @@ class RowSpec:
         return self._joint
 
     @property
+    def static(self) -> bool:
+        """Whether the rows are the gravity model's static rows (no filter, no accelerations)."""
+        return self.model == GRAVITY
+
+    @property
+    def has_wrench(self) -> bool:
+        """Whether the rows hold base-wrench groups (every model but ``torque``)."""
+        return self.model != "torque"
+
+    @property
+    def has_torque(self) -> bool:
+        """Whether the rows hold joint-torque groups (``torque``, ``combined``)."""
+        return self.model in ("torque", "combined")
+
+    @property
     def uses_accelerations(self) -> bool:
         """Whether the rows need the log's accelerations (form ``accel``)."""
-        return self.form == ACCEL
+        return self.form == ACCEL and not self.static
+
+    @property
+    def filtered(self) -> bool:
+        """Whether the rows are filtered (and need uniformly spaced samples)."""
+        return not (self.uses_accelerations or self.static)
 
     @property
     def filter_text(self) -> str | None:
-        """The filter text, or None when the rows use accelerations."""
-        return None if self.uses_accelerations else self.filter
+        """The filter text, or None when the rows are not filtered."""
+        return self.filter if self.filtered else None
 
     def delay(self, dt: float | None) -> float:
         """How late the rows are, s (the derivative's two samples for the filtered forms)."""
-        return 0.0 if self.uses_accelerations else DELAY * dt
+        return DELAY * dt if self.filtered else 0.0
 
     def trim_samples(self, dt: float | None) -> int:
         """Samples dropped at the start of each segment (``dt`` in s; None for ``accel``)."""
         if self.trim is not None:
-            return round(self.trim / dt)
-        if self.uses_accelerations:
+            return round(self.trim / dt) if dt else 0
+        if not self.filtered:
             return 0
         return transient_samples(self.spec, dt, decades=9.0) + 2 * DELAY
 
     def group_names(self, robot: Robot) -> tuple[str, ...]:
         """Names of the row groups: measured axes and/or ``tau_<joint>``."""
-        axes = robot.sensor.axes if self.model != "torque" else ()
-        joints = tuple(f"tau_{j}" for j in robot.joint_names) if self.model != "wrench" else ()
+        axes = robot.sensor.axes if self.has_wrench else ()
+        joints = tuple(f"tau_{j}" for j in robot.joint_names) if self.has_torque else ()
         return tuple(axes) + joints
 
     def n_bias(self, robot: Robot) -> int:
         """Number of sensor-bias columns (one per measured axis when ``bias``)."""
-        return len(robot.sensor.axes) if self.bias and self.model != "torque" else 0
+        return len(robot.sensor.axes) if self.bias and self.has_wrench else 0
 
     def noise_inflation(self, dt: float) -> float:
         """Variance factor of white measurement noise after the row filter (1 for accel).
@@ -211,7 +247,7 @@ class RowSpec:
         variance ``sum(h^2) sigma^2``; for regressors that vary slowly against the filter the
         estimate's variance is the white-noise formula times ``(sum h)^2 / sum(h^2)``.
         """
-        if self.uses_accelerations:
+        if not self.filtered:
             return 1.0
         pair = design(self.spec, dt)
         n = max(4 * transient_samples(self.spec, dt, decades=8.0), 16)

@@ -78,10 +78,11 @@ def predict(estimate: Estimate, robot: Robot, log, spec: RowSpec | None = None) 
         trim=opts.get("trim_s"),
         friction=opts.get("friction"),
         armature=bool(opts.get("armature", False)),
+        **_static_words(opts),
     )
     log = check_log(robot, log, spec)
     known = {**estimate.known}
-    problem = make_problem(robot, spec, known)
+    problem = make_problem(robot, spec, known, opts.get("log_gravity"))
     if problem.n_columns != estimate.values.size:
         raise InputError(
             f"the estimate has {estimate.values.size} parameters but robot {robot.name!r} with "
@@ -96,6 +97,12 @@ def predict(estimate: Estimate, robot: Robot, log, spec: RowSpec | None = None) 
     if not ts:
         raise InputError("the validation log has no usable samples")
     return Prediction(np.concatenate(ts), np.concatenate(meas), np.concatenate(pred))
+
+
+def _static_words(options) -> dict:
+    """The gravity model's ``static_threshold`` of an estimate's options (empty otherwise)."""
+    threshold = options.get("static_threshold")
+    return {} if threshold is None else {"static_threshold": float(threshold)}
 
 
 def validation_summary(measured: Array, predicted: Array, groups: Sequence[str]) -> dict:
@@ -128,6 +135,7 @@ def assess(estimate: Estimate, robot: Robot, log, *, name: str | None = None) ->
             bias=bool(opts.get("bias")),
             friction=opts.get("friction"),
             armature=bool(opts.get("armature", False)),
+            **_static_words(opts),
         )
     prediction = predict(estimate, robot, log, spec)
     summary = validation_summary(prediction.measured, prediction.predicted, estimate.data["groups"])

@@ -29,6 +29,12 @@ def means_accelerations(filter: str | None) -> bool:
     return filter is not None and filter.strip().lower() in ACCEL_WORDS
 
 
+GRAVITY = "gravity"
+"""The static model: the base wrench of static postures, gravity only."""
+DEFAULT_STATIC_THRESHOLD = 0.01
+"""Speed below which a sample is static (``--static-threshold``): every ``|dq_j|`` under it,
+rad/s (m/s for prismatic joints)."""
+
 FRICTION_TERMS: tuple[str, ...] = ("viscous", "coulomb", "offset")
 """Words of ``--friction`` (comma-separated, any subset)."""
 TANH_EPS = 0.01
