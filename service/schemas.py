@@ -6,9 +6,16 @@ import datetime as dt
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from ident.identification.words import ACCEL, DEFAULT_FILTER, FILTER_PATTERN, FILTERED, FORMS
+from ident.identification.words import (
+    ACCEL,
+    DEFAULT_FILTER,
+    DEFAULT_STATIC_THRESHOLD,
+    FILTER_PATTERN,
+    FILTERED,
+    FORMS,
+)
 
 ID_PATTERN = r"^[a-z]{3}-[0-9a-f]{16}$"
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_.-]{1,64}$"
@@ -331,10 +338,23 @@ class EstimateRequest(MappingOptions, MountOptions):
         default_factory=dict,
         description='Known standard parameters ({"m3": 1.0}) or base parameters ({"beta2": 0.5}).',
     )
-    model: Literal["wrench", "torque", "combined"] = Field(
+    model: Literal["wrench", "torque", "combined", "gravity"] = Field(
         "wrench",
         description="Rows: base wrench, joint torques, or both (the last two need tau; logs of "
-        "joint data only serve the torque model).",
+        "joint data only serve the torque model); gravity: the base wrench of the static "
+        "samples (postures), as `ident identify --model gravity`.",
+    )
+    static_threshold: float = Field(
+        DEFAULT_STATIC_THRESHOLD,
+        gt=0,
+        le=1e3,
+        description="model=gravity: a sample is static when every |dq| is below this, rad/s.",
+    )
+    log_gravity: list[Annotated[FloatList, Field(min_length=3, max_length=3)]] | None = Field(
+        None,
+        max_length=32,
+        description="Gravity [gx, gy, gz] m/s² of each log, in the order of log_ids (postures "
+        "on a base tilted several ways), as `ident identify --log-gravity`.",
     )
     physical: bool = Field(False, description="Physically consistent fit (cvxpy).")
     prior: Literal["nominal"] | None = Field(
@@ -365,6 +385,17 @@ class EstimateRequest(MappingOptions, MountOptions):
     def _finite_known(cls, value):
         _finite(list(value.values()), "known parameter values")
         return value
+
+    @model_validator(mode="after")
+    def _one_gravity_per_log(self):
+        if self.log_gravity is not None:
+            _finite([x for g in self.log_gravity for x in g], "log_gravity")
+        if self.log_gravity is not None and len(self.log_gravity) != len(self.log_ids):
+            raise ValueError(
+                f"log_gravity has {len(self.log_gravity)} vectors for {len(self.log_ids)} logs: "
+                "give one per log id"
+            )
+        return self
 
 
 class PredictRequest(MappingOptions, MountOptions):

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from ident.identification.words import ACCEL, DEFAULT_FILTER
+from ident.identification.words import ACCEL, DEFAULT_FILTER, DEFAULT_STATIC_THRESHOLD
 from service.schemas import LINK_PATTERN, SensorSpec
 
 Array = NDArray[np.float64]
@@ -89,6 +89,18 @@ class StreamConfig(BaseModel):
         None, gt=0, le=10.0, description="Sample spacing, s (default: from the first samples)."
     )
     bias: bool = Field(False, description="Also estimate a constant sensor bias per axis.")
+    model: Literal["wrench", "gravity"] = Field(
+        "wrench",
+        description="Base-wrench rows, or the gravity model's static rows (samples with every "
+        "|dq| below static_threshold: a stream of postures). Streams carry no joint torques.",
+    )
+    static_threshold: float | None = Field(
+        None,
+        gt=0,
+        le=1e3,
+        description="model=gravity: a sample is static when every |dq| is below this, rad/s "
+        f"(default {DEFAULT_STATIC_THRESHOLD}).",
+    )
     sensor: SensorSpec | None = Field(
         None, description="The sensor's pose (xyz, rpy or frame), sign and axes, as --sensor."
     )

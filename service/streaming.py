@@ -85,6 +85,8 @@ class StreamSession:
             known=cfg.known,
             bias=cfg.bias,
             dt=cfg.dt,
+            model=cfg.model,
+            static_threshold=cfg.static_threshold,
         )  # unknown options, filters and parameters fail here, at configuration time
 
     # -- layout --------------------------------------------------------------------------------

@@ -34,6 +34,7 @@ def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any],
             bias=bool(spec.get("bias")),
             friction=spec.get("friction"),
             armature=bool(spec.get("armature")),
+            static_threshold=spec.get("static_threshold"),
         ),
         known=spec.get("known") or None,
         physical=bool(spec.get("physical")),
@@ -41,6 +42,7 @@ def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any],
         options=spec.get("options") or None,
         robot_spec=spec["robot"]["id"],
         log_names=[entry["id"] for entry in spec["logs"]],
+        log_gravity=spec.get("log_gravity"),
     )
     if client is None:
         logs = [_read(entry, robot) for entry in spec["logs"]]

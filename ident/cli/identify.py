@@ -12,7 +12,13 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from ident.cli import mapping as opts
 from ident.cli.app import app
 from ident.errors import InputError, ParameterError
-from ident.identification.words import ACCEL, DAHL_XC, DEFAULT_FILTER, TANH_EPS
+from ident.identification.words import (
+    ACCEL,
+    DAHL_XC,
+    DEFAULT_FILTER,
+    DEFAULT_STATIC_THRESHOLD,
+    TANH_EPS,
+)
 
 
 def parse_known(items: list[str]) -> dict[str, float]:
@@ -86,7 +92,22 @@ def identify(
         f"or {ACCEL!r} to use the log's accelerations.",
     ),
     zero_phase: bool = typer.Option(False, "--zero-phase", help="Filter forward and backward."),
-    model: str = typer.Option("wrench", "--model", help="wrench | torque | combined."),
+    model: str = typer.Option(
+        "wrench",
+        "--model",
+        help="wrench | torque | combined | gravity (the base wrench of static postures).",
+    ),
+    static_threshold: float = typer.Option(
+        DEFAULT_STATIC_THRESHOLD,
+        "--static-threshold",
+        help="--model gravity: a sample is static when every |dq| is below this, rad/s.",
+    ),
+    log_gravity: list[str] = typer.Option(
+        [],
+        "--log-gravity",
+        help="Gravity 'gx,gy,gz' m/s² of each log, in the logs' order (repeat once per log): "
+        "postures on a base tilted several ways.",
+    ),
     bias: bool = typer.Option(False, "--bias", help="Also estimate a constant sensor bias."),
     friction: str | None = typer.Option(
         None,
@@ -145,7 +166,8 @@ def identify(
     rob = opts.mounted_robot(robot, sensor, sensor_frame, gravity)
     mapping = opts.log_mapping(columns, joint_topic, wrench_topic, time_source)
     spec = RowSpec.parse(filter, zero_phase=zero_phase, model=model, bias=bias, trim=trim,
-                         friction=friction, armature=armature)  # fmt: skip
+                         friction=friction, armature=armature,
+                         static_threshold=static_threshold)  # fmt: skip
     if prior not in ("urdf", "none"):
         raise InputError(f"--prior must be 'urdf' or 'none', got {prior!r}")
     if true_params not in ("nominal", "none"):
@@ -160,6 +182,7 @@ def identify(
         robot_spec=robot,
         true_params=nominal_or_raise(rob) if true_params == "nominal" else None,
         log_names=list(logs),
+        log_gravity=_log_gravity(log_gravity, len(logs)),
     )
     if cluster is not None:
         estimate, validation = _on_cluster(
@@ -191,6 +214,20 @@ def identify(
 
         typer.echo(summary_text(estimate, summary))
         typer.echo(f"estimate written to {out}" + (f", report in {report}" if report else ""))
+
+
+def _log_gravity(items: list[str], n_logs: int) -> list[list[float]] | None:
+    """``--log-gravity`` items: one 'gx,gy,gz' per log, or none."""
+    from ident.robot import RobotMount
+
+    if not items:
+        return None
+    if len(items) != n_logs:
+        raise InputError(
+            f"--log-gravity is given {len(items)} times for {n_logs} logs: give it once per log, "
+            "in the logs' order"
+        )
+    return [list(RobotMount.parse(gravity=item).gravity) for item in items]
 
 
 def _bar(unit: str, disable: bool) -> Progress:

@@ -87,7 +87,9 @@ def robots_command(
 @app.command("baseparams")
 def baseparams_command(
     robot: Annotated[str, typer.Option(help="Built-in name (planar3), bundled URDF or FILE.urdf.")],
-    model: Annotated[str, typer.Option(help="wrench, torque or combined.")] = "wrench",
+    model: Annotated[
+        str, typer.Option(help="wrench, torque, combined or gravity (static postures).")
+    ] = "wrench",
     axes: Annotated[
         str | None,
         typer.Option(help="Measured wrench axes, e.g. fx,fy,tz (default: the sensor's)."),
@@ -101,11 +103,11 @@ def baseparams_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
 ) -> None:
     """Print the base parameters of a robot: name = expression, value where nominal is known."""
-    from ident.baseparams import MODELS, base_parameters, deduce
+    from ident.baseparams import ALL_MODELS, base_parameters, deduce
     from ident.robot import load_robot
 
-    if model not in MODELS:
-        raise InputError(f"--model must be one of {', '.join(MODELS)}, got {model!r}")
+    if model not in ALL_MODELS:
+        raise InputError(f"--model must be one of {', '.join(ALL_MODELS)}, got {model!r}")
     described = load_robot(robot)
     axis_list = None if axes is None else [a.strip().lower() for a in axes.split(",") if a.strip()]
     known_map = parse_known(described, known)

@@ -31,6 +31,7 @@ from ident.identification.methods import method_named
 from ident.identification.problem import make_problem
 from ident.identification.rows import Rows, RowStream
 from ident.identification.rowspec import RowSpec
+from ident.identification.words import GRAVITY
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -86,6 +87,10 @@ class StreamReport(NamedTuple):
     note: str | None = None
 
 
+STREAM_MODELS: tuple[str, ...] = ("wrench", GRAVITY)
+"""The models a stream identifies: its samples carry the base wrench, no joint torques."""
+
+
 class StreamIdentifier:
     """Identification of the base-wrench parameters from a stream of samples.
 
@@ -107,6 +112,11 @@ class StreamIdentifier:
         Also estimate a constant sensor bias per axis.
     dt : float, optional
         Sample spacing, s (default: from the first chunk, which then needs 2 samples).
+    model : {"wrench", "gravity"}
+        Rows of the base wrench, or the gravity model's static rows (the samples with every
+        ``|dq|`` below ``static_threshold`` rad/s; a stream of postures).
+    static_threshold : float, optional
+        Default :data:`~ident.identification.words.DEFAULT_STATIC_THRESHOLD`.
 
     Raises
     ------
@@ -124,7 +134,14 @@ class StreamIdentifier:
         known: Mapping[str, float] | None = None,
         bias: bool = False,
         dt: float | None = None,
+        model: str = "wrench",
+        static_threshold: float | None = None,
     ) -> None:
+        if model not in STREAM_MODELS:
+            raise InputError(
+                f"a stream identifies the {' or '.join(STREAM_MODELS)} model (its samples carry "
+                f"no joint torques), got {model!r}"
+            )
         self.robot = robot
         self.method = method_named(method)
         self.options = dict(options or {})
@@ -134,7 +151,9 @@ class StreamIdentifier:
             raise InputError(
                 f"unknown options {unknown} for estimator {method!r}; it takes {allowed}"
             )
-        self.spec = RowSpec.parse(filter, bias=bias)
+        self.spec = RowSpec.parse(
+            filter, bias=bias, model=model, static_threshold=static_threshold
+        )
         self.problem = make_problem(robot, self.spec, known)
         self.dt = dt
         self.rows: RowStream | None = None
@@ -182,7 +201,7 @@ class StreamIdentifier:
             self._fit(rows)
 
     def _row_stream(self, t: Array) -> RowStream:
-        if self.dt is None and not self.uses_accelerations:
+        if self.dt is None and self.spec.filtered:
             if t.shape[0] < 2:
                 raise InputError(
                     "the first batch needs 2 samples to infer dt, or set dt in the config"

@@ -10,6 +10,13 @@ from ident.estimation.estimate import Estimate
 from ident.estimation.lstsq import WEAK_SHOWN
 
 
+def _rows_text(options) -> str:
+    """How the rows were formed, in words."""
+    if options.get("static_threshold") is not None:
+        return f"static samples (every |dq| < {options['static_threshold']:g} rad/s)"
+    return f"{options.get('form')} ({options.get('filter') or 'accelerations'})"
+
+
 def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
     """A short plain-text summary: method, data, diagnostics, table of estimates."""
     d = estimate.diagnostics
@@ -19,8 +26,7 @@ def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
         f"{estimate.model}, method {estimate.method}",
         f"data: {data.get('n_logs', '?')} log(s), {data.get('n_samples_used', '?')} of "
         f"{data.get('n_samples', '?')} samples used, {data.get('duration_s', float('nan')):.3g} s "
-        f"at dt = {data.get('dt_s', float('nan')):.3g} s; rows: {estimate.options.get('form')} "
-        f"({estimate.options.get('filter') or 'accelerations'})",
+        f"at dt = {data.get('dt_s', float('nan')):.3g} s; rows: {_rows_text(estimate.options)}",
     ]
     if "rank" in d:
         lines.append(

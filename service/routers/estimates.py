@@ -84,6 +84,8 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "bias": request.get("bias", False),
         "friction": request.get("friction"),
         "armature": request.get("armature", False),
+        "static_threshold": request.get("static_threshold"),
+        "log_gravity": request.get("log_gravity"),
         "options": request.get("options") or {},
         "report": request.get("report", True),
         "figures_dir": str(storage.job_dir(job_id)),
