@@ -109,8 +109,7 @@ def check_batch(config: IdentifyConfig) -> None:
         )
     if config.log_gravity:
         raise InputError(
-            "a gravity vector per log (log_gravity) runs in one process only: run without a "
-            "cluster"
+            "a gravity vector per log (log_gravity) runs in one process only: run without a cluster"
         )
 
 

@@ -151,9 +151,7 @@ class StreamIdentifier:
             raise InputError(
                 f"unknown options {unknown} for estimator {method!r}; it takes {allowed}"
             )
-        self.spec = RowSpec.parse(
-            filter, bias=bias, model=model, static_threshold=static_threshold
-        )
+        self.spec = RowSpec.parse(filter, bias=bias, model=model, static_threshold=static_threshold)
         self.problem = make_problem(robot, self.spec, known)
         self.dt = dt
         self.rows: RowStream | None = None
