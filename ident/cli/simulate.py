@@ -98,6 +98,20 @@ def simulate_command(
     seed: int = typer.Option(0, help="Seed of the Fourier excitation."),
     joint_rate: float = typer.Option(None, help="Encoder rate, Hz (default --rate)."),
     wrench_rate: float = typer.Option(None, help="Force/torque sensor rate, Hz (default --rate)."),
+    postures: int = typer.Option(
+        None,
+        help="Instead of a run: a log of N static postures (random, inside the limits) for "
+        "identify --model gravity.",
+    ),
+    hold: float = typer.Option(0.2, help="With --postures: seconds each posture is held."),
+    move: float = typer.Option(
+        0.0,
+        help="With --postures: seconds of constant-velocity motion logged between postures "
+        "(0: not logged, one segment per posture).",
+    ),
+    gravity: str = typer.Option(
+        None, help="With --postures: gravity 'gx,gy,gz' m/s² in the root frame (a tilted base)."
+    ),
 ) -> None:
     """Simulate a closed-loop run and write what the sensors saw (ideal unless --noise).
 
@@ -113,6 +127,9 @@ def simulate_command(
     from ident.simulate import Plant
     from ident.simulate.experiments import EXPERIMENTS, run_experiment
 
+    if postures is not None:
+        _postures(robot, out, postures, hold, move, rate, noise, seed, gravity)
+        return
     if trajectory is not None:
         _track(
             robot,
@@ -148,6 +165,25 @@ def simulate_command(
         f"wrote {out} ({result.log.n_samples} samples, {length:g} s, "
         f"{result.info['wall_s']:.2f} s wall); estimate error |theta - theta*| / |theta*|: "
         f"{100 * start:.3g} % at the start, {100 * end:.3g} % at the end"
+    )
+
+
+def _postures(robot, out, n, hold, move, rate, noise, seed, gravity) -> None:
+    """``ident simulate --postures N``: a log of static postures (wrench and joint torques)."""
+    from ident.ingest.dispatch import write_log
+    from ident.robot import RobotMount, load_robot
+    from ident.simulate.postures import PostureConfig, posture_log
+
+    rob = load_robot(robot)
+    sensors = _noise(noise)
+    config = PostureConfig(n_postures=n, hold=hold, move=move, rate=rate, seed=seed,
+                           wrench_noise=sensors.wrench_noise)  # fmt: skip
+    g = None if gravity is None else RobotMount.parse(gravity=gravity).gravity
+    log = posture_log(rob, config, gravity=g)
+    write_log(log, out)
+    typer.echo(
+        f"wrote {out} ({n} postures of {hold:g} s, {log.n_samples} samples) under gravity "
+        f"{log.metadata['gravity']} m/s²"
     )
 
 

@@ -63,24 +63,32 @@ def make_plan(robot: Robot, config: Any) -> Plan:  # an IdentifyConfig (batch im
     spec = config.spec or RowSpec()
     gravities = log_gravities(robot, config)
     problem = make_problem(robot, spec, config.known, gravities)
-    if problem.base.n_base == 0:
-        hint = ""
-        if spec.static:
-            hint = (
-                f" under gravity {[float(g) for g in robot.gravity]}: the weight does not act on "
-                "them in any posture; add postures on a tilted base (--log-gravity per log)"
-            )
-        raise NotExcitedError(
-            f"no parameter of the {spec.model} model is identifiable from the measured axes "
-            f"{robot.sensor.axes}{hint}",
-            rank=0,
-            n_params=0,
-        )
+    check_identifiable(problem)
     if "physical" in method.options:
         options["physical"] = config.physical
         if config.prior is not None:
             options["prior"] = np.asarray(config.prior, dtype=float)
     return Plan(method, options, spec, problem, len(spec.group_names(robot)))
+
+
+def check_identifiable(problem: Problem) -> None:
+    """Raise :class:`NotExcitedError` when no parameter of the problem's model is identifiable."""
+    if problem.base.n_base:
+        return
+    robot, spec = problem.robot, problem.spec
+    if spec.static:
+        message = (
+            f"no gravity parameter is identifiable under gravity "
+            f"{[float(g) for g in robot.gravity]}: add postures on a tilted base (a gravity "
+            f"per log, --log-gravity); the weight never acts on the measured axes "
+            f"{robot.sensor.axes}"
+        )
+    else:
+        message = (
+            f"no parameter of the {spec.model} model is identifiable from the measured axes "
+            f"{robot.sensor.axes}"
+        )
+    raise NotExcitedError(message, rank=0, n_params=0)
 
 
 def log_gravities(robot: Robot, config: Any) -> list[Any] | None:

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.identification.fitting import Fitting
 from ident.identification.methods import method_named
+from ident.identification.plan import check_identifiable
 from ident.identification.problem import make_problem
 from ident.identification.rows import Rows, RowStream
 from ident.identification.rowspec import RowSpec
@@ -153,6 +154,7 @@ class StreamIdentifier:
             )
         self.spec = RowSpec.parse(filter, bias=bias, model=model, static_threshold=static_threshold)
         self.problem = make_problem(robot, self.spec, known)
+        check_identifiable(self.problem)
         self.dt = dt
         self.rows: RowStream | None = None
         self.fitting: Fitting | None = None
