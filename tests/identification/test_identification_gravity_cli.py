@@ -48,7 +48,8 @@ def true_gravity_values(*gravities):
 def test_identify_model_gravity_with_a_gravity_per_log(postures, tmp_path):
     out = tmp_path / "est.json"
     args = ["identify", *map(str, postures), "--robot", "planar3", "--model", "gravity",
-            "--method", "ols", "--log-gravity", TILT, "--log-gravity", SIDE, "--out", str(out)]  # fmt: skip
+            "--method", "ols", "--log-gravity", TILT, "--log-gravity", SIDE,
+            "--out", str(out)]  # fmt: skip
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     assert "static samples (every |dq| < 0.01 rad/s)" in result.output

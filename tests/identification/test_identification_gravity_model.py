@@ -98,7 +98,7 @@ def test_noisy_postures_std_covers_the_error_and_validates(panda):
     assert np.max(np.abs(z)) < 5
     assert max(est.diagnostics["residual_rms"]) == pytest.approx(noise, rel=0.1)
     held_out = posture_log(panda, PostureConfig(n_postures=4, hold=0.05, seed=9), gravity=TILTS[2])
-    validated, validation = validate(est, panda.replace(gravity=TILTS[2]), held_out, name="held")
+    _, validation = validate(est, panda.replace(gravity=TILTS[2]), held_out, name="held")
     assert max(validation.summary["rms"]) < 1.2 * noise
 
 
