@@ -77,14 +77,19 @@ def _friction(text: str | None) -> dict:
 @app.command("simulate")
 def simulate_command(
     robot: str = typer.Option("planar3", help="planar3, a bundled URDF name, or a .urdf path."),
-    experiment: str = typer.Option("pdplus-online", help="pdplus-online | composite | excitation"),
+    experiment: str = typer.Option(
+        "pdplus-online", help="pdplus-online | composite | excitation | computed-torque-ls"
+    ),
     trajectory: Path = typer.Option(
         None,
         help="Track this trajectory file (t, q_, dq_, ddq_ per joint, as ident excite writes) "
         "instead of running --experiment.",
     ),
     controller: str = typer.Option(
-        "pdplus", help="With --trajectory: pdplus | computed-torque (true model, no adaptation)."
+        "pdplus",
+        help="With --trajectory: pdplus | computed-torque (true model, no adaptation). "
+        "computed-torque-ls: computed torque with online least squares on the base wrench "
+        "(same as --experiment computed-torque-ls).",
     ),
     out: Path = typer.Option(..., help="Log to write: run.csv or run.mcap."),
     duration: float = typer.Option(
@@ -130,7 +135,14 @@ def simulate_command(
     if postures is not None:
         _postures(robot, out, postures, hold, move, rate, noise, seed, gravity)
         return
-    if trajectory is not None:
+    if controller == "computed-torque-ls":
+        if trajectory is not None:
+            raise InputError(
+                "--controller computed-torque-ls runs the paper's maneuver (planar3) or an "
+                "optimized excitation: drop --trajectory"
+            )
+        experiment = controller
+    elif trajectory is not None:
         _track(
             robot,
             trajectory,
@@ -286,9 +298,16 @@ def reproduce_paper(
     out: Path = typer.Option(..., help="Folder for fig2.png .. fig6.png and summary.json."),
     excitation: bool = typer.Option(True, help="Also run the Fourier-excitation comparison."),
 ) -> None:
-    """Both experiments of the paper's Section VI with its gains: figures and summary.json."""
-    from ident.report.simulation import estimates_figure, paper_figures
-    from ident.simulate.experiments import excitation_run, paper_vi_a, paper_vi_b, summary
+    """Both experiments of the paper's Section VI with its gains, and computed torque with online
+    least squares on the base wrench (its [21]): figures and summary.json."""
+    from ident.report.simulation import ctm_ls_figures, estimates_figure, paper_figures
+    from ident.simulate.experiments import (
+        ctm_least_squares,
+        excitation_run,
+        paper_vi_a,
+        paper_vi_b,
+        summary,
+    )
 
     out.mkdir(parents=True, exist_ok=True)
     with Progress(
@@ -302,12 +321,15 @@ def reproduce_paper(
         vi_a = paper_vi_a(safety=0.5)
         bar.update(task, description="VI-B: composite adaptive")
         vi_b = paper_vi_b(safety=0.5)
+        bar.update(task, description="computed torque + online least squares")
+        ctm = ctm_least_squares(safety=0.5)
         exc = None
         if excitation:
             bar.update(task, description="Fourier excitation with the VI-A gains")
             exc = excitation_run(safety=0.5)
         bar.update(task, description="figures")
         paths = paper_figures(vi_a, vi_b, out)
+        paths.extend(ctm_ls_figures(ctm, out))
         if exc is not None:
             paths.append(
                 estimates_figure(
@@ -316,7 +338,7 @@ def reproduce_paper(
                     "Fourier excitation (PD+ online): estimates vs actual",
                 )
             )
-    data = summary(vi_a, vi_b, exc)
+    data = summary(vi_a, vi_b, exc, ctm)
     (out / "summary.json").write_text(json.dumps(data, indent=1, default=float))
     a = data["VI_A_pdplus_online"]
     b = data["VI_B_composite"]
@@ -326,4 +348,11 @@ def reproduce_paper(
         f"{a['gramian_eigenvalues'][1]:.3g}"
     )
     typer.echo(f"VI-B max relative error at 12 s: {100 * max(b['relative_error']):.4f} %")
+    c = data["computed_torque_online_ls"]
+    legs = c["tracking_rms_rad_per_leg"]
+    typer.echo(
+        f"computed torque + online LS max relative error at 12 s: "
+        f"{100 * max(c['relative_error']):.3f} %; tracking RMS {max(legs[0]):.3g} rad in the "
+        f"first 3 s, {max(legs[-1]):.3g} rad in the last"
+    )
     typer.echo(f"wrote {', '.join(p.name for p in paths)} and summary.json to {out}")

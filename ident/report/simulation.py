@@ -108,3 +108,21 @@ def paper_figures(
 def estimates_figure(result: SimulationResult, path: str | os.PathLike, title: str) -> Path:
     """Estimates vs actual values of any run (e.g. the Fourier excitation)."""
     return _estimates(result, title, Path(path))
+
+
+def ctm_ls_figures(result: SimulationResult, out: str | os.PathLike) -> list[Path]:
+    """``ctm_ls_tracking.png`` and ``ctm_ls_estimates.png`` of the computed-torque +
+    online least-squares run, drawn as the paper's Figs. 3 and 2 are for PD+."""
+    out = Path(out)
+    return [
+        _tracking(
+            result,
+            "Computed torque + online LS: desired (dashed) and actual",
+            out / "ctm_ls_tracking.png",
+        ),
+        _estimates(
+            result,
+            "Computed torque + online LS (base wrench), estimates vs actual (dashed)",
+            out / "ctm_ls_estimates.png",
+        ),
+    ]

@@ -16,7 +16,7 @@ True
 """
 
 from ident.simulate.core import SimulationConfig, SimulationResult, simulate
-from ident.simulate.estimator import OnlineGradientLaw
+from ident.simulate.estimator import OnlineGradientLaw, OnlineLeastSquares
 from ident.simulate.experiments import (
     excitation_run,
     paper_vi_a,
@@ -29,6 +29,7 @@ from ident.simulate.sensors import SensorModel
 
 __all__ = [
     "OnlineGradientLaw",
+    "OnlineLeastSquares",
     "Plant",
     "SensorModel",
     "SimulationConfig",

@@ -1,6 +1,6 @@
 """The compiled closed loop: right-hand side and the sub-stepped RK4 integrator.
 
-State ``x = [q (n), dq (n), theta (b)]``. One evaluation runs desired trajectory -> controller
+State ``x = [q (n), dq (n), theta (b), P (b*b, the least-squares estimator only)]``. One evaluation runs desired trajectory -> controller
 -> motor (torque constant, friction) -> plant forward dynamics -> base wrench -> adaptation or
 estimator, and writes the signals it computed into ``aux``:
 
@@ -45,7 +45,7 @@ from ident._kernels.flags import FAST
 from ident._kernels.kinematics import joint_motion, root_blocks
 from ident._kernels.tree import KinematicTree, workspace
 from ident.simulate._rigid import chol_solve, cholesky, composite_inertias, mass_from_composite
-from ident.simulate.estimator import estimator_rate
+from ident.simulate.estimator import current_gain, estimator_rate
 from ident.trajectory import TrajectorySpec, evaluate_kernel
 
 
@@ -108,7 +108,7 @@ class LoopSpec(NamedTuple):
     Attributes
     ----------
     n, b : int
-        Joints and parameters theta; the state is ``x = [q (n), dq (n), theta (b)]``.
+        Joints and parameters theta; the state is ``x = [q (n), dq (n), theta (b), P]``.
     tree : KinematicTree
     pi_links : ndarray, shape (n, 10)
         The plant's true standard parameters.
@@ -346,9 +346,10 @@ def _derivative(t, x, loop, ws, dx, aux, need_regressor, sc):
     kt, fv, fc, vc = plant.torque_constant, plant.viscous, plant.coulomb, plant.coulomb_velocity
     sensor = tree.sensor
     k = sensor.shape[0]
+    b = loop.b
     q = x[:n]
     dq = x[n : 2 * n]
-    theta = x[2 * n :]
+    theta = x[2 * n : 2 * n + b]
     qd = aux[lay.q_d : lay.q_d + n]
     dqd = aux[lay.dq_d : lay.dq_d + n]
     ddqd = aux[lay.ddq_d : lay.ddq_d + n]
@@ -377,13 +378,15 @@ def _derivative(t, x, loop, ws, dx, aux, need_regressor, sc):
     eps = aux[lay.eps : lay.eps + lay.n_eps]
     for r in range(lay.n_eps):
         eps[r] = 0.0
-    dtheta = dx[2 * n :]
+    dtheta = dx[2 * n : 2 * n + b]
     if code >= SLOTINE_LI:
         rows, _ = adaptation_rate(
             tree, cspec, q, dq, ddq, wsens, tau, theta, sc.yb, sc.s, dtheta, eps, ws
         )
     else:
-        estimator_rate(tree, espec, q, dq, ddq, wsens, theta, dtheta, eps, ws)
+        cov = x[2 * n + b :]
+        dcov = dx[2 * n + b :]
+        estimator_rate(tree, espec, q, dq, ddq, wsens, theta, dtheta, eps, ws, cov, dcov)
         rows = k if espec.code != 0 else 0
     for i in range(n):
         dx[i] = dq[i]
@@ -434,7 +437,7 @@ def _parameter_rate(loop, x, aux, sc, ws):
     k = tree.sensor.shape[0]
     q = x[:n]
     dq = x[n : 2 * n]
-    theta = x[2 * n :]
+    theta = x[2 * n : 2 * n + b]
     ddq = aux[lay.ddq : lay.ddq + n]
     eps = aux[lay.eps : lay.eps + lay.n_eps]
     code = cspec.code
@@ -456,8 +459,9 @@ def _parameter_rate(loop, x, aux, sc, ws):
         X = np.empty((k, b))
         wrench_in_theta(tree, spec, q, dq, ddq, X, ws)
     kt = loop.plant.torque_constant
+    gain = spec.gain if code >= SLOTINE_LI else current_gain(spec, x[2 * n + b :])
     return _coupled_rate(
-        tree, spec, spec.gain, spec.weight, X, sc.yb, kt, sc.L, sc.S, dpi, q, eps, torque_model, ws
+        tree, spec, gain, spec.weight, X, sc.yb, kt, sc.L, sc.S, dpi, q, eps, torque_model, ws
     )
 
 

@@ -15,7 +15,12 @@ from ident.control import Controller, Parameterization, kernel_spec
 from ident.errors import InputError, SimulationError
 from ident.robot import Robot
 from ident.simulate import _loop
-from ident.simulate.estimator import OnlineGradientLaw, no_estimator_spec
+from ident.simulate.estimator import (
+    OnlineGradientLaw,
+    OnlineLeastSquares,
+    no_estimator_spec,
+    state_size,
+)
 from ident.simulate.plant import Plant
 from ident.simulate.sensors import SensorModel, sense
 
@@ -196,7 +201,7 @@ def simulate(
     trajectory,
     param: Parameterization,
     *,
-    estimator: OnlineGradientLaw | None = None,
+    estimator: OnlineGradientLaw | OnlineLeastSquares | None = None,
     theta0: ArrayLike | None = None,
     q0: ArrayLike | None = None,
     dq0: ArrayLike | None = None,
@@ -215,8 +220,9 @@ def simulate(
     param : Parameterization
         What ``theta`` means (e.g. the wrench base parameters); known entries start at their
         true values and stay there.
-    estimator : OnlineGradientLaw, optional
-        Online estimator feeding a non-adaptive controller's feedforward (Section IV-A).
+    estimator : OnlineGradientLaw or OnlineLeastSquares, optional
+        Online estimator feeding a non-adaptive controller's feedforward (Section IV-A; with
+        computed torque and least squares, Ciliz and Narendra's scheme).
     theta0 : array_like, shape (b,), optional
         Initial estimates of the unknown entries (default 0, as in the paper).
     q0, dq0 : array_like, shape (n,), optional
@@ -243,6 +249,8 @@ def simulate(
     true_theta = _true_values(plant, param)
     x0 = _initial_state(trajectory, param, true_theta, theta0, q0, dq0)
     loop = _loop_spec(plant, controller, trajectory, param, estimator)
+    if state_size(loop.estimator):  # the least-squares law's P joins the state
+        x0 = np.concatenate([x0, loop.estimator.gain.ravel()])
     n_out = int(np.floor(duration * config.rate + 1e-9)) + 1
     states = np.zeros((n_out, x0.shape[0]))
     auxs = np.zeros((n_out, loop.aux.size))
@@ -385,7 +393,7 @@ def _signals(states: Array, auxs: Array, loop, rows: int, dt: float) -> dict[str
         "tau_applied": take(lay.tau_applied, n),
         "wrench": take(lay.wrench, 6),
         "wrench_sensor": take(lay.wrench_sensor, lay.k),
-        "estimates": states[:, 2 * n :],
+        "estimates": states[:, 2 * n : 2 * n + loop.b],
         "prediction_error": take(lay.eps, rows),
         "rate": auxs[:, lay.rate],
     }

@@ -23,7 +23,7 @@ from ident.errors import InputError
 from ident.regressors import base_wrench, sensor_rows
 from ident.robot import Robot, planar3
 from ident.simulate.core import SimulationConfig, SimulationResult, as_plant, simulate
-from ident.simulate.estimator import OnlineGradientLaw
+from ident.simulate.estimator import OnlineGradientLaw, OnlineLeastSquares
 from ident.simulate.plant import Plant
 from ident.trajectory import fourier_excitation, paper_maneuver
 
@@ -32,8 +32,11 @@ Array = NDArray[np.float64]
 VI_A_GAINS = {"gamma_inv": [12.0, 3.0, 10.0, 3.0, 55.0, 15.0], "kp": 10.0, "kd": 5.0}
 VI_B_GAINS = {"kd": 10.0, "lam": 5.0, "p": [5.0, 5.0, 20.0, 5.0, 20.0], "r": 1.0}
 PAPER_NAMES = ("I3", "cx3", "I2 + m3*l2^2", "cx2 + m3*l2", "I1 + (m2+m3)*l1^2", "cx1 + (m2+m3)*l1")
-EXPERIMENTS: tuple[str, ...] = ("pdplus-online", "composite", "excitation")
+EXPERIMENTS: tuple[str, ...] = ("pdplus-online", "composite", "excitation", "computed-torque-ls")
 TRACKING_CONTROLLERS: tuple[str, ...] = ("pdplus", "computed-torque")
+CTM_LS_GAINS = {"kp": 100.0, "kd": 20.0, "p0": 1e4, "prior": 0.5}
+"""Computed torque + online least squares: ``Kp`` (1/s²), ``Kd`` (1/s), ``P_0`` (times the
+identity) and the initial estimate as a fraction of the true base parameters."""
 URDF_ESTIMATOR_GAIN = 0.05  # gradient-law gain (and composite P) for robots other than the paper's
 
 
@@ -99,6 +102,41 @@ def paper_vi_b(
     )
     traj = paper_maneuver(rob.n_joints, repeats=repeats)
     return simulate(robot, ctrl, traj, param, config=_config(config, options))
+
+
+def ctm_least_squares(
+    *,
+    repeats: int = 2,
+    robot: Robot | Plant | None = None,
+    trajectory=None,
+    prior: float | None = None,
+    p0=None,
+    config: SimulationConfig | None = None,
+    **options,
+) -> SimulationResult:
+    """Computed torque fed by the online least-squares law on the base wrench (Ciliz-Narendra).
+
+    The paper's remaining scheme (Section IV-A, its [21]): ``tau = M_hat (ddq_d - Kd de - Kp e)
+    + n_hat`` with ``theta`` from :class:`~ident.simulate.estimator.OnlineLeastSquares` on the
+    base-wrench error (nothing known). It starts from ``prior`` times the true base parameters
+    (:data:`CTM_LS_GAINS`): from 0 the model has no inertia, the arm never moves, the
+    horizontal arm's wrench stays 0 and nothing is learned.
+    """
+    robot = _robot(robot)
+    rob = as_plant(robot).robot
+    param = Parameterization.from_base(base_parameters(rob))
+    traj = trajectory or paper_maneuver(rob.n_joints, repeats=repeats)
+    gains = CTM_LS_GAINS
+    true = base_parameters(rob).values(as_plant(robot).pi)
+    return simulate(
+        robot,
+        ComputedTorque(kp=gains["kp"], kd=gains["kd"]),
+        traj,
+        param,
+        estimator=OnlineLeastSquares(gain=gains["p0"] if p0 is None else p0),
+        theta0=(gains["prior"] if prior is None else prior) * true,
+        config=_config(config, options),
+    )
 
 
 def optimized_excitation(
@@ -267,7 +305,7 @@ def run_experiment(
 
     Parameters
     ----------
-    name : {"pdplus-online", "composite", "excitation"}
+    name : {"pdplus-online", "composite", "excitation", "computed-torque-ls"}
     robot : Robot or Plant, optional
         Default: the paper's arm.
     duration : float
@@ -288,6 +326,12 @@ def run_experiment(
     robot = _robot(robot)
     paper = as_plant(robot).robot.name == "planar3"
     config = _config(config, {"duration": duration, **options})
+    if name == "computed-torque-ls":
+        traj = None
+        if not paper:
+            traj, _ = optimized_excitation(as_plant(robot).robot, duration=duration, seed=seed)
+        return ctm_least_squares(robot=robot, trajectory=traj,
+                                 repeats=max(1, math.ceil(duration / 6.0)), config=config)  # fmt: skip
     if paper and name != "excitation":
         run = paper_vi_a if name == "pdplus-online" else paper_vi_b
         return run(robot=robot, repeats=max(1, math.ceil(duration / 6.0)), config=config)
@@ -402,7 +446,10 @@ def convergence_time(result: SimulationResult, tolerance: float = 0.01) -> Array
 
 
 def summary(
-    vi_a: SimulationResult, vi_b: SimulationResult, excitation: SimulationResult | None = None
+    vi_a: SimulationResult,
+    vi_b: SimulationResult,
+    excitation: SimulationResult | None = None,
+    ctm_ls: SimulationResult | None = None,
 ) -> dict:
     """The JSON-ready summary of ``ident reproduce-paper``."""
 
@@ -446,4 +493,9 @@ def summary(
         vals_e, _ = weak_directions(excitation)
         e["gramian_eigenvalues"] = vals_e.tolist()
         out["fourier_excitation_pdplus_online"] = e
+    if ctm_ls is not None:
+        c = block(ctm_ls)
+        c["gains"] = dict(CTM_LS_GAINS)
+        c["time_to_1_percent_s"] = convergence_time(ctm_ls, 0.01).tolist()
+        out["computed_torque_online_ls"] = c
     return out

@@ -155,3 +155,10 @@ def test_cli_reproduce_paper(tmp_path):
     assert len(a["weakly_excited_directions"]) == 2
     assert max(data["VI_B_composite"]["relative_error"]) < 1e-3
     assert max(data["fourier_excitation_pdplus_online"]["relative_error"]) < 0.01
+    ctm = data["computed_torque_online_ls"]  # measured 0.26 %, tracking 1.0e-2 -> 5.2e-5 rad
+    assert max(ctm["relative_error"]) < 0.03
+    legs = np.max(ctm["tracking_rms_rad_per_leg"], axis=1)
+    assert legs[-1] < legs[0] / 20
+    for name in ("ctm_ls_tracking.png", "ctm_ls_estimates.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "computed torque + online LS" in result.output
