@@ -1,6 +1,7 @@
 """The compiled closed loop: right-hand side and the sub-stepped RK4 integrator.
 
-State ``x = [q (n), dq (n), theta (b), P (b*b, the least-squares estimator only)]``. One evaluation runs desired trajectory -> controller
+State ``x = [q (n), dq (n), theta (b)]``, then ``P`` (b*b) for the least-squares estimator.
+One evaluation runs desired trajectory -> controller
 -> motor (torque constant, friction) -> plant forward dynamics -> base wrench -> adaptation or
 estimator, and writes the signals it computed into ``aux``:
 

@@ -330,8 +330,8 @@ def run_experiment(
         traj = None
         if not paper:
             traj, _ = optimized_excitation(as_plant(robot).robot, duration=duration, seed=seed)
-        return ctm_least_squares(robot=robot, trajectory=traj,
-                                 repeats=max(1, math.ceil(duration / 6.0)), config=config)  # fmt: skip
+        repeats = max(1, math.ceil(duration / 6.0))
+        return ctm_least_squares(robot=robot, trajectory=traj, repeats=repeats, config=config)
     if paper and name != "excitation":
         run = paper_vi_a if name == "pdplus-online" else paper_vi_b
         return run(robot=robot, repeats=max(1, math.ceil(duration / 6.0)), config=config)
