@@ -64,8 +64,8 @@ def design_figure() -> None:
                                harmonics=4, max_iterations=30, criterion_rate=25.0)  # fmt: skip
     stds = []
     for traj in (design.trajectory, design.initial):
-        run = tracking_run(panda, traj, controller="computed-torque",
-                           sensors=SensorModel(wrench_noise=[0.5] * 3 + [0.02] * 3, seed=3))  # fmt: skip
+        sensors = SensorModel(wrench_noise=[0.5] * 3 + [0.02] * 3, seed=3)
+        run = tracking_run(panda, traj, controller="computed-torque", sensors=sensors)
         est = identify([run.log], panda, method="ols", spec=RowSpec.parse("none"))
         stds.append(est.std)
     ratio = stds[0] / stds[1]
