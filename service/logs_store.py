@@ -16,14 +16,19 @@ from service.storage import StagedFile
 
 if TYPE_CHECKING:
     from ident.ingest import LogMapping
+    from ident.limits import ReadLimits
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+ZIP_MAGIC = b"PK\x03\x04"
 
 
 def detect_format(head: bytes) -> str:
-    """``"mcap"`` or ``"csv"`` from the first bytes; :class:`UnsupportedMedia` otherwise."""
+    """``"mcap"``, ``"zip"`` (a zipped rosbag2 folder) or ``"csv"`` from the first bytes;
+    :class:`UnsupportedMedia` otherwise."""
     if head.startswith(MCAP_MAGIC):
         return "mcap"
+    if head.startswith(ZIP_MAGIC):
+        return "zip"
     text = head.lstrip(b"\xef\xbb\xbf")
     if not text:
         raise UnsupportedMedia("the file is empty; expected a CSV or MCAP log")
@@ -60,7 +65,11 @@ def scrub(text: str, path: Path, display: str) -> str:
 
 
 def inspect_staged(
-    staged: StagedFile, fmt: str, display: str, mapping: LogMapping | None = None
+    staged: StagedFile,
+    fmt: str,
+    display: str,
+    mapping: LogMapping | None = None,
+    limits: ReadLimits | None = None,
 ) -> tuple[Path, dict[str, Any]]:
     """Give the staged file its format's suffix and summarize it with ``ident.ingest``.
 
@@ -74,14 +83,20 @@ def inspect_staged(
     path = staged.path.with_suffix(f".{fmt}")
     os.replace(staged.path, path)
     try:
-        return path, summarize(path, display, mapping)
+        return path, summarize(path, display, mapping, limits)
     except BaseException:
         path.unlink(missing_ok=True)
         raise
 
 
-def summarize(path: Path, display: str, mapping: LogMapping | None = None) -> dict[str, Any]:
-    """The summary of a stored log under ``mapping``: inspected, and read as a Log.
+def summarize(
+    path: Path,
+    display: str,
+    mapping: LogMapping | None = None,
+    limits: ReadLimits | None = None,
+) -> dict[str, Any]:
+    """The summary of a stored log under ``mapping``: inspected, and read as a Log, within the
+    readers' ``limits`` (:class:`~ident.limits.ReadLimits`, from the settings' limits).
 
     Raises
     ------
@@ -92,8 +107,8 @@ def summarize(path: Path, display: str, mapping: LogMapping | None = None) -> di
 
     mapping = mapping or LogMapping()
     try:
-        summary = inspect_file(path, mapping)
-        log = mapping.read(path)  # a file that inspects but does not read as a Log is refused too
+        summary = inspect_file(path, mapping, limits=limits)
+        log = mapping.read(path, limits=limits)  # a file that inspects but does not read is refused
         summary["log"] = {
             "samples": log.n_samples,
             "joints": list(log.joint_names),

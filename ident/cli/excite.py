@@ -50,7 +50,9 @@ def excite_command(
     rate: float = typer.Option(1000.0, help="Rate of the written trajectory, Hz."),
     format: str = typer.Option("csv", "--format", help="csv | ros2 (JointTrajectory YAML)."),
     lead_in: float = typer.Option(0.0, help="ros2: seconds before the first point."),
-    out: Path = typer.Option(..., help="Trajectory file to write (traj.csv or traj.yaml)."),
+    out: Path = typer.Option(
+        ..., readable=False, help="Trajectory file to write (traj.csv or traj.yaml)."
+    ),
     quiet: bool = typer.Option(False, help="No progress bar or summary."),
 ) -> None:
     """Optimize a rest-to-rest Fourier trajectory for the identifiability of the base parameters.

@@ -48,6 +48,7 @@ SensorFile = Annotated[
     Path | None,
     typer.Option(
         "--sensor",
+        readable=False,
         help="Sensor description, YAML or JSON: xyz, rpy (pose in the root frame), frame, sign, "
         "axes.",
     ),

@@ -82,6 +82,7 @@ def simulate_command(
     ),
     trajectory: Path = typer.Option(
         None,
+        readable=False,
         help="Track this trajectory file (t, q_, dq_, ddq_ per joint, as ident excite writes) "
         "instead of running --experiment.",
     ),
@@ -91,7 +92,7 @@ def simulate_command(
         "computed-torque-ls: computed torque with online least squares on the base wrench "
         "(same as --experiment computed-torque-ls).",
     ),
-    out: Path = typer.Option(..., help="Log to write: run.csv or run.mcap."),
+    out: Path = typer.Option(..., readable=False, help="Log to write: run.csv or run.mcap."),
     duration: float = typer.Option(
         None, help="Seconds (default: 12 s, the paper's maneuver; the trajectory file's length)."
     ),
@@ -295,7 +296,9 @@ def _write(result, out: Path) -> None:
 
 @app.command("reproduce-paper")
 def reproduce_paper(
-    out: Path = typer.Option(..., help="Folder for fig2.png .. fig6.png and summary.json."),
+    out: Path = typer.Option(
+        ..., readable=False, help="Folder for fig2.png .. fig6.png and summary.json."
+    ),
     excitation: bool = typer.Option(True, help="Also run the Fourier-excitation comparison."),
 ) -> None:
     """Both experiments of the paper's Section VI with its gains, and computed torque with online

@@ -37,9 +37,9 @@ from typing import Any, NamedTuple
 
 from ident.errors import ClusterError, InputError, LogError, RobotError
 from ident.estimation.estimate import Estimate
-from ident.identification.batch import IdentifyConfig, solve_summary
+from ident.identification.batch import solve_summary
 from ident.identification.methods import method_named
-from ident.identification.plan import Plan, make_plan
+from ident.identification.plan import IdentifyConfig, Plan, make_plan
 from ident.identification.summary import LogSummary, merge_summaries, pairwise_tree, summarize_log
 from ident.identification.validation import Validated, Validation, assess, with_validation
 from ident.robot import Robot
@@ -47,6 +47,17 @@ from ident.robot import Robot
 LOCAL = "local"
 RETRIES = 2
 """Reruns of a task that raised (a lost worker's tasks are rerun by the scheduler anyway)."""
+LOCAL_WORKER_CONFIG = {
+    # No dashboard, so no use for the statistical profiler: its 10 ms samples take the GIL.
+    "distributed.worker.profile.enabled": False,
+    # The nanny's MALLOC_TRIM_THRESHOLD_ turns off glibc's adaptive mmap threshold: every
+    # chunk-sized temporary is then mmapped and unmapped, about 2x slower rows here.
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    # One thread per worker (as the nanny sets for BLAS and OpenMP): the logs are the
+    # parallelism, not the kernels.
+    "distributed.nanny.pre-spawn-environ.NUMBA_NUM_THREADS": 1,
+}
+"""Dask settings of the workers of ``local[:N]`` (:func:`connect`)."""
 
 
 class ClusterAddress(NamedTuple):
@@ -125,6 +136,7 @@ def connect(address: str | ClusterAddress, *, timeout: float = 60.0) -> Iterator
     InputError
         When the scheduler cannot be reached, no worker joins, or a worker lacks ``ident``.
     """
+    import dask
     import distributed
 
     if not isinstance(address, ClusterAddress):
@@ -132,10 +144,11 @@ def connect(address: str | ClusterAddress, *, timeout: float = 60.0) -> Iterator
     cluster = None
     try:
         if address.scheduler is None:
-            cluster = distributed.LocalCluster(
-                n_workers=address.n_workers, threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=40,
-            )  # fmt: skip
+            with dask.config.set(LOCAL_WORKER_CONFIG):
+                cluster = distributed.LocalCluster(
+                    n_workers=address.n_workers, threads_per_worker=1, processes=True,
+                    dashboard_address=":0", silence_logs=50,
+                )  # fmt: skip
             client = distributed.Client(cluster)
         else:
             client = distributed.Client(address.scheduler, timeout=timeout)

@@ -1,9 +1,10 @@
 """Summaries of log files as plain data (JSON-serializable dicts), for ``ident inspect`` and
 the HTTP service.
 
-MCAP: per topic the message type, encodings, count, rate, duration and gaps (from the log
-times), and whether it can serve as the joint or wrench stream of a log. CSV: the columns, the
-layout they form, rows, rate, duration and gaps of the time column.
+ROS 2 bags (an ``.mcap`` or ``.db3`` file, a rosbag2 folder in either storage, split or not,
+or a ``.zip`` of one): per topic the message type, encodings, count, rate, duration and gaps
+(from the log times), and whether it can serve as the joint or wrench stream of a log. CSV:
+the columns, the layout they form, rows, rate, duration and gaps of the time column.
 
 Under a :class:`~ident.ingest.mapping.LogMapping` the summary's ``roles`` say which columns or
 topics a read would take for each role (the time, ``q``, ``dq``, ``ddq``, ``tau``, the wrench
@@ -26,9 +27,9 @@ from ident.ingest.csv.table import CsvTable
 from ident.ingest.log import WRENCH_AXES
 from ident.ingest.mapping import LogMapping
 from ident.ingest.mcap.cdr import frame_id_le, joint_names_le
-from ident.ingest.mcap.read import resolve_bag
-from ident.ingest.mcap.records import McapScanner
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
+from ident.ingest.rosbag2 import BAG_SUFFIXES, is_bag, open_bag
+from ident.limits import ReadLimits
 
 
 def timing(
@@ -61,9 +62,19 @@ def _role(type_name: str, message_encoding: str) -> str | None:
     return {JOINT_STATE: "joints", WRENCH_STAMPED: "wrench"}.get(type_name)
 
 
-def inspect_mcap(path: str | os.PathLike, mapping: LogMapping | None = None) -> dict[str, Any]:
-    """Summary of an MCAP file (streams the whole file once, one chunk at a time)."""
-    scanner = McapScanner(path)
+def inspect_mcap(
+    path: str | os.PathLike,
+    mapping: LogMapping | None = None,
+    limits: ReadLimits | None = None,
+) -> dict[str, Any]:
+    """Summary of a ROS 2 bag: an ``.mcap`` or ``.db3`` file, a rosbag2 folder, or a zip of
+    one (streams the whole bag once, one chunk at a time)."""
+    with open_bag(path, limits) as scanner:
+        return inspect_scanner(scanner, mapping)
+
+
+def inspect_scanner(scanner: Any, mapping: LogMapping | None = None) -> dict[str, Any]:
+    """Summary of the messages of a scanner (see :func:`ident.ingest.rosbag2.open_bag`)."""
     summary = scanner.read_summary()
     if summary is not None:  # channels without messages may be listed only there
         scanner.schemas.update(summary.schemas)
@@ -107,9 +118,12 @@ def inspect_mcap(path: str | os.PathLike, mapping: LogMapping | None = None) -> 
             info["frame_id"] = frame_id_le(first[cid])
         topics.append(info)
     stamps = np.concatenate(all_times) if all_times else np.zeros(0, np.int64)
+    files = getattr(scanner, "scanners", None)
     summary = {
-        "path": os.fspath(path),
-        "format": "mcap",
+        "path": scanner.path,
+        "format": scanner.format,
+        "storage": scanner.storage,
+        "files": [s.path for s in files] if files else [scanner.path],
         "size_bytes": scanner.size,
         "profile": scanner.profile,
         "library": scanner.library,
@@ -172,7 +186,10 @@ def mcap_roles(summary: dict[str, Any], mapping: LogMapping) -> dict[str, Any]:
 
 
 def inspect_csv(
-    path: str | os.PathLike, mapping: LogMapping | None = None, robot: Any = None
+    path: str | os.PathLike,
+    mapping: LogMapping | None = None,
+    robot: Any = None,
+    limits: ReadLimits | None = None,
 ) -> dict[str, Any]:
     """Summary of a CSV file: columns, the layout they form under ``mapping`` (default: the
     default names), rows and timing of the time column.
@@ -180,7 +197,7 @@ def inspect_csv(
     ``robot`` restricts named joints to its own (as a read does).
     """
     mapping = mapping or LogMapping()
-    table = CsvTable(path)
+    table = CsvTable(path, limits=limits)
     cols = ColumnLayout(table, mapping.columns, robot)
     joints = {k: len(v) for k, v in cols.joints.items() if k in JOINT_KINDS}
     axes = [a for a, _ in cols.axes]
@@ -195,7 +212,7 @@ def inspect_csv(
     out: dict[str, Any] = {
         "path": os.fspath(path),
         "format": "csv",
-        "size_bytes": len(table.data),
+        "size_bytes": table.size_bytes,
         "columns": table.columns,
         "layout": layout,
         "time_column": None if cols.t is None else table.columns[cols.t],
@@ -216,25 +233,32 @@ def inspect_csv(
 
 
 def inspect_file(
-    path: str | os.PathLike, mapping: LogMapping | None = None, *, robot: Any = None
+    path: str | os.PathLike,
+    mapping: LogMapping | None = None,
+    *,
+    robot: Any = None,
+    limits: ReadLimits | None = None,
 ) -> dict[str, Any]:
-    """A JSON-serializable summary of a log file (``.mcap`` or ``.csv``).
+    """A JSON-serializable summary of a log: a ``.csv`` file or a ROS 2 bag (``.mcap``,
+    ``.db3``, a rosbag2 folder, or a ``.zip`` of one).
 
     ``mapping`` (and, for CSV files, the ``robot``'s joints) decide the ``roles``: which
-    columns or topics a read would take for the time, the joints and the wrench.
+    columns or topics a read would take for the time, the joints and the wrench; ``limits``
+    (a :class:`~ident.limits.ReadLimits`) what reading may cost (default
+    :data:`~ident.limits.DEFAULT_LIMITS`).
 
     Raises
     ------
     LogError
-        If the file does not exist, has an unknown extension, or does not parse.
+        If the file does not exist, has an unknown extension, does not parse, or exceeds a
+        limit.
     """
     p = Path(path)
-    if p.is_dir() or p.suffix.lower() == ".mcap":
-        return inspect_mcap(resolve_bag(p), mapping)
     if p.suffix.lower() == ".csv":
-        if not p.exists():
-            raise LogError(f"{p}: no such file")
-        return inspect_csv(p, mapping, robot)
+        return inspect_csv(p, mapping, robot, limits)
+    if is_bag(p):
+        return inspect_mcap(p, mapping, limits)
     raise LogError(
-        f"{p}: unknown log format {p.suffix or '(no extension)'!r}; expected .csv or .mcap"
+        f"{p}: unknown log format {p.suffix or '(no extension)'!r}; expected .csv, "
+        f"{', '.join(BAG_SUFFIXES)} or a rosbag2 folder"
     )

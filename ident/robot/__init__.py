@@ -3,12 +3,16 @@
 - :mod:`ident.robot.description`: :class:`Robot`, :class:`Joint`, :class:`Sensor` (immutable
   kinematic trees on a base force/torque sensor) and the built-in arms :func:`planar`,
   :func:`planar3`. No I/O.
-- :mod:`ident.robot.urdf`: :func:`~ident.robot.urdf.from_urdf` and
-  :func:`~ident.robot.urdf.to_pinocchio` (imports Pinocchio, so it is not loaded here).
+- :mod:`ident.robot.urdf`: :func:`~ident.robot.urdf.from_urdf`,
+  :func:`~ident.robot.urdf.parse_urdf` and :func:`~ident.robot.urdf.to_pinocchio` (imports
+  Pinocchio, so it is not loaded here).
+- :mod:`ident.robot.parsed`: a parsed URDF as plain data and the robot made of it (what the
+  user's cache keeps), and the :func:`~ident.robot.parsed.fingerprint` of a robot. No I/O.
 - :mod:`ident.robot.mount`: :class:`RobotMount`, the sensor's pose, sign and axes and the
   gravity vector from the user's words, applied to a description. No I/O.
-- :mod:`ident.robot.loader`: :func:`load_robot` by built-in name, bundled URDF or path,
-  :func:`read_sensor_file` and :func:`datasets_dir`; above both, imported by neither.
+- :mod:`ident.robot.loader`: :func:`load_robot` by built-in name, bundled URDF or path (a
+  URDF's parse cached by its bytes), :func:`read_sensor_file` and :func:`datasets_dir`; above
+  the others, imported by none of them.
 
 Examples
 --------

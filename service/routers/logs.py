@@ -9,6 +9,7 @@ from fastapi import APIRouter, File, Form, Path, Query, Response, UploadFile, st
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
+from ident.limits import ReadLimits
 from service.deps import ApiKeyDep, SettingsDep, StorageDep
 from service.errors import NotFound, PayloadTooLarge
 from service.logs_store import detect_format, inspect_staged, safe_display_name, summarize
@@ -54,13 +55,20 @@ def log_out(row: LogRow) -> LogOut:
         **ERRORS,
         200: {"model": LogOut, "description": "The same bytes were uploaded before."},
     },
-    summary="Upload a CSV or MCAP log (multipart field `file`, optional mapping fields)",
+    summary="Upload a CSV or MCAP log, or a zip of a rosbag2 folder (multipart field `file`, "
+    "optional mapping fields)",
 )
 def upload_log(
     storage: StorageDep,
     settings: SettingsDep,
     response: Response,
-    file: Annotated[UploadFile, File(description="CSV or MCAP (ROS 2) log.")],
+    file: Annotated[
+        UploadFile,
+        File(
+            description="CSV or MCAP (ROS 2) log, or a zip of a rosbag2 folder as ROS 2 writes "
+            "it (metadata.yaml; MCAP or sqlite3 storage, split or not)."
+        ),
+    ],
     columns: Annotated[str | None, Form(max_length=2048, description=COLUMNS_DESCRIPTION)] = None,
     joint_topic: Annotated[
         str | None, Form(pattern=TOPIC_PATTERN, description="MCAP JointState topic.")
@@ -78,6 +86,7 @@ def upload_log(
     words = {"columns": columns, "joint_topic": joint_topic, "wrench_topic": wrench_topic,
              "time_source": time_source}  # fmt: skip
     mapping = log_mapping(None, words)  # 422 on malformed words, before anything is stored
+    limits = ReadLimits.from_settings(settings.limits)  # what reading the upload may cost
     try:
         staged = storage.blobs.stage(file.file, limit=settings.max_upload_bytes)
     except UploadTooLarge as exc:
@@ -89,7 +98,7 @@ def upload_log(
         response.status_code = status.HTTP_200_OK
         if mapping.words != (existing.summary.get("mapping") or {}):
             path = storage.blobs.path(existing.sha256, f".{existing.format}")
-            summary = summarize(path, existing.filename, mapping)
+            summary = summarize(path, existing.filename, mapping, limits)
             with storage.session() as s:
                 existing = s.get(LogRow, existing.id)
                 existing.summary = summary
@@ -100,7 +109,7 @@ def upload_log(
         storage.blobs.discard(staged)
         raise
     display = safe_display_name(file.filename, fmt)
-    path, summary = inspect_staged(staged, fmt, display, mapping)
+    path, summary = inspect_staged(staged, fmt, display, mapping, limits)
     storage.blobs.commit(dataclasses.replace(staged, path=path), f".{fmt}")
     row = LogRow(
         id=new_id("log"),
