@@ -6,12 +6,13 @@ import datetime as dt
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ident.identification.words import (
     ACCEL,
     DEFAULT_FILTER,
     DEFAULT_MAX_GAP_STEPS,
+    DEFAULT_STATIC_THRESHOLD,
     FILTER_PATTERN,
     FILTERED,
     FORMS,
@@ -309,10 +310,17 @@ class RowOptions(Strict):
     4400 close code on the websocket.
     """
 
-    model: Literal["wrench", "torque", "combined"] = Field(
+    model: Literal["wrench", "torque", "combined", "gravity"] = Field(
         "wrench",
         description="Rows: base wrench, joint torques, or both (the last two need tau; logs of "
-        "joint data only serve the torque model).",
+        "joint data only serve the torque model); gravity: the base wrench of the static "
+        "samples (postures), as `ident identify --model gravity`.",
+    )
+    static_threshold: float = Field(
+        DEFAULT_STATIC_THRESHOLD,
+        gt=0,
+        le=1e3,
+        description="model=gravity: a sample is static when every |dq| is below this, rad/s.",
     )
     friction: str | None = Field(
         None,
@@ -383,6 +391,12 @@ class EstimateRequest(RowOptions, MappingOptions, MountOptions):
         default_factory=dict,
         description='Known standard parameters ({"m3": 1.0}) or base parameters ({"beta2": 0.5}).',
     )
+    log_gravity: list[Annotated[FloatList, Field(min_length=3, max_length=3)]] | None = Field(
+        None,
+        max_length=32,
+        description="Gravity [gx, gy, gz] m/s² of each log, in the order of log_ids (postures "
+        "on a base tilted several ways), as `ident identify --log-gravity`.",
+    )
     physical: bool = Field(False, description="Physically consistent fit (cvxpy).")
     prior: Literal["nominal"] | None = Field(
         None, description="Use the robot's nominal (URDF) parameters as the prior of the fit."
@@ -402,6 +416,17 @@ class EstimateRequest(RowOptions, MappingOptions, MountOptions):
     def _finite_known(cls, value):
         _finite(list(value.values()), "known parameter values")
         return value
+
+    @model_validator(mode="after")
+    def _one_gravity_per_log(self):
+        if self.log_gravity is not None:
+            _finite([x for g in self.log_gravity for x in g], "log_gravity")
+        if self.log_gravity is not None and len(self.log_gravity) != len(self.log_ids):
+            raise ValueError(
+                f"log_gravity has {len(self.log_gravity)} vectors for {len(self.log_ids)} logs: "
+                "give one per log id"
+            )
+        return self
 
 
 class PredictRequest(MappingOptions, MountOptions):

@@ -45,7 +45,8 @@ CLOSE_UNAUTHORIZED = 4401
 class StreamConfig(RowOptions):
     """First message of a ``/stream/identify`` connection.
 
-    ``model``, ``friction``, ``armature``, ``max_gap`` mean what they mean for ``POST
+    ``model``, ``static_threshold``, ``friction``, ``armature``, ``max_gap`` mean what they
+    mean for ``POST
     /estimates`` and ``ident identify``; ``resample`` other than ``none`` is refused (4400): a
     stream takes its stamps as they come.
     """

@@ -90,6 +90,7 @@ class StreamSession:
             armature=cfg.armature,
             resample=cfg.resample,
             max_gap=cfg.max_gap,
+            static_threshold=cfg.static_threshold,
         )  # unknown options, filters, parameters, row words fail here, at configuration time
 
     # -- layout --------------------------------------------------------------------------------

@@ -22,7 +22,7 @@ def row_spec(words: dict[str, Any]) -> Any:
     """The :class:`~ident.identification.RowSpec` of a request's (or job's) row words.
 
     The one reading of ``form``, ``filter``, ``model``, ``bias``, ``friction``, ``armature``,
-    ``resample`` and ``max_gap``: ``POST /estimates`` calls it before queueing a job (what it
+    ``resample``, ``max_gap`` and ``static_threshold``: ``POST /estimates`` calls it before queueing a job (what it
     refuses is a 422 then), the worker to run it.
 
     Raises
@@ -41,6 +41,7 @@ def row_spec(words: dict[str, Any]) -> Any:
         armature=bool(words.get("armature")),
         resample=words.get("resample"),
         max_gap=words.get("max_gap"),
+        static_threshold=words.get("static_threshold"),
     )
 
 
@@ -60,6 +61,7 @@ def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any],
         options=spec.get("options") or None,
         robot_spec=spec["robot"]["id"],
         log_names=[entry["id"] for entry in spec["logs"]],
+        log_gravity=spec.get("log_gravity"),
     )
     if client is None:
         logs = [_read(entry, robot) for entry in spec["logs"]]

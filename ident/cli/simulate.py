@@ -77,7 +77,9 @@ def _friction(text: str | None) -> dict:
 @app.command("simulate")
 def simulate_command(
     robot: str = typer.Option("planar3", help="planar3, a bundled URDF name, or a .urdf path."),
-    experiment: str = typer.Option("pdplus-online", help="pdplus-online | composite | excitation"),
+    experiment: str = typer.Option(
+        "pdplus-online", help="pdplus-online | composite | excitation | computed-torque-ls"
+    ),
     trajectory: Path = typer.Option(
         None,
         readable=False,
@@ -85,7 +87,10 @@ def simulate_command(
         "instead of running --experiment.",
     ),
     controller: str = typer.Option(
-        "pdplus", help="With --trajectory: pdplus | computed-torque (true model, no adaptation)."
+        "pdplus",
+        help="With --trajectory: pdplus | computed-torque (true model, no adaptation). "
+        "computed-torque-ls: computed torque with online least squares on the base wrench "
+        "(same as --experiment computed-torque-ls).",
     ),
     out: Path = typer.Option(..., readable=False, help="Log to write: run.csv or run.mcap."),
     duration: float = typer.Option(
@@ -99,6 +104,20 @@ def simulate_command(
     seed: int = typer.Option(0, help="Seed of the Fourier excitation."),
     joint_rate: float = typer.Option(None, help="Encoder rate, Hz (default --rate)."),
     wrench_rate: float = typer.Option(None, help="Force/torque sensor rate, Hz (default --rate)."),
+    postures: int = typer.Option(
+        None,
+        help="Instead of a run: a log of N static postures (random, inside the limits) for "
+        "identify --model gravity.",
+    ),
+    hold: float = typer.Option(0.2, help="With --postures: seconds each posture is held."),
+    move: float = typer.Option(
+        0.0,
+        help="With --postures: seconds of constant-velocity motion logged between postures "
+        "(0: not logged, one segment per posture).",
+    ),
+    gravity: str = typer.Option(
+        None, help="With --postures: gravity 'gx,gy,gz' m/s² in the root frame (a tilted base)."
+    ),
 ) -> None:
     """Simulate a closed-loop run and write what the sensors saw (ideal unless --noise).
 
@@ -114,7 +133,17 @@ def simulate_command(
     from ident.simulate import Plant
     from ident.simulate.experiments import EXPERIMENTS, run_experiment
 
-    if trajectory is not None:
+    if postures is not None:
+        _postures(robot, out, postures, hold, move, rate, noise, seed, gravity)
+        return
+    if controller == "computed-torque-ls":
+        if trajectory is not None:
+            raise InputError(
+                "--controller computed-torque-ls runs the paper's maneuver (planar3) or an "
+                "optimized excitation: drop --trajectory"
+            )
+        experiment = controller
+    elif trajectory is not None:
         _track(
             robot,
             trajectory,
@@ -149,6 +178,25 @@ def simulate_command(
         f"wrote {out} ({result.log.n_samples} samples, {length:g} s, "
         f"{result.info['wall_s']:.2f} s wall); estimate error |theta - theta*| / |theta*|: "
         f"{100 * start:.3g} % at the start, {100 * end:.3g} % at the end"
+    )
+
+
+def _postures(robot, out, n, hold, move, rate, noise, seed, gravity) -> None:
+    """``ident simulate --postures N``: a log of static postures (wrench and joint torques)."""
+    from ident.ingest.dispatch import write_log
+    from ident.robot import RobotMount, load_robot
+    from ident.simulate.postures import PostureConfig, posture_log
+
+    rob = load_robot(robot)
+    sensors = _noise(noise)
+    config = PostureConfig(n_postures=n, hold=hold, move=move, rate=rate, seed=seed,
+                           wrench_noise=sensors.wrench_noise)  # fmt: skip
+    g = None if gravity is None else RobotMount.parse(gravity=gravity).gravity
+    log = posture_log(rob, config, gravity=g)
+    write_log(log, out)
+    typer.echo(
+        f"wrote {out} ({n} postures of {hold:g} s, {log.n_samples} samples) under gravity "
+        f"{log.metadata['gravity']} m/s²"
     )
 
 
@@ -253,9 +301,16 @@ def reproduce_paper(
     ),
     excitation: bool = typer.Option(True, help="Also run the Fourier-excitation comparison."),
 ) -> None:
-    """Both experiments of the paper's Section VI with its gains: figures and summary.json."""
-    from ident.report.simulation import estimates_figure, paper_figures
-    from ident.simulate.experiments import excitation_run, paper_vi_a, paper_vi_b, summary
+    """Both experiments of the paper's Section VI with its gains, and computed torque with online
+    least squares on the base wrench (its [21]): figures and summary.json."""
+    from ident.report.simulation import ctm_ls_figures, estimates_figure, paper_figures
+    from ident.simulate.experiments import (
+        ctm_least_squares,
+        excitation_run,
+        paper_vi_a,
+        paper_vi_b,
+        summary,
+    )
 
     out.mkdir(parents=True, exist_ok=True)
     with Progress(
@@ -269,12 +324,15 @@ def reproduce_paper(
         vi_a = paper_vi_a(safety=0.5)
         bar.update(task, description="VI-B: composite adaptive")
         vi_b = paper_vi_b(safety=0.5)
+        bar.update(task, description="computed torque + online least squares")
+        ctm = ctm_least_squares(safety=0.5)
         exc = None
         if excitation:
             bar.update(task, description="Fourier excitation with the VI-A gains")
             exc = excitation_run(safety=0.5)
         bar.update(task, description="figures")
         paths = paper_figures(vi_a, vi_b, out)
+        paths.extend(ctm_ls_figures(ctm, out))
         if exc is not None:
             paths.append(
                 estimates_figure(
@@ -283,7 +341,7 @@ def reproduce_paper(
                     "Fourier excitation (PD+ online): estimates vs actual",
                 )
             )
-    data = summary(vi_a, vi_b, exc)
+    data = summary(vi_a, vi_b, exc, ctm)
     (out / "summary.json").write_text(json.dumps(data, indent=1, default=float))
     a = data["VI_A_pdplus_online"]
     b = data["VI_B_composite"]
@@ -293,4 +351,11 @@ def reproduce_paper(
         f"{a['gramian_eigenvalues'][1]:.3g}"
     )
     typer.echo(f"VI-B max relative error at 12 s: {100 * max(b['relative_error']):.4f} %")
+    c = data["computed_torque_online_ls"]
+    legs = c["tracking_rms_rad_per_leg"]
+    typer.echo(
+        f"computed torque + online LS max relative error at 12 s: "
+        f"{100 * max(c['relative_error']):.3f} %; tracking RMS {max(legs[0]):.3g} rad in the "
+        f"first 3 s, {max(legs[-1]):.3g} rad in the last"
+    )
     typer.echo(f"wrote {', '.join(p.name for p in paths)} and summary.json to {out}")

@@ -54,6 +54,10 @@ class IdentifyConfig:
         True standard parameters (simulated data): stored as ``true_values`` for reports.
     log_names : sequence of str, optional
         Names of the logs for the data summary.
+    log_gravity : sequence of array_like (3,), optional
+        The gravity vector of each log in the root frame, m/s², in the logs' order (None
+        entries: the robot's): logs of postures on a base tilted several ways. The base
+        parameters are those the logs identify together.
     progress : callable, optional
         ``progress(samples_done, samples_total)`` after every chunk.
     """
@@ -67,6 +71,7 @@ class IdentifyConfig:
     robot_spec: str | None = None
     true_params: ArrayLike | None = None
     log_names: Sequence[str] | None = None
+    log_gravity: Sequence[ArrayLike | None] | None = None
     progress: Callable[[int, int], None] | None = None
 
 
@@ -108,18 +113,60 @@ def make_plan(robot: Robot, config: Any) -> Plan:  # an IdentifyConfig (batch im
     if config.physical:
         method = _physical(method, options)
     spec = config.spec or RowSpec()
-    problem = make_problem(robot, spec, config.known)
-    if problem.base.n_base == 0:
-        raise NotExcitedError(
-            f"no parameter of the model is identifiable from the measured axes {robot.sensor.axes}",
-            rank=0,
-            n_params=0,
-        )
+    gravities = log_gravities(robot, config)
+    problem = make_problem(robot, spec, config.known, gravities)
+    check_identifiable(problem)
     if "physical" in method.options:
         options["physical"] = config.physical
         if config.prior is not None:
             options["prior"] = np.asarray(config.prior, dtype=float)
     return Plan(method, options, spec, problem, len(spec.group_names(robot)))
+
+
+def check_identifiable(problem: Problem) -> None:
+    """Raise :class:`NotExcitedError` when no parameter of the problem's model is identifiable."""
+    if problem.base.n_base:
+        return
+    robot, spec = problem.robot, problem.spec
+    if spec.static:
+        message = (
+            f"no gravity parameter is identifiable under gravity "
+            f"{[float(g) for g in robot.gravity]}: add postures on a tilted base (a gravity "
+            f"per log, --log-gravity); the weight never acts on the measured axes "
+            f"{robot.sensor.axes}"
+        )
+    else:
+        message = (
+            f"no parameter of the {spec.model} model is identifiable from the measured axes "
+            f"{robot.sensor.axes}"
+        )
+    raise NotExcitedError(message, rank=0, n_params=0)
+
+
+def log_gravities(robot: Robot, config: Any) -> list[Any] | None:
+    """The gravity vector of every log (``config.log_gravity``), None: the robot's for all.
+
+    Raises
+    ------
+    InputError
+        On a vector that is not three finite numbers.
+    """
+    if not config.log_gravity:
+        return None
+    out = []
+    for g in config.log_gravity:
+        v = np.asarray(robot.gravity if g is None else g, dtype=float)
+        if v.shape != (3,) or not np.all(np.isfinite(v)):
+            raise InputError(f"a log's gravity must be 3 finite numbers (m/s²), got {g!r}")
+        out.append(v)
+    return out
+
+
+def robot_under(robot: Robot, gravity: Any) -> Robot:
+    """``robot`` under ``gravity`` (3,), m/s² (``robot`` itself when it is its own or None)."""
+    if gravity is None or np.array_equal(gravity, robot.gravity):
+        return robot
+    return robot.replace(gravity=np.asarray(gravity, dtype=float))
 
 
 def solve_options(plan: Plan, inflation: float, total: int) -> dict[str, Any]:

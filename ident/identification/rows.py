@@ -28,7 +28,7 @@ from ident.identification.jointside import joint_side_columns
 from ident.identification.rowspec import RowSpec
 from ident.identification.segments import log_segments, segment_dt
 from ident.identification.words import DEFAULT_FILTER, ZERO_PHASE
-from ident.regressors import base_wrench, joint_torque, sensor_rows
+from ident.regressors import base_wrench, gravity_wrench, joint_torque, sensor_rows
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -83,7 +83,7 @@ def check_log(robot: Robot, log, spec: RowSpec):
             "the log has no joint accelerations (ddq): use the filtered form "
             f"(--filter {DEFAULT_FILTER} or first:30) instead of accelerations"
         )
-    if spec.model != "wrench" and log.tau is None:
+    if spec.has_torque and log.tau is None:
         raise LogError(
             f"{where}the {spec.model} model needs joint torques (tau); the log has none "
             "(name the columns with --columns tau={joint}_effort, or a JointState topic with "
@@ -97,7 +97,8 @@ def iter_rows(robot: Robot, log, spec: RowSpec, reduce: Reduce | None = None) ->
 
     The segments are :func:`~ident.identification.segments.log_segments`: the log's own,
     split at the gaps longer than ``spec.max_gap`` and resampled as ``spec.resample`` says;
-    each is filtered on its own (fresh filter state, start-up trimmed).
+    each is filtered on its own (fresh filter state, start-up trimmed). The gravity model's
+    rows are those of the static samples only (a chunk may hold none).
 
     ``log`` must already be in the robot's order (:func:`check_log`). ``A`` has shape
     ``(m, g, p + n_bias)`` on the standard parameters, ``y`` ``(m, g)``, ``t`` ``(m,)``.
@@ -106,7 +107,7 @@ def iter_rows(robot: Robot, log, spec: RowSpec, reduce: Reduce | None = None) ->
     """
     for seg in log_segments(log, spec):  # views of the log unless resampled
         dt = segment_dt(seg, spec)
-        if spec.form == ZERO_PHASE:
+        if spec.form == ZERO_PHASE and spec.filtered:
             yield from _zero_phase(robot, seg, spec, dt, reduce)
             continue
         stream = RowStream(robot, spec, dt, reduce)
@@ -166,7 +167,14 @@ class RowStream:
         """
         robot, spec = self.robot, self.spec
         n_bias = spec.n_bias(robot)
-        if spec.uses_accelerations:
+        if spec.static:
+            keep = np.all(np.abs(dq) < spec.static_threshold, axis=1)
+            t, q, wrench = t[keep], q[keep], wrench[keep]
+            rows = sensor_rows(robot, gravity_wrench(robot, q), bias=n_bias > 0)
+            target = wrench
+            if self.reduce is not None:
+                rows, target = _reduce_rows(rows, target, robot.n_params, self.reduce)
+        elif spec.uses_accelerations:
             rows, target = _accel_rows(robot, spec, q, dq, ddq, wrench, tau, n_bias)
             if self.reduce is not None:
                 rows, target = _reduce_rows(rows, target, robot.n_params, self.reduce)

@@ -93,17 +93,19 @@ def is_uniform(t: Array, dt: float) -> bool:
     return bool(np.allclose(np.diff(t), dt, rtol=UNIFORM_RTOL, atol=1e-9))
 
 
-def segment_dt(seg: Segment, spec: RowSpec) -> float:
-    """The step of a segment, s (its median step).
+def segment_dt(seg: Segment, spec: RowSpec) -> float | None:
+    """The step of a segment, s (its median step; None for one static sample).
 
     Raises
     ------
     LogError
         For the filtered forms, when the steps are not uniform (with the way out).
     """
+    if seg.n_samples < 2:
+        return None
     steps = np.diff(seg.t)
     dt = float(np.median(steps))
-    if not spec.uses_accelerations and not is_uniform(seg.t, dt):
+    if spec.filtered and not is_uniform(seg.t, dt):
         worst = float(np.max(np.abs(steps - dt)))
         raise LogError(
             f"filtering needs uniformly spaced samples: spacing {dt:.6g} s varies by up to "
@@ -146,7 +148,8 @@ def resample_segment(seg: Segment, dt: float) -> Segment:
 
 
 def log_segments(log: Any, spec: RowSpec) -> Iterator[Segment]:
-    """The segments of ``log`` that ``spec`` filters, each of at least two samples.
+    """The segments of ``log`` that ``spec`` filters, each of at least two samples (for the
+    gravity model's static rows, the log's own segments, of one sample or more).
 
     Parameters
     ----------
@@ -155,6 +158,12 @@ def log_segments(log: Any, spec: RowSpec) -> Iterator[Segment]:
     spec : RowSpec
         Its ``max_gap`` splits and its ``resample`` makes the stamps uniform.
     """
+    if spec.static:  # static rows stand alone: no filter to restart, nothing to resample
+        for a, b in log.segments:
+            if b > a:
+                sl = slice(a, b)
+                yield Segment(log.t[sl], *(_view(getattr(log, name), sl) for name in _CHANNELS))
+        return
     dt = log.dt
     if not np.isfinite(dt):
         return

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.identification.fitting import Fitting
 from ident.identification.methods import method_named
+from ident.identification.plan import check_identifiable
 from ident.identification.problem import make_problem
 from ident.identification.rows import Rows, RowStream
 from ident.identification.rowspec import RowSpec
@@ -115,8 +116,10 @@ class StreamIdentifier:
         Also estimate a constant sensor bias per axis.
     dt : float, optional
         Sample spacing, s (default: from the first chunk, which then needs 2 samples).
-    model : {"wrench", "torque", "combined"}
-        The row groups (the torque rows need ``tau`` in every chunk).
+    model : {"wrench", "torque", "combined", "gravity"}
+        The row groups (the torque rows need ``tau`` in every chunk); ``gravity``: the
+        gravity model's static rows of the base wrench (the samples with every ``|dq|`` below
+        ``static_threshold`` rad/s; a stream of postures).
     friction : str, optional
         ``--friction`` words (torque and combined models).
     armature : bool
@@ -125,6 +128,8 @@ class StreamIdentifier:
         Only ``"none"``: a stream takes its stamps as they come.
     max_gap : float, optional
         A step longer than this, s, starts a new segment.
+    static_threshold : float, optional
+        Default :data:`~ident.identification.words.DEFAULT_STATIC_THRESHOLD`.
 
     Raises
     ------
@@ -148,6 +153,7 @@ class StreamIdentifier:
         armature: bool = False,
         resample: str | None = None,
         max_gap: float | None = None,
+        static_threshold: float | None = None,
     ) -> None:
         self.robot = robot
         self.method = method_named(method)
@@ -160,7 +166,7 @@ class StreamIdentifier:
             )
         self.spec = RowSpec.parse(
             filter, bias=bias, model=model, friction=friction, armature=armature,
-            resample=resample, max_gap=max_gap,
+            resample=resample, max_gap=max_gap, static_threshold=static_threshold,
         )  # fmt: skip
         if self.spec.resample != RESAMPLE_NONE:
             raise InputError(
@@ -168,6 +174,7 @@ class StreamIdentifier:
                 "as they come: send uniformly spaced samples (or identify the log as a job)"
             )
         self.problem = make_problem(robot, self.spec, known)
+        check_identifiable(self.problem)
         self.groups = self.spec.group_names(robot)
         self.dt = dt
         self.rows: RowStream | None = None
@@ -236,7 +243,7 @@ class StreamIdentifier:
 
     def _infer_dt(self, t: Array) -> None:
         """``dt`` from the first chunk when the config gave none (the filtered forms)."""
-        if self.dt is None and not self.uses_accelerations:
+        if self.dt is None and self.spec.filtered:
             if t.shape[0] < 2:
                 raise InputError(
                     "the first batch needs 2 samples to infer dt, or set dt in the config"

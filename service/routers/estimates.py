@@ -87,6 +87,8 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "armature": request.get("armature", False),
         "resample": request.get("resample"),
         "max_gap": request.get("max_gap"),
+        "static_threshold": request.get("static_threshold"),
+        "log_gravity": request.get("log_gravity"),
         "options": request.get("options") or {},
         "report": request.get("report", True),
         "figures_dir": str(storage.job_dir(job_id)),
