@@ -101,12 +101,12 @@ class StreamSession:
     @property
     def uses_tau(self) -> bool:
         """Whether every sample carries the joint torques (torque and combined models)."""
-        return self.config.model != "wrench"
+        return self.identifier.spec.has_torque
 
     @property
     def uses_wrench(self) -> bool:
-        """Whether every sample carries the base wrench (wrench and combined models)."""
-        return self.config.model != "torque"
+        """Whether every sample carries the base wrench (wrench, combined, gravity models)."""
+        return self.identifier.spec.has_wrench
 
     @property
     def axes(self) -> list[str]:
