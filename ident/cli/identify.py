@@ -224,6 +224,11 @@ def identify(
             estimate, validation = validate(
                 estimate, rob, mapping.read(validate_log, robot=rob), name=validate_log
             )
+    _write_outputs(estimate, validation, out, report, quiet)
+
+
+def _write_outputs(estimate, validation, out: Path, report: Path | None, quiet: bool) -> None:
+    """The estimate JSON, the report folder (``--report``) and the summary (not ``--quiet``)."""
     out.parent.mkdir(parents=True, exist_ok=True)
     estimate.to_json(out)
     summary = None if validation is None else validation.summary

@@ -124,7 +124,7 @@ def test_recursive_methods_and_a_stream_give_the_batch_estimate(panda):
         sl = slice(lo, lo + 100)
         stream.feed(log.t[sl], log.q[sl], log.dq[sl], log.wrench[sl])
     np.testing.assert_allclose(stream.report().values, batch.values, rtol=1e-9)
-    with pytest.raises(InputError, match="joint torques"):
-        StreamIdentifier(panda, model="torque")
+    # streams take the torque rows too (tests/service/test_service_joint_side.py); what a
+    # gravity stream refuses is a level planar arm, which sees none of its gravity parameters
     with pytest.raises(NotExcitedError, match="tilted base"):
         StreamIdentifier(planar3(), model="gravity")
