@@ -6,7 +6,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,13 +24,10 @@ def test_experiment_loop_script(tmp_path):
     env["IDENT"] = f"{sys.executable} -m ident.cli"
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
     out = tmp_path / "loop"
-    start = time.perf_counter()
     run = subprocess.run(
         ["bash", str(SCRIPT), str(out)], env=env, capture_output=True, text=True, timeout=300
     )
-    elapsed = time.perf_counter() - start
-    assert run.returncode == 0, run.stderr
-    assert elapsed < 120  # measured 25 s on a loaded 2-core machine; the doc promises < 1 min
+    assert run.returncode == 0, run.stderr  # its duration is timed by benchmarks/, not here
 
     urdf = out / "identified.urdf"
     model = pin.buildModelFromUrdf(str(urdf))
