@@ -18,7 +18,7 @@ from ident.estimation.estimate import Estimate
 from ident.identification.problem import make_problem
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
-from ident.identification.words import ACCEL, DEFAULT_FILTER, FILTERED
+from ident.identification.words import ACCEL, DEFAULT_FILTER, FILTERED, RESAMPLE_NONE
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -78,10 +78,13 @@ def predict(estimate: Estimate, robot: Robot, log, spec: RowSpec | None = None) 
         trim=opts.get("trim_s"),
         friction=opts.get("friction"),
         armature=bool(opts.get("armature", False)),
+        resample=opts.get("resample", RESAMPLE_NONE),
+        max_gap=opts.get("max_gap_s"),
+        **_static_words(opts),
     )
     log = check_log(robot, log, spec)
     known = {**estimate.known}
-    problem = make_problem(robot, spec, known)
+    problem = make_problem(robot, spec, known, opts.get("log_gravity"))
     if problem.n_columns != estimate.values.size:
         raise InputError(
             f"the estimate has {estimate.values.size} parameters but robot {robot.name!r} with "
@@ -96,6 +99,12 @@ def predict(estimate: Estimate, robot: Robot, log, spec: RowSpec | None = None) 
     if not ts:
         raise InputError("the validation log has no usable samples")
     return Prediction(np.concatenate(ts), np.concatenate(meas), np.concatenate(pred))
+
+
+def _static_words(options) -> dict:
+    """The gravity model's ``static_threshold`` of an estimate's options (empty otherwise)."""
+    threshold = options.get("static_threshold")
+    return {} if threshold is None else {"static_threshold": float(threshold)}
 
 
 def validation_summary(measured: Array, predicted: Array, groups: Sequence[str]) -> dict:
@@ -128,6 +137,7 @@ def assess(estimate: Estimate, robot: Robot, log, *, name: str | None = None) ->
             bias=bool(opts.get("bias")),
             friction=opts.get("friction"),
             armature=bool(opts.get("armature", False)),
+            **_static_words(opts),
         )
     prediction = predict(estimate, robot, log, spec)
     summary = validation_summary(prediction.measured, prediction.predicted, estimate.data["groups"])
