@@ -8,7 +8,9 @@
    ``ident identify LOG --robot panda --out est.json --quiet`` against the plain pipeline
    (``benchmarks/plain_pipeline.py``: pandas or mcap + mcap_ros2, scipy zero-phase Butterworth
    on every signal, a per-sample Pinocchio regressor loop, pivoted QR, lstsq) on the same
-   file, for the MCAP and the CSV log; both estimates are compared (the same problem).
+   file, for the MCAP and the CSV log; both estimates are compared (the same problem). ident
+   runs with its kernels compiled ahead of time (``ident compile``, as ``make setup`` runs it,
+   timed once) and, alternated with it, with numba's JIT (``IDENT_NO_AOT=1``).
 3. ``ident --help``, and the import time of each heavy dependency on the identify path, each
    in a fresh process (median time of ``python -c "import X"`` minus that of
    ``python -c pass``), with whether ``ident --help`` and ``ident identify`` import it today
@@ -44,6 +46,7 @@ README = HERE / "README.md"
 URDF = REPO / "datasets" / "robots" / "panda.urdf"
 PLAIN = HERE / "plain_pipeline.py"
 NOISE = (0.5, 0.5, 0.5, 0.02, 0.02, 0.02)
+JIT = {"IDENT_NO_AOT": "1"}  # the kernels JIT-compiled by numba, not the ahead-of-time extension
 MODULES = (
     "scipy.signal",
     "scipy.stats",
@@ -96,10 +99,12 @@ def env() -> dict[str, str]:
     return out
 
 
-def run(cmd: list[str]) -> Timing:
-    """Time one whole process; raises if it fails."""
+def run(cmd: list[str], extra: dict[str, str] | None = None) -> Timing:
+    """Time one whole process (``extra``: more environment variables); raises if it fails."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, env=env(), cwd=REPO, stdout=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        cmd, env={**env(), **(extra or {})}, cwd=REPO, stdout=subprocess.DEVNULL
+    )
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
     if os.waitstatus_to_exitcode(status) != 0:
@@ -139,18 +144,26 @@ def agreement(ident_json: Path, plain_json: Path) -> tuple[float, float, float]:
     return rel(ours, plain), rel(ours, truth), rel(plain, truth)
 
 
+def same_estimate(a: Path, b: Path) -> bool:
+    """Whether two estimate files have the same values, std and covariance, bit for bit."""
+    ea, eb = json.loads(a.read_text()), json.loads(b.read_text())
+    return all(ea[k] == eb[k] for k in ("values", "std", "covariance"))
+
+
 def time_pairs(paths: dict[str, Path], folder: Path, repeat: int) -> dict:
     out = {}
     for fmt, log in paths.items():
         cmds = {
             "ident": ident_cmd(log, folder / f"ident_{fmt}.json"),
+            "jit": ident_cmd(log, folder / f"jit_{fmt}.json"),
             "plain": plain_cmd(log, folder / f"plain_{fmt}.json"),
         }
-        first = {name: run(cmd) for name, cmd in cmds.items()}  # warm-up (numba cache, disk)
-        times: dict[str, list[Timing]] = {"ident": [], "plain": []}
+        extra = {"jit": JIT}
+        first = {name: run(cmd, extra.get(name)) for name, cmd in cmds.items()}  # warm-up
+        times: dict[str, list[Timing]] = {name: [] for name in cmds}
         for r in range(repeat):
-            for name in ("ident", "plain") if r % 2 == 0 else ("plain", "ident"):
-                times[name].append(run(cmds[name]))
+            for name in list(cmds) if r % 2 == 0 else list(cmds)[::-1]:
+                times[name].append(run(cmds[name], extra.get(name)))
         out[fmt] = {
             "first": first,
             "median": {name: median(ts) for name, ts in times.items()},
@@ -159,6 +172,7 @@ def time_pairs(paths: dict[str, Path], folder: Path, repeat: int) -> dict:
                 for name, ts in times.items()
             },
             "agree": agreement(folder / f"ident_{fmt}.json", folder / f"plain_{fmt}.json"),
+            "jit_same": same_estimate(folder / f"ident_{fmt}.json", folder / f"jit_{fmt}.json"),
         }
     return out
 
@@ -202,7 +216,9 @@ def versions() -> str:
     return ", ".join(f"{n} {version(n)}" for n in names)
 
 
-def table(timing: dict, helps: list[Timing], imports: dict[str, Timing], pulled: dict) -> str:
+def table(
+    timing: dict, compiled: Timing, helps: list[Timing], imports: dict[str, Timing], pulled: dict
+) -> str:
     lines = [
         "| case | ident wall | ident CPU | anchor wall | anchor CPU | ratio (wall) | ratio (CPU) "
         "| note |",
@@ -220,6 +236,18 @@ def table(timing: dict, helps: list[Timing], imports: dict[str, Timing], pulled:
             f"estimates differ by {d_plain:.1e} (vs truth: ident {d_ours:.1e}, plain "
             f"{d_pl_truth:.1e}) |"
         )
+        jit = r["median"]["jit"]
+        same = "bit for bit" if r["jit_same"] else "NOT bit for bit"
+        lines.append(
+            f"| the same, numba JIT kernels (`IDENT_NO_AOT=1`), {fmt.upper()} | {jit.wall:.2f} s | "
+            f"{jit.cpu:.2f} s | {plain.wall:.2f} s | {plain.cpu:.2f} s | "
+            f"{plain.wall / jit.wall:.2f}x | {plain.cpu / jit.cpu:.2f}x | first run "
+            f"{r['first']['jit'].wall:.2f} s; estimate equal to the ahead-of-time one {same} |"
+        )
+    lines.append(
+        f"| `ident compile` (once: `make setup`) | {compiled.wall:.2f} s | {compiled.cpu:.2f} s "
+        "| | | | | the ahead-of-time kernels into the cache, numba's cache warm |"
+    )
     h = median(helps)
     lines.append(
         f"| `ident --help` whole process | {h.wall:.2f} s | {h.cpu:.2f} s | 0.5 s (target) | | "
@@ -237,9 +265,10 @@ def table(timing: dict, helps: list[Timing], imports: dict[str, Timing], pulled:
 
 def notes(repeat: int, bare: Timing) -> str:
     return (
-        f"Medians of {repeat} whole processes each (pairs alternated, after one warm-up run "
-        'each: "first run" includes loading or compiling the numba cache and filling the '
-        "user's cache of parsed URDFs and base parameters). Ratio = anchor / ident (> 1: ident "
+        f"Medians of {repeat} whole processes each (runs alternated, after one warm-up run "
+        'each: "first run" includes loading the compiled kernels (the ahead-of-time extension, '
+        "or numba's cache) and filling the user's cache of parsed URDFs and base parameters). "
+        "Ratio = anchor / ident (> 1: ident "
         "is faster; for `--help`, target / ident). On a loaded machine the CPU ratio is the "
         "steadier one; on an idle one, wall is about CPU for these single-threaded start-ups. "
         "The plain pipeline "
@@ -269,6 +298,7 @@ def main() -> None:
         # the timed processes keep their parsed URDF and base parameters here (filled by the
         # warm-up run, as a user's first run fills ~/.cache/ident), not in the user's cache
         os.environ["IDENT_CACHE_DIR"] = str(folder / "cache")
+        compiled = run([sys.executable, "-m", "ident.cli", "compile", "--quiet"])  # make setup
         timing = time_pairs(paths, folder, repeat)
         helps = [run([sys.executable, "-m", "ident.cli", "--help"]) for _ in range(repeat)]
         imports = import_times(repeat)
@@ -282,7 +312,7 @@ def main() -> None:
         f"7-DOF (Panda), 1 kHz simulated log without accelerations, as MCAP and CSV.\n\n"
         f"Machine: {machine()}; load average {load_start:.1f} at the start, "
         f"{os.getloadavg()[0]:.1f} at the end; {versions()}.\n\n"
-        + table(timing, helps, imports, pulled)
+        + table(timing, compiled, helps, imports, pulled)
         + "\n\n"
         + notes(repeat, imports[""])
     )
