@@ -17,6 +17,10 @@ Modules
   regressors.
 - :mod:`~ident._kernels.dynamics`: RNEA, mass matrix and forward dynamics, per sample and
   batched.
+- :mod:`~ident._kernels.aot`: :func:`~ident._kernels.aot.kernel`, how callers run a kernel:
+  compiled ahead of time when ``ident compile`` built it (:mod:`~ident._kernels.build`, the
+  table :mod:`~ident._kernels.exports`), else the numba function; no numba imported until
+  the JIT is needed.
 - :mod:`~ident._kernels.control`: :class:`~ident._kernels.control.ControlSpec` and the
   per-sample control and adaptation laws.
 
