@@ -22,8 +22,8 @@ def row_spec(words: dict[str, Any]) -> Any:
     """The :class:`~ident.identification.RowSpec` of a request's (or job's) row words.
 
     The one reading of ``form``, ``filter``, ``model``, ``bias``, ``friction``, ``armature``,
-    ``resample``, ``max_gap`` and ``static_threshold``: ``POST /estimates`` calls it before queueing a job (what it
-    refuses is a 422 then), the worker to run it.
+    ``resample``, ``max_gap`` and ``static_threshold``: ``POST /estimates`` calls it before
+    queueing a job (what it refuses is a 422 then), the worker to run it.
 
     Raises
     ------

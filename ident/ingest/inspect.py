@@ -35,8 +35,13 @@ from ident.limits import ReadLimits
 def timing(
     t: NDArray[np.float64], max_gap_periods: float = DEFAULT_MAX_GAP_PERIODS
 ) -> dict[str, Any]:
-    """Count, duration, median rate and gaps of a sequence of times in seconds."""
+    """Count, duration, median rate and gaps of a sequence of times in seconds (of its finite
+    stamps; ``non_finite_stamps`` counts the others when there are any)."""
     out: dict[str, Any] = {"count": int(t.size)}
+    finite = np.isfinite(t)
+    if not finite.all():
+        out["non_finite_stamps"] = int(np.count_nonzero(~finite))
+        t = t[finite]
     if t.size == 0:
         return out
     out["start"] = float(t[0])

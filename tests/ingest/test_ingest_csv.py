@@ -373,3 +373,21 @@ def test_integer_columns_huge_integers_and_late_text(tmp_path):
     assert list(np.signbit(log.q[:, 0])) == [False, True, False]
     assert list(np.signbit(log.dq[:, 0])) == [True, False, False]
     assert list(np.signbit(log.wrench[:, 0])) == [False, False, True]
+
+
+def test_inspect_counts_non_finite_stamps_without_warnings(tmp_path):
+    """Found by the CSV fuzz: ``t = inf`` made ``inf - inf`` (a RuntimeWarning) in the summary."""
+    import warnings
+
+    from ident.ingest import inspect_file
+
+    path = tmp_path / "inf.csv"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        path.write_text("t,q1,dq1,fx\ninf,0,0,1\n")
+        one = inspect_file(path)
+        path.write_text("t,q1,dq1,fx\n0,0,0,1\ninf,0,0,1\n0.002,0,0,1\n")
+        two = inspect_file(path)
+    assert one["non_finite_stamps"] == 1 and "duration_s" not in one
+    assert two["non_finite_stamps"] == 1 and two["rows"] == 3
+    assert two["duration_s"] == 0.002 and two["rate_hz"] == 500.0  # of the finite stamps
