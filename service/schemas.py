@@ -6,9 +6,20 @@ import datetime as dt
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from ident.identification.words import ACCEL, DEFAULT_FILTER, FILTER_PATTERN, FILTERED, FORMS
+from ident.identification.words import (
+    ACCEL,
+    DEFAULT_FILTER,
+    DEFAULT_MAX_GAP_STEPS,
+    DEFAULT_STATIC_THRESHOLD,
+    FILTER_PATTERN,
+    FILTERED,
+    FORMS,
+    RESAMPLE_MEDIAN,
+    RESAMPLE_NONE,
+    RESAMPLINGS,
+)
 
 ID_PATTERN = r"^[a-z]{3}-[0-9a-f]{16}$"
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_.-]{1,64}$"
@@ -291,7 +302,53 @@ class LogList(BaseModel):
 Method = Literal["ols", "wls", "constrained", "gradient", "rls", "kalman"]
 
 
-class EstimateRequest(MappingOptions, MountOptions):
+class RowOptions(Strict):
+    """What the rows are made of, as ``ident identify``: model, joint side, stamps and gaps.
+
+    The identification layer (``RowSpec.parse``) reads these words; what it refuses (friction
+    or armature asked of the wrench model, which cannot see joint friction) is a 422 here and a
+    4400 close code on the websocket.
+    """
+
+    model: Literal["wrench", "torque", "combined", "gravity"] = Field(
+        "wrench",
+        description="Rows: base wrench, joint torques, or both (the last two need tau; logs of "
+        "joint data only serve the torque model); gravity: the base wrench of the static "
+        "samples (postures), as `ident identify --model gravity`.",
+    )
+    static_threshold: float = Field(
+        DEFAULT_STATIC_THRESHOLD,
+        gt=0,
+        le=1e3,
+        description="model=gravity: a sample is static when every |dq| is below this, rad/s.",
+    )
+    friction: str | None = Field(
+        None,
+        max_length=64,
+        pattern=r"^[a-z:0-9.eE+-]+(,[a-z:0-9.eE+-]+)*$",
+        description="Joint friction of the torque rows (as `ident identify --friction`): any of "
+        "viscous,coulomb,offset; coulomb:tanh:EPS or coulomb:dahl:XC for the Coulomb shape.",
+    )
+    armature: bool = Field(
+        False, description="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
+    )
+    resample: Literal[RESAMPLINGS] = Field(
+        RESAMPLE_NONE,
+        description=f"{RESAMPLE_MEDIAN!r}: segments with irregular stamps interpolated linearly "
+        "onto a uniform grid at the median step, stale rows dropped (as `--resample`); "
+        f"{RESAMPLE_NONE!r}: the stamps as they are (filtering needs them uniform).",
+    )
+    max_gap: float | None = Field(
+        None,
+        gt=0,
+        le=1e6,
+        description="A step longer than this, s, splits the log into segments, each filtered "
+        f"on its own (as `--max-gap`; default: the log's segments, split at "
+        f"{DEFAULT_MAX_GAP_STEPS:g} median steps).",
+    )
+
+
+class EstimateRequest(RowOptions, MappingOptions, MountOptions):
     """An identification job: the same choices as ``ident identify``.
 
     The mapping options override the logs' own (given at upload) for every log of the job.
@@ -334,26 +391,17 @@ class EstimateRequest(MappingOptions, MountOptions):
         default_factory=dict,
         description='Known standard parameters ({"m3": 1.0}) or base parameters ({"beta2": 0.5}).',
     )
-    model: Literal["wrench", "torque", "combined"] = Field(
-        "wrench",
-        description="Rows: base wrench, joint torques, or both (the last two need tau; logs of "
-        "joint data only serve the torque model).",
+    log_gravity: list[Annotated[FloatList, Field(min_length=3, max_length=3)]] | None = Field(
+        None,
+        max_length=32,
+        description="Gravity [gx, gy, gz] m/s² of each log, in the order of log_ids (postures "
+        "on a base tilted several ways), as `ident identify --log-gravity`.",
     )
     physical: bool = Field(False, description="Physically consistent fit (cvxpy).")
     prior: Literal["nominal"] | None = Field(
         None, description="Use the robot's nominal (URDF) parameters as the prior of the fit."
     )
     bias: bool = Field(False, description="Also estimate a constant sensor bias per axis.")
-    friction: str | None = Field(
-        None,
-        max_length=64,
-        pattern=r"^[a-z:0-9.eE+-]+(,[a-z:0-9.eE+-]+)*$",
-        description="Joint friction of the torque rows (as `ident identify --friction`): any of "
-        "viscous,coulomb,offset; coulomb:tanh:EPS or coulomb:dahl:XC for the Coulomb shape.",
-    )
-    armature: bool = Field(
-        False, description="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
-    )
     options: dict[Annotated[str, Field(max_length=32)], float | int | bool | str] = Field(
         default_factory=dict,
         description="Estimator options, e.g. forgetting, noise_var, gain, prior_weight.",
@@ -368,6 +416,17 @@ class EstimateRequest(MappingOptions, MountOptions):
     def _finite_known(cls, value):
         _finite(list(value.values()), "known parameter values")
         return value
+
+    @model_validator(mode="after")
+    def _one_gravity_per_log(self):
+        if self.log_gravity is not None:
+            _finite([x for g in self.log_gravity for x in g], "log_gravity")
+        if self.log_gravity is not None and len(self.log_gravity) != len(self.log_ids):
+            raise ValueError(
+                f"log_gravity has {len(self.log_gravity)} vectors for {len(self.log_ids)} logs: "
+                "give one per log id"
+            )
+        return self
 
 
 class PredictRequest(MappingOptions, MountOptions):
@@ -395,6 +454,14 @@ class PredictRequest(MappingOptions, MountOptions):
         le=10.0,
         description="Logs without accelerations: seconds spanned by the zero-phase local "
         "quadratic fits that differentiate dq on the log's true stamps.",
+    )
+    filter: str | None = Field(
+        None,
+        max_length=64,
+        description="A filter (`butter:ORDER:HZ`, as `ident predict --filter`): the model's "
+        "prediction low-passed by it forward and backward, to compare with a measurement "
+        "low-passed alike (instead of the derivative of dq).",
+        examples=["butter:4:10"],
     )
 
 

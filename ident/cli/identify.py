@@ -12,7 +12,16 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from ident.cli import mapping as opts
 from ident.cli.app import app, read_text_file
 from ident.errors import InputError, ParameterError
-from ident.identification.words import ACCEL, DAHL_XC, DEFAULT_FILTER, TANH_EPS
+from ident.identification.words import (
+    ACCEL,
+    DAHL_XC,
+    DEFAULT_FILTER,
+    DEFAULT_MAX_GAP_STEPS,
+    DEFAULT_STATIC_THRESHOLD,
+    RESAMPLE_MEDIAN,
+    RESAMPLE_NONE,
+    TANH_EPS,
+)
 
 
 def parse_known(items: list[str]) -> dict[str, float]:
@@ -88,7 +97,22 @@ def identify(
         f"or {ACCEL!r} to use the log's accelerations.",
     ),
     zero_phase: bool = typer.Option(False, "--zero-phase", help="Filter forward and backward."),
-    model: str = typer.Option("wrench", "--model", help="wrench | torque | combined."),
+    model: str = typer.Option(
+        "wrench",
+        "--model",
+        help="wrench | torque | combined | gravity (the base wrench of static postures).",
+    ),
+    static_threshold: float = typer.Option(
+        DEFAULT_STATIC_THRESHOLD,
+        "--static-threshold",
+        help="--model gravity: a sample is static when every |dq| is below this, rad/s.",
+    ),
+    log_gravity: list[str] = typer.Option(
+        [],
+        "--log-gravity",
+        help="Gravity 'gx,gy,gz' m/s² of each log, in the logs' order (repeat once per log): "
+        "postures on a base tilted several ways.",
+    ),
     bias: bool = typer.Option(False, "--bias", help="Also estimate a constant sensor bias."),
     friction: str | None = typer.Option(
         None,
@@ -99,6 +123,20 @@ def identify(
     ),
     armature: bool = typer.Option(
         False, "--armature", help="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
+    ),
+    resample: str = typer.Option(
+        RESAMPLE_NONE,
+        "--resample",
+        help=f"{RESAMPLE_NONE}: the stamps as they are (filtering needs them uniform); "
+        f"{RESAMPLE_MEDIAN}: segments with irregular stamps interpolated linearly onto a "
+        "uniform grid at the median step (repeated stale rows dropped first).",
+    ),
+    max_gap: float | None = typer.Option(
+        None,
+        "--max-gap",
+        help="A step longer than this (s) splits the log into segments, each filtered on its "
+        f"own; given, it alone decides (default: the log's segments, split at "
+        f"{DEFAULT_MAX_GAP_STEPS:g} median steps).",
     ),
     known: list[str] = typer.Option(
         [], "--known", help="NAME=VALUE (m3=1.2, beta6=2.5) or a file of them; repeatable."
@@ -151,7 +189,8 @@ def identify(
     rob = opts.mounted_robot(robot, sensor, sensor_frame, gravity)
     mapping = opts.log_mapping(columns, joint_topic, wrench_topic, time_source)
     spec = RowSpec.parse(filter, zero_phase=zero_phase, model=model, bias=bias, trim=trim,
-                         friction=friction, armature=armature)  # fmt: skip
+                         friction=friction, armature=armature, resample=resample,
+                         max_gap=max_gap, static_threshold=static_threshold)  # fmt: skip
     if prior not in ("urdf", "none"):
         raise InputError(f"--prior must be 'urdf' or 'none', got {prior!r}")
     if true_params not in ("nominal", "none"):
@@ -166,6 +205,7 @@ def identify(
         robot_spec=robot,
         true_params=nominal_or_raise(rob) if true_params == "nominal" else None,
         log_names=list(logs),
+        log_gravity=_log_gravity(log_gravity, len(logs)),
     )
     if cluster is not None:
         estimate, validation = _on_cluster(
@@ -184,6 +224,11 @@ def identify(
             estimate, validation = validate(
                 estimate, rob, mapping.read(validate_log, robot=rob), name=validate_log
             )
+    _write_outputs(estimate, validation, out, report, quiet)
+
+
+def _write_outputs(estimate, validation, out: Path, report: Path | None, quiet: bool) -> None:
+    """The estimate JSON, the report folder (``--report``) and the summary (not ``--quiet``)."""
     out.parent.mkdir(parents=True, exist_ok=True)
     estimate.to_json(out)
     summary = None if validation is None else validation.summary
@@ -197,6 +242,20 @@ def identify(
 
         typer.echo(summary_text(estimate, summary))
         typer.echo(f"estimate written to {out}" + (f", report in {report}" if report else ""))
+
+
+def _log_gravity(items: list[str], n_logs: int) -> list[list[float]] | None:
+    """``--log-gravity`` items: one 'gx,gy,gz' per log, or none."""
+    from ident.robot import RobotMount
+
+    if not items:
+        return None
+    if len(items) != n_logs:
+        raise InputError(
+            f"--log-gravity is given {len(items)} times for {n_logs} logs: give it once per log, "
+            "in the logs' order"
+        )
+    return [list(RobotMount.parse(gravity=item).gravity) for item in items]
 
 
 def _bar(unit: str, disable: bool) -> Progress:

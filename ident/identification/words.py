@@ -29,9 +29,24 @@ def means_accelerations(filter: str | None) -> bool:
     return filter is not None and filter.strip().lower() in ACCEL_WORDS
 
 
+GRAVITY = "gravity"
+"""The static model: the base wrench of static postures, gravity only."""
+DEFAULT_STATIC_THRESHOLD = 0.01
+"""Speed below which a sample is static (``--static-threshold``): every ``|dq_j|`` under it,
+rad/s (m/s for prismatic joints)."""
+
 FRICTION_TERMS: tuple[str, ...] = ("viscous", "coulomb", "offset")
 """Words of ``--friction`` (comma-separated, any subset)."""
 TANH_EPS = 0.01
 """Default velocity scale of the smooth Coulomb shape ``tanh(dq / eps)``, rad/s."""
 DAHL_XC = 0.002
 """Default Dahl displacement ``xc``, rad (chosen on the Panda log's training part)."""
+
+RESAMPLE_NONE = "none"
+RESAMPLE_MEDIAN = "median"
+RESAMPLINGS: tuple[str, ...] = (RESAMPLE_NONE, RESAMPLE_MEDIAN)
+"""Words of ``--resample``: the stamps as they are (the filtered forms need them uniform), or
+every segment interpolated linearly onto a uniform grid at the log's median step."""
+DEFAULT_MAX_GAP_STEPS = 5.0
+"""A step longer than this many median steps splits a log into segments (``--max-gap``
+default; the readers split at the same multiple of each stream's median period)."""
