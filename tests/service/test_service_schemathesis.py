@@ -61,8 +61,13 @@ def test_responses_conform_to_the_schema(seeded, mode, examples):
         suppress_health_check=list(HealthCheck),
     )
     def run(case):
+        # the real key replaces the generated one, unless a negative case dropped the header
+        # (then the request must be refused: re-adding the key would make it a valid one)
+        keyed = mode is GenerationMode.POSITIVE or "X-API-Key" in (case.headers or {})
         response = case.call_and_validate(
-            base_url=server.url, headers=HEADERS, excluded_checks=[positive_data_acceptance]
+            base_url=server.url,
+            headers=HEADERS if keyed else None,
+            excluded_checks=[positive_data_acceptance],
         )
         counts[case.operation.label] += 1
         statuses[response.status_code] += 1
