@@ -5,7 +5,6 @@ gravity --log-gravity``, ``POST /estimates`` with ``log_gravity`` and the websoc
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -17,6 +16,7 @@ from ident.cli import app
 from ident.robot import planar3
 from service.app import create_app
 from service.settings import Settings
+from tests.service.waiting import wait
 
 TILT = "0,2.9,-9.37"  # about 17 degrees about x
 SIDE = "2.9,0,-9.37"
@@ -63,16 +63,6 @@ def test_identify_model_gravity_with_a_gravity_per_log(postures, tmp_path):
     assert "tilted base" in level.output and len(level.output.strip().splitlines()) == 1
     wrong = CliRunner().invoke(app, [*args[:-4], "--out", str(out)])  # one --log-gravity
     assert wrong.exit_code == 1 and "once per log" in wrong.output
-
-
-def wait(client, job_id, timeout=60.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/estimates/{job_id}").json()
-        if job["status"] in ("done", "failed", "interrupted"):
-            return job
-        time.sleep(0.1)
-    raise AssertionError(f"job {job_id} did not finish: {job}")
 
 
 def test_estimates_and_stream_take_the_gravity_model(postures, tmp_path):

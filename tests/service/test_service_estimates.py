@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pinocchio as pin
@@ -18,6 +17,7 @@ from ident.robot.urdf import to_pinocchio
 from service.app import create_app
 from service.settings import Settings
 from tests.service.logdata import write_exciting_log
+from tests.service.waiting import wait
 
 
 @pytest.fixture(scope="module")
@@ -34,16 +34,6 @@ def env(tmp_path_factory):
             for k, p in logs.items()
         }
         yield c, ids
-
-
-def wait(client, job_id, timeout=120.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/estimates/{job_id}").json()
-        if job["status"] in ("done", "failed", "interrupted"):
-            return job
-        time.sleep(0.1)
-    raise AssertionError(f"job {job_id} did not finish: {job}")
 
 
 def true_beta():

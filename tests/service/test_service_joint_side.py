@@ -8,7 +8,6 @@ stream) is a 422 on POST /estimates and a 4400 close on the websocket.
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -28,6 +27,7 @@ from service.app import create_app
 from service.settings import Settings
 from tests.estimation.conftest import excitation, make_log
 from tests.service.conftest import API_KEY
+from tests.service.waiting import wait as _wait
 
 HEADERS = {"X-API-Key": API_KEY}
 FRICTION = "viscous,coulomb:dahl:0.002,offset"
@@ -125,16 +125,6 @@ def env(tmp_path_factory):
     with TestClient(create_app(Settings(data_dir=root / "data"))) as c:
         log_id = c.post("/logs", files={"file": (path.name, path.read_bytes())}).json()["id"]
         yield c, log_id
-
-
-def _wait(client, job_id, timeout=120.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/estimates/{job_id}").json()
-        if job["status"] in ("done", "failed", "interrupted"):
-            return job
-        time.sleep(0.1)
-    raise AssertionError(f"job {job_id} did not finish: {job}")
 
 
 @pytest.mark.parametrize(

@@ -4,7 +4,6 @@ and POST /estimates/{id}/predict, with the CLI's names and meanings."""
 from __future__ import annotations
 
 import io
-import time
 
 import numpy as np
 import pytest
@@ -16,6 +15,7 @@ from ident.robot import RobotMount, load_robot, planar3
 from tests.conftest import shared_dir
 from tests.ingest.ingest_helpers import joint_stream
 from tests.service.logdata import exciting_log
+from tests.service.waiting import wait
 
 PANDA_MAP = "q={joint}_pos,dq={joint}_vel,tau={joint}_effort"
 EXPORT_MAP = (
@@ -46,16 +46,6 @@ def _torque_log(robot=None, duration=3.0):
     robot = robot or planar3()
     tau = joint_torque(robot, base.q, base.dq, base.ddq) @ robot.nominal
     return base.joints_only().replace(tau=tau)
-
-
-def wait(client, job_id, timeout=120.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/estimates/{job_id}").json()
-        if job["status"] in ("done", "failed", "interrupted"):
-            return job
-        time.sleep(0.1)
-    raise AssertionError(f"job {job_id} did not finish: {job}")
 
 
 # -- POST /logs ----------------------------------------------------------------------------------

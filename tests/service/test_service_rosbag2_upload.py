@@ -5,7 +5,6 @@ with a short message and nothing is stored."""
 from __future__ import annotations
 
 import io
-import time
 import zipfile
 
 import numpy as np
@@ -16,6 +15,7 @@ from ident.limits import MiB
 from service.app import create_app
 from service.settings import Settings
 from tests.ingest.rosbag2_helpers import BUNDLED, bundled_messages, split_bag, write_bag
+from tests.service.waiting import wait
 
 
 def zipped(folder, prefix: str) -> bytes:
@@ -37,16 +37,6 @@ def env(tmp_path_factory):
     }
     with TestClient(create_app(Settings(data_dir=root / "data"))) as client:
         yield client, uploads
-
-
-def wait(client, job_id, timeout=180.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/estimates/{job_id}").json()
-        if job["status"] in ("done", "failed", "interrupted"):
-            return job
-        time.sleep(0.2)
-    raise AssertionError(f"job {job_id} did not finish")
 
 
 def test_zipped_bags_upload_and_estimate_like_the_single_file(env):
