@@ -223,7 +223,7 @@ def make_zip(path: Path, members: dict[str, bytes], mode: int | None = None) -> 
     "members, mode, expected",
     [
         ({"../evil.mcap": b"x"}, None, "points outside the archive"),
-        ({"/tmp/evil.mcap": b"x"}, None, "points outside the archive"),
+        ({"/evil.mcap": b"x"}, None, "points outside the archive"),  # absolute
         ({"bag/../../evil.mcap": b"x"}, None, "points outside the archive"),
         ({"C:\\evil.mcap": b"x"}, None, "points outside the archive"),
         ({"bag/link.mcap": b"/etc/passwd"}, 0o120777, "not a regular file"),

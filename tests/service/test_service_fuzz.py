@@ -167,7 +167,8 @@ def test_fuzzed_uploads_get_a_json_answer(app_client, data, name):
     body = r.json()
     if r.status_code >= 400:
         assert body["detail"] and body["error"] and len(body["detail"]) <= 300
-        assert "/tmp/" not in body["detail"] and "Traceback" not in body["detail"]
+        data_dir = str(app_client.app.state.settings.data_dir.parent)  # where uploads land
+        assert data_dir not in body["detail"] and "Traceback" not in body["detail"]
 
 
 def test_upload_positive_control(app_client, tmp_path):
