@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -377,10 +379,6 @@ def test_integer_columns_huge_integers_and_late_text(tmp_path):
 
 def test_inspect_counts_non_finite_stamps_without_warnings(tmp_path):
     """Found by the CSV fuzz: ``t = inf`` made ``inf - inf`` (a RuntimeWarning) in the summary."""
-    import warnings
-
-    from ident.ingest import inspect_file
-
     path = tmp_path / "inf.csv"
     with warnings.catch_warnings():
         warnings.simplefilter("error")
