@@ -338,6 +338,13 @@ class RowOptions(Strict):
         "onto a uniform grid at the median step, stale rows dropped (as `--resample`); "
         f"{RESAMPLE_NONE!r}: the stamps as they are (filtering needs them uniform).",
     )
+    trim: float | None = Field(
+        None,
+        ge=0,
+        le=1e6,
+        description="Seconds dropped at the start of each segment (as `--trim`; default: the "
+        "filter's start-up transient).",
+    )
     max_gap: float | None = Field(
         None,
         gt=0,

@@ -91,6 +91,7 @@ class StreamSession:
             resample=cfg.resample,
             max_gap=cfg.max_gap,
             static_threshold=cfg.static_threshold,
+            trim=cfg.trim,
         )  # unknown options, filters, parameters, row words fail here, at configuration time
 
     # -- layout --------------------------------------------------------------------------------

@@ -21,9 +21,9 @@ from service.redact import scrub_paths
 def row_spec(words: dict[str, Any]) -> Any:
     """The :class:`~ident.identification.RowSpec` of a request's (or job's) row words.
 
-    The one reading of ``form``, ``filter``, ``model``, ``bias``, ``friction``, ``armature``,
-    ``resample``, ``max_gap`` and ``static_threshold``: ``POST /estimates`` calls it before
-    queueing a job (what it refuses is a 422 then), the worker to run it.
+    The one reading of ``form``, ``filter``, ``model``, ``bias``, ``trim``, ``friction``,
+    ``armature``, ``resample``, ``max_gap`` and ``static_threshold``: ``POST /estimates`` calls
+    it before queueing a job (what it refuses is a 422 then), the worker to run it.
 
     Raises
     ------
@@ -37,6 +37,7 @@ def row_spec(words: dict[str, Any]) -> Any:
         form=words.get("form"),
         model=words.get("model", "wrench"),
         bias=bool(words.get("bias")),
+        trim=words.get("trim"),
         friction=words.get("friction"),
         armature=bool(words.get("armature")),
         resample=words.get("resample"),

@@ -130,6 +130,8 @@ class StreamIdentifier:
         A step longer than this, s, starts a new segment.
     static_threshold : float, optional
         Default :data:`~ident.identification.words.DEFAULT_STATIC_THRESHOLD`.
+    trim : float, optional
+        Seconds dropped at the start of each segment (default: the filter's start-up).
 
     Raises
     ------
@@ -154,6 +156,7 @@ class StreamIdentifier:
         resample: str | None = None,
         max_gap: float | None = None,
         static_threshold: float | None = None,
+        trim: float | None = None,
     ) -> None:
         self.robot = robot
         self.method = method_named(method)
@@ -166,7 +169,7 @@ class StreamIdentifier:
             )
         self.spec = RowSpec.parse(
             filter, bias=bias, model=model, friction=friction, armature=armature,
-            resample=resample, max_gap=max_gap, static_threshold=static_threshold,
+            resample=resample, max_gap=max_gap, static_threshold=static_threshold, trim=trim,
         )  # fmt: skip
         if self.spec.resample != RESAMPLE_NONE:
             raise InputError(

@@ -83,6 +83,7 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "physical": request.get("physical", False),
         "prior": request.get("prior"),
         "bias": request.get("bias", False),
+        "trim": request.get("trim"),
         "friction": request.get("friction"),
         "armature": request.get("armature", False),
         "resample": request.get("resample"),

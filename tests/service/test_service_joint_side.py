@@ -135,6 +135,7 @@ def env(tmp_path_factory):
         ({"model": "torque", "friction": "stiction"}, "friction terms are"),
         ({"model": "torque", "resample": "cubic"}, "resample"),
         ({"model": "torque", "max_gap": -1.0}, "max_gap"),
+        ({"trim": -1.0}, "trim"),
     ],
 )
 def test_post_estimates_refuses_what_the_rows_cannot_do(env, words, text):
@@ -160,3 +161,15 @@ def test_post_estimates_resamples_an_irregular_log(env):
     truth = base_parameters(planar3()).values(planar3().nominal)
     err = np.abs(np.array(job["estimate"]["values"]) - truth) / np.abs(truth).max()
     assert err.max() <= 3e-5, err  # interpolation over the jitter: measured 2.3e-6
+
+
+def test_post_estimates_takes_trim_as_the_cli_does(env):
+    client, log_id = env
+    body = {"log_ids": [log_id], "robot": "planar3", "method": "ols", "report": False,
+            "resample": "median"}  # fmt: skip
+    jobs = [_wait(client, client.post("/estimates", json={**body, **extra}).json()["id"])
+            for extra in ({}, {"trim": 0.5})]  # fmt: skip
+    assert [job["status"] for job in jobs] == ["done", "done"], [j["error"] for j in jobs]
+    default, trimmed = (job["estimate"] for job in jobs)
+    assert default["options"]["trim_s"] is None and trimmed["options"]["trim_s"] == 0.5
+    assert default["values"] != trimmed["values"]  # other rows: the trim reached them
