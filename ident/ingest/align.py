@@ -277,11 +277,15 @@ def align(
         same_stamps = same_stamps or mode == "wrench_to_joints"
         wrench = WrenchStream(joints.t, np.zeros((joints.t.size, 0)), (), joints.source)
         clock_offset = 0.0  # no second clock
-    tw = wrench.t + clock_offset
-    check_stamps(tw, wrench.source)
-    period_j, period_w = median_period(joints.t), median_period(tw)
+    period_j = median_period(joints.t)
     breaks_j = _breaks(joints.t, max_gap_periods * period_j)
-    breaks_w = _breaks(tw, max_gap_periods * period_w)
+    if wrench.t is joints.t and clock_offset == 0.0:  # one clock (a wide CSV): checked above
+        tw, period_w, breaks_w = joints.t, period_j, breaks_j
+    else:
+        tw = wrench.t + clock_offset
+        check_stamps(tw, wrench.source)
+        period_w = median_period(tw)
+        breaks_w = _breaks(tw, max_gap_periods * period_w)
     meta = dict(metadata or {})
     notes: dict[str, Any] = {
         "mode": "none (shared stamps)" if same_stamps else mode,
@@ -333,25 +337,18 @@ def _kept_log(
     # A dropped sample (outside the wrench or in a gap) ends a segment like a joint gap does.
     kept = np.flatnonzero(keep)
     breaks = grid.gap_after[kept[:-1]] | (np.diff(kept) > 1)
-    t_kept = grid.t[keep]
-    if grid.wrench is None:
-        wrench_new = _interp(tw, wrench.values, t_kept)
-    else:
-        wrench_new = grid.wrench[keep]
-    t_kept.setflags(write=False)  # fresh arrays (boolean indexing copies): no second copy
-    wrench_new.setflags(write=False)
     notes["dropped_samples"] = int(keep.size - np.count_nonzero(keep))
-    segments = segments_from_breaks(t_kept.size, breaks)
+    segments = segments_from_breaks(kept.size, breaks)
     notes["segments"] = len(segments)
     meta["alignment"] = notes
     every = bool(keep.all())
     # Usually only the ends are dropped: then a slice (a view) keeps the rows without a copy.
     span = slice(int(kept[0]), int(kept[-1]) + 1) if kept[-1] - kept[0] + 1 == kept.size else None
 
-    def kept_rows(values, owned: bool = False):
+    def kept_rows(values):
         # Fresh arrays are made read-only so that the Log takes them without a copy; the
         # caller's arrays are passed on untouched (the Log copies them if they are writable).
-        if values is None or (every and not owned):
+        if values is None or every:
             return values
         if span is not None:
             return values[span]
@@ -359,6 +356,12 @@ def _kept_log(
         values.setflags(write=False)
         return values
 
+    t_kept = kept_rows(grid.t)
+    if grid.wrench is None:
+        wrench_new = _interp(tw, wrench.values, t_kept)
+        wrench_new.setflags(write=False)  # fresh: the Log takes it without a copy
+    else:
+        wrench_new = kept_rows(grid.wrench)
     out = grid.channels
     return Log(
         t=t_kept,

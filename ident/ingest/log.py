@@ -47,9 +47,10 @@ def _array(value: ArrayLike | None, what: str, ndim: int) -> NDArray[np.float64]
         return None
     try:
         array = np.asarray(value, dtype=np.float64)
-        if array.flags.writeable or not array.flags.c_contiguous:
+        if array.flags.writeable:
             # Someone may still write to it: keep a private copy. Read-only float64 arrays
-            # (what the readers hand over) are taken as they are, saving a copy of big logs.
+            # (what the readers hand over, in any memory order) are taken as they are, saving
+            # a copy of big logs.
             array = np.array(array, dtype=np.float64, order="C")
     except (TypeError, ValueError) as exc:
         raise LogError(f"log {what} must be numeric, got {type(value).__name__}: {exc}") from None
@@ -142,9 +143,10 @@ class Log:
 
     Notes
     -----
-    The arrays of a log are read-only. Writable inputs are copied; read-only, C-contiguous
-    float64 arrays (what the readers produce) are taken as they are, which saves a copy of a
-    large log.
+    The arrays of a log are read-only. Writable inputs are copied (into row-major arrays);
+    read-only float64 arrays (what the readers produce) are taken as they are, which saves a
+    copy of a large log: a CSV log's channels are columns of the parsed table (each column
+    contiguous), an MCAP log's are row-major. The numerical code takes either.
     """
 
     t: NDArray[np.float64]

@@ -32,7 +32,6 @@ from ident.ingest.align import (
     JointStream,
     WrenchStream,
     align,
-    check_stamps,
 )
 from ident.ingest.columns import COLUMN_MAPS, JOINT_KINDS, TIME_NAMES, ColumnMap
 from ident.ingest.csv.table import CsvTable
@@ -149,10 +148,10 @@ def _load(table: CsvTable, cols: ColumnLayout, need_joints: bool, need_wrench: b
     if need_wrench:
         spans["wrench"] = slice(len(wanted), len(wanted) + len(cols.axes))
         wanted += [c for _, c in cols.axes]
-    values = table.parse(wanted)
+    values = table.parse(wanted)  # read-only columns: the Log takes them without a copy
     _check_finite(table, values, wanted)
-    t = values[:, 0] * cols.time_scale
-    check_stamps(t, table.path)
+    t = values[:, 0] if cols.time_scale == 1.0 else values[:, 0] * cols.time_scale
+    t.setflags(write=False)  # its stamps are checked by align()
     return t, {k: values[:, s] for k, s in spans.items()}
 
 

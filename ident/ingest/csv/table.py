@@ -241,7 +241,8 @@ class CsvTable:
 
     def parse(self, wanted: list[int]) -> NDArray[np.float64]:
         """The columns ``wanted`` (file indices) as floats, shape (rows, len(wanted)),
-        Fortran-ordered (each column contiguous).
+        Fortran-ordered (each column contiguous) and read-only (often a view of the block
+        pandas parsed, which nothing else holds).
 
         Every column is tokenized, so that pandas checks the number of fields of every line
         (it does not with ``usecols``), and typed by pandas' inference (3.1 reads in parallel
@@ -264,7 +265,7 @@ class CsvTable:
         first = self._first_row[: len(self.columns)]
         numeric = [c for c, f in enumerate(first) if _NUMBER.match(f)]
         try:
-            return self._read(pd, wanted, numeric)
+            return _read_only(self._read(pd, wanted, numeric))
         except _NotNumbers as exc:
             reason: Exception = exc
         except _PANDAS_ERRORS as exc:  # too many fields, bytes that are not UTF-8, ...
@@ -273,7 +274,7 @@ class CsvTable:
         if problem is not None:
             raise problem from None
         try:
-            return self._floats(pd, wanted, lenient=True).T
+            return _read_only(self._floats(pd, wanted, lenient=True).T)
         except _PANDAS_ERRORS as exc:
             raise LogError(f"{self.path}: does not parse as a CSV table ({exc})") from None
 
@@ -353,6 +354,11 @@ class CsvTable:
                         return LogError(f"{where}: nan; expected finite numbers")
                     return LogError(f"{where}: expected a number, found {quote(text)}")
         return None
+
+
+def _read_only(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    values.setflags(write=False)
+    return values
 
 
 class _NotNumbers(ValueError):
