@@ -33,7 +33,6 @@ from types import MappingProxyType
 from typing import Literal
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ident.blas import one_blas_thread
@@ -364,6 +363,8 @@ def _compute(
     dependent = [c for c in free if c not in kept]
     x_kept = x[:, kept_arr]
     if dependent and kept:
+        import scipy.linalg  # ~0.15 s: only when computed, not when read from the cache
+
         k_matrix, *_ = scipy.linalg.lstsq(x_kept, x[:, dependent])
     else:
         k_matrix = np.zeros((len(kept), len(dependent)))
@@ -432,6 +433,8 @@ def deduce(
         raise InputError("target and source base parameters belong to different robots")
     if dict(target.known) != dict(source.known):
         raise InputError("target and source base parameters use different known parameters")
+    import scipy.linalg
+
     t, *_ = scipy.linalg.lstsq(source.matrix.T, target.matrix.T)
     t = t.T
     t[np.abs(t) < 1e-12] = 0.0

@@ -11,18 +11,22 @@ from __future__ import annotations
 
 from contextlib import AbstractContextManager
 
-import scipy.linalg  # noqa: F401  (its OpenBLAS must be loaded when the libraries are scanned)
+import sys
+
 from threadpoolctl import ThreadpoolController
 
-_CONTROLLER: list[ThreadpoolController] = []
+#: the controllers of the BLAS libraries loaded, by whether scipy.linalg (which brings its own
+#: OpenBLAS) was imported when they were made
+_CONTROLLER: dict[bool, ThreadpoolController] = {}
 
 
 def one_blas_thread() -> AbstractContextManager:
     """A context in which BLAS (numpy's and scipy's) runs on one thread.
 
-    The libraries are scanned once per process (about 10 ms), at the first call; entering and
-    leaving the context costs about 40 us.
+    The libraries are scanned at the first call (about 10 ms), and once more at the first call
+    after scipy.linalg is imported; entering and leaving the context costs about 40 us.
     """
-    if not _CONTROLLER:
-        _CONTROLLER.append(ThreadpoolController())
-    return _CONTROLLER[0].limit(limits=1, user_api="blas")
+    with_scipy = "scipy.linalg" in sys.modules
+    if with_scipy not in _CONTROLLER:
+        _CONTROLLER[with_scipy] = ThreadpoolController()
+    return _CONTROLLER[with_scipy].limit(limits=1, user_api="blas")

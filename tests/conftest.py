@@ -5,6 +5,8 @@ from __future__ import annotations
 import atexit
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -25,12 +27,34 @@ if str(SITE) not in os.environ.get("PYTHONPATH", "").split(os.pathsep):
         [str(SITE), *filter(None, os.environ.get("PYTHONPATH", "").split(os.pathsep))]
     )
 
+#: where the run's kernels compiled ahead of time live, kept between runs (the extension's
+#: folder is named by the hash of the kernel sources, the compiler and the CPU)
+AOT_CACHE = REPO / ".pytest_cache" / "ident-aot"
+
+
+def _compile_kernels() -> None:
+    """``ident compile`` into :data:`AOT_CACHE` (about 6 s once, then "up to date" in 0.3 s),
+    so that the processes of the run (CLI, servers and their job workers, Dask workers) run the
+    compiled kernels as after ``make setup``, not numba's JIT; without a C compiler, the JIT."""
+    env = {**os.environ, "IDENT_CACHE_DIR": str(AOT_CACHE), "PYTHONPATH": str(REPO)}
+    if not any(shutil.which(cc) for cc in ("cc", "gcc", "clang")):
+        return
+    subprocess.run(
+        [sys.executable, "-m", "ident.cli", "compile", "--quiet"],
+        env=env, cwd=REPO, capture_output=True, timeout=900, check=True,
+    )  # fmt: skip
+
+
 if "IDENT_CACHE_DIR" not in os.environ:
     # the run's own cache of parsed URDFs and base parameters (ident.diskcache), shared by
-    # the xdist workers and the CLI subprocesses (they inherit it), never the user's
+    # the xdist workers and the CLI subprocesses (they inherit it), never the user's; its
+    # compiled kernels are those of AOT_CACHE
     _CACHE = tempfile.mkdtemp(prefix="ident-test-cache-")
     os.environ["IDENT_CACHE_DIR"] = _CACHE
     atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
+    _compile_kernels()
+    if (AOT_CACHE / "kernels").is_dir():
+        os.symlink(AOT_CACHE / "kernels", Path(_CACHE) / "kernels")
 
 
 def shared_path() -> Path:

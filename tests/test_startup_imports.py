@@ -10,12 +10,13 @@ scipy.signal 0.9 s, matplotlib 0.5 s: they belong to the commands that use them
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
 import pytest
 
-from tests.conftest import REPO
+from tests.conftest import AOT_CACHE, REPO
 
 HEAVY = ("cvxpy", "matplotlib", "scipy.stats", "scipy.signal", "pandas")
 #: not imported by --help either: they cost 0.2-0.6 s before typer has printed anything
@@ -26,12 +27,17 @@ _PROBE = (
 )
 
 
-def _modules(code: str, tmp_path) -> set[str]:
+def _modules(code: str, tmp_path, env: dict[str, str] | None = None) -> set[str]:
     """The modules a fresh interpreter holds after running ``code`` (which may exit 0)."""
     script = tmp_path / "probe.py"
     script.write_text(_PROBE + code)
     proc = subprocess.run(
-        [sys.executable, str(script)], capture_output=True, text=True, cwd=REPO, timeout=600
+        [sys.executable, str(script)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=600,
+        env={**os.environ, **(env or {})},
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return set(json.loads(proc.stdout.strip().splitlines()[-1]))
@@ -61,14 +67,20 @@ def test_help_imports_no_numerics(tmp_path):
     assert _loaded(modules, HEAVY + NUMERIC) == []
 
 
+@pytest.mark.parametrize("kernels", ["compiled", "jit"])
 @pytest.mark.parametrize("log", ["planar3_excitation.mcap", "planar3_excitation.csv"])
-def test_identify_of_a_filtered_wrench_log_imports_only_what_it_uses(tmp_path, log):
-    """The default row form (Butterworth-filtered wrench, no accelerations), method wls."""
+def test_identify_of_a_filtered_wrench_log_imports_only_what_it_uses(tmp_path, log, kernels):
+    """The default row form (Butterworth-filtered wrench, no accelerations), method wls; with
+    the kernels compiled ahead of time (the run's ``ident compile``) numba is not imported."""
+    if kernels == "compiled" and not (AOT_CACHE / "kernels").is_dir():
+        pytest.skip("no C compiler: the kernels are numba's JIT")
     out = tmp_path / "est.json"
     args = ["identify", str(REPO / "datasets" / "logs" / log), "--robot", "planar3"]
-    modules = _modules(_run_cli([*args, "--out", str(out), "--quiet"]), tmp_path)
+    env = {"IDENT_NO_AOT": "1"} if kernels == "jit" else {}
+    modules = _modules(_run_cli([*args, "--out", str(out), "--quiet"]), tmp_path, env)
     assert json.loads(out.read_text())["method"] == "wls"  # the probe really identified
-    assert "ident.identification.batch" in modules and "numba" in modules
+    assert "ident.identification.batch" in modules
+    assert ("numba" in modules) == (kernels == "jit")
     assert _loaded(modules, ("cvxpy", "matplotlib", "scipy.stats", "scipy.signal")) == []
 
 

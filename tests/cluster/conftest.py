@@ -97,17 +97,19 @@ class DaskProcesses:
         return path.read_text()[-3000:] if path.exists() else ""
 
     def stop(self) -> None:
-        for process in [*self.workers.values(), self.scheduler]:
-            if process is not None and process.poll() is None:
-                process.terminate()
-        for process in [*self.workers.values(), self.scheduler]:
-            if process is None:
-                continue
-            try:
-                process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+        # the workers first, while their scheduler still answers their goodbye (with the
+        # scheduler gone too, each waits seconds for it), then the scheduler
+        for group in (list(self.workers.values()), [self.scheduler]):
+            group = [p for p in group if p is not None]
+            for process in group:
+                if process.poll() is None:
+                    process.terminate()
+            for process in group:
+                try:
+                    process.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait()
         for out in self._files:
             out.close()
 

@@ -1,7 +1,7 @@
 """The kernels compiled ahead of time (``ident compile``) against the numba kernels they come from.
 
-One extension is built per test run (``ident compile`` in a child process, into a cache folder
-of its own so the other tests keep running the JIT); every exported kernel is then called
+The extension of the run (``ident compile`` in a child process, into the run's own cache folder,
+which the processes the tests start also use); every exported kernel is then called
 through it and through numba on the same inputs, and the outputs must be equal bit for bit (the
 same functions, compiled with the same flags for the same CPU). A fresh ``ident identify``
 process with the extension must not import numba and must write the JIT's estimate exactly.
@@ -35,7 +35,7 @@ from ident.ingest.mcap.cdr import (
     joint_names_le,
 )
 from ident.robot import load_robot
-from tests.conftest import REPO, random_states
+from tests.conftest import AOT_CACHE, REPO, random_states
 
 HAS_CC = any(shutil.which(cc) for cc in ("cc", "gcc", "clang"))
 pytestmark = pytest.mark.skipif(not HAS_CC, reason="no C compiler: the kernels stay JIT")
@@ -54,8 +54,9 @@ def _cli(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="session")
 def aot_env() -> dict[str, str]:
-    """The environment of processes that find the extension (built once per run, locked)."""
-    root = Path(os.environ["IDENT_CACHE_DIR"]) / "aot-tests"  # shared by the xdist workers
+    """The environment of processes that find the extension (built once per change, locked:
+    in :data:`tests.conftest.AOT_CACHE`, not the user's cache)."""
+    root = AOT_CACHE  # shared by the xdist workers and later runs
     env = {"IDENT_CACHE_DIR": str(root)}
     proc = _cli(["compile"], env)
     assert proc.returncode == 0, proc.stderr[-3000:]

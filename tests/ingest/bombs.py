@@ -36,7 +36,7 @@ def zstd_zeros(n_bytes: int) -> bytes:
     import zstandard
 
     out = io.BytesIO()
-    cctx = zstandard.ZstdCompressor(level=3, write_content_size=True)
+    cctx = zstandard.ZstdCompressor(level=1, write_content_size=True)  # as small as 3, faster
     with cctx.stream_writer(out, size=n_bytes, closefd=False) as writer:
         block = bytes(min(_BLOCK, n_bytes))
         left = n_bytes
