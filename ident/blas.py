@@ -9,9 +9,8 @@ their own threads, so no BLAS call gains from more than one thread.
 
 from __future__ import annotations
 
-from contextlib import AbstractContextManager
-
 import sys
+from contextlib import AbstractContextManager
 
 from threadpoolctl import ThreadpoolController
 
