@@ -7,10 +7,13 @@ BIN    := $(VENV)/bin
 
 .PHONY: setup demo test lint bench clean
 
+# compileall: the bytecode of the editable sources, written even under PYTHONDONTWRITEBYTECODE
+# (each command saves 0.1 s of compiling them); ident compile: the kernels ahead of time
 $(BIN)/ident: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/python -m compileall -q ident service > /dev/null
 	$(BIN)/ident compile || echo "no ahead-of-time kernels: they run JIT-compiled by numba"
 	touch $(BIN)/ident
 

@@ -63,15 +63,15 @@ def test_a_crashing_worker_fails_its_own_job_and_the_next_job_runs(hooked):
     assert wait_status(client, crash)["status"] == "done"
 
 
-@pytest.mark.parametrize("hooked", [4.0], indirect=True)
+@pytest.mark.parametrize("hooked", [2.0], indirect=True)
 def test_a_job_over_the_time_limit_fails_and_the_worker_is_replaced(hooked):
     client, log_id = hooked
     t0 = time.monotonic()
     slow = job(client, log_id, test_hook="sleep:600")
     failed = wait_status(client, slow)
     assert failed["status"] == "failed" and failed["error_type"] == "JobTimeout"
-    assert "4 s" in failed["error"] and "IDENT_MAX_JOB_SECONDS" in failed["error"]
-    assert time.monotonic() - t0 < 60  # stopped near the 4 s limit, not after the 600 s sleep
+    assert "2 s" in failed["error"] and "IDENT_MAX_JOB_SECONDS" in failed["error"]
+    assert time.monotonic() - t0 < 60  # stopped near the 2 s limit, not after the 600 s sleep
     # the next job runs on a new worker: one that exits at once, so the (loaded) machine's
     # speed does not matter; a killed worker could not pick it up
     nxt = wait_status(client, job(client, log_id, test_hook="exit"))

@@ -127,7 +127,8 @@ def zipped_members(path: Path, members: dict[str, bytes]) -> bytes:
 
 
 def zip_bomb(path: Path, size: int) -> bytes:
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+    # deflate level 1: 4.7 MB for 1 GiB of zeros in half the time of the default level (1 MB)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
         with zf.open("bag/bag_0.mcap", "w") as member:
             block = bytes(16 * MiB)
             for _ in range(size // len(block)):
