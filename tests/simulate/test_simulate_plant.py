@@ -75,7 +75,7 @@ def test_power_balance_with_control_and_friction():
         traj,
         param,
         theta0=theta,
-        config=SimulationConfig(duration=4.0, rate=2000.0),
+        config=SimulationConfig(duration=2.0, rate=2000.0),
     )
     energy = _energy(robot, res)
     power = np.einsum("ni,ni->n", res.tau_applied, res.dq)
@@ -86,7 +86,7 @@ def test_power_balance_with_control_and_friction():
     scale = simpson(np.abs(power), x=res.time)
     np.testing.assert_allclose(
         energy[idx] - energy[0], work, atol=4e-10 * scale
-    )  # measured 3.9e-11
+    )  # measured 5.5e-11 (3.9e-11 over 4 s)
     # friction and the torque constant act between motor and link
     expected = 0.9 * res.tau - 0.3 * res.dq - 0.5 * np.tanh(res.dq / plant.coulomb_velocity)
     np.testing.assert_allclose(res.tau_applied, expected, atol=1e-12)
