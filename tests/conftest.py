@@ -35,13 +35,14 @@ AOT_CACHE = REPO / ".pytest_cache" / "ident-aot"
 def _compile_kernels() -> None:
     """``ident compile`` into :data:`AOT_CACHE` (about 6 s once, then "up to date" in 0.3 s),
     so that the processes of the run (CLI, servers and their job workers, Dask workers) run the
-    compiled kernels as after ``make setup``, not numba's JIT; without a C compiler, the JIT."""
+    compiled kernels as after ``make setup``, not numba's JIT. Without a C compiler, or when the
+    build fails (``tests/core/test_aot_kernels.py`` then says why), they run the JIT."""
     env = {**os.environ, "IDENT_CACHE_DIR": str(AOT_CACHE), "PYTHONPATH": str(REPO)}
     if not any(shutil.which(cc) for cc in ("cc", "gcc", "clang")):
         return
     subprocess.run(
         [sys.executable, "-m", "ident.cli", "compile", "--quiet"],
-        env=env, cwd=REPO, capture_output=True, timeout=900, check=True,
+        env=env, cwd=REPO, capture_output=True, timeout=900,
     )  # fmt: skip
 
 

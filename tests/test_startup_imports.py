@@ -16,7 +16,8 @@ import sys
 
 import pytest
 
-from tests.conftest import AOT_CACHE, REPO
+from ident._kernels import aot
+from tests.conftest import REPO
 
 HEAVY = ("cvxpy", "matplotlib", "scipy.stats", "scipy.signal", "pandas")
 #: not imported by --help either: they cost 0.2-0.6 s before typer has printed anything
@@ -72,8 +73,8 @@ def test_help_imports_no_numerics(tmp_path):
 def test_identify_of_a_filtered_wrench_log_imports_only_what_it_uses(tmp_path, log, kernels):
     """The default row form (Butterworth-filtered wrench, no accelerations), method wls; with
     the kernels compiled ahead of time (the run's ``ident compile``) numba is not imported."""
-    if kernels == "compiled" and not (AOT_CACHE / "kernels").is_dir():
-        pytest.skip("no C compiler: the kernels are numba's JIT")
+    if kernels == "compiled" and aot.extension() is None:
+        pytest.skip("no kernels compiled ahead of time for this run: numba's JIT")
     out = tmp_path / "est.json"
     args = ["identify", str(REPO / "datasets" / "logs" / log), "--robot", "planar3"]
     env = {"IDENT_NO_AOT": "1"} if kernels == "jit" else {}
