@@ -122,17 +122,21 @@ def test_composite_with_r_zero_is_slotine_li_in_closed_loop():
 
 
 @pytest.mark.slow
-def test_results_do_not_depend_on_the_step(vi_a, vi_b):
+def test_vi_a_does_not_depend_on_the_step(vi_a):
     ref_a = paper_vi_a(method="dop853", rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(vi_a.at(12), ref_a.at(12), rtol=3e-4)  # measured 2.8e-5
     half = paper_vi_a(safety=0.25)
     np.testing.assert_allclose(half.at(12), ref_a.at(12), rtol=3e-4)  # measured 1.1e-5
-    ref_b = paper_vi_b(method="dop853", rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(vi_b.at(12), ref_b.at(12), rtol=1e-10)  # measured 9.3e-12
     # a fixed 1 ms RK4 step (no sub-steps) does not: several % off in the weak directions
     fixed = paper_vi_a(safety=1e12)
     assert fixed.substeps == 12000
     assert np.abs(fixed.at(12) / ref_a.at(12) - 1).max() > 0.02
+
+
+@pytest.mark.slow
+def test_vi_b_does_not_depend_on_the_step(vi_b):
+    ref_b = paper_vi_b(method="dop853", rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(vi_b.at(12), ref_b.at(12), rtol=1e-10)  # measured 9.3e-12
 
 
 def test_the_stiffness_bound_tracks_the_fast_estimator(vi_a):
@@ -153,7 +157,8 @@ def test_fourier_excitation_converges_all_six():
     assert vals[0] > 10 * a[0]  # the weakest direction is excited an order of magnitude more
 
 
-def test_torque_constant_error_and_friction_bias_the_torque_not_the_wrench_estimates():
+@pytest.mark.parametrize("actuator", [False, True], ids=["ideal", "actuator"])
+def test_torque_constant_error_and_friction_bias_the_torque_not_the_wrench_estimates(actuator):
     """The paper's motivation (Section I): joint torques inferred from the motor command miss
     friction and torque-constant errors; the base wrench sees the true rigid-body motion."""
     from ident.baseparams import base_parameters
@@ -167,22 +172,23 @@ def test_torque_constant_error_and_friction_bias_the_torque_not_the_wrench_estim
     wrench_p = Parameterization.from_base(base_parameters(robot))
     torque_p = Parameterization.from_base(base_parameters(robot, "torque"))
     p = [5.0, 5.0, 20.0, 5.0, 20.0]
-    errors = {}
-    for label, plant in (
-        ("ideal", Plant(robot)),
-        ("actuator", Plant(robot, torque_constant=0.9, viscous=0.3, coulomb=0.1)),
-    ):
-        online = simulate(
-            plant,
-            PDPlus(kp=10.0, kd=5.0),
-            traj,
-            wrench_p,
-            estimator=OnlineGradientLaw(gain=VI_A_GAINS["gamma_inv"]),
-        )
-        torque = simulate(
-            plant, CompositeAdaptive(kd=10, lam=5, p=p, r=1.0, prediction="torque"), traj, torque_p
-        )
-        errors[label] = (online.relative_errors().max(), torque.relative_errors().max())
-    assert errors["ideal"][0] < 0.01 and errors["ideal"][1] < 4e-5  # measured 0.0043, 3.8e-6
-    assert errors["actuator"][0] < 0.01  # the base-wrench estimator does not notice
-    assert errors["actuator"][1] > 0.3  # the joint-torque composite law is far off
+    if actuator:
+        plant = Plant(robot, torque_constant=0.9, viscous=0.3, coulomb=0.1)
+    else:
+        plant = Plant(robot)
+    online = simulate(
+        plant,
+        PDPlus(kp=10.0, kd=5.0),
+        traj,
+        wrench_p,
+        estimator=OnlineGradientLaw(gain=VI_A_GAINS["gamma_inv"]),
+    )
+    torque = simulate(
+        plant, CompositeAdaptive(kd=10, lam=5, p=p, r=1.0, prediction="torque"), traj, torque_p
+    )
+    wrench_error, torque_error = online.relative_errors().max(), torque.relative_errors().max()
+    assert wrench_error < 0.01  # measured 0.0043 (ideal); the base-wrench estimator does not notice
+    if actuator:
+        assert torque_error > 0.3  # the joint-torque composite law is far off
+    else:
+        assert torque_error < 4e-5  # measured 3.8e-6
