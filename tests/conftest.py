@@ -99,14 +99,3 @@ def random_states(robot, n: int, seed: int = 0):
         rng.normal(size=(n, k)),
         rng.normal(size=(n, k)),
     )
-
-
-def pytest_collection_modifyitems(config, items):
-    """The folders with the most ``slow`` tests first (each folder, and each module in it, kept
-    together for its shared fixtures): with ``-n 2`` the long tests then start early and the
-    run ends on short ones, which the idle worker takes over (``--dist worksteal``)."""
-    slow: dict[Path, int] = {}
-    for item in items:
-        folder = Path(item.path).parent
-        slow[folder] = slow.get(folder, 0) + (item.get_closest_marker("slow") is not None)
-    items.sort(key=lambda item: -slow[Path(item.path).parent])  # stable: order kept within
