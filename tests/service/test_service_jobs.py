@@ -14,16 +14,7 @@ from service.owner import Owner, owner_gone, this_process
 from service.settings import Limits, Settings
 from service.storage import JobRow, Storage
 from tests.service.logdata import write_exciting_log
-
-
-def wait_status(client, job_id: str, timeout: float = 120.0) -> dict:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/estimates/{job_id}").json()
-        if job["status"] not in ("queued", "running"):
-            return job
-        time.sleep(0.1)
-    raise AssertionError(f"job {job_id} still {job['status']}")
+from tests.service.waiting import wait
 
 
 @pytest.fixture
@@ -52,15 +43,15 @@ def test_a_crashing_worker_fails_its_own_job_and_the_next_job_runs(hooked):
     client, log_id = hooked
     crash = job(client, log_id, test_hook="exit")  # the worker calls os._exit
     after = [job(client, log_id)]  # queued behind it, on the same single worker
-    crashed = wait_status(client, crash)
+    crashed = wait(client, crash)
     assert crashed["status"] == "failed" and crashed["error_type"] == "WorkerCrashed"
     assert "other jobs are not affected" in crashed["error"]
     for job_id in after:  # before: BrokenProcessPool failed every queued job
-        done = wait_status(client, job_id)
+        done = wait(client, job_id)
         assert done["status"] == "done", done["error"]
     # the crashed job re-runs (without its hook: the request carries none)
     assert client.post(f"/estimates/{crash}/rerun").status_code == 202
-    assert wait_status(client, crash)["status"] == "done"
+    assert wait(client, crash)["status"] == "done"
 
 
 @pytest.mark.parametrize("hooked", [2.0], indirect=True)
@@ -68,13 +59,13 @@ def test_a_job_over_the_time_limit_fails_and_the_worker_is_replaced(hooked):
     client, log_id = hooked
     t0 = time.monotonic()
     slow = job(client, log_id, test_hook="sleep:600")
-    failed = wait_status(client, slow)
+    failed = wait(client, slow)
     assert failed["status"] == "failed" and failed["error_type"] == "JobTimeout"
     assert "2 s" in failed["error"] and "IDENT_MAX_JOB_SECONDS" in failed["error"]
     assert time.monotonic() - t0 < 60  # stopped near the 2 s limit, not after the 600 s sleep
     # the next job runs on a new worker: one that exits at once, so the (loaded) machine's
     # speed does not matter; a killed worker could not pick it up
-    nxt = wait_status(client, job(client, log_id, test_hook="exit"))
+    nxt = wait(client, job(client, log_id, test_hook="exit"))
     assert nxt["error_type"] == "WorkerCrashed"
 
 
@@ -89,7 +80,7 @@ def test_health_reports_the_running_job(hooked, tmp_path):
         time.sleep(0.2)
     assert seen == 1  # before: always 0
     gate.touch()
-    assert wait_status(client, slow)["status"] == "done"
+    assert wait(client, slow)["status"] == "done"
     time.sleep(1.0)  # a heartbeat refreshes the counts
     assert client.get("/health").json()["jobs_running"] == 0
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import signal
-import time
 
 import httpx
 import numpy as np
@@ -17,20 +16,11 @@ from ident.baseparams import base_parameters
 from ident.ingest import read_log
 from ident.robot import datasets_dir, load_robot, planar3
 from tests.service.conftest import API_KEY, LiveServer
+from tests.service.waiting import wait
 
 pytestmark = pytest.mark.slow
 HEADERS = {"X-API-Key": API_KEY}
 MCAP = datasets_dir() / "logs" / "planar3_excitation.mcap"
-
-
-def wait_done(client: httpx.Client, job_id: str, timeout: float = 180.0) -> dict:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/estimates/{job_id}").json()
-        if job["status"] not in ("queued", "running"):
-            return job
-        time.sleep(0.2)
-    raise AssertionError(f"job {job_id} still {job['status']}")
 
 
 def stream(server: LiveServer, rows: np.ndarray, config: dict, chunk: int = 250) -> dict:
@@ -68,7 +58,7 @@ def test_live_server_end_to_end(live_server_factory):
             "/estimates", json={"log_ids": [log["id"]], "robot": "planar3", "method": "ols"}
         )
         assert r.status_code == 202
-        job = wait_done(client, r.json()["id"])
+        job = wait(client, r.json()["id"])
         assert job["status"] == "done", job["error"]
         est = job["estimate"]
         values, std = np.array(est["values"]), np.array(est["std"])
@@ -175,7 +165,7 @@ def test_a_job_interrupted_by_a_crash_is_marked_and_reruns(live_server_factory):
             assert row["status"] == "interrupted" and "rerun" in row["error"]
             assert client.get(f"/logs/{log['id']}").json() == log  # the upload survived
             assert client.post(f"/estimates/{job['id']}/rerun").status_code == 202
-            done = wait_done(client, job["id"])
+            done = wait(client, job["id"])
             assert done["status"] == "done" and done["attempts"] == 2
     finally:
         again.stop()

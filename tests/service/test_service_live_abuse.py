@@ -17,6 +17,7 @@ import pytest
 
 from ident.robot import datasets_dir
 from service.settings import Limits
+from tests.service.waiting import wait
 
 pytestmark = pytest.mark.slow
 MCAP = datasets_dir() / "logs" / "planar3_excitation.mcap"
@@ -65,22 +66,12 @@ def test_health_answers_within_a_second_during_the_largest_frames(live_server_fa
         print(f"{kind} frame of {ready[1]} bytes: /health max {max(latencies):.3f} s")
 
 
-def wait_status(client: httpx.Client, job_id: str, statuses, timeout: float = 120.0) -> dict:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/estimates/{job_id}").json()
-        if job["status"] in statuses:
-            return job
-        time.sleep(0.2)
-    raise AssertionError(f"job {job_id} is {job['status']}, not {statuses}")
-
-
 def running_job(client: httpx.Client, log_id: str, hook: str) -> dict:
     """A job whose worker stalls (``sleep:SECONDS`` or ``wait:PATH``), once it runs."""
     body = {"log_ids": [log_id], "robot": "planar3", "method": "ols", "report": False,
             "options": {"test_hook": hook}}  # fmt: skip
     job = client.post("/estimates", json=body).json()
-    return wait_status(client, job["id"], ("running",))
+    return wait(client, job["id"], statuses=("running",))
 
 
 def test_two_servers_on_one_data_dir_and_a_kill_9(live_server_factory, tmp_path):
@@ -108,7 +99,7 @@ def test_two_servers_on_one_data_dir_and_a_kill_9(live_server_factory, tmp_path)
         assert cb.get("/logs").json()["total"] == 1
         assert cb.post(f"/estimates/{job['id']}/rerun").status_code == 409  # never twice
         gate.touch()
-        done = wait_status(cb, job["id"], ("done", "failed", "interrupted"))
+        done = wait(cb, job["id"])
         assert done["status"] == "done" and done["attempts"] == 1, done
 
         # kill -9 of A while its worker runs a job: the worker dies with it, and B (alive on
@@ -122,5 +113,5 @@ def test_two_servers_on_one_data_dir_and_a_kill_9(live_server_factory, tmp_path)
         a.proc = None
         _gone, alive = psutil.wait_procs(workers, timeout=10)
         assert not alive, alive  # before: spawned workers outlived a kill -9 of the server
-        row = wait_status(cb, job["id"], ("interrupted", "failed", "done"), timeout=30)
+        row = wait(cb, job["id"], timeout=30)
         assert row["status"] == "interrupted" and "rerun" in row["error"]

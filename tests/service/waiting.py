@@ -7,8 +7,9 @@ import time
 FINISHED = ("done", "failed", "interrupted")
 
 
-def wait(client, job_id: str, timeout: float = 180.0) -> dict:
-    """The job's record once its status is one of :data:`FINISHED` (polled every 0.1 s).
+def wait(client, job_id: str, timeout: float = 180.0, statuses=FINISHED) -> dict:
+    """The job's record once its status is one of ``statuses`` (default :data:`FINISHED`;
+    polled every 0.1 s).
 
     Raises
     ------
@@ -19,7 +20,7 @@ def wait(client, job_id: str, timeout: float = 180.0) -> dict:
     job = None
     while time.monotonic() < deadline:
         job = client.get(f"/estimates/{job_id}").json()
-        if job["status"] in FINISHED:
+        if job["status"] in statuses:
             return job
         time.sleep(0.1)
-    raise AssertionError(f"job {job_id} did not finish: {job}")
+    raise AssertionError(f"job {job_id} is not {' or '.join(statuses)} after {timeout} s: {job}")
