@@ -1,9 +1,12 @@
 """rosbag2 bags written by ``rosbags`` (single, split, MCAP or sqlite3) from the messages of
-the bundled log, for the tests of the rosbag2 readers and of the service's zip uploads."""
+the bundled log, and zip archives of them or of hostile members, for the tests of the rosbag2
+readers and of the service's zip uploads."""
 
 from __future__ import annotations
 
+import io
 import shutil
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -102,3 +105,38 @@ def split_bag(folder: Path, events, storage: str, parts: int = 3) -> Path:
     with open(folder / "metadata.yaml", "w") as fh:
         YAML().dump({"rosbag2_bagfile_information": merged}, fh)
     return folder
+
+
+def zip_members(members: dict[str, bytes], mode: int | None = None) -> bytes:
+    """A zip archive (deflated) of ``members`` (name -> bytes), each with Unix ``mode`` bits
+    when given (``0o120777``: a symbolic link whose target is the member's bytes)."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in members.items():
+            info = zipfile.ZipInfo(name)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            if mode is not None:
+                info.external_attr = mode << 16
+            zf.writestr(info, data)
+    return out.getvalue()
+
+
+def zip_folder(folder: Path, prefix: str) -> bytes:
+    """A zip archive of the files of ``folder``, as ``prefix/<name>``."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
+        for file in sorted(folder.iterdir()):
+            zf.write(file, f"{prefix}/{file.name}")
+    return out.getvalue()
+
+
+def zip_of_zeros(n_bytes: int, level: int | None = None) -> bytes:
+    """A zip bomb: one member ``bag/bag_0.mcap`` of ``n_bytes`` zero bytes (a multiple of 1 MiB),
+    deflated at ``level`` (default zlib's; level 1 is twice as fast, a quarter as small)."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED, compresslevel=level) as zf:
+        with zf.open("bag/bag_0.mcap", "w") as member:
+            block = bytes(1 << 20)
+            for _ in range(n_bytes // len(block)):
+                member.write(block)
+    return out.getvalue()

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +24,15 @@ from ident.ingest.rosbag2 import bag_folder, extract_bag, read_bag_streams
 from ident.limits import MiB, ReadLimits
 from ident.robot import planar3
 from tests.cli_runs import run_cli_many
-from tests.ingest.rosbag2_helpers import BUNDLED, bundled_messages, split_bag, write_bag
+from tests.ingest.rosbag2_helpers import (
+    BUNDLED,
+    bundled_messages,
+    split_bag,
+    write_bag,
+    zip_folder,
+    zip_members,
+    zip_of_zeros,
+)
 
 
 @pytest.fixture(scope="module")
@@ -99,9 +106,7 @@ def test_log_times_and_the_topics_of_a_split_bag(bags, reference):
 def test_a_zip_of_a_folder_reads_like_the_folder(bags, reference, tmp_path):
     for name in ("split-mcap", "sqlite3"):
         archive = tmp_path / f"{name}.zip"
-        with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
-            for file in sorted(bags[name].iterdir()):
-                zf.write(file, f"{name}/{file.name}")
+        archive.write_bytes(zip_folder(bags[name], name))
         log = read_log(archive, robot=planar3())
         np.testing.assert_array_equal(log.q, reference[0].q)
         assert inspect_file(archive)["messages"] == 9002
@@ -208,17 +213,6 @@ def test_folders_without_metadata(bags, tmp_path):
 # -- zip archives ------------------------------------------------------------------------------
 
 
-def make_zip(path: Path, members: dict[str, bytes], mode: int | None = None) -> Path:
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name, data in members.items():
-            info = zipfile.ZipInfo(name)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            if mode is not None:
-                info.external_attr = mode << 16
-            zf.writestr(info, data)
-    return path
-
-
 @pytest.mark.parametrize(
     "members, mode, expected",
     [
@@ -235,7 +229,8 @@ def make_zip(path: Path, members: dict[str, bytes], mode: int | None = None) -> 
 def test_unsafe_archives_are_refused_and_nothing_leaves_the_target(
     tmp_path, members, mode, expected
 ):
-    archive = make_zip(tmp_path / "a.zip", members, mode)
+    archive = tmp_path / "a.zip"
+    archive.write_bytes(zip_members(members, mode))
     target = tmp_path / "target"
     target.mkdir()
     with pytest.raises(LogError, match=expected):
@@ -247,11 +242,7 @@ def test_unsafe_archives_are_refused_and_nothing_leaves_the_target(
 
 def test_a_zip_bomb_is_refused_before_extracting(tmp_path):
     archive = tmp_path / "bomb.zip"
-    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
-        with zf.open("bag/bag_0.mcap", "w") as member:
-            block = bytes(1 * MiB)
-            for _ in range(256):
-                member.write(block)  # 256 MiB of zeros, about 250 KB deflated
+    archive.write_bytes(zip_of_zeros(256 * MiB))  # about 250 KB deflated
     target = tmp_path / "target"
     target.mkdir()
     with pytest.raises(LogError, match="members claim 268435456 bytes uncompressed"):

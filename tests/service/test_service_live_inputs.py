@@ -10,7 +10,6 @@ in a 199 MB error body. Zips of rosbag2 folders are new: their bombs are here to
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 
 import httpx
@@ -19,6 +18,7 @@ import pytest
 from ident.limits import GiB, MiB
 from ident.robot import datasets_dir
 from tests.ingest import bombs
+from tests.ingest.rosbag2_helpers import zip_members, zip_of_zeros
 from tests.service.conftest import LiveServer
 
 pytestmark = pytest.mark.slow
@@ -111,29 +111,12 @@ def log_bombs(tmp_path_factory) -> dict[str, bytes]:
         "zeros-32MiB": bombs.honest_zstd_bomb(folder / "d.mcap", 32 * MiB).read_bytes(),
         "valid-messages-40-chunks": bombs.valid_chunks_bomb(folder / "e.mcap", 40).read_bytes(),
         "csv-190MB-header": long_header,
-        "zip-of-1GiB-zeros": zip_bomb(folder / "f.zip", 1 * GiB),
-        "zip-of-the-6GiB-mcap-bomb": zipped_members(
-            folder / "g.zip", {"bag/bag_0.mcap": (folder / "a.mcap").read_bytes()}
+        "zip-of-1GiB-zeros": zip_of_zeros(1 * GiB, level=1),  # 4.7 MB, twice as fast as level 6
+        "zip-of-the-6GiB-mcap-bomb": zip_members(
+            {"bag/bag_0.mcap": (folder / "a.mcap").read_bytes()}
         ),
-        "zip-slip": zipped_members(folder / "h.zip", {"../../evil.mcap": b"x"}),
+        "zip-slip": zip_members({"../../evil.mcap": b"x"}),
     }
-
-
-def zipped_members(path: Path, members: dict[str, bytes]) -> bytes:
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name, data in members.items():
-            zf.writestr(name, data)
-    return path.read_bytes()
-
-
-def zip_bomb(path: Path, size: int) -> bytes:
-    # deflate level 1: 4.7 MB for 1 GiB of zeros in half the time of the default level (1 MB)
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
-        with zf.open("bag/bag_0.mcap", "w") as member:
-            block = bytes(16 * MiB)
-            for _ in range(size // len(block)):
-                member.write(block)
-    return path.read_bytes()
 
 
 def test_log_bombs_get_a_short_4xx_with_bounded_server_memory(live_server_factory, log_bombs):

@@ -4,9 +4,6 @@ with a short message and nothing is stored."""
 
 from __future__ import annotations
 
-import io
-import zipfile
-
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
@@ -14,16 +11,16 @@ from fastapi.testclient import TestClient
 from ident.limits import MiB
 from service.app import create_app
 from service.settings import Settings
-from tests.ingest.rosbag2_helpers import BUNDLED, bundled_messages, split_bag, write_bag
+from tests.ingest.rosbag2_helpers import (
+    BUNDLED,
+    bundled_messages,
+    split_bag,
+    write_bag,
+    zip_folder,
+    zip_members,
+    zip_of_zeros,
+)
 from tests.service.waiting import wait
-
-
-def zipped(folder, prefix: str) -> bytes:
-    out = io.BytesIO()
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-        for file in sorted(folder.iterdir()):
-            zf.write(file, f"{prefix}/{file.name}")
-    return out.getvalue()
 
 
 @pytest.fixture(scope="module")
@@ -32,8 +29,8 @@ def env(tmp_path_factory):
     events = bundled_messages()
     uploads = {
         "bundled": BUNDLED.read_bytes(),
-        "split": zipped(split_bag(root / "split", events, "mcap"), "split"),
-        "sqlite3": zipped(write_bag(root / "db", events, "sqlite3"), "db"),
+        "split": zip_folder(split_bag(root / "split", events, "mcap"), "split"),
+        "sqlite3": zip_folder(write_bag(root / "db", events, "sqlite3"), "db"),
     }
     with TestClient(create_app(Settings(data_dir=root / "data"))) as client:
         yield client, uploads
@@ -69,36 +66,15 @@ def test_zipped_bags_upload_and_estimate_like_the_single_file(env):
         assert np.abs(estimates[name] - estimates["bundled"]).max() <= 1e-12 * scale
 
 
-def _zip(members: dict[str, bytes], mode: int | None = None) -> bytes:
-    out = io.BytesIO()
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name, data in members.items():
-            info = zipfile.ZipInfo(name)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            if mode is not None:
-                info.external_attr = mode << 16
-            zf.writestr(info, data)
-    return out.getvalue()
-
-
-def _bomb() -> bytes:
-    out = io.BytesIO()
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-        with zf.open("bag/bag_0.mcap", "w") as member:
-            for _ in range(512):
-                member.write(bytes(1 * MiB))  # 512 MiB of zeros, ~500 KB deflated
-    return out.getvalue()
-
-
 @pytest.mark.parametrize(
     "name, data, expected",
     [
-        ("slip", _zip({"../../evil.mcap": b"x"}), "points outside the archive"),
-        ("absolute", _zip({"/etc/evil.mcap": b"x"}), "points outside the archive"),
-        ("link", _zip({"bag/l.mcap": b"/etc/passwd"}, 0o120777), "not a regular file"),
-        ("members", _zip({f"bag/{i}": b"" for i in range(1001)}), "max_archive_members"),
-        ("bomb", _bomb(), "members claim 536870912 bytes uncompressed"),
-        ("empty", _zip({"bag/readme.txt": b"hello"}), "no rosbag2 bag in the archive"),
+        ("slip", zip_members({"../../evil.mcap": b"x"}), "points outside the archive"),
+        ("absolute", zip_members({"/etc/evil.mcap": b"x"}), "points outside the archive"),
+        ("link", zip_members({"bag/l.mcap": b"/etc/passwd"}, 0o120777), "not a regular file"),
+        ("members", zip_members({f"bag/{i}": b"" for i in range(1001)}), "max_archive_members"),
+        ("bomb", zip_of_zeros(512 * MiB), "members claim 536870912 bytes uncompressed"),
+        ("empty", zip_members({"bag/readme.txt": b"hello"}), "no rosbag2 bag in the archive"),
         ("broken", b"PK\x03\x04" + bytes(64), "not a readable zip archive"),
     ],
 )
