@@ -30,5 +30,5 @@ USER 10001:10001
 VOLUME ["/data"]
 EXPOSE 8000
 HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 \
-    CMD ["python", "-m", "service.healthcheck"]
+    CMD ["python", "-m", "ident_service.healthcheck"]
 CMD ["ident", "serve", "--host", "0.0.0.0"]

@@ -13,7 +13,7 @@ $(BIN)/ident: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev]'
-	$(BIN)/python -m compileall -q ident service > /dev/null
+	$(BIN)/python -m compileall -q ident service/ident_service > /dev/null
 	$(BIN)/ident compile || echo "no ahead-of-time kernels: they run JIT-compiled by numba"
 	touch $(BIN)/ident
 

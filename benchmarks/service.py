@@ -159,7 +159,7 @@ def in_process(robot, config: dict, rows: np.ndarray, batch: int) -> tuple[float
     forming the regressor rows (``ident.filtering.central_rows``, or
     ``ident.regressors.base_wrench`` when the rows carry accelerations)."""
     from ident.identification import rows as row_building
-    from service.streaming import StreamConfig, StreamSession
+    from ident_service.streaming import StreamConfig, StreamSession
 
     session = StreamSession(robot=robot, config=StreamConfig(**{**config, "report_every": batch}))
     session.process(rows[:batch])

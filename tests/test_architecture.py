@@ -1,10 +1,10 @@
-"""The layering rules, checked on the source of every module in ``ident/`` and ``service/``.
+"""The layering rules, checked on the source of every module in ``ident/`` and ``service/ident_service/``.
 
 Imports are read with :mod:`ast`, so an import inside a function (a lazy import) counts like
 one at the top of the file:
 
 - no import cycles between modules;
-- nothing in ``ident`` imports ``service`` or a web or database framework (but ``ident serve``,
+- nothing in ``ident`` imports ``ident_service`` or a web or database framework (but ``ident serve``,
   which starts the service, imports it and uvicorn), and ``typer`` only in ``ident/cli``;
 - no private name imported from another package folder: a ``_x`` module serves the package
   that holds it (``ident/_kernels`` all of ``ident``, ``ident/simulate/_loop.py`` only
@@ -27,8 +27,9 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ("ident", "service")
-FRAMEWORKS = ("service", "fastapi", "starlette", "sqlalchemy", "uvicorn")
+#: each checked import package and the folder that holds it
+PACKAGES = {"ident": REPO / "ident", "ident_service": REPO / "service" / "ident_service"}
+FRAMEWORKS = ("ident_service", "fastapi", "starlette", "sqlalchemy", "uvicorn")
 SERVE_COMMAND = "ident.cli.serve"
 MAX_FUNCTION_LINES = 150
 NUMBA_DECORATORS = {"njit", "jit", "vectorize", "guvectorize", "cfunc", "stencil"}
@@ -54,9 +55,9 @@ class Import:
 def modules() -> dict[str, Path]:
     """Dotted name -> file, for every module of the checked packages."""
     found = {}
-    for package in PACKAGES:
-        for path in sorted((REPO / package).rglob("*.py")):
-            parts = path.relative_to(REPO).with_suffix("").parts
+    for folder in PACKAGES.values():
+        for path in sorted(folder.rglob("*.py")):
+            parts = path.relative_to(folder.parent).with_suffix("").parts
             if parts[-1] == "__init__":
                 parts = parts[:-1]
             found[".".join(parts)] = path
@@ -200,12 +201,12 @@ def test_no_import_cycles():
 def test_ident_does_not_import_the_service_or_web_frameworks():
     bad = []
     for name in modules():
-        if not name.startswith("ident"):
+        if name.split(".")[0] != "ident":
             continue
         in_cli = name == "ident.cli" or name.startswith("ident.cli.")
         for imp in imports(name):
             top = imp.module.split(".")[0]
-            if name == SERVE_COMMAND and top in ("service", "uvicorn"):
+            if name == SERVE_COMMAND and top in ("ident_service", "uvicorn"):
                 continue  # `ident serve` starts the service: the one command that may
             if top in FRAMEWORKS or (top == "typer" and not in_cli):
                 bad.append(f"{imp.where}: {name} imports {imp.module}")

@@ -34,8 +34,8 @@ def serve(
     import uvicorn
     from pydantic import ValidationError
 
-    from service.app import create_app
-    from service.settings import Settings
+    from ident_service.app import create_app
+    from ident_service.settings import Settings
 
     overrides = {}
     if data_dir is not None:

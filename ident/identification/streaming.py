@@ -6,7 +6,7 @@ estimator is the method table's (:data:`~ident.identification.methods.METHODS`) 
 ``partial_fit`` through the same :class:`~ident.identification.fitting.Fitting`, so a stream
 lands on the estimate :func:`~ident.identification.identify` gives for the same samples. Beside
 the estimate it keeps the prediction error since the last report. The websocket
-(:mod:`service.streaming`) wraps it with its wire protocol only.
+(:mod:`ident_service.streaming`) wraps it with its wire protocol only.
 
 Examples
 --------

@@ -23,9 +23,16 @@ BUILTIN_ROBOTS: dict[str, Callable[[], Robot]] = {"planar3": planar3}
 
 
 def datasets_dir() -> Path:
-    """The folder of bundled data: ``$IDENT_DATASETS`` or ``datasets/`` beside the package."""
+    """The folder of bundled data (``robots/``, ``logs/``): ``$IDENT_DATASETS`` if set, else the
+    data package ``ident.datasets`` as installed (the top-level ``datasets/`` folder of a source
+    checkout, ``site-packages/ident/datasets`` of a wheel), found with :mod:`importlib.resources`.
+    """
     env = os.environ.get("IDENT_DATASETS")
-    return Path(env) if env else Path(__file__).resolve().parents[2] / "datasets"
+    if env:
+        return Path(env)
+    from importlib.resources import files
+
+    return Path(str(files("ident.datasets")))  # a folder: ident is never installed zipped
 
 
 def bundled_urdfs() -> dict[str, Path]:

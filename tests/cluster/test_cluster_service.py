@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from service.app import create_app
-from service.settings import Settings
+from ident_service.app import create_app
+from ident_service.settings import Settings
 from tests.cluster.conftest import ran
 from tests.service.conftest import LiveServer
 
@@ -83,9 +83,9 @@ def test_a_job_on_the_cluster_survives_a_worker_restart(two_workers, dask_client
 def test_the_setting_picks_the_runner(tmp_path, monkeypatch):
     from pydantic import ValidationError
 
-    from service import cluster
-    from service.jobs import JobRunner
-    from service.storage import Storage
+    from ident_service import cluster
+    from ident_service.jobs import JobRunner
+    from ident_service.storage import Storage
 
     storage = Storage(tmp_path, f"sqlite:///{tmp_path / 'db.sqlite3'}")
     try:

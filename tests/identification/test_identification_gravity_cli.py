@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 from ident.baseparams import base_parameters
 from ident.cli import app
 from ident.robot import planar3
-from service.app import create_app
-from service.settings import Settings
+from ident_service.app import create_app
+from ident_service.settings import Settings
 from tests.service.waiting import wait
 
 TILT = "0,2.9,-9.37"  # about 17 degrees about x

@@ -156,8 +156,8 @@ def test_a_stream_refuses_options_its_estimator_does_not_take():
 
 
 def test_the_service_offers_the_tables_methods():
-    from service.schemas import EstimateRequest
-    from service.stream_protocol import StreamConfig
+    from ident_service.schemas import EstimateRequest
+    from ident_service.stream_protocol import StreamConfig
 
     http = typing.get_args(EstimateRequest.model_fields["method"].annotation)
     ws = typing.get_args(StreamConfig.model_fields["estimator"].annotation)

@@ -14,8 +14,8 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-from service.app import create_app
-from service.settings import Settings
+from ident_service.app import create_app
+from ident_service.settings import Settings
 
 API_KEY = "test-key-0123456789"
 

@@ -19,10 +19,10 @@ from starlette.websockets import WebSocketDisconnect
 from ident.baseparams import base_parameters
 from ident.estimation.estimate import Estimate
 from ident.robot import datasets_dir, planar3
-from service.app import create_app
-from service.owner import Owner, this_process
-from service.redact import install_log_redaction
-from service.settings import Limits, Settings
+from ident_service.app import create_app
+from ident_service.owner import Owner, this_process
+from ident_service.redact import install_log_redaction
+from ident_service.settings import Limits, Settings
 from tests.service.logdata import exciting_log, write_exciting_log
 
 CONFIG = {"type": "config", "robot": "planar3", "estimator": "rls", "report_every": 10**6}

@@ -44,7 +44,7 @@ def test_dockerfile_has_what_the_service_needs():
 
 
 def test_healthcheck_module_fails_when_nothing_listens(monkeypatch):
-    from service import healthcheck
+    from ident_service import healthcheck
     from tests.service.conftest import free_port
 
     monkeypatch.setenv("IDENT_PORT", str(free_port()))

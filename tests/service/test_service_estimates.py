@@ -14,8 +14,8 @@ from ident.baseparams import base_parameters
 from ident.estimation.estimate import Estimate
 from ident.robot import planar3
 from ident.robot.urdf import to_pinocchio
-from service.app import create_app
-from service.settings import Settings
+from ident_service.app import create_app
+from ident_service.settings import Settings
 from tests.service.logdata import write_exciting_log
 from tests.service.waiting import wait
 

@@ -17,8 +17,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from starlette.websockets import WebSocketDisconnect
 
-from service.app import create_app
-from service.settings import Limits, Settings
+from ident_service.app import create_app
+from ident_service.settings import Limits, Settings
 from tests.service.logdata import exciting_log
 
 CONFIG = {"type": "config", "robot": "planar3", "estimator": "rls", "report_every": 10**6}

@@ -9,10 +9,10 @@ import time
 import pytest
 from fastapi.testclient import TestClient
 
-from service.app import create_app
-from service.owner import Owner, owner_gone, this_process
-from service.settings import Limits, Settings
-from service.storage import JobRow, Storage
+from ident_service.app import create_app
+from ident_service.owner import Owner, owner_gone, this_process
+from ident_service.settings import Limits, Settings
+from ident_service.storage import JobRow, Storage
 from tests.service.logdata import write_exciting_log
 from tests.service.waiting import wait
 
@@ -161,7 +161,7 @@ def test_an_old_database_gets_the_new_columns_and_the_unique_index(tmp_path):
 
 
 def test_a_worker_bug_is_recorded_without_server_paths():
-    from service.worker import run_job
+    from ident_service.worker import run_job
 
     outcome = run_job({"robot": {"kind": "builtin", "name": "planar3", "id": "planar3"}})
     assert outcome["status"] == "failed" and outcome["error_type"] == "InternalError"

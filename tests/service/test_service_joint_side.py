@@ -23,8 +23,8 @@ from ident.ingest import Log
 from ident.ingest.csv import write_csv
 from ident.regressors import sensor_wrench
 from ident.robot import planar3
-from service.app import create_app
-from service.settings import Settings
+from ident_service.app import create_app
+from ident_service.settings import Settings
 from tests.estimation.conftest import excitation, make_log
 from tests.service.conftest import API_KEY
 from tests.service.waiting import wait as _wait

@@ -16,7 +16,7 @@ import psutil
 import pytest
 
 from ident.robot import datasets_dir
-from service.settings import Limits
+from ident_service.settings import Limits
 from tests.service.waiting import wait
 
 pytestmark = pytest.mark.slow

@@ -109,8 +109,8 @@ def mounted_job(tmp_path_factory):
     """A tilted, offset, flipped sensor's log identified with the mount options."""
     from fastapi.testclient import TestClient
 
-    from service.app import create_app
-    from service.settings import Settings
+    from ident_service.app import create_app
+    from ident_service.settings import Settings
 
     root = tmp_path_factory.mktemp("mount")
     robot = RobotMount.parse(sensor=SENSOR, gravity=GRAVITY).apply(load_robot("rpr"))

@@ -9,8 +9,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from ident.limits import MiB
-from service.app import create_app
-from service.settings import Settings
+from ident_service.app import create_app
+from ident_service.settings import Settings
 from tests.ingest.rosbag2_helpers import (
     BUNDLED,
     bundled_messages,

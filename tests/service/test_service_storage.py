@@ -8,9 +8,9 @@ import os
 import pytest
 from fastapi.testclient import TestClient
 
-from service.app import create_app
-from service.settings import Settings, get_settings
-from service.storage import BlobStore, JobRow, Storage, UploadTooLarge
+from ident_service.app import create_app
+from ident_service.settings import Settings, get_settings
+from ident_service.storage import BlobStore, JobRow, Storage, UploadTooLarge
 
 
 def test_blobs_are_content_addressed_and_deduplicated(tmp_path):

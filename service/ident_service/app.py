@@ -1,0 +1,108 @@
+"""The FastAPI application factory.
+
+Examples
+--------
+>>> from ident_service.app import create_app
+>>> from ident_service.settings import Settings
+>>> app = create_app(Settings(data_dir="ident-data"))  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import Depends, FastAPI
+
+import ident
+from ident_service.cluster import make_runner
+from ident_service.deps import no_unknown_query
+from ident_service.errors import install_handlers
+from ident_service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
+from ident_service.openapi import COMMON_ERRORS, install_openapi
+from ident_service.owner import this_process
+from ident_service.redact import install_log_redaction
+from ident_service.routers import estimates, feedforward, health, logs, predict, robots, stream
+from ident_service.settings import Settings, get_settings
+from ident_service.storage import Storage
+
+log = logging.getLogger("service")
+
+DESCRIPTION = """
+Identify the inertial parameters of fixed-base robots from the base reaction wrench.
+
+Upload logs (CSV or ROS 2 MCAP), start estimation jobs, fetch the estimates and PD+
+feedforward tables, or stream samples over the websocket `/stream/identify` and watch the
+parameters converge. When the service has an API key, send it as `X-API-Key` everywhere
+(websocket clients that cannot set headers may add `?api_key=`).
+
+**Websocket `/stream/identify`.** First message, JSON:
+`{"type": "config", "robot": "planar3", "estimator": "rls", "options": {"noise_var": 1e-4},
+"filter": "first:31.4", "known": {}, "report_every": 500}` (estimators `rls`, `kalman`,
+`gradient`, or `ols`/`wls` accumulated in constant memory; `filter: "none"` streams
+accelerations instead; `sensor`, `sensor_frame` and `gravity` as the CLI's `--sensor`,
+`--sensor-frame`, `--gravity`).
+The server answers `{"type": "ready", "columns": [...], "row_width": w}`.
+Then send binary frames of little-endian float64 rows `t, q..., dq..., [ddq...,] wrench...`
+(the robot's measured axes, sensor frame) or JSON `{"type": "samples", "rows": [[...]]}`;
+every `report_every` samples comes `{"type": "estimate", "values", "std", "prediction_error"}`.
+`{"type": "report"}` asks now, `{"type": "end"}` gets the final estimate and closes (1000).
+Errors send `{"type": "error", "code", "detail"}` and close: 1003 unsupported frame or message,
+1007 malformed payload (not JSON, wrong width, NaN, time not increasing), 1009 batch too large,
+4400 invalid configuration, 4401 missing key.
+"""
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """A new application for ``settings`` (default: :func:`get_settings`).
+
+    Storage and the worker pool are opened in the lifespan (start-up) and closed at shutdown;
+    jobs left queued or running by a previous process are marked ``interrupted``.
+    """
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        install_log_redaction()  # after the server configured its loggers
+        owner = this_process().id
+        storage = Storage(settings.data_dir, settings.resolved_database_url, owner=owner)
+        storage.blobs.clean_tmp()
+        interrupted = storage.interrupt_orphans(settings.stale_after_s)
+        if interrupted:
+            log.warning(
+                "marked %d unfinished jobs of stopped processes as interrupted: %s",
+                len(interrupted),
+                interrupted,
+            )
+        app.state.storage = storage
+        app.state.runner = make_runner(storage, settings)
+        try:
+            yield
+        finally:
+            app.state.runner.shutdown()
+            storage.close()
+
+    app = FastAPI(
+        title="ident",
+        version=ident.__version__,
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        responses=COMMON_ERRORS,
+        dependencies=[Depends(no_unknown_query)],
+    )
+    app.state.settings = settings
+    app.dependency_overrides[get_settings] = lambda: settings
+    install_handlers(app)
+    install_openapi(app)
+    for module in (health, robots, logs, estimates, feedforward, predict):
+        app.include_router(module.router)
+    app.include_router(stream.router)
+    app.add_middleware(
+        BodySizeLimitMiddleware,
+        limit=settings.max_upload_bytes,
+        json_limit=settings.limits.max_json_body_bytes,
+    )
+    if settings.api_key is not None:
+        app.add_middleware(ApiKeyMiddleware, api_key=settings.api_key.get_secret_value())
+    return app

@@ -1,0 +1,285 @@
+"""``/estimates``: identification jobs run in worker processes; results and figures."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any
+
+from fastapi import APIRouter, File, Path, Query, UploadFile, status
+from fastapi.responses import FileResponse
+from sqlalchemy import func, select
+
+from ident_service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
+from ident_service.errors import BadRequest, Conflict, NotFound, PayloadTooLarge
+from ident_service.json_body import JSONRoute
+from ident_service.mapping import log_mapping, mount_words, mounted
+from ident_service.robots import get_robot, robot_spec
+from ident_service.schemas import ID_PATTERN, Error, EstimateRequest, JobList, JobOut
+from ident_service.storage import JobLogRow, JobRow, LogRow, Storage
+from ident_service.storage.db import new_id
+from ident_service.storage.tables import utcnow
+from ident_service.worker import row_spec
+
+router = APIRouter(
+    prefix="/estimates", tags=["estimates"], dependencies=[ApiKeyDep], route_class=JSONRoute
+)
+ERRORS = {404: {"model": Error}, 409: {"model": Error}, 422: {"model": Error}}
+FIGURE_PATTERN = r"^[A-Za-z0-9_-]{1,64}\.png$"
+
+
+def job_out(row: JobRow) -> JobOut:
+    return JobOut(
+        id=row.id,
+        status=row.status,
+        request=row.request,
+        estimate=row.result,
+        error=row.error,
+        error_type=row.error_type,
+        figures=list(row.figures or []),
+        attempts=row.attempts,
+        created_at=row.created_at,
+        started_at=row.started_at,
+        finished_at=row.finished_at,
+        duration_s=row.duration_s,
+    )
+
+
+def log_entry(storage: Storage, s, log_id: str, request: dict[str, Any]) -> dict[str, Any]:
+    """A log for a worker: its path, and its mapping (its own with the request's on top)."""
+    row = s.get(LogRow, log_id)
+    if row is None:
+        raise NotFound(f"no log {log_id!r}; upload it with POST /logs first")
+    mapping = log_mapping(row.summary.get("mapping"), request)  # 422 on malformed words
+    return {
+        "id": row.id,
+        "format": row.format,
+        "path": str(storage.blobs.path(row.sha256, f".{row.format}")),
+        "mapping": mapping.words,
+    }
+
+
+def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str, Any]:
+    """Everything a worker needs, with paths made by the service (never by the user)."""
+    with storage.session() as s:
+        logs = [log_entry(storage, s, log_id, request) for log_id in request["log_ids"]]
+        validate = (
+            log_entry(storage, s, request["validate_log_id"], request)
+            if request.get("validate_log_id")
+            else None
+        )
+    mount = mount_words(request)
+    mounted(get_robot(storage, request["robot"]), mount)  # 422 on a bad sensor frame, now
+    return {
+        "job_id": job_id,
+        "robot": robot_spec(storage, request["robot"]),
+        "mount": mount,
+        "logs": logs,
+        "validate": validate,
+        "method": request["method"],
+        "form": request.get("form"),  # read with RowSpec.parse by the worker
+        "filter": request.get("filter"),
+        "model": request.get("model", "wrench"),
+        "known": request.get("known") or {},
+        "physical": request.get("physical", False),
+        "prior": request.get("prior"),
+        "bias": request.get("bias", False),
+        "trim": request.get("trim"),
+        "friction": request.get("friction"),
+        "armature": request.get("armature", False),
+        "resample": request.get("resample"),
+        "max_gap": request.get("max_gap"),
+        "static_threshold": request.get("static_threshold"),
+        "log_gravity": request.get("log_gravity"),
+        "options": request.get("options") or {},
+        "report": request.get("report", True),
+        "figures_dir": str(storage.job_dir(job_id)),
+    }
+
+
+def _get_job(storage: Storage, job_id: str) -> JobRow:
+    with storage.session() as s:
+        row = s.get(JobRow, job_id)
+    if row is None:
+        raise NotFound(f"no estimate {job_id!r}; GET /estimates lists the jobs")
+    return row
+
+
+@router.post(
+    "",
+    response_model=JobOut,
+    status_code=status.HTTP_202_ACCEPTED,
+    responses=ERRORS,
+    summary="Start an identification job (runs in a worker process)",
+)
+def create_estimate(
+    body: EstimateRequest, storage: StorageDep, runner: RunnerDep, settings: SettingsDep
+) -> JobOut:
+    request = body.model_dump()
+    hook = _take_test_hook(request, settings)
+    check_options(request)
+    row_spec(request)  # 422 on row words the identification refuses, before any job exists
+    job_id = new_id("est")
+    spec = job_spec(storage, job_id, request)  # 404 on unknown logs or robot, before any write
+    spec["test_hook"] = hook
+    row = JobRow(
+        id=job_id,
+        status="queued",
+        request=request,
+        figures=[],
+        attempts=1,
+        owner=runner.owner,
+        heartbeat_at=utcnow(),
+    )
+    with storage.session() as s:
+        s.add(row)
+        s.flush()
+        for position, log_id in enumerate(body.log_ids):
+            s.add(JobLogRow(job_id=job_id, position=position, log_id=log_id))
+    runner.submit(job_id, spec)
+    return job_out(row)
+
+
+def _take_test_hook(request: dict[str, Any], settings) -> str | None:
+    """``options.test_hook`` when the test hooks are on (IDENT_TEST_HOOKS), else left as is."""
+    if not settings.test_hooks or "test_hook" not in request["options"]:
+        return None
+    return str(request["options"].pop("test_hook"))
+
+
+def check_options(request: dict[str, Any]) -> None:
+    """Refuse options the method does not take (422), rather than ignore them in the worker."""
+    from ident.identification import METHODS
+
+    takes = set(METHODS[request["method"]].options)
+    if request.get("physical"):
+        takes |= set(METHODS["constrained"].options)
+    unknown = sorted(set(request.get("options") or {}) - takes)
+    if unknown:
+        raise BadRequest(
+            f"unknown options {unknown} for method {request['method']!r}; it takes {sorted(takes)}"
+        )
+
+
+@router.post(
+    "/import",
+    response_model=JobOut,
+    status_code=status.HTTP_201_CREATED,
+    responses={**ERRORS, 413: {"model": Error}},
+    summary="Store an estimate made elsewhere (the JSON of `ident identify --out`)",
+)
+def import_estimate(
+    storage: StorageDep,
+    settings: SettingsDep,
+    file: Annotated[UploadFile, File(description="An estimate JSON file.")],
+) -> JobOut:
+    from ident.identification import Estimate
+
+    data = file.file.read(settings.max_upload_bytes + 1)
+    if len(data) > settings.max_upload_bytes:
+        raise PayloadTooLarge(
+            f"the estimate exceeds the upload limit of {settings.max_upload_bytes} bytes"
+        )
+    try:
+        text = data.decode("utf-8")
+        json.loads(text)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise BadRequest(f"the estimate must be a JSON document: {exc}") from None
+    estimate = Estimate.from_json(text)  # validates; raises an IdentError on bad content
+    robot_name = estimate.robot
+    result = estimate.to_dict()
+    now = utcnow()
+    row = JobRow(
+        id=new_id("est"),
+        status="done",
+        request={"imported": True, "robot": str(robot_name) if robot_name else None},
+        result=result,
+        figures=[],
+        attempts=0,
+        started_at=now,
+        finished_at=now,
+        duration_s=0.0,
+    )
+    with storage.session() as s:
+        s.add(row)
+    return job_out(row)
+
+
+@router.get("", response_model=JobList, summary="Estimation jobs, newest first")
+def list_estimates(
+    storage: StorageDep,
+    runner: RunnerDep,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> JobList:
+    with storage.session() as s:
+        total = s.scalar(select(func.count()).select_from(JobRow)) or 0
+        rows = list(
+            s.scalars(select(JobRow).order_by(JobRow.created_at.desc()).offset(offset).limit(limit))
+        )
+    return JobList(items=[job_out(r) for r in rows], total=total)
+
+
+@router.get(
+    "/{job_id}", response_model=JobOut, responses=ERRORS, summary="A job's status and estimate"
+)
+def read_estimate(
+    storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+) -> JobOut:
+    return job_out(_get_job(storage, job_id))
+
+
+@router.post(
+    "/{job_id}/rerun",
+    response_model=JobOut,
+    status_code=status.HTTP_202_ACCEPTED,
+    responses=ERRORS,
+    summary="Run an interrupted or failed job again",
+)
+def rerun_estimate(
+    storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+) -> JobOut:
+    row = _get_job(storage, job_id)
+    if row.request.get("imported"):
+        raise Conflict(f"estimate {job_id!r} was imported, there is nothing to run")
+    if row.status in ("interrupted", "failed"):
+        spec = job_spec(storage, job_id, row.request)
+        if storage.requeue(job_id, runner.owner):  # atomic: two re-runs cannot both start
+            runner.submit(job_id, spec)
+            return job_out(_get_job(storage, job_id))
+        row = _get_job(storage, job_id)
+    raise Conflict(
+        f"estimate {job_id!r} is {row.status}; only interrupted or failed jobs are re-run"
+    )
+
+
+@router.get(
+    "/{job_id}/figures/{name}",
+    response_class=FileResponse,
+    responses={200: {"content": {"image/png": {}}, "description": "A report figure."}, **ERRORS},
+    summary="A report figure (PNG) of a finished job",
+)
+def read_figure(
+    storage: StorageDep,
+    settings: SettingsDep,
+    job_id: Annotated[str, Path(pattern=ID_PATTERN)],
+    name: Annotated[str, Path(pattern=FIGURE_PATTERN)],
+) -> FileResponse:
+    row = _get_job(storage, job_id)
+    if name not in (row.figures or []):
+        raise NotFound(
+            f"estimate {job_id!r} has no figure {name!r}; it has {list(row.figures or [])}"
+        )
+    path = storage.job_dir(row.id) / name  # name is one the worker recorded, checked above
+    if not path.is_file():
+        raise NotFound(f"figure {name!r} of {job_id!r} is missing on disk")
+    return FileResponse(path, media_type="image/png")
+
+
+def estimate_of(storage: Storage, job_id: str) -> dict[str, Any]:
+    """The estimate JSON of a finished job; 404 or 409 otherwise."""
+    row = _get_job(storage, job_id)
+    if row.status != "done" or row.result is None:
+        raise Conflict(
+            f"estimate {job_id!r} is {row.status}, not done: {row.error or 'no result yet'}"
+        )
+    return row.result

@@ -1,0 +1,153 @@
+"""``/logs``: upload CSV or MCAP logs, list them, read one."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Annotated
+
+from fastapi import APIRouter, File, Form, Path, Query, Response, UploadFile, status
+from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
+
+from ident.limits import ReadLimits
+from ident_service.deps import ApiKeyDep, SettingsDep, StorageDep
+from ident_service.errors import NotFound, PayloadTooLarge
+from ident_service.logs_store import detect_format, inspect_staged, safe_display_name, summarize
+from ident_service.mapping import log_mapping
+from ident_service.schemas import (
+    COLUMNS_DESCRIPTION,
+    ID_PATTERN,
+    TOPIC_PATTERN,
+    Error,
+    LogList,
+    LogOut,
+)
+from ident_service.storage import LogRow, UploadTooLarge
+from ident_service.storage.db import new_id
+
+router = APIRouter(prefix="/logs", tags=["logs"], dependencies=[ApiKeyDep])
+ERRORS = {
+    404: {"model": Error},
+    413: {"model": Error},
+    415: {"model": Error},
+    422: {"model": Error},
+}
+
+
+def log_out(row: LogRow) -> LogOut:
+    return LogOut(
+        id=row.id,
+        sha256=row.sha256,
+        format=row.format,
+        filename=row.filename,
+        size=row.size,
+        summary=row.summary,
+        mapping=dict(row.summary.get("mapping") or {}),
+        created_at=row.created_at,
+    )
+
+
+@router.post(
+    "",
+    response_model=LogOut,
+    status_code=status.HTTP_201_CREATED,
+    responses={
+        **ERRORS,
+        200: {"model": LogOut, "description": "The same bytes were uploaded before."},
+    },
+    summary="Upload a CSV or MCAP log, or a zip of a rosbag2 folder (multipart field `file`, "
+    "optional mapping fields)",
+)
+def upload_log(
+    storage: StorageDep,
+    settings: SettingsDep,
+    response: Response,
+    file: Annotated[
+        UploadFile,
+        File(
+            description="CSV or MCAP (ROS 2) log, or a zip of a rosbag2 folder as ROS 2 writes "
+            "it (metadata.yaml; MCAP or sqlite3 storage, split or not)."
+        ),
+    ],
+    columns: Annotated[str | None, Form(max_length=2048, description=COLUMNS_DESCRIPTION)] = None,
+    joint_topic: Annotated[
+        str | None, Form(pattern=TOPIC_PATTERN, description="MCAP JointState topic.")
+    ] = None,
+    wrench_topic: Annotated[
+        str | None, Form(pattern=TOPIC_PATTERN, description="MCAP WrenchStamped topic.")
+    ] = None,
+    time_source: Annotated[
+        str | None, Form(pattern="^(header|log)$", description="MCAP stamps: header or log.")
+    ] = None,
+) -> LogOut:
+    """The log is inspected and read under the mapping options (the same as the CLI's), which
+    it keeps for the estimates that use it. The same bytes uploaded again are the same log; a
+    new mapping then replaces its own."""
+    words = {"columns": columns, "joint_topic": joint_topic, "wrench_topic": wrench_topic,
+             "time_source": time_source}  # fmt: skip
+    mapping = log_mapping(None, words)  # 422 on malformed words, before anything is stored
+    limits = ReadLimits.from_settings(settings.limits)  # what reading the upload may cost
+    try:
+        staged = storage.blobs.stage(file.file, limit=settings.max_upload_bytes)
+    except UploadTooLarge as exc:
+        raise PayloadTooLarge(f"{exc} (IDENT_MAX_UPLOAD_MB)") from None
+    with storage.session() as s:
+        existing = s.scalars(select(LogRow).where(LogRow.sha256 == staged.sha256)).first()
+    if existing is not None:
+        storage.blobs.discard(staged)
+        response.status_code = status.HTTP_200_OK
+        if mapping.words != (existing.summary.get("mapping") or {}):
+            path = storage.blobs.path(existing.sha256, f".{existing.format}")
+            summary = summarize(path, existing.filename, mapping, limits)
+            with storage.session() as s:
+                existing = s.get(LogRow, existing.id)
+                existing.summary = summary
+        return log_out(existing)
+    try:
+        fmt = detect_format(staged.head)
+    except Exception:
+        storage.blobs.discard(staged)
+        raise
+    display = safe_display_name(file.filename, fmt)
+    path, summary = inspect_staged(staged, fmt, display, mapping, limits)
+    storage.blobs.commit(dataclasses.replace(staged, path=path), f".{fmt}")
+    row = LogRow(
+        id=new_id("log"),
+        sha256=staged.sha256,
+        format=fmt,
+        filename=display,
+        size=staged.size,
+        summary=summary,
+    )
+    try:
+        with storage.session() as s:
+            s.add(row)
+    except IntegrityError:  # the same bytes, uploaded at the same time: one row (unique sha256)
+        with storage.session() as s:
+            existing = s.scalars(select(LogRow).where(LogRow.sha256 == staged.sha256)).one()
+        response.status_code = status.HTTP_200_OK
+        return log_out(existing)
+    return log_out(row)
+
+
+@router.get("", response_model=LogList, summary="Uploaded logs, newest first")
+def list_logs(
+    storage: StorageDep,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> LogList:
+    with storage.session() as s:
+        total = s.scalar(select(func.count()).select_from(LogRow)) or 0
+        rows = list(
+            s.scalars(select(LogRow).order_by(LogRow.created_at.desc()).offset(offset).limit(limit))
+        )
+    return LogList(items=[log_out(r) for r in rows], total=total)
+
+
+@router.get("/{log_id}", response_model=LogOut, responses=ERRORS, summary="One log and its summary")
+def read_log(storage: StorageDep, log_id: Annotated[str, Path(pattern=ID_PATTERN)]) -> LogOut:
+    with storage.session() as s:
+        row = s.get(LogRow, log_id)
+    if row is None:
+        raise NotFound(f"no log {log_id!r}; GET /logs lists the uploaded logs")
+    return log_out(row)

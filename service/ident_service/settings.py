@@ -1,0 +1,160 @@
+"""Service settings, read from the environment (``IDENT_*``) by pydantic-settings.
+
+``get_settings`` is cached so every request sees the same value; tests override it with
+``app.dependency_overrides[get_settings] = lambda: Settings(...)`` or pass settings to
+:func:`ident_service.app.create_app` directly.
+
+Every bound on the work one request may cause is a field of :class:`Limits` (``settings.limits``),
+read from its own ``IDENT_MAX_*`` variable; the service checks each one *before* the work it
+bounds; the ingest ones have the names of the library's read limits.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+MiB = 1024 * 1024
+
+
+class Limits(BaseSettings):
+    """Bounds on the memory and time of every input, each checked before the work it bounds.
+
+    Attributes
+    ----------
+    max_chunk_bytes : int
+        Largest decompressed MCAP chunk, bytes (``IDENT_MAX_CHUNK_BYTES``, 32 MiB).
+    max_decompressed_bytes : int
+        Largest total of decompressed bytes in one file, bytes (``IDENT_MAX_DECOMPRESSED_BYTES``,
+        16 GiB).
+    max_joints : int
+        Most joints of an uploaded URDF, fixed ones included (``IDENT_MAX_JOINTS``, 256), checked
+        before the URDF parser sees the file.
+    max_columns : int
+        Most columns of a CSV log (``IDENT_MAX_COLUMNS``, 4096).
+    max_line_bytes : int
+        Longest CSV header line, bytes (``IDENT_MAX_LINE_BYTES``, 1 MiB).
+
+    These five are the fields of the same names of the ingest library's read limits, which
+    its readers take as an argument; the service passes its values.
+    max_request_rows : int
+        Most rows of a table one request makes or sends: the feedforward table out, a table
+        trajectory in (``IDENT_MAX_REQUEST_ROWS``, 200 000).
+    max_frame_rows : int
+        Most samples in one websocket frame (``IDENT_MAX_FRAME_ROWS``, 100 000).
+    max_frame_bytes : int
+        Largest binary websocket frame, bytes (``IDENT_MAX_FRAME_BYTES``, 8 MiB: 100 000 rows of
+        10 values): refused before it is decoded (close code 1009).
+    max_text_frame_bytes : int
+        Largest JSON (text) websocket frame, bytes (``IDENT_MAX_TEXT_FRAME_BYTES``, 1 MiB):
+        JSON decoding holds the interpreter lock, so this bounds how long one frame can delay
+        other requests (0.3 s measured on a loaded 2-core machine); send volume as binary frames.
+    max_json_depth : int
+        Deepest nesting of a JSON websocket message or request body (``IDENT_MAX_JSON_DEPTH``,
+        32).
+    max_json_body_bytes : int
+        Largest JSON request body, bytes (``IDENT_MAX_JSON_BODY_BYTES``, 32 MiB); uploads
+        (multipart) have ``IDENT_MAX_UPLOAD_MB``.
+    max_job_seconds : float
+        Longest an estimation job may run, s (``IDENT_MAX_JOB_SECONDS``, 3600); past it the
+        worker is stopped and the job fails with ``JobTimeout``.
+    max_error_chars : int
+        Longest ``detail`` of an error answer, characters (``IDENT_MAX_ERROR_CHARS``, 300):
+        echoed input is cut to this.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="IDENT_", extra="ignore", frozen=True)
+
+    max_chunk_bytes: int = Field(default=32 * MiB, ge=1)
+    max_decompressed_bytes: int = Field(default=16 * 1024 * MiB, ge=1)
+    max_joints: int = Field(default=256, ge=1)
+    max_columns: int = Field(default=4096, ge=2)
+    max_line_bytes: int = Field(default=1 * MiB, ge=64)
+    max_request_rows: int = Field(default=200_000, ge=2)
+    max_frame_rows: int = Field(default=100_000, ge=1)
+    max_frame_bytes: int = Field(default=8 * MiB, ge=1024)
+    max_text_frame_bytes: int = Field(default=1 * MiB, ge=1024)
+    max_json_depth: int = Field(default=32, ge=4, le=1000)
+    max_json_body_bytes: int = Field(default=32 * MiB, ge=1024)
+    max_job_seconds: float = Field(default=3600.0, gt=0)
+    max_error_chars: int = Field(default=300, ge=80)
+
+
+class Settings(BaseSettings):
+    """Configuration of one service instance.
+
+    Attributes
+    ----------
+    data_dir : Path
+        Folder of the stored files and the default SQLite database (``IDENT_DATA_DIR``,
+        default ``./ident-data``). Created on start-up.
+    database_url : str or None
+        SQLAlchemy URL (``IDENT_DATABASE_URL``); default ``sqlite:///<data_dir>/ident.sqlite3``.
+    api_key : SecretStr or None
+        When set (``IDENT_API_KEY``), every route and the websocket require the header
+        ``X-API-Key`` with this value; 401 otherwise.
+    max_upload_mb : float
+        Largest accepted upload, MiB (``IDENT_MAX_UPLOAD_MB``, default 200).
+    workers : int
+        Worker processes for estimation jobs (``IDENT_WORKERS``, default 1).
+    dask_scheduler : str or None
+        ``tcp://host:port`` of a Dask scheduler (``IDENT_DASK_SCHEDULER``): estimation jobs
+        run on its workers (which read the stored logs: they must see ``data_dir``) instead
+        of the local worker processes. Unset: the local processes.
+    heartbeat_s : float
+        Seconds between two heartbeats of this process on the jobs it owns
+        (``IDENT_HEARTBEAT_S``, default 2); a job whose owner has not beaten for
+        ``stale_after_s`` (``IDENT_STALE_AFTER_S``, default 30) is taken as orphaned.
+    limits : Limits
+        Bounds on every input (the ``IDENT_MAX_*`` variables).
+    test_hooks : bool
+        Test-only (``IDENT_TEST_HOOKS``, default off): lets a job's ``options`` carry
+        ``test_hook`` (``"exit"``, ``"sleep:SECONDS"`` or ``"wait:PATH"``) to crash its
+        worker or stall it for a time or until the file ``PATH`` exists.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="IDENT_", extra="ignore")
+
+    data_dir: Path = Field(default=Path("ident-data"))
+    database_url: str | None = None
+    api_key: SecretStr | None = None
+    max_upload_mb: float = Field(default=200.0, gt=0)
+    workers: int = Field(default=1, ge=1, le=64)
+    dask_scheduler: str | None = None
+    heartbeat_s: float = Field(default=2.0, gt=0, le=60)
+    stale_after_s: float = Field(default=30.0, gt=0)
+    limits: Limits = Field(default_factory=Limits)
+    test_hooks: bool = False
+
+    @field_validator("api_key", "dask_scheduler", mode="before")
+    @classmethod
+    def _empty_is_none(cls, value):
+        return None if value in ("", None) else value
+
+    @field_validator("dask_scheduler")
+    @classmethod
+    def _scheduler_address(cls, value):
+        if value is not None and "://" not in value:
+            raise ValueError(f"a Dask scheduler address is tcp://HOST:PORT, got {value!r}")
+        return value
+
+    @property
+    def max_upload_bytes(self) -> int:
+        """The upload limit in bytes."""
+        return int(self.max_upload_mb * MiB)
+
+    @property
+    def resolved_database_url(self) -> str:
+        """The database URL, defaulting to SQLite inside :attr:`data_dir`."""
+        if self.database_url:
+            return self.database_url
+        return f"sqlite:///{(self.data_dir.resolve() / 'ident.sqlite3').as_posix()}"
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process-wide settings from the environment (cached)."""
+    return Settings()

@@ -1,0 +1,206 @@
+"""The database and the blob store of one service instance."""
+
+from __future__ import annotations
+
+import logging
+import secrets
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import create_engine, event, func, inspect, select, text, update
+from sqlalchemy.engine import Engine
+from sqlalchemy.exc import IntegrityError, OperationalError
+from sqlalchemy.orm import Session, sessionmaker
+
+from ident_service.owner import owner_gone
+from ident_service.storage.blobs import BlobStore
+from ident_service.storage.tables import ADDED_COLUMNS, Base, JobRow, LogRow, utcnow
+
+log = logging.getLogger("ident_service.storage")
+UNFINISHED = ("queued", "running")
+INTERRUPTED_MESSAGE = (
+    "the service stopped before the job finished; POST /estimates/{id}/rerun runs it again"
+)
+
+
+def new_id(prefix: str) -> str:
+    """A random identifier such as ``log-3f9c2a1b7d4e5f60``."""
+    return f"{prefix}-{secrets.token_hex(8)}"
+
+
+def _sqlite_pragmas(dbapi_connection, _record) -> None:
+    cursor = dbapi_connection.cursor()
+    cursor.execute("PRAGMA journal_mode=WAL")  # readers do not block the writer
+    cursor.execute("PRAGMA synchronous=NORMAL")  # durable with WAL across application crashes
+    cursor.execute("PRAGMA foreign_keys=ON")
+    cursor.execute("PRAGMA busy_timeout=10000")
+    cursor.close()
+
+
+class Storage:
+    """Database engine, sessions and files under one data directory.
+
+    Parameters
+    ----------
+    data_dir : Path
+        Created if missing; blobs go to ``data_dir/blobs``.
+    database_url : str
+        SQLAlchemy URL.
+    owner : str, optional
+        Owner id of this process (:mod:`ident_service.owner`); its temporary files go to
+        ``data_dir/tmp/<owner>``.
+    """
+
+    def __init__(self, data_dir: Path, database_url: str, owner: str | None = None) -> None:
+        self.data_dir = Path(data_dir)
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.blobs = BlobStore(self.data_dir / "blobs", owner=owner)
+        self.jobs_dir = self.data_dir / "jobs"
+        self.jobs_dir.mkdir(exist_ok=True)
+        kwargs = {}
+        if database_url.startswith("sqlite"):
+            kwargs["connect_args"] = {"check_same_thread": False, "timeout": 30}
+        self.engine: Engine = create_engine(database_url, **kwargs)
+        if database_url.startswith("sqlite"):
+            event.listen(self.engine, "connect", _sqlite_pragmas)
+        Base.metadata.create_all(self.engine)
+        self._upgrade_schema()
+        self._sessions = sessionmaker(self.engine, expire_on_commit=False)
+
+    def _upgrade_schema(self) -> None:
+        """Bring a database made by an older version up to date (added columns, indexes)."""
+        inspector = inspect(self.engine)
+        for table, columns in ADDED_COLUMNS.items():
+            have = {c["name"] for c in inspector.get_columns(table)}
+            for name in columns:
+                if name in have:
+                    continue
+                column = Base.metadata.tables[table].c[name]
+                ddl = column.type.compile(dialect=self.engine.dialect)
+                with self.engine.begin() as conn:
+                    conn.execute(text(f"ALTER TABLE {table} ADD COLUMN {name} {ddl}"))
+                log.info("database: added column %s.%s", table, name)
+        for index in LogRow.__table__.indexes:
+            try:
+                index.create(self.engine, checkfirst=True)
+            except (IntegrityError, OperationalError) as exc:  # duplicates from an old version
+                log.warning("database: could not create %s: %s", index.name, exc.orig)
+
+    @contextmanager
+    def session(self) -> Iterator[Session]:
+        """A session committed on success and rolled back on any error."""
+        with self._sessions() as session:
+            try:
+                yield session
+                session.commit()
+            except BaseException:
+                session.rollback()
+                raise
+
+    def job_dir(self, job_id: str) -> Path:
+        """Folder of a job's figures (``job_id`` is a service-made identifier)."""
+        return self.jobs_dir / job_id
+
+    # -- job ownership -------------------------------------------------------------------------
+    def _interrupt(self, s: Session, ids: list[str]) -> None:
+        if ids:
+            s.execute(
+                update(JobRow)
+                .where(JobRow.id.in_(ids), JobRow.status.in_(UNFINISHED))
+                .values(status="interrupted", error=INTERRUPTED_MESSAGE, finished_at=utcnow())
+            )
+
+    def interrupt_orphans(self, stale_after: float) -> list[str]:
+        """Mark interrupted the queued or running jobs whose owner is gone; their ids."""
+        with self.session() as s:
+            rows = s.execute(
+                select(JobRow.id, JobRow.owner, JobRow.heartbeat_at).where(
+                    JobRow.status.in_(UNFINISHED)
+                )
+            ).all()
+            ids = [
+                r.id for r in rows if owner_gone(r.owner, r.heartbeat_at, stale_after=stale_after)
+            ]
+            self._interrupt(s, ids)
+        return ids
+
+    def interrupt_owned(self, owner: str) -> list[str]:
+        """Mark interrupted the queued or running jobs of ``owner`` (its shutdown)."""
+        with self.session() as s:
+            ids = list(
+                s.scalars(
+                    select(JobRow.id).where(JobRow.owner == owner, JobRow.status.in_(UNFINISHED))
+                )
+            )
+            self._interrupt(s, ids)
+        return ids
+
+    def claim(self, job_id: str, owner: str) -> bool:
+        """Atomically move a queued job of ``owner`` to running; False if it is not one."""
+        now = utcnow()
+        with self.session() as s:
+            result = s.execute(
+                update(JobRow)
+                .where(JobRow.id == job_id, JobRow.owner == owner, JobRow.status == "queued")
+                .values(status="running", started_at=now, heartbeat_at=now)
+            )
+        return result.rowcount == 1
+
+    def requeue(self, job_id: str, owner: str) -> bool:
+        """Atomically take an interrupted or failed job for a re-run by ``owner``."""
+        with self.session() as s:
+            result = s.execute(
+                update(JobRow)
+                .where(JobRow.id == job_id, JobRow.status.in_(("interrupted", "failed")))
+                .values(
+                    status="queued",
+                    owner=owner,
+                    heartbeat_at=utcnow(),
+                    error=None,
+                    error_type=None,
+                    result=None,
+                    started_at=None,
+                    finished_at=None,
+                    attempts=func.coalesce(JobRow.attempts, 0) + 1,
+                )
+            )
+        return result.rowcount == 1
+
+    def heartbeat(self, owner: str) -> int:
+        """Renew the heartbeat of every unfinished job of ``owner``; how many."""
+        with self.session() as s:
+            result = s.execute(
+                update(JobRow)
+                .where(JobRow.owner == owner, JobRow.status.in_(UNFINISHED))
+                .values(heartbeat_at=utcnow())
+            )
+        return result.rowcount
+
+    def finish(self, job_id: str, owner: str, outcome: dict[str, Any]) -> bool:
+        """Record a job's outcome, if ``owner`` still owns it unfinished."""
+        with self.session() as s:
+            result = s.execute(
+                update(JobRow)
+                .where(JobRow.id == job_id, JobRow.owner == owner, JobRow.status.in_(UNFINISHED))
+                .values(
+                    status=outcome["status"],
+                    result=outcome.get("estimate"),
+                    error=outcome.get("error"),
+                    error_type=outcome.get("error_type"),
+                    figures=outcome.get("figures", []),
+                    duration_s=outcome.get("duration_s"),
+                    finished_at=utcnow(),
+                )
+            )
+        return result.rowcount == 1
+
+    def job_counts(self) -> dict[str, int]:
+        """Jobs per status."""
+        with self.session() as s:
+            rows = s.execute(select(JobRow.status, func.count()).group_by(JobRow.status)).all()
+        return {status: int(n) for status, n in rows}
+
+    def close(self) -> None:
+        self.engine.dispose()
