@@ -58,6 +58,16 @@ if "IDENT_CACHE_DIR" not in os.environ:
         os.symlink(AOT_CACHE / "kernels", Path(_CACHE) / "kernels")
 
 
+#: data the tests need that ships with the repository (each folder has its SOURCE.md)
+DATA = REPO / "tests" / "data"
+
+
+def shared_required() -> bool:
+    """Whether a missing ``shared/`` folder fails the tests that need it instead of skipping them
+    (``IDENT_REQUIRE_SHARED=1``, as CI sets)."""
+    return os.environ.get("IDENT_REQUIRE_SHARED", "") not in ("", "0")
+
+
 def shared_path() -> Path:
     """Where the project's ``shared/`` folder should be: ``$IDENT_SHARED``, else beside the clone.
 
@@ -67,15 +77,22 @@ def shared_path() -> Path:
     return Path(env) if env else REPO.parent / "shared"
 
 
-def shared_dir() -> Path:
-    """The project's ``shared/`` folder (team data, real bags, reference numbers).
+def shared_dir(*parts: str) -> Path:
+    """A path in the team's ``shared/`` folder (the GPL real robot logs, which may not ship).
 
-    Fails the calling test when the folder is missing: the tests that need it check against
-    independent data and must not pass silently without it.
+    Skips the calling test with a one-line reason when the path is missing, and fails it instead
+    when ``IDENT_REQUIRE_SHARED=1``: the tests that need it check against independent data and
+    must not pass silently where that data is expected.
     """
-    path = shared_path()
-    if not path.is_dir():
-        pytest.fail(f"shared/ folder not found: expected {path} beside the clone or IDENT_SHARED")
+    path = shared_path().joinpath(*parts)
+    if not path.exists():
+        reason = (
+            f"needs the team's shared/{'/'.join(parts)} (real robot logs, not shipped): "
+            f"put shared/ beside the clone or set IDENT_SHARED"
+        )
+        if shared_required():
+            pytest.fail(f"{reason}; IDENT_REQUIRE_SHARED=1 makes this a failure ({path})")
+        pytest.skip(reason)
     return path
 
 

@@ -1,11 +1,12 @@
-"""The layering rules, checked on the source of every module in ``ident/`` and ``service/ident_service/``.
+"""The layering rules, checked on the source of every module of ``ident`` and ``ident_service``.
 
 Imports are read with :mod:`ast`, so an import inside a function (a lazy import) counts like
 one at the top of the file:
 
 - no import cycles between modules;
-- nothing in ``ident`` imports ``ident_service`` or a web or database framework (but ``ident serve``,
-  which starts the service, imports it and uvicorn), and ``typer`` only in ``ident/cli``;
+- nothing in ``ident`` imports ``ident_service`` or a web or database framework (but
+  ``ident serve``, which starts the service, imports it and uvicorn), and ``typer`` only in
+  ``ident/cli``;
 - no private name imported from another package folder: a ``_x`` module serves the package
   that holds it (``ident/_kernels`` all of ``ident``, ``ident/simulate/_loop.py`` only
   ``ident/simulate``), a ``_x`` symbol the modules of its own folder (a ``_helper`` of

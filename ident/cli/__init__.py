@@ -7,6 +7,7 @@ import warnings
 
 from ident.cli import (  # noqa: F401  (each module registers its commands on `app`)
     compile,
+    examples,
     excite,
     export_urdf,
     feedforward,

@@ -1,7 +1,8 @@
 """JSON request bodies decoded off the event loop, size and nesting checked first.
 
 FastAPI decodes a JSON body with ``await request.json()`` on the event loop; routers built
-with ``route_class=JSONRoute`` decode it in a worker thread with :func:`ident_service.jsonsafe.loads`
+with ``route_class=JSONRoute`` decode it in a worker thread with
+:func:`ident_service.jsonsafe.loads`
 (``Limits.max_json_body_bytes``, ``Limits.max_json_depth``); a body over a limit is a 413 or
 a 422 before :func:`json.loads` sees it.
 """

@@ -1,7 +1,8 @@
 """The OpenAPI document as the service answers: every error in the one error format.
 
 FastAPI documents its own validation answer (``HTTPValidationError``) for 422; the service
-answers every error with :class:`ident_service.schemas.Error` instead, so the document says that, and
+answers every error with :class:`ident_service.schemas.Error` instead, so the document says that,
+and
 it lists the statuses any operation may answer (400, 401 with a key, 413, 500, 503, 507).
 """
 

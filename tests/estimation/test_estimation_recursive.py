@@ -17,7 +17,7 @@ from ident.estimation import (
     initial_state,
     rls_step,
 )
-from tests.conftest import shared_dir
+from tests.conftest import DATA
 
 
 @pytest.fixture(scope="module")
@@ -155,7 +155,7 @@ def test_gradient_law_on_the_simulators_paper_log_reproduces_its_convergence():
     true = est.true_values
     path = np.asarray(est.path["values"])
     t = np.asarray(est.path["t"])
-    ref_file = shared_dir() / "reference" / "paper_reference.json"
+    ref_file = DATA / "reference" / "paper_reference.json"
     reference = json.loads(ref_file.read_text())["VI_A_pdplus_online"]["estimates"]
     for when in (3.0, 6.0, 12.0):
         i = int(np.argmin(np.abs(t - when)))

@@ -136,7 +136,7 @@ def test_cli_predict_writes_t_and_the_measured_names(tmp_path):
 def test_predicting_the_real_panda_log_through_columns(tmp_path):
     """Gaz et al.'s parameters (the URDF's) predict the measured Panda torques: the prediction
     equals Pinocchio's RNEA on the same motion, and follows the measurement (friction aside)."""
-    folder = shared_dir() / "realdata" / "panda-gaz2019"
+    folder = shared_dir("realdata", "panda-gaz2019")
     urdf, csv = (
         folder / "panda_arm_gaz2019_DERIVED.urdf",
         folder / "panda_exciting_traj1_DERIVED.csv",

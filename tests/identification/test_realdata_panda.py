@@ -51,7 +51,7 @@ def _uniform_log(frame: pd.DataFrame) -> Log:
 
 @pytest.mark.slow
 def test_panda_held_out_torques_beat_the_least_squares_anchor(tmp_path):
-    folder = shared_dir() / "realdata" / "panda-gaz2019"
+    folder = shared_dir("realdata", "panda-gaz2019")
     frame = _convention(pd.read_csv(folder / "panda_exciting_traj1_DERIVED.csv"))
     cut = int(0.7 * len(frame))
     train, valid = frame.iloc[:cut], frame.iloc[cut:].reset_index(drop=True)
@@ -66,7 +66,7 @@ def test_panda_held_out_torques_beat_the_least_squares_anchor(tmp_path):
     out.insert(0, "t", pred.t)
     out.to_csv(tmp_path / "pred.csv", index=False)
     valid.to_csv(tmp_path / "valid.csv", index=False)
-    scorer = shared_dir() / "realdata" / "tools" / "score_torque.py"
+    scorer = shared_dir("realdata", "tools", "score_torque.py")
     args = [sys.executable, str(scorer), str(tmp_path / "valid.csv"), str(tmp_path / "pred.csv")]
     proc = subprocess.run(args, capture_output=True, text=True, check=True)
     nrmse = np.array(json.loads(proc.stdout)["nrmse_percent"])

@@ -60,7 +60,7 @@ def _run(args):
 @pytest.mark.slow
 @pytest.mark.parametrize("armature", [False, True], ids=["no-armature", "armature"])
 def test_cli_on_the_original_panda_csv_beats_the_least_squares_anchor(tmp_path, armature):
-    folder = shared_dir() / "realdata" / "panda-gaz2019"
+    folder = shared_dir("realdata", "panda-gaz2019")
     train, valid = _split_lines(folder / "panda_exciting_traj1_DERIVED.csv", tmp_path)
     urdf = str(folder / "panda_arm_gaz2019_DERIVED.urdf")
     est, pred = tmp_path / "panda.json", tmp_path / "pred.csv"
@@ -74,7 +74,7 @@ def test_cli_on_the_original_panda_csv_beats_the_least_squares_anchor(tmp_path, 
     written = pd.read_csv(pred)
     stamps = pd.read_csv(valid)["t"].to_numpy()
     np.testing.assert_array_equal(written["t"].to_numpy(), stamps)  # at the log's own stamps
-    scorer = shared_dir() / "realdata" / "tools" / "score_torque.py"
+    scorer = shared_dir("realdata", "tools", "score_torque.py")
     measured = _scorer_log(valid, tmp_path / "measured.csv")
     proc = subprocess.run([sys.executable, str(scorer), str(measured), str(pred)],
                           capture_output=True, text=True, check=True)  # fmt: skip
@@ -84,7 +84,7 @@ def test_cli_on_the_original_panda_csv_beats_the_least_squares_anchor(tmp_path, 
 
 
 def test_the_original_panda_csv_without_resampling_says_how_to_resample(tmp_path):
-    folder = shared_dir() / "realdata" / "panda-gaz2019"
+    folder = shared_dir("realdata", "panda-gaz2019")
     urdf = str(folder / "panda_arm_gaz2019_DERIVED.urdf")
     result = CliRunner().invoke(app, [
         "identify", str(folder / "panda_exciting_traj1_DERIVED.csv"), "--robot", urdf,

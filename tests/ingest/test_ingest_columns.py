@@ -19,7 +19,7 @@ PANDA_MAP = "q={joint}_pos,dq={joint}_vel,tau={joint}_effort"
 
 
 def _panda_files():
-    folder = shared_dir() / "realdata" / "panda-gaz2019"
+    folder = shared_dir("realdata", "panda-gaz2019")
     return folder / "panda_exciting_traj1_DERIVED.csv", folder / "panda_arm_gaz2019_DERIVED.urdf"
 
 
@@ -161,7 +161,7 @@ def test_mapping_words_are_checked_and_round_trip():
 @pytest.fixture(scope="module")
 def panda_raw():
     """The raw exports the CSV was reshaped from (sample-major text files): an independent read."""
-    raw = shared_dir() / "realdata" / "panda-gaz2019" / "raw"
+    raw = shared_dir("realdata", "panda-gaz2019", "raw")
     t = np.loadtxt(raw / "exciting_traj_time.txt")
     q = np.loadtxt(raw / "exciting_traj_positions.txt").reshape(-1, 7)
     tau = np.loadtxt(raw / "exciting_traj_torques.txt").reshape(-1, 7)

@@ -1,4 +1,5 @@
-"""The real rosbag2 bags of shared/corpus: a clear LogError listing the topics, and a summary."""
+"""The real rosbag2 bags of tests/data/rosbag2-mcap: a clear LogError listing the topics, and a
+summary."""
 
 from __future__ import annotations
 
@@ -10,12 +11,14 @@ from typer.testing import CliRunner
 from ident.cli import app
 from ident.errors import LogError
 from ident.ingest import inspect_file, read_log
-from tests.conftest import shared_dir, shared_path
+from tests.conftest import DATA
+
+CORPUS = DATA / "rosbag2-mcap"
 
 
 def _bags() -> list[str]:
-    """The corpus bags' names, at collection time (where a missing folder cannot fail a test)."""
-    return [p.name for p in sorted((shared_path() / "corpus" / "rosbag2-mcap").glob("*.mcap"))]
+    """The corpus bags' names, at collection time."""
+    return [p.name for p in sorted(CORPUS.glob("*.mcap"))]
 
 
 def _reference_channels(path):
@@ -37,16 +40,14 @@ def _reference_channels(path):
 
 @pytest.fixture(params=_bags() or ["missing"])
 def bag(request):
-    folder = shared_dir() / "corpus" / "rosbag2-mcap"  # fails when shared/ is absent
-    path = folder / request.param
+    path = CORPUS / request.param
     if not path.is_file():
-        pytest.fail(f"{folder}: no .mcap bags in the corpus folder")
+        pytest.fail(f"{CORPUS}: no .mcap bags in the corpus folder")
     return path
 
 
 def test_the_corpus_is_there():
-    folder = shared_dir() / "corpus" / "rosbag2-mcap"
-    assert len(_bags()) >= 8, f"{folder}: expected at least 8 rosbag2 bags, found {_bags()}"
+    assert len(_bags()) >= 8, f"{CORPUS}: expected at least 8 rosbag2 bags, found {_bags()}"
 
 
 def test_read_gives_log_error_listing_topics(bag):
@@ -94,7 +95,7 @@ def test_cli_inspect_summarizes_without_traceback(bag):
 
 
 def test_wrong_encoding_bag_is_named():
-    bag = shared_dir() / "corpus" / "rosbag2-mcap" / "wrong_rmw_test_0.mcap"
+    bag = CORPUS / "wrong_rmw_test_0.mcap"
     with pytest.raises(LogError, match="message encoding 'wrong_format'"):
         read_log(bag, joint_topic="/test_topic")
     summary = inspect_file(bag)

@@ -52,7 +52,7 @@ def _torque_log(robot=None, duration=3.0):
 
 
 def test_the_panda_log_uploads_with_its_columns_and_keeps_them(client, tmp_path):
-    source = shared_dir() / "realdata" / "panda-gaz2019" / "panda_exciting_traj1_DERIVED.csv"
+    source = shared_dir("realdata", "panda-gaz2019", "panda_exciting_traj1_DERIVED.csv")
     lines = source.read_text().splitlines()[:2001]  # a part, under the test upload limit
     path = tmp_path / "panda_part.csv"
     path.write_text("\n".join(lines) + "\n")

@@ -1,6 +1,6 @@
 """The paper's Section VI reproduced, against an independent reference simulation.
 
-``shared/reference/paper_reference.json`` comes from a separate implementation of the same
+``tests/data/reference/paper_reference.json`` comes from a separate implementation of the same
 setup (RK4 at 0.1 ms, checked against DOP853 at rtol 1e-11 to ~0.01 %). Two accurate
 integrations of the same ODE may differ only by integration error, so the tolerances below
 are integration tolerances, not fits:
@@ -29,12 +29,12 @@ from ident.simulate.experiments import (
     paper_vi_b,
     weak_directions,
 )
-from tests.conftest import shared_dir
+from tests.conftest import DATA
 
 
 @pytest.fixture(scope="module")
 def reference():
-    return json.loads((shared_dir() / "reference" / "paper_reference.json").read_text())
+    return json.loads((DATA / "reference" / "paper_reference.json").read_text())
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,5 @@
+"""``python -m ident``: the ``ident`` command line."""
+
+from ident.cli import main
+
+main()
