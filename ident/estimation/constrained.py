@@ -105,7 +105,8 @@ class ConstrainedLeastSquares(BatchEstimator):
     Parameters
     ----------
     known : mapping of int to float, optional
-        Columns with known values, imposed as equality constraints.
+        Columns with known values, imposed as equality constraints; ``coef_`` holds the values
+        as given (assigned after the solve, bit for bit), their std and covariance are 0.
     lower, upper : array_like of shape (p,) or mapping of int to float, optional
         Bounds on the columns (``-inf``/``inf`` or missing keys: unbounded).
     physical : bool
@@ -113,7 +114,8 @@ class ConstrainedLeastSquares(BatchEstimator):
     base_matrix : array_like, shape (b, 10 n), optional
         ``K`` with ``x[:b] = K pi`` (from :attr:`ident.baseparams.BaseParameters.matrix`).
     standard_known : mapping of int to float, optional
-        Known standard parameters (columns of ``pi``), imposed when ``physical``.
+        Known standard parameters (columns of ``pi``), imposed when ``physical`` and held as
+        given in ``standard_``.
     prior : array_like, shape (10 n,), optional
         Prior standard parameters (URDF/CAD) to regularize towards (default: zeros).
     prior_std : array_like, shape (10 n,) or float, optional
@@ -141,7 +143,8 @@ class ConstrainedLeastSquares(BatchEstimator):
         Physically consistent standard parameters (``physical=True``).
     covariance_ : ndarray, shape (p, p)
         The unconstrained (OLS/WLS) covariance on the free columns, an approximation near
-        active constraints (NaN when the data alone are rank deficient).
+        active constraints (NaN when the data alone are rank deficient); zero rows and columns
+        for the known columns.
     std_ : ndarray, shape (p,)
     status_ : str
         cvxpy status of the accepted solve (``"optimal"`` or ``"optimal_inaccurate"``).
@@ -150,6 +153,7 @@ class ConstrainedLeastSquares(BatchEstimator):
     min_eigenvalues_ : ndarray, shape (n,) or None
         Smallest pseudo-inertia eigenvalue of every link (``physical=True``).
     residual_rms_ : ndarray, shape (g,)
+        Of ``coef_`` as returned (known values as given).
     n_samples_seen_ : int
     diagnostics_ : dict
     """
@@ -291,14 +295,25 @@ class ConstrainedLeastSquares(BatchEstimator):
             )
         problem = cp.Problem(cp.Minimize(objective), cons)
         status, solver_used, attempts = self._run(problem)
-        coef = np.asarray(x.value, dtype=float)
-        standard = None if pi_expr is None else np.asarray(pi_expr.value, dtype=float)
+        # The solver meets the equality constraints to its tolerance (and in the scaled
+        # variables u = x * scale): the known values are assigned as given, not read back.
+        coef = np.array(x.value, dtype=float)
+        coef[known_idx] = known_val
+        standard = None
+        if pi_expr is not None:
+            standard = np.array(pi_expr.value, dtype=float)
+            for k, v in (self.standard_known or {}).items():
+                standard[int(k)] = float(v)
         min_eigs = None if standard is None else min_pseudo_inertia_eigenvalues(standard)
-        group_rss = acc.group_rss(coef)
-        cov = np.full((p, p), np.nan)
+        group_rss = acc.group_rss(coef)  # of the vector returned, known values as given
         if ls is not None:
-            cov = ls.covariance_
-        std = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if ls is not None else np.full(p, np.nan)
+            cov = np.array(ls.covariance_, dtype=float)
+            std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        else:
+            cov, std = np.full((p, p), np.nan), np.full(p, np.nan)
+        cov[known_idx, :] = 0.0  # a known value has no uncertainty
+        cov[:, known_idx] = 0.0
+        std[known_idx] = 0.0
         self._cache = {
             "coef_": coef,
             "standard_": standard,

@@ -186,6 +186,13 @@ def _collect_recursive(estimator, acc: Accumulation, problem: Problem, inflation
         dof = max(acc.n_total - problem.n_columns, 1)
         cov = cov * float(group_rss.sum()) / dof * inflation
     std = np.full(coef.size, np.nan) if cov is None else np.sqrt(np.clip(np.diag(cov), 0, None))
+    # known values have no uncertainty, whatever the scaling (the gradient law has no P)
+    known = np.array(sorted(problem.known_base), dtype=np.intp)
+    std[known] = 0.0
+    if cov is not None:
+        cov = np.array(cov, dtype=float)
+        cov[known, :] = 0.0
+        cov[:, known] = 0.0
     diag["innovation_rms"] = [float(v) for v in estimator.residual_rms_]
     return Fit(values=coef, std=std, covariance=cov, diagnostics=diag)
 
