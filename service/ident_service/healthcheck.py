@@ -1,6 +1,8 @@
-"""Container health check: ``python -m ident_service.healthcheck`` exits 0 when ``/health`` answers 200.
+"""Container health check: ``python -m ident_service.healthcheck``: exit 0 when ``/health`` is 200.
 
 Sends ``X-API-Key`` from ``IDENT_API_KEY`` when set; port from ``IDENT_PORT`` (default 8000).
+``ident serve`` does not read ``IDENT_PORT``: the image's command passes it
+(``ident serve --port "$IDENT_PORT"``), so the service and its check agree on the port.
 """
 
 from __future__ import annotations
