@@ -50,3 +50,26 @@ every segment interpolated linearly onto a uniform grid at the log's median step
 DEFAULT_MAX_GAP_STEPS = 5.0
 """A step longer than this many median steps splits a log into segments (``--max-gap``
 default; the readers split at the same multiple of each stream's median period)."""
+DEFAULT_RESAMPLE = RESAMPLE_NONE
+"""``--resample`` when not given."""
+
+METHOD_NAMES: tuple[str, ...] = ("ols", "wls", "constrained", "gradient", "rls", "kalman")
+"""Names of the estimation methods, in the order of
+:data:`~ident.identification.methods.METHODS` (a test keeps the two equal); here so that the
+CLI's and the service's choices need not import the estimators."""
+STREAM_METHODS: tuple[str, ...] = tuple(m for m in METHOD_NAMES if m != "constrained")
+"""The methods of the websocket (a cvxpy solve per report is batch only)."""
+DEFAULT_METHOD = "wls"
+"""The method when none is given, in every front end: two-step weighted least squares. Each
+row group (measured axis, joint torque) is weighted by its own residual variance, so a noisy
+axis does not swamp a clean one; with equal noise it gives the OLS estimate (the table in
+docs/workflows.md, "Which method")."""
+
+MODEL_NAMES: tuple[str, ...] = ("wrench", "torque", "combined", GRAVITY)
+"""Words of ``--model`` (:data:`ident.baseparams.ALL_MODELS`; a test keeps the two equal)."""
+DEFAULT_MODEL = "wrench"
+"""The row groups when none is given: the base wrench on the measured axes."""
+DEFAULT_FRICTION: str | None = None
+"""``--friction`` when not given (None: no friction terms)."""
+DEFAULT_ARMATURE = False
+"""``--armature`` when not given."""
