@@ -57,8 +57,12 @@ class NotExcitedError(IdentError):
         self.unidentifiable = tuple(unidentifiable)
 
 
-class NotFittedError(IdentError):
-    """An estimator was used before it was fitted."""
+class NotFittedError(IdentError, ValueError, AttributeError):
+    """An estimator was used before it was fitted.
+
+    A :class:`ValueError` and an :class:`AttributeError` like scikit-learn's: ``hasattr(est,
+    "coef_")`` is False before fitting.
+    """
 
 
 class EstimationError(IdentError):
@@ -91,3 +95,8 @@ class KernelBuildError(IdentError):
 
 class PoorExcitationWarning(UserWarning):
     """The data excite some parameter directions only weakly (identifiable but poorly)."""
+
+
+class DataWarning(UserWarning):
+    """A log or an estimate looks wrong (units, limits, a poorly determined parameter); see
+    :mod:`ident.identification.sanity`."""

@@ -122,7 +122,11 @@ def inspect(
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     robot: Annotated[
         str | None,
-        typer.Option("--robot", help="Take only this robot's joints (a CSV's named columns)."),
+        typer.Option(
+            "--robot",
+            help="Take only this robot's joints (a CSV's named columns), and check the log "
+            "against it: units (degrees), joint limits, dq against d/dt q.",
+        ),
     ] = None,
     columns: opts.Columns = None,
     joint_topic: opts.JointTopic = None,
@@ -140,10 +144,33 @@ def inspect(
     from ident.robot import load_robot
 
     mapping = opts.log_mapping(columns, joint_topic, wrench_topic, time_source)
-    summary = inspect_file(file, mapping, robot=None if robot is None else load_robot(robot))
+    rob = None if robot is None else load_robot(robot)
+    summary = inspect_file(file, mapping, robot=rob)
+    found = None if rob is None else _log_checks(file, mapping, rob)
+    if found is not None:
+        summary["warnings"] = [w.to_dict() for w in found]
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
     elif summary["format"] != "csv":
         _print_mcap(summary)
     else:
         _print_csv(summary)
+    for w in found or ():
+        typer.echo(f"warning: {w.message}", err=True)
+
+
+def _log_checks(file: Path, mapping, robot) -> tuple | None:
+    """The sanity checks of the log as ``identify --robot`` reads it (None: it does not read;
+    the summary says why)."""
+    import warnings
+
+    from ident.errors import IdentError
+    from ident.identification.sanity import check_log_units
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # what reading repairs is not what is checked here
+            log = mapping.read(file, robot=robot)
+    except (IdentError, OSError):
+        return None
+    return check_log_units(log, robot, name=str(file))

@@ -49,9 +49,18 @@ class Estimator:
         sig = inspect.signature(cls.__init__)
         return [n for n, p in sig.parameters.items() if p.kind is p.KEYWORD_ONLY]
 
-    def get_params(self) -> dict[str, Any]:
-        """The hyperparameters, as passed to ``__init__``."""
-        return {name: getattr(self, name) for name in self.param_names()}
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The hyperparameters, as passed to ``__init__``.
+
+        ``deep`` is scikit-learn's: the nested estimators' parameters too (``name__param``);
+        hyperparameters here are plain values, so it changes nothing.
+        """
+        out = {name: getattr(self, name) for name in self.param_names()}
+        if deep:
+            for name, value in list(out.items()):
+                if hasattr(value, "get_params") and not isinstance(value, type):
+                    out.update({f"{name}__{k}": v for k, v in value.get_params().items()})
+        return out
 
     def set_params(self, **params: Any) -> Estimator:
         """Change hyperparameters; call :meth:`fit` again afterwards."""
@@ -63,8 +72,32 @@ class Estimator:
         return self
 
     def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params(deep=False).items())
         return f"{type(self).__name__}({args})"
+
+    # -- scikit-learn's protocol (sklearn itself imported only when it asks) ----------------
+    def __sklearn_tags__(self) -> Any:
+        """A regressor of 2-D ``A`` (one row group) or 3-D ``A`` (several), finite input."""
+        from sklearn.utils import InputTags, RegressorTags, Tags, TargetTags
+
+        return Tags(
+            estimator_type="regressor",
+            target_tags=TargetTags(required=True, two_d_labels=True, multi_output=False),
+            regressor_tags=RegressorTags(),
+            input_tags=InputTags(two_d_array=True, three_d_array=True),
+        )
+
+    def __sklearn_is_fitted__(self) -> bool:
+        return bool(getattr(self, "_fitted", False))
+
+    def score(self, A: ArrayLike, y: ArrayLike) -> float:
+        """The coefficient of determination R² of :meth:`predict` on ``(A, y)``."""
+        y = np.asarray(y, dtype=float)
+        resid = y - self.predict(A)
+        total = np.sum((y - y.mean(axis=0)) ** 2)
+        if total == 0:
+            return 1.0 if not np.any(resid) else 0.0
+        return float(1.0 - np.sum(resid**2) / total)
 
     # -- fitting ---------------------------------------------------------------------------------
     def fit(self, A: ArrayLike, y: ArrayLike, *, chunk_size: int = DEFAULT_CHUNK) -> Estimator:
@@ -79,6 +112,11 @@ class Estimator:
         chunk_size : int
             Samples per chunk (the result does not depend on it).
         """
+        A, y = _dense(A, "A"), self._target(y)
+        if A.ndim >= 2 and A.shape[0] == 0:
+            raise InputError(
+                f"Found array with 0 sample(s) (shape={A.shape}) while a minimum of 1 is required."
+            )
         A, y = check_rows(A, y)
         self.reset()
         for a_chunk, y_chunk in iter_chunks(A, y, chunk_size):
@@ -88,8 +126,10 @@ class Estimator:
 
     def partial_fit(self, A: ArrayLike, y: ArrayLike) -> Estimator:
         """Update the estimate with a chunk of rows (see :meth:`fit` for shapes)."""
-        A, y = check_rows(A, y)
-        if not getattr(self, "_started", False):
+        A, y = check_rows(_dense(A, "A"), self._target(y))
+        if getattr(self, "_started", False):
+            self._check_features(A.shape[2])
+        else:
             self._start(A.shape[1], A.shape[2])
         state = self._state
         A, y = check_rows(A, y, state["n_groups"], state["n_params"])
@@ -146,10 +186,32 @@ class Estimator:
     def predict(self, A: ArrayLike) -> NDArray[np.float64]:
         """Predicted measurements ``A @ coef_``, shape (N, g) (or (N,) for 2-D ``A``)."""
         coef = self.coef_
-        A = np.asarray(A, dtype=float)
-        if A.shape[-1] != coef.size:
-            raise InputError(f"A must have {coef.size} columns, got shape {A.shape!r}")
+        A = np.asarray(_dense(A, "A"), dtype=float)
+        if A.ndim < 2:
+            raise InputError(
+                f"A must be rows of shape (N, p) or (N, g, p), got shape {A.shape!r}: Reshape "
+                "your data with A.reshape(1, -1) for a single sample"
+            )
+        self._check_features(A.shape[-1])
+        if not np.all(np.isfinite(A)):
+            raise InputError("A must be finite: it contains NaN or inf")
         return A @ coef
+
+    # -- input checks (scikit-learn's messages, which its checks match) --------------------
+    def _target(self, y: ArrayLike | None) -> NDArray[Any]:
+        if y is None:
+            raise InputError(
+                f"{type(self).__name__} requires y to be passed, but the target y is None"
+            )
+        return _dense(y, "y")
+
+    def _check_features(self, p: int) -> None:
+        expected = int(self._state["n_params"])
+        if p != expected:
+            raise InputError(
+                f"X has {p} features, but {type(self).__name__} is expecting {expected} features "
+                f"as input (the regressor rows A must have {expected} columns)"
+            )
 
     def _full_coef(self, coef_unknown: NDArray[np.float64]) -> NDArray[np.float64]:
         known_idx, known_val, unknown_idx = self._state["known"]
@@ -217,6 +279,24 @@ class BatchEstimator(Estimator):
         self._fitted = True
         self._finish()
         return self
+
+
+def _dense(value: ArrayLike, what: str) -> NDArray[Any]:
+    """``value`` as a dense real array, or an :class:`InputError` (sparse, complex)."""
+    if hasattr(value, "toarray") and hasattr(value, "nnz"):
+        raise InputError(
+            f"{what} is a sparse matrix: sparse input is not supported, pass a dense array "
+            f"({what}.toarray())"
+        )
+    array = np.asarray(value)
+    if np.iscomplexobj(array):
+        raise InputError(f"{what} has complex values: Complex data not supported")
+    if what == "A" and array.ndim >= 2 and array.shape[-1] == 0:
+        raise InputError(
+            f"0 feature(s) (shape={array.shape}) while a minimum of 1 is required (A has no "
+            "regressor columns)"
+        )
+    return array
 
 
 def partition(

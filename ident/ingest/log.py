@@ -36,6 +36,7 @@ from ident.errors import LogError, UnknownJointError
 
 WRENCH_AXES: tuple[str, ...] = ("fx", "fy", "fz", "tx", "ty", "tz")
 """Names of the six wrench axes, in the order ``[Fx, Fy, Fz, Tx, Ty, Tz]``."""
+_FRAME_KINDS = ("q", "dq", "ddq", "tau")
 
 
 class LogWarning(UserWarning):
@@ -399,3 +400,84 @@ class Log:
             if (a is None) != (b is None) or (a is not None and not np.array_equal(a, b)):
                 return False
         return bool(same)
+
+    # -- pandas ----------------------------------------------------------------------------------
+    def to_frame(self) -> Any:
+        """The log as a :class:`pandas.DataFrame` in the wide CSV layout.
+
+        Columns ``t``, ``q_<joint>``, ``dq_<joint>`` (then ``ddq_<joint>``, ``tau_<joint>``
+        when the log has them) and the wrench axes (``fx`` ... ``tz``), one row per sample;
+        the segments and the metadata are in ``frame.attrs`` (``"segments"``,
+        ``"metadata"``), where :meth:`from_frame` finds them.
+        """
+        import pandas as pd  # only for this view: pandas is slow to import
+
+        data: dict[str, Any] = {"t": self.t}
+        for kind in _FRAME_KINDS:
+            values = getattr(self, kind)
+            if values is not None:
+                data.update({f"{kind}_{j}": values[:, i] for i, j in enumerate(self.joint_names)})
+        data.update({axis: self.wrench[:, i] for i, axis in enumerate(self.axes)})
+        frame = pd.DataFrame(data)
+        frame.attrs["segments"] = [list(s) for s in self.segments]
+        frame.attrs["metadata"] = thaw_metadata(self.metadata)
+        return frame
+
+    @classmethod
+    def from_frame(
+        cls,
+        frame: Any,
+        *,
+        joint_names: Sequence[str] | None = None,
+        metadata: Mapping[str, Any] | None = None,
+    ) -> Log:
+        """A log from a :class:`pandas.DataFrame` in the layout of :meth:`to_frame`.
+
+        Parameters
+        ----------
+        frame : DataFrame
+            Columns ``t`` (or a time index named ``t``), ``q_<joint>`` and ``dq_<joint>`` for
+            every joint, optionally ``ddq_<joint>`` and ``tau_<joint>`` (all joints or none),
+            and the measured wrench axes among ``fx fy fz tx ty tz``. Other columns are
+            ignored.
+        joint_names : sequence of str, optional
+            The joints, in order (default: the ``q_`` columns in theirs).
+        metadata : mapping, optional
+            Default: ``frame.attrs["metadata"]``; the segments come from
+            ``frame.attrs["segments"]`` (one segment without it).
+
+        Raises
+        ------
+        LogError
+            If a column the log needs is missing, or the values do not make a log.
+        """
+        columns = [str(c) for c in frame.columns]
+        if "t" in columns:
+            t = frame["t"].to_numpy(dtype=float)
+        elif getattr(frame.index, "name", None) == "t":
+            t = frame.index.to_numpy(dtype=float)
+        else:
+            raise LogError(f"the frame has no time column 't' (columns {columns[:8]})")
+        names = list(joint_names or [c[2:] for c in columns if c.startswith("q_")])
+        if not names:
+            raise LogError(f"the frame has no joint position columns q_<joint> ({columns[:8]})")
+        arrays: dict[str, Any] = {}
+        for kind in _FRAME_KINDS:
+            wanted = [f"{kind}_{j}" for j in names]
+            present = [c for c in wanted if c in columns]
+            if kind in ("q", "dq") or present:
+                missing = [c for c in wanted if c not in columns]
+                if missing:
+                    raise LogError(f"the frame lacks the columns {missing}")
+                arrays[kind] = frame[wanted].to_numpy(dtype=float)
+        axes = tuple(a for a in WRENCH_AXES if a in columns)
+        attrs = getattr(frame, "attrs", {}) or {}
+        return cls(
+            t=t,
+            wrench=frame[list(axes)].to_numpy(dtype=float) if axes else None,
+            joint_names=tuple(names),
+            axes=axes,
+            metadata=dict(attrs.get("metadata", {}) if metadata is None else metadata),
+            segments=tuple(tuple(s) for s in attrs.get("segments", ())),
+            **arrays,
+        )
