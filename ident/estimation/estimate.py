@@ -81,6 +81,10 @@ class Estimate:
         Reference values when known (simulated data), for reports.
     path : dict or None
         Recursive estimates over time: ``{"t": [...], "values": [[...], ...]}``.
+    warnings : tuple of dict
+        What the sanity checks found (:mod:`ident.identification.sanity`), each
+        ``{"code": ..., "message": ...}`` (empty in estimates written before them). Given as
+        such dicts or ``(code, message)`` pairs.
     """
 
     robot: str
@@ -103,6 +107,7 @@ class Estimate:
     standard: Array | None = None
     true_values: Array | None = None
     path: dict[str, Any] | None = None
+    warnings: tuple[dict[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         q = len(self.names)
@@ -121,6 +126,7 @@ class Estimate:
                 raise InputError(f"standard must have shape (10 n,), got {std_params.shape!r}")
             object.__setattr__(self, "standard", std_params)
         object.__setattr__(self, "known", {str(k): float(v) for k, v in self.known.items()})
+        object.__setattr__(self, "warnings", _warnings(self.warnings))
 
     # -- views -----------------------------------------------------------------------------------
     @property
@@ -175,6 +181,13 @@ class Estimate:
             rows.append(row)
         return rows
 
+    def to_frame(self) -> Any:
+        """:meth:`table` as a :class:`pandas.DataFrame`, indexed by name."""
+        import pandas as pd  # only for this view: pandas is slow to import
+
+        frame = pd.DataFrame(self.table())
+        return frame.set_index("name") if len(frame) else frame
+
     # -- JSON --------------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dictionary (NaN and inf become null / strings)."""
@@ -222,6 +235,22 @@ class Estimate:
         except json.JSONDecodeError as exc:
             raise InputError(f"estimate is not valid JSON: {exc}") from None
         return cls.from_dict(data)
+
+
+def _warnings(items: Any) -> tuple[dict[str, str], ...]:
+    out = []
+    for item in items or ():
+        if isinstance(item, Mapping):
+            code, message = item.get("code", ""), item.get("message", "")
+        else:
+            try:
+                code, message = item
+            except (TypeError, ValueError):
+                raise InputError(
+                    f"estimate warnings must be {{code, message}} dicts, got {item!r}"
+                ) from None
+        out.append({"code": str(code), "message": str(message)})
+    return tuple(out)
 
 
 def _plain(value: Any) -> Any:

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
 from ident.estimation.estimate import Estimate
+from ident.identification import sanity
 from ident.identification.fitting import Fitting
 from ident.identification.methods import Fit
 from ident.identification.plan import (
@@ -96,10 +97,12 @@ def identify(
         raise InputError("identify needs at least one log")
     plan = make_plan(robot, config)
     logs = [check_log(robot, log, plan.spec) for log in logs]
+    found = sanity.check_logs(logs, robot, config.log_names)  # units, limits: before the fit
+    sanity.emit(found)
     robots = _log_robots(robot, config, len(logs))
     started = time.perf_counter()
     if plan.method.recursive:
-        return _identify_recursive(logs, robots, config, plan, started)
+        return _warned(_identify_recursive(logs, robots, config, plan, started), found)
     total, done = sum(log.n_samples for log in logs), 0
     summaries = []
     for log, under in zip(logs, robots, strict=True):
@@ -110,7 +113,15 @@ def identify(
         done += log.n_samples
         if config.progress is not None:
             config.progress(done, total)
-    return solve_summary(robot, config, plan, pairwise_tree(summaries, merge_summaries), started)
+    summary = pairwise_tree(summaries, merge_summaries)
+    return _warned(solve_summary(robot, config, plan, summary, started), found)
+
+
+def _warned(estimate: Estimate, found: tuple[sanity.SanityWarning, ...]) -> Estimate:
+    """The estimate with the logs' sanity warnings ahead of its own (``estimate.warnings``)."""
+    if not found:
+        return estimate
+    return replace(estimate, warnings=(*found, *estimate.warnings))
 
 
 def _log_robots(robot: Robot, config: IdentifyConfig, n_logs: int) -> list[Robot]:
@@ -235,7 +246,7 @@ def _estimate(
     true_values = None
     if config.true_params is not None:
         true_values = problem.true_values(config.true_params)
-    return Estimate(
+    estimate = Estimate(
         robot=config.robot_spec or robot.name,
         robot_name=robot.name,
         joint_names=robot.joint_names,
@@ -257,6 +268,9 @@ def _estimate(
         true_values=true_values,
         path=path,
     )
+    found = sanity.check_estimate(estimate)  # a relative std above 100 %
+    sanity.emit(found, stacklevel=5)  # the caller of identify, solve_summary's too
+    return replace(estimate, warnings=found) if found else estimate
 
 
 def _options_summary(config: IdentifyConfig, plan: Plan, data: _Data) -> dict[str, Any]:

@@ -496,6 +496,7 @@ class JobOut(BaseModel):
                         "robot": "planar3",
                         "names": ["Izz3", "mx3"],
                         "values": [0.333, 0.5],
+                        "warnings": [],
                     },
                     "error": None,
                     "error_type": None,
@@ -514,7 +515,10 @@ class JobOut(BaseModel):
     status: JobStatus
     request: dict[str, Any]
     estimate: dict[str, Any] | None = Field(
-        None, description="The same JSON as `ident identify --out`."
+        None,
+        description="The same JSON as `ident identify --out`; its `warnings` list holds what "
+        "the sanity checks found, each `{code, message}` (codes: degrees, velocity_scale, "
+        "acceleration_scale, position_limits, velocity_limits, relative_std).",
     )
     error: str | None = None
     error_type: str | None = None
