@@ -57,8 +57,8 @@ def export_urdf_command(
     if out.resolve() == source.resolve():
         raise InputError(f"--out {out} is the robot's own URDF; write a copy elsewhere")
     result = export_urdf(
-        source,
         Estimate.from_json(read_text_file(estimate, "estimate file")),
+        source,
         payload=PayloadOptions(enabled=payload, link=payload_link, parent=payload_parent),
     )
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -47,7 +47,7 @@ def feedforward(
         desired = ff.table_trajectory(t, ff.order_table_columns(names, bot, q), rate=rate)
     else:
         desired = ff.parse_trajectory_spec(trajectory, bot.n_joints, rate=rate or 1000.0)
-    table = ff.feedforward_table(bot, ff.torque_model_from_estimate(bot, est), desired)
+    table = ff.feedforward_table(bot, ff.torque_model_from_estimate(est, bot), desired)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(table.to_csv() if suffix == ".csv" else json.dumps(table.to_dict()))
     typer.echo(

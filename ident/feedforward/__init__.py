@@ -24,6 +24,9 @@ Examples
 (301, 3)
 """
 
+import sys
+import types
+
 from ident.feedforward.desired import (
     DesiredTrajectory,
     order_table_columns,
@@ -58,3 +61,16 @@ __all__ = [
     "torque_model_from_standard",
     "torque_model_from_wrench",
 ]
+
+
+class _CallableModule(types.ModuleType):
+    """This package, callable: ``ident.feedforward(estimate, robot, trajectory)`` is
+    :func:`ident.feedforward.of_estimate.feedforward` (the Python API's function of the name)."""
+
+    def __call__(self, estimate, robot=None, trajectory="paper", *, rate=None):
+        from ident.feedforward.of_estimate import feedforward
+
+        return feedforward(estimate, robot, trajectory, rate=rate)
+
+
+sys.modules[__name__].__class__ = _CallableModule

@@ -132,7 +132,7 @@ def _estimate_field(estimate: Any, *names: str) -> Any:
 
 
 def torque_model_from_estimate(
-    robot: Robot, estimate: Any, *, tol: float = DEDUCE_TOL
+    estimate: Any, robot: Robot, *, tol: float = DEDUCE_TOL
 ) -> TorqueModel:
     """alpha from an estimate of the wrench-model base parameters.
 

@@ -286,8 +286,8 @@ def _is_payload_estimate(estimate: Estimate, n: int) -> bool:
 
 
 def export_urdf(
-    urdf: str | os.PathLike,
     estimate: Estimate,
+    urdf: str | os.PathLike,
     *,
     payload: PayloadOptions | None = None,
 ) -> UrdfExport:
@@ -295,10 +295,10 @@ def export_urdf(
 
     Parameters
     ----------
-    urdf : path-like
-        The robot's URDF (the one the estimate's robot was loaded from).
     estimate : Estimate
         A physically consistent estimate (made with ``--physical``: ``estimate.standard``).
+    urdf : path-like
+        The robot's URDF (the one the estimate's robot was loaded from).
     payload : PayloadOptions, optional
 
     Returns

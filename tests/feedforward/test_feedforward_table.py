@@ -44,12 +44,12 @@ def test_spatial_robot_with_gravity_equals_rnea(name):
     q0 = rng.uniform(-1, 1, robot.n_joints)
     traj = ff.quintic_trajectory(q0, q0 + rng.uniform(-1, 1, robot.n_joints), 2.0, rate=50.0)
     model = ff.torque_model_from_estimate(
-        robot,
         {
             "model": "wrench",
             "names": list(base_parameters(robot, "wrench").names),
             "values": base_parameters(robot, "wrench").values(robot.nominal).tolist(),
         },
+        robot,
     )
     table = ff.feedforward_table(robot, model, traj)
     expected = rnea(robot, robot.nominal, traj)
@@ -93,9 +93,9 @@ def test_refuses_when_alpha_is_not_deducible_from_beta():
 def test_estimate_for_another_robot_is_refused():
     robot = planar3()
     with pytest.raises(FeedforwardError, match="does not fit robot"):
-        ff.torque_model_from_estimate(robot, {"names": ["m1", "m2"], "values": [1.0, 2.0]})
+        ff.torque_model_from_estimate({"names": ["m1", "m2"], "values": [1.0, 2.0]}, robot)
     with pytest.raises(FeedforwardError, match="wrench-model"):
-        ff.torque_model_from_estimate(robot, {"model": "torque", "names": ["a"], "values": [1.0]})
+        ff.torque_model_from_estimate({"model": "torque", "names": ["a"], "values": [1.0]}, robot)
 
 
 def test_table_trajectory_reproduces_a_sampled_quintic():

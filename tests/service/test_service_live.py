@@ -73,7 +73,7 @@ def test_live_server_end_to_end(live_server_factory):
         table = ff.FeedforwardTable.from_dict(r.json())
         robot = planar3()
         local = ff.feedforward_table(
-            robot, ff.torque_model_from_estimate(robot, est), ff.paper_trajectory(3, rate=100.0)
+            robot, ff.torque_model_from_estimate(est, robot), ff.paper_trajectory(3, rate=100.0)
         )
         np.testing.assert_allclose(table.tau_ff, local.tau_ff, rtol=0, atol=1e-12)
         true = ff.feedforward_table(

@@ -93,7 +93,7 @@ def feedforward_table(
             f"the trajectory has {desired.n_joints} joints, robot {robot.name!r} has "
             f"{robot.n_joints}"
         )
-    model = ff.torque_model_from_estimate(robot, estimate)
+    model = ff.torque_model_from_estimate(estimate, robot)
     table = ff.feedforward_table(robot, model, desired)
     if body.format == "csv":
         return Response(table.to_csv(), media_type="text/csv")
