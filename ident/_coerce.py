@@ -52,5 +52,15 @@ def as_estimate(estimate: Any) -> Any:
 
 
 def estimate_robot(estimate: Any, robot: Any) -> Any:
-    """``robot`` as a robot; None: the estimate's (``estimate.robot`` loaded again)."""
-    return as_robot(estimate.robot if robot is None else robot)
+    """``robot`` as a robot; None: the estimate's (``estimate.robot`` loaded again). A robot
+    named here (None, a name or a path) gets the sensor and gravity the estimate records; a
+    :class:`~ident.robot.Robot` is used as it is. Either must have the recorded fingerprint."""
+    from ident.identification.provenance import check_robot, recorded_robot
+    from ident.robot import Robot
+
+    if isinstance(robot, Robot):
+        check_robot(estimate, robot)
+        return robot
+    loaded = as_robot(estimate.robot if robot is None else robot)
+    check_robot(estimate, loaded, given=None if robot is None else str(robot))
+    return recorded_robot(loaded, estimate)

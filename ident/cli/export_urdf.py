@@ -33,7 +33,11 @@ def export_urdf_command(
     estimate: Path = typer.Argument(
         ..., readable=False, help="Estimate JSON made with --physical."
     ),
-    robot: str = typer.Option(..., help="The robot's URDF: a bundled name or a .urdf path."),
+    robot: str | None = typer.Option(
+        None,
+        help="The robot's URDF: a bundled name or a .urdf path (default: the estimate's; another "
+        "one must have the same kinematics).",
+    ),
     out: Path = typer.Option(
         ..., readable=False, help="The URDF to write (a copy with identified inertials)."
     ),
@@ -47,19 +51,40 @@ def export_urdf_command(
     payload_parent: str = typer.Option(
         None, help="Link the payload is fixed to (default: the last joint's link)."
     ),
+    prior: str = typer.Option(
+        "urdf",
+        help="urdf: the directions the data leave free (the null space of the base parameters) "
+        "take the URDF's values; none: the solver's.",
+    ),
     quiet: bool = typer.Option(False, help="Print only the output path."),
 ) -> None:
-    """Write the identified standard parameters into the <inertial>s of a copy of the URDF."""
-    from ident.estimation.estimate import Estimate
-    from ident.report.urdf import PayloadOptions, export_urdf
+    """Write the identified standard parameters into the <inertial>s of a copy of the URDF.
 
-    source = urdf_path(robot)
+    The directions of the standard parameters the data do not determine are filled from the
+    URDF (--prior urdf, the default: the base parameters stay those identified); the summary
+    says how many, and each link's exported mass next to the URDF's.
+    """
+    from ident.estimation.estimate import Estimate
+    from ident.identification.provenance import check_robot, recorded_spec
+    from ident.report.urdf import PRIORS, PayloadOptions, export_urdf
+    from ident.robot import load_robot
+
+    if prior not in PRIORS:
+        raise InputError(f"--prior must be one of {', '.join(PRIORS)}, got {prior!r}")
+    est = Estimate.from_json(read_text_file(estimate, "estimate file"))
+    spec = robot if robot is not None else recorded_spec(est)
+    if spec is None:
+        raise InputError("the estimate does not record its robot: give its URDF with --robot")
+    source = urdf_path(spec)
     if out.resolve() == source.resolve():
         raise InputError(f"--out {out} is the robot's own URDF; write a copy elsewhere")
+    if est.provenance:
+        check_robot(est, load_robot(source), given=spec)
     result = export_urdf(
-        Estimate.from_json(read_text_file(estimate, "estimate file")),
+        est,
         source,
         payload=PayloadOptions(enabled=payload, link=payload_link, parent=payload_parent),
+        prior=prior,
     )
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(result.text)

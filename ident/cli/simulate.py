@@ -83,8 +83,8 @@ def simulate_command(
     trajectory: Path = typer.Option(
         None,
         readable=False,
-        help="Track this trajectory file (t, q_, dq_, ddq_ per joint, as ident excite writes) "
-        "instead of running --experiment.",
+        help="Track this trajectory file of ident excite (traj.csv: t, q_, dq_, ddq_ per joint; "
+        "or traj.yaml) instead of running --experiment.",
     ),
     controller: str = typer.Option(
         "pdplus",
@@ -237,7 +237,7 @@ def _track(
     """``ident simulate --trajectory``: track the file's motion and write the log."""
     import numpy as np
 
-    from ident.ingest.trajectory_files import read_trajectory_csv
+    from ident.ingest.trajectory_files import read_trajectory
     from ident.robot import load_robot
     from ident.simulate import Plant
     from ident.simulate.experiments import TRACKING_CONTROLLERS, tracking_run
@@ -247,7 +247,7 @@ def _track(
         raise InputError(f"--controller must be one of {TRACKING_CONTROLLERS}, got {controller!r}")
     if duration is not None and not duration > 0:
         raise InputError(f"--duration must be > 0 s, got {duration}")
-    samples = read_trajectory_csv(trajectory)
+    samples = read_trajectory(trajectory)  # q, dq, ddq as written (CSV or JointTrajectory YAML)
     rob = load_robot(robot)
     names = list(samples.joint_names)
     if sorted(names) != sorted(rob.joint_names):

@@ -85,6 +85,16 @@ class Estimate:
         What the sanity checks found (:mod:`ident.identification.sanity`), each
         ``{"code": ..., "message": ...}`` (empty in estimates written before them). Given as
         such dicts or ``(code, message)`` pairs.
+    provenance : dict
+        What using the estimate needs to know of how it was made (empty in estimates written
+        before it existed): ``robot`` (``spec``, ``name``, ``fingerprint``: the kinematics
+        and parameter layout, :func:`ident.robot.parsed.layout_fingerprint`), ``sensor``
+        (``xyz``, ``rpy``, ``rotation``, ``sign``, ``axes``), ``gravity``, ``rows`` (the
+        :meth:`~ident.identification.rowspec.RowSpec.parse` words: form, filter, model, bias,
+        trim, friction, armature, resample, max_gap, static_threshold, and the ``trim_s``
+        used), and, from the command line or the service, ``mapping`` (columns, topics, time
+        source) and ``mount`` (the sensor and gravity words as given). Read and applied by
+        :mod:`ident.identification.provenance`.
     """
 
     robot: str
@@ -108,6 +118,7 @@ class Estimate:
     true_values: Array | None = None
     path: dict[str, Any] | None = None
     warnings: tuple[dict[str, str], ...] = ()
+    provenance: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         q = len(self.names)
@@ -127,6 +138,7 @@ class Estimate:
             object.__setattr__(self, "standard", std_params)
         object.__setattr__(self, "known", {str(k): float(v) for k, v in self.known.items()})
         object.__setattr__(self, "warnings", _warnings(self.warnings))
+        object.__setattr__(self, "provenance", dict(self.provenance or {}))
 
     # -- views -----------------------------------------------------------------------------------
     @property

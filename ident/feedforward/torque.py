@@ -145,7 +145,12 @@ def torque_model_from_estimate(
     FeedforwardError
         If the estimate is not of the wrench model, belongs to another robot, or alpha cannot
         be deduced from it.
+    InputError
+        If ``robot`` has another fingerprint than the one the estimate records.
     """
+    from ident.identification.provenance import check_robot
+
+    check_robot(estimate, robot)  # the recorded fingerprint, when there is one
     model = _estimate_field(estimate, "model")
     if model not in (None, "wrench"):
         raise FeedforwardError(f"feedforward needs a wrench-model estimate, got model {model!r}")

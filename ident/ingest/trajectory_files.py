@@ -158,3 +158,24 @@ def read_ros2_trajectory(path: str | os.PathLike) -> TrajectorySamples:
             f"velocities and accelerations ({exc})"
         ) from None
     return TrajectorySamples(np.array(t), *arrays, names)
+
+
+YAML_SUFFIXES: tuple[str, ...] = (".yaml", ".yml")
+
+
+def is_trajectory_csv(header: list[str]) -> bool:
+    """Whether a CSV header is :func:`write_trajectory_csv`'s layout: ``t`` and, for every
+    ``q_<joint>`` column, its ``dq_<joint>`` and ``ddq_<joint>``."""
+    names = [c[2:] for c in header if c.startswith("q_") and len(c) > 2]
+    have = set(header)
+    complete = all(f"dq_{n}" in have and f"ddq_{n}" in have for n in names)
+    return "t" in have and bool(names) and complete
+
+
+def read_trajectory(path: str | os.PathLike) -> TrajectorySamples:
+    """Any trajectory file ``ident excite`` writes: the CSV (:func:`read_trajectory_csv`) or
+    the ``JointTrajectory`` YAML (``.yaml``/``.yml``, :func:`read_ros2_trajectory`), with its
+    positions, velocities and accelerations as written."""
+    if Path(path).suffix.lower() in YAML_SUFFIXES:
+        return read_ros2_trajectory(path)
+    return read_trajectory_csv(path)

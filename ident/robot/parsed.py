@@ -122,3 +122,31 @@ def fingerprint(robot: Robot) -> bytes:
     put(s.rotation, s.translation, s.axes, s.sign)
     put(None if robot.nominal is None else robot.nominal, sorted(robot.known.items()))
     return digest.digest()
+
+
+def layout_fingerprint(robot: Robot) -> str:
+    """SHA-256 (hex) of what makes ``robot`` the robot of an estimate: its kinematics (joint
+    names, kinds, parents, placements, axes) and its parameter layout (ten standard parameters
+    per moving link).
+
+    Unlike :func:`fingerprint`, the name, the sensor, the gravity, the limits, the nominal
+    inertials and the known values are left out: the sensor and gravity are choices of the
+    identification (recorded in the estimate on their own), a URDF with other inertials (one
+    ``ident export-urdf`` wrote) is still the robot the estimate belongs to, and known values
+    are the estimate's own (``Estimate.known``).
+    """
+    digest = hashlib.sha256(b"ident robot layout 1")
+
+    def put(*values) -> None:
+        for value in values:
+            if isinstance(value, np.ndarray):
+                data = np.ascontiguousarray(value, dtype=np.float64).tobytes()
+            else:
+                data = repr(value).encode()
+            digest.update(len(data).to_bytes(8, "little"))
+            digest.update(data)
+
+    put(robot.n_joints, robot.n_params)
+    for j in robot.joints:
+        put(j.name, j.kind, j.parent, j.rotation, j.translation, j.axis)
+    return digest.hexdigest()

@@ -20,8 +20,10 @@ from typer.testing import CliRunner
 from ident.cli import app
 from ident.estimation.estimate import Estimate
 from ident.ingest import Log, write_log
+from ident.params import min_pseudo_inertia_eigenvalues
 from ident.regressors import base_wrench, joint_torque
 from ident.robot import bundled_urdfs, load_robot
+from ident.robot.parsed import layout_fingerprint
 from ident.trajectory import fourier_excitation
 
 runner = CliRunner()
@@ -118,14 +120,54 @@ def test_round_trip_pinocchio_reproduces_the_estimates_predictions(physical_esti
     # measured 4e-16 for both: the file carries every digit
     assert _rel(tau, own_tau) <= 1e-13
     assert _rel(wrench, own_wrench) <= 1e-13
-    # ident's own loader reads the same parameters back
+    # ident's own loader reads back the identified base parameters (the directions the data
+    # leave free are the URDF's: test_the_unidentifiable_directions_come_from_the_urdf)
     scale = np.abs(estimate.standard).max()
-    np.testing.assert_allclose(load_robot(out).nominal, estimate.standard, atol=1e-13 * scale)
+    read = load_robot(out)
+    base = estimate.base_matrix
+    np.testing.assert_allclose(base @ read.nominal, base @ estimate.standard, atol=1e-13 * scale)
+    # and, with --prior none, the solver's standard parameters as they are
+    kept = physical_estimate / "solver.urdf"
+    _invoke("export-urdf", str(est_path), "--robot", "panda", "--prior", "none",
+            "--out", str(kept), "--quiet")  # fmt: skip
+    np.testing.assert_allclose(load_robot(kept).nominal, estimate.standard, atol=1e-13 * scale)
+    # the exported URDF is the same robot for the estimate (same kinematics: same fingerprint)
+    assert layout_fingerprint(read) == layout_fingerprint(panda)
     # the hand and fingers, merged into link 7 by Pinocchio, are stated and emptied
     assert "merged links " + ", ".join(HAND) in printed
     links = {link.get("name"): link for link in ET.parse(out).getroot().iter("link")}
     assert all(links[name].find("inertial") is None for name in HAND)
     assert links["panda_link0"].find("inertial") is not None  # the root link is not identified
+
+
+def test_the_unidentifiable_directions_come_from_the_urdf(physical_estimate, panda):
+    """The solver's values in the null space of the base map are arbitrary (link 2: 3.4 kg
+    against the URDF's 0.647); the export takes the URDF's there, keeps the identified base
+    parameters, stays physically consistent, and says so, masses next to the URDF's."""
+    est_path, out = physical_estimate / "est.json", physical_estimate / "filled.urdf"
+    estimate = Estimate.from_json(est_path)
+    printed = _invoke("export-urdf", str(est_path), "--robot", "panda", "--out", str(out))
+    directions = estimate.standard.size - np.linalg.matrix_rank(estimate.base_matrix)
+    assert f"unidentifiable directions: {directions}, filled from the URDF prior" in printed
+    assert directions == 22  # 70 standard parameters, 48 base ones
+    written = load_robot(out).nominal
+    masses, urdf, solver = written[0::10], panda.nominal[0::10], estimate.standard[0::10]
+    for i, (m, m_urdf) in enumerate(zip(masses, urdf, strict=True)):
+        link = f"panda_link{i + 1} (panda_joint{i + 1}): identified body written; "
+        assert f"{link}mass {m:.3f} kg (URDF {m_urdf:.3f} kg)" in printed
+    assert solver[1] > 3 * urdf[1]  # the solver's link 2: 3.4 kg
+    # measured 0.669 kg: the data (masses 1.1 x the URDF's) fix only combinations
+    assert abs(masses[1] - urdf[1]) < 0.15 * urdf[1]
+    assert np.abs(masses - 1.1 * urdf).max() < np.abs(solver - 1.1 * urdf).max() / 3
+    # the base parameters are those identified, to rounding, and the bodies are consistent
+    scale = np.abs(estimate.standard).max()
+    base = estimate.base_matrix
+    np.testing.assert_allclose(base @ written, base @ estimate.standard, atol=1e-13 * scale)
+    assert min_pseudo_inertia_eigenvalues(written).min() >= -1e-12
+    # --prior none keeps the solver's and says nothing of directions
+    kept = _invoke("export-urdf", str(est_path), "--robot", "panda", "--prior", "none",
+                   "--out", str(physical_estimate / "kept.urdf"))  # fmt: skip
+    assert "unidentifiable" not in kept and f"mass {solver[1]:.3f} kg (URDF 0.647 kg)" in kept
 
 
 def test_everything_but_the_inertials_is_kept(physical_estimate):

@@ -11,7 +11,7 @@ from sqlalchemy.exc import IntegrityError
 
 from ident.limits import ReadLimits
 from ident_service.deps import ApiKeyDep, SettingsDep, StorageDep
-from ident_service.errors import NotFound, PayloadTooLarge
+from ident_service.errors import NotFound, PayloadTooLarge, UnsupportedMedia
 from ident_service.logs_store import detect_format, inspect_staged, safe_display_name, summarize
 from ident_service.mapping import log_mapping
 from ident_service.schemas import (
@@ -79,10 +79,22 @@ def upload_log(
     time_source: Annotated[
         str | None, Form(pattern="^(header|log)$", description="MCAP stamps: header or log.")
     ] = None,
+    wrench: Annotated[
+        UploadFile | None,
+        File(
+            description="The two-file layout: the wrench CSV (t, fx..tz) of the joints CSV in "
+            "`file`, each with its own stamps (as `ident identify JOINTS --wrench WRENCH`)."
+        ),
+    ] = None,
 ) -> LogOut:
     """The log is inspected and read under the mapping options (the same as the CLI's), which
     it keeps for the estimates that use it. The same bytes uploaded again are the same log; a
-    new mapping then replaces its own."""
+    new mapping then replaces its own.
+
+    With ``wrench``, the two CSV files are one log: read as ``ident identify JOINTS --wrench
+    WRENCH`` reads them (the wrench interpolated linearly onto the joint stamps, the mapping
+    applied), and stored as the one wide CSV of that log (17 significant digits: it reads back
+    to the same numbers, so its estimates are those of the pair); the summary names both."""
     words = {"columns": columns, "joint_topic": joint_topic, "wrench_topic": wrench_topic,
              "time_source": time_source}  # fmt: skip
     mapping = log_mapping(None, words)  # 422 on malformed words, before anything is stored
@@ -91,6 +103,10 @@ def upload_log(
         staged = storage.blobs.stage(file.file, limit=settings.max_upload_bytes)
     except UploadTooLarge as exc:
         raise PayloadTooLarge(f"{exc} (IDENT_MAX_UPLOAD_MB)") from None
+    filename, pair = file.filename, None
+    if wrench is not None:
+        staged, pair = merge_pair(storage, settings, staged, file.filename, wrench, mapping)
+        filename, mapping = f"{pair['joints']}+{pair['wrench']}", log_mapping(None, {})
     with storage.session() as s:
         existing = s.scalars(select(LogRow).where(LogRow.sha256 == staged.sha256)).first()
     if existing is not None:
@@ -108,8 +124,10 @@ def upload_log(
     except Exception:
         storage.blobs.discard(staged)
         raise
-    display = safe_display_name(file.filename, fmt)
+    display = safe_display_name(filename, fmt)
     path, summary = inspect_staged(staged, fmt, display, mapping, limits)
+    if pair is not None:
+        summary["pair"] = pair
     storage.blobs.commit(dataclasses.replace(staged, path=path), f".{fmt}")
     row = LogRow(
         id=new_id("log"),
@@ -128,6 +146,61 @@ def upload_log(
         response.status_code = status.HTTP_200_OK
         return log_out(existing)
     return log_out(row)
+
+
+def merge_pair(storage, settings, staged, joints_name, wrench: UploadFile, mapping):
+    """The staged wide CSV of a joints CSV (``staged``) and its wrench CSV, and what the
+    summary says of the pair (both names, the mapping they were read with).
+
+    Raises
+    ------
+    UnsupportedMedia, PayloadTooLarge, LogError
+        On a file that is not CSV, too large, or a pair that does not read as a log (the
+        messages name the files as uploaded).
+    """
+    import os
+    import tempfile
+    from pathlib import Path as FilePath
+
+    from ident.errors import IdentError
+    from ident.ingest import write_log
+    from ident_service.logs_store import scrub
+
+    names = (safe_display_name(joints_name, "csv"), safe_display_name(wrench.filename, "csv"))
+    files = [staged]
+    try:
+        try:
+            files.append(storage.blobs.stage(wrench.file, limit=settings.max_upload_bytes))
+        except UploadTooLarge as exc:
+            raise PayloadTooLarge(f"{exc} (IDENT_MAX_UPLOAD_MB)") from None
+        for item, name in zip(files, names, strict=True):
+            if detect_format(item.head) != "csv":
+                raise UnsupportedMedia(f"{name}: the two-file layout is two CSV files")
+        for k, item in enumerate(files):  # the readers go by the suffix
+            path = item.path.with_suffix(f".{k}.csv")
+            os.replace(item.path, path)
+            files[k] = dataclasses.replace(item, path=path)
+        paths = [item.path for item in files]
+        limits = ReadLimits.from_settings(settings.limits)
+        try:
+            log = mapping.read(tuple(paths), limits=limits)
+        except IdentError as exc:
+            message = str(exc)
+            for path, name in zip(paths, names, strict=True):
+                message = scrub(message, FilePath(path), name)
+            raise type(exc)(message) from None
+        fd, merged = tempfile.mkstemp(dir=storage.blobs.tmp, prefix="pair-", suffix=".csv")
+        os.close(fd)
+        try:
+            write_log(log, merged)
+            with open(merged, "rb") as fh:
+                out = storage.blobs.stage(fh)
+        finally:
+            os.unlink(merged)
+    finally:
+        for item in files:
+            storage.blobs.discard(item)
+    return out, {"joints": names[0], "wrench": names[1], "mapping": mapping.words}
 
 
 @router.get("", response_model=LogList, summary="Uploaded logs, newest first")

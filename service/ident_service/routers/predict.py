@@ -46,8 +46,11 @@ def predict_log(
     row per stamp of the log, from its accelerations or a zero-phase derivative of its
     velocities (local quadratic fits on the true stamps, ``derivative_window`` s).
 
-    The robot, sensor and gravity default to the estimation job's (the request's options are
-    taken on top of them, a pose replacing the job's pose); the mapping to the log's.
+    The robot, sensor and gravity are the estimate's (its record: the job's robot, or the
+    robot an imported estimate names, with the sensor and gravity it was identified with); the
+    request's options are taken on top of them (a pose replacing the pose) and reported, one
+    per line, in the ``X-Ident-Overrides`` header; a robot of other kinematics is a 422 naming
+    both. The mapping is the log's (the one it was uploaded with), the request's on top.
     """
     from ident.estimation import Estimate
     from ident.identification import predict_measurements
@@ -55,13 +58,8 @@ def predict_log(
     from ident.ingest import write_table
 
     estimate = Estimate.from_dict(estimate_of(storage, job_id))
-    job = _get_job(storage, job_id).request
-    robot_id = body.robot or (None if job.get("imported") else job.get("robot"))
-    if not robot_id:
-        raise BadRequest("the estimate was imported: say which robot it is with 'robot'")
     request = body.model_dump()
-    mount = merge_mounts(mount_words(job), mount_words(request))
-    robot = mounted(get_robot(storage, robot_id), mount)
+    robot, overrides = _robot(storage, estimate, _get_job(storage, job_id).request, request)
     check_estimate(estimate, robot)
     with storage.session() as s:
         row = s.get(LogRow, body.log_id)
@@ -82,15 +80,46 @@ def predict_log(
         )
     except IdentError as exc:  # server paths never leave
         raise type(exc)(scrub(str(exc), FilePath(path), row.filename)) from None
+    headers = {"X-Ident-Overrides": "; ".join(overrides)} if overrides else None
     if body.format == "csv":
         text = io.StringIO()
         write_table(text, *prediction.table())
-        return Response(text.getvalue(), media_type="text/csv")
+        return Response(text.getvalue(), media_type="text/csv", headers=headers)
     return JSONResponse(
         PredictionOut(
             names=list(prediction.names),
             t=prediction.t.tolist(),
             values=prediction.values.tolist(),
             accelerations=prediction.accelerations,
-        ).model_dump()
+        ).model_dump(),
+        headers=headers,
     )
+
+
+def _robot(storage, estimate, job: dict, request: dict):
+    """The robot of a prediction and the override lines (see :func:`predict_log`)."""
+    from ident.identification.provenance import recorded_spec, robot_for_estimate
+    from ident.robot import RobotMount
+
+    robot_id = request.get("robot") or (None if job.get("imported") else job.get("robot"))
+    if not estimate.provenance:  # an estimate from before the record: the job's mount
+        if not robot_id:
+            raise BadRequest("the estimate was imported: say which robot it is with 'robot'")
+        mount = merge_mounts(mount_words(job), mount_words(request))
+        return mounted(get_robot(storage, robot_id), mount), []
+    if robot_id is None:
+        spec = recorded_spec(estimate)
+        if spec is None:
+            raise BadRequest("the estimate names no robot: say which robot it is with 'robot'")
+        try:
+            get_robot(storage, spec)
+        except NotFound:
+            raise BadRequest(
+                f"the estimate's robot {spec!r} is not a robot of this service: say which robot "
+                "it is with 'robot'"
+            ) from None
+    mount = RobotMount.parse(**mount_words(request))
+    applied = robot_for_estimate(
+        estimate, robot_id, mount, load=lambda spec: get_robot(storage, spec)
+    )
+    return applied.robot, applied.overrides
