@@ -258,21 +258,21 @@ def main() -> None:
     lines = []
     try:
         configs = [
-            ("rls (Joseph)", (100, 500), {"estimator": "rls"}),
+            ("rls (Joseph)", (100, 500), {"method": "rls"}),
             (
                 "rls (short form)",
                 (100, 500),
-                {"estimator": "rls", "options": {"update": "standard"}},
+                {"method": "rls", "options": {"update": "standard"}},
             ),
             (
                 "ols (normal eq.)",
                 (500,),
-                {"estimator": "ols", "options": {"accumulation": "normal"}},
+                {"method": "ols", "options": {"accumulation": "normal"}},
             ),
             (
                 "rls (short form), rows with ddq",
                 (100, 500),
-                {"estimator": "rls", "filter": "none", "options": {"update": "standard"}},
+                {"method": "rls", "filter": "none", "options": {"update": "standard"}},
             ),
         ]
         lines += [

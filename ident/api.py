@@ -182,7 +182,7 @@ def identify(logs: Any, robot: Any, *, method: str | None = None, **words: Any) 
     allowed.discard("method")
     for word in words:
         if word not in allowed:
-            raise _unknown(word, sorted(allowed))
+            raise _unknown(word, sorted({*allowed, "method"}))  # methodx: 'method' is likely
     method = method or DEFAULT_METHOD
     rob = as_robot(robot, {k: words.pop(k) for k in MOUNT_WORDS if k in words})
     mapping = LogMapping.parse(

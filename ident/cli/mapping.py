@@ -14,56 +14,43 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from ident.cli.options import choice_check
+from ident.identification.options import OPTION
+
 if TYPE_CHECKING:
     from ident.ingest.mapping import LogMapping
     from ident.robot import Robot
 
-COLUMNS_HELP = (
-    "Which CSV column holds which role: 'q={joint}_pos,dq={joint}_vel,tau={joint}_effort' "
-    "({joint}: the URDF joint name; {i}/{j}: its 0/1-based index), plain names for the time and "
-    "wrench axes ('t=time,fx=force.x'), or a preset (ur_rtde, rostopic)."
-)
+COLUMNS_HELP = OPTION["columns"].help
 
 Columns = Annotated[str | None, typer.Option("--columns", help=COLUMNS_HELP)]
 JointTopic = Annotated[
     str | None,
-    typer.Option(
-        "--joint-topic",
-        help="MCAP topic of the sensor_msgs/msg/JointState messages (default: the only one).",
-    ),
+    typer.Option("--joint-topic", help=OPTION["joint_topic"].help),
 ]
 WrenchTopic = Annotated[
     str | None,
-    typer.Option(
-        "--wrench-topic",
-        help="MCAP topic of the geometry_msgs/msg/WrenchStamped messages (default: the only one; "
-        "none: joint data only).",
-    ),
+    typer.Option("--wrench-topic", help=OPTION["wrench_topic"].help),
 ]
 TimeSource = Annotated[
     str,
-    typer.Option("--time-source", help="MCAP stamps: header (header.stamp) or log (log time)."),
+    typer.Option(
+        "--time-source",
+        help=OPTION["time_source"].help,
+        callback=choice_check(OPTION["time_source"]),
+    ),
 ]
 SensorFile = Annotated[
     Path | None,
-    typer.Option(
-        "--sensor",
-        readable=False,
-        help="Sensor description, YAML or JSON: xyz, rpy (pose in the root frame), frame, sign, "
-        "axes.",
-    ),
+    typer.Option("--sensor", readable=False, help=OPTION["sensor"].help),
 ]
 SensorFrame = Annotated[
     str | None,
-    typer.Option(
-        "--sensor-frame",
-        help="URDF link whose frame is the sensor frame (as a WrenchStamped frame_id names it); "
-        "it must be fixed to the robot's root.",
-    ),
+    typer.Option("--sensor-frame", help=OPTION["sensor_frame"].help),
 ]
 Gravity = Annotated[
     str | None,
-    typer.Option("--gravity", help="Gravity in the root frame, 'gx,gy,gz' m/s² (tilted mounts)."),
+    typer.Option("--gravity", help=OPTION["gravity"].help),
 ]
 
 

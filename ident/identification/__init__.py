@@ -3,7 +3,10 @@
 The CLI, the service's job worker and its websocket call this layer and nothing below it for
 identification; every user-facing option of the rows is parsed here once.
 
-- :mod:`.words` -- the row forms, the accelerations words, the default filter;
+- :mod:`.words` -- the row forms, the accelerations words, the defaults;
+- :mod:`.options` -- :data:`OPTIONS`, the one table of options (names, types, defaults, help)
+  the CLI, the HTTP API, the websocket and the Python keywords are made from or checked
+  against;
 - :mod:`.rowspec` -- :class:`RowSpec`, parsed once from those words;
 - :mod:`.rows` -- regressor rows from a log, chunk by chunk (:func:`iter_rows`,
   :class:`RowStream`);
@@ -44,6 +47,9 @@ _HOME: dict[str, str] = {
     "LogSummary": "summary",
     "METHODS": "methods",
     "Method": "methods",
+    "OPTION": "options",
+    "OPTIONS": "options",
+    "Option": "options",
     "PredictedMeasurements": "prediction",
     "Plan": "plan",
     "Prediction": "validation",
@@ -81,10 +87,13 @@ __all__ = [
     "DEFAULT_FILTER",
     "FORMS",
     "METHODS",
+    "OPTION",
+    "OPTIONS",
     "Estimate",
     "IdentifyConfig",
     "LogSummary",
     "Method",
+    "Option",
     "Plan",
     "PredictedMeasurements",
     "Prediction",
@@ -122,6 +131,7 @@ if TYPE_CHECKING:
     from ident.identification.batch import Estimate, identify, solve_summary
     from ident.identification.distributed import identify_on_cluster, validate_on_cluster
     from ident.identification.methods import METHODS, Method, method_named
+    from ident.identification.options import OPTION, OPTIONS, Option
     from ident.identification.plan import IdentifyConfig, Plan, make_plan
     from ident.identification.prediction import PredictedMeasurements, predict_measurements
     from ident.identification.problem import Problem, make_problem, split_known

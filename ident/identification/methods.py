@@ -1,7 +1,8 @@
 """The estimation methods by name: how each makes its estimator and reads its result.
 
-:data:`METHODS` is the one table the CLI (``--method``), the HTTP API (``method``) and the
-websocket (``estimator``) are read through; a new estimator is one entry here. Every entry
+:data:`METHODS` is the one table the CLI (``--method``), the HTTP API and the websocket
+(``method``) are read through; a new estimator is one entry here (and its name in
+:data:`~ident.identification.words.METHOD_NAMES`, which the front ends' choices read). Every entry
 says how to make the estimator for a :class:`~ident.identification.problem.Problem` from the
 user's options, how to read its result as a :class:`Fit`, and whether it is recursive
 (recorded path, side accumulation for the diagnostics).

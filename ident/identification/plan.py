@@ -21,6 +21,7 @@ from ident.errors import InputError, NotExcitedError
 from ident.identification.methods import METHODS, Method, method_named
 from ident.identification.problem import Problem, make_problem
 from ident.identification.rowspec import RowSpec
+from ident.identification.words import DEFAULT_METHOD
 from ident.robot import Robot
 
 MAX_PATH_POINTS = 2000
@@ -35,7 +36,8 @@ class IdentifyConfig:
     ----------
     method : str
         A name of :data:`~ident.identification.methods.METHODS`: ``ols``, ``wls``,
-        ``constrained``, ``gradient``, ``rls``, ``kalman``.
+        ``constrained``, ``gradient``, ``rls``, ``kalman`` (default
+        :data:`~ident.identification.words.DEFAULT_METHOD`, as every front end's).
     spec : RowSpec, optional
         How rows are formed (default: causal Butterworth-filtered base-wrench rows).
     known : mapping of str to float, optional
@@ -62,7 +64,7 @@ class IdentifyConfig:
         ``progress(samples_done, samples_total)`` after every chunk.
     """
 
-    method: str = "ols"
+    method: str = DEFAULT_METHOD
     spec: RowSpec | None = None
     known: Mapping[str, float] | None = None
     physical: bool = False

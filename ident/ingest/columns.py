@@ -11,8 +11,10 @@ A :class:`ColumnMap` names, for each role, the column (or field) that holds it:
 - ``q_<joint>`` or ``q<k>`` (any quantity): one joint's column by name;
 - ``name``: a per-joint pattern of columns holding the joint *names* in the first data row
   (``name=field.name{i}``, as ``rostopic echo -p`` writes them);
-- ``fx`` .. ``tz``: the column of a wrench axis (``fx=force.x``); axes not named are looked
-  for under their own names, and missing ones are not measured.
+- ``fx`` .. ``tz``: the column of a wrench axis (``fx=force.x``; ``mx`` .. ``mz``, the
+  moments, are other words for ``tx`` .. ``tz``: :data:`AXIS_ALIASES`); axes not named are
+  looked for under their own names (then their aliases: a column ``Mz`` is ``tz``), and
+  missing ones are not measured.
 
 Quantities the map does not name are found under the default names: ``q_<joint>`` or
 ``q1 .. qn`` (and ``dq_``, ``ddq_``, ``tau_``). Names are matched without regard to case.
@@ -50,6 +52,9 @@ TIME_NAMES: tuple[str, ...] = ("t", "time", "timestamp")
 ROLES: tuple[str, ...] = ("t", "time_scale", "name", *JOINT_KINDS, *WRENCH_AXES)
 """The keys of a column map (besides the per-joint ``q_<joint>`` / ``q<k>`` keys)."""
 PLACEHOLDERS: tuple[str, ...] = ("{joint}", "{i}", "{j}")
+AXIS_ALIASES: Mapping[str, str] = MappingProxyType({"mx": "tx", "my": "ty", "mz": "tz"})
+"""Other words for the wrench axes, as keys of a map and as column names (without regard to
+case, as every name): the moments ``Mx``, ``My``, ``Mz`` of F/T sensor exports."""
 
 COLUMN_MAPS: dict[str, str] = {
     "ur_rtde": "t=timestamp,q=actual_q_{i},dq=actual_qd_{i},ddq=target_qdd_{i}",
@@ -216,8 +221,11 @@ class ColumnMap:
                 names = text
             elif key in JOINT_KINDS:
                 joints[key] = text
-            elif key.lower() in WRENCH_AXES:
-                axes[key.lower()] = text
+            elif key.lower() in WRENCH_AXES or key.lower() in AXIS_ALIASES:
+                axis = AXIS_ALIASES.get(key.lower(), key.lower())
+                if axis in axes:
+                    raise InputError(f"columns: the {axis} axis is given twice ({key!r})")
+                axes[axis] = text
             elif _NUMBERED.match(key) or _NAMED.match(key):
                 single[key] = text
             else:
@@ -381,6 +389,8 @@ class _Resolver:
         axes = []
         for axis in WRENCH_AXES:
             c = self.find(cmap.axes.get(axis, axis))
+            if c is None and axis not in cmap.axes:  # a column named by an alias (Mz for tz)
+                c = next((self.find(a) for a, to in AXIS_ALIASES.items() if to == axis), None)
             if c is None and axis in cmap.axes and cmap.strict:
                 raise self.missing(f"{axis}={cmap.axes[axis]}, no such column")
             if c is not None:

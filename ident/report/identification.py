@@ -4,11 +4,15 @@ Files written into the report folder:
 
 - ``estimates.png`` -- every estimate with its +-2 sigma bar, relative to the true value when
   known (simulated data) or to the estimate itself, in %;
-- ``validation.png`` -- measured vs predicted wrench per axis on the validation data;
+- ``validation.png`` -- measured vs predicted wrench per axis on the validation data (the
+  held-out log; without one, the first log of the fit);
 - ``residuals.png`` -- the prediction residual per axis over time;
 - ``recursive.png`` -- recursive estimates over time (recursive methods);
 - ``summary.txt`` -- method, data, diagnostics and the parameter table
   (:func:`ident.report.summary.summary_text`, also what ``ident identify`` prints).
+
+:func:`identification_report` is the report of ``ident identify --report`` and of a service
+job (its figures): the same files from the same estimate and logs.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -134,6 +139,7 @@ def write_report(
     *,
     validation: tuple[Array, Array, Array] | None = None,
     validation_summary: dict | None = None,
+    shown_on: str = "validation",
 ) -> list[Path]:
     """Write the plots and ``summary.txt`` into ``folder``; returns the files written.
 
@@ -146,6 +152,8 @@ def write_report(
         Rows of the validation data (:func:`ident.identification.predict`).
     validation_summary : dict, optional
         From :func:`ident.identification.validation_summary`.
+    shown_on : str
+        What ``validation`` is, for the figure's title.
     """
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
@@ -153,7 +161,7 @@ def write_report(
     groups = estimate.data.get("groups") or [f"y{i + 1}" for i in range(99)]
     if validation is not None:
         t, meas, pred = validation
-        title = "validation: measured vs predicted"
+        title = f"{shown_on}: measured vs predicted"
         form = (validation_summary or {}).get("form", estimate.options.get("form"))
         if form != ACCEL:
             title += " (filtered wrench)"
@@ -166,6 +174,42 @@ def write_report(
     summary.write_text(summary_text(estimate, validation_summary))
     files.append(summary)
     return files
+
+
+def identification_report(
+    estimate: Estimate,
+    robot: Any,
+    folder: str | os.PathLike,
+    *,
+    validation: Any = None,
+    fit_log: Any = None,
+) -> list[Path]:
+    """The report of an identification, the same for ``ident identify --report`` and a job.
+
+    Measured vs predicted on the held-out log (``validation``, from
+    :func:`ident.identification.validate`), else on ``fit_log`` (the first log of the fit,
+    :func:`ident.identification.assess`); ``summary.txt`` is the summary ``ident identify``
+    prints (with the held-out log's prediction error when there is one).
+
+    Parameters
+    ----------
+    estimate : Estimate
+    robot : Robot
+        The robot of the fit (as mounted).
+    folder : path-like
+    validation : Validation, optional
+        Its ``prediction`` may be None (a validation on a cluster): then the fit log is shown.
+    fit_log : Log, optional
+    """
+    from ident.identification.validation import assess  # the rows: only when a log is shown
+
+    summary = None if validation is None else validation.summary
+    if validation is not None and validation.prediction is not None:
+        return write_report(estimate, folder, validation=validation.prediction,
+                            validation_summary=summary)  # fmt: skip
+    shown = None if fit_log is None else assess(estimate, robot, fit_log).prediction
+    return write_report(estimate, folder, validation=shown, validation_summary=summary,
+                        shown_on="first log of the fit")  # fmt: skip
 
 
 def _unit(group: str) -> str:

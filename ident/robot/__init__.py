@@ -39,7 +39,7 @@ from ident.robot.loader import (
     load_robot,
     read_sensor_file,
 )
-from ident.robot.mount import RobotMount, rpy_matrix
+from ident.robot.mount import RobotMount, matrix_rpy, rpy_matrix, sensor_words
 
 __all__ = [
     "BUILTIN_ROBOTS",
@@ -53,9 +53,11 @@ __all__ = [
     "bundled_urdfs",
     "datasets_dir",
     "load_robot",
+    "matrix_rpy",
     "nominal_or_raise",
     "planar",
     "planar3",
     "read_sensor_file",
     "rpy_matrix",
+    "sensor_words",
 ]

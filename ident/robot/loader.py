@@ -18,6 +18,7 @@ from ident import diskcache
 from ident.errors import IdentError, InputError, RobotError
 from ident.robot.description import Robot, Sensor, planar3
 from ident.robot.parsed import ParsedUrdf, robot_from_parsed
+from ident.suggest import did_you_mean
 
 BUILTIN_ROBOTS: dict[str, Callable[[], Robot]] = {"planar3": planar3}
 
@@ -64,12 +65,25 @@ def load_robot(spec: str | os.PathLike, *, sensor: Sensor | None = None) -> Robo
     path = Path(text)
     if path.suffix.lower() != ".urdf" and text in bundled_urdfs():
         path = bundled_urdfs()[text]
+    if is_xacro(path):
+        raise RobotError(
+            f"{text} is a xacro file, not a URDF: expand it first with `xacro {text} > "
+            "robot.urdf` and give robot.urdf"
+        )
     if not path.is_file():
+        hint = did_you_mean(text, [*BUILTIN_ROBOTS, *bundled_urdfs()])
         raise RobotError(
             f"unknown robot {text!r}: expected a built-in ({', '.join(BUILTIN_ROBOTS)}), a "
             f"bundled URDF ({', '.join(bundled_urdfs()) or 'none'}) or a path to a .urdf file"
+            + (f"; {hint}" if hint else "")
         )
     return _read_urdf(path, sensor)
+
+
+def is_xacro(path: str | os.PathLike) -> bool:
+    """Whether ``path`` names a xacro file (``.xacro``, ``.urdf.xacro``), which the URDF reader
+    does not expand."""
+    return str(path).lower().endswith(".xacro")
 
 
 def _read_urdf(path: Path, sensor: Sensor | None) -> Robot:

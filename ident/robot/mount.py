@@ -56,6 +56,34 @@ def rpy_matrix(rpy: Sequence[float]) -> NDArray[np.float64]:
     )
 
 
+def matrix_rpy(rotation: Any) -> tuple[float, float, float]:
+    """The URDF roll-pitch-yaw angles (rad) of a rotation matrix, the inverse of
+    :func:`rpy_matrix` (pitch in [-pi/2, pi/2]; at pitch +-pi/2 the roll is 0).
+
+    >>> [round(a, 6) for a in matrix_rpy(rpy_matrix([0.1, -0.2, 3.0]))]
+    [0.1, -0.2, 3.0]
+    """
+    m = np.asarray(rotation, dtype=float)
+    pitch = float(np.arctan2(-m[2, 0], np.hypot(m[0, 0], m[1, 0])))
+    if np.hypot(m[0, 0], m[1, 0]) < 1e-12:  # gimbal lock: yaw takes the whole turn
+        return 0.0, pitch, float(np.arctan2(-m[0, 1], m[1, 1]))
+    return float(np.arctan2(m[2, 1], m[2, 2])), pitch, float(np.arctan2(m[1, 0], m[0, 0]))
+
+
+def sensor_words(sensor: Any) -> dict[str, Any]:
+    """A :class:`~ident.robot.description.Sensor` as the one sensor description (the keys of
+    ``--sensor FILE``, the HTTP API's and the websocket's ``sensor``): ``xyz``, ``rpy``,
+    ``sign``, ``axes``, JSON-ready. :meth:`RobotMount.parse` of it gives the sensor back.
+
+    >>> from ident.robot import planar3
+    >>> sensor_words(planar3().sensor)
+    {'xyz': [0.0, 0.0, 0.0], 'rpy': [0.0, 0.0, 0.0], 'sign': 1, 'axes': ['fx', 'fy', 'tz']}
+    """
+    xyz = [float(v) + 0.0 for v in np.asarray(sensor.translation, dtype=float)]
+    rpy = [a + 0.0 for a in matrix_rpy(sensor.rotation)]  # + 0.0: no -0.0 in the JSON
+    return {"xyz": xyz, "rpy": rpy, "sign": int(sensor.sign), "axes": list(sensor.axes)}
+
+
 def _vector(value: Any, what: str) -> tuple[float, float, float]:
     if isinstance(value, str):
         value = [v for v in value.replace(",", " ").split() if v]

@@ -16,6 +16,8 @@ runs that parse in a separate process, for servers.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -114,11 +116,21 @@ def parse_urdf_bytes(data: bytes, stem: str) -> ParsedUrdf:
     default robot name)."""
     where = repr(f"{stem}.urdf")
     try:
-        model = pin.buildModelFromXML(data.decode("utf-8"))
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise RobotError(f"URDF file {where} is not UTF-8 text") from None
-    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with parser text
-        raise RobotError(f"URDF file {where} does not parse: {str(exc)[:300]}") from None
+    with _parser_stderr() as printed:
+        try:
+            model = pin.buildModelFromXML(text)
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with parser text
+            failure = exc
+        else:
+            failure = None
+    if failure is not None:  # urdfdom's own lines (it prints them to fd 2) say what is wrong
+        said = "; ".join(printed.lines)
+        because = f"{said} ({failure})" if said else str(failure)
+        raise RobotError(f"URDF file {where} does not parse: {because[:500]}") from None
+    printed.replay()  # a parse that succeeded: its warnings on stderr as before
     if model.njoints < 2:
         raise RobotError(f"URDF file {where} has no moving joints")
     joints: list[ParsedJoint] = []
@@ -165,6 +177,60 @@ def parse_urdf_bytes(data: bytes, stem: str) -> ParsedUrdf:
         link_names=link_names,
         frames=_link_frames(model),
     )
+
+
+class _Printed:
+    """What the URDF parser printed on fd 2 during a parse."""
+
+    def __init__(self) -> None:
+        self.raw = b""
+
+    @property
+    def lines(self) -> list[str]:
+        """urdfdom's messages, without its ``Error:`` prefixes and its source locations
+        (``at line 607 in /project/urdfdom/...``: the build machine's paths)."""
+        out = []
+        for line in self.raw.decode("utf-8", "replace").splitlines():
+            line = line.strip()
+            if not line or (line.startswith("at line ") and " in " in line):
+                continue
+            for prefix in ("Error:", "Warning:"):
+                line = line.removeprefix(prefix).strip()
+            out.append(line)
+        return out
+
+    def replay(self) -> None:
+        """Write what was printed to stderr after all."""
+        if self.raw:
+            import sys
+
+            sys.stderr.write(self.raw.decode("utf-8", "replace"))
+
+
+@contextmanager
+def _parser_stderr() -> Iterator[_Printed]:
+    """File descriptor 2 captured into a temporary file for the block: Pinocchio's URDF parser
+    (urdfdom, C++) prints why a file does not parse there, not into the exception; the CLI
+    makes it part of the one ``error:`` line. Without a usable fd 2, nothing is captured."""
+    import sys
+    import tempfile
+
+    printed = _Printed()
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield printed
+        return
+    with tempfile.TemporaryFile() as sink:
+        sys.stderr.flush()
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield printed
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            printed.raw = sink.read(64 * 1024)
 
 
 def _link_frames(model) -> dict[str, ParsedFrame]:

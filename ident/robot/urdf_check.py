@@ -56,6 +56,11 @@ class _Scanner:
     def start(self, tag: str, attrs: dict[str, str]) -> None:
         self.path.append(tag)
         depth = len(self.path)
+        if tag.startswith("xacro:"):  # macros Pinocchio's parser would not expand
+            raise self.fail(
+                f"a xacro file (<{tag[:50]}>), not a URDF: expand it first with `xacro "
+                f"{self.where.strip(chr(39))} > robot.urdf` and give robot.urdf"
+            )
         if depth > self.limits.max_xml_depth:
             raise self.fail(
                 f"elements nested deeper than {self.limits.max_xml_depth} (max_xml_depth)"

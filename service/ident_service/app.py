@@ -38,9 +38,10 @@ parameters converge. When the service has an API key, send it as `X-API-Key` eve
 (websocket clients that cannot set headers may add `?api_key=`).
 
 **Websocket `/stream/identify`.** First message, JSON:
-`{"type": "config", "robot": "planar3", "estimator": "rls", "options": {"noise_var": 1e-4},
-"filter": "first:31.4", "known": {}, "report_every": 500}` (estimators `rls`, `kalman`,
-`gradient`, or `ols`/`wls` accumulated in constant memory; `filter: "none"` streams
+`{"type": "config", "robot": "planar3", "method": "rls", "options": {"noise_var": 1e-4},
+"filter": "first:31.4", "known": {}, "report_every": 500}` (methods `rls`, `kalman`,
+`gradient`, or `ols`/`wls` accumulated in constant memory, default `wls` as for
+`POST /estimates`; the old key `estimator` closes with 4400; `filter: "none"` streams
 accelerations instead; `sensor`, `sensor_frame` and `gravity` as the CLI's `--sensor`,
 `--sensor-frame`, `--gravity`).
 The server answers `{"type": "ready", "columns": [...], "row_width": w}`.

@@ -25,9 +25,11 @@ log = logging.getLogger("service")
 
 
 class ServiceError(Exception):
-    """An error with an HTTP status, raised by the service itself."""
+    """An error with an HTTP status, raised by the service itself; ``label`` is the ``error``
+    of the body (default: the class name)."""
 
     status_code = 400
+    label: str | None = None
 
     def __init__(self, message: str) -> None:
         super().__init__(message)
@@ -51,7 +53,11 @@ class UnsupportedMedia(ServiceError):
 
 
 class BadRequest(ServiceError):
+    """Invalid input found by the service (422), labelled ``ValidationError`` as the request
+    validation's 422s, so a client sees one label for one status."""
+
     status_code = 422
+    label = "ValidationError"
 
 
 #: Library error class -> HTTP status; the first match in the MRO wins.
@@ -70,7 +76,8 @@ def status_of(exc: ie.IdentError) -> int:
 
 def error_body(exc: Exception, message: str | None = None, limit: int = 300) -> dict:
     text = message if message is not None else str(exc)
-    return {"detail": clean_message(text, limit) or type(exc).__name__, "error": type(exc).__name__}
+    label = (exc.label if isinstance(exc, ServiceError) else None) or type(exc).__name__
+    return {"detail": clean_message(text, limit) or label, "error": label}
 
 
 def storage_error(exc: Exception) -> tuple[int, str, str]:

@@ -8,16 +8,15 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from ident.identification.options import OPTION
 from ident.identification.words import (
-    ACCEL,
+    DEFAULT_DERIVATIVE_WINDOW,
     DEFAULT_FILTER,
-    DEFAULT_MAX_GAP_STEPS,
-    DEFAULT_STATIC_THRESHOLD,
     FILTER_PATTERN,
     FILTERED,
     FORMS,
-    RESAMPLE_MEDIAN,
-    RESAMPLE_NONE,
+    METHOD_NAMES,
+    MODEL_NAMES,
     RESAMPLINGS,
 )
 
@@ -73,57 +72,15 @@ class Health(BaseModel):
 # -- robots ------------------------------------------------------------------------------------
 
 
-class SensorIn(Strict):
-    """The base force/torque sensor of a robot."""
-
-    model_config = ConfigDict(
-        extra="forbid",
-        json_schema_extra={
-            "examples": [{"axes": ["fx", "fy", "tz"], "translation": [0, 0, -0.05], "sign": 1}]
-        },
-    )
-
-    rotation: list[FloatList] = Field(
-        default_factory=lambda: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        description="Orientation of the sensor frame in the root frame "
-        "(3x3, columns: S's axes in B).",
-        min_length=3,
-        max_length=3,
-    )
-    translation: FloatList = Field(
-        default_factory=lambda: [0.0, 0.0, 0.0],
-        description="Sensor origin in the root frame, m.",
-        min_length=3,
-        max_length=3,
-    )
-    axes: list[Literal["fx", "fy", "fz", "tx", "ty", "tz"]] = Field(
-        default_factory=lambda: ["fx", "fy", "fz", "tx", "ty", "tz"],
-        min_length=1,
-        max_length=6,
-        description="Measured axes.",
-    )
-    sign: Literal[1, -1] = Field(
-        1, description="+1: the sensor reports the wrench the robot exerts on it."
-    )
-
-    @field_validator("rotation")
-    @classmethod
-    def _rows_of_three(cls, value):
-        if any(len(row) != 3 for row in value):
-            raise ValueError("rotation must be a 3x3 matrix")
-        return _finite(value, "rotation")
-
-    @field_validator("translation")
-    @classmethod
-    def _finite_translation(cls, value):
-        return _finite(value, "translation")
-
-
 class SensorOut(BaseModel):
-    rotation: list[FloatList]
-    translation: FloatList
-    axes: list[str]
+    """A robot's sensor in the one sensor schema (``SensorSpec``, ``ident identify --sensor
+    FILE``): its pose (``xyz`` m, ``rpy`` URDF roll-pitch-yaw rad, in the root frame), sign and
+    measured axes."""
+
+    xyz: FloatList
+    rpy: FloatList
     sign: int
+    axes: list[str]
 
 
 class RobotOut(BaseModel):
@@ -139,10 +96,10 @@ class RobotOut(BaseModel):
                     "joint_kinds": ["revolute", "revolute", "revolute"],
                     "gravity": [0, 0, -9.81],
                     "sensor": {
-                        "rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
-                        "translation": [0, 0, 0],
-                        "axes": ["fx", "fy", "tz"],
+                        "xyz": [0, 0, 0],
+                        "rpy": [0, 0, 0],
                         "sign": 1,
+                        "axes": ["fx", "fy", "tz"],
                     },
                     "known": {"my1": 0.0, "my2": 0.0, "my3": 0.0},
                     "has_nominal": True,
@@ -299,7 +256,18 @@ class LogList(BaseModel):
 
 # -- estimates ---------------------------------------------------------------------------------
 
-Method = Literal["ols", "wls", "constrained", "gradient", "rls", "kalman"]
+Method = Literal[METHOD_NAMES]
+
+
+def from_table(name: str, front: str = "http", **constraints: Any) -> Any:
+    """A field with the default and the help of option ``name`` of the one table
+    (:data:`ident.identification.options.OPTIONS`); ``constraints`` as :func:`Field`'s (a
+    ``default_factory`` for an empty mapping)."""
+    option = OPTION[name]
+    if "default_factory" not in constraints:
+        constraints["default"] = option.default_in(front)
+    constraints.setdefault("description", option.http_description())
+    return Field(**constraints)
 
 
 class RowOptions(Strict):
@@ -307,52 +275,21 @@ class RowOptions(Strict):
 
     The identification layer (``RowSpec.parse``) reads these words; what it refuses (friction
     or armature asked of the wrench model, which cannot see joint friction) is a 422 here and a
-    4400 close code on the websocket.
+    4400 close code on the websocket. Defaults and help: the one table of options
+    (:mod:`ident.identification.options`).
     """
 
-    model: Literal["wrench", "torque", "combined", "gravity"] = Field(
-        "wrench",
-        description="Rows: base wrench, joint torques, or both (the last two need tau; logs of "
-        "joint data only serve the torque model); gravity: the base wrench of the static "
-        "samples (postures), as `ident identify --model gravity`.",
+    model: Literal[MODEL_NAMES] = from_table("model")
+    static_threshold: float = from_table("static_threshold", gt=0, le=1e3)
+    friction: str | None = from_table(
+        "friction", max_length=64, pattern=r"^[a-z:0-9.eE+-]+(,[a-z:0-9.eE+-]+)*$"
     )
-    static_threshold: float = Field(
-        DEFAULT_STATIC_THRESHOLD,
-        gt=0,
-        le=1e3,
-        description="model=gravity: a sample is static when every |dq| is below this, rad/s.",
-    )
-    friction: str | None = Field(
-        None,
-        max_length=64,
-        pattern=r"^[a-z:0-9.eE+-]+(,[a-z:0-9.eE+-]+)*$",
-        description="Joint friction of the torque rows (as `ident identify --friction`): any of "
-        "viscous,coulomb,offset; coulomb:tanh:EPS or coulomb:dahl:XC for the Coulomb shape.",
-    )
-    armature: bool = Field(
-        False, description="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
-    )
-    resample: Literal[RESAMPLINGS] = Field(
-        RESAMPLE_NONE,
-        description=f"{RESAMPLE_MEDIAN!r}: segments with irregular stamps interpolated linearly "
-        "onto a uniform grid at the median step, stale rows dropped (as `--resample`); "
-        f"{RESAMPLE_NONE!r}: the stamps as they are (filtering needs them uniform).",
-    )
-    trim: float | None = Field(
-        None,
-        ge=0,
-        le=1e6,
-        description="Seconds dropped at the start of each segment (as `--trim`; default: the "
-        "filter's start-up transient).",
-    )
-    max_gap: float | None = Field(
-        None,
-        gt=0,
-        le=1e6,
-        description="A step longer than this, s, splits the log into segments, each filtered "
-        f"on its own (as `--max-gap`; default: the log's segments, split at "
-        f"{DEFAULT_MAX_GAP_STEPS:g} median steps).",
-    )
+    armature: bool | None = from_table("armature")
+    resample: Literal[RESAMPLINGS] = from_table("resample")
+    trim: float | None = from_table("trim", ge=0, le=1e6)
+    max_gap: float | None = from_table("max_gap", gt=0, le=1e6)
+    filter: str | None = from_table("filter", max_length=64, pattern=FILTER_PATTERN)
+    bias: bool = from_table("bias")
 
 
 class EstimateRequest(RowOptions, MappingOptions, MountOptions):
@@ -379,44 +316,32 @@ class EstimateRequest(RowOptions, MappingOptions, MountOptions):
         },
     )
 
-    log_ids: list[Annotated[str, Field(pattern=ID_PATTERN)]] = Field(min_length=1, max_length=32)
+    log_ids: list[Annotated[str, Field(pattern=ID_PATTERN)]] = Field(
+        min_length=1, max_length=32, description="Ids of uploaded logs (POST /logs)."
+    )
     robot: str = Field(pattern=ROBOT_ID_PATTERN, description="A robot id from GET /robots.")
-    method: Method = "ols"
-    form: Literal[FORMS] = Field(
-        FILTERED,
-        description="Regressor rows: causal filtered (no accelerations), zero-phase filtered, or "
-        "with the log's accelerations.",
+    method: Method = from_table("method")
+    form: Literal[FORMS] = from_table("form")
+    zero_phase: bool = from_table("zero_phase")
+    known: dict[Annotated[str, Field(max_length=16)], float] = from_table(
+        "known", default_factory=dict
     )
-    filter: str | None = Field(
-        None,
-        max_length=64,
-        pattern=FILTER_PATTERN,
-        description=f"'butter:ORDER:HZ' or 'first:LAMBDA_RAD_S' (default {DEFAULT_FILTER}); "
-        f"{ACCEL!r} or 'none' (as `ident identify --filter {ACCEL}`) means form={ACCEL!r}.",
+    log_gravity: list[Annotated[FloatList, Field(min_length=3, max_length=3)]] | None = from_table(
+        "log_gravity", max_length=32
     )
-    known: dict[Annotated[str, Field(max_length=16)], float] = Field(
-        default_factory=dict,
-        description='Known standard parameters ({"m3": 1.0}) or base parameters ({"beta2": 0.5}).',
+    physical: bool = from_table("physical")
+    prior: Literal["nominal", "none"] | None = from_table("prior")
+    options: dict[Annotated[str, Field(max_length=32)], float | int | bool | str] = from_table(
+        "options", default_factory=dict
     )
-    log_gravity: list[Annotated[FloatList, Field(min_length=3, max_length=3)]] | None = Field(
-        None,
-        max_length=32,
-        description="Gravity [gx, gy, gz] m/s² of each log, in the order of log_ids (postures "
-        "on a base tilted several ways), as `ident identify --log-gravity`.",
+    validate_log_id: str | None = from_table("validate", pattern=ID_PATTERN)
+    report: bool = from_table(
+        "report",
+        description="Make the report's figures (GET /estimates/{id}/figures/{name}): "
+        "estimates.png, validation.png and residuals.png (measured vs predicted on the held-out "
+        "log, else on the first log), recursive.png for recursive methods; as `ident identify "
+        "--report`, whose folder also holds summary.txt.",
     )
-    physical: bool = Field(False, description="Physically consistent fit (cvxpy).")
-    prior: Literal["nominal"] | None = Field(
-        None, description="Use the robot's nominal (URDF) parameters as the prior of the fit."
-    )
-    bias: bool = Field(False, description="Also estimate a constant sensor bias per axis.")
-    options: dict[Annotated[str, Field(max_length=32)], float | int | bool | str] = Field(
-        default_factory=dict,
-        description="Estimator options, e.g. forgetting, noise_var, gain, prior_weight.",
-    )
-    validate_log_id: str | None = Field(
-        None, pattern=ID_PATTERN, description="Held-out log for the report."
-    )
-    report: bool = Field(True, description="Make the report's PNG figures.")
 
     @field_validator("known")
     @classmethod
@@ -456,7 +381,7 @@ class PredictRequest(MappingOptions, MountOptions):
     )
     format: Literal["csv", "json"] = "csv"
     derivative_window: float = Field(
-        0.05,
+        DEFAULT_DERIVATIVE_WINDOW,
         gt=0,
         le=10.0,
         description="Logs without accelerations: seconds spanned by the zero-phase local "
@@ -593,11 +518,23 @@ class FeedforwardRequest(Strict):
                     "rate": 1000.0,
                     "format": "csv",
                 },
+                {"trajectory": "quintic:0:1.5708:3", "rate": 1000.0, "format": "json"},
             ]
         },
     )
 
-    trajectory: PaperTrajectory | QuinticTrajectory | TableTrajectory = Field(discriminator="kind")
+    trajectory: (
+        Annotated[
+            PaperTrajectory | QuinticTrajectory | TableTrajectory, Field(discriminator="kind")
+        ]
+        | Annotated[str, Field(max_length=4096)]
+    ) = Field(
+        description="An object (paper, quintic, table), or the text form of `ident feedforward "
+        "--trajectory`: paper[:REPEATS] or quintic:Q0:Q1:DURATION (Q: one value for all joints "
+        "or one per joint, comma-separated); the text is read by the library's one parser "
+        "(ident.feedforward.trajectory_words) into the object."
+    )
+
     rate: float | None = Field(
         None,
         gt=0,
@@ -611,6 +548,19 @@ class FeedforwardRequest(Strict):
         description="Robot id (default: the robot of the estimation job, or the estimate's "
         "robot name).",
     )
+
+    @field_validator("trajectory", mode="before")
+    @classmethod
+    def _text_form(cls, value):
+        if not isinstance(value, str):
+            return value
+        from ident.errors import TrajectoryError
+        from ident.feedforward.desired import trajectory_words
+
+        try:
+            return trajectory_words(value)
+        except TrajectoryError as exc:
+            raise ValueError(str(exc)) from None
 
 
 class FeedforwardOut(BaseModel):

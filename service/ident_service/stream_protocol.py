@@ -16,8 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import ConfigDict, Field, field_validator
 
-from ident.identification.words import ACCEL, DEFAULT_FILTER
-from ident_service.schemas import LINK_PATTERN, RowOptions, SensorSpec
+from ident.identification.words import STREAM_METHODS
+from ident_service.schemas import LINK_PATTERN, RowOptions, SensorSpec, from_table
 
 Array = NDArray[np.float64]
 MAX_BATCH_ROWS = 100_000
@@ -45,10 +45,12 @@ CLOSE_UNAUTHORIZED = 4401
 class StreamConfig(RowOptions):
     """First message of a ``/stream/identify`` connection.
 
-    ``model``, ``static_threshold``, ``friction``, ``armature``, ``max_gap`` mean what they
-    mean for ``POST
-    /estimates`` and ``ident identify``; ``resample`` other than ``none`` is refused (4400): a
-    stream takes its stamps as they come.
+    Every option means what it means for ``POST /estimates`` and ``ident identify``, with the
+    same name and default (the one table, :mod:`ident.identification.options`): ``method``,
+    ``filter``, ``bias``, ``model``, ``static_threshold``, ``friction``, ``armature``,
+    ``max_gap``, ``trim``; ``resample`` other than ``none`` is refused (4400): a stream takes
+    its stamps as they come. The old key ``estimator`` is refused (4400) with a message
+    naming ``method``.
     """
 
     model_config = ConfigDict(
@@ -59,7 +61,7 @@ class StreamConfig(RowOptions):
                 {
                     "type": "config",
                     "robot": "planar3",
-                    "estimator": "rls",
+                    "method": "rls",
                     "options": {"forgetting": 1.0},
                     "filter": "first:31.4",
                     "known": {"my1": 0.0},
@@ -72,30 +74,19 @@ class StreamConfig(RowOptions):
 
     type: Literal["config"] = "config"
     robot: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
-    estimator: Literal["rls", "kalman", "gradient", "ols", "wls"] = Field(
-        "rls",
+    method: Literal[STREAM_METHODS] = from_table(
+        "method",
+        "ws",
         description="Recursive (rls, kalman, gradient) or accumulated batch least squares (ols, "
-        "wls: the batch pipeline's estimate over all samples so far, in constant memory).",
+        "wls: the batch pipeline's estimate over all samples so far, in constant memory); the "
+        "default is POST /estimates' and `ident identify --method`'s.",
     )
-    options: dict[str, float | int | bool | str | list[float]] = Field(
-        default_factory=dict, description="Hyperparameters of the estimator (keyword arguments)."
+    options: dict[str, float | int | bool | str | list[float]] = from_table(
+        "options", "ws", default_factory=dict
     )
-    filter: str | None = Field(
-        None,
-        max_length=64,
-        description="'first:LAMBDA', 'butter:ORDER:HZ' (default "
-        f"{DEFAULT_FILTER}), or 'none' / {ACCEL!r} (rows carry ddq).",
-    )
-    known: dict[str, float] | None = Field(
-        None, description="Known standard parameters (default: the robot's)."
-    )
-    report_every: int = Field(
-        100, ge=1, le=10_000_000, description="Samples between estimate messages."
-    )
-    dt: float | None = Field(
-        None, gt=0, le=10.0, description="Sample spacing, s (default: from the first samples)."
-    )
-    bias: bool = Field(False, description="Also estimate a constant sensor bias per axis.")
+    known: dict[str, float] | None = from_table("known", "ws")
+    report_every: int = from_table("report_every", "ws", ge=1, le=10_000_000)
+    dt: float | None = from_table("dt", "ws", gt=0, le=10.0)
     sensor: SensorSpec | None = Field(
         None, description="The sensor's pose (xyz, rpy or frame), sign and axes, as --sensor."
     )

@@ -79,7 +79,7 @@ class StreamSession:
         cfg = self.config
         self.identifier = StreamIdentifier(
             self.robot,
-            method=cfg.estimator,
+            method=cfg.method,
             options=cfg.options,
             filter=cfg.filter,
             known=cfg.known,
@@ -140,7 +140,7 @@ class StreamSession:
         return {
             "type": "ready",
             "robot": self.robot.name,
-            "estimator": self.config.estimator,
+            "method": self.config.method,
             "columns": self.columns,
             "row_width": self.width,
             "binary": "little-endian float64 rows of row_width values",

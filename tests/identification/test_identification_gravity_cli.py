@@ -87,7 +87,7 @@ def test_estimates_and_stream_take_the_gravity_model(postures, tmp_path):
 
         log = read_log(postures[0])
         rows = np.column_stack([log.t, log.q, log.dq, log.wrench])
-        first = {"type": "config", "robot": "planar3", "estimator": "ols", "model": "gravity",
+        first = {"type": "config", "robot": "planar3", "method": "ols", "model": "gravity",
                  "gravity": [0, 2.9, -9.37], "report_every": 100000}  # fmt: skip
         with client.websocket_connect("/stream/identify") as ws:
             ws.send_json(first)

@@ -146,7 +146,7 @@ def test_unknown_method_is_an_input_error_listing_the_methods(log):
 
 
 def test_a_stream_refuses_options_its_estimator_does_not_take():
-    with pytest.raises(InputError, match=r"unknown options \['forgetting'\] for estimator 'ols'"):
+    with pytest.raises(InputError, match=r"unknown options \['forgetting'\] for method 'ols'"):
         StreamIdentifier(planar3(), method="ols", options={"forgetting": 0.9})
     with pytest.raises(InputError, match="record_every"):  # a stream records no path
         StreamIdentifier(planar3(), method="rls", options={"record_every": 1})
@@ -160,6 +160,6 @@ def test_the_service_offers_the_tables_methods():
     from ident_service.stream_protocol import StreamConfig
 
     http = typing.get_args(EstimateRequest.model_fields["method"].annotation)
-    ws = typing.get_args(StreamConfig.model_fields["estimator"].annotation)
+    ws = typing.get_args(StreamConfig.model_fields["method"].annotation)
     assert set(http) == set(METHODS)
     assert set(ws) == set(METHODS) - {"constrained"}  # a cvxpy solve per report: batch only

@@ -25,7 +25,7 @@ from ident_service.redact import install_log_redaction
 from ident_service.settings import Limits, Settings
 from tests.service.logdata import exciting_log, write_exciting_log
 
-CONFIG = {"type": "config", "robot": "planar3", "estimator": "rls", "report_every": 10**6}
+CONFIG = {"type": "config", "robot": "planar3", "method": "rls", "report_every": 10**6}
 RPR = (datasets_dir() / "robots" / "rpr.urdf").read_text()
 
 

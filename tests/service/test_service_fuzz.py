@@ -21,7 +21,7 @@ from ident_service.app import create_app
 from ident_service.settings import Limits, Settings
 from tests.service.logdata import exciting_log
 
-CONFIG = {"type": "config", "robot": "planar3", "estimator": "rls", "report_every": 10**6}
+CONFIG = {"type": "config", "robot": "planar3", "method": "rls", "report_every": 10**6}
 WIDTH = 10
 CLOSE_CODES = {1003, 1007, 1009}
 OUTCOMES: Counter = Counter()

@@ -101,7 +101,7 @@ def test_live_server_end_to_end(live_server_factory):
     final = stream(
         server,
         rows,
-        {"type": "config", "robot": "planar3", "estimator": "ols", "report_every": 10**6},
+        {"type": "config", "robot": "planar3", "method": "ols", "report_every": 10**6},
     )
     assert final["n_samples"] == len(rows)
     assert np.all(np.abs(np.array(final["values"]) - values) <= std), (final["values"], values, std)
@@ -109,7 +109,7 @@ def test_live_server_end_to_end(live_server_factory):
     rls = stream(
         server,
         rows,
-        {"type": "config", "robot": "planar3", "estimator": "rls", "report_every": 1000},
+        {"type": "config", "robot": "planar3", "method": "rls", "report_every": 1000},
     )
     assert np.all(np.abs(np.array(rls["values"]) - values) <= std)
 
@@ -186,7 +186,7 @@ def test_concurrent_streams_do_not_share_state(live_server_factory):
             jobs.append(
                 (
                     rows,
-                    {"type": "config", "robot": robot, "estimator": estimator, "report_every": 500},
+                    {"type": "config", "robot": robot, "method": estimator, "report_every": 500},
                 )
             )
     alone = [stream(server, rows, config) for rows, config in jobs]

@@ -208,7 +208,8 @@ def test_joint_only_uploads_serve_the_torque_model_and_predictions(client, tmp_p
     log_id = client.post("/logs", files={"file": ("t.csv", data)},
                          data={"columns": EXPORT_MAP}).json()["id"]  # fmt: skip
     request = {"log_ids": [log_id], "robot": "planar3", "method": "ols", "model": "torque",
-               "form": "accel", "report": False}  # fmt: skip
+               "form": "accel", "report": False, "friction": "none",
+               "armature": False}  # fmt: skip  # the rigid-body torques of a simulation
     job = client.post("/estimates", json=request)
     job = wait(client, job.json()["id"])
     assert job["status"] == "done", job["error"]
@@ -233,7 +234,7 @@ def test_the_websocket_takes_the_mount_options(client):
     robot = RobotMount.parse(sensor={**SENSOR, "axes": ["fx", "fy", "tz"]},
                              gravity=GRAVITY).apply(planar3())  # fmt: skip
     log = exciting_log(robot, duration=3.0)
-    config = {"type": "config", "robot": "planar3", "estimator": "ols", "filter": "none",
+    config = {"type": "config", "robot": "planar3", "method": "ols", "filter": "none",
               "report_every": 10**6, "sensor": SENSOR, "gravity": GRAVITY}  # fmt: skip
     with client.websocket_connect("/stream/identify") as ws:
         ws.send_json(config)

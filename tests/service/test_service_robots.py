@@ -40,7 +40,7 @@ def test_unknown_robot_is_404_with_message(client):
 
 def test_upload_urdf_with_sensor(client, settings):
     urdf = (datasets_dir() / "robots" / "rpr.urdf").read_bytes()
-    sensor = {"axes": ["fx", "fy", "tz"], "translation": [0, 0, -0.05]}
+    sensor = {"axes": ["fx", "fy", "tz"], "xyz": [0, 0, -0.05], "rpy": [0, 0, 3.0], "sign": -1}
     r = client.post(
         "/robots",
         files={"file": ("../../../etc/passwd", urdf, "application/xml")},
@@ -49,8 +49,10 @@ def test_upload_urdf_with_sensor(client, settings):
     assert r.status_code == 201, r.text
     body = r.json()
     assert body["source"] == "uploaded" and body["name"] == "my-rpr"
-    assert body["sensor"]["axes"] == ["fx", "fy", "tz"]
-    assert body["sensor"]["translation"] == [0, 0, -0.05]
+    # the one sensor schema (as `ident identify --sensor FILE`), in and out
+    assert body["sensor"]["axes"] == ["fx", "fy", "tz"] and body["sensor"]["sign"] == -1
+    assert body["sensor"]["xyz"] == [0, 0, -0.05]
+    assert np.allclose(body["sensor"]["rpy"], [0, 0, 3.0], atol=1e-12)
     assert body["joint_kinds"] == [j.kind for j in load_robot("rpr").joints]
     again = client.get(f"/robots/{body['id']}").json()
     assert again == body
@@ -69,7 +71,10 @@ def test_upload_urdf_with_sensor(client, settings):
         (b"<robot name='x'><link name='base'/></robot>", {}, "no moving joints"),
         (None, {"sensor": "{not json"}, "must be JSON"),
         (None, {"sensor": json.dumps({"axes": ["fq"]})}, "invalid sensor"),
-        (None, {"sensor": json.dumps({"rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]]})}, "rotation"),
+        (None, {"sensor": json.dumps({"rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]})}, "rpy"),
+        (None, {"sensor": json.dumps({"translation": [0, 0, 0]})}, "give the pose as xyz"),
+        (None, {"sensor": json.dumps({"xyz": [0, 0]})}, "invalid sensor"),
+        (None, {"sensor": json.dumps({"frame": "no_such_link"})}, "no_such_link"),
         (None, {"gravity": "[0, 0]"}, "gravity"),
     ],
 )
@@ -89,3 +94,24 @@ def test_uploaded_robot_matches_the_library(client):
     ref = load_robot("panda")
     assert body["joint_names"] == list(ref.joint_names)
     assert np.allclose(body["gravity"], ref.gravity)
+
+
+def test_an_uploaded_sensor_is_the_cli_sensor_file(client, tmp_path):
+    """POST /robots takes and answers the one sensor schema: the robot it makes stands on the
+    sensor `ident identify --robot FILE --sensor SENSOR` mounts it on."""
+    from ident.robot import RobotMount, read_sensor_file, sensor_words
+
+    path = datasets_dir() / "robots" / "rpr.urdf"
+    words = {"xyz": [0.01, -0.02, -0.05], "rpy": [0.1, -0.2, 3.0], "sign": -1, "axes": ["fx", "tz"]}
+    sensor_file = tmp_path / "sensor.json"
+    sensor_file.write_text(json.dumps(words))
+    cli = RobotMount.parse(sensor=read_sensor_file(sensor_file)).apply(load_robot(path)).sensor
+    body = client.post(
+        "/robots",
+        files={"file": ("rpr.urdf", path.read_bytes())},
+        data={"sensor": json.dumps(words)},
+    ).json()
+    assert body["sensor"] == sensor_words(cli)
+    np.testing.assert_allclose(body["sensor"]["rpy"], words["rpy"], atol=1e-12)
+    np.testing.assert_allclose(body["sensor"]["xyz"], words["xyz"], atol=0)
+    assert client.get(f"/robots/{body['id']}").json()["sensor"] == body["sensor"]

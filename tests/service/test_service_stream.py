@@ -11,7 +11,7 @@ from ident.identification import RowSpec, identify
 from ident.robot import planar3
 from tests.service.logdata import exciting_log
 
-CONFIG = {"type": "config", "robot": "planar3", "estimator": "rls", "report_every": 1000}
+CONFIG = {"type": "config", "robot": "planar3", "method": "rls", "report_every": 1000}
 
 
 def rows_of(log):
@@ -90,7 +90,7 @@ def test_report_on_demand_and_gradient_estimator(client):
     log = exciting_log(duration=3.0)
     with client.websocket_connect("/stream/identify") as ws:
         ws.send_json(
-            {**CONFIG, "estimator": "gradient", "options": {"gain": 5.0}, "report_every": 10**6}
+            {**CONFIG, "method": "gradient", "options": {"gain": 5.0}, "report_every": 10**6}
         )
         ws.receive_json()
         ws.send_json({"type": "report"})
@@ -110,7 +110,9 @@ def test_report_on_demand_and_gradient_estimator(client):
         ("not json", 1007, "JSON"),
         ("[1, 2]", 1007, "object"),
         ({"type": "config", "robot": "no-such"}, 4400, "unknown robot"),
-        ({"type": "config", "robot": "planar3", "estimator": "magic"}, 4400, "estimator"),
+        ({"type": "config", "robot": "planar3", "method": "magic"}, 4400, "method"),
+        # the key before the one contract: a clear close naming its word now
+        ({"type": "config", "robot": "planar3", "estimator": "rls"}, 4400, "is now 'method'"),
         ({"type": "config", "robot": "planar3", "known": {"zz9": 1}}, 4400, "zz9"),
         ({"type": "config", "robot": "planar3", "filter": "wobble"}, 4400, "filter"),
         ({"type": "config", "robot": "planar3", "options": {"bogus": 1}}, 4400, "bogus"),

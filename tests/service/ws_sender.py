@@ -36,7 +36,7 @@ def frame_of(kind: str, size: int, max_rows: int) -> bytes | str:
 def main() -> None:
     url, kind, size, max_rows = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
     frame = frame_of(kind, size, max_rows)
-    config = {"type": "config", "robot": "planar3", "estimator": "rls", "report_every": 10**7}
+    config = {"type": "config", "robot": "planar3", "method": "rls", "report_every": 10**7}
     with connect(url, max_size=2**26, compression=None, open_timeout=60) as ws:
         ws.send(json.dumps(config))
         ws.recv()

@@ -12,15 +12,16 @@ from sqlalchemy import select
 from ident.errors import RobotError
 from ident.limits import ReadLimits
 from ident.params import inertial_problems
-from ident.robot import BUILTIN_ROBOTS, Robot
+from ident.robot import BUILTIN_ROBOTS, Robot, sensor_words
 from ident.robot.inertials import urdf_inertial_problems
 from ident.robot.isolated import from_urdf_isolated
 from ident.robot.urdf_check import read_urdf_bytes
 from ident_service.deps import ApiKeyDep, SettingsDep, StorageDep
-from ident_service.errors import BadRequest, PayloadTooLarge
+from ident_service.errors import BadRequest, PayloadTooLarge, validation_message
 from ident_service.logs_store import safe_display_name, scrub
-from ident_service.robots import builtin_ids, get_robot, sensor_from_dict, sensor_to_dict
-from ident_service.schemas import ROBOT_ID_PATTERN, Error, RobotOut, SensorIn
+from ident_service.mapping import mount_words, mounted
+from ident_service.robots import builtin_ids, get_robot, sensor_to_dict
+from ident_service.schemas import ROBOT_ID_PATTERN, Error, RobotOut, SensorSpec
 from ident_service.storage import RobotRow, UploadTooLarge
 from ident_service.storage.db import new_id
 
@@ -37,7 +38,7 @@ def robot_out(robot: Robot, robot_id: str, source: str, created_at=None) -> Robo
         joint_names=list(robot.joint_names),
         joint_kinds=[j.kind for j in robot.joints],
         gravity=[float(g) for g in robot.gravity],
-        sensor=sensor_to_dict(robot.sensor),
+        sensor=sensor_words(robot.sensor),
         known=dict(robot.known),
         has_nominal=robot.nominal is not None,
         created_at=created_at,
@@ -80,6 +81,29 @@ def _parse_json_field(text: str | None, what: str):
         raise BadRequest(f"{what} must be JSON: {exc}") from None
 
 
+OLD_SENSOR_KEYS = ("rotation", "translation")
+
+
+def sensor_description(words: object) -> SensorSpec:
+    """The sensor of an upload in the one sensor schema (:class:`SensorSpec`); 422 otherwise,
+    naming xyz/rpy for the keys of the former schema (rotation, translation)."""
+    if not isinstance(words, dict):
+        raise BadRequest(f"invalid sensor description: expected a JSON object, got {words!r}")
+    old = [key for key in OLD_SENSOR_KEYS if key in words]
+    if old:
+        raise BadRequest(
+            f"invalid sensor description: {', '.join(old)} are not sensor keys; give the pose "
+            "as xyz (m) and rpy (URDF roll-pitch-yaw, rad), or frame (a URDF link fixed to the "
+            "root), as the file of `ident identify --sensor FILE`"
+        )
+    try:
+        return SensorSpec.model_validate(words)
+    except ValidationError as exc:
+        raise BadRequest(
+            f"invalid sensor description: {validation_message(exc.errors(include_url=False))}"
+        ) from None
+
+
 def check_inertials(robot: Robot) -> None:
     """Refuse non-physical inertials (negative or NaN mass, impossible inertia): 422."""
     if robot.nominal is None:
@@ -108,8 +132,10 @@ def create_robot(
     sensor: Annotated[
         str | None,
         Form(
-            description='Sensor as JSON, e.g. {"axes": ["fx","fy","tz"], '
-            '"translation": [0,0,-0.05]}.'
+            description="The sensor as JSON in the one sensor schema, as the file of `ident "
+            'identify --sensor FILE`: {"xyz": [0, 0, -0.05], "rpy": [0, 0, 3.14159], "frame": '
+            '"link", "sign": -1, "axes": ["fx", "fy", "tz"]}, every key optional (default: at '
+            "the URDF's root, all six axes, sign +1); answered in the same schema."
         ),
     ] = None,
     name: Annotated[str | None, Form(max_length=200, description="Display name.")] = None,
@@ -117,10 +143,7 @@ def create_robot(
         str | None, Form(description="Gravity in the root frame as JSON [gx, gy, gz], m/s².")
     ] = None,
 ) -> RobotOut:
-    try:
-        sensor_in = SensorIn.model_validate(_parse_json_field(sensor, "sensor") or {})
-    except ValidationError as exc:
-        raise BadRequest(f"invalid sensor description: {exc.errors(include_url=False)}") from None
+    sensor_spec = sensor_description(_parse_json_field(sensor, "sensor") or {})
     grav = _parse_json_field(gravity, "gravity")
     if grav is None:
         grav = [0.0, 0.0, -9.81]
@@ -136,7 +159,6 @@ def create_robot(
     except UploadTooLarge as exc:
         raise PayloadTooLarge(str(exc)) from None
     try:
-        sensor_obj = sensor_from_dict(sensor_in.model_dump())
         if b"<robot" not in staged.head:
             raise RobotError("the file is not a URDF: no <robot> element in its first 4 KiB")
         display = safe_display_name(file.filename, "urdf")
@@ -148,13 +170,11 @@ def create_robot(
         # the limits (joints, nesting) checked here, Pinocchio's parse in a worker process:
         # a file that crashes the parser cannot take the server down
         robot = from_urdf_isolated(
-            staged.path,
-            sensor=sensor_obj,
-            gravity=grav,
-            name=name or None,
-            limits=limits,
-            label=display,
+            staged.path, gravity=grav, name=name or None, limits=limits, label=display
         )
+        # the sensor as `--sensor FILE` mounts it (a frame: a link fixed to the root)
+        robot = mounted(robot, mount_words({"sensor": sensor_spec.model_dump()}))
+        sensor_obj = robot.sensor
         check_inertials(robot)
     except RobotError as exc:  # the user knows the file by its name, not the staged path
         storage.blobs.discard(staged)

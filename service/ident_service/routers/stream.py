@@ -2,9 +2,10 @@
 
 Protocol
 --------
-1. The client sends a JSON configuration (:class:`ident_service.streaming.StreamConfig`; with
+1. The client sends a JSON configuration (:class:`ident_service.streaming.StreamConfig`: the
+   options of ``POST /estimates`` under the same names and defaults, ``method`` among them;
    ``sensor``, ``sensor_frame`` and ``gravity`` as the CLI's mount options); the server
-   answers ``{"type": "ready", "columns": [...], "row_width": w, "names": [...]}``.
+   answers ``{"type": "ready", "method", "columns": [...], "row_width": w, "names": [...]}``.
 2. The client sends batches: JSON ``{"type": "samples", "rows": [[...], ...]}`` (or the
    arrays ``t, q, dq, wrench``), or binary frames of little-endian float64 rows of ``w``
    values. Every ``report_every`` samples the server sends
@@ -70,6 +71,12 @@ def _json(text: str, limits: Limits) -> dict:
 
 
 def _configure(websocket: WebSocket, message: dict) -> StreamSession:
+    if "estimator" in message:  # the key before the one contract (POST /estimates' word)
+        raise ProtocolError(
+            CLOSE_BAD_CONFIG,
+            "invalid configuration: the key 'estimator' is now 'method' (as in POST /estimates "
+            "and ident identify --method)",
+        )
     try:
         config = StreamConfig.model_validate(message)
     except ValidationError as exc:
