@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import InputError
-from ident.identification.words import DAHL_XC, FRICTION_TERMS, TANH_EPS
+from ident.identification.words import DAHL_XC, FRICTION_TERMS, NO_FRICTION, TANH_EPS
 from ident.regressors import joint_torque
 from ident.robot import Robot
 
@@ -58,7 +58,8 @@ class JointSide:
 
     @classmethod
     def parse(cls, friction: str | None, armature: bool = False) -> JointSide:
-        """From the words of ``--friction`` (e.g. ``viscous,coulomb:dahl:0.002,offset``).
+        """From the words of ``--friction`` (e.g. ``viscous,coulomb:dahl:0.002,offset``; None or
+        ``none``: no friction).
 
         Raises
         ------
@@ -66,6 +67,8 @@ class JointSide:
             On an unknown term, shape or a width that is not a positive number.
         """
         terms, shape, width = [], "tanh", TANH_EPS
+        if friction is not None and friction.strip().lower() == NO_FRICTION:
+            friction = None
         for word in (friction or "").split(","):
             word = word.strip().lower()
             if not word:

@@ -26,7 +26,7 @@ from ident.filtering import (
 )
 from ident.identification.jointside import joint_side_columns
 from ident.identification.rowspec import RowSpec
-from ident.identification.segments import log_segments, segment_dt
+from ident.identification.segments import SegmentCounts, log_segments, segment_dt
 from ident.identification.words import DEFAULT_FILTER, ZERO_PHASE
 from ident.regressors import base_wrench, gravity_wrench, joint_torque, sensor_rows
 from ident.robot import Robot
@@ -92,7 +92,13 @@ def check_log(robot: Robot, log, spec: RowSpec):
     return log
 
 
-def iter_rows(robot: Robot, log, spec: RowSpec, reduce: Reduce | None = None) -> Iterator[Rows]:
+def iter_rows(
+    robot: Robot,
+    log,
+    spec: RowSpec,
+    reduce: Reduce | None = None,
+    counts: SegmentCounts | None = None,
+) -> Iterator[Rows]:
     """Chunks :class:`Rows` of regressor rows over every segment of ``log``.
 
     The segments are :func:`~ident.identification.segments.log_segments`: the log's own,
@@ -104,8 +110,10 @@ def iter_rows(robot: Robot, log, spec: RowSpec, reduce: Reduce | None = None) ->
     ``(m, g, p + n_bias)`` on the standard parameters, ``y`` ``(m, g)``, ``t`` ``(m,)``.
     With ``reduce = (columns, known_columns, known_values)`` the rows hold only ``columns``
     (then the bias columns) and ``y`` has the known parameters' contribution removed.
+    ``counts`` (:class:`~ident.identification.segments.SegmentCounts`) is updated with what
+    became of the log's samples.
     """
-    for seg in log_segments(log, spec):  # views of the log unless resampled
+    for seg in log_segments(log, spec, counts):  # views of the log unless resampled
         dt = segment_dt(seg, spec)
         if spec.form == ZERO_PHASE and spec.filtered:
             yield from _zero_phase(robot, seg, spec, dt, reduce)

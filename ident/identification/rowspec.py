@@ -47,21 +47,36 @@ from ident.identification.jointside import JointSide
 from ident.identification.words import (
     ACCEL,
     DEFAULT_FILTER,
+    DEFAULT_MAX_GAP_STEPS,
+    DEFAULT_RESAMPLE,
     DEFAULT_STATIC_THRESHOLD,
     FILTERED,
     FORMS,
     GRAVITY,
+    RESAMPLE_AUTO,
+    RESAMPLE_GAP_CYCLES,
+    RESAMPLE_MEDIAN,
     RESAMPLE_NONE,
     RESAMPLINGS,
     ZERO_PHASE,
     means_accelerations,
+    model_armature,
+    model_friction,
 )
 from ident.robot import Robot
+
+TRIM_DECADES = 9.0
+"""The default trim of the filtered forms: the filter's start-up transient, decayed by
+``10**-TRIM_DECADES`` (1.73 s for ``butter:4:5``)."""
 
 
 @dataclass(frozen=True)
 class RowSpec:
     """How to turn a log into regressor rows.
+
+    The fields are taken as they are (``friction=None``: no friction, ``armature=False``,
+    ``resample="none"``); :meth:`parse` reads the words of the front ends and gives their
+    defaults (the torque and combined models' friction and armature, ``resample="auto"``).
 
     Parameters
     ----------
@@ -82,16 +97,20 @@ class RowSpec:
     friction : str or None
         Joint friction terms of the torque rows, ``--friction`` words
         (:class:`~ident.identification.jointside.JointSide`): any of ``viscous``, ``coulomb``
-        (``coulomb:tanh:EPS`` or ``coulomb:dahl:XC``), ``offset``, comma-separated.
+        (``coulomb:tanh:EPS`` or ``coulomb:dahl:XC``), ``offset``, comma-separated; None or
+        ``none``: no friction.
     armature : bool
         Estimate each joint's rotor inertia ``Ia<j>`` (torque and combined models).
-    resample : {"none", "median"}
+    resample : {"auto", "none", "median"}
         ``"median"``: segments with irregular stamps go onto a uniform grid at the log's
         median step by linear interpolation, stale rows dropped
-        (:mod:`~ident.identification.segments`); ``"none"``: stamps as they are.
+        (:mod:`~ident.identification.segments`); ``"auto"``: the same when the rows are
+        filtered (which needs uniform stamps), the stamps as they are otherwise; ``"none"``:
+        stamps as they are.
     max_gap : float or None
         A step longer than this, s, splits the log into segments, each filtered on its own
-        (default: :data:`~ident.identification.words.DEFAULT_MAX_GAP_STEPS` median steps).
+        (default: :data:`~ident.identification.words.DEFAULT_MAX_GAP_STEPS` median steps; when
+        resampling, :meth:`gap_limit`).
     static_threshold : float
         The gravity model's static samples: every ``|dq_j|`` below it, rad/s (m/s).
     """
@@ -145,7 +164,7 @@ class RowSpec:
         trim: float | None = None,
         form: str | None = None,
         friction: str | None = None,
-        armature: bool = False,
+        armature: bool | None = None,
         resample: str | None = None,
         max_gap: float | None = None,
         static_threshold: float | None = None,
@@ -169,11 +188,16 @@ class RowSpec:
             The form by name (the HTTP API's ``form``); an accelerations word in ``filter``
             wins over it.
         friction : str, optional
-            ``--friction`` words (``viscous,coulomb:dahl:0.002,offset``).
-        armature : bool
-            ``--armature``.
-        resample : {"none", "median"}, optional
-            ``--resample`` (default ``none``).
+            ``--friction`` words (``viscous,coulomb:tanh:0.05,offset``; ``none``: no
+            friction). Default: the model's,
+            :data:`~ident.identification.words.DEFAULT_FRICTION` for the torque and combined
+            models, none for the others.
+        armature : bool, optional
+            ``--armature`` / ``--no-armature``. Default: the model's,
+            :data:`~ident.identification.words.DEFAULT_ARMATURE` for the torque and combined
+            models, off for the others.
+        resample : {"auto", "none", "median"}, optional
+            ``--resample`` (default :data:`~ident.identification.words.DEFAULT_RESAMPLE`).
         max_gap : float, optional
             ``--max-gap`` seconds (default: a multiple of the median step).
         static_threshold : float, optional
@@ -197,8 +221,9 @@ class RowSpec:
             form = form or FILTERED
         threshold = DEFAULT_STATIC_THRESHOLD if static_threshold is None else static_threshold
         return cls(form=form, filter=filter or DEFAULT_FILTER, model=model, bias=bias, trim=trim,
-                   friction=friction or None, armature=armature,
-                   resample=(resample or RESAMPLE_NONE).strip().lower(),
+                   friction=model_friction(model, friction),
+                   armature=model_armature(model, armature),
+                   resample=(resample or DEFAULT_RESAMPLE).strip().lower(),
                    max_gap=max_gap, static_threshold=float(threshold))  # fmt: skip
 
     @property
@@ -237,6 +262,32 @@ class RowSpec:
         return not (self.uses_accelerations or self.static)
 
     @property
+    def resamples(self) -> bool:
+        """Whether segments with irregular stamps are resampled (``median``; ``auto`` when the
+        rows are filtered; never for the gravity model's static rows)."""
+        if self.static or self.resample == RESAMPLE_NONE:
+            return False
+        return self.resample == RESAMPLE_MEDIAN or (
+            self.resample == RESAMPLE_AUTO and self.filtered
+        )
+
+    def gap_limit(self, dt: float) -> float:
+        """The longest step, s, that does not split a log of median step ``dt``.
+
+        ``max_gap`` when given; otherwise
+        :data:`~ident.identification.words.DEFAULT_MAX_GAP_STEPS` median steps, or, when the
+        segments are resampled (:attr:`resamples`), up to
+        :data:`~ident.identification.words.RESAMPLE_GAP_CYCLES` of the filter's corner period
+        (20 ms at 5 Hz) if that is longer: a short drop of samples is interpolated over.
+        """
+        if self.max_gap is not None:
+            return float(self.max_gap)
+        steps = DEFAULT_MAX_GAP_STEPS * dt
+        if not self.resamples or not self.filtered:
+            return steps
+        return max(steps, RESAMPLE_GAP_CYCLES / self.spec.corner_hz())
+
+    @property
     def filter_text(self) -> str | None:
         """The filter text, or None when the rows are not filtered."""
         return self.filter if self.filtered else None
@@ -245,13 +296,26 @@ class RowSpec:
         """How late the rows are, s (the derivative's two samples for the filtered forms)."""
         return DELAY * dt if self.filtered else 0.0
 
+    def trim_time(self) -> float:
+        """Seconds dropped at the start of each segment: ``trim``, or the filter's start-up
+        transient (9 decades) for the filtered forms, 0 for ``accel`` and the static rows.
+
+        :meth:`trim_samples` at a step ``dt`` is at least ``trim_time() / dt - 0.5``.
+        """
+        if self.trim is not None:
+            return float(self.trim)
+        if not self.filtered:
+            return 0.0
+        _, poles, _ = self.spec.analog_zpk()
+        return TRIM_DECADES * float(np.log(10.0)) / float(np.min(np.abs(np.real(poles))))
+
     def trim_samples(self, dt: float | None) -> int:
         """Samples dropped at the start of each segment (``dt`` in s; None for ``accel``)."""
         if self.trim is not None:
             return round(self.trim / dt) if dt else 0
         if not self.filtered:
             return 0
-        return transient_samples(self.spec, dt, decades=9.0) + 2 * DELAY
+        return transient_samples(self.spec, dt, decades=TRIM_DECADES) + 2 * DELAY
 
     def group_names(self, robot: Robot) -> tuple[str, ...]:
         """Names of the row groups: measured axes and/or ``tau_<joint>``."""

@@ -22,6 +22,7 @@ from ident.errors import InputError
 from ident.estimation.accumulate import Accumulation
 from ident.identification.plan import Plan
 from ident.identification.rows import check_log, iter_rows
+from ident.identification.segments import SegmentCounts
 from ident.robot import Robot
 
 T = TypeVar("T")
@@ -41,6 +42,9 @@ class LogSummary(NamedTuple):
         Samples of the logs.
     durations, dts : tuple of float
         Duration (s) and median sample spacing (s) of every log, in the logs' order.
+    segments : SegmentCounts or None
+        What became of the samples: segments, resampled, trimmed, too short
+        (:class:`~ident.identification.segments.SegmentCounts`).
     """
 
     acc: Accumulation | None
@@ -48,6 +52,7 @@ class LogSummary(NamedTuple):
     n_samples: int
     durations: tuple[float, ...]
     dts: tuple[float, ...]
+    segments: SegmentCounts | None = None
 
     @property
     def n_logs(self) -> int:
@@ -69,15 +74,16 @@ def summarize_log(
         ``progress(samples_done)`` (of this log) after every chunk.
     """
     log = check_log(robot, log, plan.spec)
-    estimator = plan.method.build(plan.problem, plan.options, log.dt)
-    n_rows = 0
-    for rows in iter_rows(robot, log, plan.spec, plan.problem.reduce):
+    dt = log.dt  # a median over the log: once
+    estimator = plan.method.build(plan.problem, plan.options, dt)
+    n_rows, counts = 0, SegmentCounts()
+    for rows in iter_rows(robot, log, plan.spec, plan.problem.reduce, counts):
         estimator.partial_fit(np.ascontiguousarray(rows.a), rows.y)
         n_rows += rows.a.shape[0]
         if progress is not None:
-            progress(min(round((rows.t[-1] - log.t[0]) / log.dt) + 1, log.n_samples))
+            progress(min(round((rows.t[-1] - log.t[0]) / dt) + 1, log.n_samples))
     acc = estimator.accumulation_ if n_rows else None
-    return LogSummary(acc, n_rows, log.n_samples, (float(log.duration),), (float(log.dt),))
+    return LogSummary(acc, n_rows, log.n_samples, (float(log.duration),), (float(dt),), counts)
 
 
 def merge_summaries(first: LogSummary, second: LogSummary) -> LogSummary:
@@ -94,7 +100,14 @@ def merge_summaries(first: LogSummary, second: LogSummary) -> LogSummary:
         first.n_samples + second.n_samples,
         first.durations + second.durations,
         first.dts + second.dts,
+        _merged_counts(first.segments, second.segments),
     )
+
+
+def _merged_counts(first: SegmentCounts | None, second: SegmentCounts | None):
+    if first is None or second is None:
+        return first if second is None else second
+    return first.merged(second)
 
 
 def pairwise_tree(items: Sequence[T], merge: Callable[[T, T], T]) -> T:

@@ -42,16 +42,26 @@ TANH_EPS = 0.01
 DAHL_XC = 0.002
 """Default Dahl displacement ``xc``, rad (chosen on the Panda log's training part)."""
 
+RESAMPLE_AUTO = "auto"
 RESAMPLE_NONE = "none"
 RESAMPLE_MEDIAN = "median"
-RESAMPLINGS: tuple[str, ...] = (RESAMPLE_NONE, RESAMPLE_MEDIAN)
-"""Words of ``--resample``: the stamps as they are (the filtered forms need them uniform), or
-every segment interpolated linearly onto a uniform grid at the log's median step."""
+RESAMPLINGS: tuple[str, ...] = (RESAMPLE_AUTO, RESAMPLE_NONE, RESAMPLE_MEDIAN)
+"""Words of ``--resample``: ``auto``, the segments whose stamps are irregular (when the rows
+are filtered, which needs them uniform) interpolated linearly onto a uniform grid at the log's
+median step, the others as they are; ``none``, the stamps as they are (irregular stamps are
+refused by the filtered forms); ``median``, every irregular segment put on that grid."""
+RESAMPLE_GAP_CYCLES = 0.1
+"""When a segment is resampled (``auto``, ``median``) and ``--max-gap`` is not given, a step
+up to this fraction of the row filter's corner period (20 ms at 5 Hz; never less than
+:data:`DEFAULT_MAX_GAP_STEPS` median steps) is interpolated over instead of splitting the log:
+linear interpolation over it is off by at most 5 % of a motion at the corner frequency, and a
+split costs a filter start-up trim (1.7 s at 5 Hz). Longer steps split."""
 DEFAULT_MAX_GAP_STEPS = 5.0
 """A step longer than this many median steps splits a log into segments (``--max-gap``
 default; the readers split at the same multiple of each stream's median period)."""
-DEFAULT_RESAMPLE = RESAMPLE_NONE
-"""``--resample`` when not given."""
+DEFAULT_RESAMPLE = RESAMPLE_AUTO
+"""``--resample`` when not given: irregular stamps of filtered rows resampled (and said so in
+the estimate's data summary); ``--resample none`` refuses them."""
 
 METHOD_NAMES: tuple[str, ...] = ("ols", "wls", "constrained", "gradient", "rls", "kalman")
 """Names of the estimation methods, in the order of
@@ -69,7 +79,35 @@ MODEL_NAMES: tuple[str, ...] = ("wrench", "torque", "combined", GRAVITY)
 """Words of ``--model`` (:data:`ident.baseparams.ALL_MODELS`; a test keeps the two equal)."""
 DEFAULT_MODEL = "wrench"
 """The row groups when none is given: the base wrench on the measured axes."""
-DEFAULT_FRICTION: str | None = None
-"""``--friction`` when not given (None: no friction terms)."""
-DEFAULT_ARMATURE = False
-"""``--armature`` when not given."""
+TORQUE_MODELS: tuple[str, ...] = ("torque", "combined")
+"""The models with joint-torque rows, which see joint friction and armature."""
+NO_FRICTION = "none"
+"""``--friction none``: no friction terms (also of the torque and combined models)."""
+DEFAULT_FRICTION = f"viscous,coulomb:dahl:{DAHL_XC:g},offset"
+"""``--friction`` of the torque and combined models when not given (the wrench and gravity
+models: none, the base does not see joint friction): viscous, Coulomb with Dahl's shape at
+``xc`` = :data:`DAHL_XC`, and an offset per joint; measured best on the held-out part of the
+real Panda log (docs/realdata.md, "Defaults")."""
+DEFAULT_ARMATURE = True
+"""``--armature`` of the torque and combined models when not given (the wrench and gravity
+models: off); ``--no-armature`` turns it off."""
+DEFAULT_DERIVATIVE_WINDOW = 0.1
+"""``ident predict --derivative-window``: seconds spanned by the local quadratic fits that
+differentiate ``dq`` when a log has no accelerations (gain 0.707 at about 5.8 Hz, near the
+row filter's 5 Hz corner; measured best on the held-out part of the real Panda log)."""
+
+
+def model_friction(model: str, friction: str | None = None) -> str | None:
+    """The friction words of ``model`` for ``--friction`` (None: the model's default, see
+    :data:`DEFAULT_FRICTION`; ``none`` or an empty text: no friction)."""
+    if friction is None:
+        return DEFAULT_FRICTION if model in TORQUE_MODELS else None
+    text = friction.strip()
+    return None if not text or text.lower() == NO_FRICTION else text
+
+
+def model_armature(model: str, armature: bool | None = None) -> bool:
+    """``--armature`` of ``model`` (None: the model's default, see :data:`DEFAULT_ARMATURE`)."""
+    if armature is None:
+        return DEFAULT_ARMATURE and model in TORQUE_MODELS
+    return bool(armature)

@@ -17,6 +17,44 @@ def _rows_text(options) -> str:
     return f"{options.get('form')} ({options.get('filter') or 'accelerations'})"
 
 
+def _used_text(data: dict) -> str:
+    """``N samples read, M rows used`` (older estimates: ``M of N samples used``)."""
+    if "n_read" not in data:
+        return f"{data.get('n_samples_used', '?')} of {data.get('n_samples', '?')} samples used"
+    return f"{data['n_read']} samples read, {data.get('n_samples_used', 0)} used"
+
+
+def samples_text(data: dict) -> str:
+    """What became of the samples read (the counts of
+    :class:`~ident.identification.segments.SegmentCounts` in ``estimate.data``): segments,
+    resampled, too short, trimmed, used; every count adds up to the samples read."""
+    used = int(data.get("n_samples_used", 0))
+    parts = [f"{data['n_read']} read in {data['n_segments']} segment(s)"]
+    if data.get("n_resampled_segments"):
+        parts.append(
+            f"{data['n_resampled_segments']} segment(s) with irregular stamps resampled onto a "
+            f"uniform {data.get('dt_s', float('nan')):.3g} s grid (their "
+            f"{data['n_resampled_read']} samples, {data['n_stale']} stale rows dropped first, "
+            f"became {data['n_resampled']})"
+        )
+    if data.get("n_short_segments"):
+        parts.append(
+            f"{data['n_short_samples']} in {data['n_short_segments']} segment(s) too short for a "
+            "row after the trim: dropped"
+        )
+    kept = data["n_read"] - data["n_short_samples"] - data["n_resampled_read"] + data["n_resampled"]
+    if data.get("n_trimmed"):
+        share = 100.0 * data["n_trimmed"] / max(kept, 1)
+        parts.append(
+            f"{data['n_trimmed']} trimmed at the segment starts (up to {data['trim_s']:.3g} s "
+            f"each, {share:.0f} % of the samples kept; --trim)"
+        )
+    if kept - data.get("n_trimmed", 0) > used:
+        parts.append(f"{kept - data.get('n_trimmed', 0) - used} not static: left out")
+    parts.append(f"{used} used")
+    return "; ".join(parts)
+
+
 def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
     """A short plain-text summary: method, data, diagnostics, table of estimates."""
     d = estimate.diagnostics
@@ -24,10 +62,12 @@ def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
     lines = [
         f"ident identification of {estimate.robot_name} ({estimate.robot}), model "
         f"{estimate.model}, method {estimate.method}",
-        f"data: {data.get('n_logs', '?')} log(s), {data.get('n_samples_used', '?')} of "
-        f"{data.get('n_samples', '?')} samples used, {data.get('duration_s', float('nan')):.3g} s "
-        f"at dt = {data.get('dt_s', float('nan')):.3g} s; rows: {_rows_text(estimate.options)}",
+        f"data: {data.get('n_logs', '?')} log(s), {_used_text(data)}, "
+        f"{data.get('duration_s', float('nan')):.3g} s at dt = "
+        f"{data.get('dt_s', float('nan')):.3g} s; rows: {_rows_text(estimate.options)}",
     ]
+    if "n_read" in data:
+        lines.append(f"samples: {samples_text(data)}")
     if "rank" in d:
         lines.append(
             f"rank {d['rank']} of {len(estimate.names)} unknown(s); condition number "

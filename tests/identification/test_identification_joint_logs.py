@@ -67,7 +67,8 @@ def test_cli_identifies_the_torque_model_from_a_joint_only_file(synth, tmp_path,
         result = _cli(*torque, "--filter", "accel")
         assert result.exit_code == 1 and "accelerations" in result.output
         return
-    result = _cli(*torque, "--filter", "accel", "--true-params", "nominal")
+    exact = ["--friction", "none", "--no-armature"]  # the synthetic joints have neither
+    result = _cli(*torque, "--filter", "accel", *exact, "--true-params", "nominal")
     assert result.exit_code == 0, result.output
     est = json.loads(out.read_text())
     np.testing.assert_allclose(est["values"], est["true_values"], rtol=1e-12)

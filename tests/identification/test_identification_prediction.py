@@ -92,10 +92,14 @@ def test_without_accelerations_the_derivative_of_dq_serves_on_irregular_stamps()
               axes=robot.sensor.axes)  # fmt: skip
     spec = RowSpec(form="accel")
     est = _true(identify([make_log(robot, duration=3.0)], robot, spec=spec), robot, spec)
-    pred = predict_measurements(est, robot, log)
+    pred = predict_measurements(est, robot, log)  # the default window, 100 ms
     assert pred.accelerations.startswith("differentiated dq")
+    assert "about 0.1 s" in pred.accelerations
     err = np.abs(pred.values - wrench).max() / np.abs(wrench).max()
-    assert err < 1e-3, err  # measured 6e-5: the 50 ms fit on a 0.2-0.8 Hz excitation
+    assert err < 4e-3, err  # measured 1.8e-3: the 100 ms fit on a 0.2-0.8 Hz excitation
+    short = predict_measurements(est, robot, log, derivative_window=0.05)
+    err = np.abs(short.values - wrench).max() / np.abs(wrench).max()
+    assert err < 1e-3, err  # measured 6e-5: the 50 ms fit
     exact = predict_measurements(est, robot, log.replace(ddq=ddq))
     np.testing.assert_allclose(exact.values, wrench, atol=1e-12 * np.abs(wrench).max())
 

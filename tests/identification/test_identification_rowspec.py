@@ -19,7 +19,7 @@ def test_default_is_the_causal_butterworth_filter():
     assert (spec.form, spec.filter, spec.model, spec.bias, spec.trim) == (
         "filtered", DEFAULT_FILTER, "wrench", False, None,
     )  # fmt: skip
-    assert spec == RowSpec() and spec.spec == Butterworth(order=4, cutoff_hz=5.0)
+    assert spec == RowSpec(resample="auto") and spec.spec == Butterworth(order=4, cutoff_hz=5.0)
     assert RowSpec.parse(None) == RowSpec.parse("") == spec
     assert spec.filter_text == DEFAULT_FILTER and not spec.uses_accelerations
 
@@ -47,7 +47,7 @@ def test_form_by_name_as_the_http_api_gives_it():
     assert RowSpec.parse("first:20", form="zero-phase").filter == "first:20"
     spec = RowSpec.parse("first:20", form="accel")  # a filter text is kept (and checked)
     assert spec.uses_accelerations and spec.filter == "first:20"
-    assert RowSpec.parse(None, form=None) == RowSpec()
+    assert RowSpec.parse(None, form=None) == RowSpec(resample="auto")
 
 
 @pytest.mark.parametrize(

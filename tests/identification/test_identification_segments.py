@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -135,14 +137,17 @@ def test_cli_resample_and_max_gap(synth, tmp_path):
     write_csv(log, path)
     base = ["identify", str(path), "--robot", "planar3", "--method", "ols", "--quiet"]
     out = tmp_path / "est.json"
-    bad = CliRunner().invoke(app, [*base, "--out", str(out)])
+    bad = CliRunner().invoke(app, [*base, "--resample", "none", "--out", str(out)])
     assert bad.exit_code == 1 and "--resample median" in bad.output
     assert bad.output.strip().startswith("error:") and len(bad.output.strip().splitlines()) == 1
     good = CliRunner().invoke(app, [*base, "--resample", "median", "--max-gap", "0.01",
                                     "--out", str(out)])  # fmt: skip
     assert good.exit_code == 0, good.output
+    auto = CliRunner().invoke(app, [*base, "--out", str(out)])  # the default: resampled
+    assert auto.exit_code == 0, auto.output
+    assert json.loads(out.read_text())["data"]["n_resampled_segments"] >= 1
     wrong = CliRunner().invoke(app, [*base, "--resample", "cubic", "--out", str(out)])
-    assert wrong.exit_code == 1 and "error: resample must be one of" in wrong.output
+    assert wrong.exit_code != 0 and "'cubic' is not one of auto, none, median" in wrong.output
 
 
 @pytest.mark.parametrize("max_gap", [None, 0.1])
@@ -154,8 +159,8 @@ def test_a_stream_splits_at_a_gap_like_the_batch(synth, max_gap):
     keep = np.r_[0:5000, 5600 : log.n_samples]
     gapped = Log(t=log.t[keep], q=log.q[keep], dq=log.dq[keep], tau=log.tau[keep],
                  wrench=log.wrench[keep], joint_names=log.joint_names, axes=log.axes)  # fmt: skip
-    words = {"model": "combined", "max_gap": max_gap}
-    batch = identify([gapped], robot, method="ols", spec=RowSpec(**words))
+    words = {"model": "combined", "max_gap": max_gap, "friction": "none", "armature": False}
+    batch = identify([gapped], robot, method="ols", spec=RowSpec.parse(**words))
     stream = StreamIdentifier(robot, method="ols", **words)
     for lo in range(0, gapped.n_samples, 700):  # the gap falls inside a chunk
         sl = slice(lo, lo + 700)
