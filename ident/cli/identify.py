@@ -17,6 +17,7 @@ from ident.identification.words import (
     DAHL_XC,
     DEFAULT_FILTER,
     DEFAULT_MAX_GAP_STEPS,
+    DEFAULT_RESAMPLE,
     DEFAULT_STATIC_THRESHOLD,
     RESAMPLE_MEDIAN,
     RESAMPLE_NONE,
@@ -119,15 +120,19 @@ def identify(
         "--friction",
         help="Joint friction of the torque rows, any of viscous,coulomb,offset; coulomb is "
         f"tanh(dq/{TANH_EPS:g}) or coulomb:tanh:EPS, coulomb:dahl:XC (Dahl, XC rad, "
-        f"{DAHL_XC:g} by default; best on real joints).",
+        f"{DAHL_XC:g} by default), or none (default: docs/realdata.md, 'Defaults').",
     ),
-    armature: bool = typer.Option(
-        False, "--armature", help="Also estimate each joint's rotor inertia Ia<j> (torque rows)."
+    armature: bool | None = typer.Option(
+        None,
+        "--armature/--no-armature",
+        help="Estimate each joint's rotor inertia Ia<j> (torque and combined models: on by "
+        "default).",
     ),
     resample: str = typer.Option(
-        RESAMPLE_NONE,
+        DEFAULT_RESAMPLE,
         "--resample",
-        help=f"{RESAMPLE_NONE}: the stamps as they are (filtering needs them uniform); "
+        help=f"{DEFAULT_RESAMPLE}: segments with irregular stamps of filtered rows resampled; "
+        f"{RESAMPLE_NONE}: the stamps as they are (filtering needs them uniform); "
         f"{RESAMPLE_MEDIAN}: segments with irregular stamps interpolated linearly onto a "
         "uniform grid at the median step (repeated stale rows dropped first).",
     ),

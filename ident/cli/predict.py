@@ -9,6 +9,7 @@ import typer
 
 from ident.cli import mapping as opts
 from ident.cli.app import app, read_text_file
+from ident.identification.words import DEFAULT_DERIVATIVE_WINDOW
 
 DERIVATIVE_HELP = (
     "Logs without accelerations: seconds spanned by the local quadratic fits that differentiate "
@@ -36,7 +37,7 @@ def predict(
     ],
     derivative_window: Annotated[
         float, typer.Option("--derivative-window", min=1e-6, help=DERIVATIVE_HELP)
-    ] = 0.05,
+    ] = DEFAULT_DERIVATIVE_WINDOW,
     filter: Annotated[str | None, typer.Option("--filter", help=FILTER_HELP)] = None,
     columns: opts.Columns = None,
     joint_topic: opts.JointTopic = None,

@@ -31,7 +31,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.errors import InputError, NotExcitedError, PoorExcitationWarning
+from ident.errors import InputError, PoorExcitationWarning
 from ident.estimation.estimate import Estimate
 from ident.identification import sanity
 from ident.identification.fitting import Fitting
@@ -46,6 +46,7 @@ from ident.identification.plan import (
 )
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
+from ident.identification.segments import SegmentCounts, nothing_usable
 from ident.identification.summary import LogSummary, merge_summaries, pairwise_tree, summarize_log
 from ident.identification.words import RESAMPLE_NONE
 from ident.robot import Robot
@@ -63,6 +64,7 @@ class _Data(NamedTuple):
     dt: float
     inflation: float
     options: dict[str, Any]
+    segments: SegmentCounts | None = None
 
 
 def identify(
@@ -163,9 +165,9 @@ def solve_summary(
         When no log gave a usable row, or the rows do not determine the parameters.
     """
     data = _data(plan, summary.n_logs, summary.n_samples, summary.durations, summary.dts)
-    data = data._replace(n_rows=summary.n_rows)
+    data = data._replace(n_rows=summary.n_rows, segments=summary.segments)
     if summary.acc is None:
-        _no_rows(plan, data.dt)
+        _no_rows(plan, data.dt, summary.segments)
     estimator = plan.method.build(plan.problem, data.options, data.dt)
 
     def fit() -> Fit:
@@ -185,9 +187,9 @@ def _identify_recursive(
     total = sum(log.n_samples for log in logs)
     data = _data(plan, len(logs), total, [log.duration for log in logs], [log.dt for log in logs])
     fitting = Fitting(plan.method, plan.problem, data.options, data.dt, n_groups=plan.n_groups)
-    progress, done = config.progress, 0
+    progress, done, counts = config.progress, 0, SegmentCounts()
     for log, under in zip(logs, robots, strict=True):
-        for rows in iter_rows(under, log, plan.spec, plan.problem.reduce):
+        for rows in iter_rows(under, log, plan.spec, plan.problem.reduce, counts):
             fitting.feed(rows)
             if progress is not None:
                 at = done + round((rows.t[-1] - log.t[0]) / log.dt) + 1
@@ -196,10 +198,11 @@ def _identify_recursive(
         if progress is not None:
             progress(done, total)
     if fitting.n_rows == 0:
-        _no_rows(plan, data.dt)
+        _no_rows(plan, data.dt, counts)
     fit = _collect(partial(fitting.result, data.inflation))
     fit.diagnostics["wall_time_s"] = time.perf_counter() - started
-    return _estimate(robot, config, plan, data._replace(n_rows=fitting.n_rows), fit, fitting.path)
+    data = data._replace(n_rows=fitting.n_rows, segments=counts)
+    return _estimate(robot, config, plan, data, fit, fitting.path)
 
 
 def _data(
@@ -212,13 +215,9 @@ def _data(
     return _Data(n_logs, n_samples, 0, float(sum(durations)), dt, inflation, options)
 
 
-def _no_rows(plan: Plan, dt: float) -> None:
-    raise NotExcitedError(
-        "no usable samples: every segment is shorter than the filter's start-up transient "
-        f"({plan.spec.trim_samples(dt)} samples); use --trim 0 or longer logs",
-        rank=0,
-        n_params=plan.problem.n_columns,
-    )
+def _no_rows(plan: Plan, dt: float, counts: SegmentCounts | None) -> None:
+    """Raise the error naming the option that left no usable row (``--max-gap``, ``--trim``)."""
+    raise nothing_usable(plan.spec, counts or SegmentCounts(), dt, plan.problem.n_columns)
 
 
 def _collect(fit: Callable[[], Fit]) -> Fit:
@@ -326,6 +325,7 @@ def _data_summary(robot: Robot, config: IdentifyConfig, plan: Plan, data: _Data)
         "n_logs": data.n_logs,
         "n_samples": int(data.n_samples),
         "n_samples_used": int(data.n_rows),
+        **({} if data.segments is None else data.segments.as_dict()),
         "duration_s": data.duration,
         "dt_s": data.dt,
         "groups": list(plan.spec.group_names(robot)),

@@ -9,11 +9,13 @@ friction and armature of the estimate, and the known parameters' contribution ad
 
 The accelerations are the log's when it has them; otherwise the velocities are differentiated
 with :func:`ident.filtering.derivative.local_polynomial_derivative`: a local quadratic
-least-squares fit over a centred window (default 50 ms) on the log's true stamps, segment by
-segment. It is zero phase (no lag between the prediction and the measurement), exact for
-motions of constant acceleration inside a window, and takes irregular stamps as they are;
-its gain falls to 0.707 at about ``0.58 / window`` Hz (11 Hz for 50 ms), which removes
-velocity noise and keeps the motion of an excitation trajectory.
+least-squares fit over a centred window (default
+:data:`~ident.identification.words.DEFAULT_DERIVATIVE_WINDOW`, 100 ms) on the log's true
+stamps, segment by segment. It is zero phase (no lag between the prediction and the
+measurement), exact for motions of constant acceleration inside a window, and takes irregular
+stamps as they are; its gain falls to 0.707 at about ``0.58 / window`` Hz (5.8 Hz for 100 ms,
+near the row filter's 5 Hz corner), which removes velocity noise and keeps the motion of an
+excitation trajectory (50 ms passes the arm's vibration: docs/realdata.md, "Defaults").
 """
 
 from __future__ import annotations
@@ -29,12 +31,10 @@ from ident.filtering.derivative import local_polynomial_derivative, window_sampl
 from ident.identification.problem import make_problem
 from ident.identification.rows import RowStream
 from ident.identification.rowspec import RowSpec
-from ident.identification.words import ACCEL, GRAVITY
+from ident.identification.words import ACCEL, DEFAULT_DERIVATIVE_WINDOW, GRAVITY
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
-DEFAULT_DERIVATIVE_WINDOW = 0.05
-"""Seconds spanned by the fits that differentiate the velocities when a log has no ddq."""
 _CHUNK = 4096
 
 

@@ -33,7 +33,7 @@ from ident.identification.plan import check_identifiable
 from ident.identification.problem import make_problem
 from ident.identification.rows import Rows, RowStream
 from ident.identification.rowspec import RowSpec
-from ident.identification.words import DEFAULT_MAX_GAP_STEPS, RESAMPLE_NONE
+from ident.identification.words import DEFAULT_MAX_GAP_STEPS, RESAMPLE_MEDIAN
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -121,11 +121,14 @@ class StreamIdentifier:
         gravity model's static rows of the base wrench (the samples with every ``|dq|`` below
         ``static_threshold`` rad/s; a stream of postures).
     friction : str, optional
-        ``--friction`` words (torque and combined models).
-    armature : bool
-        Estimate each joint's rotor inertia (torque and combined models).
+        ``--friction`` words (torque and combined models; default: the model's, as
+        :meth:`RowSpec.parse`; ``none``: no friction).
+    armature : bool, optional
+        Estimate each joint's rotor inertia (torque and combined models; default: the
+        model's, as :meth:`RowSpec.parse`).
     resample : str, optional
-        Only ``"none"``: a stream takes its stamps as they come.
+        ``"auto"`` (default) or ``"none"``: a stream takes its stamps as they come (it cannot
+        resample a log it has not seen).
     max_gap : float, optional
         A step longer than this, s, starts a new segment.
     static_threshold : float, optional
@@ -152,7 +155,7 @@ class StreamIdentifier:
         dt: float | None = None,
         model: str = "wrench",
         friction: str | None = None,
-        armature: bool = False,
+        armature: bool | None = None,
         resample: str | None = None,
         max_gap: float | None = None,
         static_threshold: float | None = None,
@@ -171,7 +174,7 @@ class StreamIdentifier:
             filter, bias=bias, model=model, friction=friction, armature=armature,
             resample=resample, max_gap=max_gap, static_threshold=static_threshold, trim=trim,
         )  # fmt: skip
-        if self.spec.resample != RESAMPLE_NONE:
+        if self.spec.resample == RESAMPLE_MEDIAN:  # auto: a stream's stamps as they come
             raise InputError(
                 f"resample={self.spec.resample!r} needs the whole log; a stream takes its stamps "
                 "as they come: send uniformly spaced samples (or identify the log as a job)"

@@ -39,7 +39,7 @@ def row_spec(words: dict[str, Any]) -> Any:
         bias=bool(words.get("bias")),
         trim=words.get("trim"),
         friction=words.get("friction"),
-        armature=bool(words.get("armature")),
+        armature=words.get("armature"),  # None: the model's default
         resample=words.get("resample"),
         max_gap=words.get("max_gap"),
         static_threshold=words.get("static_threshold"),

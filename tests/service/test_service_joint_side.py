@@ -150,8 +150,10 @@ def test_post_estimates_refuses_what_the_rows_cannot_do(env, words, text):
 def test_post_estimates_resamples_an_irregular_log(env):
     client, log_id = env
     body = {"log_ids": [log_id], "robot": "planar3", "method": "ols", "report": False}
-    plain = _wait(client, client.post("/estimates", json=body).json()["id"])
+    plain = _wait(client, client.post("/estimates", json={**body, "resample": "none"}).json()["id"])
     assert plain["status"] == "failed" and "--resample median" in plain["error"]
+    auto = _wait(client, client.post("/estimates", json=body).json()["id"])  # the default
+    assert auto["status"] == "done" and auto["estimate"]["options"]["resample"] == "auto"
     r = client.post("/estimates", json={**body, "resample": "median", "max_gap": 0.01})
     assert r.status_code == 202, r.text
     job = _wait(client, r.json()["id"])

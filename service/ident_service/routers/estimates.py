@@ -85,7 +85,7 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "bias": request.get("bias", False),
         "trim": request.get("trim"),
         "friction": request.get("friction"),
-        "armature": request.get("armature", False),
+        "armature": request.get("armature"),  # None: the model's default
         "resample": request.get("resample"),
         "max_gap": request.get("max_gap"),
         "static_threshold": request.get("static_threshold"),
