@@ -11,18 +11,8 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ident.cli import mapping as opts
 from ident.cli.app import app, read_text_file
+from ident.cli.options import table_argument, table_option
 from ident.errors import InputError, ParameterError
-from ident.identification.words import (
-    ACCEL,
-    DAHL_XC,
-    DEFAULT_FILTER,
-    DEFAULT_MAX_GAP_STEPS,
-    DEFAULT_RESAMPLE,
-    DEFAULT_STATIC_THRESHOLD,
-    RESAMPLE_MEDIAN,
-    RESAMPLE_NONE,
-    TANH_EPS,
-)
 
 
 def parse_known(items: list[str]) -> dict[str, float]:
@@ -80,93 +70,31 @@ def _floats(text: str | None) -> list[float] | float | None:
 
 @app.command()
 def identify(
-    logs: list[str] = typer.Argument(
-        ...,
-        help="Log files (.mcap, .csv), rosbag2 folders or their .zip, or URLs (s3://..., "
-        "memory://...).",
-    ),
-    robot: str = typer.Option(
-        ..., "--robot", help="planar3, a bundled URDF stem, or a .urdf path."
-    ),
-    method: str = typer.Option(
-        "wls", "--method", help="ols | wls | constrained | gradient | rls | kalman."
-    ),
-    filter: str = typer.Option(
-        DEFAULT_FILTER,
-        "--filter",
-        help="Row form: a filter (butter:ORDER:HZ, first:LAMBDA) for acceleration-free rows, "
-        f"or {ACCEL!r} to use the log's accelerations.",
-    ),
-    zero_phase: bool = typer.Option(False, "--zero-phase", help="Filter forward and backward."),
-    model: str = typer.Option(
-        "wrench",
-        "--model",
-        help="wrench | torque | combined | gravity (the base wrench of static postures).",
-    ),
-    static_threshold: float = typer.Option(
-        DEFAULT_STATIC_THRESHOLD,
-        "--static-threshold",
-        help="--model gravity: a sample is static when every |dq| is below this, rad/s.",
-    ),
-    log_gravity: list[str] = typer.Option(
-        [],
-        "--log-gravity",
-        help="Gravity 'gx,gy,gz' m/s² of each log, in the logs' order (repeat once per log): "
-        "postures on a base tilted several ways.",
-    ),
-    bias: bool = typer.Option(False, "--bias", help="Also estimate a constant sensor bias."),
-    friction: str | None = typer.Option(
-        None,
-        "--friction",
-        help="Joint friction of the torque rows, any of viscous,coulomb,offset; coulomb is "
-        f"tanh(dq/{TANH_EPS:g}) or coulomb:tanh:EPS, coulomb:dahl:XC (Dahl, XC rad, "
-        f"{DAHL_XC:g} by default), or none (default: docs/realdata.md, 'Defaults').",
-    ),
-    armature: bool | None = typer.Option(
-        None,
-        "--armature/--no-armature",
-        help="Estimate each joint's rotor inertia Ia<j> (torque and combined models: on by "
-        "default).",
-    ),
-    resample: str = typer.Option(
-        DEFAULT_RESAMPLE,
-        "--resample",
-        help=f"{DEFAULT_RESAMPLE}: segments with irregular stamps of filtered rows resampled; "
-        f"{RESAMPLE_NONE}: the stamps as they are (filtering needs them uniform); "
-        f"{RESAMPLE_MEDIAN}: segments with irregular stamps interpolated linearly onto a "
-        "uniform grid at the median step (repeated stale rows dropped first).",
-    ),
-    max_gap: float | None = typer.Option(
-        None,
-        "--max-gap",
-        help="A step longer than this (s) splits the log into segments, each filtered on its "
-        f"own; given, it alone decides (default: the log's segments, split at "
-        f"{DEFAULT_MAX_GAP_STEPS:g} median steps).",
-    ),
-    known: list[str] = typer.Option(
-        [], "--known", help="NAME=VALUE (m3=1.2, beta6=2.5) or a file of them; repeatable."
-    ),
-    physical: bool = typer.Option(
-        False, "--physical", help="Physically consistent standard parameters (cvxpy)."
-    ),
-    prior: str = typer.Option("none", "--prior", help="Prior for --physical: urdf | none."),
-    validate_log: str | None = typer.Option(None, "--validate", help="Held-out log to predict."),
-    out: Path = typer.Option(
-        ..., "--out", readable=False, help="Where to write the estimate (JSON)."
-    ),
-    report: Path | None = typer.Option(
-        None, "--report", readable=False, help="Folder for plots and summary."
-    ),
-    trim: float | None = typer.Option(
-        None, "--trim", help="Seconds dropped at each segment start (default: filter transient)."
-    ),
-    gain: str | None = typer.Option(None, "--gain", help="Gradient law Gamma^-1 (diagonal)."),
-    forgetting: float = typer.Option(1.0, "--forgetting", help="RLS forgetting factor."),
-    process_noise: float = typer.Option(0.0, "--process-noise", help="Kalman random-walk Q."),
-    true_params: str = typer.Option(
-        "none", "--true-params", help="'nominal': report errors against the robot's nominal values."
-    ),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar or summary."),
+    logs: list[str] = table_argument("logs"),
+    robot: str = table_option("robot"),
+    method: str = table_option("method"),
+    filter: str = table_option("filter"),
+    zero_phase: bool = table_option("zero_phase"),
+    model: str = table_option("model"),
+    static_threshold: float = table_option("static_threshold"),
+    log_gravity: list[str] = table_option("log_gravity"),
+    bias: bool = table_option("bias"),
+    friction: str | None = table_option("friction"),
+    armature: bool | None = table_option("armature"),
+    resample: str = table_option("resample"),
+    max_gap: float | None = table_option("max_gap"),
+    known: list[str] = table_option("known"),
+    physical: bool = table_option("physical"),
+    prior: str = table_option("prior", aliases={"urdf": "nominal"}),
+    validate_log: str | None = table_option("validate"),
+    out: Path = table_option("out", readable=False),
+    report: Path | None = table_option("report", readable=False),
+    trim: float | None = table_option("trim"),
+    gain: str | None = table_option("gain"),
+    forgetting: float = table_option("forgetting"),
+    process_noise: float = table_option("process_noise"),
+    true_params: str = table_option("true_params"),
+    quiet: bool = table_option("quiet"),
     columns: opts.Columns = None,
     joint_topic: opts.JointTopic = None,
     wrench_topic: opts.WrenchTopic = None,
@@ -174,11 +102,13 @@ def identify(
     sensor: opts.SensorFile = None,
     sensor_frame: opts.SensorFrame = None,
     gravity: opts.Gravity = None,
-    cluster: str | None = typer.Option(
-        None,
-        "--cluster",
-        help="Run on Dask: tcp://HOST:PORT (a running scheduler) or local[:N] (N worker "
-        "processes for this run). Batch methods only; the workers read the logs.",
+    cluster: str | None = table_option("cluster"),
+    wrench: list[str] = typer.Option(
+        [],
+        "--wrench",
+        help="The wrench CSV of each joints CSV in LOGS, in their order (the two-file layout: "
+        "joints and wrench with their own stamps; the wrench interpolated onto the joints'); "
+        "once per log.",
     ),
 ) -> None:
     """Identify base parameters from base wrench (and joint) logs; write an estimate JSON.
@@ -196,20 +126,17 @@ def identify(
     spec = RowSpec.parse(filter, zero_phase=zero_phase, model=model, bias=bias, trim=trim,
                          friction=friction, armature=armature, resample=resample,
                          max_gap=max_gap, static_threshold=static_threshold)  # fmt: skip
-    if prior not in ("urdf", "none"):
-        raise InputError(f"--prior must be 'urdf' or 'none', got {prior!r}")
-    if true_params not in ("nominal", "none"):
-        raise InputError(f"--true-params must be 'nominal' or 'none', got {true_params!r}")
+    sources = _sources(logs, wrench, cluster)
     config = IdentifyConfig(
         method=method,
         spec=spec,
         known=parse_known(known),
         physical=physical,
-        prior=nominal_or_raise(rob) if prior == "urdf" else None,
+        prior=nominal_or_raise(rob) if prior == "nominal" else None,
         options=_estimator_options(method, gain, forgetting, process_noise),
         robot_spec=robot,
         true_params=nominal_or_raise(rob) if true_params == "nominal" else None,
-        log_names=list(logs),
+        log_names=[_shown(source) for source in sources],
         log_gravity=_log_gravity(log_gravity, len(logs)),
     )
     if cluster is not None:
@@ -217,7 +144,7 @@ def identify(
             cluster, logs, rob, config, validate_log, report, quiet, mapping
         )
     else:
-        loaded = [mapping.read(path, robot=rob) for path in logs]
+        loaded = [mapping.read(path, robot=rob) for path in sources]
         total = sum(log.n_samples for log in loaded)
         with _bar("samples", quiet or total < 20_000) as bar:
             task = bar.add_task("identify", total=total)
@@ -229,24 +156,67 @@ def identify(
             estimate, validation = validate(
                 estimate, rob, mapping.read(validate_log, robot=rob), name=validate_log
             )
-    _write_outputs(estimate, validation, out, report, quiet)
+    from ident.identification.provenance import record_inputs
+
+    mount = _mount_words(sensor, sensor_frame, gravity)
+    estimate = record_inputs(estimate, mapping=mapping.words, mount=mount)
+    first = (lambda: loaded[0]) if cluster is None else (lambda: mapping.read(logs[0], robot=rob))
+    _write_outputs(estimate, validation, out, report, quiet, rob, first)
 
 
-def _write_outputs(estimate, validation, out: Path, report: Path | None, quiet: bool) -> None:
-    """The estimate JSON, the report folder (``--report``) and the summary (not ``--quiet``)."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    estimate.to_json(out)
-    summary = None if validation is None else validation.summary
+def _sources(logs: list[str], wrench: list[str], cluster: str | None) -> list:
+    """The logs to read: the paths, or (joints, wrench) pairs with ``--wrench``."""
+    if not wrench:
+        return list(logs)
+    if len(wrench) != len(logs):
+        raise InputError(
+            f"--wrench is given {len(wrench)} times for {len(logs)} logs: give the wrench CSV of "
+            "every joints CSV, in the logs' order"
+        )
+    if cluster is not None:
+        raise InputError("--wrench (two-file logs) is not available with --cluster")
+    return list(zip(logs, wrench, strict=True))
+
+
+def _shown(source) -> str:
+    """A log's name in the estimate: its path, or ``joints.csv+wrench.csv``."""
+    return source if isinstance(source, str) else "+".join(source)
+
+
+def _mount_words(sensor, sensor_frame, gravity) -> dict:
+    """The mount options as given (the estimate records them next to the sensor used)."""
+    from ident.robot import RobotMount, read_sensor_file
+
+    words = None if sensor is None else read_sensor_file(sensor)
+    return RobotMount.parse(sensor=words, sensor_frame=sensor_frame, gravity=gravity).words
+
+
+def _write_outputs(
+    estimate, validation, out: Path, report: Path | None, quiet: bool, robot, first_log
+) -> None:
+    """The estimate JSON (``--out -``: on stdout, the summary then on stderr), the report
+    folder (``--report``; ``first_log()``: the fit's first log, shown without ``--validate``)
+    and the summary (not ``--quiet``)."""
+    to_stdout = str(out) == "-"
+    if to_stdout:
+        typer.echo(estimate.to_json())
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        estimate.to_json(out)
     if report is not None:
-        from ident.report.identification import write_report  # matplotlib: only for --report
+        from ident.report.identification import identification_report  # matplotlib: --report
 
-        shown = None if validation is None else validation.prediction
-        write_report(estimate, report, validation=shown, validation_summary=summary)
+        shown = validation is not None and validation.prediction is not None
+        identification_report(estimate, robot, report, validation=validation,
+                              fit_log=None if shown else first_log())  # fmt: skip
     if not quiet:
         from ident.report.summary import summary_text
 
-        typer.echo(summary_text(estimate, summary))
-        typer.echo(f"estimate written to {out}" + (f", report in {report}" if report else ""))
+        where = "standard output" if to_stdout else out
+        typer.echo(summary_text(estimate, None if validation is None else validation.summary),
+                   err=to_stdout)  # fmt: skip
+        typer.echo(f"estimate written to {where}" + (f", report in {report}" if report else ""),
+                   err=to_stdout)  # fmt: skip
 
 
 def _log_gravity(items: list[str], n_logs: int) -> list[list[float]] | None:

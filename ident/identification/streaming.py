@@ -33,7 +33,7 @@ from ident.identification.plan import check_identifiable
 from ident.identification.problem import make_problem
 from ident.identification.rows import Rows, RowStream
 from ident.identification.rowspec import RowSpec
-from ident.identification.words import DEFAULT_MAX_GAP_STEPS, RESAMPLE_MEDIAN
+from ident.identification.words import DEFAULT_MAX_GAP_STEPS, DEFAULT_METHOD, RESAMPLE_MEDIAN
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
@@ -103,7 +103,8 @@ class StreamIdentifier:
     robot : Robot
     method : str
         A method of :data:`~ident.identification.methods.METHODS` (``rls``, ``kalman``,
-        ``gradient``, ``ols``, ``wls``).
+        ``gradient``, ``ols``, ``wls``; default
+        :data:`~ident.identification.words.DEFAULT_METHOD`, the batch identification's).
     options : mapping, optional
         The estimator's options (:attr:`Method.options` but ``record_every``); unknown ones
         are an :class:`InputError`.
@@ -147,7 +148,7 @@ class StreamIdentifier:
         self,
         robot: Robot,
         *,
-        method: str = "rls",
+        method: str = DEFAULT_METHOD,
         options: Mapping[str, Any] | None = None,
         filter: str | None = None,
         known: Mapping[str, float] | None = None,
@@ -167,9 +168,7 @@ class StreamIdentifier:
         allowed = sorted(set(self.method.options) - STREAM_FIXED)
         unknown = sorted(set(self.options) - set(allowed))
         if unknown:
-            raise InputError(
-                f"unknown options {unknown} for estimator {method!r}; it takes {allowed}"
-            )
+            raise InputError(f"unknown options {unknown} for method {method!r}; it takes {allowed}")
         self.spec = RowSpec.parse(
             filter, bias=bias, model=model, friction=friction, armature=armature,
             resample=resample, max_gap=max_gap, static_threshold=static_threshold, trim=trim,

@@ -21,8 +21,9 @@ from ident_service.redact import scrub_paths
 def row_spec(words: dict[str, Any]) -> Any:
     """The :class:`~ident.identification.RowSpec` of a request's (or job's) row words.
 
-    The one reading of ``form``, ``filter``, ``model``, ``bias``, ``trim``, ``friction``,
-    ``armature``, ``resample``, ``max_gap`` and ``static_threshold``: ``POST /estimates`` calls
+    The one reading of ``form``, ``filter``, ``zero_phase``, ``model``, ``bias``, ``trim``,
+    ``friction``, ``armature``, ``resample``, ``max_gap`` and ``static_threshold`` (absent
+    words: the defaults of the one table, as ``RowSpec.parse``'s): ``POST /estimates`` calls
     it before queueing a job (what it refuses is a 422 then), the worker to run it.
 
     Raises
@@ -35,6 +36,7 @@ def row_spec(words: dict[str, Any]) -> Any:
     return RowSpec.parse(
         words.get("filter"),
         form=words.get("form"),
+        zero_phase=bool(words.get("zero_phase")),
         model=words.get("model", "wrench"),
         bias=bool(words.get("bias")),
         trim=words.get("trim"),
@@ -47,7 +49,7 @@ def row_spec(words: dict[str, Any]) -> Any:
 
 
 def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any], list[str]]:
-    from ident.identification import IdentifyConfig, assess, identify, validate
+    from ident.identification import IdentifyConfig, identify, validate
     from ident.robot import nominal_or_raise
     from ident_service.mapping import mounted
     from ident_service.robots import build_robot
@@ -74,6 +76,13 @@ def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any],
         mappings = [_mapping(entry) for entry in spec["logs"]]
         estimate = identify_on_cluster(paths, robot, config, client=client, mappings=mappings)
         logs = None
+    from ident.identification.provenance import record_inputs  # the logs' mappings, the mount
+
+    estimate = record_inputs(
+        estimate,
+        mapping=[_mapping(entry).words for entry in spec["logs"]],
+        mount=spec.get("mount") or {},
+    )
     validation = None
     if spec.get("validate"):  # as `ident identify --validate`: the summary joins the estimate
         held_out = _read(spec["validate"], robot)
@@ -81,10 +90,12 @@ def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any],
     figures: list[str] = []
     if spec.get("report") and spec.get("figures_dir"):
         try:  # the figures are a view of the estimate: failing to draw them must not lose it
-            # measured vs predicted on the held-out log, else on the first log of the fit
-            first = logs[0] if logs else _read(spec["logs"][0], robot)
-            shown = validation or assess(estimate, robot, first)
-            figures = _figures(estimate, shown, Path(spec["figures_dir"]))
+            # as `ident identify --report`: measured vs predicted on the held-out log, else on
+            # the first log of the fit
+            first = None
+            if validation is None:
+                first = logs[0] if logs else _read(spec["logs"][0], robot)
+            figures = _figures(estimate, robot, validation, first, Path(spec["figures_dir"]))
         except Exception as exc:
             print(f"job {spec.get('job_id')}: no report figures: {exc!r}", file=sys.stderr)
     return estimate.to_dict(), figures
@@ -102,12 +113,10 @@ def _read(entry: dict[str, Any], robot):
     return _mapping(entry).read(Path(entry["path"]), robot=robot)
 
 
-def _figures(estimate, validation, folder: Path) -> list[str]:
-    from ident.report.identification import write_report
+def _figures(estimate, robot, validation, fit_log, folder: Path) -> list[str]:
+    from ident.report.identification import identification_report
 
-    paths = write_report(
-        estimate, folder, validation=validation.prediction, validation_summary=validation.summary
-    )
+    paths = identification_report(estimate, robot, folder, validation=validation, fit_log=fit_log)
     return sorted(Path(p).name for p in paths if str(p).endswith(".png"))
 
 

@@ -202,7 +202,8 @@ def test_feedforward_trajectories_and_bad_requests(env):
     assert r2.status_code == 200
     np.testing.assert_allclose(r2.json()["tau_ff"], r.json()["tau_ff"], atol=1e-5)
     bad = [
-        ({"trajectory": {**quintic, "q1": [1, 1]}}, 422, "same shape"),
+        ({"trajectory": {**quintic, "q1": [1, 1]}}, 422, "q1 has 2 values"),
+        ({"trajectory": "quintic:0:1"}, 422, "quintic:Q0:Q1:DURATION"),
         ({"trajectory": {**quintic, "q0": [0, 0], "q1": [1, 1]}}, 422, "joints"),
         ({"trajectory": {**quintic, "duration": -1}}, 422, None),
         ({"trajectory": {"kind": "table", "t": [0, 1, 2], "q": [[0, 0, 0]] * 3}}, 422, "6 samples"),
@@ -431,3 +432,143 @@ def test_torque_estimate_with_friction_and_armature_names_them(env):
         "log_ids": [ids["exact"]], "robot": "planar3", "friction": "viscous;rm",
     })  # fmt: skip
     assert bad.status_code == 422
+
+
+# -- the estimate's record (issue 19, items 3 and 4) ---------------------------------------------
+
+WALL = [0.0, -9.81, 0.0]  # planar3 on a wall: gravity in the arm's plane
+UPSIDE_DOWN = {"xyz": [0.0, 0.0, -0.05], "sign": -1}
+
+
+def _cli(*args: str) -> str:
+    from typer.testing import CliRunner
+
+    from ident.cli import app as cli
+
+    result = CliRunner().invoke(cli, list(args))
+    assert result.exit_code == 0, result.output
+    return result.output
+
+
+@pytest.fixture(scope="module")
+def wall(env, tmp_path_factory):
+    """A log of planar3 on a wall on an upside-down sensor, its CLI estimate (imported) and
+    the service's own job on it (the same mount words)."""
+    from ident.robot import RobotMount
+
+    client, _ = env
+    folder = tmp_path_factory.mktemp("wall")
+    robot = RobotMount.parse(sensor=UPSIDE_DOWN, gravity=WALL).apply(planar3())
+    path = write_exciting_log(folder / "wall.csv", robot, duration=3.0)
+    (folder / "sensor.json").write_text(json.dumps(UPSIDE_DOWN))
+    _cli("identify", str(path), "--robot", "planar3", "--method", "ols", "--filter", "accel",
+         "--sensor", str(folder / "sensor.json"), "--gravity", "0,-9.81,0",
+         "--out", str(folder / "cli.json"), "--quiet")  # fmt: skip
+    log_id = client.post("/logs", files={"file": (path.name, path.read_bytes())}).json()["id"]
+    imported = client.post(
+        "/estimates/import", files={"file": ("cli.json", (folder / "cli.json").read_bytes())}
+    ).json()
+    job = wait(client, client.post("/estimates", json={
+        "log_ids": [log_id], "robot": "planar3", "method": "ols", "form": "accel",
+        "report": False, "sensor": UPSIDE_DOWN, "gravity": WALL,
+    }).json()["id"])  # fmt: skip
+    assert job["status"] == "done", job["error"]
+    return client, folder, log_id, imported, job
+
+
+def test_the_service_estimate_records_what_the_cli_records(wall):
+    client, folder, _, imported, job = wall
+    cli_json = json.loads((folder / "cli.json").read_text())
+    record = job["estimate"]["provenance"]
+    assert record == cli_json["provenance"]  # robot, sensor, gravity, rows, mapping, mount
+    assert record["gravity"] == [0.0, -9.81, 0.0] and record["sensor"]["sign"] == -1
+    assert record["mount"] == {"sensor": UPSIDE_DOWN, "gravity": [0.0, -9.81, 0.0]}
+    # stored and given back as it came: the import, and the job's estimate read again
+    assert imported["estimate"]["provenance"] == cli_json["provenance"]
+    again = client.get(f"/estimates/{job['id']}").json()["estimate"]
+    assert Estimate.from_dict(again).provenance == record
+
+
+def test_predict_takes_the_recorded_mount_of_an_imported_estimate(wall):
+    client, folder, log_id, imported, job = wall
+    recorded = folder / "recorded.csv"
+    _cli("predict", str(folder / "cli.json"), str(folder / "wall.csv"), "--out", str(recorded))
+    # no robot, sensor nor gravity in the request: the estimate's
+    r = client.post(f"/estimates/{imported['id']}/predict", json={"log_id": log_id})
+    assert r.status_code == 200, r.text
+    assert "X-Ident-Overrides" not in r.headers
+    assert r.text == recorded.read_text()  # the CLI's numbers, every digit
+    mine = client.post(f"/estimates/{job['id']}/predict", json={"log_id": log_id})
+    assert mine.text == r.text
+    # an override is used and said
+    flipped = client.post(f"/estimates/{imported['id']}/predict",
+                          json={"log_id": log_id, "sensor": {"sign": 1}})  # fmt: skip
+    assert flipped.status_code == 200, flipped.text
+    assert flipped.headers["X-Ident-Overrides"] == "sensor sign +1 (the estimate's: -1)"
+    a, b = (np.loadtxt(text.splitlines()[1:], delimiter=",") for text in (r.text, flipped.text))
+    np.testing.assert_allclose(b[:, 1:], -a[:, 1:], rtol=0, atol=1e-12 * np.abs(a).max())
+    # another robot: refused, both named
+    bad = client.post(f"/estimates/{imported['id']}/predict",
+                      json={"log_id": log_id, "robot": "rpr"})  # fmt: skip
+    assert bad.status_code == 422
+    detail = bad.json()["detail"]
+    assert "wrong robot" in detail and "'planar3'" in detail and "'rpr'" in detail
+
+
+def test_feedforward_takes_the_recorded_gravity(wall):
+    from ident.dynamics import inverse_dynamics
+    from ident.robot import RobotMount
+
+    client, _, _, imported, _ = wall
+    body = {"trajectory": {"kind": "quintic", "q0": [0, 0, 0], "q1": [1, 1, 1], "duration": 2},
+            "rate": 50.0}  # fmt: skip
+    r = client.post(f"/estimates/{imported['id']}/feedforward", json=body)
+    assert r.status_code == 200, r.text
+    table = r.json()
+    robot = RobotMount.parse(gravity=WALL).apply(planar3())
+    q, dq, ddq = (np.array(table[k]) for k in ("q_d", "dq_d", "ddq_d"))
+    exact = inverse_dynamics(robot, robot.nominal, q, dq, ddq)  # G^ under the wall's gravity
+    np.testing.assert_allclose(table["tau_ff"], exact, rtol=0, atol=1e-9 * np.abs(exact).max())
+    bad = client.post(f"/estimates/{imported['id']}/feedforward", json={**body, "robot": "rpr"})
+    assert bad.status_code == 422 and "wrong robot" in bad.json()["detail"]
+
+
+def test_a_two_file_log_gives_the_estimate_of_the_merged_file(env, tmp_path):
+    """POST /logs with ``file`` and ``wrench``: the pair stored as its merged wide CSV (the
+    same bytes as ``write_log(read_log(pair))``: the same log), estimated as `ident identify
+    JOINTS --wrench WRENCH` estimates it."""
+    from ident.ingest import read_log, write_log
+    from ident.robot import datasets_dir
+
+    client, _ = env
+    logs = datasets_dir() / "logs"
+    joints, wrench = logs / "planar3_joints.csv", logs / "planar3_wrench.csv"
+    r = client.post("/logs", files={"file": (joints.name, joints.read_bytes()),
+                                    "wrench": (wrench.name, wrench.read_bytes())})  # fmt: skip
+    assert r.status_code == 201, r.text
+    log = r.json()
+    assert log["format"] == "csv" and log["filename"] == f"{joints.name}+{wrench.name}"
+    assert log["summary"]["pair"] == {"joints": joints.name, "wrench": wrench.name, "mapping": {}}
+    assert log["summary"]["log"]["samples"] == 6001
+    merged = tmp_path / "merged.csv"
+    write_log(read_log((joints, wrench)), merged)
+    same = client.post("/logs", files={"file": ("merged.csv", merged.read_bytes())})
+    assert same.status_code == 200 and same.json()["id"] == log["id"]  # the same bytes
+    job = wait(client, client.post("/estimates", json={
+        "log_ids": [log["id"]], "robot": "planar3", "method": "wls", "report": False,
+    }).json()["id"])  # fmt: skip
+    assert job["status"] == "done", job["error"]
+    _cli("identify", str(joints), "--wrench", str(wrench), "--robot", "planar3",
+         "--out", str(tmp_path / "pair.json"), "--quiet")  # fmt: skip
+    cli_json = json.loads((tmp_path / "pair.json").read_text())
+    assert job["estimate"]["values"] == cli_json["values"]  # every digit
+    assert job["estimate"]["std"] == cli_json["std"]
+    # refusals: a wrench that is not CSV, a pair that does not read
+    mcap = (logs / "planar3_excitation.mcap").read_bytes()
+    r = client.post("/logs", files={"file": (joints.name, joints.read_bytes()),
+                                    "wrench": ("w.mcap", mcap)})  # fmt: skip
+    assert r.status_code == 415 and "two CSV files" in r.json()["detail"]
+    r = client.post("/logs", files={"file": (joints.name, joints.read_bytes()),
+                                    "wrench": ("w.csv", b"t,a\n0,1\n")})  # fmt: skip
+    assert r.status_code == 422 and "w.csv" in r.json()["detail"]
+    assert "/tmp" not in r.text and "blobs" not in r.text  # no server path

@@ -63,7 +63,7 @@ def test_websocket_friction_and_armature_over_a_real_server(live_server_factory)
     words = {"model": "combined", "friction": FRICTION, "armature": True}
     batch = identify([log], robot, method="ols", spec=RowSpec(**words))
     rows = np.column_stack([log.t, log.q, log.dq, log.tau, log.wrench])
-    config = {"type": "config", "robot": "planar3", "estimator": "ols", "report_every": 10**6,
+    config = {"type": "config", "robot": "planar3", "method": "ols", "report_every": 10**6,
               **words}  # fmt: skip
     with connect(url, additional_headers=HEADERS, max_size=2**24) as ws:
         ws.send(json.dumps(config))

@@ -78,6 +78,7 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "method": request["method"],
         "form": request.get("form"),  # read with RowSpec.parse by the worker
         "filter": request.get("filter"),
+        "zero_phase": request.get("zero_phase", False),
         "model": request.get("model", "wrench"),
         "known": request.get("known") or {},
         "physical": request.get("physical", False),
