@@ -40,7 +40,11 @@ echo "== ident baseparams --robot panda"; "$bin/ident" baseparams --robot panda 
 echo "== ident identify (first run after install)"
 "$bin/ident" identify examples/planar3_excitation.mcap --robot planar3 \
     --validate examples/planar3_excitation.csv --true-params nominal \
-    --out estimate.json --report report --quiet
+    --out estimate.json --report report --quiet 2> identify.err
+cat identify.err >&2
+# nothing is compiled yet in this cache: the run says so before numba compiles
+grep -q "^compiling kernels for first use (about [0-9]* s); ident compile does this once$" \
+    identify.err || { echo "no first-compile notice from the first ident identify"; exit 1; }
 "$bin/python" -c "import json; e = json.load(open('estimate.json')); \
 assert len(e['values']) == 6, e['names']; print('beta =', [round(v, 4) for v in e['values']])"
 ls report

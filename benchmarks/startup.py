@@ -298,7 +298,9 @@ def main() -> None:
         # the timed processes keep their parsed URDF and base parameters here (filled by the
         # warm-up run, as a user's first run fills ~/.cache/ident), not in the user's cache
         os.environ["IDENT_CACHE_DIR"] = str(folder / "cache")
-        compiled = run([sys.executable, "-m", "ident.cli", "compile", "--quiet"])  # make setup
+        compiled = run(
+            [sys.executable, "-m", "ident.cli", "compile", "--quiet", "--only", "identify"]
+        )
         timing = time_pairs(paths, folder, repeat)
         helps = [run([sys.executable, "-m", "ident.cli", "--help"]) for _ in range(repeat)]
         imports = import_times(repeat)

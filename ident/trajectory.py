@@ -30,6 +30,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from ident._kernels import flags  # noqa: F401  (numba's cache folder, before the decorators)
+from ident._kernels.jit import canonical
 from ident.errors import TrajectoryError
 
 KIND_QUINTIC = 0
@@ -436,7 +438,7 @@ def _evaluate_batched(traj, t: ArrayLike):
     q = np.empty((t.size, n))
     dq = np.empty((t.size, n))
     ddq = np.empty((t.size, n))
-    spec = traj.kernel_spec()
+    spec = canonical(traj.kernel_spec())  # one numba type for every kind of trajectory
     for k in range(t.size):
         evaluate_kernel(spec, t[k], q[k], dq[k], ddq[k])
     return q, dq, ddq

@@ -93,3 +93,28 @@ def test_constrained_and_report_still_import_what_they_need(tmp_path):
     modules = _modules(_run_cli([*args, "--report", str(report), "--quiet"]), tmp_path)
     assert (report / "estimates.png").is_file()
     assert _loaded(modules, ("cvxpy", "matplotlib")) == ["cvxpy", "matplotlib"]
+
+
+def test_a_process_with_the_kernels_ready_prints_no_compile_notice(tmp_path):
+    """After ``ident compile`` (the run's, into its cache) an ``ident identify`` that runs the
+    numba kernels (``IDENT_NO_AOT=1``) loads them from numba's cache: the CLI's first-compile
+    notice (installed before every command) stays silent, and numba is what ran."""
+    from ident._kernels import jit
+
+    if "identify" not in jit.warmed():
+        pytest.skip("ident compile has not filled numba's cache for this run")
+    out = tmp_path / "est.json"
+    log = str(REPO / "datasets" / "logs" / "planar3_excitation.mcap")
+    script = tmp_path / "probe.py"
+    script.write_text(_PROBE + _run_cli(["identify", log, "--robot", "planar3", "--out", str(out)]))
+    proc = subprocess.run(
+        [sys.executable, str(script)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=600,
+        env={**os.environ, "IDENT_NO_AOT": "1"},
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "numba" in json.loads(proc.stdout.strip().splitlines()[-1])
+    assert "compiling kernels for first use" not in proc.stderr, proc.stderr

@@ -23,6 +23,11 @@ Modules
   the JIT is needed.
 - :mod:`~ident._kernels.control`: :class:`~ident._kernels.control.ControlSpec` and the
   per-sample control and adaptation laws.
+- :mod:`~ident._kernels.jit`: where numba caches every kernel (ident's cache folder, named by
+  the kernel sources), the first-compile event the command line turns into a one-line notice,
+  and :func:`~ident._kernels.jit.canonical` (one numba type per argument kind); no numba
+  imported until a kernel module is. :mod:`~ident._kernels.warm`: the recipes ``ident
+  compile`` runs to fill numba's cache for each group of commands (docs/kernels.md).
 
 Conventions
 -----------

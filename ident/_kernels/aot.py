@@ -16,7 +16,10 @@ second-order sections, the regressors) once into a Python extension in the user'
 - otherwise the numba kernel, imported at that moment, compiled or loaded from numba's cache as
   before: the reference, with bit-identical results (the tests compare them), and the fallback
   for everything (no extension, no compiler, a stale extension, other argument types,
-  ``IDENT_NO_AOT=1`` or ``IDENT_NO_CACHE=1``).
+  ``IDENT_NO_AOT=1`` or ``IDENT_NO_CACHE=1``). Arguments of the table's types reach it in one
+  numba type, :func:`jit_signature` (inputs as read-only views, scalars as Python numbers), so
+  that numba compiles each kernel once and ``ident compile`` can prepare exactly that
+  signature in numba's cache (:mod:`ident._kernels.jit`).
 
 ``prange`` kernels run serially ahead of time. On the 20 s log that saves numba's start-up
 (0.5 s) for 0.02 s more kernel time; on a long log, or in a long-lived process, the threads
@@ -164,12 +167,13 @@ class Kernel:
         The extension to take it from (default: this process's, :func:`extension`).
     """
 
-    __slots__ = ("_aot", "_call", "_checks", "_jit", "_module", "export")
+    __slots__ = ("_aot", "_call", "_checks", "_converts", "_jit", "_module", "export")
 
     def __init__(self, export: Export, module: ModuleType | None = None):
         self.export = export
         self._module = module
         self._checks = tuple(_check(parse(spec)) for spec in export.args)
+        self._converts = tuple(_convert(parse(spec)) for spec in export.args)
         self._aot: Callable[..., Any] | None = None
         self._jit: Callable[..., Any] | None = None
         self._call: Callable[..., Any] = self._first
@@ -184,11 +188,23 @@ class Kernel:
         return module is not None and hasattr(module, self.export.name)
 
     def jit(self) -> Callable[..., Any]:
-        """The numba kernel (imports numba and its module)."""
+        """The numba kernel, called with the arguments in :func:`jit_signature`'s types
+        (imports numba and its module)."""
         if self._jit is None:
-            module = importlib.import_module(self.export.module)
-            self._jit = getattr(module, self.export.name)
+            dispatcher = self.dispatcher()
+            convert = self._converts
+
+            def call(*args: Any) -> Any:
+                if len(args) == len(convert):
+                    args = tuple(c(v) for c, v in zip(convert, args, strict=True))
+                return dispatcher(*args)
+
+            self._jit = call
         return self._jit
+
+    def dispatcher(self) -> Any:
+        """The numba function itself (imports numba and its module)."""
+        return getattr(importlib.import_module(self.export.module), self.export.name)
 
     def fits(self, args: tuple) -> bool:
         """Whether ``args`` have exactly the types the extension was compiled for."""
@@ -257,6 +273,49 @@ def _check(spec: ArraySpec | str) -> Callable[[Any], bool]:
             and all(check(field) for check, field in zip(fields, v, strict=True))
         )
     raise ValueError(f"unknown argument spec {spec!r}")
+
+
+def jit_signature(export: Export) -> tuple[Any, ...]:
+    """The numba argument types :meth:`Kernel.jit` calls ``export``'s numba kernel with:
+    C-contiguous arrays, read-only but for the outputs (the tree's fields too), int64, float64
+    and bool scalars. Imports numba."""
+    from numba import from_dtype, types
+
+    def numba_type(spec: str) -> Any:
+        parsed = parse(spec)
+        if isinstance(parsed, ArraySpec):
+            dtype = from_dtype(np.dtype(parsed.dtype))
+            return types.Array(dtype, parsed.ndim, "C", readonly=not parsed.output)
+        if parsed == "tree":
+            return types.NamedTuple([numba_type(s) for s in TREE], KinematicTree)
+        return {"i8": types.int64, "f8": types.float64, "b1": types.boolean}[parsed]
+
+    return tuple(numba_type(spec) for spec in export.args)
+
+
+def _convert(spec: ArraySpec | str) -> Callable[[Any], Any]:
+    """Puts an argument of ``spec``'s kind into :func:`jit_signature`'s type when that costs no
+    copy (a read-only view of an input array, a Python number); anything else as it is."""
+    if isinstance(spec, ArraySpec):
+        if spec.output:
+            return lambda v: v
+        return _readonly
+    if spec == "i8":
+        return lambda v: int(v) if isinstance(v, np.integer) else v
+    if spec == "f8":
+        return lambda v: float(v) if isinstance(v, float | np.floating | int) else v
+    if spec == "b1":
+        return lambda v: bool(v) if isinstance(v, np.bool_) else v
+    if spec == "tree":
+        return lambda v: KinematicTree(*map(_readonly, v)) if type(v) is KinematicTree else v
+    raise ValueError(f"unknown argument spec {spec!r}")
+
+
+def _readonly(value: Any) -> Any:
+    if isinstance(value, np.ndarray) and value.flags.writeable:
+        value = value.view()
+        value.setflags(write=False)
+    return value
 
 
 def _array_check(spec: ArraySpec) -> Callable[[Any], bool]:

@@ -13,12 +13,17 @@ kernel modules and the ident modules they import).
   functions it calls keep their options).
 - The code is compiled for this CPU with the JIT's feature set (``pycc`` would otherwise take
   the CPU model's defaults), as numba's cache is.
+- The exported signatures take the JIT's argument types
+  (:func:`~ident._kernels.aot.jit_signature`, inputs read-only): the numba functions the
+  extension's code calls are compiled, and saved in numba's cache, once for both.
 - A C compiler is needed (``pycc`` links the extension with it); without one the build fails
-  with a :class:`~ident.errors.KernelBuildError` and the kernels stay JIT-compiled.
+  with a :class:`~ident.errors.KernelBuildError`, ``ident compile`` says so and fills numba's
+  cache instead, and the kernels run JIT-compiled from it.
 
-Takes about 10-20 s of CPU (comparable to compiling the same kernels with the JIT into
-numba's cache on a first run). ``numba.pycc`` is pending deprecation in numba (0.57-0.68); the
-day it goes, the build fails cleanly and the JIT remains.
+Takes about 40 s of CPU from nothing on the 2-core machine of ``benchmarks/README.md``.
+``numba.pycc`` is pending deprecation in numba (0.57-0.68; numba is pinned below 0.69); the
+day it goes, the build fails cleanly and numba's cache, filled by the same ``ident compile``,
+replaces it (docs/kernels.md: the decision and why).
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ident._kernels import aot
-from ident._kernels.exports import EXPORTS, TREE, ArraySpec, Export, parse, returned
+from ident._kernels.exports import EXPORTS, ArraySpec, Export, parse, returned
 from ident.errors import KernelBuildError
 
 
@@ -79,7 +84,7 @@ def build(*, force: bool = False) -> BuildResult:
             "the cache is off (IDENT_NO_CACHE): nowhere to keep compiled kernels"
         )
     where.mkdir(parents=True, exist_ok=True)
-    with _lock(where / ".build.lock"):
+    with lock(where / ".build.lock"):
         if not force:
             try:
                 manifest = aot.manifest(where)
@@ -160,21 +165,20 @@ def _entry(dispatcher: Any, export: Export) -> Callable[..., Any]:
 
 
 def _signature(export: Export) -> Any:
+    """The JIT's argument types (:func:`~ident._kernels.aot.jit_signature`: inputs read-only),
+    so that the numba functions the extension's code calls are compiled, and cached, once for
+    both."""
     from numba import from_dtype, types
 
-    from ident._kernels.tree import KinematicTree
-
-    def numba_type(spec: str) -> Any:
+    def numba_type(spec: str) -> Any:  # of a returned value: new arrays and integers
         parsed = parse(spec)
         if isinstance(parsed, ArraySpec):
             return types.Array(from_dtype(np.dtype(parsed.dtype)), parsed.ndim, "C")
-        if parsed == "tree":
-            return types.NamedTuple([numba_type(s) for s in TREE], KinematicTree)
         return {"i8": types.int64, "f8": types.float64, "b1": types.boolean}[parsed]
 
     out = returned(export)
     result = types.Tuple.from_types([numba_type(s) for s in out]) if out else types.void
-    return result(*(numba_type(spec) for spec in export.args))
+    return result(*aot.jit_signature(export))
 
 
 @contextlib.contextmanager
@@ -191,7 +195,7 @@ def _host_features() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _lock(path: Path) -> Iterator[None]:
+def lock(path: Path) -> Iterator[None]:
     """One build at a time per folder (POSIX file lock; elsewhere no lock)."""
     try:
         import fcntl

@@ -29,4 +29,5 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 def main() -> None:
     """Entry point of the ``ident`` console script."""
     warnings.showwarning = _show_warning
+    compile.first_compile_notice(sys.argv[1:])  # one line before numba compiles, if it must
     app()

@@ -31,6 +31,7 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident._kernels.jit import readonly
 from ident.errors import InputError
 from ident.estimation.accumulate import check_rows
 
@@ -140,8 +141,10 @@ def _as_noise(noise_var: ArrayLike | float, g: int) -> Array:
 
 def _prepare(state: RecursiveState, A: ArrayLike, y: ArrayLike, every: int):
     A, y = check_rows(A, y, state.innovation.size, state.coef.size)
-    A = np.ascontiguousarray(A)
-    y = np.ascontiguousarray(y)
+    # read-only C views, whatever the caller's flags: one numba type, the one ident compile
+    # prepared (a writeable and a read-only A would be compiled twice)
+    A = readonly(np.ascontiguousarray(A))
+    y = readonly(np.ascontiguousarray(y))
     n = A.shape[0]
     if every < 0:
         raise InputError(f"record_every must be >= 0, got {every}")

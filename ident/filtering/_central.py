@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from numba import njit
 
+from ident._kernels import flags  # noqa: F401  (numba's cache folder, before the decorators)
+
 HISTORY = 4  # samples before the chunk that the derivative reads
 
 

@@ -19,6 +19,14 @@ measured accelerations is not the stable linear estimator of Eq. 6 there). The m
 adds ``trace(M^-1 Kd)``, ``sqrt(trace(M^-1 Kp))``, friction and, for the adaptive laws,
 ``Lambda`` and ``sqrt(trace(P Y^T M^-1 Y))``. The integrator takes ``m`` equal RK4 sub-steps in
 every output interval, ``m = ceil(dt * rate / safety)`` from the rate at the interval's start.
+
+Compile time: numba compiles a function once per argument types, and a constant argument
+(``True``) is a type of its own (a literal), so every call of a big kernel here passes its
+flags as ``np.bool_(...)``, and :func:`_derivative` is called, not inlined: the loop and the
+rate evaluation share one compiled copy (about half the compile time of two inlined ones,
+the same machine code per call). :func:`ident.simulate.core.simulate` hands :func:`integrate`
+its :class:`LoopSpec` in one type (:func:`ident._kernels.jit.canonical`), which ``ident
+compile`` prepares.
 """
 
 from __future__ import annotations
@@ -331,7 +339,7 @@ def _coupled_rate(tree, spec, gain, R, X, yb, kt, L, S, dpi_links, q, eps, torqu
     return np.sqrt(total)
 
 
-@njit(cache=True, fastmath=FAST, inline="always")
+@njit(cache=True, fastmath=FAST)
 def _derivative(t, x, loop, ws, dx, aux, need_regressor, sc):
     """``dx`` and ``aux`` at ``(t, x)``; returns the rows of the prediction error, -1 if the
     mass matrix is not positive definite. Leaves ``sc.yb, sc.s`` (when ``need_regressor`` or
@@ -529,7 +537,7 @@ def integrate(x0, t0, dt, n_out, safety, max_step, blowup, loop, states, auxs):
     steps = 0
     for out in range(n_out):
         t = t0 + out * dt
-        rate = evaluate(t, x, loop, ws, K[0], auxs[out], True)
+        rate = evaluate(t, x, loop, ws, K[0], auxs[out], np.bool_(True))
         for i in range(nx):
             states[out, i] = x[i]
         if out == n_out - 1:
@@ -561,7 +569,7 @@ def integrate(x0, t0, dt, n_out, safety, max_step, blowup, loop, states, auxs):
                     for i in range(nx):
                         xs[i] = x[i] + h * K[2, i]
                     ts = t + h
-                _derivative(ts, xs, loop, ws, K[stage], aux_scratch, False, sc)
+                _derivative(ts, xs, loop, ws, K[stage], aux_scratch, np.bool_(False), sc)
             bad = False
             for i in range(nx):
                 x[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
@@ -578,5 +586,5 @@ def integrate(x0, t0, dt, n_out, safety, max_step, blowup, loop, states, auxs):
 def rhs(t, x, loop, ws, aux):
     """``dx/dt`` for a general-purpose integrator (scipy's DOP853 in the tests)."""
     dx = np.empty(x.shape[0])
-    evaluate(t, x, loop, ws, dx, aux, False)
+    evaluate(t, x, loop, ws, dx, aux, np.bool_(False))
     return dx

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident._kernels.jit import canonical
 from ident._kernels.kinematics import workspace
 from ident._kernels.tree import pack_tree
 from ident.baseparams import stacked_regressor
@@ -323,11 +324,12 @@ def _initial_state(trajectory, param, true_theta, theta0, q0, dq0) -> Array:
 
 
 def _loop_spec(plant: Plant, controller, trajectory, param, estimator) -> _loop.LoopSpec:
-    """Everything constant of the run, as the compiled loop takes it."""
+    """Everything constant of the run, as the compiled loop takes it: every array a read-only
+    C-contiguous view, so that any robot, trajectory and law give the loop the same type."""
     robot = plant.robot
     n = robot.n_joints
     tree = pack_tree(robot)
-    return _loop.LoopSpec(
+    spec = _loop.LoopSpec(
         n=n,
         b=param.n,
         tree=tree,
@@ -342,6 +344,7 @@ def _loop_spec(plant: Plant, controller, trajectory, param, estimator) -> _loop.
         ),
         aux=_loop.aux_layout(n, tree.sensor.shape[0]),
     )
+    return canonical(spec)  # one numba type for every run: the loop is compiled once
 
 
 def _integrate(x0, n_out: int, config: SimulationConfig, loop, states, auxs) -> tuple[int, int]:

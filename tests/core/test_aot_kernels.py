@@ -58,10 +58,10 @@ def aot_env() -> dict[str, str]:
     in :data:`tests.conftest.AOT_CACHE`, not the user's cache)."""
     root = AOT_CACHE  # shared by the xdist workers and later runs
     env = {"IDENT_CACHE_DIR": str(root)}
-    proc = _cli(["compile"], env)
+    proc = _cli(["compile", "--only", "identify"], env)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    compiled = f"compiled {len(EXPORTS)} kernels ahead of time"
-    assert proc.stdout.startswith((compiled, "up to date")), proc.stdout
+    compiled = f"  identify: {len(EXPORTS)} kernels ahead of time in "
+    assert proc.stdout.startswith("up to date: ") or compiled in proc.stdout, proc.stdout
     return env
 
 
@@ -367,10 +367,99 @@ def test_identify_runs_without_numba_and_writes_the_jit_estimate(aot_env, tmp_pa
         assert np.array_equal(np.asarray(aot_est[field]), np.asarray(jit_est[field])), field
 
 
+def _broken_copy(aot_env, tmp_path) -> Path:
+    """A cache whose extension does not load (its library not a library, the manifest matching it),
+    with the run's numba cache (the kernels ready for the JIT)."""
+    built = Path(aot_env["IDENT_CACHE_DIR"]) / "kernels" / aot.key()[:24]
+    copy = tmp_path / "cache" / "kernels" / aot.key()[:24]
+    shutil.copytree(built, copy, ignore=shutil.ignore_patterns("*.lock"))
+    record = json.loads((copy / aot.MANIFEST).read_text())
+    library = copy / record["library"]["file"]
+    # not an ELF file: dlopen refuses it (a cut ELF whose segments lie past the end of the file
+    # would be mapped and crash the process with SIGBUS; the manifest's size catches that one)
+    library.write_bytes(b"not a shared library\n" * 512)
+    record["library"]["stat"] = [library.stat().st_size, library.stat().st_mtime_ns]
+    (copy / aot.MANIFEST).write_text(json.dumps(record))
+    aot.manifest(copy)  # current as far as the manifest goes
+    with pytest.raises(ImportError):
+        aot.load(copy)
+    return tmp_path / "cache"
+
+
+def test_a_library_that_does_not_load_runs_the_jit_with_the_same_estimate(aot_env, tmp_path):
+    """The fallback: an extension that fails to import means numba's JIT, from numba's cache
+    when ``ident compile`` filled it (no notice), and the estimate of the extension."""
+    from ident._kernels import jit
+
+    log = REPO / "datasets" / "logs" / "planar3_excitation.mcap"
+    cache = _broken_copy(aot_env, tmp_path)
+    ready = "identify" in _warmed(aot_env)
+    results = {}
+    for case, env in (("aot", aot_env), ("broken", {"IDENT_CACHE_DIR": str(cache)})):
+        out = tmp_path / f"{case}.json"
+        args = ["identify", str(log), "--robot", "planar3", "--quiet", "--out", str(out)]
+        proc = _cli(args, {**env, "NUMBA_CACHE_DIR": ""})
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        results[case] = json.loads(out.read_text())
+        if case == "broken" and ready:
+            assert "compiling kernels for first use" not in proc.stderr, proc.stderr
+    for field in ("values", "std", "covariance"):
+        assert np.array_equal(
+            np.asarray(results["aot"][field]), np.asarray(results["broken"][field])
+        ), field
+    assert jit.GROUPS["identify"].modules  # the group the broken extension falls back to
+
+
+def _warmed(env: dict[str, str]) -> set[str]:
+    proc = subprocess.run(
+        [sys.executable, "-c", "from ident._kernels import jit; print(*sorted(jit.warmed()))"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO), "NUMBA_CACHE_DIR": "", **env},
+        timeout=120,
+    )
+    return set(proc.stdout.split())
+
+
+def test_compile_without_pycc_falls_back_to_numbas_cache(aot_env, tmp_path):
+    """The day numba.pycc is gone: ``ident compile`` warns, builds no extension, fills numba's
+    cache (here: the run's, already filled) and exits 0; the kernels then run JIT."""
+    cache = _broken_copy(aot_env, tmp_path)
+    folder = cache / "kernels" / aot.key()[:24]
+    for file in folder.glob("ident_aot_kernels*"):
+        file.unlink()
+    (folder / aot.MANIFEST).unlink()
+    script = tmp_path / "no_pycc.py"
+    script.write_text(
+        "import sys\nsys.modules['numba.pycc'] = None  # import numba.pycc: ImportError\n"
+        "from ident.cli import main\nsys.argv = ['ident', 'compile', '--only', 'identify']\n"
+        "main()\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, str(script)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO), "IDENT_CACHE_DIR": str(cache)},
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    warnings = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(warnings) == 1, proc.stderr
+    assert warnings[0].startswith("warning: cannot compile the kernels ahead of time: ")
+    assert warnings[0].endswith("the identification kernels run JIT-compiled from numba's cache")
+    assert not list(folder.glob("ident_aot_kernels*"))
+    assert "identify" in _warmed({"IDENT_CACHE_DIR": str(cache)})
+
+
 def test_compile_is_up_to_date_then_refuses_without_a_cache(aot_env):
     """A second ``ident compile`` does nothing; with the cache off it says why (exit 1)."""
-    again = _cli(["compile"], aot_env)
+    again = _cli(["compile", "--only", "identify"], aot_env)
     assert again.returncode == 0 and again.stdout.startswith("up to date: ")
+    unknown = _cli(["compile", "--only", "everything"], aot_env)
+    assert unknown.returncode == 1
+    assert unknown.stderr.strip() == "error: --only everything: expected one of identify, simulate"
     off = _cli(["compile"], {**aot_env, "IDENT_NO_CACHE": "1"})
     assert off.returncode == 1
     assert off.stderr.strip().splitlines() == [

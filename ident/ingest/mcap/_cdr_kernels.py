@@ -16,6 +16,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from ident._kernels import flags  # noqa: F401  (numba's cache folder, before the decorators)
 from ident.ingest.mcap.cdr import (
     MALFORMED,
     MESSAGE_HEADER_BYTES,
