@@ -28,13 +28,18 @@ import sys
 import types
 
 from ident.feedforward.desired import (
+    TRAJECTORY_KINDS,
     DesiredTrajectory,
+    desired_from_words,
     order_table_columns,
     paper_trajectory,
     parse_trajectory_spec,
     quintic_trajectory,
     read_table_csv,
+    sampled_trajectory,
     table_trajectory,
+    trajectory_from_file,
+    trajectory_words,
 )
 from ident.feedforward.table import FeedforwardTable, feedforward_table
 from ident.feedforward.torque import (
@@ -47,19 +52,24 @@ from ident.feedforward.torque import (
 
 __all__ = [
     "DEDUCE_TOL",
+    "TRAJECTORY_KINDS",
     "DesiredTrajectory",
     "FeedforwardTable",
     "TorqueModel",
+    "desired_from_words",
     "feedforward_table",
     "order_table_columns",
     "paper_trajectory",
     "parse_trajectory_spec",
     "quintic_trajectory",
     "read_table_csv",
+    "sampled_trajectory",
     "table_trajectory",
     "torque_model_from_estimate",
     "torque_model_from_standard",
     "torque_model_from_wrench",
+    "trajectory_from_file",
+    "trajectory_words",
 ]
 
 

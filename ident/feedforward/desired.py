@@ -1,7 +1,8 @@
 """Desired trajectories for feedforward tables: the paper's maneuver, quintics, tables.
 
 Positions, velocities and accelerations are sampled at a rate; tables of desired positions are
-differentiated by a quintic interpolating spline.
+differentiated by a quintic interpolating spline; the trajectory files ``ident excite`` writes
+(q, dq, ddq per joint) are taken as they are (:func:`sampled_trajectory`).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import csv
 import io
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -153,6 +155,97 @@ def table_trajectory(t: ArrayLike, q: ArrayLike, *, rate: float | None = None) -
     return DesiredTrajectory(t=times, q=spline(times), dq=spline(times, 1), ddq=spline(times, 2))
 
 
+def sampled_trajectory(
+    samples: Any, robot: Robot, *, rate: float | None = None
+) -> DesiredTrajectory:
+    """The desired motion of a trajectory file (``ident excite``'s CSV or YAML, read by
+    :func:`ident.ingest.trajectory_files.read_trajectory`): its q, dq and ddq as written, not
+    differentiated again, in the robot's joint order.
+
+    Parameters
+    ----------
+    samples : TrajectorySamples
+        ``t``, ``q``, ``dq``, ``ddq`` and ``joint_names``.
+    robot : Robot
+        Whose joints the file names (in any order).
+    rate : float, optional
+        Resample at this rate, Hz: the quintic Hermite interpolant of each joint's (q, dq, ddq)
+        (it passes through all three at every sample, exactly). Default: the file's samples as
+        they are.
+
+    Raises
+    ------
+    TrajectoryError
+        When the file's joints are not the robot's.
+    """
+    names = list(samples.joint_names)
+    if sorted(names) != sorted(robot.joint_names):
+        raise TrajectoryError(
+            f"the trajectory file has joints {names}, robot {robot.name!r} has "
+            f"{list(robot.joint_names)}"
+        )
+    order = robot.joint_order(names)
+    t = np.asarray(samples.t, dtype=float)
+    q, dq, ddq = (
+        np.asarray(a, dtype=float)[:, order] for a in (samples.q, samples.dq, samples.ddq)
+    )
+    if rate is None:
+        return DesiredTrajectory(t=t, q=q, dq=dq, ddq=ddq)
+    if t.size < 2:
+        raise TrajectoryError("a trajectory file needs at least 2 samples to resample")
+    times = t[0] + _times(t[-1] - t[0], rate)
+    return DesiredTrajectory(times, *_quintic_hermite(t, q, dq, ddq, times))
+
+
+def _quintic_hermite(t: Array, q: Array, dq: Array, ddq: Array, times: Array) -> list[Array]:
+    """Position, velocity and acceleration at ``times`` of the quintic that matches (q, dq,
+    ddq) at both ends of every step, written about the step's start (``s = time - t_i``), so
+    that at a sample it gives the sample's values exactly."""
+    i = np.clip(np.searchsorted(t, times, side="right") - 1, 0, t.size - 2)
+    h = (t[i + 1] - t[i])[:, None]
+    s = (times - t[i])[:, None]
+    q0, v0, a0 = q[i], dq[i], ddq[i]
+    gap = q[i + 1] - q0 - v0 * h - a0 * h**2 / 2
+    dv = dq[i + 1] - v0 - a0 * h
+    da = ddq[i + 1] - a0
+    c3 = 10 * gap / h**3 - 4 * dv / h**2 + da / (2 * h)
+    c4 = -15 * gap / h**4 + 7 * dv / h**3 - da / h**2
+    c5 = 6 * gap / h**5 - 3 * dv / h**4 + da / (2 * h**3)
+    return [
+        q0 + s * (v0 + s * (a0 / 2 + s * (c3 + s * (c4 + s * c5)))),
+        v0 + s * (a0 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5))),
+        a0 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5)),
+    ]
+
+
+def trajectory_from_file(
+    path: Any, robot: Robot, *, rate: float | None = None
+) -> DesiredTrajectory:
+    """The desired motion of a file: a trajectory file of ``ident excite`` (the CSV with
+    ``q_``, ``dq_``, ``ddq_`` per joint, or the ``JointTrajectory`` YAML), taken as written
+    (:func:`sampled_trajectory`); or a CSV of ``t`` and the joint positions, differentiated
+    (:func:`read_table_csv`, :func:`table_trajectory`).
+
+    Raises
+    ------
+    TrajectoryError, LogError
+        On a file that is neither, or joints that are not the robot's.
+    """
+    from pathlib import Path
+
+    from ident.ingest.trajectory_files import YAML_SUFFIXES, is_trajectory_csv, read_trajectory
+
+    path = Path(path)
+    if path.suffix.lower() in YAML_SUFFIXES:
+        return sampled_trajectory(read_trajectory(path), robot, rate=rate)
+    text = path.read_text(encoding="utf-8")
+    header = [c.strip() for c in (text.splitlines() or [""])[0].split(",")]
+    if is_trajectory_csv(header):
+        return sampled_trajectory(read_trajectory(path), robot, rate=rate)
+    t, q, names = read_table_csv(text)
+    return table_trajectory(t, order_table_columns(names, robot, q), rate=rate)
+
+
 def read_table_csv(text: str) -> tuple[Array, Array, list[str]]:
     """Parse a CSV of desired positions: a ``t`` column then one column per joint.
 
@@ -176,14 +269,31 @@ def read_table_csv(text: str) -> tuple[Array, Array, list[str]]:
     return data[:, 0], data[:, 1:], header[1:]
 
 
-def parse_trajectory_spec(spec: str, n_joints: int, *, rate: float = 1000.0) -> DesiredTrajectory:
-    """A trajectory from the CLI's text form.
+TRAJECTORY_KINDS: tuple[str, ...] = ("paper", "quintic", "table")
+"""The kinds of a desired trajectory's words (:func:`desired_from_words`)."""
 
-    ``paper`` or ``paper:REPEATS``; ``quintic:Q0:Q1:DURATION`` with ``Q0``/``Q1`` one number
-    (all joints) or ``n`` comma-separated numbers, e.g. ``quintic:0:1.5708:3`` or
-    ``quintic:0,0,0:1,0.5,-1:2``. Files are read by the caller (:func:`read_table_csv`).
+
+def trajectory_words(spec: str) -> dict[str, Any]:
+    """The words of a trajectory's text form, the one grammar of ``ident feedforward
+    --trajectory`` and ``POST /estimates/{id}/feedforward`` (``"trajectory": "quintic:0:1:2"``).
+
+    ``paper`` or ``paper:REPEATS`` -> ``{"kind": "paper", "repeats": 2}``;
+    ``quintic:Q0:Q1:DURATION`` with ``Q0``/``Q1`` one number (all joints) or comma-separated
+    numbers, one per joint -> ``{"kind": "quintic", "q0": [...], "q1": [...], "duration": 3.0}``.
+    The same objects are the JSON form of the HTTP API (:func:`desired_from_words` reads both).
+    Files are read by the caller (:func:`read_table_csv`).
+
+    >>> trajectory_words("quintic:0:1.5708:3")
+    {'kind': 'quintic', 'q0': [0.0], 'q1': [1.5708], 'duration': 3.0}
+    >>> trajectory_words("paper")
+    {'kind': 'paper', 'repeats': 2}
+
+    Raises
+    ------
+    TrajectoryError
+        On text that is none of these.
     """
-    text = spec.strip()
+    text = str(spec).strip()
     head, _, rest = text.partition(":")
     if head == "paper":
         repeats = 2
@@ -192,24 +302,17 @@ def parse_trajectory_spec(spec: str, n_joints: int, *, rate: float = 1000.0) -> 
                 repeats = int(rest)
             except ValueError:
                 raise TrajectoryError(f"paper:REPEATS needs an integer, got {rest!r}") from None
-        return paper_trajectory(n_joints, rate=rate, repeats=repeats)
+        return {"kind": "paper", "repeats": repeats}
     if head == "quintic":
         parts = rest.split(":")
         if len(parts) != 3:
             raise TrajectoryError(f"expected quintic:Q0:Q1:DURATION, got {spec!r}")
 
-        def joints(value: str) -> Array:
+        def numbers(value: str) -> list[float]:
             try:
-                numbers = [float(v) for v in value.split(",")]
+                return [float(v) for v in value.split(",")]
             except ValueError:
                 raise TrajectoryError(f"not numbers: {value!r} in {spec!r}") from None
-            if len(numbers) == 1:
-                numbers *= n_joints
-            if len(numbers) != n_joints:
-                raise TrajectoryError(
-                    f"{value!r} has {len(numbers)} values, the robot has {n_joints} joints"
-                )
-            return np.array(numbers)
 
         try:
             duration = float(parts[2])
@@ -217,10 +320,59 @@ def parse_trajectory_spec(spec: str, n_joints: int, *, rate: float = 1000.0) -> 
             raise TrajectoryError(
                 f"DURATION must be a number of seconds, got {parts[2]!r}"
             ) from None
-        return quintic_trajectory(joints(parts[0]), joints(parts[1]), duration, rate=rate)
+        return {"kind": "quintic", "q0": numbers(parts[0]), "q1": numbers(parts[1]),
+                "duration": duration}  # fmt: skip
     raise TrajectoryError(
-        f"unknown trajectory {spec!r}: expected paper, quintic:Q0:Q1:DURATION or a CSV file"
+        f"unknown trajectory {spec!r}: expected paper[:REPEATS], quintic:Q0:Q1:DURATION or a file"
     )
+
+
+def desired_from_words(
+    words: str | Any, n_joints: int, *, rate: float | None = None
+) -> DesiredTrajectory:
+    """The desired motion of a trajectory's words: the text form (:func:`trajectory_words`) or
+    its object, ``{"kind": "paper", "repeats"}``, ``{"kind": "quintic", "q0", "q1",
+    "duration"}`` (``q0``/``q1``: one value for all joints or one per joint) or
+    ``{"kind": "table", "t", "q"}``; ``rate`` Hz (default 1000; a table keeps its times).
+
+    Raises
+    ------
+    TrajectoryError
+        On unknown words, or positions that are not one per joint.
+    """
+    if isinstance(words, str):
+        words = trajectory_words(words)
+    words = dict(words)
+    kind = words.get("kind")
+    if kind == "paper":
+        return paper_trajectory(n_joints, rate=rate or 1000.0, repeats=int(words.get("repeats", 2)))
+    if kind == "quintic":
+
+        def joints(name: str) -> Array:
+            values = np.atleast_1d(np.asarray(words[name], dtype=float))
+            if values.size == 1:
+                values = np.full(n_joints, float(values[0]))
+            if values.shape != (n_joints,):
+                raise TrajectoryError(
+                    f"{name} has {values.size} values, the robot has {n_joints} joints"
+                )
+            return values
+
+        return quintic_trajectory(joints("q0"), joints("q1"), float(words["duration"]),
+                                  rate=rate or 1000.0)  # fmt: skip
+    if kind == "table":
+        return table_trajectory(words["t"], words["q"], rate=rate)
+    raise TrajectoryError(f"unknown trajectory kind {kind!r}: expected one of {TRAJECTORY_KINDS}")
+
+
+def parse_trajectory_spec(spec: str, n_joints: int, *, rate: float = 1000.0) -> DesiredTrajectory:
+    """A trajectory from the text form (:func:`trajectory_words`), sampled at ``rate`` Hz.
+
+    ``paper`` or ``paper:REPEATS``; ``quintic:Q0:Q1:DURATION`` with ``Q0``/``Q1`` one number
+    (all joints) or ``n`` comma-separated numbers, e.g. ``quintic:0:1.5708:3`` or
+    ``quintic:0,0,0:1,0.5,-1:2``. Files are read by the caller (:func:`read_table_csv`).
+    """
+    return desired_from_words(trajectory_words(spec), n_joints, rate=rate)
 
 
 def order_table_columns(names: Sequence[str], robot: Robot, q: Array) -> Array:

@@ -12,10 +12,8 @@ from typing import Any
 from ident._coerce import as_estimate, estimate_robot
 from ident.feedforward.desired import (
     DesiredTrajectory,
-    order_table_columns,
     parse_trajectory_spec,
-    read_table_csv,
-    table_trajectory,
+    trajectory_from_file,
 )
 from ident.feedforward.table import FeedforwardTable, feedforward_table
 from ident.feedforward.torque import torque_model_from_estimate
@@ -47,9 +45,9 @@ def feedforward(
     rob = estimate_robot(estimate, robot)
     if isinstance(trajectory, DesiredTrajectory):
         desired = trajectory
-    elif Path(str(trajectory)).suffix.lower() == ".csv":
-        t, q, names = read_table_csv(Path(trajectory).read_text())
-        desired = table_trajectory(t, order_table_columns(names, rob, q), rate=rate)
+    elif Path(str(trajectory)).suffix.lower() in (".csv", ".yaml", ".yml"):
+        # a trajectory file of ident excite (q, dq, ddq as written) or a positions table
+        desired = trajectory_from_file(trajectory, rob, rate=rate)
     else:
         desired = parse_trajectory_spec(str(trajectory), rob.n_joints, rate=rate or 1000.0)
     return feedforward_table(rob, torque_model_from_estimate(estimate, rob), desired)

@@ -44,6 +44,7 @@ from ident.identification.plan import (
     robot_under,
     solve_options,
 )
+from ident.identification.provenance import provenance_record
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
 from ident.identification.segments import SegmentCounts, nothing_usable
@@ -266,6 +267,13 @@ def _estimate(
         standard=fit.standard,
         true_values=true_values,
         path=path,
+        provenance=provenance_record(
+            robot,
+            spec,
+            robot_spec=config.robot_spec,
+            dt=data.dt,
+            log_gravity=log_gravities(robot, config),
+        ),
     )
     found = sanity.check_estimate(estimate)  # a relative std above 100 %
     sanity.emit(found, stacklevel=5)  # the caller of identify, solve_summary's too

@@ -29,6 +29,7 @@ from ident.errors import InputError
 from ident.estimation.estimate import Estimate
 from ident.filtering.derivative import local_polynomial_derivative, window_samples
 from ident.identification.problem import make_problem
+from ident.identification.provenance import check_robot
 from ident.identification.rows import RowStream
 from ident.identification.rowspec import RowSpec
 from ident.identification.words import ACCEL, DEFAULT_DERIVATIVE_WINDOW, GRAVITY
@@ -90,7 +91,8 @@ def _spec(estimate: Estimate) -> RowSpec:
 
 def check_estimate(estimate: Estimate, robot: Robot) -> None:
     """Raise :class:`InputError` unless ``estimate`` was made for ``robot`` (joints, measured
-    axes, number of parameters) and a moving log's measurements follow from it."""
+    axes, number of parameters, the recorded fingerprint) and a moving log's measurements
+    follow from it."""
     _refuse_static(estimate)
     spec = _spec(estimate)
     _check(estimate, robot, spec, make_problem(robot, spec, estimate.known).n_columns)
@@ -105,6 +107,7 @@ def _refuse_static(estimate: Estimate) -> None:
 
 
 def _check(estimate: Estimate, robot: Robot, spec: RowSpec, n_columns: int) -> None:
+    check_robot(estimate, robot)
     if tuple(estimate.joint_names) != tuple(robot.joint_names):
         raise InputError(
             f"the estimate is of joints {list(estimate.joint_names)}, robot {robot.name!r} has "

@@ -42,6 +42,16 @@ def check_rows(traj, rate: float | None, limit: int) -> None:
         )
 
 
+def _recorded(estimate: dict, robot, robot_id: str):
+    """``robot`` with the estimate's recorded sensor and gravity (G^ is under the gravity of
+    the identification); a robot of another fingerprint is a 422 naming both."""
+    from ident.estimation import Estimate
+    from ident.identification.provenance import check_robot, recorded_robot
+
+    check_robot(estimate, robot, given=robot_id)
+    return recorded_robot(robot, Estimate.from_dict(estimate))
+
+
 @router.post(
     "/{job_id}/feedforward",
     response_model=FeedforwardOut,
@@ -71,15 +81,11 @@ def feedforward_table(
         robot_id = robot_id.get("name")
     if not robot_id:
         raise BadRequest("the estimate names no robot; pass 'robot' in the request")
-    robot = get_robot(storage, str(robot_id))
+    robot = _recorded(estimate, get_robot(storage, str(robot_id)), str(robot_id))
     rate = body.rate
     traj = body.trajectory
     check_rows(traj, rate, settings.limits.max_request_rows)  # before any table is made
-    if traj.kind == "paper":
-        desired = ff.paper_trajectory(robot.n_joints, rate=rate or 1000.0, repeats=traj.repeats)
-    elif traj.kind == "quintic":
-        desired = ff.quintic_trajectory(traj.q0, traj.q1, traj.duration, rate=rate or 1000.0)
-    else:
+    if traj.kind == "table":
         q = (
             np.asarray(traj.q, dtype=float)
             if all(len(r) == len(traj.q[0]) for r in traj.q)
@@ -87,7 +93,8 @@ def feedforward_table(
         )
         if q is None or q.shape[0] != len(traj.t):
             raise BadRequest(f"table: q must be {len(traj.t)} rows of equal length, like t")
-        desired = ff.table_trajectory(traj.t, q, rate=rate)
+    # the library's one reading of a trajectory's words, as `ident feedforward --trajectory`
+    desired = ff.desired_from_words(traj.model_dump(), robot.n_joints, rate=rate)
     if desired.n_joints != robot.n_joints:
         raise BadRequest(
             f"the trajectory has {desired.n_joints} joints, robot {robot.name!r} has "
