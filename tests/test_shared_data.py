@@ -31,7 +31,7 @@ def test_a_present_shared_path_is_returned(monkeypatch, tmp_path):
 
 def test_the_shipped_test_data_has_its_source_notes():
     folders = sorted(p for p in DATA.iterdir() if p.is_dir())
-    assert [p.name for p in folders] == ["reference", "rosbag2-mcap"]
+    assert [p.name for p in folders] == ["estimates", "reference", "rosbag2-mcap"]
     for folder in folders:
         assert (folder / "SOURCE.md").is_file(), folder
         assert (

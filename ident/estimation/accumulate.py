@@ -4,7 +4,7 @@ A linear model ``y = A x + e`` over millions of rows never needs the rows at onc
 to keep, for every row group (a measured wrench axis, a joint torque), the upper-triangular
 factor ``R_g`` of the augmented block ``[A_g | y_g]`` (size ``(p+1, p+1)``). It is updated by a
 QR factorization of ``[R_g; [A_chunk | y_chunk]]`` (LAPACK ``dgeqrf`` through
-:func:`scipy.linalg.qr`), which is numerically as good as a QR of all rows at once. The fast
+:func:`numpy.linalg.qr`), which is numerically as good as a QR of all rows at once. The fast
 alternative keeps the Gram matrix ``[A_g | y_g]^T [A_g | y_g]`` (normal equations); it squares
 the condition number, so use it only on well-conditioned problems.
 
@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ident.blas import one_blas_thread
@@ -258,7 +257,7 @@ def _weights(weights: ArrayLike | None, n_groups: int) -> NDArray[np.float64]:
 def _qr_r(stacked: NDArray[np.float64], p1: int) -> NDArray[np.float64]:
     """The (p1, p1) upper-triangular R of a QR of ``stacked`` (padded when it has fewer rows)."""
     with one_blas_thread():  # see accumulate(): no thread fights
-        r = scipy.linalg.qr(stacked, mode="r", overwrite_a=True, check_finite=False)[0]
+        r = np.linalg.qr(stacked, mode="r")  # numpy's LAPACK: no scipy.linalg to import
     out = np.zeros((p1, p1))
     rows = min(r.shape[0], p1)
     out[:rows] = np.triu(r[:rows])

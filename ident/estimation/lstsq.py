@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ident.blas import one_blas_thread
@@ -162,15 +161,17 @@ def _solve(
             n_params=p,
             unidentifiable=detail,
         )
-    # Solve in scaled coordinates through the SVD-free triangular route when possible.
+    # Solve in scaled coordinates through the SVD-free triangular route when possible (numpy's
+    # LAPACK: an LU of the triangle is the triangle, its solve the back substitution; no
+    # scipy.linalg to import on the identify path).
     q, r_tri = np.linalg.qr(r_scaled)
-    u = scipy.linalg.solve_triangular(r_tri, q.T @ z)
+    solved = np.linalg.solve(r_tri, np.column_stack([q.T @ z, np.eye(p)]))
+    u, r_inv = solved[:, 0], solved[:, 1:]  # r_inv: (R_s)^-1 up to the orthogonal q
     coef = u / scale
     resid = R @ coef - z
     rss_total = float(rss + resid @ resid)
     dof = max(int(n_rows) - p, 1)
     sigma2 = variance_inflation * rss_total / dof
-    r_inv = scipy.linalg.solve_triangular(r_tri, np.eye(p))  # (R_s)^-1 up to the orthogonal q
     cov_scaled = r_inv @ r_inv.T
     covariance = sigma2 * cov_scaled / np.outer(scale, scale)
     covariance = 0.5 * (covariance + covariance.T)

@@ -18,7 +18,6 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-import scipy
 
 from ident import diskcache
 from ident.baseparams import BaseParameters, base_parameters, gravity_vectors
@@ -46,13 +45,20 @@ def cached_base_parameters(
     seen = _SEEN.setdefault(robot, {})
     if options in seen:
         return seen[options]
-    entry = diskcache.key(_KIND, fingerprint(robot), options, np.__version__, scipy.__version__)
+    entry = diskcache.key(_KIND, fingerprint(robot), options, np.__version__, _scipy_version())
     bp = _from_record(diskcache.load(_KIND, entry), robot)
     if bp is None:
         bp = base_parameters(robot, model, known=known, gravities=gravities)
         diskcache.store(_KIND, entry, _record(bp))
     seen[options] = bp
     return bp
+
+
+def _scipy_version() -> str:
+    """scipy's version from its metadata: the key without importing scipy (~0.1 s)."""
+    from importlib.metadata import version
+
+    return version("scipy")
 
 
 def _record(bp: BaseParameters) -> dict[str, Any]:

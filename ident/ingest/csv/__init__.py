@@ -1,7 +1,8 @@
 """CSV logs: one wide file, or a joints file and a wrench file with their own stamps.
 
 Modules: :mod:`~ident.ingest.csv.table` (a file as a header and float columns, parsed by
-:func:`pandas.read_csv`; separators, decimal commas, comments and encodings found from the file)
+:func:`numpy.loadtxt` in the common case, else :func:`pandas.read_csv`; separators, decimal
+commas, comments and encodings found from the file)
 and :mod:`~ident.ingest.csv.io` (column layouts and maps, reading and writing logs).
 """
 

@@ -1,8 +1,12 @@
-"""The raw side of CSV logs: a file as a header and float columns, parsed by pandas.
+"""The raw side of CSV logs: a file as a header and float columns, parsed by numpy or pandas.
 
-:class:`CsvTable` reads the head of a file to find its layout, then parses the columns with
-:func:`pandas.read_csv` (C engine; numbers correctly rounded, like :func:`float`). What a
-user's export may look like:
+:class:`CsvTable` reads the head of a file to find its layout, then parses the columns. The
+common case -- UTF-8, a ``,``/``;``/tab or blank separator, a decimal point, numbers only, no
+quotes, comments or blank lines below the header, up to :data:`NUMPY_MAX_BYTES` -- is parsed by
+:func:`numpy.loadtxt` (numbers correctly rounded, like :func:`float`), without importing pandas
+(0.3 s); everything else, and any file numpy does not parse to the header's columns, by
+:func:`pandas.read_csv` (C engine; the same numbers), which also names a bad line. Both give the
+same floats (``tests/ingest/test_ingest_csv_fast.py``). What a user's export may look like:
 
 - separator: found from the header line: ``,``, ``;`` or tab (the most frequent outside
   quotes), else runs of blanks (space-aligned tables);
@@ -29,6 +33,7 @@ import csv
 import io
 import os
 import re
+import sys
 import warnings
 from collections.abc import Iterator
 from typing import NamedTuple
@@ -41,6 +46,11 @@ from ident.ingest.files import quote, quote_list, regular_file
 from ident.limits import ReadLimits, limits_or_default
 
 _HEAD_BYTES = 1 << 16
+NUMPY_MAX_BYTES = 16 << 20
+"""Files up to this size are parsed by numpy when they can be (and pandas is not imported yet):
+numpy's parser takes about 0.4 us per number, pandas' 0.1 us after its 0.3 s of import, so
+beyond ~20 MB pandas is faster even counting its import."""
+ENGINES: tuple[str, ...] = ("auto", "numpy", "pandas")
 _CHUNK_VALUES = 8 << 20  # values per chunk of rows (64 MB of float64)
 _SEPARATORS = (",", ";", "\t")
 _BOMS = (
@@ -239,20 +249,26 @@ class CsvTable:
         with self._binary() as fh:
             return 1 + sum(block.count(b"\n") for block in iter(lambda: fh.read(1 << 20), b""))
 
-    def parse(self, wanted: list[int]) -> NDArray[np.float64]:
+    def parse(self, wanted: list[int], engine: str = "auto") -> NDArray[np.float64]:
         """The columns ``wanted`` (file indices) as floats, shape (rows, len(wanted)),
         Fortran-ordered (each column contiguous) and read-only (often a view of the block
         pandas parsed, which nothing else holds).
 
-        Every column is tokenized, so that pandas checks the number of fields of every line
-        (it does not with ``usecols``), and typed by pandas' inference (3.1 reads in parallel
-        then; an explicit float dtype costs 60 % more): chunks of rows bound the memory of wide
-        tables. Columns read as integers are read again as floats when they hold a zero (the
-        sign of ``-0``). When a read column is not all numbers, or a column that starts with a
-        number is not, the file is read again by Python to name the bad line and column; when
-        that finds nothing wrong (a comment in a data line, padded quotes, stray bytes, huge
-        integers), pandas reads the columns as floats with comments, blanks and encoding
-        errors allowed.
+        ``engine``: ``"auto"`` (numpy for the common case, see the module docstring and
+        :data:`NUMPY_MAX_BYTES`, when pandas is not imported yet; else pandas), ``"numpy"``
+        (numpy whenever the file is the common case, else pandas) or ``"pandas"``. The result
+        does not depend on it. numpy parses every column (a column that is not numbers, a line
+        with another number of fields, ``nan`` in a read column: pandas reads the file).
+
+        With pandas, every column is tokenized, so that pandas checks the number of fields of
+        every line (it does not with ``usecols``), and typed by pandas' inference (3.1 reads in
+        parallel then; an explicit float dtype costs 60 % more): chunks of rows bound the
+        memory of wide tables. Columns read as integers are read again as floats when they
+        hold a zero (the sign of ``-0``). When a read column is not all numbers, or a column
+        that starts with a number is not, the file is read again by Python to name the bad line
+        and column; when that finds nothing wrong (a comment in a data line, padded quotes,
+        stray bytes, huge integers), pandas reads the columns as floats with comments, blanks
+        and encoding errors allowed.
 
         Raises
         ------
@@ -260,7 +276,15 @@ class CsvTable:
             Naming the line and the column of the first field that is not a number (``nan``
             included), or the first line with another number of fields than the header.
         """
-        import pandas as pd  # ~0.3 s: only for CSV files
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+        if engine == "numpy" or (
+            engine == "auto" and "pandas" not in sys.modules and self.size_bytes <= NUMPY_MAX_BYTES
+        ):
+            values = self._parse_numpy(wanted)
+            if values is not None:
+                return _read_only(values)
+        import pandas as pd  # ~0.3 s: only for CSV files that are not the common case
 
         first = self._first_row[: len(self.columns)]
         numeric = [c for c, f in enumerate(first) if _NUMBER.match(f)]
@@ -277,6 +301,36 @@ class CsvTable:
             return _read_only(self._floats(pd, wanted, lenient=True).T)
         except _PANDAS_ERRORS as exc:
             raise LogError(f"{self.path}: does not parse as a CSV table ({exc})") from None
+
+    def _parse_numpy(self, wanted: list[int]) -> NDArray[np.float64] | None:
+        """The ``wanted`` columns by :func:`numpy.loadtxt`, as :meth:`parse` returns them; None
+        when the file is not the common case (then pandas reads it, and names what is wrong)."""
+        d = self.dialect
+        if d.encoding not in ("utf-8", "utf-8-sig") or d.decimal != ".":
+            return None
+        with self._binary() as fh:
+            raw = fh.read()
+        start = _body_start(raw, d.header_line, d.encoding)
+        if start is None:
+            return None
+        body = raw[start:]
+        if b'"' in raw[:start] or b'"' in body or b"#" in body:  # quotes, comments: pandas
+            return None
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
+                values = np.loadtxt(body.splitlines(), delimiter=d.sep, comments=None, ndmin=2,
+                                    dtype=np.float64, encoding="latin-1")  # fmt: skip
+        except (ValueError, IndexError, OverflowError, UnicodeError):
+            return None
+        if values.shape[0] == 0 or values.shape[1] != len(self.columns):
+            return None
+        out = np.empty((len(wanted), values.shape[0]))  # (k, rows): columns contiguous
+        for k, c in enumerate(wanted):
+            out[k] = values[:, c]
+        if np.isnan(out).any():  # refused, with its line, by the pandas path
+            return None
+        return out.T
 
     def _options(self) -> dict:
         """The arguments of :func:`pandas.read_csv` for this file's dialect."""
@@ -425,6 +479,22 @@ def _head_lines(fh, path: str, max_line_bytes: int) -> tuple[str, list[str]]:
                     f"(max_line_bytes); it starts {quote(data)}"
                 )
             return encoding, [*complete, lines[-1][:max_line_bytes]]
+
+
+def _body_start(raw: bytes, header_line: int, encoding: str) -> int | None:
+    """The byte offset of the line after the header (line ``header_line``) in a file whose
+    lines end with ``\n`` (or ``\r\n``); None when the lines end otherwise (a lone ``\r``,
+    or a character that :meth:`str.splitlines` also takes as a line end)."""
+    start = 0
+    for _ in range(header_line):
+        end = raw.find(b"\n", start)
+        if end < 0:
+            return None
+        start = end + 1
+    head = raw[:start].decode(encoding, errors="replace").lstrip("\ufeff")
+    if len(head.splitlines()) != header_line:
+        return None
+    return start
 
 
 def _cut_comment(fields: list[str]) -> list[str]:
