@@ -48,6 +48,9 @@ grep -q "^compiling kernels for first use (about [0-9]* s); ident compile does t
 "$bin/python" -c "import json; e = json.load(open('estimate.json')); \
 assert len(e['values']) == 6, e['names']; print('beta =', [round(v, 4) for v in e['values']])"
 ls report
+echo "== the README's command-line section, on the examples"
+mkdir readme && (cd readme && "$bin/ident" examples examples --quiet \
+    && PATH="$bin:$PATH" "$bin/python" "$repo/.ci/readme_commands.py" "$repo/README.md")
 echo "== ident serve"
 port="$("$bin/python" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
 "$bin/ident" serve --host 127.0.0.1 --port "$port" --data-dir "$work/data" > serve.log 2>&1 &

@@ -78,11 +78,17 @@ def test_identify_of_a_filtered_wrench_log_imports_only_what_it_uses(tmp_path, l
     out = tmp_path / "est.json"
     args = ["identify", str(REPO / "datasets" / "logs" / log), "--robot", "planar3"]
     env = {"IDENT_NO_AOT": "1"} if kernels == "jit" else {}
-    modules = _modules(_run_cli([*args, "--out", str(out), "--quiet"]), tmp_path, env)
+    code = _run_cli([*args, "--out", str(out), "--quiet"])
+    _modules(code, tmp_path, env)  # a first run fills the cache of the robot's base parameters
+    modules = _modules(code, tmp_path, env)
     assert json.loads(out.read_text())["method"] == "wls"  # the probe really identified
     assert "ident.identification.batch" in modules
     assert ("numba" in modules) == (kernels == "jit")
-    assert _loaded(modules, ("cvxpy", "matplotlib", "scipy.stats", "scipy.signal")) == []
+    # the budget of the identify path: numpy and what the log needs (numpy's LAPACK, numpy's
+    # CSV parser in the common case); not scipy (0.2-0.3 s), pandas (0.3 s) or the heavy ones.
+    # numba itself imports scipy (its dependency check), so the JIT's run holds it.
+    outside = ("pandas", *HEAVY) if kernels == "jit" else ("scipy", "pandas", *HEAVY)
+    assert _loaded(modules, outside) == []
 
 
 def test_constrained_and_report_still_import_what_they_need(tmp_path):
