@@ -32,8 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGET = 100_000.0  # samples/s per core, 7-DOF robot
 
 from ident.identification import StreamIdentifier  # noqa: E402
-from ident.regressors import base_wrench, sensor_rows  # noqa: E402
-from ident.robot import load_robot  # noqa: E402
+from service import excitation_rows  # noqa: E402  (benchmarks/service.py)
 
 CASES = (
     ("rls", {"update": "joseph"}, "rls (Joseph)"),
@@ -43,19 +42,10 @@ CASES = (
 BATCHES = (100, 200, 500)
 
 
-def excitation(name: str, seconds: float, dt: float = 1e-3, seed: int = 0):
-    """``t, q, dq, wrench`` of a smooth multi-sine motion with its exact base wrench + noise."""
-    robot = load_robot(name)
-    n = robot.n_joints
-    rng = np.random.default_rng(seed)
-    t = np.arange(0.0, seconds, dt)
-    w = 1.0 + 0.37 * np.arange(n) + 0.05 * rng.random(n)
-    a = 0.5 / (1 + 0.1 * np.arange(n))
-    q = a * (1 - np.cos(np.outer(t, w)))
-    dq = a * w * np.sin(np.outer(t, w))
-    ddq = a * w**2 * np.cos(np.outer(t, w))
-    wrench = sensor_rows(robot, base_wrench(robot, q, dq, ddq)) @ robot.nominal
-    wrench += rng.normal(0.0, 0.05, wrench.shape)
+def excitation(name: str, seconds: float):
+    """``robot, t, q, dq, wrench`` of the service benchmark's multi-sine motion (exact base
+    wrench plus noise, 1 kHz)."""
+    robot, _, (t, q, dq, _, wrench) = excitation_rows(name, seconds)
     return robot, t, q, dq, wrench
 
 
