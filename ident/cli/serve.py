@@ -12,8 +12,10 @@ from ident.errors import InputError
 
 @app.command()
 def serve(
-    host: str = typer.Option("127.0.0.1", help="Interface to listen on (0.0.0.0 for all)."),
-    port: int = typer.Option(8000, min=1, max=65535, help="TCP port."),
+    host: str = typer.Option(
+        "127.0.0.1", envvar="IDENT_HOST", help="Interface to listen on (0.0.0.0 for all)."
+    ),
+    port: int = typer.Option(8000, min=1, max=65535, envvar="IDENT_PORT", help="TCP port."),
     data_dir: Path | None = typer.Option(
         None,
         "--data-dir",
@@ -27,8 +29,9 @@ def serve(
 ) -> None:
     """Serve the REST API and the streaming websocket.
 
-    Settings come from the environment (IDENT_DATA_DIR, IDENT_DATABASE_URL, IDENT_API_KEY,
-    IDENT_MAX_UPLOAD_MB, IDENT_WORKERS); the options here override them.
+    Settings come from the environment (IDENT_HOST, IDENT_PORT, IDENT_DATA_DIR,
+    IDENT_DATABASE_URL, IDENT_API_KEY, IDENT_PUBLIC_HEALTH, IDENT_PUBLIC_DOCS,
+    IDENT_CORS_ORIGINS, IDENT_MAX_UPLOAD_MB, IDENT_WORKERS); the options here override them.
     """
     # The service and its web stack are imported only here: the library never depends on them.
     import uvicorn

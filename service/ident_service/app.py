@@ -14,10 +14,12 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import Depends, FastAPI
+from starlette.middleware.cors import CORSMiddleware
 
 import ident
 from ident_service.cluster import make_runner
 from ident_service.deps import no_unknown_query
+from ident_service.docs import ASSETS_PATH, DOCS_PATHS, install_docs
 from ident_service.errors import install_handlers
 from ident_service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
 from ident_service.openapi import COMMON_ERRORS, install_openapi
@@ -91,11 +93,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
         responses=COMMON_ERRORS,
         dependencies=[Depends(no_unknown_query)],
+        docs_url=None,  # ident_service.docs: Swagger UI from bundled assets, no CDN
+        redoc_url=None,
     )
     app.state.settings = settings
     app.dependency_overrides[get_settings] = lambda: settings
     install_handlers(app)
     install_openapi(app)
+    install_docs(app)
     for module in (health, robots, logs, estimates, feedforward, predict):
         app.include_router(module.router)
     app.include_router(stream.router)
@@ -105,5 +110,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         json_limit=settings.limits.max_json_body_bytes,
     )
     if settings.api_key is not None:
-        app.add_middleware(ApiKeyMiddleware, api_key=settings.api_key.get_secret_value())
+        public = {"/health"} if settings.public_health else set()
+        if settings.public_docs:
+            public |= set(DOCS_PATHS)
+        app.add_middleware(
+            ApiKeyMiddleware,
+            api_key=settings.api_key.get_secret_value(),
+            public=frozenset(public),
+            public_prefixes=(ASSETS_PATH + "/",) if settings.public_docs else (),
+        )
+    if settings.cors_origins:  # outermost: a preflight is answered before the key is asked
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["*"],
+            allow_headers=["*"],
+            expose_headers=["Location"],
+        )
     return app

@@ -42,13 +42,33 @@ class ApiKeyMiddleware:
     Websocket clients that cannot set headers may pass ``?api_key=`` instead. A denied
     handshake gets an HTTP 401 where the server supports it, else the socket is accepted and
     closed with code 4401.
+
+    ``public``: HTTP paths answered without the key (exactly these paths, GET and HEAD only);
+    ``public_prefixes``: folders of such paths (the documentation's assets). The websocket is
+    never public.
     """
 
-    def __init__(self, app: ASGIApp, api_key: str) -> None:
+    def __init__(
+        self,
+        app: ASGIApp,
+        api_key: str,
+        public: frozenset[str] = frozenset(),
+        public_prefixes: tuple[str, ...] = (),
+    ) -> None:
         self.app = app
         self.key = api_key.encode()
+        self.public = public
+        self.public_prefixes = public_prefixes
+
+    def _public(self, scope: Scope) -> bool:
+        if scope["type"] != "http" or scope.get("method") not in ("GET", "HEAD"):
+            return False
+        path = scope.get("path", "")
+        return path in self.public or path.startswith(self.public_prefixes)
 
     def _authorized(self, scope: Scope) -> bool:
+        if self._public(scope):
+            return True
         given = _header(scope, API_KEY_HEADER.encode())
         if given is None and scope["type"] == "websocket":
             from urllib.parse import parse_qs

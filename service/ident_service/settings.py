@@ -11,11 +11,13 @@ bounds; the ingest ones have the names of the library's read limits.
 
 from __future__ import annotations
 
+import json
 from functools import lru_cache
 from pathlib import Path
+from typing import Annotated
 
 from pydantic import Field, SecretStr, field_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 MiB = 1024 * 1024
 
@@ -95,7 +97,17 @@ class Settings(BaseSettings):
         SQLAlchemy URL (``IDENT_DATABASE_URL``); default ``sqlite:///<data_dir>/ident.sqlite3``.
     api_key : SecretStr or None
         When set (``IDENT_API_KEY``), every route and the websocket require the header
-        ``X-API-Key`` with this value; 401 otherwise.
+        ``X-API-Key`` with this value; 401 otherwise (but for the public paths below).
+    public_health : bool
+        ``GET /health`` answers without the key (``IDENT_PUBLIC_HEALTH``, default on: a load
+        balancer's or container's health check has no key).
+    public_docs : bool
+        ``/docs``, its assets and ``/openapi.json`` answer without the key
+        (``IDENT_PUBLIC_DOCS``, default on; the API's description is not a secret, its data is).
+    cors_origins : list of str
+        Origins a browser app may call the API from (``IDENT_CORS_ORIGINS``, comma-separated or
+        a JSON list; ``*`` for any; default none: same origin only). Preflight ``OPTIONS``
+        requests of these origins are answered without the key (browsers send none).
     max_upload_mb : float
         Largest accepted upload, MiB (``IDENT_MAX_UPLOAD_MB``, default 200).
     workers : int
@@ -121,6 +133,9 @@ class Settings(BaseSettings):
     data_dir: Path = Field(default=Path("ident-data"))
     database_url: str | None = None
     api_key: SecretStr | None = None
+    public_health: bool = True
+    public_docs: bool = True
+    cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
     max_upload_mb: float = Field(default=200.0, gt=0)
     workers: int = Field(default=1, ge=1, le=64)
     dask_scheduler: str | None = None
@@ -133,6 +148,16 @@ class Settings(BaseSettings):
     @classmethod
     def _empty_is_none(cls, value):
         return None if value in ("", None) else value
+
+    @field_validator("cors_origins", mode="before")
+    @classmethod
+    def _origin_list(cls, value):
+        if isinstance(value, str):
+            text = value.strip()
+            if text.startswith("["):
+                return json.loads(text)
+            return [part.strip() for part in text.split(",") if part.strip()]
+        return value
 
     @field_validator("dask_scheduler")
     @classmethod

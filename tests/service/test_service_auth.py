@@ -28,8 +28,41 @@ def every_http_route(app):
     return [*routes, ("GET", "/openapi.json"), ("GET", "/docs"), ("GET", "/no/such/path")]
 
 
-def test_every_route_needs_the_key(keyed_client):
+PUBLIC = {("GET", "/health"), ("GET", "/openapi.json"), ("GET", "/docs")}
+"""Open without the key by default (IDENT_PUBLIC_HEALTH, IDENT_PUBLIC_DOCS)."""
+
+
+@pytest.fixture
+def closed_client(tmp_path):
+    """A keyed service whose health and documentation need the key too."""
+    from fastapi.testclient import TestClient
+
+    from ident_service.app import create_app
+    from ident_service.settings import Settings
+
+    settings = Settings(data_dir=tmp_path / "closed", api_key=API_KEY, public_health=False,
+                        public_docs=False)  # fmt: skip
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+def test_every_route_needs_the_key(closed_client):
+    _every_route_needs_the_key(closed_client, every_http_route(closed_client.app))
+
+
+def test_every_route_but_health_and_docs_needs_the_key_by_default(keyed_client):
     routes = every_http_route(keyed_client.app)
+    assert PUBLIC <= set(routes)
+    _every_route_needs_the_key(keyed_client, [r for r in routes if r not in PUBLIC])
+    for method, path in PUBLIC:
+        assert keyed_client.request(method, path).status_code == 200, path
+    # public means GET/HEAD of exactly those paths
+    assert keyed_client.post("/health").status_code == 401
+    assert keyed_client.get("/health/x").status_code == 401
+    assert keyed_client.get("/docsx").status_code == 401
+
+
+def _every_route_needs_the_key(keyed_client, routes):
     assert len(routes) >= 14
     for method, path in routes:
         for headers in ({}, {"X-API-Key": "wrong"}, {"X-API-Key": ""}):

@@ -5,13 +5,14 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any
 
-from fastapi import APIRouter, File, Path, Query, UploadFile, status
+from fastapi import APIRouter, File, Path, Query, Response, UploadFile, status
 from fastapi.responses import FileResponse
 from sqlalchemy import func, select
 
 from ident_service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest, Conflict, NotFound, PayloadTooLarge
 from ident_service.json_body import JSONRoute
+from ident_service.location import located
 from ident_service.mapping import log_mapping, mount_words, mounted
 from ident_service.robots import get_robot, robot_spec
 from ident_service.schemas import ID_PATTERN, Error, EstimateRequest, JobList, JobOut
@@ -113,7 +114,11 @@ def _get_job(storage: Storage, job_id: str) -> JobRow:
     summary="Start an identification job (runs in a worker process)",
 )
 def create_estimate(
-    body: EstimateRequest, storage: StorageDep, runner: RunnerDep, settings: SettingsDep
+    body: EstimateRequest,
+    storage: StorageDep,
+    runner: RunnerDep,
+    settings: SettingsDep,
+    response: Response,
 ) -> JobOut:
     request = body.model_dump()
     hook = _take_test_hook(request, settings)
@@ -137,7 +142,7 @@ def create_estimate(
         for position, log_id in enumerate(body.log_ids):
             s.add(JobLogRow(job_id=job_id, position=position, log_id=log_id))
     runner.submit(job_id, spec)
-    return job_out(row)
+    return located(response, job_out(row), "/estimates")
 
 
 def _take_test_hook(request: dict[str, Any], settings) -> str | None:
@@ -171,6 +176,7 @@ def check_options(request: dict[str, Any]) -> None:
 def import_estimate(
     storage: StorageDep,
     settings: SettingsDep,
+    response: Response,
     file: Annotated[UploadFile, File(description="An estimate JSON file.")],
 ) -> JobOut:
     from ident.identification import Estimate
@@ -202,7 +208,7 @@ def import_estimate(
     )
     with storage.session() as s:
         s.add(row)
-    return job_out(row)
+    return located(response, job_out(row), "/estimates")
 
 
 @router.get("", response_model=JobList, summary="Estimation jobs, newest first")
@@ -237,7 +243,10 @@ def read_estimate(
     summary="Run an interrupted or failed job again",
 )
 def rerun_estimate(
-    storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+    storage: StorageDep,
+    runner: RunnerDep,
+    response: Response,
+    job_id: Annotated[str, Path(pattern=ID_PATTERN)],
 ) -> JobOut:
     row = _get_job(storage, job_id)
     if row.request.get("imported"):
@@ -246,7 +255,7 @@ def rerun_estimate(
         spec = job_spec(storage, job_id, row.request)
         if storage.requeue(job_id, runner.owner):  # atomic: two re-runs cannot both start
             runner.submit(job_id, spec)
-            return job_out(_get_job(storage, job_id))
+            return located(response, job_out(_get_job(storage, job_id)), "/estimates")
         row = _get_job(storage, job_id)
     raise Conflict(
         f"estimate {job_id!r} is {row.status}; only interrupted or failed jobs are re-run"

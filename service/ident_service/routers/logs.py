@@ -12,6 +12,7 @@ from sqlalchemy.exc import IntegrityError
 from ident.limits import ReadLimits
 from ident_service.deps import ApiKeyDep, SettingsDep, StorageDep
 from ident_service.errors import NotFound, PayloadTooLarge, UnsupportedMedia
+from ident_service.location import located
 from ident_service.logs_store import detect_format, inspect_staged, safe_display_name, summarize
 from ident_service.mapping import log_mapping
 from ident_service.schemas import (
@@ -118,7 +119,7 @@ def upload_log(
             with storage.session() as s:
                 existing = s.get(LogRow, existing.id)
                 existing.summary = summary
-        return log_out(existing)
+        return located(response, log_out(existing), "/logs")
     try:
         fmt = detect_format(staged.head)
     except Exception:
@@ -144,8 +145,8 @@ def upload_log(
         with storage.session() as s:
             existing = s.scalars(select(LogRow).where(LogRow.sha256 == staged.sha256)).one()
         response.status_code = status.HTTP_200_OK
-        return log_out(existing)
-    return log_out(row)
+        return located(response, log_out(existing), "/logs")
+    return located(response, log_out(row), "/logs")
 
 
 def merge_pair(storage, settings, staged, joints_name, wrench: UploadFile, mapping):

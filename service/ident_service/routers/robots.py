@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from typing import Annotated
 
-from fastapi import APIRouter, File, Form, Path, UploadFile, status
+from fastapi import APIRouter, File, Form, Path, Response, UploadFile, status
 from pydantic import ValidationError
 from sqlalchemy import select
 
@@ -18,6 +18,7 @@ from ident.robot.isolated import from_urdf_isolated
 from ident.robot.urdf_check import read_urdf_bytes
 from ident_service.deps import ApiKeyDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest, PayloadTooLarge, validation_message
+from ident_service.location import located
 from ident_service.logs_store import safe_display_name, scrub
 from ident_service.mapping import mount_words, mounted
 from ident_service.robots import builtin_ids, get_robot, sensor_to_dict
@@ -128,6 +129,7 @@ def not_physical(problems: list[str]) -> str:
 def create_robot(
     storage: StorageDep,
     settings: SettingsDep,
+    response: Response,
     file: Annotated[UploadFile, File(description="The URDF (XML).")],
     sensor: Annotated[
         str | None,
@@ -194,4 +196,4 @@ def create_robot(
     )
     with storage.session() as s:
         s.add(row)
-    return robot_out(robot, row.id, "uploaded", row.created_at)
+    return located(response, robot_out(robot, row.id, "uploaded", row.created_at), "/robots")
