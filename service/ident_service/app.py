@@ -18,13 +18,16 @@ from starlette.middleware.cors import CORSMiddleware
 
 import ident
 from ident_service.cluster import make_runner
-from ident_service.deps import no_unknown_query
+from ident_service.deps import ApiKeyDep, no_unknown_query
 from ident_service.docs import ASSETS_PATH, DOCS_PATHS, install_docs
 from ident_service.errors import install_handlers
+from ident_service.metrics import MetricsMiddleware, ServiceMetrics
+from ident_service.metrics import router as metrics_router
 from ident_service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
 from ident_service.openapi import COMMON_ERRORS, install_openapi
 from ident_service.owner import this_process
 from ident_service.redact import install_log_redaction
+from ident_service.requestlog import RequestLogMiddleware, install_json_logging
 from ident_service.routers import estimates, feedforward, health, logs, predict, robots, stream
 from ident_service.settings import Settings, get_settings
 from ident_service.storage import Storage
@@ -68,6 +71,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         install_log_redaction()  # after the server configured its loggers
+        install_json_logging()
         owner = this_process().id
         storage = Storage(settings.data_dir, settings.resolved_database_url, owner=owner)
         storage.blobs.clean_tmp()
@@ -101,7 +105,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_handlers(app)
     install_openapi(app)
     install_docs(app)
-    for module in (health, robots, logs, estimates, feedforward, predict):
+    app.state.metrics = ServiceMetrics()
+    app.state.metrics.watch_jobs(lambda: app.state.runner.counts())
+    app.include_router(metrics_router, dependencies=[ApiKeyDep])
+    app.include_router(health.router, dependencies=[] if settings.public_health else [ApiKeyDep])
+    for module in (robots, logs, estimates, feedforward, predict):
         app.include_router(module.router)
     app.include_router(stream.router)
     app.add_middleware(
@@ -119,6 +127,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             public=frozenset(public),
             public_prefixes=(ASSETS_PATH + "/",) if settings.public_docs else (),
         )
+    app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)  # 401s counted too
+    app.add_middleware(RequestLogMiddleware)
     if settings.cors_origins:  # outermost: a preflight is answered before the key is asked
         app.add_middleware(
             CORSMiddleware,

@@ -5,10 +5,11 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 import ident
-from ident_service.deps import ApiKeyDep, RunnerDep, StorageDep
+from ident_service.deps import RunnerDep, StorageDep
 from ident_service.schemas import Health
 
-router = APIRouter(tags=["health"], dependencies=[ApiKeyDep])
+#: the API key is documented on it where the app includes it (IDENT_PUBLIC_HEALTH off)
+router = APIRouter(tags=["health"])
 
 
 @router.get("/health", response_model=Health, summary="Liveness and job counts")
