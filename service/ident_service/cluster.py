@@ -114,6 +114,15 @@ class DaskExecutor(concurrent.futures.Executor):
                 exc if isinstance(exc, Exception) else RuntimeError(f"the cluster: {exc!r}")
             )
 
+    def cancel_task(self, key: str) -> bool:
+        """Cancel the task ``key`` on the cluster (a cancelled job); whether it was known."""
+        with self._lock:
+            entry = self._running.get(key)
+        if entry is None:
+            return False
+        entry[0].cancel()
+        return True
+
     def running_keys(self) -> set[str]:
         """Keys of the tasks that a worker is executing now."""
         processing = self.client.processing()
@@ -161,6 +170,13 @@ class DaskRunner(JobRunner):
             return future.dask_key in self.dask.running_keys()
         except (OSError, TimeoutError):
             return False
+
+    def _kill(self, slot, future=None) -> None:
+        """A cancelled job's task is cancelled on the cluster (an over-time one runs on: a
+        task cannot be stopped from outside, as before)."""
+        key = getattr(future or slot.future, "dask_key", None)
+        if slot.cancelled and key is not None:
+            self.dask.cancel_task(key)
 
     def shutdown(self) -> list[str]:
         """Cancel the jobs on the cluster (their rows are marked interrupted) and disconnect."""

@@ -12,6 +12,11 @@ The table is the truth. A job is owned by the server process that queued it
 still owns the job. A job is marked ``interrupted`` by its owner's shutdown, or by any process
 once the owner is gone (dead on this host, or silent for ``stale_after_s``); it can be re-run.
 Workers die with their server (:mod:`ident_service.worker_process`).
+
+A job is cancelled in the table first (:meth:`~ident_service.storage.Storage.cancel`): a queued
+one is then never claimed, and the owner stops the worker of a running one, at once when the
+cancel reached it (:meth:`JobRunner.cancel`) or at its next heartbeat when it came through
+another server process; a cancelled job's outcome is never recorded.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ class _Slot:
     job_id: str | None = None
     started: float = 0.0
     timed_out: bool = False
+    cancelled: bool = False
     future: Future | None = field(default=None, repr=False)
     warm: Future | None = field(default=None, repr=False)
 
@@ -132,6 +138,33 @@ class JobRunner:
         """Whether a worker of this process is executing ``job_id`` right now."""
         return any(slot.job_id == job_id for slot in self._slots)
 
+    def cancel(self, job_id: str) -> bool:
+        """Drop ``job_id`` from the queue, or have its worker stopped; whether it was here.
+
+        Call it after :meth:`~ident_service.storage.Storage.cancel`: the table says the job is
+        cancelled, so neither this runner nor another claims it or records its outcome.
+        """
+        with self._cv:
+            queued = [entry for entry in self._queue if entry[0] == job_id]
+            for entry in queued:
+                self._queue.remove(entry)
+            slot = next((slot for slot in self._slots if slot.job_id == job_id), None)
+            if slot is not None:
+                slot.cancelled = True
+            self._cv.notify_all()
+        return bool(queued) or slot is not None
+
+    def wait_stopped(self, job_id: str, timeout: float = 10.0) -> bool:
+        """Block until no worker of this process runs ``job_id``; False on timeout."""
+        deadline = time.monotonic() + timeout
+        with self._cv:
+            while self.is_running(job_id):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cv.wait(timeout=left)
+        return True
+
     def wait(self, timeout: float | None = None) -> bool:
         """Block until the queue is empty and no job runs here (tests); False on timeout."""
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -166,6 +199,7 @@ class JobRunner:
                 if self._stopping:
                     return
             self._enforce_time_limit()
+            self._stop_cancelled()
             if time.monotonic() - beat >= self.heartbeat_s:
                 beat = time.monotonic()
                 self._beat()
@@ -176,6 +210,7 @@ class JobRunner:
             orphans = self.storage.interrupt_orphans(self.stale_after_s)
             if orphans:
                 log.warning("jobs of processes that are gone marked interrupted: %s", orphans)
+            self._mark_cancelled_elsewhere()
             self._counts = self.storage.job_counts()
         except Exception:  # the database is unreachable for a moment: try again next beat
             log.exception("job heartbeat failed")
@@ -197,6 +232,7 @@ class JobRunner:
             if not claimed:  # re-run elsewhere, or interrupted meanwhile: not ours to run
                 continue
             slot.job_id, slot.started, slot.timed_out = job_id, time.monotonic(), False
+            slot.cancelled = False
             try:
                 future = self._executor_of(slot).submit(self.job, spec)
             except (BrokenProcessPool, RuntimeError):  # its last worker died: a new one
@@ -227,7 +263,25 @@ class JobRunner:
                         self.max_job_seconds,
                     )
                     slot.timed_out = True
-                    slot.kill()
+                    self._kill(slot)
+
+    def _mark_cancelled_elsewhere(self) -> None:
+        """Flag the running jobs cancelled in the table through another server process."""
+        running = {slot.job_id: slot for slot in self._slots if slot.job_id is not None}
+        for job_id in self.storage.cancelled_among(list(running)):
+            running[job_id].cancelled = True
+
+    def _stop_cancelled(self) -> None:
+        """Stop the worker of each cancelled job (once; its slot is freed by :meth:`_done`)."""
+        for slot in self._slots:
+            if slot.job_id is not None and slot.cancelled and slot.future is not None:
+                log.info("job %s cancelled: its worker is stopped", slot.job_id)
+                future, slot.future = slot.future, None
+                self._kill(slot, future)
+
+    def _kill(self, slot: _Slot, future: Future | None = None) -> None:
+        """Stop the worker that runs ``slot``'s job (a Dask runner: cancel its task)."""
+        slot.kill()
 
     def _done(self, slot: _Slot, job_id: str, future: Future) -> None:
         outcome = self._outcome(slot, job_id, future)
@@ -244,6 +298,8 @@ class JobRunner:
     def _outcome(self, slot: _Slot, job_id: str, future: Future) -> dict[str, Any] | None:
         if self._stopping:
             return None  # shutdown: marked interrupted by shutdown()
+        if slot.cancelled:
+            return None  # cancelled in the table already; its outcome is not recorded
         error = None if future.cancelled() else future.exception()
         if future.cancelled() or isinstance(error, BrokenProcessPool):
             if slot.timed_out:

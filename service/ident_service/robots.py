@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from sqlalchemy import select
 
 from ident.robot import BUILTIN_ROBOTS, Robot, Sensor, bundled_urdfs, load_robot
 from ident_service.errors import NotFound
@@ -65,29 +66,61 @@ def builtin_ids() -> list[str]:
     return [*BUILTIN_ROBOTS, *(stem for stem in bundled_urdfs() if stem not in BUILTIN_ROBOTS)]
 
 
-def robot_spec(storage: Storage, robot_id: str) -> dict[str, Any]:
-    """The spec of a robot id; :class:`NotFound` if there is no such robot."""
+def source_of(robot_id: str) -> str | None:
+    """``builtin`` or ``bundled`` for the id of a robot that ships with ident, else None."""
     if robot_id in BUILTIN_ROBOTS:
-        return {"kind": "builtin", "name": robot_id, "id": robot_id}
+        return "builtin"
     if robot_id in bundled_urdfs():
-        return {"kind": "bundled", "name": robot_id, "id": robot_id}
+        return "bundled"
+    return None
+
+
+def uploaded_row(storage: Storage, ref: str) -> RobotRow | None:
+    """The uploaded robot whose id is ``ref``, else the one named ``ref`` (names are unique)."""
     with storage.session() as s:
-        row = s.get(RobotRow, robot_id)
+        row = s.get(RobotRow, ref)
         if row is None:
-            raise NotFound(
-                f"unknown robot {robot_id!r}: expected a built-in ({', '.join(builtin_ids())}) "
-                "or the id of an uploaded robot (GET /robots)"
-            )
-        return {
-            "kind": "urdf",
-            "id": row.id,
-            "name": row.name,
-            "path": str(storage.blobs.path(row.urdf_sha256, ".urdf")),
-            "sensor": row.sensor,
-            "gravity": list(row.gravity),
-        }
+            row = s.scalars(select(RobotRow).where(RobotRow.name == ref).limit(1)).first()
+        return row
+
+
+def resolve_robot(storage: Storage, ref: str) -> tuple[str, str, RobotRow | None]:
+    """The id, source and (uploaded robots) row of the robot ``ref`` names: an id first, else
+    an uploaded robot's name.
+
+    Raises
+    ------
+    NotFound
+        If ``ref`` is neither.
+    """
+    source = source_of(ref)
+    if source is not None:
+        return ref, source, None
+    row = uploaded_row(storage, ref)
+    if row is None:
+        raise NotFound(
+            f"unknown robot {ref!r}: expected a built-in ({', '.join(builtin_ids())}), or the "
+            "id or name of an uploaded robot (GET /robots)"
+        )
+    return row.id, "uploaded", row
+
+
+def robot_spec(storage: Storage, robot_id: str) -> dict[str, Any]:
+    """The spec of a robot id or uploaded robot's name; :class:`NotFound` if there is none."""
+    robot_id, source, row = resolve_robot(storage, robot_id)
+    if row is None:
+        return {"kind": source, "name": robot_id, "id": robot_id}
+    return {
+        "kind": "urdf",
+        "id": row.id,
+        "name": row.name,
+        "path": str(storage.blobs.path(row.urdf_sha256, ".urdf")),
+        "sensor": row.sensor,
+        "gravity": list(row.gravity),
+    }
 
 
 def get_robot(storage: Storage, robot_id: str) -> Robot:
-    """The :class:`Robot` of a robot id (raises :class:`NotFound` or ``RobotError``)."""
+    """The :class:`Robot` of a robot id or uploaded robot's name (raises :class:`NotFound`
+    or ``RobotError``)."""
     return build_robot(robot_spec(storage, robot_id))

@@ -22,7 +22,14 @@ from ident.identification.words import (
 
 ID_PATTERN = r"^[a-z]{3}-[0-9a-f]{16}$"
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_.-]{1,64}$"
+#: What a robot field takes: a robot id, or the name of an uploaded robot.
+ROBOT_REF_DESCRIPTION = (
+    "A robot id from GET /robots, or an uploaded robot's name (looked up by id first)."
+)
 FloatList = list[float]
+NEXT_CURSOR_DESCRIPTION = (
+    "Pass as `cursor` for the next page (same filters); null on the last page. Opaque."
+)
 
 
 def _finite(value: Any, what: str) -> Any:
@@ -120,6 +127,14 @@ class RobotOut(BaseModel):
     known: dict[str, float]
     has_nominal: bool
     created_at: dt.datetime | None = None
+
+
+class RobotList(BaseModel):
+    """A page of robots: built-ins, then bundled URDFs, then uploaded robots, oldest first."""
+
+    items: list[RobotOut]
+    total: int = Field(description="Robots that match the filters, on every page.")
+    next_cursor: str | None = Field(None, description=NEXT_CURSOR_DESCRIPTION)
 
 
 # -- mapping and mount options (the CLI's --columns ... --gravity) ------------------------------
@@ -250,8 +265,11 @@ class LogOut(BaseModel):
 
 
 class LogList(BaseModel):
+    """A page of logs, newest first."""
+
     items: list[LogOut]
-    total: int
+    total: int = Field(description="Logs that match the filters, on every page.")
+    next_cursor: str | None = Field(None, description=NEXT_CURSOR_DESCRIPTION)
 
 
 # -- estimates ---------------------------------------------------------------------------------
@@ -319,7 +337,10 @@ class EstimateRequest(RowOptions, MappingOptions, MountOptions):
     log_ids: list[Annotated[str, Field(pattern=ID_PATTERN)]] = Field(
         min_length=1, max_length=32, description="Ids of uploaded logs (POST /logs)."
     )
-    robot: str = Field(pattern=ROBOT_ID_PATTERN, description="A robot id from GET /robots.")
+    robot: str = Field(
+        pattern=ROBOT_ID_PATTERN,
+        description=ROBOT_REF_DESCRIPTION + " The job records the robot's id.",
+    )
     method: Method = from_table("method")
     form: Literal[FORMS] = from_table("form")
     zero_phase: bool = from_table("zero_phase")
@@ -377,7 +398,7 @@ class PredictRequest(MappingOptions, MountOptions):
     robot: str | None = Field(
         None,
         pattern=ROBOT_ID_PATTERN,
-        description="Robot id (default: the robot of the estimation job).",
+        description="Robot id or uploaded robot's name (default: the robot of the estimation job).",
     )
     format: Literal["csv", "json"] = "csv"
     derivative_window: float = Field(
@@ -406,7 +427,24 @@ class PredictionOut(BaseModel):
     accelerations: str = Field(description="Where the accelerations came from.")
 
 
-JobStatus = Literal["queued", "running", "done", "failed", "interrupted"]
+JobStatus = Literal["queued", "running", "done", "failed", "interrupted", "cancelled"]
+JOB_STATUS_DESCRIPTION = (
+    "queued, running, done, failed, interrupted (the service stopped while the job was queued "
+    "or running) or cancelled (POST /estimates/{id}/cancel); interrupted, failed and cancelled "
+    "jobs can be re-run (POST /estimates/{id}/rerun)."
+)
+Stage = Literal["queued", "reading", "fitting", "validating", "report", "done"]
+
+
+class JobProgress(BaseModel):
+    """How far a job got, as its worker records it at each stage (a few times per job)."""
+
+    stage: Stage = Field(
+        description="queued, reading (the logs), fitting, validating (on the held-out log), "
+        "report (drawing the figures), done; a failed, cancelled or interrupted job keeps the "
+        "stage it stopped at."
+    )
+    fraction: float = Field(ge=0.0, le=1.0, description="Rough share of the job's work done.")
 
 
 class JobOut(BaseModel):
@@ -416,6 +454,7 @@ class JobOut(BaseModel):
                 {
                     "id": "est-0a1b2c3d4e5f6071",
                     "status": "done",
+                    "progress": {"stage": "done", "fraction": 1.0},
                     "request": EstimateRequest.model_config["json_schema_extra"]["examples"][0],
                     "estimate": {
                         "robot": "planar3",
@@ -437,7 +476,8 @@ class JobOut(BaseModel):
     )
 
     id: str
-    status: JobStatus
+    status: JobStatus = Field(description=JOB_STATUS_DESCRIPTION)
+    progress: JobProgress
     request: dict[str, Any]
     estimate: dict[str, Any] | None = Field(
         None,
@@ -458,8 +498,11 @@ class JobOut(BaseModel):
 
 
 class JobList(BaseModel):
+    """A page of jobs, newest first."""
+
     items: list[JobOut]
-    total: int
+    total: int = Field(description="Jobs that match the filters, on every page.")
+    next_cursor: str | None = Field(None, description=NEXT_CURSOR_DESCRIPTION)
 
 
 # -- feedforward ---------------------------------------------------------------------------------
@@ -545,8 +588,8 @@ class FeedforwardRequest(Strict):
     robot: str | None = Field(
         None,
         pattern=ROBOT_ID_PATTERN,
-        description="Robot id (default: the robot of the estimation job, or the estimate's "
-        "robot name).",
+        description="Robot id or uploaded robot's name (default: the robot of the estimation "
+        "job, or the estimate's robot name).",
     )
 
     @field_validator("trajectory", mode="before")

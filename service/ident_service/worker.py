@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ident.errors import IdentError
+from ident_service.progress import write_progress
 from ident_service.redact import scrub_paths
 
 
@@ -66,14 +67,17 @@ def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any],
         log_names=[entry["id"] for entry in spec["logs"]],
         log_gravity=spec.get("log_gravity"),
     )
+    progress = spec.get("progress_path")
     if client is None:
         logs = [_read(entry, robot) for entry in spec["logs"]]
+        write_progress(progress, "fitting", 0.4)
         estimate = identify(logs, robot, config)
     else:  # on a Dask cluster: the logs are read and accumulated by its workers
         from ident.identification.distributed import identify_on_cluster
 
         paths = [entry["path"] for entry in spec["logs"]]
         mappings = [_mapping(entry) for entry in spec["logs"]]
+        write_progress(progress, "fitting", 0.1)
         estimate = identify_on_cluster(paths, robot, config, client=client, mappings=mappings)
         logs = None
     from ident.identification.provenance import record_inputs  # the logs' mappings, the mount
@@ -85,10 +89,12 @@ def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any],
     )
     validation = None
     if spec.get("validate"):  # as `ident identify --validate`: the summary joins the estimate
+        write_progress(progress, "validating", 0.7)
         held_out = _read(spec["validate"], robot)
         estimate, validation = validate(estimate, robot, held_out, name=spec["validate"]["id"])
     figures: list[str] = []
     if spec.get("report") and spec.get("figures_dir"):
+        write_progress(progress, "report", 0.85)
         try:  # the figures are a view of the estimate: failing to draw them must not lose it
             # as `ident identify --report`: measured vs predicted on the held-out log, else on
             # the first log of the fit
@@ -155,6 +161,7 @@ def run_job(spec: dict[str, Any], client: Any = None) -> dict[str, Any]:
     """
     started = dt.datetime.now(dt.UTC)
     t0 = time.perf_counter()
+    write_progress(spec.get("progress_path"), "reading", 0.05)  # a few records per job, no more
     _test_hook(spec.get("test_hook"))
     try:
         estimate, figures = _estimate(spec, client)

@@ -21,7 +21,7 @@ def test_health(client):
 def test_list_and_read_builtin_robots(client):
     r = client.get("/robots")
     assert r.status_code == 200
-    ids = [x["id"] for x in r.json()]
+    ids = [x["id"] for x in r.json()["items"]]
     assert ids[0] == "planar3" and "panda" in ids
     one = client.get("/robots/planar3").json()
     assert one["joint_names"] == ["joint1", "joint2", "joint3"]
@@ -56,7 +56,7 @@ def test_upload_urdf_with_sensor(client, settings):
     assert body["joint_kinds"] == [j.kind for j in load_robot("rpr").joints]
     again = client.get(f"/robots/{body['id']}").json()
     assert again == body
-    assert body["id"] in [x["id"] for x in client.get("/robots").json()]
+    assert body["id"] in [x["id"] for x in client.get("/robots").json()["items"]]
     # stored under its content hash, never under the user's name
     stored = list((settings.data_dir / "blobs").rglob("*.urdf"))
     assert len(stored) == 1 and stored[0].stem == __import__("hashlib").sha256(urdf).hexdigest()
@@ -83,7 +83,7 @@ def test_bad_robot_uploads_are_422_and_store_nothing(client, settings, content, 
     r = client.post("/robots", files={"file": ("r.urdf", urdf)}, data=form)
     assert r.status_code == 422, r.text
     assert message in r.json()["detail"]
-    assert [x["source"] for x in client.get("/robots").json()].count("uploaded") == 0
+    assert [x["source"] for x in client.get("/robots").json()["items"]].count("uploaded") == 0
     assert not list((settings.data_dir / "blobs").rglob("*.urdf"))
     assert not [p for p in (settings.data_dir / "tmp").rglob("*") if p.is_file()]
 

@@ -108,7 +108,8 @@ def test_jobs_left_running_are_marked_interrupted_on_start(tmp_path):
         assert jobs["est-00000000000000cc"]["status"] == "done"
         assert jobs["est-00000000000000cc"]["estimate"] == {"x": 1}
         r = c.post("/estimates/est-00000000000000cc/rerun")
-        assert r.status_code == 409 and "only interrupted or failed" in r.json()["detail"]
+        assert r.status_code == 409
+        assert "only interrupted, failed or cancelled" in r.json()["detail"]
 
 
 def test_sqlite_runs_in_wal_mode(tmp_path):

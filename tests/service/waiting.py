@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-FINISHED = ("done", "failed", "interrupted")
+FINISHED = ("done", "failed", "interrupted", "cancelled")
 
 
 def wait(client, job_id: str, timeout: float = 180.0, statuses=FINISHED) -> dict:

@@ -12,12 +12,30 @@ from sqlalchemy import func, select
 from ident_service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest, Conflict, NotFound, PayloadTooLarge
 from ident_service.json_body import JSONRoute
+from ident_service.lifecycle import cancel_job, delete_jobs
 from ident_service.location import located
 from ident_service.mapping import log_mapping, mount_words, mounted
-from ident_service.robots import get_robot, robot_spec
-from ident_service.schemas import ID_PATTERN, Error, EstimateRequest, JobList, JobOut
+from ident_service.paging import (
+    CursorQuery,
+    LimitQuery,
+    OffsetQuery,
+    check_paging,
+    newest_first,
+    next_cursor,
+)
+from ident_service.progress import clear_progress, progress_of
+from ident_service.robots import get_robot, resolve_robot, robot_spec
+from ident_service.schemas import (
+    ID_PATTERN,
+    ROBOT_ID_PATTERN,
+    Error,
+    EstimateRequest,
+    JobList,
+    JobOut,
+    JobStatus,
+)
 from ident_service.storage import JobLogRow, JobRow, LogRow, Storage
-from ident_service.storage.db import new_id
+from ident_service.storage.db import RERUNNABLE, new_id
 from ident_service.storage.tables import utcnow
 from ident_service.worker import row_spec
 
@@ -28,10 +46,12 @@ ERRORS = {404: {"model": Error}, 409: {"model": Error}, 422: {"model": Error}}
 FIGURE_PATTERN = r"^[A-Za-z0-9_-]{1,64}\.png$"
 
 
-def job_out(row: JobRow) -> JobOut:
+def job_out(storage: Storage, row: JobRow) -> JobOut:
+    """The answer of a job: its row, and its progress (the worker's record)."""
     return JobOut(
         id=row.id,
         status=row.status,
+        progress=progress_of(row.status, storage.progress_path(row.id)),
         request=row.request,
         estimate=row.result,
         error=row.error,
@@ -95,6 +115,7 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "options": request.get("options") or {},
         "report": request.get("report", True),
         "figures_dir": str(storage.job_dir(job_id)),
+        "progress_path": str(storage.progress_path(job_id)),
     }
 
 
@@ -121,6 +142,7 @@ def create_estimate(
     response: Response,
 ) -> JobOut:
     request = body.model_dump()
+    request["robot"] = resolve_robot(storage, request["robot"])[0]  # a name: the robot's id
     hook = _take_test_hook(request, settings)
     check_options(request)
     row_spec(request)  # 422 on row words the identification refuses, before any job exists
@@ -142,7 +164,7 @@ def create_estimate(
         for position, log_id in enumerate(body.log_ids):
             s.add(JobLogRow(job_id=job_id, position=position, log_id=log_id))
     runner.submit(job_id, spec)
-    return located(response, job_out(row), "/estimates")
+    return located(response, job_out(storage, row), "/estimates")
 
 
 def _take_test_hook(request: dict[str, Any], settings) -> str | None:
@@ -208,22 +230,49 @@ def import_estimate(
     )
     with storage.session() as s:
         s.add(row)
-    return located(response, job_out(row), "/estimates")
+    return located(response, job_out(storage, row), "/estimates")
 
 
-@router.get("", response_model=JobList, summary="Estimation jobs, newest first")
+def job_filters(storage: Storage, status: str | None, robot: str | None) -> list:
+    """The WHERE clauses of ``?status=`` and ``?robot=`` (a robot's id or name; imported
+    estimates match the robot name they carry)."""
+    clauses = []
+    if status is not None:
+        clauses.append(JobRow.status == status)
+    if robot is not None:
+        names = {robot}
+        try:
+            names.add(resolve_robot(storage, robot)[0])
+        except NotFound:
+            pass  # no such robot now: still the estimates that name it
+        clauses.append(JobRow.request["robot"].as_string().in_(sorted(names)))
+    return clauses
+
+
+@router.get("", response_model=JobList, responses=ERRORS, summary="Estimation jobs, newest first")
 def list_estimates(
     storage: StorageDep,
     runner: RunnerDep,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+    status: Annotated[JobStatus | None, Query(description="Only jobs of this status.")] = None,
+    robot: Annotated[
+        str | None,
+        Query(pattern=ROBOT_ID_PATTERN, description="Only jobs of this robot (id or name)."),
+    ] = None,
+    limit: LimitQuery = 100,
+    offset: OffsetQuery = 0,
+    cursor: CursorQuery = None,
 ) -> JobList:
+    check_paging(cursor, offset)
+    where = job_filters(storage, status, robot)
+    page = newest_first(select(JobRow).where(*where), JobRow, "estimates", cursor)
     with storage.session() as s:
-        total = s.scalar(select(func.count()).select_from(JobRow)) or 0
-        rows = list(
-            s.scalars(select(JobRow).order_by(JobRow.created_at.desc()).offset(offset).limit(limit))
-        )
-    return JobList(items=[job_out(r) for r in rows], total=total)
+        total = s.scalar(select(func.count()).select_from(JobRow).where(*where)) or 0
+        rows = list(s.scalars(page.offset(offset).limit(limit + 1)))
+    return JobList(
+        items=[job_out(storage, r) for r in rows[:limit]],
+        total=total,
+        next_cursor=next_cursor("estimates", rows, limit),
+    )
 
 
 @router.get(
@@ -232,7 +281,44 @@ def list_estimates(
 def read_estimate(
     storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
 ) -> JobOut:
-    return job_out(_get_job(storage, job_id))
+    return job_out(storage, _get_job(storage, job_id))
+
+
+@router.delete(
+    "/{job_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    response_class=Response,
+    responses={204: {"description": "Deleted, with its figures."}, **ERRORS},
+    summary="Delete a job and its figures (a queued or running job is cancelled first)",
+)
+def delete_estimate(
+    storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+) -> Response:
+    _get_job(storage, job_id)  # 404 for an unknown id
+    delete_jobs(storage, runner, [job_id])
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.post(
+    "/{job_id}/cancel",
+    response_model=JobOut,
+    responses=ERRORS,
+    summary="Cancel a queued or running job (a running job's worker is stopped)",
+)
+def cancel_estimate(
+    storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+) -> JobOut:
+    """A queued job never runs; a running job's worker process is stopped (at once on the
+    server process that runs it, at its next heartbeat through another). The job is then
+    ``cancelled``, keeps the stage it reached in ``progress``, and can be re-run; a finished
+    job is a 409."""
+    row = _get_job(storage, job_id)
+    if not cancel_job(storage, runner, job_id):
+        row = _get_job(storage, job_id)
+        raise Conflict(
+            f"estimate {job_id!r} is {row.status}; only queued or running jobs are cancelled"
+        )
+    return job_out(storage, _get_job(storage, row.id))
 
 
 @router.post(
@@ -240,7 +326,7 @@ def read_estimate(
     response_model=JobOut,
     status_code=status.HTTP_202_ACCEPTED,
     responses=ERRORS,
-    summary="Run an interrupted or failed job again",
+    summary="Run an interrupted, failed or cancelled job again",
 )
 def rerun_estimate(
     storage: StorageDep,
@@ -251,14 +337,16 @@ def rerun_estimate(
     row = _get_job(storage, job_id)
     if row.request.get("imported"):
         raise Conflict(f"estimate {job_id!r} was imported, there is nothing to run")
-    if row.status in ("interrupted", "failed"):
+    if row.status in RERUNNABLE:
         spec = job_spec(storage, job_id, row.request)
         if storage.requeue(job_id, runner.owner):  # atomic: two re-runs cannot both start
+            clear_progress(storage.progress_path(job_id))
             runner.submit(job_id, spec)
-            return located(response, job_out(_get_job(storage, job_id)), "/estimates")
+            return located(response, job_out(storage, _get_job(storage, job_id)), "/estimates")
         row = _get_job(storage, job_id)
     raise Conflict(
-        f"estimate {job_id!r} is {row.status}; only interrupted or failed jobs are re-run"
+        f"estimate {job_id!r} is {row.status}; only interrupted, failed or cancelled jobs are "
+        "re-run"
     )
 
 

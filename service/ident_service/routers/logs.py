@@ -3,18 +3,27 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, File, Form, Path, Query, Response, UploadFile, status
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
 from ident.limits import ReadLimits
-from ident_service.deps import ApiKeyDep, SettingsDep, StorageDep
+from ident_service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
 from ident_service.errors import NotFound, PayloadTooLarge, UnsupportedMedia
+from ident_service.lifecycle import CascadeQuery, delete_jobs_of
 from ident_service.location import located
 from ident_service.logs_store import detect_format, inspect_staged, safe_display_name, summarize
 from ident_service.mapping import log_mapping
+from ident_service.paging import (
+    CursorQuery,
+    LimitQuery,
+    OffsetQuery,
+    check_paging,
+    newest_first,
+    next_cursor,
+)
 from ident_service.schemas import (
     COLUMNS_DESCRIPTION,
     ID_PATTERN,
@@ -29,6 +38,7 @@ from ident_service.storage.db import new_id
 router = APIRouter(prefix="/logs", tags=["logs"], dependencies=[ApiKeyDep])
 ERRORS = {
     404: {"model": Error},
+    409: {"model": Error},
     413: {"model": Error},
     415: {"model": Error},
     422: {"model": Error},
@@ -204,24 +214,60 @@ def merge_pair(storage, settings, staged, joints_name, wrench: UploadFile, mappi
     return out, {"joints": names[0], "wrench": names[1], "mapping": mapping.words}
 
 
-@router.get("", response_model=LogList, summary="Uploaded logs, newest first")
+@router.get("", response_model=LogList, responses=ERRORS, summary="Uploaded logs, newest first")
 def list_logs(
     storage: StorageDep,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+    format: Annotated[
+        Literal["csv", "mcap", "zip"] | None, Query(description="Only logs of this format.")
+    ] = None,
+    limit: LimitQuery = 100,
+    offset: OffsetQuery = 0,
+    cursor: CursorQuery = None,
 ) -> LogList:
+    check_paging(cursor, offset)
+    where = [] if format is None else [LogRow.format == format]
+    page = newest_first(select(LogRow).where(*where), LogRow, "logs", cursor)
     with storage.session() as s:
-        total = s.scalar(select(func.count()).select_from(LogRow)) or 0
-        rows = list(
-            s.scalars(select(LogRow).order_by(LogRow.created_at.desc()).offset(offset).limit(limit))
-        )
-    return LogList(items=[log_out(r) for r in rows], total=total)
+        total = s.scalar(select(func.count()).select_from(LogRow).where(*where)) or 0
+        rows = list(s.scalars(page.offset(offset).limit(limit + 1)))
+    return LogList(
+        items=[log_out(r) for r in rows[:limit]],
+        total=total,
+        next_cursor=next_cursor("logs", rows, limit),
+    )
 
 
-@router.get("/{log_id}", response_model=LogOut, responses=ERRORS, summary="One log and its summary")
-def read_log(storage: StorageDep, log_id: Annotated[str, Path(pattern=ID_PATTERN)]) -> LogOut:
+def _get_log(storage, log_id: str) -> LogRow:
     with storage.session() as s:
         row = s.get(LogRow, log_id)
     if row is None:
         raise NotFound(f"no log {log_id!r}; GET /logs lists the uploaded logs")
-    return log_out(row)
+    return row
+
+
+@router.get("/{log_id}", response_model=LogOut, responses=ERRORS, summary="One log and its summary")
+def read_log(storage: StorageDep, log_id: Annotated[str, Path(pattern=ID_PATTERN)]) -> LogOut:
+    return log_out(_get_log(storage, log_id))
+
+
+@router.delete(
+    "/{log_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    response_class=Response,
+    responses={204: {"description": "Deleted, with its stored file."}} | ERRORS,
+    summary="Delete a log (409 while estimates use it, unless cascade=true)",
+)
+def delete_log(
+    storage: StorageDep,
+    runner: RunnerDep,
+    log_id: Annotated[str, Path(pattern=ID_PATTERN)],
+    cascade: CascadeQuery = False,
+) -> Response:
+    """The estimates that read the log (to fit, or as their held-out log) are deleted with it
+    when ``cascade`` is true (queued or running ones cancelled first); otherwise they are
+    named in a 409. The stored file goes with the row."""
+    _get_log(storage, log_id)
+    users = storage.jobs_using_log(log_id)
+    delete_jobs_of(storage, runner, users, f"log {log_id!r}", cascade)
+    storage.delete_log(log_id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -2,32 +2,57 @@
 
 from __future__ import annotations
 
+import datetime as dt
 import json
-from typing import Annotated
+import re
+from typing import Annotated, Literal
 
-from fastapi import APIRouter, File, Form, Path, Response, UploadFile, status
+from fastapi import APIRouter, File, Form, Path, Query, Response, UploadFile, status
 from pydantic import ValidationError
-from sqlalchemy import select
+from sqlalchemy import and_, func, or_, select
+from sqlalchemy.exc import IntegrityError
 
 from ident.errors import RobotError
 from ident.limits import ReadLimits
 from ident.params import inertial_problems
-from ident.robot import BUILTIN_ROBOTS, Robot, sensor_words
+from ident.robot import Robot, sensor_words
 from ident.robot.inertials import urdf_inertial_problems
 from ident.robot.isolated import from_urdf_isolated
 from ident.robot.urdf_check import read_urdf_bytes
-from ident_service.deps import ApiKeyDep, SettingsDep, StorageDep
-from ident_service.errors import BadRequest, PayloadTooLarge, validation_message
+from ident_service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
+from ident_service.errors import BadRequest, Conflict, PayloadTooLarge, validation_message
+from ident_service.lifecycle import CascadeQuery, delete_jobs_of
 from ident_service.location import located
 from ident_service.logs_store import safe_display_name, scrub
 from ident_service.mapping import mount_words, mounted
-from ident_service.robots import builtin_ids, get_robot, sensor_to_dict
-from ident_service.schemas import ROBOT_ID_PATTERN, Error, RobotOut, SensorSpec
+from ident_service.paging import (
+    CursorQuery,
+    LimitQuery,
+    OffsetQuery,
+    check_paging,
+    decode_cursor,
+    encode_cursor,
+)
+from ident_service.robots import builtin_ids, get_robot, resolve_robot, sensor_to_dict, source_of
+from ident_service.schemas import (
+    ID_PATTERN,
+    ROBOT_ID_PATTERN,
+    Error,
+    RobotList,
+    RobotOut,
+    SensorSpec,
+)
 from ident_service.storage import RobotRow, UploadTooLarge
 from ident_service.storage.db import new_id
 
 router = APIRouter(prefix="/robots", tags=["robots"], dependencies=[ApiKeyDep])
-ERRORS = {404: {"model": Error}, 413: {"model": Error}, 422: {"model": Error}}
+ERRORS = {
+    404: {"model": Error},
+    409: {"model": Error},
+    413: {"model": Error},
+    422: {"model": Error},
+}
+Source = Literal["builtin", "bundled", "uploaded"]
 
 
 def robot_out(robot: Robot, robot_id: str, source: str, created_at=None) -> RobotOut:
@@ -46,31 +71,136 @@ def robot_out(robot: Robot, robot_id: str, source: str, created_at=None) -> Robo
     )
 
 
-@router.get("", response_model=list[RobotOut], summary="Every robot: built-in, bundled, uploaded")
-def list_robots(storage: StorageDep) -> list[RobotOut]:
-    out = []
-    for robot_id in builtin_ids():
-        source = "builtin" if robot_id in BUILTIN_ROBOTS else "bundled"
-        out.append(robot_out(get_robot(storage, robot_id), robot_id, source))
+def shipped_ids(source: str | None) -> list[str]:
+    """The ids of the robots that ship with ident (built-ins, then bundled URDFs) of a source."""
+    return [i for i in builtin_ids() if source in (None, source_of(i))]
+
+
+def robot_key(item: RobotOut) -> list:
+    """A robot's place in the list: shipped robots by their order, then uploads by age."""
+    if item.source != "uploaded":
+        return [0, builtin_ids().index(item.id), ""]
+    return [1, item.created_at.isoformat(), item.id]
+
+
+def shipped_page(storage, ids: list[str], key: list | None, limit: int) -> list[RobotOut]:
+    """Up to ``limit`` shipped robots after ``key`` (none after an uploaded robot's key)."""
+    if key is not None and key[0] != 0:
+        return []
+    start = 0 if key is None else int(key[1]) + 1
+    order = builtin_ids()
+    chosen = [i for i in ids if order.index(i) >= start][:limit]
+    return [robot_out(get_robot(storage, i), i, source_of(i)) for i in chosen]
+
+
+def uploaded_page(storage, key: list | None, limit: int) -> list[RobotOut]:
+    """Up to ``limit`` uploaded robots, oldest first, after ``key``."""
+    query = select(RobotRow).order_by(RobotRow.created_at, RobotRow.id).limit(limit)
+    if key is not None and key[0] == 1:
+        created = dt.datetime.fromisoformat(key[1])
+        query = query.where(
+            or_(
+                RobotRow.created_at > created,
+                and_(RobotRow.created_at == created, RobotRow.id > key[2]),
+            )
+        )
     with storage.session() as s:
-        rows = list(s.scalars(select(RobotRow).order_by(RobotRow.created_at)))
-    for row in rows:
-        out.append(robot_out(get_robot(storage, row.id), row.id, "uploaded", row.created_at))
-    return out
+        rows = list(s.scalars(query))
+    return [robot_out(get_robot(storage, r.id), r.id, "uploaded", r.created_at) for r in rows]
+
+
+def robot_cursor_key(cursor: str | None) -> list | None:
+    """The key in a ``GET /robots`` cursor; 422 if it is not one."""
+    if cursor is None:
+        return None
+    key = decode_cursor("robots", cursor)
+    valid = len(key) == 3 and (
+        (key[0] == 0 and isinstance(key[1], int) and key[1] >= 0)
+        or (key[0] == 1 and isinstance(key[1], str) and isinstance(key[2], str))
+    )
+    if valid and key[0] == 1:
+        try:
+            valid = dt.datetime.fromisoformat(key[1]).tzinfo is not None
+        except ValueError:
+            valid = False
+    if not valid:
+        raise BadRequest("cursor is not a next_cursor of GET /robots; start again without it")
+    return key
+
+
+@router.get(
+    "",
+    response_model=RobotList,
+    summary="Robots: built-in, then bundled URDFs, then uploaded (oldest first), by pages",
+)
+def list_robots(
+    storage: StorageDep,
+    source: Annotated[Source | None, Query(description="Only robots of this source.")] = None,
+    limit: LimitQuery = 100,
+    offset: OffsetQuery = 0,
+    cursor: CursorQuery = None,
+) -> RobotList:
+    check_paging(cursor, offset)
+    key = robot_cursor_key(cursor)
+    ids = shipped_ids(source) if source != "uploaded" else []
+    with storage.session() as s:
+        uploads = (
+            0
+            if source not in (None, "uploaded")
+            else s.scalar(select(func.count()).select_from(RobotRow)) or 0
+        )
+    want = offset + limit + 1
+    items = shipped_page(storage, ids, key, want)
+    if len(items) < want and source in (None, "uploaded"):
+        items += uploaded_page(storage, key, want - len(items))
+    items = items[offset:]
+    more = len(items) > limit
+    items = items[:limit]
+    next_cursor = encode_cursor("robots", robot_key(items[-1])) if more else None
+    return RobotList(items=items, total=len(ids) + uploads, next_cursor=next_cursor)
 
 
 @router.get("/{robot_id}", response_model=RobotOut, responses=ERRORS, summary="One robot")
 def read_robot(
-    storage: StorageDep, robot_id: Annotated[str, Path(pattern=ROBOT_ID_PATTERN)]
+    storage: StorageDep,
+    robot_id: Annotated[
+        str, Path(pattern=ROBOT_ID_PATTERN, description="A robot id, or an uploaded robot's name.")
+    ],
 ) -> RobotOut:
+    robot_id, source, row = resolve_robot(storage, robot_id)
     robot = get_robot(storage, robot_id)
-    if robot_id in BUILTIN_ROBOTS:
-        return robot_out(robot, robot_id, "builtin")
-    with storage.session() as s:
-        row = s.get(RobotRow, robot_id)
-    if row is None:
-        return robot_out(robot, robot_id, "bundled")
-    return robot_out(robot, robot_id, "uploaded", row.created_at)
+    return robot_out(robot, robot_id, source, row.created_at if row is not None else None)
+
+
+@router.delete(
+    "/{robot_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    response_class=Response,
+    responses={204: {"description": "Deleted, with its URDF (unless another robot has it)."}}
+    | ERRORS,
+    summary="Delete an uploaded robot (409 while estimates use it, unless cascade=true)",
+)
+def delete_robot(
+    storage: StorageDep,
+    runner: RunnerDep,
+    robot_id: Annotated[
+        str, Path(pattern=ROBOT_ID_PATTERN, description="An uploaded robot's id or name.")
+    ],
+    cascade: CascadeQuery = False,
+) -> Response:
+    """Built-in and bundled robots ship with ident and cannot be deleted (409). The estimates
+    run on the robot are deleted with it when ``cascade`` is true (queued or running ones
+    cancelled first); otherwise they are named in a 409."""
+    robot_id, source, _row = resolve_robot(storage, robot_id)
+    if source != "uploaded":
+        raise Conflict(
+            f"robot {robot_id!r} is {source} (it ships with ident) and cannot be deleted; "
+            "only uploaded robots can"
+        )
+    users = storage.jobs_using_robot(robot_id)
+    delete_jobs_of(storage, runner, users, f"robot {robot_id!r}", cascade)
+    storage.delete_robot(robot_id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
 
 
 def _parse_json_field(text: str | None, what: str):
@@ -140,11 +270,21 @@ def create_robot(
             "the URDF's root, all six axes, sign +1); answered in the same schema."
         ),
     ] = None,
-    name: Annotated[str | None, Form(max_length=200, description="Display name.")] = None,
+    name: Annotated[
+        str | None,
+        Form(
+            pattern=ROBOT_ID_PATTERN,
+            description="The robot's name (default: the URDF's), unique across the service "
+            "(409 on a duplicate): every robot field takes it in place of the id. A built-in "
+            "robot's id or an id-like rob-... is refused.",
+        ),
+    ] = None,
     gravity: Annotated[
         str | None, Form(description="Gravity in the root frame as JSON [gx, gy, gz], m/s².")
     ] = None,
 ) -> RobotOut:
+    if name:
+        check_name_free(storage, name)
     sensor_spec = sensor_description(_parse_json_field(sensor, "sensor") or {})
     grav = _parse_json_field(gravity, "gravity")
     if grav is None:
@@ -185,6 +325,11 @@ def create_robot(
     except Exception:
         storage.blobs.discard(staged)
         raise
+    try:
+        check_name_free(storage, robot.name[:200], given=bool(name))
+    except Conflict:
+        storage.blobs.discard(staged)
+        raise
     storage.blobs.commit(staged, ".urdf")
     row = RobotRow(
         id=new_id("rob"),
@@ -194,6 +339,28 @@ def create_robot(
         gravity=[float(g) for g in grav],
         joint_names=list(robot.joint_names),
     )
-    with storage.session() as s:
-        s.add(row)
+    try:
+        with storage.session() as s:
+            s.add(row)
+    except IntegrityError:  # the same name, uploaded at the same time
+        storage.drop_unused_urdf(staged.sha256)
+        check_name_free(storage, row.name, given=bool(name))
+        raise
     return located(response, robot_out(robot, row.id, "uploaded", row.created_at), "/robots")
+
+
+def check_name_free(storage, name: str, *, given: bool = True) -> None:
+    """:class:`Conflict` if an uploaded robot has ``name``; a ``given`` name that is a
+    shipped robot's id or looks like an uploaded robot's id is refused too (either would hide
+    the robot: lookups go by id first)."""
+    if given and source_of(name) is not None:
+        raise Conflict(f"{name!r} is the id of a {source_of(name)} robot; give another name")
+    if given and re.match(ID_PATTERN, name):
+        raise BadRequest(f"name {name!r} looks like a robot id; give another name")
+    with storage.session() as s:
+        taken = s.scalars(select(RobotRow.id).where(RobotRow.name == name)).first()
+    if taken is not None:
+        raise Conflict(
+            f"a robot named {name!r} exists ({taken}); give another name, or DELETE "
+            f"/robots/{taken} first"
+        )

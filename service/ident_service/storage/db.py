@@ -4,22 +4,38 @@ from __future__ import annotations
 
 import logging
 import secrets
+import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import create_engine, event, func, inspect, select, text, update
+from sqlalchemy import create_engine, delete, event, func, inspect, select, text, update
 from sqlalchemy.engine import Engine
 from sqlalchemy.exc import IntegrityError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 from ident_service.owner import owner_gone
 from ident_service.storage.blobs import BlobStore
-from ident_service.storage.tables import ADDED_COLUMNS, Base, JobRow, LogRow, utcnow
+from ident_service.storage.tables import (
+    ADDED_COLUMNS,
+    Base,
+    JobLogRow,
+    JobRow,
+    LogRow,
+    RobotRow,
+    utcnow,
+)
 
 log = logging.getLogger("ident_service.storage")
+#: Every status of a job, in the order of its life.
+STATUSES = ("queued", "running", "done", "failed", "interrupted", "cancelled")
 UNFINISHED = ("queued", "running")
+#: Statuses of the jobs ``POST /estimates/{id}/rerun`` runs again.
+RERUNNABLE = ("interrupted", "failed", "cancelled")
+CANCELLED_MESSAGE = (
+    "cancelled by POST /estimates/{id}/cancel; POST /estimates/{id}/rerun runs it again"
+)
 INTERRUPTED_MESSAGE = (
     "the service stopped before the job finished; POST /estimates/{id}/rerun runs it again"
 )
@@ -82,7 +98,7 @@ class Storage:
                 with self.engine.begin() as conn:
                     conn.execute(text(f"ALTER TABLE {table} ADD COLUMN {name} {ddl}"))
                 log.info("database: added column %s.%s", table, name)
-        for index in LogRow.__table__.indexes:
+        for index in [*LogRow.__table__.indexes, *RobotRow.__table__.indexes]:
             try:
                 index.create(self.engine, checkfirst=True)
             except (IntegrityError, OperationalError) as exc:  # duplicates from an old version
@@ -102,6 +118,10 @@ class Storage:
     def job_dir(self, job_id: str) -> Path:
         """Folder of a job's figures (``job_id`` is a service-made identifier)."""
         return self.jobs_dir / job_id
+
+    def progress_path(self, job_id: str) -> Path:
+        """The progress record of a job (:mod:`ident_service.progress`), beside its folder."""
+        return self.jobs_dir / f"{job_id}.progress.json"
 
     # -- job ownership -------------------------------------------------------------------------
     def _interrupt(self, s: Session, ids: list[str]) -> None:
@@ -149,11 +169,11 @@ class Storage:
         return result.rowcount == 1
 
     def requeue(self, job_id: str, owner: str) -> bool:
-        """Atomically take an interrupted or failed job for a re-run by ``owner``."""
+        """Atomically take an interrupted, failed or cancelled job for a re-run by ``owner``."""
         with self.session() as s:
             result = s.execute(
                 update(JobRow)
-                .where(JobRow.id == job_id, JobRow.status.in_(("interrupted", "failed")))
+                .where(JobRow.id == job_id, JobRow.status.in_(RERUNNABLE))
                 .values(
                     status="queued",
                     owner=owner,
@@ -195,6 +215,100 @@ class Storage:
                 )
             )
         return result.rowcount == 1
+
+    def cancel(self, job_id: str) -> bool:
+        """Atomically mark a queued or running job cancelled; False if it is not one.
+
+        Its owner then never starts it (:meth:`claim` takes queued jobs only), stops its
+        worker (:meth:`cancelled_among`), and cannot record an outcome (:meth:`finish`).
+        """
+        with self.session() as s:
+            result = s.execute(
+                update(JobRow)
+                .where(JobRow.id == job_id, JobRow.status.in_(UNFINISHED))
+                .values(status="cancelled", error=CANCELLED_MESSAGE, finished_at=utcnow())
+            )
+        return result.rowcount == 1
+
+    def cancelled_among(self, job_ids: list[str]) -> set[str]:
+        """Those of ``job_ids`` that are cancelled (a runner's running jobs, each beat)."""
+        if not job_ids:
+            return set()
+        with self.session() as s:
+            rows = s.scalars(
+                select(JobRow.id).where(JobRow.id.in_(job_ids), JobRow.status == "cancelled")
+            )
+            return set(rows)
+
+    # -- deletion ------------------------------------------------------------------------------
+    def jobs_using_log(self, log_id: str) -> list[str]:
+        """Ids of the jobs that read ``log_id``: to fit, or as their held-out log."""
+        with self.session() as s:
+            fit = s.scalars(select(JobLogRow.job_id).where(JobLogRow.log_id == log_id))
+            held_out = s.scalars(
+                select(JobRow.id).where(JobRow.request["validate_log_id"].as_string() == log_id)
+            )
+            return sorted(set(fit) | set(held_out))
+
+    def jobs_using_robot(self, robot_id: str) -> list[str]:
+        """Ids of the jobs run on robot ``robot_id`` (imported estimates only name a robot)."""
+        with self.session() as s:
+            rows = s.execute(
+                select(JobRow.id, JobRow.request).where(
+                    JobRow.request["robot"].as_string() == robot_id
+                )
+            ).all()
+        return sorted(r.id for r in rows if not (r.request or {}).get("imported"))
+
+    def delete_jobs(self, job_ids: list[str]) -> int:
+        """Delete jobs, their log links, folders (figures) and progress records; how many."""
+        if not job_ids:
+            return 0
+        with self.session() as s:
+            s.execute(delete(JobLogRow).where(JobLogRow.job_id.in_(job_ids)))
+            result = s.execute(delete(JobRow).where(JobRow.id.in_(job_ids)))
+        for job_id in job_ids:
+            shutil.rmtree(self.job_dir(job_id), ignore_errors=True)
+            self.progress_path(job_id).unlink(missing_ok=True)
+        return result.rowcount
+
+    def delete_log(self, log_id: str) -> bool:
+        """Delete a log's row, and its file unless another row has the same content.
+
+        Jobs that read it must be deleted first (the database refuses dangling links).
+        """
+        with self.session() as s:
+            row = s.get(LogRow, log_id)
+            if row is None:
+                return False
+            sha, suffix = row.sha256, f".{row.format}"
+            s.delete(row)
+        with self.session() as s:
+            same = (LogRow.sha256 == sha, LogRow.format == suffix[1:])
+            shared = s.scalar(select(func.count()).where(*same))
+        if not shared:
+            self.blobs.path(sha, suffix).unlink(missing_ok=True)
+        return True
+
+    def delete_robot(self, robot_id: str) -> bool:
+        """Delete an uploaded robot's row, and its URDF unless another robot has the same."""
+        with self.session() as s:
+            row = s.get(RobotRow, robot_id)
+            if row is None:
+                return False
+            sha = row.urdf_sha256
+            s.delete(row)
+        self.drop_unused_urdf(sha)
+        return True
+
+    def drop_unused_urdf(self, sha256: str) -> bool:
+        """Remove the stored URDF ``sha256`` if no robot row uses it; whether it was removed."""
+        with self.session() as s:
+            shared = s.scalar(select(func.count()).where(RobotRow.urdf_sha256 == sha256))
+        if shared:
+            return False
+        self.blobs.path(sha256, ".urdf").unlink(missing_ok=True)
+        return True
 
     def job_counts(self) -> dict[str, int]:
         """Jobs per status."""

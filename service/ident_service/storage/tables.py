@@ -39,9 +39,14 @@ class Base(DeclarativeBase):
 
 
 class RobotRow(Base):
-    """A robot uploaded as a URDF plus its sensor description."""
+    """A robot uploaded as a URDF plus its sensor description.
+
+    ``name`` is unique (index ``ux_robots_name``; there is no ownership yet): a robot is
+    referred to by its id or its name.
+    """
 
     __tablename__ = "robots"
+    __table_args__ = (Index("ux_robots_name", "name", unique=True),)
 
     id: Mapped[str] = mapped_column(String(40), primary_key=True)
     name: Mapped[str] = mapped_column(String(200))
@@ -75,7 +80,8 @@ class JobRow(Base):
     """An estimation job: its request, state, and result once done.
 
     ``status`` is one of ``queued``, ``running``, ``done``, ``failed``, ``interrupted``
-    (the service stopped while the job was queued or running; it can be re-run).
+    (the service stopped while the job was queued or running), ``cancelled`` (by
+    ``POST /estimates/{id}/cancel``); the last three can be re-run.
     ``owner`` is the server process that queued it (:mod:`ident_service.owner`), which renews
     ``heartbeat_at`` while the job is queued or running; only that process runs the job and
     writes its outcome, and only a job whose owner is gone is marked interrupted.
