@@ -74,15 +74,34 @@ def urdf_inertial_problems(text: str | bytes) -> list[str]:
     RobotError
         If the text is not XML, or declares entities.
     """
-    if (b"<!ENTITY" if isinstance(text, bytes) else "<!ENTITY") in text:
-        raise RobotError("the URDF declares XML entities; a robot description needs none")
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise RobotError(f"the URDF does not parse (not well-formed XML): {exc}") from None
+    root = _parse_without_entities(text)
     problems = []
     for link in root.iter("link"):
         problem = _link_problem(link)
         if problem:
             problems.append(f"link {link.get('name', '?')[:64]}: {problem}")
     return problems
+
+
+def _parse_without_entities(text: str | bytes) -> ET.Element:
+    """The XML tree of ``text``, after a first pass of expat that refuses any entity
+    declaration as it meets it (before an entity is ever expanded), in whatever encoding the
+    document is (UTF-16 too).
+
+    Raises
+    ------
+    RobotError
+        If the text declares an entity or is not well-formed XML.
+    """
+    from xml.parsers import expat
+
+    def refuse(*_args) -> None:
+        raise RobotError("the URDF declares XML entities; a robot description needs none")
+
+    scan = expat.ParserCreate()
+    scan.EntityDeclHandler = refuse  # called at each <!ENTITY ...>, expanded or not
+    try:
+        scan.Parse(text, True)
+        return ET.fromstring(text)
+    except (expat.ExpatError, ET.ParseError) as exc:
+        raise RobotError(f"the URDF does not parse (not well-formed XML): {exc}") from None

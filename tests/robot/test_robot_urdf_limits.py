@@ -107,6 +107,36 @@ def test_entities_and_internal_dtds_are_refused(tmp_path):
     assert from_urdf(path).n_joints == 1
 
 
+@pytest.mark.parametrize("encoding", ["utf-8", "utf-16", "utf-16-le", "utf-16-be"])
+def test_entities_are_refused_in_any_encoding_before_they_expand(tmp_path, encoding):
+    """The inertial check parses with ElementTree (which expands internal entities): the
+    declaration is refused first, whatever the encoding (a byte search for UTF-8 ``<!ENTITY``
+    missed UTF-16)."""
+    from ident.robot.inertials import urdf_inertial_problems
+
+    name = "UTF-8" if encoding == "utf-8" else "UTF-16"
+    bom = {"utf-16-le": b"\xff\xfe", "utf-16-be": b"\xfe\xff"}.get(encoding, b"")
+    head = f'<?xml version="1.0" encoding="{name}"?>'
+    laughs = (
+        head + '<!DOCTYPE robot [<!ENTITY a "aaaaaaaaaa">'
+        + "".join(f'<!ENTITY a{i} "{("&a;" if i == 0 else f"&a{i - 1};") * 10}">' for i in range(9))
+        + ']><robot name="&a8;"><link name="base"/></robot>'
+    )  # fmt: skip
+    data = bom + laughs.encode(encoding)
+    with pytest.raises(RobotError, match="declares XML entities"):
+        urdf_inertial_problems(data)
+    path = tmp_path / "laughs.urdf"
+    path.write_bytes(data)
+    with pytest.raises(RobotError, match=r"internal subset|declares XML entities"):
+        from_urdf(path, strict_inertials=True)
+    # positive control: the same encoding without the DTD is read, its bad mass named
+    plain = head + '<robot name="r"><link name="l"><inertial><mass value="-1"/><inertia ixx="1" ' \
+        'iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link></robot>'  # fmt: skip
+    assert urdf_inertial_problems(bom + plain.encode(encoding)) == [
+        "link l: mass must be > 0 kg, got -1"
+    ]
+
+
 def test_a_file_over_max_urdf_bytes_is_refused_before_reading(tmp_path):
     path = write(tmp_path, chain_urdf(3) + "<!--" + "x" * (2 * MiB) + "-->")
     with pytest.raises(RobotError, match=r"more than the limit of 1048576 \(max_urdf_bytes\)"):

@@ -67,6 +67,9 @@ def hostile_urdfs() -> dict[str, bytes]:
         "chain-257": bombs.chain_urdf(257).encode(),
         "deep-200000": deep.encode(),
         "billion-laughs": laughs.encode(),
+        "billion-laughs-utf16": laughs.replace(
+            'version="1.0"?>', 'version="1.0" encoding="UTF-16"?>'
+        ).encode("utf-16"),
         "9MiB-comment": (rpr + "<!--" + "x" * (9 * MiB) + "-->").encode(),
         "nan-mass": rpr.replace('<mass value="6"', '<mass value="nan"', 1).encode(),
         "negative-mass": rpr.replace('<mass value="6"', '<mass value="-2"', 1).encode(),
