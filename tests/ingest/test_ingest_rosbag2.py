@@ -193,6 +193,26 @@ def test_bad_metadata_is_a_clear_error(bags, tmp_path, edit, expected):
         read_log(bag)
 
 
+def test_yaml_aliases_in_metadata_are_refused_before_the_document_is_built(bags, tmp_path):
+    """A few hundred bytes of nested aliases describe 10^9 scalars: refused while scanning."""
+    import time
+
+    copy = tmp_path / "aliases"
+    shutil.copytree(bags["split-mcap"], copy)
+    text = (copy / "metadata.yaml").read_text()
+    bomb = "x: &a0 [" + ", ".join(["aaaaaaaaaa"] * 10) + "]\n" + "".join(
+        f"x{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]\n" for i in range(1, 10)
+    )  # fmt: skip
+    (copy / "metadata.yaml").write_text(bomb + text)
+    start = time.perf_counter()
+    with pytest.raises(LogError, match=r"metadata.yaml uses a YAML alias \(\*a0\)"):
+        read_log(copy)
+    assert time.perf_counter() - start < 5  # linear in the file's few hundred bytes
+    # positive control: the same file without the bomb is read
+    (copy / "metadata.yaml").write_text(text)
+    assert read_log(copy).t.size > 0
+
+
 def test_folders_without_metadata(bags, tmp_path):
     bare = tmp_path / "bare"
     bare.mkdir()

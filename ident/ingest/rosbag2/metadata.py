@@ -49,15 +49,32 @@ class BagFolder:
 
 
 def _load_yaml(path: Path) -> Any:
+    """The document of a ``metadata.yaml``, refusing aliases before it is built.
+
+    rosbag2 writes no anchors or aliases; a few kB of nested aliases describe a tree of
+    billions of nodes that any walk of it (a message quoting a value, a summary) would expand,
+    so an alias is refused while the file is scanned (its events, linear in its bytes), before
+    the document exists.
+    """
     from ruamel.yaml import YAML, YAMLError
+    from ruamel.yaml.events import AliasEvent
 
     data = read_capped(
         path, MAX_METADATA_BYTES, what="metadata.yaml", limit_name="16 MiB for metadata.yaml"
     )
+    yaml = YAML(typ="safe")
     try:
-        return YAML(typ="safe").load(data.decode("utf-8"))
+        text = data.decode("utf-8")
+        alias = next((e for e in yaml.parse(text) if isinstance(e, AliasEvent)), None)
+        document = None if alias is not None else yaml.load(text)
     except (YAMLError, UnicodeDecodeError, ValueError) as exc:
         raise LogError(f"{path}: not a readable metadata.yaml ({str(exc)[:200]})") from None
+    if alias is not None:
+        raise LogError(
+            f"{path}: metadata.yaml uses a YAML alias (*{str(alias.anchor)[:50]}); rosbag2 "
+            "writes none, and aliases can describe a document too large to read"
+        )
+    return document
 
 
 def _info(folder: Path, document: Any) -> dict[str, Any]:
