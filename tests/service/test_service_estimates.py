@@ -250,12 +250,13 @@ def test_unknown_and_invalid_requests(env):
 
 def test_a_failing_job_records_why_and_can_be_rerun(env):
     client, ids = env
-    job = wait(
-        client,
-        client.post(
-            "/estimates", json={"log_ids": [ids["exact"]], "robot": "panda", "report": False}
-        ).json()["id"],
-    )
+    body = {"log_ids": [ids["exact"]], "robot": "panda", "report": False}
+    early = client.post("/estimates", json=body)  # the log's summary: refused at submission
+    assert early.status_code == 422 and "joints" in early.json()["detail"], early.text
+    # a mapping of the request's own is not the summary's reading: checked by the worker
+    r = client.post("/estimates", json={**body, "columns": {"t": "t"}})
+    assert r.status_code == 202, r.text
+    job = wait(client, r.json()["id"])
     assert job["status"] == "failed" and job["error_type"]
     assert "joint" in job["error"].lower()
     assert "/blobs/" not in job["error"]  # server paths are scrubbed

@@ -275,3 +275,36 @@ def test_cancel_and_delete_over_a_live_server(live_server_factory, tmp_path):
         assert client.get("/health").json()["jobs_running"] == 0
         page = client.get("/estimates", params={"status": "cancelled"})
         assert page.status_code == 200 and page.json()["items"] == []
+
+
+# -- checks at submission ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ({"robot": "rpr"}, "missing"),  # joints of another robot
+        ({"model": "torque", "friction": "none", "armature": False}, "tau"),
+        ({"model": "combined"}, "tau"),
+    ],
+)
+def test_a_job_the_logs_cannot_serve_is_422_at_submission(env, body, message):
+    client, _, tmp_path = env
+    log = upload_log(client, tmp_path)  # planar3's joints and axes, ddq, no tau
+    request = {"log_ids": [log["id"]], "robot": "planar3", "form": "accel", **body}
+    r = client.post("/estimates", json=request)
+    assert r.status_code == 422, r.text
+    assert log["id"] in r.json()["detail"] and message in r.json()["detail"]
+    assert client.get("/estimates").json()["total"] == 0  # nothing was queued
+
+
+def test_a_log_without_accelerations_is_422_for_the_accel_form(env):
+    client, _, tmp_path = env
+    csv = write_exciting_log(tmp_path / "tau.csv", duration=1.0, torques=True)  # no ddq
+    log = client.post("/logs", files={"file": ("tau.csv", csv.read_bytes())}).json()
+    r = client.post(
+        "/estimates", json={"log_ids": [log["id"]], "robot": "planar3", "form": "accel"}
+    )
+    assert r.status_code == 422 and "accelerations" in r.json()["detail"], r.text
+    ok = client.post("/estimates", json={"log_ids": [log["id"]], "robot": "planar3"})
+    assert ok.status_code == 202, ok.text  # the filtered form needs no ddq

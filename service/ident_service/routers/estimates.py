@@ -37,6 +37,7 @@ from ident_service.schemas import (
 from ident_service.storage import JobLogRow, JobRow, LogRow, Storage
 from ident_service.storage.db import RERUNNABLE, new_id
 from ident_service.storage.tables import utcnow
+from ident_service.submission import check_logs
 from ident_service.worker import row_spec
 
 router = APIRouter(
@@ -89,7 +90,8 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
             else None
         )
     mount = mount_words(request)
-    mounted(get_robot(storage, request["robot"]), mount)  # 422 on a bad sensor frame, now
+    robot = mounted(get_robot(storage, request["robot"]), mount)  # 422 on a bad sensor frame
+    check_logs(robot, row_spec(request), used_logs(storage, request), request)
     return {
         "job_id": job_id,
         "robot": robot_spec(storage, request["robot"]),
@@ -117,6 +119,12 @@ def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str
         "figures_dir": str(storage.job_dir(job_id)),
         "progress_path": str(storage.progress_path(job_id)),
     }
+
+
+def used_logs(storage: Storage, request: dict[str, Any]) -> list[LogRow]:
+    """The rows of the logs a job fits (the held-out log is read only to validate)."""
+    with storage.session() as s:
+        return [s.get(LogRow, log_id) for log_id in request["log_ids"]]
 
 
 def _get_job(storage: Storage, job_id: str) -> JobRow:
