@@ -7,6 +7,8 @@ Everything else about the build is in ``pyproject.toml``. Three folders, three i
   which would collide with other installed packages of that name);
 - ``datasets/``: the bundled robots and sample logs, installed as the data package
   ``ident.datasets`` and found with ``importlib.resources`` (``ident.robot.datasets_dir``).
+
+``ident_service.web`` (the service's web page: HTML, CSS, JavaScript) is a data package too.
 """
 
 from setuptools import find_packages, setup
@@ -17,6 +19,7 @@ setup(
         *find_packages("service", include=["ident_service", "ident_service.*"]),
         *("ident.datasets", "ident.datasets.logs", "ident.datasets.robots"),
         "ident.datasets.robots.LICENSES",
+        "ident_service.web",  # the page at / (index.html, ES modules, CSS): data only
     ],
     package_dir={"ident_service": "service/ident_service", "ident.datasets": "datasets"},
 )

@@ -201,3 +201,19 @@ def test_rows_errors_name_what_is_wrong(client):
     assert client.get(f"/logs/{log_id}/rows?robot=planar3&other=1").status_code == 422
     r = client.get(f"/logs/{log_id}/rows?robot=panda")  # the planar3 log's joints are not panda's
     assert r.status_code == 422 and r.json()["detail"]
+
+
+def test_every_file_of_the_page_ships_in_the_wheel():
+    """setup.py lists ``ident_service.web`` as a (data) package and pyproject.toml's package
+    data takes its files by suffix: a new kind of asset must be added there."""
+    import fnmatch
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    assert '"ident_service.web"' in (root / "setup.py").read_text()
+    patterns = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "package-data"
+    ]["ident_service.web"]
+    for path in WEB_DIR.iterdir():
+        assert any(fnmatch.fnmatch(path.name, p) for p in patterns), path.name

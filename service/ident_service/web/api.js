@@ -72,6 +72,22 @@ export async function getJSON(path) {
   return (await request(path)).json();
 }
 
+/** Every item of a paged list (GET /robots, /logs: `{items, next_cursor}`), page by page. */
+export async function getAll(path, limit = 1000) {
+  const items = [];
+  let cursor = null;
+  do {
+    const query = new URLSearchParams({ limit: String(limit) });
+    if (cursor) {
+      query.set("cursor", cursor);
+    }
+    const page = await getJSON(`${path}?${query}`);
+    items.push(...page.items);
+    cursor = page.next_cursor ?? null;
+  } while (cursor);
+  return items;
+}
+
 export async function postJSON(path, json) {
   return (await request(path, { method: "POST", json })).json();
 }

@@ -1,7 +1,7 @@
 // The page: the key, the robot, the log, model and method, a batch estimate, a stream.
 
 import {
-  ApiError, getJSON, keyRequired, postJSON, request, saveBlob, storedKey, storeKey, upload,
+  ApiError, getAll, getJSON, keyRequired, postJSON, request, saveBlob, storedKey, storeKey, upload,
 } from "./api.js";
 import { ConvergenceChart } from "./chart.js";
 import { streamLog } from "./stream.js";
@@ -102,7 +102,7 @@ function fillChoices(choices) {
 }
 
 async function loadRobots(selected = $("robot").value || "planar3") {
-  const robots = await getJSON("/robots");
+  const robots = await getAll("/robots");
   fillSelect($("robot"), robots, {
     value: (r) => r.id,
     text: (r) => `${r.id} (${r.source}, ${r.n_joints} joints)`,
@@ -120,7 +120,7 @@ function showRobot() {
 }
 
 async function loadLogs(selected = $("log").value) {
-  const logs = (await getJSON("/logs?limit=1000")).items;
+  const logs = await getAll("/logs");
   fillSelect($("log"), logs, {
     value: (l) => l.id,
     text: (l) => `${l.filename} (${l.summary?.log?.samples ?? "?"} samples, ${l.id})`,
@@ -338,6 +338,7 @@ async function runStream() {
     onReady(ready, rows) {
       total = rows.rows;
       charts = makeCharts(ready);
+      charts.forEach((chart) => (chart.total = rows.rows));
       state.charts = charts;
       expressions = ready.expressions;
       status.textContent = `streaming ${rows.rows} samples (${ready.method}, ${ready.model})`;

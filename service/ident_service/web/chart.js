@@ -1,7 +1,7 @@
 // A small convergence chart on <canvas>: one parameter's estimate against the samples seen,
 // with its ±2σ band. No library: axes, ticks, band and line drawn with the 2D context.
 
-const PAD = { left: 62, right: 10, top: 22, bottom: 26 };
+const PAD = { left: 62, right: 20, top: 22, bottom: 26 };
 const COLORS = { line: "#1f5fa8", band: "rgba(31, 95, 168, 0.18)", axis: "#666", grid: "#e4e4e4" };
 
 /** "Nice" tick values covering [lo, hi]: steps of 1, 2 or 5 times a power of ten. */
@@ -24,6 +24,20 @@ function label(value) {
   return a !== 0 && (a >= 1e4 || a < 1e-3) ? value.toExponential(1) : String(+value.toPrecision(4));
 }
 
+/** Tick labels of [lo, hi]: the values, or offsets from `base` when the span is too small a
+ * part of the values to tell them apart in four digits (a converged estimate). */
+function tickLabels(lo, hi) {
+  const center = (lo + hi) / 2;
+  if (hi - lo >= 1e-3 * Math.abs(center)) {
+    return { base: 0, offsets: false, text: label };
+  }
+  return {
+    base: +center.toPrecision(4),
+    offsets: true,
+    text: (d) => (d === 0 ? "0" : `${d > 0 ? "+" : "−"}${Math.abs(d).toExponential(1)}`),
+  };
+}
+
 export class ConvergenceChart {
   /**
    * @param {HTMLCanvasElement} canvas
@@ -33,6 +47,7 @@ export class ConvergenceChart {
     this.canvas = canvas;
     this.title = title;
     this.points = []; // {n, value, std}
+    this.total = null; // the samples of the whole stream: the x axis' end
   }
 
   /** Add the estimate after `n` samples (`std` may be null: no band). */
@@ -72,6 +87,7 @@ export class ConvergenceChart {
     g.clearRect(0, 0, width, height);
     g.font = "12px system-ui, sans-serif";
     g.fillStyle = "#222";
+    g.textAlign = "left";
     g.textBaseline = "top";
     g.fillText(this.title, PAD.left, 4);
     if (this.points.length === 0) {
@@ -87,7 +103,7 @@ export class ConvergenceChart {
 
     const [y0, y1] = this.range();
     const n0 = 0;
-    const n1 = Math.max(last.n, 1);
+    const n1 = Math.max(this.total ?? last.n, last.n, 1);
     const plotW = width - PAD.left - PAD.right;
     const plotH = height - PAD.top - PAD.bottom;
     const x = (n) => PAD.left + ((n - n0) / (n1 - n0)) * plotW;
@@ -99,12 +115,19 @@ export class ConvergenceChart {
     g.fillStyle = COLORS.axis;
     g.textBaseline = "middle";
     g.textAlign = "right";
-    for (const v of ticks(y0, y1)) {
+    const labels = tickLabels(y0, y1);
+    for (const d of ticks(y0 - labels.base, y1 - labels.base)) { // offsets from the base
+      const v = labels.base + d;
       g.beginPath();
       g.moveTo(PAD.left, y(v));
       g.lineTo(PAD.left + plotW, y(v));
       g.stroke();
-      g.fillText(label(v), PAD.left - 4, y(v));
+      g.fillText(labels.text(d), PAD.left - 4, y(v));
+    }
+    if (labels.offsets) {
+      g.textAlign = "left";
+      g.textBaseline = "top";
+      g.fillText(`offsets from ${label(labels.base)}`, PAD.left + 4, PAD.top + 3);
     }
     g.textAlign = "center";
     g.textBaseline = "top";
