@@ -148,3 +148,75 @@ def test_the_budget_is_the_ratio_times_the_size_between_one_chunk_and_the_file_c
     assert limits.decompressed_budget(1000) == limits.max_chunk_bytes
     assert limits.decompressed_budget(1 * MiB) == 200 * MiB
     assert limits.decompressed_budget(1 << 30) == limits.max_decompressed_bytes
+
+
+def _many_channels(path, n_extra: int, *, files: int = 1):
+    """The bundled planar3 bag rewritten with ``n_extra`` other topics (one message each)
+    before its messages, one message per chunk (thousands of blocks for the reader); ``files`` > 1: split into that many files, as rosbag2 splits."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    source = datasets_dir() / "logs" / "planar3_excitation.mcap"
+    with open(source, "rb") as src:
+        reader = make_reader(src)
+        summary = reader.get_summary()
+        messages = list(reader.iter_messages())
+    paths = [path.with_name(f"{path.stem}_{k}.mcap") for k in range(files)] if files > 1 else [path]
+    share = -(-len(messages) // files)
+    for k, out in enumerate(paths):
+        with open(out, "wb") as fh:
+            w = Writer(fh, chunk_size=64, compression=CompressionType.NONE,
+                       use_summary_offsets=False)  # fmt: skip
+            w.start(profile="ros2", library="test")
+            ids = {sid: w.register_schema(s.name, s.encoding, s.data)
+                   for sid, s in summary.schemas.items()}  # fmt: skip
+            channels = {cid: w.register_channel(c.topic, c.message_encoding, ids[c.schema_id])
+                        for cid, c in summary.channels.items()}  # fmt: skip
+            junk = w.register_schema("std_msgs/msg/String", "ros2msg", b"string data")
+            for i in range(n_extra):
+                cid = w.register_channel(f"/other_{k}_{i}", "cdr", junk)
+                w.add_message(
+                    cid, log_time=i, publish_time=i, data=b"\x00\x01\x00\x00\x01\x00\x00\x00\x00"
+                )
+            for _, channel, message in messages[k * share : (k + 1) * share]:
+                w.add_message(channels[channel.id], log_time=message.log_time,
+                              publish_time=message.publish_time, data=message.data)  # fmt: skip
+            w.finish()
+    return paths
+
+
+@pytest.mark.parametrize("files", [1, 3])
+def test_channels_are_resolved_once_however_many_blocks(tmp_path, monkeypatch, files):
+    """A file of thousands of channels and thousands of chunks: the topic bookkeeping is
+    linear (each channel resolved once per topic wanted), not channels x blocks (which took
+    minutes for 65 535 channels)."""
+    from ident.ingest.mcap import merged, streams
+
+    calls = {"resolve": 0, "adopt": 0}
+    resolve, channel_id = streams.TopicCollector.resolve, merged.MergedScanner._channel_id
+
+    def counted_resolve(self, channel):
+        calls["resolve"] += 1
+        return resolve(self, channel)
+
+    def counted_channel_id(self, k, channel, schemas):
+        calls["adopt"] += 1
+        return channel_id(self, k, channel, schemas)
+
+    monkeypatch.setattr(streams.TopicCollector, "resolve", counted_resolve)
+    monkeypatch.setattr(merged.MergedScanner, "_channel_id", counted_channel_id)
+    n = 3000
+    paths = _many_channels(tmp_path / "many.mcap", n, files=files)
+    if files > 1:  # a rosbag2 split bag: the files in a folder with their metadata.yaml
+        listed = "".join(f"    - {p.name}\n" for p in paths)
+        (tmp_path / "metadata.yaml").write_text(
+            "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n"
+            f"  relative_file_paths:\n{listed}"
+        )
+    log = read_log(paths[0] if files == 1 else tmp_path)
+    whole = read_log(datasets_dir() / "logs" / "planar3_excitation.mcap")
+    assert log.t.size == whole.t.size and (log.q == whole.q).all()
+    channels = files * (n + 2)
+    assert calls["resolve"] <= 2 * channels + 10  # two topics wanted: joints and wrench
+    if files > 1:
+        assert calls["adopt"] <= channels + 10

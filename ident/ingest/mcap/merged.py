@@ -13,7 +13,15 @@ from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
-from ident.ingest.mcap.records import Block, ChannelInfo, McapScanner, SchemaInfo, Summary
+from ident.errors import LogError
+from ident.ingest.mcap.records import (
+    Block,
+    ChannelInfo,
+    McapScanner,
+    SchemaInfo,
+    Summary,
+    appended,
+)
 
 _IDS = 1 << 16  # channel and schema ids are uint16
 
@@ -96,16 +104,27 @@ class MergedScanner:
             table[channel.id] = gid
         return int(table[channel.id])
 
-    @staticmethod
-    def _free(wanted: int, taken: dict) -> int:
+    def _free(self, wanted: int, taken: dict) -> int:
+        """``wanted`` if no merged record has it, else the lowest id above the last one given
+        this way (ids are never freed: a cursor per table keeps it linear in the records)."""
         if wanted not in taken:
             return wanted
-        return next(i for i in range(1, _IDS) if i not in taken)
+        cursors = self.__dict__.setdefault("_cursors", {})
+        i = cursors.get(id(taken), 1)
+        while i in taken:
+            i += 1
+        if i >= _IDS:
+            raise LogError(f"{self.path}: more than {_IDS - 1} distinct schemas or channels")
+        cursors[id(taken)] = i + 1
+        return i
 
-    def _adopt(self, k: int, schemas: dict[int, SchemaInfo], channels) -> None:
-        for schema in schemas.values():
+    def _adopt(self, k: int, schemas: dict[int, SchemaInfo], channels, new_schemas=None,
+               new_channels=None) -> None:  # fmt: skip
+        """Map file ``k``'s schemas and channels (or only ``new_schemas``/``new_channels`` of
+        them; ``schemas``: all of the file's, for the channels' lookups) onto merged ids."""
+        for schema in schemas.values() if new_schemas is None else new_schemas:
             self._schema_id(k, schema)
-        for channel in channels.values():
+        for channel in channels.values() if new_channels is None else new_channels:
             self._channel_id(k, channel, schemas)
 
     # -- the scanner interface -----------------------------------------------------------------
@@ -140,9 +159,11 @@ class MergedScanner:
                 def local_skip(offset: int, length: int, k=k) -> bool:
                     return skip_chunk((k, offset), length)
 
-            known = 0
+            known_schemas = known_channels = 0  # adopted so far: each record once
             for block in scanner.blocks(local_skip):
-                if len(scanner.channels) + len(scanner.schemas) != known:
-                    self._adopt(k, scanner.schemas, scanner.channels)
-                    known = len(scanner.channels) + len(scanner.schemas)
+                if (len(scanner.schemas), len(scanner.channels)) != (known_schemas, known_channels):
+                    self._adopt(k, scanner.schemas, scanner.channels,
+                                appended(scanner.schemas, known_schemas),
+                                appended(scanner.channels, known_channels))  # fmt: skip
+                    known_schemas, known_channels = len(scanner.schemas), len(scanner.channels)
                 yield dataclasses.replace(block, channel=self._channel_map[k][block.channel])

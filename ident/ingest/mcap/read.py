@@ -36,7 +36,7 @@ from ident.ingest.align import (
     check_stamps,
 )
 from ident.ingest.log import Log, LogWarning
-from ident.ingest.mcap.records import McapScanner, Summary
+from ident.ingest.mcap.records import McapScanner, Summary, appended
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
 from ident.ingest.mcap.streams import (
     JointStateCollector,
@@ -231,10 +231,14 @@ def _collect(scanner: Any, summary: Summary | None, streams: tuple[TopicCollecto
             scanner.only_channels = wanted
 
     counts: dict[int, int] = {}
+    # channels resolved so far (the summary's above): each once, linear in channels and blocks
+    known = len(scanner.channels) if summary is not None else 0
     for block in scanner.blocks(skip):
-        for channel in scanner.channels.values():
-            for s in streams:
-                s.resolve(channel)
+        if len(scanner.channels) != known:
+            for channel in appended(scanner.channels, known):
+                for s in streams:
+                    s.resolve(channel)
+            known = len(scanner.channels)
         for s in streams:
             s.add(block)
         ids, n = np.unique(block.channel, return_counts=True)

@@ -20,6 +20,7 @@ See https://mcap.dev/spec for the format.
 from __future__ import annotations
 
 import io
+import itertools
 import os
 import struct
 import zlib
@@ -501,3 +502,13 @@ class McapScanner:
             log_time=log_time[is_message],
             offset=offset,
         )
+
+
+def appended(table: dict, known: int) -> list:
+    """The values added to ``table`` after its first ``known`` entries (a dict that only grows,
+    in insertion order), in O(new) rather than O(len(table)): readers resolve each channel once
+    however many blocks and channels a file has."""
+    new = len(table) - known
+    if new <= 0:
+        return []
+    return list(itertools.islice(reversed(table.values()), new))[::-1]

@@ -84,6 +84,7 @@ class TopicCollector:
         self.auto = topic is None
         self.topic = topic
         self.others: list[str] = []
+        self._other_set: set[str] = set()
         self.type_name = type_name
         self.modes: dict[int, str] = {}  # channel id -> "fast" | "cdr" | "json"
         self.rejected: dict[int, str] = {}
@@ -107,7 +108,8 @@ class TopicCollector:
             self.topic = channel.topic
             self.source = f"{self.scanner.path}:{channel.topic}"
         elif channel.topic != self.topic:
-            if channel.topic not in self.others:
+            if channel.topic not in self._other_set:  # a set: linear in the topics
+                self._other_set.add(channel.topic)
                 self.others.append(channel.topic)
             return False
         return True
