@@ -28,7 +28,7 @@ from ident_service.openapi import COMMON_ERRORS, install_openapi
 from ident_service.owner import this_process
 from ident_service.redact import install_log_redaction
 from ident_service.requestlog import RequestLogMiddleware, install_json_logging
-from ident_service.routers import estimates, feedforward, health, logs, predict, robots, stream
+from ident_service.routers import estimates, feedforward, health, logs, predict, robots, stream, web
 from ident_service.settings import Settings, get_settings
 from ident_service.storage import Storage
 
@@ -109,7 +109,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.metrics.watch_jobs(lambda: app.state.runner.counts())
     app.include_router(metrics_router, dependencies=[ApiKeyDep])
     app.include_router(health.router, dependencies=[] if settings.public_health else [ApiKeyDep])
-    for module in (robots, logs, estimates, feedforward, predict):
+    for module in (robots, logs, estimates, feedforward, predict, web):
         app.include_router(module.router)
     app.include_router(stream.router)
     app.add_middleware(
@@ -119,13 +119,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     if settings.api_key is not None:
         public = {"/health"} if settings.public_health else set()
+        public |= set(web.PUBLIC_PATHS)  # the web page: no data, the key is typed there
         if settings.public_docs:
             public |= set(DOCS_PATHS)
+        docs_prefixes = (ASSETS_PATH + "/",) if settings.public_docs else ()
         app.add_middleware(
             ApiKeyMiddleware,
             api_key=settings.api_key.get_secret_value(),
             public=frozenset(public),
-            public_prefixes=(ASSETS_PATH + "/",) if settings.public_docs else (),
+            public_prefixes=(*web.PUBLIC_PREFIXES, *docs_prefixes),
         )
     app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)  # 401s counted too
     app.add_middleware(RequestLogMiddleware)
