@@ -128,7 +128,8 @@ def test_unknown_log_is_404(client, log_id):
     assert r.status_code == 404 and "no log" in r.json()["detail"]
 
 
-@pytest.mark.parametrize("log_id", ["..", "log-XYZ", "%2e%2e%2fetc", "a" * 300])
+# (a literal ".." is resolved by the HTTP client before it is sent: /logs/.. is GET /, the page)
+@pytest.mark.parametrize("log_id", ["...", "%2e%2e", "log-XYZ", "%2e%2e%2fetc", "a" * 300])
 def test_malformed_log_ids_never_reach_storage(client, log_id):
     assert client.get(f"/logs/{log_id}").status_code in (404, 422)
 
