@@ -38,6 +38,15 @@ from ident_service.worker import run_job
 from ident_service.worker_process import init_worker, ready
 
 log = logging.getLogger("ident_service.jobs")
+events = logging.getLogger("ident_service.jobs.events")
+
+
+def job_event(job_id: str, status: str, reason: str | None = None, **fields: Any) -> None:
+    """One log line (a JSON object, :mod:`ident_service.requestlog`) for a job's change of
+    state: ``{"event": "job", "job_id", "status", "reason", ...}``."""
+    record = {"event": "job", "job_id": job_id, "status": status, "reason": reason, **fields}
+    level = logging.WARNING if status in ("failed", "interrupted") else logging.INFO
+    events.log(level, "job %s %s", job_id, status, extra={"fields": record})
 
 
 @dataclass
@@ -129,6 +138,7 @@ class JobRunner:
             self._queue.append((job_id, spec))
             self._counts["queued"] = self._counts.get("queued", 0) + 1
             self._cv.notify_all()
+        job_event(job_id, "queued", "submitted", owner=self.owner)
 
     def counts(self) -> dict[str, int]:
         """Jobs per status in the table (all owners), at most ``heartbeat_s`` old."""
@@ -185,7 +195,10 @@ class JobRunner:
         self._thread.join(timeout=10)
         for slot in self._slots:
             slot.kill()
-        return self.storage.interrupt_owned(self.owner)
+        interrupted = self.storage.interrupt_owned(self.owner)
+        for job_id in interrupted:
+            job_event(job_id, "interrupted", "the server shut down while the job was unfinished")
+        return interrupted
 
     # -- the runner's thread -------------------------------------------------------------------
     def _loop(self) -> None:
@@ -210,6 +223,8 @@ class JobRunner:
             orphans = self.storage.interrupt_orphans(self.stale_after_s)
             if orphans:
                 log.warning("jobs of processes that are gone marked interrupted: %s", orphans)
+            for job_id in orphans:
+                job_event(job_id, "interrupted", "the server process that owned it is gone")
             self._mark_cancelled_elsewhere()
             self._counts = self.storage.job_counts()
         except Exception:  # the database is unreachable for a moment: try again next beat
@@ -231,6 +246,7 @@ class JobRunner:
                 claimed = False
             if not claimed:  # re-run elsewhere, or interrupted meanwhile: not ours to run
                 continue
+            job_event(job_id, "running", "claimed by a worker", worker=slot.index)
             slot.job_id, slot.started, slot.timed_out = job_id, time.monotonic(), False
             slot.cancelled = False
             try:
@@ -287,7 +303,9 @@ class JobRunner:
         outcome = self._outcome(slot, job_id, future)
         if outcome is not None:
             try:
-                self.storage.finish(job_id, self.owner, outcome)
+                if self.storage.finish(job_id, self.owner, outcome):
+                    job_event(job_id, outcome.get("status", "done"), outcome.get("error"),
+                              error_type=outcome.get("error_type"))  # fmt: skip
             except Exception:  # database gone during shutdown
                 log.exception("could not record the outcome of job %s", job_id)
         with self._cv:

@@ -8,7 +8,7 @@ from typing import Annotated
 from fastapi import Query
 
 from ident_service.errors import Conflict
-from ident_service.jobs import JobRunner
+from ident_service.jobs import JobRunner, job_event
 from ident_service.storage import Storage
 
 log = logging.getLogger("ident_service.lifecycle")
@@ -27,7 +27,8 @@ def cancel_job(storage: Storage, runner: JobRunner, job_id: str) -> bool:
     the job was not queued or running."""
     if not storage.cancel(job_id):
         return False
-    runner.cancel(job_id)
+    here = runner.cancel(job_id)  # queued or running in this process
+    job_event(job_id, "cancelled", "cancelled by a request", in_this_process=here)
     return True
 
 

@@ -106,3 +106,41 @@ def test_request_ids_are_echoed_when_safe_and_logged_as_json(live_server_factory
     assert entry["route"] == "/estimates/{job_id}" and entry["status"] == 404
     assert entry["method"] == "GET" and entry["level"] == "info" and entry["duration_ms"] > 0
     assert "est-0123456789abcdef" not in json.dumps(entry)  # templates, not ids or queries
+
+
+def test_every_change_of_a_jobs_state_is_one_json_line_with_its_reason(live_server_factory):
+    """queued -> running -> done; a worker that dies: failed with why; a cancel: cancelled."""
+    server = live_server_factory(IDENT_TEST_HOOKS="1").start()
+    with httpx.Client(base_url=server.url, timeout=60) as client:
+        log_id = client.post(
+            "/logs", files={"file": (CSV.name, CSV.read_bytes(), "text/csv")}
+        ).json()["id"]
+
+        def start(**options) -> str:
+            body = {"log_ids": [log_id], "robot": "planar3", "options": options}
+            r = client.post("/estimates", json=body)
+            assert r.status_code == 202, r.text
+            return r.json()["id"]
+
+        ok = start()
+        assert wait(client, ok)["status"] == "done"
+        crashed = start(test_hook="exit")
+        assert wait(client, crashed)["status"] == "failed"
+        stalled = start(test_hook="sleep:60")
+        wait(client, stalled, statuses=("running",))
+        assert client.post(f"/estimates/{stalled}/cancel").status_code == 200
+    server.stop()
+    events: dict[str, list[dict]] = {}
+    for line in server.log_path.read_text().splitlines():
+        if line.startswith("{"):
+            entry = json.loads(line)
+            if entry.get("event") == "job":
+                events.setdefault(entry["job_id"], []).append(entry)
+    assert [e["status"] for e in events[ok]] == ["queued", "running", "done"]
+    assert [e["status"] for e in events[crashed]] == ["queued", "running", "failed"]
+    failed = events[crashed][-1]
+    assert failed["error_type"] == "WorkerCrashed" and "died" in failed["reason"]
+    assert failed["level"] == "warning"
+    assert [e["status"] for e in events[stalled]] == ["queued", "running", "cancelled"]
+    assert events[stalled][-1]["reason"] == "cancelled by a request"
+    assert all(e["ts"] and e["logger"] == "ident_service.jobs.events" for e in events[ok])
