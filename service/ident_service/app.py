@@ -117,7 +117,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         limit=settings.max_upload_bytes,
         json_limit=settings.limits.max_json_body_bytes,
     )
-    if settings.api_key is not None:
+    keyring = settings.keyring  # IDENT_API_KEY, IDENT_API_KEYS_FILE, IDENT_API_KEYS
+    if keyring is not None:
         public = {"/health"} if settings.public_health else set()
         public |= set(web.PUBLIC_PATHS)  # the web page: no data, the key is typed there
         if settings.public_docs:
@@ -125,7 +126,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         docs_prefixes = (ASSETS_PATH + "/",) if settings.public_docs else ()
         app.add_middleware(
             ApiKeyMiddleware,
-            api_key=settings.api_key.get_secret_value(),
+            keyring=keyring,
             public=frozenset(public),
             public_prefixes=(*web.PUBLIC_PREFIXES, *docs_prefixes),
         )

@@ -9,6 +9,7 @@ from fastapi.security import APIKeyHeader
 from starlette.requests import HTTPConnection
 
 from ident_service.jobs import JobRunner
+from ident_service.principals import Principal
 from ident_service.settings import Settings, get_settings
 from ident_service.storage import Storage
 
@@ -25,7 +26,8 @@ async def get_runner(request: Request) -> JobRunner:
 api_key_header = APIKeyHeader(
     name="X-API-Key",
     auto_error=False,
-    description="Required on every route and the websocket when IDENT_API_KEY is set.",
+    description="Required on every route and the websocket when the service has keys "
+    "(IDENT_API_KEY, IDENT_API_KEYS_FILE, IDENT_API_KEYS); the key names the principal.",
 )
 
 
@@ -58,3 +60,13 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 StorageDep = Annotated[Storage, Depends(get_storage)]
 RunnerDep = Annotated[JobRunner, Depends(get_runner)]
 ApiKeyDep = Depends(api_key_header)
+
+
+async def get_principal(connection: HTTPConnection) -> Principal | None:
+    """Who the request's key names (:class:`ident_service.middleware.ApiKeyMiddleware` put it
+    on the scope); None on a service without keys (every resource visible)."""
+    return connection.scope.get("state", {}).get("principal")
+
+
+#: The request's principal (None: an open service); see :mod:`ident_service.ownership`.
+PrincipalDep = Annotated[Principal | None, Depends(get_principal)]

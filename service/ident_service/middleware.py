@@ -6,11 +6,12 @@ included) and reject a too-large body while it streams in, before it reaches the
 
 from __future__ import annotations
 
-import hmac
 import json
 
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from ident_service.principals import PUBLIC, KeyRing, Principal
 
 API_KEY_HEADER = "x-api-key"
 WS_UNAUTHORIZED = 4401
@@ -39,6 +40,11 @@ async def _send_json(send: Send, status: int, body: dict, *, websocket: bool = F
 class ApiKeyMiddleware:
     """Require ``X-API-Key: <key>`` on every HTTP request and websocket handshake.
 
+    The key names a principal (:class:`~ident_service.principals.Principal`, found by
+    :meth:`~ident_service.principals.KeyRing.identify`), put on the scope as
+    ``scope["state"]["principal"]`` for the routes (``PrincipalDep``); a public path gets
+    :data:`~ident_service.principals.PUBLIC`, which owns and sees nothing.
+
     Websocket clients that cannot set headers may pass ``?api_key=`` instead. A denied
     handshake gets an HTTP 401 where the server supports it, else the socket is accepted and
     closed with code 4401.
@@ -51,12 +57,12 @@ class ApiKeyMiddleware:
     def __init__(
         self,
         app: ASGIApp,
-        api_key: str,
+        keyring: KeyRing,
         public: frozenset[str] = frozenset(),
         public_prefixes: tuple[str, ...] = (),
     ) -> None:
         self.app = app
-        self.key = api_key.encode()
+        self.keyring = keyring
         self.public = public
         self.public_prefixes = public_prefixes
 
@@ -66,19 +72,28 @@ class ApiKeyMiddleware:
         path = scope.get("path", "")
         return path in self.public or path.startswith(self.public_prefixes)
 
-    def _authorized(self, scope: Scope) -> bool:
-        if self._public(scope):
-            return True
+    def _principal(self, scope: Scope) -> Principal | None:
+        """Who the request's key names; :data:`PUBLIC` on a public path; None: refused."""
         given = _header(scope, API_KEY_HEADER.encode())
         if given is None and scope["type"] == "websocket":
             from urllib.parse import parse_qs
 
             values = parse_qs(scope.get("query_string", b"").decode("latin-1")).get("api_key")
             given = values[0].encode() if values else None
-        return given is not None and hmac.compare_digest(given, self.key)
+        found = self.keyring.identify(given) if given is not None else None
+        if found is None and self._public(scope):
+            return PUBLIC
+        return found
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] not in ("http", "websocket") or self._authorized(scope):
+        if scope["type"] not in ("http", "websocket"):
+            await self.app(scope, receive, send)
+            return
+        principal = self._principal(scope)
+        if principal is not None:
+            # in place (outer middleware reads what the router adds); a new dict of state: the
+            # server's lifespan state is not changed
+            scope["state"] = {**scope.get("state", {}), "principal": principal}
             await self.app(scope, receive, send)
             return
         body = {

@@ -16,8 +16,10 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field, SecretStr, field_validator
+from pydantic import Field, PrivateAttr, SecretStr, ValidationInfo, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+from ident_service.principals import KeyRing, KeysError, parse_keys_env, read_keys_file
 
 MiB = 1024 * 1024
 
@@ -97,7 +99,16 @@ class Settings(BaseSettings):
         SQLAlchemy URL (``IDENT_DATABASE_URL``); default ``sqlite:///<data_dir>/ident.sqlite3``.
     api_key : SecretStr or None
         When set (``IDENT_API_KEY``), every route and the websocket require the header
-        ``X-API-Key`` with this value; 401 otherwise (but for the public paths below).
+        ``X-API-Key`` with this value; 401 otherwise (but for the public paths below). It is
+        the admin key named ``default``.
+    api_keys_file : Path or None
+        A keys file (``IDENT_API_KEYS_FILE``, YAML or JSON): a list of ``{name, key, admin}``,
+        a key in clear or as ``sha256:<hex>`` (:mod:`ident_service.principals`). Read and
+        checked when the settings are made: a malformed file is a settings error.
+    api_keys : SecretStr or None
+        More keys (``IDENT_API_KEYS``): comma-separated ``name:key`` pairs, not admins.
+        With any key set, each request's key names its principal, which owns what it
+        creates and sees only that (admins see all).
     public_health : bool
         ``GET /health`` answers without the key (``IDENT_PUBLIC_HEALTH``, default on: a load
         balancer's or container's health check has no key).
@@ -133,6 +144,8 @@ class Settings(BaseSettings):
     data_dir: Path = Field(default=Path("ident-data"))
     database_url: str | None = None
     api_key: SecretStr | None = None
+    api_keys_file: Path | None = None
+    api_keys: SecretStr | None = Field(default=None, validate_default=True)
     public_health: bool = True
     public_docs: bool = True
     cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
@@ -143,11 +156,34 @@ class Settings(BaseSettings):
     stale_after_s: float = Field(default=30.0, gt=0)
     limits: Limits = Field(default_factory=Limits)
     test_hooks: bool = False
+    _keyring: KeyRing | None = PrivateAttr(default=None)
 
-    @field_validator("api_key", "dask_scheduler", mode="before")
+    @field_validator("api_key", "api_keys_file", "api_keys", "dask_scheduler", mode="before")
     @classmethod
     def _empty_is_none(cls, value):
         return None if value in ("", None) else value
+
+    @field_validator("api_keys_file")
+    @classmethod
+    def _keys_file_reads(cls, value):
+        if value is not None:
+            try:
+                read_keys_file(value)
+            except KeysError as exc:
+                raise ValueError(str(exc)) from None
+        return value
+
+    @field_validator("api_keys")
+    @classmethod
+    def _keys_are_unique(cls, value, info: ValidationInfo):
+        """The pairs parse, and no two keys of all three sources share a name or a key."""
+        if "api_key" not in info.data or "api_keys_file" not in info.data:
+            return value  # an earlier field is invalid: its own error says so
+        try:
+            _keyring_of(info.data.get("api_key"), info.data.get("api_keys_file"), value)
+        except KeysError as exc:
+            raise ValueError(str(exc)) from None
+        return value
 
     @field_validator("cors_origins", mode="before")
     @classmethod
@@ -167,6 +203,14 @@ class Settings(BaseSettings):
         return value
 
     @property
+    def keyring(self) -> KeyRing | None:
+        """The service's keys (:mod:`ident_service.principals`); None: no key, an open
+        service."""
+        if self._keyring is None:
+            self._keyring = _keyring_of(self.api_key, self.api_keys_file, self.api_keys)
+        return self._keyring or None
+
+    @property
     def max_upload_bytes(self) -> int:
         """The upload limit in bytes."""
         return int(self.max_upload_mb * MiB)
@@ -177,6 +221,17 @@ class Settings(BaseSettings):
         if self.database_url:
             return self.database_url
         return f"sqlite:///{(self.data_dir.resolve() / 'ident.sqlite3').as_posix()}"
+
+
+def _keyring_of(
+    api_key: SecretStr | None, keys_file: Path | None, api_keys: SecretStr | None
+) -> KeyRing:
+    """The ring of the three key settings (empty when none is set); raises KeysError."""
+    return KeyRing.build(
+        single=api_key.get_secret_value() if api_key is not None else None,
+        file_entries=read_keys_file(keys_file) if keys_file is not None else (),
+        env_entries=parse_keys_env(api_keys.get_secret_value()) if api_keys is not None else (),
+    )
 
 
 @lru_cache

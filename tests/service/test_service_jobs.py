@@ -155,7 +155,7 @@ def test_an_old_database_gets_the_new_columns_and_the_unique_index(tmp_path):
         columns = {row[1] for row in conn.execute("PRAGMA table_info(jobs)")}
         indexes = {row[1]: row[2] for row in conn.execute("PRAGMA index_list(logs)")}
     assert {"owner", "heartbeat_at"} <= columns
-    assert indexes.get("ux_logs_sha256") == 1  # unique
+    assert indexes.get("ux_logs_owner_sha256") == 1  # unique (per owner)
     assert storage.interrupt_orphans(30.0) == ["est-00000000000000ff"]  # no owner: orphaned
     storage.close()
 

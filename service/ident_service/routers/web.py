@@ -89,7 +89,7 @@ def page() -> FileResponse:
 def page_config(request: Request) -> JSONResponse:
     """What the page must know before it asks for anything: whether a key is needed."""
     settings = request.app.state.settings
-    return JSONResponse({"key_required": settings.api_key is not None}, headers=NO_CACHE)
+    return JSONResponse({"key_required": settings.keyring is not None}, headers=NO_CACHE)
 
 
 @router.api_route(ASSETS_PATH + "/{name}", methods=["GET", "HEAD"], include_in_schema=False)

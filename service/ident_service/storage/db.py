@@ -19,6 +19,7 @@ from ident_service.owner import owner_gone
 from ident_service.storage.blobs import BlobStore
 from ident_service.storage.tables import (
     ADDED_COLUMNS,
+    DROPPED_INDEXES,
     Base,
     JobLogRow,
     JobRow,
@@ -98,11 +99,35 @@ class Storage:
                 with self.engine.begin() as conn:
                     conn.execute(text(f"ALTER TABLE {table} ADD COLUMN {name} {ddl}"))
                 log.info("database: added column %s.%s", table, name)
-        for index in [*LogRow.__table__.indexes, *RobotRow.__table__.indexes]:
+        for table in ("logs", "robots"):
+            have = self._index_names(table)
+            for name in sorted(set(DROPPED_INDEXES) & have):
+                with self.engine.begin() as conn:
+                    conn.execute(text(f"DROP INDEX {name}"))
+                log.info("database: dropped index %s (now per owner)", name)
+        for index in [
+            *LogRow.__table__.indexes,
+            *RobotRow.__table__.indexes,
+            *JobRow.__table__.indexes,
+        ]:
+            if index.name in self._index_names(index.table.name):
+                continue
             try:
-                index.create(self.engine, checkfirst=True)
+                index.create(self.engine)
             except (IntegrityError, OperationalError) as exc:  # duplicates from an old version
                 log.warning("database: could not create %s: %s", index.name, exc.orig)
+
+    def _index_names(self, table: str) -> set[str]:
+        """The names of a table's indexes, expression indexes included (which SQLAlchemy
+        does not reflect on SQLite)."""
+        if self.engine.dialect.name == "sqlite":
+            with self.engine.connect() as conn:
+                rows = conn.execute(
+                    text("SELECT name FROM sqlite_master WHERE type = 'index' AND tbl_name = :t"),
+                    {"t": table},
+                )
+                return {row[0] for row in rows}
+        return {i["name"] for i in inspect(self.engine).get_indexes(table)}
 
     @contextmanager
     def session(self) -> Iterator[Session]:

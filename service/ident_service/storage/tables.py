@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import datetime as dt
 
-from sqlalchemy import JSON, DateTime, Float, ForeignKey, Index, Integer, String, Text
+from sqlalchemy import JSON, DateTime, Float, ForeignKey, Index, Integer, String, Text, func
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 from sqlalchemy.types import TypeDecorator
 
@@ -41,15 +41,16 @@ class Base(DeclarativeBase):
 class RobotRow(Base):
     """A robot uploaded as a URDF plus its sensor description.
 
-    ``name`` is unique (index ``ux_robots_name``; there is no ownership yet): a robot is
-    referred to by its id or its name.
+    ``name`` is unique per owner (index ``ux_robots_owner_name`` on ``owner_key`` and
+    ``name``): a robot is referred to by its id or its name. ``owner_key`` is the name of the
+    principal that uploaded it (:mod:`ident_service.ownership`; None on an open service).
     """
 
     __tablename__ = "robots"
-    __table_args__ = (Index("ux_robots_name", "name", unique=True),)
 
     id: Mapped[str] = mapped_column(String(40), primary_key=True)
     name: Mapped[str] = mapped_column(String(200))
+    owner_key: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
     urdf_sha256: Mapped[str] = mapped_column(String(64))
     sensor: Mapped[dict] = mapped_column(JSON)
     gravity: Mapped[list] = mapped_column(JSON)
@@ -60,15 +61,16 @@ class RobotRow(Base):
 class LogRow(Base):
     """An uploaded log file (CSV or MCAP) and its ``ident inspect`` summary.
 
-    One row per content: ``sha256`` is unique (index ``ux_logs_sha256``), so concurrent
-    uploads of the same bytes make one row.
+    One row per content and owner: ``(owner_key, sha256)`` is unique (index
+    ``ux_logs_owner_sha256``), so concurrent uploads of the same bytes by one principal make
+    one row, and another principal's upload of them its own row (the file is shared).
     """
 
     __tablename__ = "logs"
-    __table_args__ = (Index("ux_logs_sha256", "sha256", unique=True),)
 
     id: Mapped[str] = mapped_column(String(40), primary_key=True)
     sha256: Mapped[str] = mapped_column(String(64))
+    owner_key: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
     format: Mapped[str] = mapped_column(String(8))
     filename: Mapped[str] = mapped_column(String(255))
     size: Mapped[int] = mapped_column(Integer)
@@ -85,6 +87,8 @@ class JobRow(Base):
     ``owner`` is the server process that queued it (:mod:`ident_service.owner`), which renews
     ``heartbeat_at`` while the job is queued or running; only that process runs the job and
     writes its outcome, and only a job whose owner is gone is marked interrupted.
+    ``owner_key`` is the name of the principal that created the job (another thing:
+    :mod:`ident_service.ownership`; None on an open service).
     """
 
     __tablename__ = "jobs"
@@ -103,10 +107,27 @@ class JobRow(Base):
     finished_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     owner: Mapped[str | None] = mapped_column(String(200), nullable=True, index=True)
     heartbeat_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    owner_key: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
 
+
+def _no_owner_is_one_owner(column):
+    """NULL owners as one value in a unique index (NULLs are distinct there otherwise)."""
+    return func.coalesce(column, "")
+
+
+#: Unique per owner: one row per content (logs), one robot per name.
+Index("ux_logs_owner_sha256", _no_owner_is_one_owner(LogRow.owner_key), LogRow.sha256, unique=True)
+Index("ux_robots_owner_name", _no_owner_is_one_owner(RobotRow.owner_key), RobotRow.name,
+      unique=True)  # fmt: skip
 
 #: Columns added after the first release: added to an older database at start-up.
-ADDED_COLUMNS: dict[str, tuple[str, ...]] = {"jobs": ("owner", "heartbeat_at")}
+ADDED_COLUMNS: dict[str, tuple[str, ...]] = {
+    "jobs": ("owner", "heartbeat_at", "owner_key"),
+    "logs": ("owner_key",),
+    "robots": ("owner_key",),
+}
+#: Indexes of former versions, replaced by the per-owner ones above: dropped at start-up.
+DROPPED_INDEXES: tuple[str, ...] = ("ux_logs_sha256", "ux_robots_name")
 
 
 class JobLogRow(Base):
