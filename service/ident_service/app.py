@@ -119,7 +119,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     keyring = settings.keyring  # IDENT_API_KEY, IDENT_API_KEYS_FILE, IDENT_API_KEYS
     if keyring is not None:
-        public = {"/health"} if settings.public_health else set()
+        public = {"/health", "/health/live"} if settings.public_health else set()
         public |= set(web.PUBLIC_PATHS)  # the web page: no data, the key is typed there
         if settings.public_docs:
             public |= set(DOCS_PATHS)

@@ -144,6 +144,10 @@ class JobRunner:
         """Jobs per status in the table (all owners), at most ``heartbeat_s`` old."""
         return dict(self._counts)
 
+    def alive(self) -> bool:
+        """Whether the runner's thread runs (it dispatches jobs and renews their heartbeats)."""
+        return self._thread.is_alive() and not self._stopping
+
     def is_running(self, job_id: str) -> bool:
         """Whether a worker of this process is executing ``job_id`` right now."""
         return any(slot.job_id == job_id for slot in self._slots)

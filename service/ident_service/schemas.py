@@ -69,11 +69,24 @@ class Error(BaseModel):
 
 
 class Health(BaseModel):
-    status: Literal["ok"] = "ok"
+    """Readiness: ``ok`` when the database answers and the job runner runs (else 503 with the
+    failing check); ``GET /health/live`` is liveness alone."""
+
+    status: Literal["ok", "unavailable"] = "ok"
     version: str
     database: str = Field(description="Database dialect, e.g. sqlite.")
     jobs_running: int
     jobs_queued: int
+    checks: dict[str, str] = Field(
+        default_factory=dict,
+        description="Each readiness check: 'ok' or why not (database: a SELECT 1; workers: the "
+        "job runner's thread).",
+    )
+
+
+class Liveness(BaseModel):
+    status: Literal["ok"] = "ok"
+    version: str
 
 
 # -- robots ------------------------------------------------------------------------------------

@@ -143,3 +143,33 @@ def test_serve_takes_its_host_and_port_from_the_environment(tmp_path):
     finally:
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=30)
+
+
+def test_health_is_ready_when_the_database_answers_and_the_runner_runs(client):
+    r = client.get("/health")
+    assert r.status_code == 200
+    assert r.json()["status"] == "ok" and r.json()["checks"] == {"database": "ok", "workers": "ok"}
+    assert client.get("/health/live").json()["status"] == "ok"
+
+
+def test_health_is_503_naming_the_check_that_fails(client, tmp_path):
+    from sqlalchemy import create_engine
+
+    storage = client.app.state.storage
+    working = storage.engine
+    storage.engine = create_engine(f"sqlite:///{tmp_path}/no/such/folder/db.sqlite3")
+    try:
+        r = client.get("/health")
+        assert r.status_code == 503
+        body = r.json()
+        assert body["status"] == "unavailable" and body["checks"]["workers"] == "ok"
+        assert body["checks"]["database"].startswith("OperationalError")
+        assert client.get("/health/live").status_code == 200  # alive, not ready
+    finally:
+        storage.engine = working
+    client.app.state.runner.shutdown()
+    r = client.get("/health")
+    assert r.status_code == 503 and r.json()["checks"] == {
+        "database": "ok",
+        "workers": "the job runner is stopped",
+    }

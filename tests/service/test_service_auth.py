@@ -28,7 +28,7 @@ def every_http_route(app):
     return [*routes, ("GET", "/openapi.json"), ("GET", "/docs"), ("GET", "/no/such/path")]
 
 
-PUBLIC = {("GET", "/health"), ("GET", "/openapi.json"), ("GET", "/docs")}
+PUBLIC = {("GET", "/health"), ("GET", "/health/live"), ("GET", "/openapi.json"), ("GET", "/docs")}
 """Open without the key by default (IDENT_PUBLIC_HEALTH, IDENT_PUBLIC_DOCS)."""
 
 
