@@ -34,10 +34,10 @@ def serve(
     IDENT_CORS_ORIGINS, IDENT_MAX_UPLOAD_MB, IDENT_WORKERS); the options here override them.
     """
     # The service and its web stack are imported only here: the library never depends on them.
-    import uvicorn
     from pydantic import ValidationError
 
     from ident_service.app import create_app
+    from ident_service.server import serve as serve_app
     from ident_service.settings import Settings
 
     overrides = {}
@@ -55,8 +55,9 @@ def serve(
     if settings.data_dir.exists() and not settings.data_dir.is_dir():
         raise InputError(f"--data-dir {settings.data_dir}: not a directory")
     settings.data_dir.mkdir(parents=True, exist_ok=True)  # an OSError here is one error line
-    uvicorn.run(
+    serve_app(
         create_app(settings),
+        shutdown_timeout_s=settings.shutdown_timeout_s,
         host=host,
         port=port,
         log_level=log_level,

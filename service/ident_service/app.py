@@ -105,6 +105,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_handlers(app)
     install_openapi(app)
     install_docs(app)
+    app.state.streams = set()  # the open websockets (ident_service.server closes them: 1001)
     app.state.metrics = ServiceMetrics()
     app.state.metrics.watch_jobs(lambda: app.state.runner.counts())
     app.include_router(metrics_router, dependencies=[ApiKeyDep])

@@ -14,7 +14,8 @@ import numpy as np
 from sqlalchemy import select
 
 from ident.robot import BUILTIN_ROBOTS, Robot, Sensor, bundled_urdfs, load_robot
-from ident_service.errors import NotFound
+from ident_service.errors import Conflict, NotFound
+from ident_service.ownership import Viewer, may_see, owner_name, same_owner, visible
 from ident_service.storage import RobotRow, Storage
 
 
@@ -75,28 +76,44 @@ def source_of(robot_id: str) -> str | None:
     return None
 
 
-def uploaded_row(storage: Storage, ref: str) -> RobotRow | None:
-    """The uploaded robot whose id is ``ref``, else the one named ``ref`` (names are unique)."""
+def uploaded_row(storage: Storage, ref: str, viewer: Viewer) -> RobotRow | None:
+    """The uploaded robot ``viewer`` sees whose id is ``ref``, else the one named ``ref``.
+
+    Names are unique per owner: the viewer's own robot of that name first; a viewer who
+    sees all (an admin, an open service) gets another owner's robot of that name when only
+    one has it, and a :class:`Conflict` naming the ids when several do.
+    """
     with storage.session() as s:
         row = s.get(RobotRow, ref)
-        if row is None:
-            row = s.scalars(select(RobotRow).where(RobotRow.name == ref).limit(1)).first()
-        return row
+        if row is not None:
+            return row if may_see(viewer, row.owner_key) else None
+        named = RobotRow.name == ref
+        mine = same_owner(RobotRow.owner_key, owner_name(viewer))
+        row = s.scalars(select(RobotRow).where(named, mine).limit(1)).first()
+        if row is not None:
+            return row
+        rows = list(s.scalars(select(RobotRow).where(named, *visible(viewer, RobotRow.owner_key))
+                              .order_by(RobotRow.created_at).limit(11)))  # fmt: skip
+    if len(rows) > 1:
+        ids = ", ".join(r.id for r in rows[:10])
+        raise Conflict(f"several uploaded robots are named {ref!r} ({ids}); give its id")
+    return rows[0] if rows else None
 
 
-def resolve_robot(storage: Storage, ref: str) -> tuple[str, str, RobotRow | None]:
+def resolve_robot(storage: Storage, ref: str, viewer: Viewer) -> tuple[str, str, RobotRow | None]:
     """The id, source and (uploaded robots) row of the robot ``ref`` names: an id first, else
-    an uploaded robot's name.
+    an uploaded robot's name, among the robots ``viewer`` sees (built-in and bundled robots:
+    every viewer; uploaded ones: their owner and admins, :mod:`ident_service.ownership`).
 
     Raises
     ------
     NotFound
-        If ``ref`` is neither.
+        If ``ref`` is neither (another owner's robot is not found either).
     """
     source = source_of(ref)
     if source is not None:
         return ref, source, None
-    row = uploaded_row(storage, ref)
+    row = uploaded_row(storage, ref, viewer)
     if row is None:
         raise NotFound(
             f"unknown robot {ref!r}: expected a built-in ({', '.join(builtin_ids())}), or the "
@@ -105,9 +122,10 @@ def resolve_robot(storage: Storage, ref: str) -> tuple[str, str, RobotRow | None
     return row.id, "uploaded", row
 
 
-def robot_spec(storage: Storage, robot_id: str) -> dict[str, Any]:
-    """The spec of a robot id or uploaded robot's name; :class:`NotFound` if there is none."""
-    robot_id, source, row = resolve_robot(storage, robot_id)
+def robot_spec(storage: Storage, robot_id: str, viewer: Viewer) -> dict[str, Any]:
+    """The spec of a robot id or uploaded robot's name ``viewer`` sees; :class:`NotFound` if
+    there is none."""
+    robot_id, source, row = resolve_robot(storage, robot_id, viewer)
     if row is None:
         return {"kind": source, "name": robot_id, "id": robot_id}
     return {
@@ -120,7 +138,7 @@ def robot_spec(storage: Storage, robot_id: str) -> dict[str, Any]:
     }
 
 
-def get_robot(storage: Storage, robot_id: str) -> Robot:
-    """The :class:`Robot` of a robot id or uploaded robot's name (raises :class:`NotFound`
-    or ``RobotError``)."""
-    return build_robot(robot_spec(storage, robot_id))
+def get_robot(storage: Storage, robot_id: str, viewer: Viewer) -> Robot:
+    """The :class:`Robot` of a robot id or uploaded robot's name ``viewer`` sees (raises
+    :class:`NotFound` or ``RobotError``)."""
+    return build_robot(robot_spec(storage, robot_id, viewer))

@@ -121,6 +121,9 @@ class Settings(BaseSettings):
         requests of these origins are answered without the key (browsers send none).
     max_upload_mb : float
         Largest accepted upload, MiB (``IDENT_MAX_UPLOAD_MB``, default 200).
+    shutdown_timeout_s : float
+        At SIGTERM/SIGINT, seconds requests in flight get to finish (``IDENT_SHUTDOWN_TIMEOUT_S``,
+        default 10; streams are closed with 1001 first): the server stops within about this.
     workers : int
         Worker processes for estimation jobs (``IDENT_WORKERS``, default 1).
     dask_scheduler : str or None
@@ -150,6 +153,7 @@ class Settings(BaseSettings):
     public_docs: bool = True
     cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
     max_upload_mb: float = Field(default=200.0, gt=0)
+    shutdown_timeout_s: float = Field(default=10.0, gt=0, le=600)
     workers: int = Field(default=1, ge=1, le=64)
     dask_scheduler: str | None = None
     heartbeat_s: float = Field(default=2.0, gt=0, le=60)

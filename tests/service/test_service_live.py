@@ -44,7 +44,8 @@ def stream(server: LiveServer, rows: np.ndarray, config: dict, chunk: int = 250)
 
 def test_live_server_end_to_end(live_server_factory):
     server = live_server_factory(IDENT_API_KEY=API_KEY).start()
-    assert httpx.get(f"{server.url}/health").status_code == 401  # the key is needed on the wire
+    assert httpx.get(f"{server.url}/robots").status_code == 401  # the key is needed on the wire
+    assert httpx.get(f"{server.url}/health").status_code == 200  # but not by health checks
     with httpx.Client(base_url=server.url, headers=HEADERS, timeout=60.0) as client:
         # upload the sample MCAP
         r = client.post(

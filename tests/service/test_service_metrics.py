@@ -144,3 +144,35 @@ def test_every_change_of_a_jobs_state_is_one_json_line_with_its_reason(live_serv
     assert [e["status"] for e in events[stalled]] == ["queued", "running", "cancelled"]
     assert events[stalled][-1]["reason"] == "cancelled by a request"
     assert all(e["ts"] and e["logger"] == "ident_service.jobs.events" for e in events[ok])
+
+
+def test_sigterm_closes_streams_with_1001_marks_jobs_and_stops_in_time(live_server_factory):
+    """A graceful shutdown: open streams are told 1001 (going away) with a reason, the job in
+    flight is marked interrupted, and the process exits within its shutdown timeout."""
+    import signal
+
+    from websockets.exceptions import ConnectionClosed
+
+    server = live_server_factory(IDENT_TEST_HOOKS="1", IDENT_SHUTDOWN_TIMEOUT_S="5").start()
+    with httpx.Client(base_url=server.url, timeout=60) as client:
+        log_id = client.post(
+            "/logs", files={"file": (CSV.name, CSV.read_bytes(), "text/csv")}
+        ).json()["id"]
+        body = {"log_ids": [log_id], "robot": "planar3", "options": {"test_hook": "sleep:120"}}
+        job = client.post("/estimates", json=body).json()["id"]
+        wait(client, job, statuses=("running",))
+    ws = connect(f"{server.ws_url}/stream/identify")
+    ws.send(json.dumps({"type": "config", "robot": "planar3", "method": "rls"}))
+    assert json.loads(ws.recv())["type"] == "ready"
+    start = time.monotonic()
+    server.proc.send_signal(signal.SIGTERM)
+    with pytest.raises(ConnectionClosed):
+        while True:
+            ws.recv(timeout=20)
+    assert ws.close_code == 1001 and "shutting down" in ws.close_reason
+    server.proc.wait(timeout=30)
+    assert time.monotonic() - start < 5 + 10  # the timeout, and the lifespan's end
+    events = [json.loads(line) for line in server.log_path.read_text().splitlines()
+              if line.startswith("{")]  # fmt: skip
+    marked = [e for e in events if e.get("event") == "job" and e["job_id"] == job]
+    assert marked[-1]["status"] == "interrupted", marked

@@ -9,12 +9,13 @@ from fastapi import APIRouter, File, Path, Query, Response, UploadFile, status
 from fastapi.responses import FileResponse
 from sqlalchemy import func, select
 
-from ident_service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
+from ident_service.deps import ApiKeyDep, PrincipalDep, RunnerDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest, Conflict, NotFound, PayloadTooLarge
 from ident_service.json_body import JSONRoute
 from ident_service.lifecycle import cancel_job, delete_jobs
 from ident_service.location import located
 from ident_service.mapping import log_mapping, mount_words, mounted
+from ident_service.ownership import Viewer, may_see, owner_name, visible
 from ident_service.paging import (
     CursorQuery,
     LimitQuery,
@@ -66,10 +67,13 @@ def job_out(storage: Storage, row: JobRow) -> JobOut:
     )
 
 
-def log_entry(storage: Storage, s, log_id: str, request: dict[str, Any]) -> dict[str, Any]:
-    """A log for a worker: its path, and its mapping (its own with the request's on top)."""
+def log_entry(
+    storage: Storage, s, log_id: str, request: dict[str, Any], viewer: Viewer
+) -> dict[str, Any]:
+    """A log for a worker: its path, and its mapping (its own with the request's on top);
+    :class:`NotFound` for a log ``viewer`` does not see."""
     row = s.get(LogRow, log_id)
-    if row is None:
+    if row is None or not may_see(viewer, row.owner_key):
         raise NotFound(f"no log {log_id!r}; upload it with POST /logs first")
     mapping = log_mapping(row.summary.get("mapping"), request)  # 422 on malformed words
     return {
@@ -80,21 +84,25 @@ def log_entry(storage: Storage, s, log_id: str, request: dict[str, Any]) -> dict
     }
 
 
-def job_spec(storage: Storage, job_id: str, request: dict[str, Any]) -> dict[str, Any]:
-    """Everything a worker needs, with paths made by the service (never by the user)."""
+def job_spec(
+    storage: Storage, job_id: str, request: dict[str, Any], viewer: Viewer
+) -> dict[str, Any]:
+    """Everything a worker needs, with paths made by the service (never by the user); the
+    logs and robot must be ones ``viewer`` sees (404 otherwise)."""
     with storage.session() as s:
-        logs = [log_entry(storage, s, log_id, request) for log_id in request["log_ids"]]
+        logs = [log_entry(storage, s, log_id, request, viewer) for log_id in request["log_ids"]]
         validate = (
-            log_entry(storage, s, request["validate_log_id"], request)
+            log_entry(storage, s, request["validate_log_id"], request, viewer)
             if request.get("validate_log_id")
             else None
         )
     mount = mount_words(request)
-    robot = mounted(get_robot(storage, request["robot"]), mount)  # 422 on a bad sensor frame
+    robot = get_robot(storage, request["robot"], viewer)
+    robot = mounted(robot, mount)  # 422 on a bad sensor frame
     check_logs(robot, row_spec(request), used_logs(storage, request), request)
     return {
         "job_id": job_id,
-        "robot": robot_spec(storage, request["robot"]),
+        "robot": robot_spec(storage, request["robot"], viewer),
         "mount": mount,
         "logs": logs,
         "validate": validate,
@@ -127,10 +135,12 @@ def used_logs(storage: Storage, request: dict[str, Any]) -> list[LogRow]:
         return [s.get(LogRow, log_id) for log_id in request["log_ids"]]
 
 
-def _get_job(storage: Storage, job_id: str) -> JobRow:
+def _get_job(storage: Storage, job_id: str, viewer: Viewer) -> JobRow:
+    """The job ``job_id`` if ``viewer`` sees it; :class:`NotFound` otherwise (another owner's
+    job is not found either)."""
     with storage.session() as s:
         row = s.get(JobRow, job_id)
-    if row is None:
+    if row is None or not may_see(viewer, row.owner_key):
         raise NotFound(f"no estimate {job_id!r}; GET /estimates lists the jobs")
     return row
 
@@ -147,15 +157,17 @@ def create_estimate(
     storage: StorageDep,
     runner: RunnerDep,
     settings: SettingsDep,
+    principal: PrincipalDep,
     response: Response,
 ) -> JobOut:
     request = body.model_dump()
-    request["robot"] = resolve_robot(storage, request["robot"])[0]  # a name: the robot's id
+    # a name: the robot's id
+    request["robot"] = resolve_robot(storage, request["robot"], principal)[0]
     hook = _take_test_hook(request, settings)
     check_options(request)
     row_spec(request)  # 422 on row words the identification refuses, before any job exists
     job_id = new_id("est")
-    spec = job_spec(storage, job_id, request)  # 404 on unknown logs or robot, before any write
+    spec = job_spec(storage, job_id, request, principal)  # 404 on unknown logs, before writing
     spec["test_hook"] = hook
     row = JobRow(
         id=job_id,
@@ -165,6 +177,7 @@ def create_estimate(
         attempts=1,
         owner=runner.owner,
         heartbeat_at=utcnow(),
+        owner_key=owner_name(principal),
     )
     with storage.session() as s:
         s.add(row)
@@ -206,6 +219,7 @@ def check_options(request: dict[str, Any]) -> None:
 def import_estimate(
     storage: StorageDep,
     settings: SettingsDep,
+    principal: PrincipalDep,
     response: Response,
     file: Annotated[UploadFile, File(description="An estimate JSON file.")],
 ) -> JobOut:
@@ -235,22 +249,23 @@ def import_estimate(
         started_at=now,
         finished_at=now,
         duration_s=0.0,
+        owner_key=owner_name(principal),
     )
     with storage.session() as s:
         s.add(row)
     return located(response, job_out(storage, row), "/estimates")
 
 
-def job_filters(storage: Storage, status: str | None, robot: str | None) -> list:
+def job_filters(storage: Storage, status: str | None, robot: str | None, viewer: Viewer) -> list:
     """The WHERE clauses of ``?status=`` and ``?robot=`` (a robot's id or name; imported
-    estimates match the robot name they carry)."""
-    clauses = []
+    estimates match the robot name they carry), and of the jobs ``viewer`` sees."""
+    clauses = visible(viewer, JobRow.owner_key)
     if status is not None:
         clauses.append(JobRow.status == status)
     if robot is not None:
         names = {robot}
         try:
-            names.add(resolve_robot(storage, robot)[0])
+            names.add(resolve_robot(storage, robot, viewer)[0])
         except NotFound:
             pass  # no such robot now: still the estimates that name it
         clauses.append(JobRow.request["robot"].as_string().in_(sorted(names)))
@@ -261,6 +276,7 @@ def job_filters(storage: Storage, status: str | None, robot: str | None) -> list
 def list_estimates(
     storage: StorageDep,
     runner: RunnerDep,
+    principal: PrincipalDep,
     status: Annotated[JobStatus | None, Query(description="Only jobs of this status.")] = None,
     robot: Annotated[
         str | None,
@@ -271,7 +287,7 @@ def list_estimates(
     cursor: CursorQuery = None,
 ) -> JobList:
     check_paging(cursor, offset)
-    where = job_filters(storage, status, robot)
+    where = job_filters(storage, status, robot, principal)
     page = newest_first(select(JobRow).where(*where), JobRow, "estimates", cursor)
     with storage.session() as s:
         total = s.scalar(select(func.count()).select_from(JobRow).where(*where)) or 0
@@ -287,9 +303,12 @@ def list_estimates(
     "/{job_id}", response_model=JobOut, responses=ERRORS, summary="A job's status and estimate"
 )
 def read_estimate(
-    storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+    storage: StorageDep,
+    runner: RunnerDep,
+    principal: PrincipalDep,
+    job_id: Annotated[str, Path(pattern=ID_PATTERN)],
 ) -> JobOut:
-    return job_out(storage, _get_job(storage, job_id))
+    return job_out(storage, _get_job(storage, job_id, principal))
 
 
 @router.delete(
@@ -300,9 +319,12 @@ def read_estimate(
     summary="Delete a job and its figures (a queued or running job is cancelled first)",
 )
 def delete_estimate(
-    storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+    storage: StorageDep,
+    runner: RunnerDep,
+    principal: PrincipalDep,
+    job_id: Annotated[str, Path(pattern=ID_PATTERN)],
 ) -> Response:
-    _get_job(storage, job_id)  # 404 for an unknown id
+    _get_job(storage, job_id, principal)  # 404 for an unknown id
     delete_jobs(storage, runner, [job_id])
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
@@ -314,19 +336,22 @@ def delete_estimate(
     summary="Cancel a queued or running job (a running job's worker is stopped)",
 )
 def cancel_estimate(
-    storage: StorageDep, runner: RunnerDep, job_id: Annotated[str, Path(pattern=ID_PATTERN)]
+    storage: StorageDep,
+    runner: RunnerDep,
+    principal: PrincipalDep,
+    job_id: Annotated[str, Path(pattern=ID_PATTERN)],
 ) -> JobOut:
     """A queued job never runs; a running job's worker process is stopped (at once on the
     server process that runs it, at its next heartbeat through another). The job is then
     ``cancelled``, keeps the stage it reached in ``progress``, and can be re-run; a finished
     job is a 409."""
-    row = _get_job(storage, job_id)
+    row = _get_job(storage, job_id, principal)
     if not cancel_job(storage, runner, job_id):
-        row = _get_job(storage, job_id)
+        row = _get_job(storage, job_id, principal)
         raise Conflict(
             f"estimate {job_id!r} is {row.status}; only queued or running jobs are cancelled"
         )
-    return job_out(storage, _get_job(storage, row.id))
+    return job_out(storage, _get_job(storage, row.id, principal))
 
 
 @router.post(
@@ -339,19 +364,21 @@ def cancel_estimate(
 def rerun_estimate(
     storage: StorageDep,
     runner: RunnerDep,
+    principal: PrincipalDep,
     response: Response,
     job_id: Annotated[str, Path(pattern=ID_PATTERN)],
 ) -> JobOut:
-    row = _get_job(storage, job_id)
+    row = _get_job(storage, job_id, principal)
     if row.request.get("imported"):
         raise Conflict(f"estimate {job_id!r} was imported, there is nothing to run")
     if row.status in RERUNNABLE:
-        spec = job_spec(storage, job_id, row.request)
+        spec = job_spec(storage, job_id, row.request, principal)
         if storage.requeue(job_id, runner.owner):  # atomic: two re-runs cannot both start
             clear_progress(storage.progress_path(job_id))
             runner.submit(job_id, spec)
-            return located(response, job_out(storage, _get_job(storage, job_id)), "/estimates")
-        row = _get_job(storage, job_id)
+            row = _get_job(storage, job_id, principal)
+            return located(response, job_out(storage, row), "/estimates")
+        row = _get_job(storage, job_id, principal)
     raise Conflict(
         f"estimate {job_id!r} is {row.status}; only interrupted, failed or cancelled jobs are "
         "re-run"
@@ -367,10 +394,11 @@ def rerun_estimate(
 def read_figure(
     storage: StorageDep,
     settings: SettingsDep,
+    principal: PrincipalDep,
     job_id: Annotated[str, Path(pattern=ID_PATTERN)],
     name: Annotated[str, Path(pattern=FIGURE_PATTERN)],
 ) -> FileResponse:
-    row = _get_job(storage, job_id)
+    row = _get_job(storage, job_id, principal)
     if name not in (row.figures or []):
         raise NotFound(
             f"estimate {job_id!r} has no figure {name!r}; it has {list(row.figures or [])}"
@@ -381,9 +409,9 @@ def read_figure(
     return FileResponse(path, media_type="image/png")
 
 
-def estimate_of(storage: Storage, job_id: str) -> dict[str, Any]:
-    """The estimate JSON of a finished job; 404 or 409 otherwise."""
-    row = _get_job(storage, job_id)
+def estimate_of(storage: Storage, job_id: str, viewer: Viewer) -> dict[str, Any]:
+    """The estimate JSON of a finished job ``viewer`` sees; 404 or 409 otherwise."""
+    row = _get_job(storage, job_id, viewer)
     if row.status != "done" or row.result is None:
         raise Conflict(
             f"estimate {job_id!r} is {row.status}, not done: {row.error or 'no result yet'}"

@@ -9,7 +9,7 @@ from fastapi import APIRouter, Path
 from fastapi.responses import JSONResponse, Response
 
 from ident import feedforward as ff
-from ident_service.deps import ApiKeyDep, SettingsDep, StorageDep
+from ident_service.deps import ApiKeyDep, PrincipalDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest
 from ident_service.json_body import JSONRoute
 from ident_service.robots import get_robot
@@ -73,15 +73,17 @@ def feedforward_table(
     body: FeedforwardRequest,
     storage: StorageDep,
     settings: SettingsDep,
+    principal: PrincipalDep,
     job_id: Annotated[str, Path(pattern=ID_PATTERN)],
 ) -> Response:
-    estimate = estimate_of(storage, job_id)
-    robot_id = body.robot or _get_job(storage, job_id).request.get("robot") or estimate.get("robot")
+    estimate = estimate_of(storage, job_id, principal)
+    job = _get_job(storage, job_id, principal)
+    robot_id = body.robot or job.request.get("robot") or estimate.get("robot")
     if isinstance(robot_id, dict):
         robot_id = robot_id.get("name")
     if not robot_id:
         raise BadRequest("the estimate names no robot; pass 'robot' in the request")
-    robot = _recorded(estimate, get_robot(storage, str(robot_id)), str(robot_id))
+    robot = _recorded(estimate, get_robot(storage, str(robot_id), principal), str(robot_id))
     rate = body.rate
     traj = body.trajectory
     check_rows(traj, rate, settings.limits.max_request_rows)  # before any table is made

@@ -10,12 +10,13 @@ from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
 from ident.limits import ReadLimits
-from ident_service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
+from ident_service.deps import ApiKeyDep, PrincipalDep, RunnerDep, SettingsDep, StorageDep
 from ident_service.errors import NotFound, PayloadTooLarge, UnsupportedMedia
 from ident_service.lifecycle import CascadeQuery, delete_jobs_of
 from ident_service.location import located
 from ident_service.logs_store import detect_format, inspect_staged, safe_display_name, summarize
 from ident_service.mapping import log_mapping
+from ident_service.ownership import Viewer, may_see, owner_name, same_owner, visible
 from ident_service.paging import (
     CursorQuery,
     LimitQuery,
@@ -72,6 +73,7 @@ def log_out(row: LogRow) -> LogOut:
 def upload_log(
     storage: StorageDep,
     settings: SettingsDep,
+    principal: PrincipalDep,
     response: Response,
     file: Annotated[
         UploadFile,
@@ -99,8 +101,9 @@ def upload_log(
     ] = None,
 ) -> LogOut:
     """The log is inspected and read under the mapping options (the same as the CLI's), which
-    it keeps for the estimates that use it. The same bytes uploaded again are the same log; a
-    new mapping then replaces its own.
+    it keeps for the estimates that use it. The same bytes uploaded again by the same
+    principal (key) are the same log; a new mapping then replaces its own. Another principal's
+    upload of them is that principal's own log.
 
     With ``wrench``, the two CSV files are one log: read as ``ident identify JOINTS --wrench
     WRENCH`` reads them (the wrench interpolated linearly onto the joint stamps, the mapping
@@ -118,8 +121,10 @@ def upload_log(
     if wrench is not None:
         staged, pair = merge_pair(storage, settings, staged, file.filename, wrench, mapping)
         filename, mapping = f"{pair['joints']}+{pair['wrench']}", log_mapping(None, {})
+    owner = owner_name(principal)
+    mine = (LogRow.sha256 == staged.sha256, same_owner(LogRow.owner_key, owner))
     with storage.session() as s:
-        existing = s.scalars(select(LogRow).where(LogRow.sha256 == staged.sha256)).first()
+        existing = s.scalars(select(LogRow).where(*mine)).first()
     if existing is not None:
         storage.blobs.discard(staged)
         response.status_code = status.HTTP_200_OK
@@ -147,13 +152,14 @@ def upload_log(
         filename=display,
         size=staged.size,
         summary=summary,
+        owner_key=owner,
     )
     try:
         with storage.session() as s:
             s.add(row)
-    except IntegrityError:  # the same bytes, uploaded at the same time: one row (unique sha256)
+    except IntegrityError:  # the same bytes, uploaded at the same time: one row per owner
         with storage.session() as s:
-            existing = s.scalars(select(LogRow).where(LogRow.sha256 == staged.sha256)).one()
+            existing = s.scalars(select(LogRow).where(*mine)).one()
         response.status_code = status.HTTP_200_OK
         return located(response, log_out(existing), "/logs")
     return located(response, log_out(row), "/logs")
@@ -217,6 +223,7 @@ def merge_pair(storage, settings, staged, joints_name, wrench: UploadFile, mappi
 @router.get("", response_model=LogList, responses=ERRORS, summary="Uploaded logs, newest first")
 def list_logs(
     storage: StorageDep,
+    principal: PrincipalDep,
     format: Annotated[
         Literal["csv", "mcap", "zip"] | None, Query(description="Only logs of this format.")
     ] = None,
@@ -226,6 +233,7 @@ def list_logs(
 ) -> LogList:
     check_paging(cursor, offset)
     where = [] if format is None else [LogRow.format == format]
+    where += visible(principal, LogRow.owner_key)  # a principal's own logs (admins: all)
     page = newest_first(select(LogRow).where(*where), LogRow, "logs", cursor)
     with storage.session() as s:
         total = s.scalar(select(func.count()).select_from(LogRow).where(*where)) or 0
@@ -237,17 +245,23 @@ def list_logs(
     )
 
 
-def _get_log(storage, log_id: str) -> LogRow:
+def get_log(
+    storage, log_id: str, viewer: Viewer, hint: str = "GET /logs lists the uploaded logs"
+) -> LogRow:
+    """The log ``log_id`` if ``viewer`` sees it; :class:`NotFound` otherwise (another
+    owner's log is not found either)."""
     with storage.session() as s:
         row = s.get(LogRow, log_id)
-    if row is None:
-        raise NotFound(f"no log {log_id!r}; GET /logs lists the uploaded logs")
+    if row is None or not may_see(viewer, row.owner_key):
+        raise NotFound(f"no log {log_id!r}; {hint}")
     return row
 
 
 @router.get("/{log_id}", response_model=LogOut, responses=ERRORS, summary="One log and its summary")
-def read_log(storage: StorageDep, log_id: Annotated[str, Path(pattern=ID_PATTERN)]) -> LogOut:
-    return log_out(_get_log(storage, log_id))
+def read_log(
+    storage: StorageDep, principal: PrincipalDep, log_id: Annotated[str, Path(pattern=ID_PATTERN)]
+) -> LogOut:
+    return log_out(get_log(storage, log_id, principal))
 
 
 @router.delete(
@@ -260,13 +274,14 @@ def read_log(storage: StorageDep, log_id: Annotated[str, Path(pattern=ID_PATTERN
 def delete_log(
     storage: StorageDep,
     runner: RunnerDep,
+    principal: PrincipalDep,
     log_id: Annotated[str, Path(pattern=ID_PATTERN)],
     cascade: CascadeQuery = False,
 ) -> Response:
     """The estimates that read the log (to fit, or as their held-out log) are deleted with it
     when ``cascade`` is true (queued or running ones cancelled first); otherwise they are
     named in a 409. The stored file goes with the row."""
-    _get_log(storage, log_id)
+    get_log(storage, log_id, principal)
     users = storage.jobs_using_log(log_id)
     delete_jobs_of(storage, runner, users, f"log {log_id!r}", cascade)
     storage.delete_log(log_id)

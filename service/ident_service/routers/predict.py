@@ -10,10 +10,11 @@ from fastapi import APIRouter, Path
 from fastapi.responses import JSONResponse, Response
 
 from ident.errors import IdentError
-from ident_service.deps import ApiKeyDep, SettingsDep, StorageDep
+from ident_service.deps import ApiKeyDep, PrincipalDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest, NotFound
 from ident_service.logs_store import scrub
 from ident_service.mapping import log_mapping, merge_mounts, mount_words, mounted
+from ident_service.ownership import may_see
 from ident_service.robots import get_robot
 from ident_service.routers.estimates import _get_job, estimate_of
 from ident_service.schemas import ID_PATTERN, Error, PredictionOut, PredictRequest
@@ -40,6 +41,7 @@ def predict_log(
     body: PredictRequest,
     storage: StorageDep,
     settings: SettingsDep,
+    principal: PrincipalDep,
     job_id: Annotated[str, Path(pattern=ID_PATTERN)],
 ) -> Response:
     """``t`` and the measured names (``fx``..``tz`` on the sensor's axes, ``tau_<joint>``), one
@@ -57,13 +59,14 @@ def predict_log(
     from ident.identification.prediction import check_estimate
     from ident.ingest import write_table
 
-    estimate = Estimate.from_dict(estimate_of(storage, job_id))
+    estimate = Estimate.from_dict(estimate_of(storage, job_id, principal))
     request = body.model_dump()
-    robot, overrides = _robot(storage, estimate, _get_job(storage, job_id).request, request)
+    job = _get_job(storage, job_id, principal).request
+    robot, overrides = _robot(storage, estimate, job, request, principal)
     check_estimate(estimate, robot)
     with storage.session() as s:
         row = s.get(LogRow, body.log_id)
-    if row is None:
+    if row is None or not may_see(principal, row.owner_key):
         raise NotFound(f"no log {body.log_id!r}; upload it with POST /logs first")
     samples = (row.summary.get("log") or {}).get("samples") or 0
     max_rows = settings.limits.max_request_rows
@@ -96,7 +99,7 @@ def predict_log(
     )
 
 
-def _robot(storage, estimate, job: dict, request: dict):
+def _robot(storage, estimate, job: dict, request: dict, viewer):
     """The robot of a prediction and the override lines (see :func:`predict_log`)."""
     from ident.identification.provenance import recorded_spec, robot_for_estimate
     from ident.robot import RobotMount
@@ -106,13 +109,13 @@ def _robot(storage, estimate, job: dict, request: dict):
         if not robot_id:
             raise BadRequest("the estimate was imported: say which robot it is with 'robot'")
         mount = merge_mounts(mount_words(job), mount_words(request))
-        return mounted(get_robot(storage, robot_id), mount), []
+        return mounted(get_robot(storage, robot_id, viewer), mount), []
     if robot_id is None:
         spec = recorded_spec(estimate)
         if spec is None:
             raise BadRequest("the estimate names no robot: say which robot it is with 'robot'")
         try:
-            get_robot(storage, spec)
+            get_robot(storage, spec, viewer)
         except NotFound:
             raise BadRequest(
                 f"the estimate's robot {spec!r} is not a robot of this service: say which robot "
@@ -120,6 +123,6 @@ def _robot(storage, estimate, job: dict, request: dict):
             ) from None
     mount = RobotMount.parse(**mount_words(request))
     applied = robot_for_estimate(
-        estimate, robot_id, mount, load=lambda spec: get_robot(storage, spec)
+        estimate, robot_id, mount, load=lambda spec: get_robot(storage, spec, viewer)
     )
     return applied.robot, applied.overrides

@@ -19,12 +19,13 @@ from ident.robot import Robot, sensor_words
 from ident.robot.inertials import urdf_inertial_problems
 from ident.robot.isolated import from_urdf_isolated
 from ident.robot.urdf_check import read_urdf_bytes
-from ident_service.deps import ApiKeyDep, RunnerDep, SettingsDep, StorageDep
+from ident_service.deps import ApiKeyDep, PrincipalDep, RunnerDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest, Conflict, PayloadTooLarge, validation_message
 from ident_service.lifecycle import CascadeQuery, delete_jobs_of
 from ident_service.location import located
 from ident_service.logs_store import safe_display_name, scrub
 from ident_service.mapping import mount_words, mounted
+from ident_service.ownership import Viewer, owner_name, same_owner, visible
 from ident_service.paging import (
     CursorQuery,
     LimitQuery,
@@ -90,12 +91,17 @@ def shipped_page(storage, ids: list[str], key: list | None, limit: int) -> list[
     start = 0 if key is None else int(key[1]) + 1
     order = builtin_ids()
     chosen = [i for i in ids if order.index(i) >= start][:limit]
-    return [robot_out(get_robot(storage, i), i, source_of(i)) for i in chosen]
+    return [robot_out(get_robot(storage, i, None), i, source_of(i)) for i in chosen]
 
 
-def uploaded_page(storage, key: list | None, limit: int) -> list[RobotOut]:
-    """Up to ``limit`` uploaded robots, oldest first, after ``key``."""
-    query = select(RobotRow).order_by(RobotRow.created_at, RobotRow.id).limit(limit)
+def uploaded_page(storage, viewer: Viewer, key: list | None, limit: int) -> list[RobotOut]:
+    """Up to ``limit`` uploaded robots ``viewer`` sees, oldest first, after ``key``."""
+    query = (
+        select(RobotRow)
+        .where(*visible(viewer, RobotRow.owner_key))
+        .order_by(RobotRow.created_at, RobotRow.id)
+        .limit(limit)
+    )
     if key is not None and key[0] == 1:
         created = dt.datetime.fromisoformat(key[1])
         query = query.where(
@@ -106,7 +112,9 @@ def uploaded_page(storage, key: list | None, limit: int) -> list[RobotOut]:
         )
     with storage.session() as s:
         rows = list(s.scalars(query))
-    return [robot_out(get_robot(storage, r.id), r.id, "uploaded", r.created_at) for r in rows]
+    return [
+        robot_out(get_robot(storage, r.id, viewer), r.id, "uploaded", r.created_at) for r in rows
+    ]
 
 
 def robot_cursor_key(cursor: str | None) -> list | None:
@@ -135,6 +143,7 @@ def robot_cursor_key(cursor: str | None) -> list | None:
 )
 def list_robots(
     storage: StorageDep,
+    principal: PrincipalDep,
     source: Annotated[Source | None, Query(description="Only robots of this source.")] = None,
     limit: LimitQuery = 100,
     offset: OffsetQuery = 0,
@@ -147,12 +156,17 @@ def list_robots(
         uploads = (
             0
             if source not in (None, "uploaded")
-            else s.scalar(select(func.count()).select_from(RobotRow)) or 0
+            else s.scalar(
+                select(func.count())
+                .select_from(RobotRow)
+                .where(*visible(principal, RobotRow.owner_key))
+            )
+            or 0
         )
     want = offset + limit + 1
     items = shipped_page(storage, ids, key, want)
     if len(items) < want and source in (None, "uploaded"):
-        items += uploaded_page(storage, key, want - len(items))
+        items += uploaded_page(storage, principal, key, want - len(items))
     items = items[offset:]
     more = len(items) > limit
     items = items[:limit]
@@ -163,12 +177,13 @@ def list_robots(
 @router.get("/{robot_id}", response_model=RobotOut, responses=ERRORS, summary="One robot")
 def read_robot(
     storage: StorageDep,
+    principal: PrincipalDep,
     robot_id: Annotated[
         str, Path(pattern=ROBOT_ID_PATTERN, description="A robot id, or an uploaded robot's name.")
     ],
 ) -> RobotOut:
-    robot_id, source, row = resolve_robot(storage, robot_id)
-    robot = get_robot(storage, robot_id)
+    robot_id, source, row = resolve_robot(storage, robot_id, principal)
+    robot = get_robot(storage, robot_id, principal)
     return robot_out(robot, robot_id, source, row.created_at if row is not None else None)
 
 
@@ -183,6 +198,7 @@ def read_robot(
 def delete_robot(
     storage: StorageDep,
     runner: RunnerDep,
+    principal: PrincipalDep,
     robot_id: Annotated[
         str, Path(pattern=ROBOT_ID_PATTERN, description="An uploaded robot's id or name.")
     ],
@@ -191,7 +207,7 @@ def delete_robot(
     """Built-in and bundled robots ship with ident and cannot be deleted (409). The estimates
     run on the robot are deleted with it when ``cascade`` is true (queued or running ones
     cancelled first); otherwise they are named in a 409."""
-    robot_id, source, _row = resolve_robot(storage, robot_id)
+    robot_id, source, _row = resolve_robot(storage, robot_id, principal)
     if source != "uploaded":
         raise Conflict(
             f"robot {robot_id!r} is {source} (it ships with ident) and cannot be deleted; "
@@ -259,6 +275,7 @@ def not_physical(problems: list[str]) -> str:
 def create_robot(
     storage: StorageDep,
     settings: SettingsDep,
+    principal: PrincipalDep,
     response: Response,
     file: Annotated[UploadFile, File(description="The URDF (XML).")],
     sensor: Annotated[
@@ -274,17 +291,18 @@ def create_robot(
         str | None,
         Form(
             pattern=ROBOT_ID_PATTERN,
-            description="The robot's name (default: the URDF's), unique across the service "
-            "(409 on a duplicate): every robot field takes it in place of the id. A built-in "
-            "robot's id or an id-like rob-... is refused.",
+            description="The robot's name (default: the URDF's), unique among the robots of "
+            "the key that uploads it (409 on a duplicate): every robot field takes it in place "
+            "of the id. A built-in robot's id or an id-like rob-... is refused.",
         ),
     ] = None,
     gravity: Annotated[
         str | None, Form(description="Gravity in the root frame as JSON [gx, gy, gz], m/s².")
     ] = None,
 ) -> RobotOut:
+    owner = owner_name(principal)
     if name:
-        check_name_free(storage, name)
+        check_name_free(storage, name, owner)
     sensor_spec = sensor_description(_parse_json_field(sensor, "sensor") or {})
     grav = _parse_json_field(gravity, "gravity")
     if grav is None:
@@ -326,7 +344,7 @@ def create_robot(
         storage.blobs.discard(staged)
         raise
     try:
-        check_name_free(storage, robot.name[:200], given=bool(name))
+        check_name_free(storage, robot.name[:200], owner, given=bool(name))
     except Conflict:
         storage.blobs.discard(staged)
         raise
@@ -338,27 +356,30 @@ def create_robot(
         sensor=sensor_to_dict(sensor_obj),
         gravity=[float(g) for g in grav],
         joint_names=list(robot.joint_names),
+        owner_key=owner,
     )
     try:
         with storage.session() as s:
             s.add(row)
     except IntegrityError:  # the same name, uploaded at the same time
         storage.drop_unused_urdf(staged.sha256)
-        check_name_free(storage, row.name, given=bool(name))
+        check_name_free(storage, row.name, owner, given=bool(name))
         raise
     return located(response, robot_out(robot, row.id, "uploaded", row.created_at), "/robots")
 
 
-def check_name_free(storage, name: str, *, given: bool = True) -> None:
-    """:class:`Conflict` if an uploaded robot has ``name``; a ``given`` name that is a
-    shipped robot's id or looks like an uploaded robot's id is refused too (either would hide
-    the robot: lookups go by id first)."""
+def check_name_free(storage, name: str, owner: str | None, *, given: bool = True) -> None:
+    """:class:`Conflict` if an uploaded robot of ``owner`` has ``name`` (names are unique per
+    owner); a ``given`` name that is a shipped robot's id or looks like an uploaded robot's id
+    is refused too (either would hide the robot: lookups go by id first)."""
     if given and source_of(name) is not None:
         raise Conflict(f"{name!r} is the id of a {source_of(name)} robot; give another name")
     if given and re.match(ID_PATTERN, name):
         raise BadRequest(f"name {name!r} looks like a robot id; give another name")
     with storage.session() as s:
-        taken = s.scalars(select(RobotRow.id).where(RobotRow.name == name)).first()
+        taken = s.scalars(
+            select(RobotRow.id).where(RobotRow.name == name, same_owner(RobotRow.owner_key, owner))
+        ).first()
     if taken is not None:
         raise Conflict(
             f"a robot named {name!r} exists ({taken}); give another name, or DELETE "

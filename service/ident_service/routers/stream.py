@@ -175,6 +175,8 @@ async def _on_frame(websocket: WebSocket, session: StreamSession, frame: dict) -
 async def stream_identify(websocket: WebSocket) -> None:
     limits: Limits = websocket.app.state.settings.limits
     await websocket.accept()
+    streams: set = websocket.app.state.streams
+    streams.add(websocket)  # closed with 1001 at a shutdown (ident_service.server)
     session: StreamSession | None = None
     try:
         while True:
@@ -200,3 +202,5 @@ async def stream_identify(websocket: WebSocket) -> None:
     except Exception:  # never leave a socket hanging on a bug
         log.exception("stream failed")
         await _close(websocket, CLOSE_INTERNAL, "internal error")
+    finally:
+        streams.discard(websocket)

@@ -31,10 +31,11 @@ from ident.errors import IdentError
 from ident.identification.options import OPTION
 from ident.identification.words import DEFAULT_MODEL, FILTER_PATTERN, MODEL_NAMES
 from ident.limits import ReadLimits
-from ident_service.deps import ApiKeyDep, SettingsDep, StorageDep
+from ident_service.deps import ApiKeyDep, PrincipalDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest, NotFound
 from ident_service.logs_store import scrub
 from ident_service.mapping import log_mapping
+from ident_service.ownership import may_see
 from ident_service.robots import get_robot
 from ident_service.schemas import ID_PATTERN, ROBOT_ID_PATTERN, Error
 from ident_service.storage import LogRow
@@ -296,6 +297,7 @@ def log_rows(log, session) -> np.ndarray:
 def read_log_rows(
     storage: StorageDep,
     settings: SettingsDep,
+    principal: PrincipalDep,
     log_id: Annotated[str, Path(pattern=ID_PATTERN)],
     robot: Annotated[
         str, Query(pattern=ROBOT_ID_PATTERN, description="A robot id from GET /robots.")
@@ -319,9 +321,9 @@ def read_log_rows(
     log's median step, the stream's ``dt`` that gives the batch pipeline's numbers."""
     with storage.session() as s:
         row = s.get(LogRow, log_id)
-    if row is None:
+    if row is None or not may_see(principal, row.owner_key):
         raise NotFound(f"no log {log_id!r}; GET /logs lists the uploaded logs")
-    the_robot = get_robot(storage, robot)
+    the_robot = get_robot(storage, robot, principal)
     session = stream_layout(the_robot, robot, model, filter)
     path = storage.blobs.path(row.sha256, f".{row.format}")
     limits = ReadLimits.from_settings(settings.limits)
