@@ -62,10 +62,15 @@ RunnerDep = Annotated[JobRunner, Depends(get_runner)]
 ApiKeyDep = Depends(api_key_header)
 
 
-async def get_principal(connection: HTTPConnection) -> Principal | None:
-    """Who the request's key names (:class:`ident_service.middleware.ApiKeyMiddleware` put it
-    on the scope); None on a service without keys (every resource visible)."""
+def principal_of(connection: HTTPConnection) -> Principal | None:
+    """Who the request's or websocket's key names (:class:`ident_service.middleware.ApiKeyMiddleware`
+    put it on the scope); None on a service without keys (every resource visible)."""
     return connection.scope.get("state", {}).get("principal")
+
+
+async def get_principal(connection: HTTPConnection) -> Principal | None:
+    """The dependency form of :func:`principal_of`."""
+    return principal_of(connection)
 
 
 #: The request's principal (None: an open service); see :mod:`ident_service.ownership`.

@@ -32,6 +32,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from ident.errors import IdentError
 from ident_service import jsonsafe
+from ident_service.deps import principal_of
 from ident_service.errors import NotFound
 from ident_service.mapping import mount_words, mounted
 from ident_service.redact import clean_message
@@ -86,7 +87,8 @@ def _configure(websocket: WebSocket, message: dict) -> StreamSession:
             CLOSE_BAD_CONFIG, f"invalid configuration: {where}: {first.get('msg')}"[:120]
         ) from None
     try:
-        robot = get_robot(websocket.app.state.storage, config.robot)
+        # the robot must be one the key's principal sees (built-in, bundled, or its own)
+        robot = get_robot(websocket.app.state.storage, config.robot, principal_of(websocket))
         robot = mounted(robot, mount_words(config.model_dump()))  # the sensor, gravity
         limits: Limits = websocket.app.state.settings.limits
         return StreamSession(robot=robot, config=config, max_rows=limits.max_frame_rows)
