@@ -63,8 +63,9 @@ ApiKeyDep = Depends(api_key_header)
 
 
 def principal_of(connection: HTTPConnection) -> Principal | None:
-    """Who the request's or websocket's key names (:class:`ident_service.middleware.ApiKeyMiddleware`
-    put it on the scope); None on a service without keys (every resource visible)."""
+    """Who the request's or websocket's key names (put on the scope by
+    :class:`ident_service.middleware.ApiKeyMiddleware`); None on a service without keys
+    (every resource visible)."""
     return connection.scope.get("state", {}).get("principal")
 
 
