@@ -47,6 +47,11 @@ class _Recursive(Estimator):
         cov = self._initial_covariance(n_params)
         if cov is not None:
             cov = _as_matrix(cov, n_params, "initial_covariance")[np.ix_(unknown_idx, unknown_idx)]
+            if cov.size and not np.linalg.eigvalsh(cov)[0] > 0:  # P0 = 0: "known to be 0"
+                raise InputError(
+                    "initial_covariance must be positive definite (the prior variance of the "
+                    f"unknown parameters), got {self.initial_covariance!r}"[:200]
+                )
         self._rstate = initial_state(
             n_unknown,
             n_groups,

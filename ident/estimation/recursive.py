@@ -106,8 +106,32 @@ def _freeze(coef, cov, n, innov, ssq, last=None) -> RecursiveState:
     return RecursiveState(coef, cov, int(n), innov, ssq, last)
 
 
+def _numbers(value: ArrayLike | float, what: str) -> Array:
+    """``value`` as a float array; :class:`InputError` for what is not numbers (a string)."""
+    if isinstance(value, str | bytes) or (
+        isinstance(value, Sequence) and any(isinstance(v, str | bytes) for v in value)
+    ):
+        raise InputError(f"{what} must be numbers, got {value!r}"[:200])
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be numbers, got {value!r}"[:200]) from None
+
+
+def _number(value: float | None, what: str) -> float | None:
+    """``value`` as a float (None stays None); :class:`InputError` for a non-number."""
+    if value is None:
+        return None
+    if isinstance(value, str | bytes):
+        raise InputError(f"{what} must be a number, got {value!r}"[:200])
+    arr = _numbers(value, what)
+    if arr.ndim != 0:
+        raise InputError(f"{what} must be one number, got {value!r}"[:200])
+    return float(arr)
+
+
 def _as_matrix(value: ArrayLike | float, p: int, what: str, *, psd: bool = True) -> Array:
-    arr = np.asarray(value, dtype=float)
+    arr = _numbers(value, what)
     if arr.ndim == 0:
         out = float(arr) * np.eye(p)
     elif arr.shape == (p,):
@@ -133,7 +157,11 @@ def _joseph(update: str) -> bool:
 
 
 def _as_noise(noise_var: ArrayLike | float, g: int) -> Array:
-    arr = np.broadcast_to(np.asarray(noise_var, dtype=float), (g,)).copy()
+    arr = _numbers(noise_var, "noise_var")
+    try:
+        arr = np.broadcast_to(arr, (g,)).copy()
+    except ValueError:
+        raise InputError(f"noise_var must be {g} positive numbers, got {noise_var!r}") from None
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise InputError(f"noise_var must be {g} positive numbers, got {noise_var!r}")
     return arr
@@ -201,6 +229,7 @@ def gradient_step(
         raise InputError(
             f"discretization must be one of {tuple(DISCRETIZATIONS)}, got {discretization!r}"
         )
+    dt = _number(dt, "dt")
     if not np.isfinite(dt) or dt <= 0:
         raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
     p = state.coef.size
@@ -255,7 +284,9 @@ def rls_step(
     """
     if state.covariance is None:
         raise InputError("rls_step needs a state with a covariance (initial_state(covariance=...))")
-    if not 0.0 < forgetting <= 1.0:
+    forgetting = _number(forgetting, "forgetting")
+    max_trace = _number(max_trace, "max_trace")
+    if not 0.0 < forgetting <= 1.0:  # NaN too
         raise InputError(f"forgetting must be in (0, 1], got {forgetting!r}")
     if max_trace is not None and not max_trace > 0:
         raise InputError(f"max_trace must be > 0, got {max_trace!r}")

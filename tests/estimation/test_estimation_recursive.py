@@ -127,6 +127,41 @@ def test_gradient_step_validates_its_arguments(data):
         rls_step(s, a, y)
 
 
+@pytest.mark.parametrize(
+    "make, says",
+    [
+        (lambda: RecursiveLeastSquares(forgetting="nan"), "forgetting must be a number"),
+        (lambda: RecursiveLeastSquares(forgetting=float("nan")), "forgetting must be in"),
+        (lambda: RecursiveLeastSquares(forgetting=[0.9, 0.9]), "forgetting must be one number"),
+        (lambda: RecursiveLeastSquares(max_trace="big"), "max_trace must be a number"),
+        (lambda: RecursiveLeastSquares(noise_var="x"), "noise_var must be numbers"),
+        (lambda: RecursiveLeastSquares(noise_var=[1.0, 2.0]), "noise_var must be 3 positive"),
+        (lambda: RecursiveLeastSquares(initial_covariance=0.0), "positive definite"),
+        (lambda: RecursiveLeastSquares(initial_covariance=[1, 1, 0, 1, 1]), "positive definite"),
+        (lambda: KalmanFilter(initial_covariance=-1.0), "positive semidefinite"),
+        (lambda: KalmanFilter(process_noise=["a"] * 5), "process_noise must be numbers"),
+        (lambda: GradientLaw(gain="fast"), "gain must be numbers"),
+        (lambda: GradientLaw(dt="1ms"), "dt must be a number"),
+    ],
+)
+def test_recursive_options_that_are_not_numbers_or_not_positive_are_input_errors(data, make, says):
+    """A wrong option is an InputError naming it, never a TypeError from a comparison or an
+    estimate of zeros with std 0 (P0 = 0 says "the parameters are known to be 0")."""
+    a, y, _ = data
+    with pytest.raises(InputError, match=says):
+        make().fit(a[:100], y[:100])
+
+
+def test_recursive_options_positive_control(data):
+    a, y, x = data
+    for estimator in (
+        RecursiveLeastSquares(forgetting=1, initial_covariance=[1e6] * 5, noise_var=[1, 1, 1]),
+        KalmanFilter(process_noise=[0.0] * 5),
+    ):
+        sigma = 0.05 / np.sqrt(y.size)  # the noise's, per parameter (a ~ N(0, 1))
+        np.testing.assert_allclose(estimator.fit(a, y).coef_, x, atol=4 * sigma)
+
+
 @pytest.mark.slow
 def test_gradient_law_on_the_simulators_paper_log_reproduces_its_convergence():
     """Section VI-A: replaying Eq. 6 on the simulator's log gives the simulator's estimates.
