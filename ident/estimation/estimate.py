@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError
+from ident.estimation.document import check_document
 from ident.params import LINK_PARAM_NAMES, PARAMS_PER_LINK
 
 FORMAT = "ident.estimate/1"
@@ -219,11 +220,16 @@ class Estimate:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Estimate:
-        """The inverse of :meth:`to_dict`."""
+        """The inverse of :meth:`to_dict`; every field checked first
+        (:func:`~ident.estimation.document.check_document`: an :class:`InputError` names the
+        first one of the wrong type or shape)."""
+        if not isinstance(data, Mapping):
+            raise InputError(f"not an ident estimate: a JSON object, got {type(data).__name__}")
         if data.get("format") != FORMAT:
             raise InputError(
                 f"not an ident estimate: expected format {FORMAT!r}, got {data.get('format')!r}"
             )
+        check_document(data)
         kwargs = {}
         for f in fields(cls):
             if f.name in data:

@@ -62,6 +62,10 @@ class Limits(BaseSettings):
     max_json_body_bytes : int
         Largest JSON request body, bytes (``IDENT_MAX_JSON_BODY_BYTES``, 32 MiB); uploads
         (multipart) have ``IDENT_MAX_UPLOAD_MB``.
+    max_estimate_bytes : int
+        Largest estimate JSON that ``POST /estimates/import`` stores, bytes
+        (``IDENT_MAX_ESTIMATE_BYTES``, 8 MiB; the bundled Panda log's estimate is 100 kB, with
+        the recursive path of ``--method rls`` 1.5 MB): the listings answer estimates whole.
     max_job_seconds : float
         Longest an estimation job may run, s (``IDENT_MAX_JOB_SECONDS``, 3600); past it the
         worker is stopped and the job fails with ``JobTimeout``.
@@ -83,6 +87,7 @@ class Limits(BaseSettings):
     max_text_frame_bytes: int = Field(default=1 * MiB, ge=1024)
     max_json_depth: int = Field(default=32, ge=4, le=1000)
     max_json_body_bytes: int = Field(default=32 * MiB, ge=1024)
+    max_estimate_bytes: int = Field(default=8 * MiB, ge=1024)
     max_job_seconds: float = Field(default=3600.0, gt=0)
     max_error_chars: int = Field(default=300, ge=80)
 

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, File, Path, Query, Response, UploadFile, status
 from fastapi.responses import FileResponse
 from sqlalchemy import func, select
 
+from ident_service import jsonsafe
 from ident_service.deps import ApiKeyDep, PrincipalDep, RunnerDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest, Conflict, NotFound, PayloadTooLarge
 from ident_service.json_body import JSONRoute
@@ -225,17 +225,19 @@ def import_estimate(
 ) -> JobOut:
     from ident.identification import Estimate
 
-    data = file.file.read(settings.max_upload_bytes + 1)
-    if len(data) > settings.max_upload_bytes:
+    limits = settings.limits
+    data = file.file.read(limits.max_estimate_bytes + 1)
+    if len(data) > limits.max_estimate_bytes:
         raise PayloadTooLarge(
-            f"the estimate exceeds the upload limit of {settings.max_upload_bytes} bytes"
+            f"the estimate exceeds the limit of {limits.max_estimate_bytes} bytes "
+            "(IDENT_MAX_ESTIMATE_BYTES)"
         )
     try:
-        text = data.decode("utf-8")
-        json.loads(text)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        document = jsonsafe.loads(data, max_bytes=len(data), max_depth=limits.max_json_depth)
+    except jsonsafe.JSONLimitError as exc:
         raise BadRequest(f"the estimate must be a JSON document: {exc}") from None
-    estimate = Estimate.from_json(text)  # validates; raises an IdentError on bad content
+    # every field's type and shape checked (an IdentError, 422, names the first wrong one)
+    estimate = Estimate.from_dict(document)
     robot_name = estimate.robot
     result = estimate.to_dict()
     now = utcnow()
