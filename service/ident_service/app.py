@@ -10,6 +10,7 @@ Examples
 from __future__ import annotations
 
 import logging
+import tempfile
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -75,6 +76,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         owner = this_process().id
         storage = Storage(settings.data_dir, settings.resolved_database_url, owner=owner)
         storage.blobs.clean_tmp()
+        previous_tempdir = tempfile.tempdir
+        if getattr(app.state, "owns_process", False):  # ident serve (ident_service.server)
+            # a request's temporary files (a zipped bag extracted while it is read) under the
+            # data folder: a crash leaves them where the next start-up removes them
+            tempfile.tempdir = str(storage.blobs.tmp)
         interrupted = storage.interrupt_orphans(settings.stale_after_s)
         if interrupted:
             log.warning(
@@ -89,6 +95,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         finally:
             app.state.runner.shutdown()
             storage.close()
+            tempfile.tempdir = previous_tempdir
 
     app = FastAPI(
         title="ident",

@@ -54,6 +54,7 @@ class _Slot:
     """One worker process and the job it runs (if any)."""
 
     index: int
+    scratch: str | None = None  # the worker's temporary folder (under the data folder)
     pool: ProcessPoolExecutor | None = None
     job_id: str | None = None
     started: float = 0.0
@@ -69,7 +70,7 @@ class _Slot:
                 max_workers=1,
                 mp_context=multiprocessing.get_context("spawn"),
                 initializer=init_worker,
-                initargs=(os.getpid(),),
+                initargs=(os.getpid(), self.scratch),
             )
             self.warm = self.pool.submit(ready)  # spawned now, from the runner's own thread
             self.warm.add_done_callback(on_warm)
@@ -123,7 +124,8 @@ class JobRunner:
         self.max_job_seconds = max_job_seconds
         self.heartbeat_s = heartbeat_s
         self.stale_after_s = stale_after_s
-        self._slots = [_Slot(i) for i in range(workers)]
+        scratch = str(storage.blobs.tmp)  # a worker killed mid-job leaves its files there
+        self._slots = [_Slot(i, scratch) for i in range(workers)]
         self._queue: collections.deque[tuple[str, dict[str, Any]]] = collections.deque()
         self._cv = threading.Condition()
         self._stopping = False

@@ -67,7 +67,12 @@ class GracefulServer(uvicorn.Server):
 
 
 def serve(app: FastAPI, *, shutdown_timeout_s: float, **config: Any) -> None:
-    """Run ``app`` with uvicorn's ``config`` (host, port, log_level, ...) until a signal."""
+    """Run ``app`` with uvicorn's ``config`` (host, port, log_level, ...) until a signal.
+
+    The app owns the process: its temporary files go to its data folder (see
+    :func:`ident_service.app.create_app`).
+    """
+    app.state.owns_process = True
     server = GracefulServer(
         uvicorn.Config(app, timeout_graceful_shutdown=shutdown_timeout_s, **config), app
     )

@@ -12,6 +12,7 @@ import ctypes
 import os
 import signal
 import sys
+import tempfile
 import threading
 import time
 
@@ -36,8 +37,12 @@ def _watch(parent: int) -> None:
         time.sleep(WATCH_EVERY_S)
 
 
-def init_worker(parent: int) -> None:
-    """``ProcessPoolExecutor`` initializer: exit as soon as ``parent`` (the server) is gone."""
+def init_worker(parent: int, scratch: str | None = None) -> None:
+    """``ProcessPoolExecutor`` initializer: exit as soon as ``parent`` (the server) is gone;
+    temporary files (a zipped bag extracted) in ``scratch``, the server's own temporary folder
+    in its data folder, which the next start-up cleans if a crash leaves anything there."""
+    if scratch is not None:
+        tempfile.tempdir = scratch
     _parent_death_signal()
     if os.getppid() != parent:  # the server died while this process started
         os._exit(70)

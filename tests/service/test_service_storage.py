@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import hashlib
+import multiprocessing
 import os
+from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 from fastapi.testclient import TestClient
@@ -118,3 +120,44 @@ def test_sqlite_runs_in_wal_mode(tmp_path):
         mode = conn.exec_driver_sql("PRAGMA journal_mode").scalar()
     assert mode == "wal"
     assert os.path.exists(tmp_path / "blobs") and os.path.exists(tmp_path / "jobs")
+
+
+def test_temporary_files_of_a_served_app_live_in_its_data_folder(tmp_path):
+    """Under ``ident serve`` (``app.state.owns_process``) the process's temporary files (a
+    zipped bag extracted while it is read) go to the data folder's ``tmp/<owner>``, which the
+    next start-up removes when the owner is gone: a kill -9 leaves nothing in /tmp. Worker
+    processes get the same folder (init_worker). An app in a test process leaves it alone."""
+    import tempfile
+
+    from ident_service.owner import Owner, this_process
+    from ident_service.worker_process import init_worker
+
+    before = tempfile.gettempdir()
+    app = create_app(Settings(data_dir=tmp_path / "data"))
+    with TestClient(app):
+        assert tempfile.gettempdir() == before  # not a served app: the process's own
+    app = create_app(Settings(data_dir=tmp_path / "data"))
+    app.state.owns_process = True  # what ident_service.server.serve says
+    with TestClient(app):
+        scratch = app.state.storage.blobs.tmp
+        assert scratch.parent == tmp_path / "data" / "tmp" and scratch.name == this_process().id
+        assert tempfile.gettempdir() == str(scratch)
+        with tempfile.TemporaryDirectory(prefix="ident-bag-") as extracted:
+            assert os.path.dirname(extracted) == str(scratch)
+    assert tempfile.gettempdir() == before
+    # a dead server's extracted bag is removed at the next start-up; so is a folder in its own
+    me = this_process()
+    dead = Owner(me.host, me.namespace, me.pid, me.start_ms - 60_000, "dead").id
+    left = tmp_path / "data" / "tmp" / dead / "ident-bag-x" / "bag"
+    left.mkdir(parents=True)
+    (left / "metadata.yaml").write_text("rosbag2_bagfile_information: {}")
+    own = scratch / "ident-bag-y"
+    own.mkdir(parents=True)
+    (own / "bag.mcap").write_bytes(b"x")
+    store = BlobStore(tmp_path / "data" / "blobs", owner=me.id)
+    assert store.clean_tmp() == 2
+    assert not (tmp_path / "data" / "tmp" / dead).exists() and list(scratch.iterdir()) == []
+    # a worker process, started as the job runner starts it: its tempfile folder is the server's
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(1, context, init_worker, (os.getpid(), str(scratch))) as pool:
+        assert pool.submit(tempfile.gettempdir).result(timeout=120) == str(scratch)

@@ -135,7 +135,10 @@ class BlobStore:
         for entry in self.tmp_root.iterdir():
             if entry == self.tmp:
                 for leftover in entry.iterdir():  # this process has written nothing yet
-                    leftover.unlink(missing_ok=True)
+                    if leftover.is_dir() and not leftover.is_symlink():
+                        shutil.rmtree(leftover, ignore_errors=True)
+                    else:
+                        leftover.unlink(missing_ok=True)
                     count += 1
             elif entry.is_dir() and Owner.parse(entry.name) is not None:
                 changed = dt.datetime.fromtimestamp(entry.stat().st_mtime, dt.UTC)
