@@ -24,7 +24,11 @@ from ident_service.docs import ASSETS_PATH, DOCS_PATHS, install_docs
 from ident_service.errors import install_handlers
 from ident_service.metrics import MetricsMiddleware, ServiceMetrics
 from ident_service.metrics import router as metrics_router
-from ident_service.middleware import ApiKeyMiddleware, BodySizeLimitMiddleware
+from ident_service.middleware import (
+    ApiKeyMiddleware,
+    BodySizeLimitMiddleware,
+    InternalErrorMiddleware,
+)
 from ident_service.openapi import COMMON_ERRORS, install_openapi
 from ident_service.owner import this_process
 from ident_service.redact import install_log_redaction
@@ -120,6 +124,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (robots, logs, estimates, feedforward, predict, web):
         app.include_router(module.router)
     app.include_router(stream.router)
+    app.add_middleware(InternalErrorMiddleware)  # innermost: a route's error keeps the connection
     app.add_middleware(
         BodySizeLimitMiddleware,
         limit=settings.max_upload_bytes,

@@ -19,6 +19,7 @@ from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ident import errors as ie
+from ident_service.middleware import INTERNAL_ERROR
 from ident_service.redact import clean_message
 
 log = logging.getLogger("service")
@@ -160,8 +161,6 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(Exception)
     async def _internal_error(_request: Request, exc: Exception) -> JSONResponse:
+        # an exception of an outer middleware; the routes' are InternalErrorMiddleware's
         log.error("internal error: %s", type(exc).__name__)
-        return JSONResponse(
-            {"detail": "internal error; the server log has the details", "error": "InternalError"},
-            status_code=500,
-        )
+        return JSONResponse(INTERNAL_ERROR, status_code=500)

@@ -8,6 +8,7 @@ Callers run :func:`loads` in a worker thread: it is the heavy part of a large me
 from __future__ import annotations
 
 import json
+import sys
 from typing import Any
 
 import numpy as np
@@ -56,7 +57,8 @@ def loads(data: str | bytes, *, max_bytes: int, max_depth: int) -> Any:
     Raises
     ------
     JSONLimitError
-        Too large, too deep, or not JSON (the message says which, without echoing the input).
+        Too large, too deep, or not JSON (the message says which, without echoing the input);
+        an integer too long for Python to convert counts as not JSON.
     """
     raw = data.encode("utf-8", errors="surrogatepass") if isinstance(data, str) else data
     if len(raw) > max_bytes:
@@ -68,3 +70,8 @@ def loads(data: str | bytes, *, max_bytes: int, max_depth: int) -> Any:
         return json.loads(raw)
     except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
         raise JSONLimitError("syntax", f"not valid JSON: {str(exc)[:80]}") from None
+    except ValueError:  # int(): Python refuses to convert integers of over 4300 digits
+        limit = sys.get_int_max_str_digits()
+        raise JSONLimitError(
+            "syntax", f"not valid JSON: an integer of over {limit} digits"
+        ) from None

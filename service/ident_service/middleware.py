@@ -1,4 +1,5 @@
-"""Pure ASGI middleware: API-key check on every route and the websocket, upload size limit.
+"""Pure ASGI middleware: API-key check on every route and the websocket, upload size limit,
+an unexpected error answered without closing the connection.
 
 Both run before routing, so they cover every path (documentation and unknown paths
 included) and reject a too-large body while it streams in, before it reaches the disk.
@@ -7,11 +8,14 @@ included) and reject a too-large body while it streams in, before it reaches the
 from __future__ import annotations
 
 import json
+import logging
 
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from ident_service.principals import PUBLIC, KeyRing, Principal
+
+log = logging.getLogger("service")
 
 API_KEY_HEADER = "x-api-key"
 WS_UNAUTHORIZED = 4401
@@ -180,3 +184,48 @@ class BodySizeLimitMiddleware:
         except _TooLarge:
             if not started:
                 await _send_json(send, 413, body)
+
+
+#: The body of a 500: the message says nothing of the error, the server log has it.
+INTERNAL_ERROR = {
+    "detail": "internal error; the server log has the details",
+    "error": "InternalError",
+}
+
+
+class InternalErrorMiddleware:
+    """Answer an unexpected exception of a route with a 500 JSON body, and keep the connection.
+
+    Starlette's outermost handler sends its 500 and then re-raises, and uvicorn closes a
+    connection whose application raised: the client's next request on that keep-alive
+    connection is reset, and a request body not read yet turns the close into a TCP reset of
+    the 500 itself. Installed innermost (just outside the exception handlers of the routes),
+    this middleware logs the exception with its traceback and answers it; the server keeps
+    the connection, and the outer middleware (metrics, request log) see an ordinary 500.
+    An exception after the response started is re-raised (nothing can be answered then).
+    """
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = False
+
+        async def tracking_send(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, receive, tracking_send)
+        except HTTPException:
+            raise  # the upload limit's, raised from receive: BodySizeLimitMiddleware answers it
+        except Exception:
+            if started:
+                raise
+            log.exception("internal error on %s %s", scope.get("method"), scope.get("path"))
+            await _send_json(send, 500, INTERNAL_ERROR)

@@ -152,7 +152,8 @@ def test_the_budget_is_the_ratio_times_the_size_between_one_chunk_and_the_file_c
 
 def _many_channels(path, n_extra: int, *, files: int = 1):
     """The bundled planar3 bag rewritten with ``n_extra`` other topics (one message each)
-    before its messages, one message per chunk (thousands of blocks for the reader); ``files`` > 1: split into that many files, as rosbag2 splits."""
+    before its messages, one message per chunk (thousands of blocks for the reader);
+    ``files`` > 1: split into that many files, as rosbag2 splits."""
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import datetime as dt
-import json
 import re
 from typing import Annotated, Literal
 
@@ -19,6 +18,7 @@ from ident.robot import Robot, sensor_words
 from ident.robot.inertials import urdf_inertial_problems
 from ident.robot.isolated import from_urdf_isolated
 from ident.robot.urdf_check import read_urdf_bytes
+from ident_service import jsonsafe
 from ident_service.deps import ApiKeyDep, PrincipalDep, RunnerDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest, Conflict, PayloadTooLarge, validation_message
 from ident_service.lifecycle import CascadeQuery, delete_jobs_of
@@ -43,6 +43,7 @@ from ident_service.schemas import (
     RobotOut,
     SensorSpec,
 )
+from ident_service.settings import Limits
 from ident_service.storage import RobotRow, UploadTooLarge
 from ident_service.storage.db import new_id
 
@@ -219,12 +220,15 @@ def delete_robot(
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
 
-def _parse_json_field(text: str | None, what: str):
+def _parse_json_field(text: str | None, what: str, limits: Limits):
+    """A form field's JSON (None when empty), within the JSON limits of the bodies (422)."""
     if text is None or text.strip() == "":
         return None
     try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
+        return jsonsafe.loads(
+            text, max_bytes=limits.max_json_body_bytes, max_depth=limits.max_json_depth
+        )
+    except jsonsafe.JSONLimitError as exc:
         raise BadRequest(f"{what} must be JSON: {exc}") from None
 
 
@@ -303,8 +307,8 @@ def create_robot(
     owner = owner_name(principal)
     if name:
         check_name_free(storage, name, owner)
-    sensor_spec = sensor_description(_parse_json_field(sensor, "sensor") or {})
-    grav = _parse_json_field(gravity, "gravity")
+    sensor_spec = sensor_description(_parse_json_field(sensor, "sensor", settings.limits) or {})
+    grav = _parse_json_field(gravity, "gravity", settings.limits)
     if grav is None:
         grav = [0.0, 0.0, -9.81]
     if (
