@@ -117,6 +117,20 @@ class ApiKeyMiddleware:
             )
 
 
+class _WatchedSend:
+    """An ASGI ``send`` that records whether the response has started (then nothing else
+    can be answered on it)."""
+
+    def __init__(self, send: Send) -> None:
+        self.send = send
+        self.started = False
+
+    async def __call__(self, message: Message) -> None:
+        if message["type"] == "http.response.start":
+            self.started = True
+        await self.send(message)
+
+
 class _TooLarge(HTTPException):
     """Raised from ``receive``; an HTTPException so that FastAPI's body parsing re-raises it."""
 
@@ -162,7 +176,6 @@ class BodySizeLimitMiddleware:
             await _send_json(send, 413, body)
             return
         seen = 0
-        started = False
 
         async def counting_receive() -> Message:
             nonlocal seen
@@ -173,16 +186,11 @@ class BodySizeLimitMiddleware:
                     raise _TooLarge(body["detail"])
             return message
 
-        async def tracking_send(message: Message) -> None:
-            nonlocal started
-            if message["type"] == "http.response.start":
-                started = True
-            await send(message)
-
+        watched = _WatchedSend(send)
         try:
-            await self.app(scope, counting_receive, tracking_send)
+            await self.app(scope, counting_receive, watched)
         except _TooLarge:
-            if not started:
+            if not watched.started:
                 await _send_json(send, 413, body)
 
 
@@ -212,20 +220,13 @@ class InternalErrorMiddleware:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        started = False
-
-        async def tracking_send(message: Message) -> None:
-            nonlocal started
-            if message["type"] == "http.response.start":
-                started = True
-            await send(message)
-
+        watched = _WatchedSend(send)
         try:
-            await self.app(scope, receive, tracking_send)
+            await self.app(scope, receive, watched)
         except HTTPException:
             raise  # the upload limit's, raised from receive: BodySizeLimitMiddleware answers it
         except Exception:
-            if started:
+            if watched.started:
                 raise
             log.exception("internal error on %s %s", scope.get("method"), scope.get("path"))
             await _send_json(send, 500, INTERNAL_ERROR)
