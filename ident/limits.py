@@ -77,6 +77,15 @@ class ReadLimits:
         3000 take 24 s; 256 take 0.2 s. Links are limited to ``2 * max_joints + 2``.
     max_xml_depth : int
         Deepest element nesting of a URDF (32; URDF needs 4).
+    max_state_joints : int
+        Most joint names of one ``JointState`` message (1024; a two-armed robot with hands
+        names about 60). The count is checked before the names are read.
+    max_name_bytes : int
+        Longest joint name of a ``JointState`` message, UTF-8 bytes (256; ROS joint names are
+        rarely over 64). The names are kept in the log and listed with it.
+    max_metadata_bytes : int
+        Largest total size of an MCAP file's metadata records (1 MiB; rosbag2 writes one of a
+        few kB, ``ident`` one of under 1 kB): they are kept whole and listed with the file.
     """
 
     max_chunk_bytes: int = 32 * MiB
@@ -91,6 +100,9 @@ class ReadLimits:
     max_urdf_bytes: int = 8 * MiB
     max_joints: int = 256
     max_xml_depth: int = 32
+    max_state_joints: int = 1024
+    max_name_bytes: int = 256
+    max_metadata_bytes: int = 1 * MiB
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
 from ident.ingest import JointStream, WrenchStream
+from ident.ingest.mcap.ros_types import JOINT_STATE, MSGDEFS, WRENCH_STAMPED
 
 NAMES = ("joint1", "joint2", "joint3")
 ORIGIN_NS = 1_700_000_000_123_456_789
@@ -45,3 +47,74 @@ def reference_decode(path: Path):
             stamp = decoded.header.stamp.sec * 1_000_000_000 + decoded.header.stamp.nanosec
             out.setdefault(channel.topic, []).append((stamp, message.log_time, decoded))
     return out
+
+
+BAG_MESSAGES = 50
+"""Messages per topic of the bags of :func:`write_cdr_bag` and :func:`write_json_bag`."""
+
+
+def _stamp(ns: int) -> dict:
+    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+
+
+def _joint_message(ns: int, names: list[str]) -> dict:
+    return {
+        "header": {"stamp": _stamp(ns), "frame_id": "base"},
+        "name": names,
+        "position": [0.1] * len(names),
+        "velocity": [0.0] * len(names),
+        "effort": [],
+    }
+
+
+def _wrench_message(ns: int) -> dict:
+    return {
+        "header": {"stamp": _stamp(ns), "frame_id": "ft"},
+        "wrench": {"force": {"x": 1.0, "y": 2.0, "z": 3.0}, "torque": {"x": 0, "y": 0, "z": 0}},
+    }
+
+
+def write_cdr_bag(path, names_of, metadata=()):
+    """A bag by mcap-ros2-support: message ``i`` of /joint_states names ``names_of(i)``."""
+    from mcap_ros2.writer import Writer
+
+    with open(path, "wb") as fh:
+        writer = Writer(fh)
+        joint = writer.register_msgdef(JOINT_STATE, MSGDEFS[JOINT_STATE])
+        wrench = writer.register_msgdef(WRENCH_STAMPED, MSGDEFS[WRENCH_STAMPED])
+        for name, data in metadata:
+            writer.add_metadata(name, data)
+        for i in range(BAG_MESSAGES):
+            ns = ORIGIN_NS + i * 1_000_000
+            writer.write_message(
+                "/joint_states", joint, _joint_message(ns, names_of(i)), log_time=ns
+            )
+            writer.write_message("/base_wrench", wrench, _wrench_message(ns), log_time=ns)
+        writer.finish()
+    return path
+
+
+def write_json_bag(path, names_of, metadata=()):
+    """The same bag with JSON channels, by the mcap library's writer."""
+    from mcap.writer import Writer
+
+    with open(path, "wb") as fh:
+        writer = Writer(fh)
+        writer.start(profile="", library="test")
+        for name, data in metadata:
+            writer.add_metadata(name, data)
+        channels = {}
+        for topic, type_name in (("/joint_states", JOINT_STATE), ("/base_wrench", WRENCH_STAMPED)):
+            schema = writer.register_schema(type_name, "jsonschema", b"{}")
+            channels[topic] = writer.register_channel(topic, "json", schema)
+        for i in range(BAG_MESSAGES):
+            ns = ORIGIN_NS + i * 1_000_000
+            for topic, message in (
+                ("/joint_states", _joint_message(ns, names_of(i))),
+                ("/base_wrench", _wrench_message(ns)),
+            ):
+                writer.add_message(
+                    channels[topic], log_time=ns, publish_time=ns, data=json.dumps(message).encode()
+                )
+        writer.finish()
+    return path

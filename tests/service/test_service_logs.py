@@ -137,3 +137,30 @@ def test_malformed_log_ids_never_reach_storage(client, log_id):
 def test_missing_file_field_is_422(client):
     r = client.post("/logs", data={"other": "x"})
     assert r.status_code == 422
+
+
+@pytest.mark.parametrize(
+    ("names", "metadata", "says"),
+    [
+        (lambda i: [f"j{k}" for k in range(1100)], (), "1100 joint names, more than 1024"),
+        (lambda i: ["a", "x" * 300], (), "joint name of 300 bytes, longer than 256"),
+        (lambda i: ["a"], [("big", {"v": "x" * 1_100_000})], "(max_metadata_bytes)"),
+    ],
+    ids=["names", "a long name", "metadata"],
+)
+def test_names_and_metadata_past_the_read_limits_are_422_and_nothing_is_stored(
+    client, settings, tmp_path, names, metadata, says
+):
+    """What the listings would echo whole: refused on upload, under the library's limits."""
+    from tests.ingest.ingest_helpers import write_cdr_bag
+
+    before = stored_files(settings)
+    path = write_cdr_bag(tmp_path / "wide.mcap", names, metadata=metadata)
+    r = client.post("/logs", files={"file": ("wide.mcap", path.read_bytes())})
+    assert r.status_code == 422 and r.json()["error"] == "LogError", r.text
+    assert says in r.json()["detail"]
+    assert stored_files(settings) == before
+    ok = write_cdr_bag(tmp_path / "ok.mcap", lambda i: ["a", "b"], metadata=[("site", {"a": "1"})])
+    r = client.post("/logs", files={"file": ("ok.mcap", ok.read_bytes())})
+    assert r.status_code == 201, r.text
+    assert r.json()["summary"]["metadata"]["site"] == {"a": "1"}

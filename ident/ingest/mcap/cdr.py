@@ -35,11 +35,28 @@ RECORD_TRUNCATED = 1
 MESSAGE_HEADER_BYTES = 22  # channel_id u16, sequence u32, log_time u64, publish_time u64
 
 
-def joint_names_le(data: bytes | memoryview) -> tuple[list[str], bytes] | None:
+class NamesOverLimit(ValueError):
+    """A JointState names more joints, or a longer name, than the reader's limits allow."""
+
+
+def joint_names_le(
+    data: bytes | memoryview,
+    max_state_joints: int | None = None,
+    max_name_bytes: int | None = None,
+) -> tuple[list[str], bytes] | None:
     """Joint names of a little-endian CDR JointState payload and the raw bytes of the sequence.
 
     Returns None when the payload is not little-endian CDR or is cut short (the general decoder
     then decides).
+
+    Parameters
+    ----------
+    data : bytes or memoryview
+        One serialized message.
+    max_state_joints, max_name_bytes : int, optional
+        Most names, and longest name in UTF-8 bytes (the fields of
+        :class:`~ident.limits.ReadLimits`): past either, :class:`NamesOverLimit` is
+        raised before the names are made (the count is checked before any of them is read).
     """
     try:
         if len(data) < 16 or data[0] != 0 or data[1] != 1:
@@ -50,6 +67,10 @@ def joint_names_le(data: bytes | memoryview) -> tuple[list[str], bytes] | None:
         begin = p
         (count,) = struct.unpack_from("<I", data, p)
         p += 4
+        if max_state_joints is not None and count > max_state_joints:
+            raise NamesOverLimit(
+                f"{count} joint names, more than {max_state_joints} (max_state_joints)"
+            )
         names = []
         for _ in range(count):
             p += (-(p - 4)) % 4
@@ -57,6 +78,11 @@ def joint_names_le(data: bytes | memoryview) -> tuple[list[str], bytes] | None:
             p += 4
             if size == 0 or p + size > len(data):
                 return None
+            if max_name_bytes is not None and size - 1 > max_name_bytes:
+                raise NamesOverLimit(
+                    f"a joint name of {size - 1} bytes, longer than {max_name_bytes} "
+                    "(max_name_bytes)"
+                )
             names.append(bytes(data[p : p + size - 1]).decode("utf-8"))
             p += size
         return names, bytes(data[begin:p])

@@ -47,6 +47,7 @@ class MergedScanner:
 
     def __init__(self, scanners: Sequence[McapScanner], path: str) -> None:
         self.scanners = list(scanners)
+        self.limits = self.scanners[0].limits  # the files of a bag are read with one limits
         self.path = path
         self.name = path
         self.size = sum(s.size for s in self.scanners)

@@ -284,6 +284,7 @@ class McapScanner:
         self.schemas: dict[int, SchemaInfo] = {}
         self.channels: dict[int, ChannelInfo] = {}
         self.metadata: dict[str, dict[str, str]] = {}
+        self.metadata_bytes = 0  # of the metadata records read, against max_metadata_bytes
         self.profile = ""
         self.library = ""
         self.complete = True
@@ -380,6 +381,7 @@ class McapScanner:
             raise LogError(f"{self.path}: cannot read ({exc})") from None
 
     def _blocks(self, skip_chunk) -> Iterator[Block]:
+        self.metadata_bytes = 0  # a second pass reads the same records again
         pending = bytearray()
         pending_at = 0
         with self._open() as fh:
@@ -447,6 +449,12 @@ class McapScanner:
             channel = parse_channel(body)
             self.channels[channel.id] = channel
         elif op == OP_METADATA:
+            self.metadata_bytes += len(body)
+            if self.metadata_bytes > self.limits.max_metadata_bytes:
+                raise TooLarge(
+                    f"the metadata records total more than {self.limits.max_metadata_bytes} "
+                    "bytes (max_metadata_bytes)"
+                )
             c = _Cursor(body)
             name = c.string()
             self.metadata[name] = c.string_map()

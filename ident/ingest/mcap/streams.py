@@ -22,7 +22,7 @@ from ident._kernels.aot import kernel
 from ident.errors import LogError, UnknownJointError
 from ident.ingest.align import JointStream, WrenchStream
 from ident.ingest.log import WRENCH_AXES, LogWarning
-from ident.ingest.mcap.cdr import OK, frame_id_le, joint_names_le
+from ident.ingest.mcap.cdr import OK, NamesOverLimit, frame_id_le, joint_names_le
 from ident.ingest.mcap.records import Block, ChannelInfo, McapScanner
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
 
@@ -230,11 +230,11 @@ class JointStateCollector(TopicCollector):
         return self.robot_joints is None or all(j in names for j in self.robot_joints)
 
     def _find_reference(self, block: Block, idx: NDArray[np.intp]) -> None:
-        for i in idx[:1000]:
+        for j, i in enumerate(idx[:1000].tolist()):
             if self.modes[int(block.channel[i])] != "fast":
                 continue
             a, n = int(block.starts[i]), int(block.lengths[i])
-            found = joint_names_le(block.buf[a : a + n])
+            found = self._names_le(block.buf[a : a + n], self.count + j)
             if found is not None and self.seen is None:
                 self.seen = found[0]
             if found is not None and self._accept(found[0]) and len(set(found[0])) == len(found[0]):
@@ -242,12 +242,36 @@ class JointStateCollector(TopicCollector):
                 self.ref = np.frombuffer(raw, np.uint8)
                 return
 
+    def _names_le(self, payload: memoryview, index: int) -> tuple[list[str], bytes] | None:
+        """:func:`joint_names_le` of message ``index`` within the scanner's limits."""
+        limits = self.scanner.limits
+        try:
+            return joint_names_le(payload, limits.max_state_joints, limits.max_name_bytes)
+        except NamesOverLimit as exc:
+            raise LogError(f"{self.source}: message {index} has {exc}") from None
+
+    def _check_names(self, names: list[str], index: int) -> None:
+        """Refuse a message with more or longer names than the limits (general decoder)."""
+        limits = self.scanner.limits
+        if len(names) > limits.max_state_joints:
+            raise LogError(
+                f"{self.source}: message {index} has {len(names)} joint names, more than "
+                f"{limits.max_state_joints} (max_state_joints)"
+            )
+        longest = max((len(name.encode("utf-8", "surrogatepass")) for name in names), default=0)
+        if longest > limits.max_name_bytes:
+            raise LogError(
+                f"{self.source}: message {index} has a joint name of {longest} bytes, longer "
+                f"than {limits.max_name_bytes} (max_name_bytes)"
+            )
+
     def _general(self, block: Block, i: int, index: int):
         """``(stamp_ns, names, position, velocity, effort)`` of message ``i`` via the decoder."""
         a, size = int(block.starts[i]), int(block.lengths[i])
         msg = self.decode_one(int(block.channel[i]), bytes(block.buf[a : a + size]), index)
         try:
             names = [str(x) for x in msg.name]
+            self._check_names(names, index)
             out = (
                 _stamp_ns(msg),
                 names,
