@@ -31,7 +31,8 @@ def serve(
 
     Settings come from the environment (IDENT_HOST, IDENT_PORT, IDENT_DATA_DIR,
     IDENT_DATABASE_URL, IDENT_API_KEY, IDENT_PUBLIC_HEALTH, IDENT_PUBLIC_DOCS,
-    IDENT_CORS_ORIGINS, IDENT_MAX_UPLOAD_MB, IDENT_WORKERS); the options here override them.
+    IDENT_CORS_ORIGINS, IDENT_MAX_UPLOAD_MB, IDENT_WORKERS, IDENT_HEADER_TIMEOUT_S,
+    IDENT_BODY_TIMEOUT_S, IDENT_SHUTDOWN_TIMEOUT_S); the options here override them.
     """
     # The service and its web stack are imported only here: the library never depends on them.
     from pydantic import ValidationError
@@ -58,6 +59,8 @@ def serve(
     serve_app(
         create_app(settings),
         shutdown_timeout_s=settings.shutdown_timeout_s,
+        header_timeout_s=settings.header_timeout_s,
+        body_timeout_s=settings.body_timeout_s,
         host=host,
         port=port,
         log_level=log_level,

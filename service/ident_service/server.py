@@ -18,6 +18,8 @@ from typing import Any
 import uvicorn
 from fastapi import FastAPI
 
+from ident_service.protocol import timed_protocol
+
 log = logging.getLogger("ident_service.server")
 GOING_AWAY = 1001
 GOING_AWAY_REASON = "the server is shutting down; reconnect to another instance or later"
@@ -66,14 +68,25 @@ class GracefulServer(uvicorn.Server):
             super().handle_exit(sig, frame)
 
 
-def serve(app: FastAPI, *, shutdown_timeout_s: float, **config: Any) -> None:
+def serve(
+    app: FastAPI,
+    *,
+    shutdown_timeout_s: float,
+    header_timeout_s: float,
+    body_timeout_s: float,
+    **config: Any,
+) -> None:
     """Run ``app`` with uvicorn's ``config`` (host, port, log_level, ...) until a signal.
 
-    The app owns the process: its temporary files go to its data folder (see
-    :func:`ident_service.app.create_app`).
+    Requests are read by uvicorn's h11 protocol with the read deadlines of
+    :mod:`ident_service.protocol` (s). The app owns the process: its temporary files go to its
+    data folder (see :func:`ident_service.app.create_app`).
     """
     app.state.owns_process = True
-    server = GracefulServer(
-        uvicorn.Config(app, timeout_graceful_shutdown=shutdown_timeout_s, **config), app
-    )
+    config = {
+        "timeout_graceful_shutdown": shutdown_timeout_s,
+        "http": timed_protocol(header_timeout_s, body_timeout_s),
+        **config,
+    }
+    server = GracefulServer(uvicorn.Config(app, **config), app)
     server.run()

@@ -129,6 +129,13 @@ class Settings(BaseSettings):
     shutdown_timeout_s : float
         At SIGTERM/SIGINT, seconds requests in flight get to finish (``IDENT_SHUTDOWN_TIMEOUT_S``,
         default 10; streams are closed with 1001 first): the server stops within about this.
+    header_timeout_s : float
+        Seconds a client has to send a request's line and headers, from the connection's
+        start or their first byte (``IDENT_HEADER_TIMEOUT_S``, default 10); then 408 and the
+        connection closed (:mod:`ident_service.protocol`).
+    body_timeout_s : float
+        Seconds a client may pause while sending a request's body (``IDENT_BODY_TIMEOUT_S``,
+        default 30; a slow but steady upload is never cut); then 408 and the connection closed.
     workers : int
         Worker processes for estimation jobs (``IDENT_WORKERS``, default 1).
     dask_scheduler : str or None
@@ -159,6 +166,8 @@ class Settings(BaseSettings):
     cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
     max_upload_mb: float = Field(default=200.0, gt=0)
     shutdown_timeout_s: float = Field(default=10.0, gt=0, le=600)
+    header_timeout_s: float = Field(default=10.0, gt=0, le=3600)
+    body_timeout_s: float = Field(default=30.0, gt=0, le=3600)
     workers: int = Field(default=1, ge=1, le=64)
     dask_scheduler: str | None = None
     heartbeat_s: float = Field(default=2.0, gt=0, le=60)
