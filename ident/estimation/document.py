@@ -4,7 +4,8 @@ An estimate read from a file or received by the service is data from elsewhere: 
 must have the type and the shape :meth:`Estimate.to_dict` writes, or the reader raises an
 :class:`~ident.errors.InputError` naming the field (never a ``TypeError`` or a ``ValueError``
 from deep inside numpy). Numbers are JSON numbers, or the strings ``"nan"``, ``"inf"`` and
-``"-inf"`` that :meth:`Estimate.to_dict` writes for them.
+``"-inf"`` that :meth:`Estimate.to_dict` writes for them; arrays are lists (or tuples, from
+Python).
 
 Examples
 --------
@@ -24,6 +25,9 @@ from ident.errors import InputError
 
 #: What :meth:`Estimate.to_dict` writes for the floats JSON has no number for.
 SPECIAL_NUMBERS = frozenset({"nan", "inf", "-inf"})
+
+#: Arrays of the JSON form: lists, or tuples from Python callers (never a string).
+ARRAY_TYPES = (list, tuple)
 
 REQUIRED_TEXT = ("robot", "robot_name", "model", "method")
 REQUIRED_TEXT_LISTS = ("joint_names", "axes", "names", "expressions")
@@ -50,7 +54,7 @@ def _is_finite(value: Any) -> bool:
 def _vector(data: Mapping[str, Any], name: str, length: int | None, where: str = "") -> None:
     value = data[name]
     name = where + name
-    if not isinstance(value, list) or not all(_is_number(v) for v in value):
+    if not isinstance(value, ARRAY_TYPES) or not all(_is_number(v) for v in value):
         raise _fail(f"{name!r} must be a list of numbers")
     if length is not None and len(value) != length:
         raise _fail(f"{name!r} has {len(value)} numbers, the estimate names {length}")
@@ -61,7 +65,7 @@ def _matrix(
 ) -> None:
     value = data[name]
     name = where + name
-    if not isinstance(value, list) or not all(isinstance(row, list) for row in value):
+    if not isinstance(value, ARRAY_TYPES) or not all(isinstance(row, ARRAY_TYPES) for row in value):
         raise _fail(f"{name!r} must be a list of rows (lists of numbers)")
     widths = {len(row) for row in value}
     if len(widths) > 1:
@@ -77,7 +81,7 @@ def _matrix(
 
 def _text_list(data: Mapping[str, Any], name: str) -> None:
     value = data[name]
-    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+    if not isinstance(value, ARRAY_TYPES) or not all(isinstance(v, str) for v in value):
         raise _fail(f"{name!r} must be a list of strings")
 
 
@@ -92,10 +96,10 @@ def _path(value: Any, q: int) -> None:
 
 
 def _warnings(value: Any) -> None:
-    if not isinstance(value, list):
+    if not isinstance(value, ARRAY_TYPES):
         raise _fail("'warnings' must be a list of {code, message}")
     for item in value:
-        pair = isinstance(item, list) and len(item) == 2
+        pair = isinstance(item, ARRAY_TYPES) and len(item) == 2  # JSON, or (code, message)
         if not (pair or isinstance(item, Mapping)) or not all(
             isinstance(v, str) for v in (item.values() if isinstance(item, Mapping) else item)
         ):

@@ -47,6 +47,29 @@ def test_an_estimates_own_json_passes_and_round_trips(document):
         Estimate.from_dict([document])
 
 
+def _tuples(value):
+    if isinstance(value, dict):
+        return {k: _tuples(v) for k, v in value.items()}
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def test_the_same_document_with_tuples_from_python_passes(document):
+    """A Python caller's tuples (a SanityWarning is a (code, message) tuple) are arrays too."""
+    from ident.identification.sanity import SanityWarning
+
+    data = _tuples(document)
+    data["warnings"] = (SanityWarning("degrees", "x"),)
+    again = Estimate.from_dict(data)
+    assert again.warnings == ({"code": "degrees", "message": "x"},)
+    assert json.loads(again.to_json()) == {
+        **document,
+        "warnings": [dict(code="degrees", message="x")],
+    }
+    for text in ("abc", b"abc"):  # a string is not an array of characters
+        with pytest.raises(InputError, match="'values' must be a list"):
+            Estimate.from_dict({**document, "values": text})
+
+
 #: in-place changes of a good document, and what the error says
 MUTATIONS = {
     "robot missing": (lambda d: d.pop("robot"), "'robot' is missing"),
