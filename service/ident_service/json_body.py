@@ -3,8 +3,8 @@
 FastAPI decodes a JSON body with ``await request.json()`` on the event loop; routers built
 with ``route_class=JSONRoute`` decode it in a worker thread with
 :func:`ident_service.jsonsafe.loads`
-(``Limits.max_json_body_bytes``, ``Limits.max_json_depth``); a body over a limit is a 413 or
-a 422 before :func:`json.loads` sees it.
+(``Limits.max_json_body_bytes``, ``Limits.max_json_depth``, ``Limits.max_json_members``); a
+body over a limit is a 413 or a 422 before :func:`json.loads` sees it.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ class ThreadedJSONRequest(Request):
                 body,
                 max_bytes=limits.max_json_body_bytes,
                 max_depth=limits.max_json_depth,
+                max_members=limits.max_json_members,
             )
             try:
                 self._json = await anyio.to_thread.run_sync(decode)

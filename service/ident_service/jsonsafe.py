@@ -1,7 +1,8 @@
 """JSON decoding with the size and nesting checks first, for request bodies and websocket frames.
 
-The nesting depth is measured on the raw text with vectorized byte operations (brackets outside
-strings), so a deeply nested document is refused before :func:`json.loads` recurses into it.
+The nesting depth and the number of object members are measured on the raw text with
+vectorized byte operations (brackets and colons outside strings), so a deeply nested document
+or a dictionary of a million keys is refused before :func:`json.loads` makes it.
 Callers run :func:`loads` in a worker thread: it is the heavy part of a large message.
 """
 
@@ -9,7 +10,7 @@ from __future__ import annotations
 
 import json
 import sys
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -33,39 +34,74 @@ _STEP[[ord("["), ord("{")]] = 1
 _STEP[[ord("]"), ord("}")]] = -1
 
 
-def nesting_depth(data: bytes) -> int:
-    """Deepest nesting of ``[`` and ``{`` outside strings in a JSON text.
+class Shape(NamedTuple):
+    """What a JSON text holds, measured on its bytes before it is decoded.
+
+    Attributes
+    ----------
+    depth : int
+        Deepest nesting of ``[`` and ``{``.
+    members : int
+        Object members (``"key": value`` pairs) in all objects together.
+    """
+
+    depth: int
+    members: int
+
+
+def shape(data: bytes) -> Shape:
+    """The nesting depth and the object members of a JSON text, outside its strings.
 
     Escaped backslashes and quotes are removed first, so the quotes left delimit strings.
     Vectorized (numpy releases the GIL in these loops): about 40 ms for 8 MB.
     """
     cleaned = data.replace(b"\\\\", b"").replace(b'\\"', b"")
     a = np.frombuffer(cleaned, dtype=np.uint8)
-    step = _STEP[a]
+    outside = np.ones(a.size, dtype=bool)
     quotes = np.flatnonzero(a == ord('"'))
-    if quotes.size:  # zero the steps inside strings: between an opening and a closing quote
+    if quotes.size:  # between an opening and a closing quote: inside a string
         edge = np.zeros(a.size + 1, dtype=np.int8)
         edge[quotes[0::2]] += 1
         edge[quotes[1::2]] -= 1
-        step[np.cumsum(edge[:-1], dtype=np.int8).view(bool)] = 0
-    return int(np.cumsum(step, dtype=np.int64).max(initial=0))
+        outside = ~np.cumsum(edge[:-1], dtype=np.int8).view(bool)
+    step = _STEP[a] * outside
+    depth = int(np.cumsum(step, dtype=np.int64).max(initial=0))
+    members = int(np.count_nonzero((a == ord(":")) & outside))
+    return Shape(depth, members)
 
 
-def loads(data: str | bytes, *, max_bytes: int, max_depth: int) -> Any:
-    """``json.loads`` after checking the size (bytes) and the nesting depth.
+def loads(
+    data: str | bytes, *, max_bytes: int, max_depth: int, max_members: int | None = None
+) -> Any:
+    """``json.loads`` after checking the size (bytes), the nesting depth and the members.
+
+    Parameters
+    ----------
+    data : str or bytes
+        The JSON text.
+    max_bytes, max_depth : int
+        Largest text, bytes; deepest nesting.
+    max_members : int, optional
+        Most object members (``"key": value`` pairs) of all objects together: a dictionary of
+        a million keys costs seconds to decode and validate, with the interpreter lock held.
 
     Raises
     ------
     JSONLimitError
-        Too large, too deep, or not JSON (the message says which, without echoing the input);
-        an integer too long for Python to convert counts as not JSON.
+        Too large (``"size"``: bytes or members), too deep, or not JSON (the message says
+        which, without echoing the input); an integer too long for Python to convert counts
+        as not JSON.
     """
     raw = data.encode("utf-8", errors="surrogatepass") if isinstance(data, str) else data
     if len(raw) > max_bytes:
         raise JSONLimitError("size", f"JSON of {len(raw)} bytes exceeds the limit of {max_bytes}")
-    depth = nesting_depth(raw)
+    depth, members = shape(raw)
     if depth > max_depth:
         raise JSONLimitError("depth", f"JSON nested {depth} deep exceeds the limit of {max_depth}")
+    if max_members is not None and members > max_members:
+        raise JSONLimitError(
+            "size", f"JSON of {members} object members exceeds the limit of {max_members}"
+        )
     try:
         return json.loads(raw)
     except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:

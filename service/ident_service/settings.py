@@ -59,6 +59,12 @@ class Limits(BaseSettings):
     max_json_depth : int
         Deepest nesting of a JSON websocket message or request body (``IDENT_MAX_JSON_DEPTH``,
         32).
+    max_json_members : int
+        Most object members (``"key": value`` pairs, all objects together) of a JSON body or
+        websocket message (``IDENT_MAX_JSON_MEMBERS``, 100 000), counted on the raw text
+        before it is decoded: a dictionary of 1.8 million keys in ``known`` held the event
+        loop for seconds. A request names at most a few thousand (a 256-joint robot's
+        ``known`` parameters); tables are arrays, which have no members.
     max_json_body_bytes : int
         Largest JSON request body, bytes (``IDENT_MAX_JSON_BODY_BYTES``, 32 MiB); uploads
         (multipart) have ``IDENT_MAX_UPLOAD_MB``.
@@ -86,6 +92,7 @@ class Limits(BaseSettings):
     max_frame_bytes: int = Field(default=8 * MiB, ge=1024)
     max_text_frame_bytes: int = Field(default=1 * MiB, ge=1024)
     max_json_depth: int = Field(default=32, ge=4, le=1000)
+    max_json_members: int = Field(default=100_000, ge=100)
     max_json_body_bytes: int = Field(default=32 * MiB, ge=1024)
     max_estimate_bytes: int = Field(default=8 * MiB, ge=1024)
     max_job_seconds: float = Field(default=3600.0, gt=0)

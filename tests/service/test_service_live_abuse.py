@@ -66,6 +66,62 @@ def test_health_answers_within_a_second_during_the_largest_frames(live_server_fa
         print(f"{kind} frame of {ready[1]} bytes: /health max {max(latencies):.3f} s")
 
 
+def during_health_polls(url: str, request) -> tuple[httpx.Response, float]:
+    """``request()``'s answer and the slowest ``GET /health`` while it ran, s."""
+    stop, latencies = threading.Event(), []
+    poller = threading.Thread(target=poll_health, args=(url, stop, latencies))
+    poller.start()
+    try:
+        time.sleep(0.3)
+        answer = request()
+        time.sleep(0.2)
+    finally:
+        stop.set()
+        poller.join()
+    assert len(latencies) >= 5
+    return answer, max(latencies)
+
+
+def members_body(n: int) -> bytes:
+    """A POST /estimates body whose ``known`` has ``n`` keys (``n + 3`` members in all)."""
+    known = ",".join(f'"k{i}":0' for i in range(n))
+    return (
+        '{"robot": "planar3", "log_ids": ["log-0123456789abcdef"], "known": {' + known + "}}"
+    ).encode()
+
+
+@pytest.mark.parametrize("members", [1_800_000, 99_998])
+def test_a_body_of_too_many_members_is_refused_before_decoding(live_server_factory, members):
+    """1.8 M keys in ``known`` (25 MB, under the 32 MiB body limit) held /health for seconds
+    while they were decoded and validated on the loop; now the members are counted on the raw
+    text: 413 at once. With the limit set out of the way the same body shows what it cost."""
+    body = members_body(members)
+    assert len(body) < Limits().max_json_body_bytes
+    headers = {"content-type": "application/json"}
+    for limit, status in ((None, 413), ("1000000000", None)):
+        env = {} if limit is None else {"IDENT_MAX_JSON_MEMBERS": limit}
+        server = live_server_factory(**env).start()
+
+        def post(server=server) -> httpx.Response:
+            return httpx.post(f"{server.url}/estimates", content=body, headers=headers, timeout=120)
+
+        answer, slowest = during_health_polls(server.url, post)
+        print(f"{members} members, IDENT_MAX_JSON_MEMBERS={limit or 'default'}: "
+              f"{answer.status_code}, /health max {slowest:.3f} s")  # fmt: skip
+        server.stop()
+        if status is None:  # the limit out of the way: decoded and validated
+            assert answer.status_code in (404, 422), answer.text
+            continue
+        assert answer.status_code == 413, answer.text
+        assert f"JSON of {members + 3} object members exceeds the limit of 100000" in answer.text
+        assert slowest < 1.0, slowest
+    # positive control: the limit itself passes the check (and fails later, on the log)
+    server = live_server_factory().start()
+    r = httpx.post(f"{server.url}/estimates", content=members_body(99_997), headers=headers,
+                   timeout=120)  # fmt: skip
+    assert r.status_code in (404, 422) and "object members" not in r.text, r.text
+
+
 def running_job(client: httpx.Client, log_id: str, hook: str) -> dict:
     """A job whose worker stalls (``sleep:SECONDS`` or ``wait:PATH``), once it runs."""
     body = {"log_ids": [log_id], "robot": "planar3", "method": "ols", "report": False,

@@ -233,7 +233,12 @@ def import_estimate(
             "(IDENT_MAX_ESTIMATE_BYTES)"
         )
     try:
-        document = jsonsafe.loads(data, max_bytes=len(data), max_depth=limits.max_json_depth)
+        document = jsonsafe.loads(
+            data,
+            max_bytes=len(data),
+            max_depth=limits.max_json_depth,
+            max_members=limits.max_json_members,
+        )
     except jsonsafe.JSONLimitError as exc:
         raise BadRequest(f"the estimate must be a JSON document: {exc}") from None
     # every field's type and shape checked (an IdentError, 422, names the first wrong one)

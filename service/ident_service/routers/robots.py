@@ -226,7 +226,10 @@ def _parse_json_field(text: str | None, what: str, limits: Limits):
         return None
     try:
         return jsonsafe.loads(
-            text, max_bytes=limits.max_json_body_bytes, max_depth=limits.max_json_depth
+            text,
+            max_bytes=limits.max_json_body_bytes,
+            max_depth=limits.max_json_depth,
+            max_members=limits.max_json_members,
         )
     except jsonsafe.JSONLimitError as exc:
         raise BadRequest(f"{what} must be JSON: {exc}") from None

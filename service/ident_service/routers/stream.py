@@ -61,7 +61,10 @@ def _json(text: str, limits: Limits) -> dict:
     """A JSON object from a text frame, size and nesting checked before decoding (thread)."""
     try:
         message = jsonsafe.loads(
-            text, max_bytes=limits.max_text_frame_bytes, max_depth=limits.max_json_depth
+            text,
+            max_bytes=limits.max_text_frame_bytes,
+            max_depth=limits.max_json_depth,
+            max_members=limits.max_json_members,
         )
     except jsonsafe.JSONLimitError as exc:
         code = CLOSE_TOO_BIG if exc.kind == "size" else CLOSE_INVALID
