@@ -2,9 +2,10 @@
 
 FastAPI decodes a JSON body with ``await request.json()`` on the event loop; routers built
 with ``route_class=JSONRoute`` decode it in a worker thread with
-:func:`ident_service.jsonsafe.loads`
-(``Limits.max_json_body_bytes``, ``Limits.max_json_depth``, ``Limits.max_json_members``); a
-body over a limit is a 413 or a 422 before :func:`json.loads` sees it.
+:func:`ident_service.jsonsafe.loads` (``Limits.max_json_body_bytes``, ``max_json_depth``,
+``max_json_members``); a body over a limit is a 413 or a 422 before :func:`json.loads` sees
+it. A route can answer before its body is read at all (an unknown resource):
+:func:`checked_before_the_body`.
 """
 
 from __future__ import annotations
@@ -45,13 +46,36 @@ class ThreadedJSONRequest(Request):
         return self._json
 
 
+_CHECK_FIRST = "__ident_check_first__"
+
+
+def checked_before_the_body(check: Callable[[Request], None]):
+    """Mark an endpoint of a :class:`JSONRoute` so that ``check(request)`` runs before its body
+    is read: a request for a resource the caller cannot have (``check`` raises, e.g. a 404) is
+    answered at once, whatever it sends (the unread body is discarded, the connection kept).
+
+    ``check`` is synchronous (it may query the database) and runs in a worker thread; the
+    route's path parameters are in ``request.path_params``, not validated yet.
+    """
+
+    def mark(endpoint):
+        setattr(endpoint, _CHECK_FIRST, check)
+        return endpoint
+
+    return mark
+
+
 class JSONRoute(APIRoute):
-    """An API route whose JSON body is decoded by :class:`ThreadedJSONRequest`."""
+    """An API route whose JSON body is decoded by :class:`ThreadedJSONRequest`, after the
+    endpoint's :func:`checked_before_the_body` check if it has one."""
 
     def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
         handler = super().get_route_handler()
+        check = getattr(self.endpoint, _CHECK_FIRST, None)
 
         async def threaded(request: Request) -> Response:
+            if check is not None:
+                await anyio.to_thread.run_sync(check, request)
             return await handler(ThreadedJSONRequest(request.scope, request.receive))
 
         return threaded

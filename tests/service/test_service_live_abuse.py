@@ -122,6 +122,51 @@ def test_a_body_of_too_many_members_is_refused_before_decoding(live_server_facto
     assert r.status_code in (404, 422) and "object members" not in r.text, r.text
 
 
+def table_body(rows: int) -> bytes:
+    """A feedforward request of a 3-joint table trajectory of ``rows`` rows."""
+    t = ",".join(f"{i * 0.001:.6f}" for i in range(rows))
+    q = ",".join("[0.123456789,0.234567891,0.345678912]" for _ in range(rows))
+    return f'{{"trajectory": {{"kind": "table", "t": [{t}], "q": [{q}]}}}}'.encode()
+
+
+def test_a_large_body_for_a_job_not_there_is_404_before_it_is_read(live_server_factory):
+    """28 MB for POST /estimates/{id}/feedforward of an unknown (or another owner's) job was
+    decoded and validated before the 404 (2.5 s of /health held, +0.9 GB); now the job is
+    looked up first. Positive control: the same body for a finished job is read (and refused
+    on its rows, a 422)."""
+    body = table_body(650_000)
+    assert 25e6 < len(body) < Limits().max_json_body_bytes
+    server = live_server_factory().start()
+    headers = {"content-type": "application/json"}
+    with httpx.Client(base_url=server.url, timeout=180) as client:
+        log = client.post("/logs", files={"file": (MCAP.name, MCAP.read_bytes())}).json()
+        job = client.post("/estimates", json={"log_ids": [log["id"]], "robot": "planar3"}).json()
+        assert wait(client, job["id"])["status"] == "done"
+        rss_before = psutil.Process(server.proc.pid).memory_info().rss
+        for job_id, status in (("job-0123456789abcdef", 404), (job["id"], 422)):
+
+            def post(job_id=job_id) -> httpx.Response:
+                start = time.perf_counter()
+                answer = client.post(
+                    f"/estimates/{job_id}/feedforward", content=body, headers=headers
+                )
+                answer.elapsed_s = time.perf_counter() - start
+                return answer
+
+            answer, slowest = during_health_polls(server.url, post)
+            grown = psutil.Process(server.proc.pid).memory_info().rss - rss_before
+            print(f"{len(body) / 1e6:.0f} MB to {status}: {answer.elapsed_s:.2f} s, /health max "
+                  f"{slowest:.3f} s, server RSS +{grown / 1e6:.0f} MB")  # fmt: skip
+            assert answer.status_code == status, answer.text[:300]
+            if status == 404:
+                assert "no estimate 'job-0123456789abcdef'" in answer.json()["detail"]
+                assert slowest < 0.5, slowest
+                assert grown < 100e6, grown
+            else:
+                assert "IDENT_MAX_REQUEST_ROWS" in answer.json()["detail"]
+        assert client.get("/health").status_code == 200  # the connection and the server kept
+
+
 def running_job(client: httpx.Client, log_id: str, hook: str) -> dict:
     """A job whose worker stalls (``sleep:SECONDS`` or ``wait:PATH``), once it runs."""
     body = {"log_ids": [log_id], "robot": "planar3", "method": "ols", "report": False,

@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+import re
 from typing import Annotated, Any
 
-from fastapi import APIRouter, File, Path, Query, Response, UploadFile, status
+from fastapi import APIRouter, File, Path, Query, Request, Response, UploadFile, status
 from fastapi.responses import FileResponse
 from sqlalchemy import func, select
 
 from ident_service import jsonsafe
-from ident_service.deps import ApiKeyDep, PrincipalDep, RunnerDep, SettingsDep, StorageDep
+from ident_service.deps import (
+    ApiKeyDep,
+    PrincipalDep,
+    RunnerDep,
+    SettingsDep,
+    StorageDep,
+    principal_of,
+)
 from ident_service.errors import BadRequest, Conflict, NotFound, PayloadTooLarge
 from ident_service.json_body import JSONRoute
 from ident_service.lifecycle import cancel_job, delete_jobs
@@ -143,6 +151,15 @@ def _get_job(storage: Storage, job_id: str, viewer: Viewer) -> JobRow:
     if row is None or not may_see(viewer, row.owner_key):
         raise NotFound(f"no estimate {job_id!r}; GET /estimates lists the jobs")
     return row
+
+
+def visible_job_first(request: Request) -> None:
+    """The :func:`~ident_service.json_body.checked_before_the_body` check of the routes of
+    one job: :class:`NotFound` before the body is read when the caller does not see the job
+    (a malformed id is left to the route's own validation, a 422)."""
+    job_id = request.path_params.get("job_id", "")
+    if re.fullmatch(ID_PATTERN, job_id):
+        _get_job(request.app.state.storage, job_id, principal_of(request))
 
 
 @router.post(

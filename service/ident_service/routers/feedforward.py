@@ -11,9 +11,9 @@ from fastapi.responses import JSONResponse, Response
 from ident import feedforward as ff
 from ident_service.deps import ApiKeyDep, PrincipalDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest
-from ident_service.json_body import JSONRoute
+from ident_service.json_body import JSONRoute, checked_before_the_body
 from ident_service.robots import get_robot
-from ident_service.routers.estimates import _get_job, estimate_of
+from ident_service.routers.estimates import _get_job, estimate_of, visible_job_first
 from ident_service.schemas import ID_PATTERN, Error, FeedforwardOut, FeedforwardRequest
 
 router = APIRouter(
@@ -69,6 +69,7 @@ def _recorded(estimate: dict, robot, robot_id: str):
     },
     summary="PD+ feedforward table tau_ff = M^ ddq_d + C^ dq_d + G^ along a trajectory",
 )
+@checked_before_the_body(visible_job_first)
 def feedforward_table(
     body: FeedforwardRequest,
     storage: StorageDep,

@@ -12,15 +12,18 @@ from fastapi.responses import JSONResponse, Response
 from ident.errors import IdentError
 from ident_service.deps import ApiKeyDep, PrincipalDep, SettingsDep, StorageDep
 from ident_service.errors import BadRequest, NotFound
+from ident_service.json_body import JSONRoute, checked_before_the_body
 from ident_service.logs_store import scrub
 from ident_service.mapping import log_mapping, merge_mounts, mount_words, mounted
 from ident_service.ownership import may_see
 from ident_service.robots import get_robot
-from ident_service.routers.estimates import _get_job, estimate_of
+from ident_service.routers.estimates import _get_job, estimate_of, visible_job_first
 from ident_service.schemas import ID_PATTERN, Error, PredictionOut, PredictRequest
 from ident_service.storage import LogRow
 
-router = APIRouter(prefix="/estimates", tags=["predict"], dependencies=[ApiKeyDep])
+router = APIRouter(
+    prefix="/estimates", tags=["predict"], dependencies=[ApiKeyDep], route_class=JSONRoute
+)
 
 
 @router.post(
@@ -37,6 +40,7 @@ router = APIRouter(prefix="/estimates", tags=["predict"], dependencies=[ApiKeyDe
     },
     summary="The model's prediction of what a log measured, at its stamps (`ident predict`)",
 )
+@checked_before_the_body(visible_job_first)
 def predict_log(
     body: PredictRequest,
     storage: StorageDep,
