@@ -7,7 +7,8 @@ class that gives
 
 - a request's head (request line and headers) ``header_timeout_s`` from the connection's start
   or the head's first byte: past it the client gets ``408 Request Timeout`` and the connection
-  is closed;
+  is closed (closed without an answer when nothing of a request came, as uvicorn closes an
+  idle keep-alive connection);
 - a request's body ``body_timeout_s`` between two reads: past it (a client that stops sending)
   the route sees the client gone, the client gets a 408 if no response had begun, and the
   connection is closed. Time the route takes to read is not counted (reading paused by flow
@@ -105,6 +106,9 @@ class TimedH11Protocol(H11Protocol):
         idle = self.cycle is None or self.cycle.response_complete
         if what == "head" and not idle:
             return  # a response is being sent: the head of the next request waits for it
+        if what == "head" and not self.conn.trailing_data[0]:
+            self.transport.close()  # nothing of a request: closed as an idle keep-alive one
+            return
         client = f"{self.client[0]}:{self.client[1]}" if self.client else "a client"
         seconds = self.header_timeout_s if what == "head" else self.body_timeout_s
         if what == "head":

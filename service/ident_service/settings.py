@@ -139,7 +139,7 @@ class Settings(BaseSettings):
     header_timeout_s : float
         Seconds a client has to send a request's line and headers, from the connection's
         start or their first byte (``IDENT_HEADER_TIMEOUT_S``, default 10); then 408 and the
-        connection closed (:mod:`ident_service.protocol`).
+        connection closed, without the 408 when nothing came (:mod:`ident_service.protocol`).
     body_timeout_s : float
         Seconds a client may pause while sending a request's body (``IDENT_BODY_TIMEOUT_S``,
         default 30; a slow but steady upload is never cut); then 408 and the connection closed.

@@ -4,10 +4,10 @@ Before: uvicorn timed out only idle keep-alive connections; a connection opened 
 silent, a request head sent a byte at a time or a body that stopped half-way held its socket
 for good. Now the head has ``IDENT_HEADER_TIMEOUT_S`` from the connection's start (or the
 head's first byte) and the body ``IDENT_BODY_TIMEOUT_S`` between two reads; both answer 408
-and close. The server runs here with 1.5 s for each; the positive controls send as slowly as
-the deadlines allow and succeed: a head in two parts, a body paused under the deadline many
-times over a longer total time, keep-alive pauses longer than the head deadline, a websocket
-silent past both.
+and close (a connection that sent nothing is closed without an answer). The server runs here
+with 1.5 s for each; the positive controls send as slowly as the deadlines allow and succeed:
+a head in two parts, a body paused under the deadline many times over a longer total time,
+keep-alive pauses longer than the head deadline, a websocket silent past both.
 """
 
 from __future__ import annotations
@@ -79,9 +79,21 @@ def assert_alive(server: LiveServer) -> None:
     assert server.proc.poll() is None
 
 
-def test_a_silent_connection_gets_408_and_is_closed(server):
+def test_a_silent_connection_is_closed_at_the_deadline(server):
+    """Nothing of a request: closed without an answer, as an idle keep-alive connection."""
     start = time.monotonic()
     with opened(server) as sock:
+        answer = read_until_closed(sock)
+    elapsed = time.monotonic() - start
+    assert answer == b""
+    assert DEADLINE_S - 0.1 <= elapsed <= DEADLINE_S + SLACK_S, elapsed
+    assert_alive(server)
+
+
+def test_a_partial_head_gets_408_and_is_closed(server):
+    with opened(server) as sock:
+        sock.sendall(b"GET /health HTTP/1.1\r\nhost: x\r\n")
+        start = time.monotonic()
         answer = read_until_closed(sock)
     elapsed = time.monotonic() - start
     assert answer.startswith(b"HTTP/1.1 408 "), answer[:200]
