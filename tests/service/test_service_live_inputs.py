@@ -143,3 +143,65 @@ def test_log_bombs_get_a_short_4xx_with_bounded_server_memory(live_server_factor
             assert peak - idle < BOUND_MB
             alive(server, client)
         assert client.get("/logs").json()["total"] == 1  # nothing of the bombs was stored
+
+
+def big_csv(path: Path, target_bytes: int) -> Path:
+    """A planar3 log in the bundled CSV's columns, ``target_bytes`` long: full-precision
+    random values (blocks of rows repeated under new times), as a logger writes them."""
+    import numpy as np
+
+    header = (datasets_dir() / "logs" / "planar3_excitation.csv").open().readline()
+    rng = np.random.default_rng(0)
+    block = [",".join(f"{v:.17g}" for v in row) for row in rng.normal(size=(10_000, 15))]
+    with open(path, "w") as fh:
+        fh.write(header)
+        written, i = len(header), 0
+        while written < target_bytes:
+            line = f"{i * 1e-3:.6f},{block[i % len(block)]}\n"
+            fh.write(line)
+            written, i = written + len(line), i + 1
+    return path
+
+
+def own_peak_mb(pid: int) -> float:
+    """The peak RSS (VmHWM) of one process, MiB."""
+    status = Path(f"/proc/{pid}/status").read_text()
+    return next(int(x.split()[1]) for x in status.splitlines() if x.startswith("VmHWM")) / 1024
+
+
+def test_a_csv_near_the_upload_limit_costs_at_most_4x_its_size(live_server_factory, tmp_path):
+    """A 180 MB CSV (the upload limit is 200 MiB) peaked at 4.1 GB in the server, 24x the file.
+    The budget is 4x for a CSV, the Log included: the server's own peak above idle while it
+    inspects and stores the upload, and the job's worker while it identifies on it (each
+    against its own peak before)."""
+    path = big_csv(tmp_path / "big.csv", 180_000_000)
+    size_mb = path.stat().st_size / MiB
+    server = live_server_factory().start()
+    mcap = (datasets_dir() / "logs" / "planar3_excitation.mcap").read_bytes()
+    with httpx.Client(base_url=server.url, timeout=600.0) as client:
+        # warm up: a real upload and job, so the readers' imports count in the idle peaks
+        log = client.post("/logs", files={"file": ("ok.mcap", mcap)}).json()
+        job = client.post("/estimates", json={"log_ids": [log["id"]], "robot": "planar3"})
+        from tests.service.waiting import wait
+
+        assert wait(client, job.json()["id"])["status"] == "done"
+        idle, tree_idle = own_peak_mb(server.proc.pid), tree_peak_mb(server.proc.pid)
+        with path.open("rb") as fh:
+            r = client.post("/logs", files={"file": ("big.csv", fh)})
+        assert r.status_code == 201, r.text
+        rows = r.json()["summary"]["rows"]
+        assert rows == sum(1 for _ in path.open()) - 1
+        upload = own_peak_mb(server.proc.pid) - idle
+        tree_idle += upload  # the server's peak is in the tree's: the job's part is the rest
+        body = {"log_ids": [r.json()["id"]], "robot": "planar3", "report": False}
+        job = wait(client, client.post("/estimates", json=body).json()["id"], timeout=600)
+        assert job["status"] == "done", job
+        assert job["estimate"]["data"]["n_samples"] == rows
+        tree = tree_peak_mb(server.proc.pid) - tree_idle
+        print(f"\n{size_mb:.0f} MiB CSV: upload +{upload:.0f} MiB in the server "
+              f"({upload / size_mb:.1f}x), job +{tree:.0f} MiB in the workers "
+              f"({tree / size_mb:.1f}x)")  # fmt: skip
+        assert upload < 4 * size_mb
+        assert tree < 4 * size_mb
+        assert upload > 0.5 * size_mb  # the measure sees the parse (the log is read whole)
+        alive(server, client)
