@@ -171,8 +171,8 @@ def test_feedforward_refuses_when_alpha_cannot_be_deduced(env):
     assert r.json()["error"] == "FeedforwardError" and "cannot be deduced" in r.json()["detail"]
 
 
-def test_feedforward_trajectories_and_bad_requests(env):
-    client, _ = env
+def imported_true_estimate(client) -> str:
+    """The job id of planar3's true base parameters, imported as an estimate."""
     robot = planar3()
     bp = base_parameters(robot)
     estimate = Estimate(
@@ -189,9 +189,14 @@ def test_feedforward_trajectories_and_bad_requests(env):
         method="true",
         known=dict(robot.known),
     )
-    job_id = client.post(
-        "/estimates/import", files={"file": ("e.json", estimate.to_json())}
-    ).json()["id"]
+    r = client.post("/estimates/import", files={"file": ("e.json", estimate.to_json())})
+    assert r.status_code == 201, r.text
+    return r.json()["id"]
+
+
+def test_feedforward_trajectories_and_bad_requests(env):
+    client, _ = env
+    job_id = imported_true_estimate(client)
     url = f"/estimates/{job_id}/feedforward"
     quintic = {"kind": "quintic", "q0": [0, 0, 0], "q1": [1, -1, 0.5], "duration": 2.0}
     r = client.post(url, json={"trajectory": quintic, "rate": 50})
@@ -308,12 +313,13 @@ def test_nan_in_json_requests_is_422(env):
     quintic = (
         '{"trajectory": {"kind": "quintic", "q0": [0, 0, NaN], "q1": [1, 1, 1], "duration": 1}}'
     )
-    r = client.post(
-        "/estimates/est-0123456789abcdef/feedforward",
-        content=quintic,
-        headers={"content-type": "application/json"},
-    )
-    assert r.status_code == 422
+    headers = {"content-type": "application/json"}
+    job_id = imported_true_estimate(client)
+    r = client.post(f"/estimates/{job_id}/feedforward", content=quintic, headers=headers)
+    assert r.status_code == 422 and "finite" in r.text, r.text
+    # a job not there is a 404 before the body is read, whatever the body holds
+    r = client.post("/estimates/est-0123456789abcdef/feedforward", content=quintic, headers=headers)
+    assert r.status_code == 404, r.text
 
 
 @pytest.mark.slow
