@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy import select
 
+from ident.limits import ReadLimits
 from ident.robot import BUILTIN_ROBOTS, Robot, Sensor, bundled_urdfs, load_robot
 from ident_service.errors import Conflict, NotFound
 from ident_service.ownership import Viewer, may_see, owner_name, same_owner, visible
@@ -37,16 +38,28 @@ def sensor_from_dict(data: dict[str, Any]) -> Sensor:
     )
 
 
+#: Limits a stored URDF is parsed again with: it passed the service's own when it was
+#: uploaded (``IDENT_MAX_JOINTS`` may be above the library's default).
+STORED_URDF_LIMITS = ReadLimits(max_joints=1 << 30)
+
+
 @lru_cache(maxsize=64)
 def _build_cached(kind: str, name: str, path: str, sensor_key: str, gravity: tuple) -> Robot:
+    """The robot of a spec. An uploaded URDF is parsed in the isolated parser process, never
+    in this one: Pinocchio's parse of a 256-joint URDF peaks at 1.1 GB, and the robot it
+    leaves (plain arrays) costs a few hundred kB."""
     import json
 
     if kind in ("builtin", "bundled"):
         return load_robot(name)
-    from ident.robot.urdf import from_urdf
+    from ident.robot.isolated import from_urdf_isolated
 
-    return from_urdf(
-        Path(path), sensor=sensor_from_dict(json.loads(sensor_key)), gravity=gravity, name=name
+    return from_urdf_isolated(
+        Path(path),
+        sensor=sensor_from_dict(json.loads(sensor_key)),
+        gravity=gravity,
+        name=name,
+        limits=STORED_URDF_LIMITS,
     )
 
 

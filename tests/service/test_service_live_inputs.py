@@ -205,3 +205,28 @@ def test_a_csv_near_the_upload_limit_costs_at_most_4x_its_size(live_server_facto
         assert tree < 4 * size_mb
         assert upload > 0.5 * size_mb  # the measure sees the parse (the log is read whole)
         alive(server, client)
+
+
+@pytest.mark.parametrize("joints, max_joints", [(256, None), (280, "300")])
+def test_a_large_robot_is_parsed_outside_the_server(live_server_factory, joints, max_joints):
+    """A 256-joint URDF (the default max_joints) was parsed again by Pinocchio in the server
+    process on every first use (1.1 GB peak there); the upload's parse was isolated, the use
+    was not. Now every parse runs in the isolated parser process. A URDF accepted under a
+    raised IDENT_MAX_JOINTS was refused on use (parsed again under the default limits)."""
+    env = {} if max_joints is None else {"IDENT_MAX_JOINTS": max_joints}
+    server = live_server_factory(**env).start()
+    urdf = bombs.chain_urdf(joints).encode()
+    with httpx.Client(base_url=server.url, timeout=120.0) as client:
+        r = client.post("/robots", files={"file": ("chain.urdf", urdf)}, data={"name": "chain"})
+        assert r.status_code == 201, r.text
+        robot_id = r.json()["id"]
+        idle = own_peak_mb(server.proc.pid)
+        got = client.get(f"/robots/{robot_id}")
+        assert got.status_code == 200, got.text
+        assert got.json()["n_joints"] == joints
+        listed = client.get("/robots", params={"source": "uploaded"}).json()
+        assert [x["n_joints"] for x in listed["items"]] == [joints]
+        grown = own_peak_mb(server.proc.pid) - idle
+        print(f"\n{joints}-joint URDF used: server peak +{grown:.0f} MiB")
+        assert grown < 100, grown
+        alive(server, client)
