@@ -66,4 +66,7 @@ def serve(
         log_level=log_level,
         # bigger frames are refused (1009) before they are decoded
         ws_max_size=max(settings.limits.max_frame_bytes, settings.limits.max_text_frame_bytes),
+        # no permessage-deflate: its zlib runs on the event loop (8 MiB frames from six
+        # streams held /health for 1 s) and the samples, floats, hardly compress
+        ws_per_message_deflate=False,
     )

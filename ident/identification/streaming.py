@@ -227,7 +227,7 @@ class StreamIdentifier:
         """
         if t.shape[0] == 0:
             return
-        self._infer_dt(t)
+        self.infer_dt(t)
         limit = self.spec.max_gap
         if limit is None and self.dt is not None:
             limit = DEFAULT_MAX_GAP_STEPS * self.dt
@@ -246,8 +246,11 @@ class StreamIdentifier:
             if rows.t.size:
                 self._fit(rows)
 
-    def _infer_dt(self, t: Array) -> None:
-        """``dt`` from the first chunk when the config gave none (the filtered forms)."""
+    def infer_dt(self, t: Array) -> None:
+        """``dt`` from the first chunk when the config gave none (the filtered forms): the
+        median step of ``t`` (s, shape (m,)); once set, later calls change nothing. A caller
+        that splits a batch into several :meth:`feed` calls gives it the whole batch first, so
+        that the split does not change the estimate."""
         if self.dt is None and self.spec.filtered:
             if t.shape[0] < 2:
                 raise InputError(

@@ -72,6 +72,15 @@ class Limits(BaseSettings):
         Largest estimate JSON that ``POST /estimates/import`` stores, bytes
         (``IDENT_MAX_ESTIMATE_BYTES``, 8 MiB; the bundled Panda log's estimate is 100 kB, with
         the recursive path of ``--method rls`` 1.5 MB): the listings answer estimates whole.
+    max_streams : int
+        Most streaming websockets open at once (``IDENT_MAX_STREAMS``, 64); one more is closed
+        with 1013 (try again later). Each holds its estimator's covariance, at most a few MB.
+    max_stream_joints : int
+        Most joints of a streamed robot (``IDENT_MAX_STREAM_JOINTS``, 64; a two-armed robot
+        with hands has about 60): a stream's cost per sample grows with the square of its
+        parameters (a 256-joint chain has 1281, a covariance of 13 MB, and takes 9 s to set
+        up); larger robots are identified by jobs, in worker processes (close 4400 naming the
+        limit).
     max_job_seconds : float
         Longest an estimation job may run, s (``IDENT_MAX_JOB_SECONDS``, 3600); past it the
         worker is stopped and the job fails with ``JobTimeout``.
@@ -95,6 +104,8 @@ class Limits(BaseSettings):
     max_json_members: int = Field(default=100_000, ge=100)
     max_json_body_bytes: int = Field(default=32 * MiB, ge=1024)
     max_estimate_bytes: int = Field(default=8 * MiB, ge=1024)
+    max_streams: int = Field(default=64, ge=1)
+    max_stream_joints: int = Field(default=64, ge=1)
     max_job_seconds: float = Field(default=3600.0, gt=0)
     max_error_chars: int = Field(default=300, ge=80)
 

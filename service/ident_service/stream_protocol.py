@@ -38,6 +38,7 @@ CLOSE_UNSUPPORTED = 1003  # a frame type or message type the protocol does not t
 CLOSE_INVALID = 1007  # malformed payload: not JSON, wrong row width, NaN
 CLOSE_TOO_BIG = 1009
 CLOSE_INTERNAL = 1011
+CLOSE_TRY_AGAIN = 1013  # the server serves its most streams (IDENT_MAX_STREAMS): try later
 CLOSE_BAD_CONFIG = 4400  # the configuration names an unknown robot, estimator or parameter
 CLOSE_UNAUTHORIZED = 4401
 

@@ -23,6 +23,7 @@ from ident_service.stream_protocol import (
     CLOSE_INVALID,
     CLOSE_NORMAL,
     CLOSE_TOO_BIG,
+    CLOSE_TRY_AGAIN,
     CLOSE_UNAUTHORIZED,
     CLOSE_UNSUPPORTED,
     MAX_BATCH_ROWS,
@@ -37,13 +38,33 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 FEED_SLICE_ROWS = 8192
-"""Rows fed to the identifier per call; a larger frame is fed in slices of this many."""
+"""Most rows fed to the identifier per call; a larger frame is fed in slices."""
+FEED_SLICE_SECONDS = 0.02
+"""Time one call of the identifier should take, s: the compiled kernels hold the interpreter
+lock, so this is about how long the event loop can wait for a stream."""
+ROW_SECONDS_PER_PARAMETER = (0.29e-6, 1.5e-9)
+"""``(a, b)``: one row costs about ``a * p + b * p**2`` s for a model of ``p`` parameters
+(recursive least squares, measured on a 2-core x86_64: the Panda's 48 parameters 17.5 us, a
+64-joint chain's 321 parameters 251 us)."""
+
+
+def slice_rows(parameters: int) -> int:
+    """Rows of one identifier call for a model of ``parameters`` parameters: about
+    :data:`FEED_SLICE_SECONDS`, at most :data:`FEED_SLICE_ROWS` (a 3-joint arm: 8192, the
+    Panda: 1151, a 64-joint chain: 80). By the model alone, not by measured time, so that a
+    stream's slices, and the round-off of its estimate, are the same on every run."""
+    a, b = ROW_SECONDS_PER_PARAMETER
+    per_row = a * parameters + b * parameters**2
+    return int(min(max(FEED_SLICE_SECONDS / per_row, 1), FEED_SLICE_ROWS))
+
+
 __all__ = [
     "CLOSE_BAD_CONFIG",
     "CLOSE_INTERNAL",
     "CLOSE_INVALID",
     "CLOSE_NORMAL",
     "CLOSE_TOO_BIG",
+    "CLOSE_TRY_AGAIN",
     "CLOSE_UNAUTHORIZED",
     "CLOSE_UNSUPPORTED",
     "MAX_BATCH_ROWS",
@@ -72,6 +93,7 @@ class StreamSession:
     max_rows: int = MAX_BATCH_ROWS
     identifier: StreamIdentifier = field(init=False)
     since_report: int = field(init=False, default=0)
+    slice_rows: int = field(init=False)
 
     def __post_init__(self) -> None:
         from ident.identification.streaming import StreamIdentifier  # the estimators: cvxpy
@@ -93,6 +115,7 @@ class StreamSession:
             static_threshold=cfg.static_threshold,
             trim=cfg.trim,
         )  # unknown options, filters, parameters, row words fail here, at configuration time
+        self.slice_rows = slice_rows(len(self.identifier.names))
 
     # -- layout --------------------------------------------------------------------------------
     @property
@@ -195,10 +218,14 @@ class StreamSession:
         n = self.robot.n_joints
         at = 1 + (3 if self.uses_ddq else 2) * n  # where tau, then the wrench, start
         after = at + (n if self.uses_tau else 0)
-        # in slices: the compiled kernels hold the GIL, and the event loop must get it back
-        # between them (a 100 000-row frame in one call stalled /health for 0.6 s)
-        for start in range(0, rows.shape[0], FEED_SLICE_ROWS):
-            part = rows[start : start + FEED_SLICE_ROWS]
+        # in slices of about FEED_SLICE_SECONDS (slice_rows): the compiled kernels hold the
+        # GIL, and the event loop must get it back between them (a 100 000-row frame in one
+        # call stalled /health for 0.6 s; 8192 rows of a 256-joint chain took minutes)
+        self.identifier.infer_dt(rows[:FEED_SLICE_ROWS, 0])  # as from one call, whatever the slices
+        start = 0
+        while start < rows.shape[0]:
+            part = rows[start : start + self.slice_rows]
+            start += part.shape[0]
             self.identifier.feed(
                 part[:, 0],
                 part[:, 1 : 1 + n],

@@ -15,14 +15,22 @@ Protocol
 
 A protocol error sends ``{"type": "error", "detail", "code"}`` and closes the socket with the
 code: 1003 unsupported frame or message type, 1007 malformed payload (not JSON, wrong row
-width, NaN, times not increasing), 1009 batch too large, 4400 invalid configuration,
-4401 missing API key (when one is configured).
+width, NaN, times not increasing), 1009 batch too large, 1013 the server serves its most
+streams (``IDENT_MAX_STREAMS``; try again later), 4400 invalid configuration (a robot of more
+joints than ``IDENT_MAX_STREAM_JOINTS`` among them: identify it with a job), 4401 missing API
+key (when one is configured).
+
+The identifiers of all streams run in at most :data:`FEEDERS` threads at a time (the
+compiled kernels hold the interpreter lock: more threads would not run faster, and the event
+loop would wait for each of them), each call about ``FEED_SLICE_SECONDS`` long.
 """
 
 from __future__ import annotations
 
 import logging
 
+import anyio
+import anyio.to_thread
 import numpy as np
 from fastapi import APIRouter, WebSocket
 from numpy.typing import NDArray
@@ -44,6 +52,7 @@ from ident_service.streaming import (
     CLOSE_INVALID,
     CLOSE_NORMAL,
     CLOSE_TOO_BIG,
+    CLOSE_TRY_AGAIN,
     CLOSE_UNSUPPORTED,
     ProtocolError,
     StreamConfig,
@@ -74,6 +83,23 @@ def _json(text: str, limits: Limits) -> dict:
     return message
 
 
+FEEDERS = 2
+"""Threads that run the streams' identifiers at a time (all streams of the process)."""
+
+
+def _feeders(websocket: WebSocket) -> anyio.CapacityLimiter:
+    """The app's limiter of the identifier threads (made on first use, in the loop)."""
+    state = websocket.app.state
+    if getattr(state, "stream_feeders", None) is None:
+        state.stream_feeders = anyio.CapacityLimiter(FEEDERS)
+    return state.stream_feeders
+
+
+async def _in_feeder(websocket: WebSocket, fn, *args):
+    """``fn(*args)`` in one of the identifier threads."""
+    return await anyio.to_thread.run_sync(fn, *args, limiter=_feeders(websocket))
+
+
 def _configure(websocket: WebSocket, message: dict) -> StreamSession:
     if "estimator" in message:  # the key before the one contract (POST /estimates' word)
         raise ProtocolError(
@@ -94,6 +120,13 @@ def _configure(websocket: WebSocket, message: dict) -> StreamSession:
         robot = get_robot(websocket.app.state.storage, config.robot, principal_of(websocket))
         robot = mounted(robot, mount_words(config.model_dump()))  # the sensor, gravity
         limits: Limits = websocket.app.state.settings.limits
+        if robot.n_joints > limits.max_stream_joints:
+            raise ProtocolError(
+                CLOSE_BAD_CONFIG,
+                f"robot {config.robot!r} has {robot.n_joints} joints, more than "
+                f"{limits.max_stream_joints} (IDENT_MAX_STREAM_JOINTS); identify it with a "
+                "job, POST /estimates",
+            )
         return StreamSession(robot=robot, config=config, max_rows=limits.max_frame_rows)
     except (NotFound, IdentError) as exc:
         raise ProtocolError(CLOSE_BAD_CONFIG, str(exc)[:120]) from None
@@ -165,12 +198,12 @@ async def _on_frame(websocket: WebSocket, session: StreamSession, frame: dict) -
         message = await run_in_threadpool(_json, frame["text"], limits)
         kind = message.get("type", "samples")
         if kind in ("report", "end"):
-            await websocket.send_json(await run_in_threadpool(session.report))
+            await websocket.send_json(await _in_feeder(websocket, session.report))
             if kind == "end":
                 await websocket.close(code=CLOSE_NORMAL)
             return kind != "end"
         rows = await run_in_threadpool(_rows_of, message, session)
-    reply = await run_in_threadpool(_feed, session, rows)
+    reply = await _in_feeder(websocket, _feed, session, rows)
     if reply is not None:
         await websocket.send_json(reply)
     return True
@@ -181,6 +214,14 @@ async def stream_identify(websocket: WebSocket) -> None:
     limits: Limits = websocket.app.state.settings.limits
     await websocket.accept()
     streams: set = websocket.app.state.streams
+    if len(streams) >= limits.max_streams:
+        await _close(
+            websocket,
+            CLOSE_TRY_AGAIN,
+            f"the server serves {len(streams)} streams, its most (IDENT_MAX_STREAMS); "
+            "try again later",
+        )
+        return
     streams.add(websocket)  # closed with 1001 at a shutdown (ident_service.server)
     session: StreamSession | None = None
     try:
@@ -198,7 +239,7 @@ async def stream_identify(websocket: WebSocket) -> None:
                     CLOSE_UNSUPPORTED, "the first message must be the JSON configuration"
                 )
             message = await run_in_threadpool(_json, frame["text"], limits)
-            session = await run_in_threadpool(_configure, websocket, message)
+            session = await _in_feeder(websocket, _configure, websocket, message)
             await websocket.send_json(session.ready_message())
     except ProtocolError as exc:
         await _close(websocket, exc.code, exc.reason)
