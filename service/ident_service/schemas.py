@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import datetime as dt
-import math
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -30,17 +29,6 @@ FloatList = list[float]
 NEXT_CURSOR_DESCRIPTION = (
     "Pass as `cursor` for the next page (same filters); null on the last page. Opaque."
 )
-
-
-def _finite(value: Any, what: str) -> Any:
-    flat = value
-    while isinstance(flat, list) and flat and isinstance(flat[0], list):
-        flat = [x for row in flat for x in row]
-    if isinstance(flat, list) and any(isinstance(x, float) and not math.isfinite(x) for x in flat):
-        raise ValueError(f"{what} must be finite numbers, got NaN or infinity")
-    if isinstance(flat, float) and not math.isfinite(flat):
-        raise ValueError(f"{what} must be a finite number, got {flat}")
-    return value
 
 
 class Strict(BaseModel):
@@ -377,16 +365,8 @@ class EstimateRequest(RowOptions, MappingOptions, MountOptions):
         "--report`, whose folder also holds summary.txt.",
     )
 
-    @field_validator("known")
-    @classmethod
-    def _finite_known(cls, value):
-        _finite(list(value.values()), "known parameter values")
-        return value
-
     @model_validator(mode="after")
     def _one_gravity_per_log(self):
-        if self.log_gravity is not None:
-            _finite([x for g in self.log_gravity for x in g], "log_gravity")
         if self.log_gravity is not None and len(self.log_gravity) != len(self.log_ids):
             raise ValueError(
                 f"log_gravity has {len(self.log_gravity)} vectors for {len(self.log_ids)} logs: "
@@ -538,11 +518,6 @@ class QuinticTrajectory(Strict):
     q1: FloatList = Field(description="End positions, rad or m.", max_length=64)
     duration: float = Field(gt=0, le=3600, description="s.")
 
-    @field_validator("q0", "q1")
-    @classmethod
-    def _finite_q(cls, value):
-        return _finite(value, "positions")
-
 
 class TableTrajectory(Strict):
     """Desired positions sampled in time; velocities and accelerations by smooth differentiation."""
@@ -551,11 +526,6 @@ class TableTrajectory(Strict):
     kind: Literal["table"] = "table"
     t: FloatList = Field(min_length=2, max_length=1_000_000, description="Times, s, increasing.")
     q: list[FloatList] = Field(min_length=2, max_length=1_000_000, description="Positions (N, n).")
-
-    @field_validator("t", "q")
-    @classmethod
-    def _finite_table(cls, value):
-        return _finite(value, "table values")
 
 
 class FeedforwardRequest(Strict):

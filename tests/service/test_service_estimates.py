@@ -579,3 +579,27 @@ def test_a_two_file_log_gives_the_estimate_of_the_merged_file(env, tmp_path):
                                     "wrench": ("w.csv", b"t,a\n0,1\n")})  # fmt: skip
     assert r.status_code == 422 and "w.csv" in r.json()["detail"]
     assert "/tmp" not in r.text and "blobs" not in r.text  # no server path
+
+
+@pytest.mark.parametrize(
+    ("path", "body", "where"),
+    [
+        ("/estimates", {"robot": "planar3", "known": {"m1": "NaN"}}, "known.m1"),
+        ("/estimates", {"robot": "planar3", "log_gravity": [[0, 0, "-Infinity"]]}, "log_gravity"),
+        ("ff", {"trajectory": {"kind": "table", "t": [0, "NaN"], "q": [[0], [1]]}}, "t.1"),
+        ("ff", {"trajectory": {"kind": "table", "t": [0, 1], "q": [[0], ["Infinity"]]}}, "q.1.0"),
+        ("ff", {"trajectory": {"kind": "quintic", "q0": ["NaN"], "q1": [1], "duration": 1}}, "q0"),
+    ],
+)
+def test_every_non_finite_number_of_a_body_is_422_naming_where(env, path, body, where):
+    """JSON's NaN and Infinity (here as bare words) are refused by the bodies' schemas."""
+    client, ids = env
+    if path == "/estimates":
+        body = {**body, "log_ids": [ids["exact"]]}
+    else:
+        path = f"/estimates/{imported_true_estimate(client)}/feedforward"
+    text = json.dumps(body).replace('"NaN"', "NaN").replace('"Infinity"', "Infinity")
+    text = text.replace('"-Infinity"', "-Infinity")
+    r = client.post(path, content=text, headers={"content-type": "application/json"})
+    assert r.status_code == 422, r.text
+    assert "finite number" in r.text and where in r.text, r.text
