@@ -17,19 +17,11 @@ import pytest
 
 from ident.robot import datasets_dir
 from ident_service.settings import Limits
+from tests.service.raw_http import poll_health
 from tests.service.waiting import wait
 
 pytestmark = pytest.mark.slow
 MCAP = datasets_dir() / "logs" / "planar3_excitation.mcap"
-
-
-def poll_health(url: str, stop: threading.Event, latencies: list[float]) -> None:
-    with httpx.Client(timeout=30) as client:
-        while not stop.is_set():
-            t0 = time.perf_counter()
-            assert client.get(f"{url}/health").status_code == 200
-            latencies.append(time.perf_counter() - t0)
-            time.sleep(0.02)
 
 
 def test_health_answers_within_a_second_during_the_largest_frames(live_server_factory):

@@ -28,6 +28,7 @@ from ident.robot import datasets_dir
 from ident_service.app import create_app
 from ident_service.settings import Settings
 from tests.service.conftest import LiveServer, free_port
+from tests.service.raw_http import read_response
 
 API_KEY = "no-500-key-0123456789"
 HEADERS = {"X-API-Key": API_KEY}
@@ -194,28 +195,11 @@ def test_stream_positive_control_ends_normally(server):
 
 def _raw_exchange(port: int, requests: list[bytes]) -> list[bytes]:
     """Send ``requests`` one after the other on one TCP connection; the raw responses."""
-    answers = []
     with socket.create_connection(("127.0.0.1", port), timeout=30) as sock:
+        answers = []
         for request in requests:
             sock.sendall(request)
-            data = b""
-            while b"\r\n\r\n" not in data:
-                chunk = sock.recv(65536)
-                assert chunk, f"the connection was closed after {len(answers)} answers"
-                data += chunk
-            head, _, body = data.partition(b"\r\n\r\n")
-            length = int(
-                next(
-                    line.split(b":")[1]
-                    for line in head.split(b"\r\n")
-                    if line.lower().startswith(b"content-length")
-                )
-            )
-            while len(body) < length:
-                chunk = sock.recv(65536)
-                assert chunk, "the connection was closed mid-answer"
-                body += chunk
-            answers.append(head + b"\r\n\r\n" + body)
+            answers.append(read_response(sock))
     return answers
 
 

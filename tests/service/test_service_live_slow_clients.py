@@ -22,6 +22,7 @@ from websockets.sync.client import connect
 
 from ident.robot import datasets_dir
 from tests.service.conftest import LiveServer
+from tests.service.raw_http import read_response
 
 API_KEY = "slow-client-key-0123456789"
 DEADLINE_S = 1.5
@@ -55,21 +56,6 @@ def read_until_closed(sock: socket.socket) -> bytes:
     return out
 
 
-def read_response(sock: socket.socket) -> bytes:
-    """One response with a content-length body."""
-    data = b""
-    while b"\r\n\r\n" not in data:
-        chunk = sock.recv(65536)
-        assert chunk, f"closed before a response: {data!r}"
-        data += chunk
-    head, _, body = data.partition(b"\r\n\r\n")
-    lines = head.lower().split(b"\r\n")
-    length = next(int(line.split(b":")[1]) for line in lines if line.startswith(b"content-length"))
-    while len(body) < length:
-        body += sock.recv(65536)
-    return head + b"\r\n\r\n" + body
-
-
 def health_request() -> bytes:
     return f"GET /health HTTP/1.1\r\nhost: x\r\nx-api-key: {API_KEY}\r\n\r\n".encode()
 
@@ -79,25 +65,24 @@ def assert_alive(server: LiveServer) -> None:
     assert server.proc.poll() is None
 
 
-def test_a_silent_connection_is_closed_at_the_deadline(server):
-    """Nothing of a request: closed without an answer, as an idle keep-alive connection."""
-    start = time.monotonic()
+@pytest.mark.parametrize(
+    ("sent", "answer"),
+    [
+        # nothing of a request: closed without an answer, as an idle keep-alive connection
+        (b"", b""),
+        (b"GET /health HTTP/1.1\r\nhost: x\r\n", b"HTTP/1.1 408 Request Timeout"),
+    ],
+    ids=["silent", "a partial head"],
+)
+def test_a_head_not_sent_in_time_is_closed_at_the_deadline(server, sent, answer):
     with opened(server) as sock:
-        answer = read_until_closed(sock)
-    elapsed = time.monotonic() - start
-    assert answer == b""
-    assert DEADLINE_S - 0.1 <= elapsed <= DEADLINE_S + SLACK_S, elapsed
-    assert_alive(server)
-
-
-def test_a_partial_head_gets_408_and_is_closed(server):
-    with opened(server) as sock:
-        sock.sendall(b"GET /health HTTP/1.1\r\nhost: x\r\n")
+        sock.sendall(sent)
         start = time.monotonic()
-        answer = read_until_closed(sock)
+        got = read_until_closed(sock)
     elapsed = time.monotonic() - start
-    assert answer.startswith(b"HTTP/1.1 408 "), answer[:200]
-    assert b"the request's headers were not received within 1.5 s" in answer
+    assert got.startswith(answer) and bool(got) == bool(answer), got[:200]
+    if answer:
+        assert b"the request's headers were not received within 1.5 s" in got
     assert DEADLINE_S - 0.1 <= elapsed <= DEADLINE_S + SLACK_S, elapsed
     assert_alive(server)
 

@@ -21,6 +21,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from tests.ingest import bombs
+from tests.service.raw_http import poll_health
 
 pytestmark = pytest.mark.slow
 
@@ -94,14 +95,6 @@ def test_health_stays_fast_while_streams_are_busy(live_server_factory):
     assert ready["type"] == "ready", ready
     latencies, stop, done = [], threading.Event(), []
 
-    def poll():
-        with httpx.Client(timeout=30) as client:
-            while not stop.is_set():
-                t0 = time.perf_counter()
-                assert client.get(f"{server.url}/health").status_code == 200
-                latencies.append(time.perf_counter() - t0)
-                time.sleep(0.05)
-
     def stream(seed: int):
         ws, ready = configure(server, "panda")
         with ws:
@@ -122,7 +115,7 @@ def test_health_stays_fast_while_streams_are_busy(live_server_factory):
                     done.append(message)
                     break
 
-    poller = threading.Thread(target=poll)
+    poller = threading.Thread(target=poll_health, args=(server.url, stop, latencies))
     poller.start()
     workers = [threading.Thread(target=stream, args=(k,)) for k in range(6)]
     start = time.monotonic()
