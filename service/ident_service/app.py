@@ -85,6 +85,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             # a request's temporary files (a zipped bag extracted while it is read) under the
             # data folder: a crash leaves them where the next start-up removes them
             tempfile.tempdir = str(storage.blobs.tmp)
+            # CSV uploads parsed by pandas: the readers take it once it is imported (numpy's
+            # loadtxt, 4x slower per byte, is for one-shot commands that skip pandas' import)
+            import pandas  # noqa: F401
         interrupted = storage.interrupt_orphans(settings.stale_after_s)
         if interrupted:
             log.warning(

@@ -52,6 +52,9 @@ def init_worker(parent: int, scratch: str | None = None) -> None:
 def ready() -> int:
     """Run at a worker's start: import what a job needs, so that a job's time limit counts the
     job only; returns the worker's PID."""
+    # pandas: the CSV readers take it once imported (a job's logs parse 4x faster per byte)
+    import pandas  # noqa: F401
+
     import ident.identification
     import ident.ingest  # noqa: F401
     import ident_service.robots
