@@ -26,8 +26,9 @@ from ident.ingest.csv.io import JOINT_KINDS, ColumnLayout
 from ident.ingest.csv.table import CsvTable
 from ident.ingest.log import WRENCH_AXES
 from ident.ingest.mapping import LogMapping
-from ident.ingest.mcap.cdr import NamesOverLimit, frame_id_le, joint_names_le
+from ident.ingest.mcap.cdr import frame_id_le
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
+from ident.ingest.mcap.streams import limited_joint_names
 from ident.ingest.rosbag2 import BAG_SUFFIXES, is_bag, open_bag
 from ident.limits import ReadLimits
 
@@ -116,12 +117,9 @@ def inspect_scanner(scanner: Any, mapping: LogMapping | None = None) -> dict[str
         info.pop("start", None)
         info.pop("end", None)
         if info["role"] == "joints" and cid in first and channel.message_encoding == "cdr":
-            try:
-                found = joint_names_le(
-                    first[cid], scanner.limits.max_state_joints, scanner.limits.max_name_bytes
-                )
-            except NamesOverLimit as exc:
-                raise LogError(f"{scanner.path}:{channel.topic}: message 0 has {exc}") from None
+            found = limited_joint_names(
+                first[cid], scanner.limits, f"{scanner.path}:{channel.topic}", 0
+            )
             if found is not None:
                 info["joint_names"] = found[0]
         if info["role"] == "wrench" and cid in first and channel.message_encoding == "cdr":

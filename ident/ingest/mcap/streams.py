@@ -25,6 +25,7 @@ from ident.ingest.log import WRENCH_AXES, LogWarning
 from ident.ingest.mcap.cdr import OK, NamesOverLimit, frame_id_le, joint_names_le
 from ident.ingest.mcap.records import Block, ChannelInfo, McapScanner
 from ident.ingest.mcap.ros_types import JOINT_STATE, WRENCH_STAMPED, normalize_type
+from ident.limits import ReadLimits
 
 
 class GrowingColumns:
@@ -215,6 +216,17 @@ def _floats(values: Any) -> list[float]:
     return [math.nan if v is None else float(v) for v in values]
 
 
+def limited_joint_names(
+    payload: bytes | memoryview, limits: ReadLimits, source: str, index: int
+) -> tuple[list[str], bytes] | None:
+    """:func:`joint_names_le` of message ``index`` of ``source`` within ``limits``
+    (``max_state_joints``, ``max_name_bytes``); a :class:`LogError` naming the limit past one."""
+    try:
+        return joint_names_le(payload, limits.max_state_joints, limits.max_name_bytes)
+    except NamesOverLimit as exc:
+        raise LogError(f"{source}: message {index} has {exc}") from None
+
+
 class JointStateCollector(TopicCollector):
     def __init__(self, scanner: McapScanner, topic: str | None, robot_joints: Sequence[str] | None):
         super().__init__(scanner, topic, JOINT_STATE)
@@ -243,12 +255,7 @@ class JointStateCollector(TopicCollector):
                 return
 
     def _names_le(self, payload: memoryview, index: int) -> tuple[list[str], bytes] | None:
-        """:func:`joint_names_le` of message ``index`` within the scanner's limits."""
-        limits = self.scanner.limits
-        try:
-            return joint_names_le(payload, limits.max_state_joints, limits.max_name_bytes)
-        except NamesOverLimit as exc:
-            raise LogError(f"{self.source}: message {index} has {exc}") from None
+        return limited_joint_names(payload, self.scanner.limits, self.source, index)
 
     def _check_names(self, names: list[str], index: int) -> None:
         """Refuse a message with more or longer names than the limits (general decoder)."""
