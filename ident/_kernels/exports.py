@@ -74,6 +74,7 @@ EXPORTS: tuple[Export, ...] = (
     Export(_CDR, "decode_wrench_stamped", (_BYTES, _IDX, _IDX, "i8[:]!", _OUT, "i1[:]!")),
     Export("ident.filtering._sos", "sosfilt_kernel", (_Q, _Q, "f8[:, :, :]!", _OUT)),
     Export("ident.filtering._central", "delayed_minus_derivative", (_Q, _Q, _Q, _Q, "f8", _OUT)),
+    Export("ident._kernels.friction", "dahl_kernel", (_Q, "f8", "f8[:]!", _OUT)),
     Export(_REG, "wrench_regressor", ("tree", _Q, _Q, _Q, _ROWS), parallel=True),
     Export(_REG, "momentum_regressor", ("tree", _Q, _Q, _ROWS), parallel=True),
     Export(_REG, "gravity_regressor", ("tree", _Q, _ROWS), parallel=True),

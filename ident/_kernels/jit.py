@@ -47,6 +47,7 @@ SOURCES: tuple[str, ...] = (
     "_kernels/control.py",
     "_kernels/dynamics.py",
     "_kernels/flags.py",
+    "_kernels/friction.py",
     "_kernels/kinematics.py",
     "_kernels/regressors.py",
     "_kernels/tree.py",

@@ -82,6 +82,7 @@ def identify(
     friction: str | None = table_option("friction"),
     armature: bool | None = table_option("armature"),
     resample: str = table_option("resample"),
+    select: str = table_option("select"),
     max_gap: float | None = table_option("max_gap"),
     known: list[str] = table_option("known"),
     physical: bool = table_option("physical"),
@@ -138,6 +139,7 @@ def identify(
         true_params=nominal_or_raise(rob) if true_params == "nominal" else None,
         log_names=[_shown(source) for source in sources],
         log_gravity=_log_gravity(log_gravity, len(logs)),
+        select=select,
     )
     if cluster is not None:
         estimate, validation = _on_cluster(

@@ -48,6 +48,7 @@ from ident.identification.provenance import provenance_record
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
 from ident.identification.segments import SegmentCounts, nothing_usable
+from ident.identification.selection import select, selects, weighted, with_selection
 from ident.identification.summary import LogSummary, merge_summaries, pairwise_tree, summarize_log
 from ident.identification.words import RESAMPLE_NONE
 from ident.robot import Robot
@@ -104,8 +105,16 @@ def identify(
     sanity.emit(found)
     robots = _log_robots(robot, config, len(logs))
     started = time.perf_counter()
+    selection = None
+    if selects(config.select, plan.spec):
+        selection = select(logs, robots, plan.problem, plan.spec, weighted=weighted(plan),
+                           progress=_select_progress(config, logs))  # fmt: skip
+        if selection is not None:
+            config = replace(config, spec=selection.choice.spec(plan.spec))
+            plan = make_plan(robot, config)
     if plan.method.recursive:
-        return _warned(_identify_recursive(logs, robots, config, plan, started), found)
+        estimate = _identify_recursive(logs, robots, config, plan, started)
+        return _warned(with_selection(estimate, selection), found)
     total, done = sum(log.n_samples for log in logs), 0
     summaries = []
     for log, under in zip(logs, robots, strict=True):
@@ -117,7 +126,19 @@ def identify(
         if config.progress is not None:
             config.progress(done, total)
     summary = pairwise_tree(summaries, merge_summaries)
-    return _warned(solve_summary(robot, config, plan, summary, started), found)
+    estimate = solve_summary(robot, config, plan, summary, started)
+    return _warned(with_selection(estimate, selection), found)
+
+
+def _select_progress(
+    config: IdentifyConfig, logs: Sequence[Any]
+) -> Callable[[int, int], None] | None:
+    """The selection's passes on the progress bar: its samples once per pass, then the fit's."""
+    if config.progress is None:
+        return None
+    total = sum(log.n_samples for log in logs)
+    progress = config.progress
+    return lambda done, passes: progress(done * total // passes, total)
 
 
 def _warned(estimate: Estimate, found: tuple[sanity.SanityWarning, ...]) -> Estimate:
@@ -290,6 +311,7 @@ def _options_summary(config: IdentifyConfig, plan: Plan, data: _Data) -> dict[st
         "trim_s": spec.trim,
         "physical": config.physical,
         "prior": config.prior is not None,
+        "select": config.select,
         "known_base": {f"beta{j + 1}": v for j, v in plan.problem.known_base.items()},
         "noise_inflation": data.inflation,
         **{k: _plain_option(v) for k, v in data.options.items() if k not in ("prior",)},

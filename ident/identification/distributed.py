@@ -40,6 +40,15 @@ from ident.estimation.estimate import Estimate
 from ident.identification.batch import solve_summary
 from ident.identification.methods import method_named
 from ident.identification.plan import IdentifyConfig, Plan, make_plan
+from ident.identification.rows import check_log
+from ident.identification.selection import (
+    SelectionRows,
+    choose,
+    selection_rows,
+    selects,
+    weighted,
+    with_selection,
+)
 from ident.identification.summary import LogSummary, merge_summaries, pairwise_tree, summarize_log
 from ident.identification.validation import Validated, Validation, assess, with_validation
 from ident.robot import Robot
@@ -228,27 +237,51 @@ def identify_on_cluster(
         raise InputError("identify needs at least one log")
     plan = make_plan(robot, config)
     started = time.perf_counter()
-    token = uuid.uuid4().hex[:12]
-    context = client.submit(_same, _Context(robot, plan), key=f"ident-plan-{token}", pure=False)
     if mappings is not None and len(mappings) != len(sources):
         raise InputError(f"{len(mappings)} mappings for {len(sources)} logs")
     maps = list(mappings) if mappings is not None else [None] * len(sources)
+    selection = None
+    if selects(config.select, plan.spec):
+        rows = _map_reduce(client, _selection_rows, SelectionRows.merged, sources, maps,
+                           _Context(robot, plan), "ident-select", progress, retries)  # fmt: skip
+        selection = choose(rows, plan.problem, plan.spec, weighted=weighted(plan))
+        if selection is not None:
+            config = replace(config, spec=selection.choice.spec(plan.spec))
+            plan = make_plan(robot, config)
+    summary = _map_reduce(client, _summarize, merge_summaries, sources, maps,
+                          _Context(robot, plan), "ident", progress, retries)  # fmt: skip
+    return with_selection(solve_summary(robot, config, plan, summary, started), selection)
+
+
+def _map_reduce(
+    client: Any,
+    task: Callable[..., Any],
+    merge_two: Callable[[Any, Any], Any],
+    sources: Sequence[str | os.PathLike],
+    maps: Sequence[Any],
+    context_value: _Context,
+    prefix: str,
+    progress: Callable[[int, int], None] | None,
+    retries: int,
+) -> Any:
+    """``task(source, context, mapping)`` per log on the workers, merged as the fixed tree."""
+    token = uuid.uuid4().hex[:12]
+    context = client.submit(_same, context_value, key=f"{prefix}-plan-{token}", pure=False)
     logs = [
-        client.submit(_summarize, _located(source), context, mapping,
-                      key=f"ident-log-{token}-{i}", retries=retries, pure=False)
+        client.submit(task, _located(source), context, mapping,
+                      key=f"{prefix}-log-{token}-{i}", retries=retries, pure=False)
         for i, (source, mapping) in enumerate(zip(sources, maps, strict=True))
     ]  # fmt: skip
     count = itertools.count()
     merges: list[Any] = []
 
     def merge(first: Any, second: Any) -> Any:
-        merges.append(client.submit(merge_summaries, first, second, retries=retries, pure=False,
-                                    key=f"ident-merge-{token}-{next(count)}"))  # fmt: skip
+        merges.append(client.submit(merge_two, first, second, retries=retries, pure=False,
+                                    key=f"{prefix}-merge-{token}-{next(count)}"))  # fmt: skip
         return merges[-1]
 
     root = pairwise_tree(logs, merge)
-    summary = _gather(client, root, [*logs, *merges], progress, also=[context])
-    return solve_summary(robot, config, plan, summary, started)
+    return _gather(client, root, [*logs, *merges], progress, also=[context])
 
 
 def validate_on_cluster(
@@ -337,6 +370,17 @@ def _summarize(source: str, context: _Context, mapping: Any = None) -> LogSummar
     try:
         return summarize_log(context.robot, context.plan, log)
     except (LogError, RobotError, InputError) as exc:  # say which of the fleet's logs
+        raise type(exc)(f"{source}: {exc}") from None
+
+
+def _selection_rows(source: str, context: _Context, mapping: Any = None) -> SelectionRows:
+    """A worker's task: read one log and accumulate its rows for the model selection."""
+    log = _read(source, context.robot, mapping)
+    plan = context.plan
+    try:
+        log = check_log(context.robot, log, plan.spec)
+        return selection_rows(context.robot, log, plan.problem, plan.spec)
+    except (LogError, RobotError, InputError) as exc:
         raise type(exc)(f"{source}: {exc}") from None
 
 

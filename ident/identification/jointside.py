@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ident._kernels.aot import kernel
 from ident.errors import InputError
 from ident.identification.words import DAHL_XC, FRICTION_TERMS, NO_FRICTION, TANH_EPS
 from ident.regressors import joint_torque
@@ -105,20 +106,42 @@ class JointSide:
         """Name prefixes of one joint's columns: ``fv``, ``fc``, ``fo``, ``Ia`` as selected."""
         return tuple(_PREFIX[t] for t in self.terms) + (("Ia",) if self.armature else ())
 
-    def layout(self, robot: Robot) -> tuple[tuple[int, str], ...]:
+    def layout(
+        self, robot: Robot, armature_joints: tuple[int, ...] | None = None
+    ) -> tuple[tuple[int, str], ...]:
         """The columns as ``(joint index, prefix)``, joint by joint.
 
         An armature column that the rigid-body torque columns already span (``Ia1`` of a
         first joint about its link's z axis adds to that link's ``Izz``) is left out: it
-        folds into a rigid-body base parameter.
+        folds into a rigid-body base parameter. ``armature_joints``: those of
+        :func:`identifiable_armature`, when known.
         """
-        keep = identifiable_armature(robot) if self.armature else ()
+        keep = ()
+        if self.armature:
+            keep = identifiable_armature(robot) if armature_joints is None else armature_joints
         return tuple((j, p) for j in range(robot.n_joints) for p in self.per_joint
                      if p != "Ia" or j in keep)  # fmt: skip
 
     def names(self, robot: Robot) -> tuple[str, ...]:
         """Column names, joint by joint: ``fv1, fc1, fo1, Ia1, fv2, ...``."""
         return tuple(f"{p}{j + 1}" for j, p in self.layout(robot))
+
+    def columns(
+        self,
+        layout: tuple[tuple[int, str], ...],
+        q: Array,
+        dq: Array,
+        ddq: Array | None,
+        state: DahlState | None,
+    ) -> tuple[Array, Array, DahlState | None]:
+        """The columns of a chunk in ``layout`` (:meth:`layout`): :func:`joint_side_columns`."""
+        return joint_side_columns(self, layout, q, dq, ddq, state)
+
+    def coulomb_key(self) -> str | None:
+        """``fc:SHAPE:WIDTH`` of the Coulomb column (its key in :class:`ManySides`), or None."""
+        if "coulomb" not in self.terms:
+            return None
+        return f"fc:{self.coulomb_shape}:{self.width:g}"
 
     def text(self) -> str | None:
         """The friction words back (for the Estimate's options)."""
@@ -140,18 +163,14 @@ class DahlState:
 def dahl_shape(q: Array, dq: Array, xc: float, state: DahlState | None) -> tuple[Array, DahlState]:
     """Dahl Coulomb shape ``s`` (N, n) of a chunk; starts at ``sgn(dq_0)`` without state."""
     n = q.shape[0]
-    out = np.empty_like(q)
+    out = np.empty(q.shape)
     if n == 0:
         return out, state
     if state is None:
         state = DahlState(q[0].copy(), np.sign(dq[0]))
-    prev_q, s = state.q, state.s.copy()
+    prev_q, s = state.q, np.array(state.s, dtype=np.float64)
     steps = np.diff(np.concatenate([prev_q[None, :], q]), axis=0)
-    sign = np.sign(steps)
-    decay = np.exp(-np.abs(steps) / xc)
-    for k in range(n):
-        s = sign[k] + (s - sign[k]) * decay[k]
-        out[k] = s
+    kernel("dahl_kernel")(np.ascontiguousarray(steps, dtype=np.float64), float(xc), s, out)
     return out, DahlState(q[-1].copy(), s)
 
 
@@ -215,3 +234,76 @@ def joint_side_columns(
         else:
             p[:, j, col] = dq[:, j] if ddq is None else ddq[:, j]
     return p, b, state
+
+
+@dataclass(frozen=True)
+class ManySides:
+    """The joint-side columns of several friction models at once, for model selection.
+
+    Per joint: ``fv`` (viscous), ``fo`` (offset), one Coulomb column per shape of ``shapes``
+    (key ``fc:tanh:EPS`` or ``fc:dahl:XC``) and ``Ia`` (armature, where identifiable). Every
+    :class:`JointSide` whose Coulomb shape is one of ``shapes`` is a subset of these columns
+    (:meth:`indices`), so the rows of one pass hold them all.
+
+    Parameters
+    ----------
+    shapes : tuple of (str, float)
+        Coulomb shapes: ``("tanh", eps)`` rad/s or ``("dahl", xc)`` rad.
+    """
+
+    shapes: tuple[tuple[str, float], ...]
+
+    empty = False
+
+    def keys(self) -> tuple[str, ...]:
+        """One joint's column keys, in order."""
+        return ("fv", "fo", *(f"fc:{s}:{w:g}" for s, w in self.shapes), "Ia")
+
+    def layout(
+        self, robot: Robot, armature_joints: tuple[int, ...] | None = None
+    ) -> tuple[tuple[int, str], ...]:
+        """The columns as ``(joint index, key)``, joint by joint (``Ia`` where identifiable:
+        ``armature_joints``, default :func:`identifiable_armature`)."""
+        keep = identifiable_armature(robot) if armature_joints is None else armature_joints
+        return tuple((j, k) for j in range(robot.n_joints) for k in self.keys()
+                     if k != "Ia" or j in keep)  # fmt: skip
+
+    def indices(
+        self, robot: Robot, side: JointSide, armature_joints: tuple[int, ...] | None = None
+    ) -> tuple[int, ...]:
+        """Where the columns of ``side`` (in its own order) are in :meth:`layout`."""
+        keep = identifiable_armature(robot) if armature_joints is None else armature_joints
+        where = {entry: i for i, entry in enumerate(self.layout(robot, keep))}
+        coulomb = side.coulomb_key()
+        return tuple(where[(j, coulomb if p == "fc" else p)] for j, p in side.layout(robot, keep))
+
+    def columns(
+        self,
+        layout: tuple[tuple[int, str], ...],
+        q: Array,
+        dq: Array,
+        ddq: Array | None,
+        state: dict[float, DahlState] | None,
+    ) -> tuple[Array, Array, dict[float, DahlState]]:
+        """The columns of a chunk in ``layout``; ``state``: the Dahl states by ``xc``."""
+        n, nj = q.shape
+        p = np.zeros((n, nj, len(layout)))
+        b = np.zeros((n, nj, len(layout)))
+        state = dict(state or {})
+        shape: dict[str, Array] = {}
+        for kind, width in self.shapes:
+            key = f"fc:{kind}:{width:g}"
+            if kind == "dahl":
+                shape[key], state[width] = dahl_shape(q, dq, width, state.get(width))
+            else:
+                shape[key] = np.tanh(dq / width)
+        for col, (j, key) in enumerate(layout):
+            if key == "fv":
+                b[:, j, col] = dq[:, j]
+            elif key == "fo":
+                b[:, j, col] = 1.0
+            elif key == "Ia":
+                p[:, j, col] = dq[:, j] if ddq is None else ddq[:, j]
+            else:
+                b[:, j, col] = shape[key][:, j]
+        return p, b, state

@@ -35,6 +35,7 @@ from ident.identification.words import (
     DEFAULT_METHOD,
     DEFAULT_MODEL,
     DEFAULT_RESAMPLE,
+    DEFAULT_SELECT,
     DEFAULT_STATIC_THRESHOLD,
     FILTERED,
     FORMS,
@@ -43,6 +44,8 @@ from ident.identification.words import (
     RESAMPLE_MEDIAN,
     RESAMPLE_NONE,
     RESAMPLINGS,
+    SELECT_NONE,
+    SELECTIONS,
     STREAM_METHODS,
     TANH_EPS,
 )
@@ -230,6 +233,14 @@ _TABLE: tuple[Option, ...] = (
            f"combined models; default {'on' if DEFAULT_ARMATURE else 'off'} for them, "
            "--no-armature: off).", cli="--armature/--no-armature", http=True, ws=True,
            python="RowSpec.parse"),
+    Option("select", "str", DEFAULT_SELECT, "Model selection of the torque and combined models: "
+           f"{DEFAULT_SELECT}, the options left at their defaults (friction shape and offset, "
+           "armature, the default filter's corner) chosen by 5-fold cross-validation over "
+           "contiguous time blocks of the logs (the choice and every candidate's held-out "
+           f"error in the estimate); {SELECT_NONE}: the options as they are.", cli="--select",
+           http=True, python="IdentifyConfig", choices=SELECTIONS,
+           why="a stream fits the samples as they come: it has no training data to select on "
+           "before its first estimate"),
     Option("resample", "str", DEFAULT_RESAMPLE, f"{DEFAULT_RESAMPLE}: segments with irregular "
            "stamps of filtered rows interpolated linearly onto a uniform grid at the median "
            "step (repeated stale rows dropped first; the summary counts them); "

@@ -21,7 +21,7 @@ from ident.errors import InputError, NotExcitedError
 from ident.identification.methods import METHODS, Method, method_named
 from ident.identification.problem import Problem, make_problem
 from ident.identification.rowspec import RowSpec
-from ident.identification.words import DEFAULT_METHOD
+from ident.identification.words import DEFAULT_METHOD, DEFAULT_SELECT
 from ident.robot import Robot
 
 MAX_PATH_POINTS = 2000
@@ -60,6 +60,11 @@ class IdentifyConfig:
         The gravity vector of each log in the root frame, m/s², in the logs' order (None
         entries: the robot's): logs of postures on a base tilted several ways. The base
         parameters are those the logs identify together.
+    select : {"cv", "none"}
+        ``cv`` (default :data:`~ident.identification.words.DEFAULT_SELECT`): the torque and
+        combined models' options left at their defaults (friction shape and offset,
+        armature, the default filter's corner) chosen by cross-validation over contiguous
+        time blocks of the logs (:mod:`~ident.identification.selection`); ``none``: as given.
     progress : callable, optional
         ``progress(samples_done, samples_total)`` after every chunk.
     """
@@ -74,6 +79,7 @@ class IdentifyConfig:
     true_params: ArrayLike | None = None
     log_names: Sequence[str] | None = None
     log_gravity: Sequence[ArrayLike | None] | None = None
+    select: str = DEFAULT_SELECT
     progress: Callable[[int, int], None] | None = None
 
 

@@ -24,7 +24,7 @@ from ident.filtering import (
     central_torque_zero_phase_rows,
     central_zero_phase_rows,
 )
-from ident.identification.jointside import joint_side_columns
+from ident.identification.jointside import JointSide
 from ident.identification.rowspec import RowSpec
 from ident.identification.segments import SegmentCounts, log_segments, segment_dt
 from ident.identification.words import DEFAULT_FILTER, ZERO_PHASE
@@ -98,6 +98,7 @@ def iter_rows(
     spec: RowSpec,
     reduce: Reduce | None = None,
     counts: SegmentCounts | None = None,
+    side: JointSide | None = None,
 ) -> Iterator[Rows]:
     """Chunks :class:`Rows` of regressor rows over every segment of ``log``.
 
@@ -111,14 +112,17 @@ def iter_rows(
     With ``reduce = (columns, known_columns, known_values)`` the rows hold only ``columns``
     (then the bias columns) and ``y`` has the known parameters' contribution removed.
     ``counts`` (:class:`~ident.identification.segments.SegmentCounts`) is updated with what
-    became of the log's samples.
+    became of the log's samples. ``side`` replaces ``spec.joint_side`` (the columns of several
+    friction models at once, for model selection: :mod:`~ident.identification.selection`).
     """
     for seg in log_segments(log, spec, counts):  # views of the log unless resampled
         dt = segment_dt(seg, spec)
         if spec.form == ZERO_PHASE and spec.filtered:
-            yield from _zero_phase(robot, seg, spec, dt, reduce)
+            yield from _zero_phase(
+                robot, seg, spec, dt, reduce, spec.joint_side if side is None else side
+            )
             continue
-        stream = RowStream(robot, spec, dt, reduce)
+        stream = RowStream(robot, spec, dt, reduce, side)
         for start in range(0, seg.n_samples, spec.chunk_size):
             sl = slice(start, min(start + spec.chunk_size, seg.n_samples))
             ddq = None if seg.ddq is None else seg.ddq[sl]
@@ -144,10 +148,17 @@ class RowStream:
         Sample spacing, s (None: unknown, for the ``accel`` form without ``trim`` only).
     reduce : (columns, known_columns, known_values), optional
         Rows on these columns only, known contribution removed from ``y``.
+    side : JointSide, optional
+        The joint-side columns (default ``spec.joint_side``).
     """
 
     def __init__(
-        self, robot: Robot, spec: RowSpec, dt: float | None, reduce: Reduce | None = None
+        self,
+        robot: Robot,
+        spec: RowSpec,
+        dt: float | None,
+        reduce: Reduce | None = None,
+        side: JointSide | None = None,
     ) -> None:
         self.robot, self.spec, self.dt, self.reduce = robot, spec, dt, reduce
         self.skip = spec.trim_samples(dt)
@@ -155,7 +166,8 @@ class RowStream:
         self.state = None
         self.torque_state = None
         self.dahl_state = None
-        self.layout = spec.joint_side.layout(robot) if not spec.joint_side.empty else ()
+        self.side = spec.joint_side if side is None else side
+        self.layout = self.side.layout(robot) if not self.side.empty else ()
 
     def push(
         self,
@@ -187,8 +199,8 @@ class RowStream:
             if self.reduce is not None:
                 rows, target = _reduce_rows(rows, target, robot.n_params, self.reduce)
             if self.layout:
-                jp, jb, self.dahl_state = joint_side_columns(
-                    spec.joint_side, self.layout, q, dq, ddq, self.dahl_state
+                jp, jb, self.dahl_state = self.side.columns(
+                    self.layout, q, dq, ddq, self.dahl_state
                 )
                 rows = _with_joint(rows, jp + jb, len(robot.sensor.axes), spec.model)
         else:
@@ -211,8 +223,8 @@ class RowStream:
         if spec.model != "wrench":
             joint = None
             if self.layout:
-                jp, jb, self.dahl_state = joint_side_columns(
-                    spec.joint_side, self.layout, q, dq, None, self.dahl_state
+                jp, jb, self.dahl_state = self.side.columns(
+                    self.layout, q, dq, None, self.dahl_state
                 )
                 joint = JointColumns(jp, jb)
             rows, target, self.torque_state = central_torque_rows(
@@ -258,11 +270,11 @@ def _stack(parts: list[Array], targets: list[Array]) -> tuple[Array, Array]:
     return np.concatenate(parts, axis=1), np.concatenate(targets, axis=1)
 
 
-def _zero_phase(robot, seg, spec, dt, reduce) -> Iterator[Rows]:
+def _zero_phase(robot, seg, spec, dt, reduce, side: JointSide) -> Iterator[Rows]:
     skip = spec.trim_samples(dt)
     shift = spec.delay(dt)
     n_bias = spec.n_bias(robot)
-    layout = spec.joint_side.layout(robot) if not spec.joint_side.empty else ()
+    layout = side.layout(robot) if not side.empty else ()
     parts, targets = [], []
     if spec.model != "torque":
         rows, target = central_zero_phase_rows(
@@ -274,7 +286,7 @@ def _zero_phase(robot, seg, spec, dt, reduce) -> Iterator[Rows]:
     if spec.model != "wrench":
         joint = None
         if layout:
-            jp, jb, _ = joint_side_columns(spec.joint_side, layout, seg.q, seg.dq, None, None)
+            jp, jb, _ = side.columns(layout, seg.q, seg.dq, None, None)
             joint = JointColumns(jp, jb)
         rows, target = central_torque_zero_phase_rows(
             robot, seg.q, seg.dq, seg.tau, dt=dt, spec=spec.spec, reduce=reduce, joint=joint

@@ -113,6 +113,10 @@ class RowSpec:
         resampling, :meth:`gap_limit`).
     static_threshold : float
         The gravity model's static samples: every ``|dq_j|`` below it, rad/s (m/s).
+    defaulted : frozenset of str
+        Which of ``filter``, ``friction``, ``armature`` :meth:`parse` took from the defaults
+        (not given): those a model selection may choose
+        (:mod:`~ident.identification.selection`); empty for a spec built field by field.
     """
 
     form: str = FILTERED
@@ -126,6 +130,7 @@ class RowSpec:
     resample: str = RESAMPLE_NONE
     max_gap: float | None = None
     static_threshold: float = DEFAULT_STATIC_THRESHOLD
+    defaulted: frozenset[str] = field(default=frozenset(), compare=False)
     _spec: FilterSpec = field(default=Butterworth(), repr=False, compare=False)
     _joint: JointSide = field(default=JointSide(), repr=False, compare=False)
 
@@ -220,11 +225,14 @@ class RowSpec:
         else:
             form = form or FILTERED
         threshold = DEFAULT_STATIC_THRESHOLD if static_threshold is None else static_threshold
+        given = {"filter": filter, "friction": friction, "armature": armature}
+        defaulted = frozenset(name for name, value in given.items() if value is None)
         return cls(form=form, filter=filter or DEFAULT_FILTER, model=model, bias=bias, trim=trim,
                    friction=model_friction(model, friction),
                    armature=model_armature(model, armature),
                    resample=(resample or DEFAULT_RESAMPLE).strip().lower(),
-                   max_gap=max_gap, static_threshold=float(threshold))  # fmt: skip
+                   max_gap=max_gap, static_threshold=float(threshold),
+                   defaulted=defaulted)  # fmt: skip
 
     @property
     def spec(self) -> FilterSpec:

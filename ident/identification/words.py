@@ -91,6 +91,16 @@ real Panda log (docs/realdata.md, "Defaults")."""
 DEFAULT_ARMATURE = True
 """``--armature`` of the torque and combined models when not given (the wrench and gravity
 models: off); ``--no-armature`` turns it off."""
+SELECT_CV = "cv"
+SELECT_NONE = "none"
+SELECTIONS: tuple[str, ...] = (SELECT_CV, SELECT_NONE)
+"""Words of ``--select``: ``cv``, the options of the torque and combined models left at their
+defaults (the friction's shape and offset, the armature, the default filter's corner) chosen
+by cross-validation over contiguous time blocks of the training logs
+(:mod:`ident.identification.selection`); ``none``, the options as they are."""
+DEFAULT_SELECT = SELECT_CV
+"""``--select`` when not given: cross-validation (it changes nothing for the wrench and
+gravity models, whose rows have no joint side)."""
 DEFAULT_DERIVATIVE_WINDOW = 0.1
 """``ident predict --derivative-window``: seconds spanned by the local quadratic fits that
 differentiate ``dq`` when a log has no accelerations (gain 0.707 at about 5.8 Hz, near the

@@ -55,6 +55,44 @@ def samples_text(data: dict) -> str:
     return "; ".join(parts)
 
 
+SELECTION_SHOWN = 5
+"""Candidates of the cross-validation shown in the summary (the best, and the default)."""
+
+
+def selection_lines(record: dict | None, shown: int = SELECTION_SHOWN) -> list[str]:
+    """The cross-validation's choice and its best candidates (``diagnostics["selection"]``).
+
+    Every candidate's scores are in the estimate; the summary shows the ``shown`` best and the
+    default (the first candidate), with their held-out NRMSE per row group.
+    """
+    if not record:
+        return []
+    candidates = record["candidates"]
+    chosen = record["chosen"]
+    label = _candidate_label(candidates[chosen])
+    why = "the default" if chosen == 0 else "over the default"
+    lines = [
+        f"model selected by {record['folds']}-fold cross-validation over contiguous time blocks "
+        f"({len(candidates)} candidates, held-out NRMSE judged in {record['judged_by']}): "
+        f"{label} ({why}; --select none: the options as given)",
+        f"  {'mean %':>7}  {'per group %':<{8 * len(record['groups'])}}  candidate",
+    ]
+    ranked = sorted(range(len(candidates)), key=lambda i: candidates[i]["mean_percent"])
+    keep = ranked[:shown] + [i for i in (0, chosen) if i not in ranked[:shown]]
+    for i in keep:
+        c = candidates[i]
+        per = " ".join(f"{v:7.3g}" for v in c["nrmse_percent"])
+        mark = "*" if i == chosen else " "
+        tag = " (default)" if i == 0 else ""
+        lines.append(f"{mark} {c['mean_percent']:7.3g}  {per}  {_candidate_label(c)}{tag}")
+    return lines
+
+
+def _candidate_label(candidate: dict) -> str:
+    armature = " +armature" if candidate["armature"] else ""
+    return f"{candidate['filter']} {candidate['friction'] or 'no friction'}{armature}"
+
+
 def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
     """A short plain-text summary: method, data, diagnostics, table of estimates."""
     d = estimate.diagnostics
@@ -68,6 +106,7 @@ def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
     ]
     if "n_read" in data:
         lines.append(f"samples: {samples_text(data)}")
+    lines.extend(selection_lines(d.get("selection")))
     if "rank" in d:
         lines.append(
             f"rank {d['rank']} of {len(estimate.names)} unknown(s); condition number "

@@ -17,6 +17,7 @@ from ident.identification.words import (
     METHOD_NAMES,
     MODEL_NAMES,
     RESAMPLINGS,
+    SELECTIONS,
 )
 
 ID_PATTERN = r"^[a-z]{3}-[0-9a-f]{16}$"
@@ -352,6 +353,7 @@ class EstimateRequest(RowOptions, MappingOptions, MountOptions):
         "log_gravity", max_length=32
     )
     physical: bool = from_table("physical")
+    select: Literal[SELECTIONS] = from_table("select")
     prior: Literal["nominal", "none"] | None = from_table("prior")
     options: dict[Annotated[str, Field(max_length=32)], float | int | bool | str] = from_table(
         "options", default_factory=dict

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ident.errors import IdentError
+from ident.identification.words import SELECT_NONE
 from ident_service.progress import write_progress
 from ident_service.redact import scrub_paths
 
@@ -66,6 +67,7 @@ def _estimate(spec: dict[str, Any], client: Any = None) -> tuple[dict[str, Any],
         robot_spec=spec["robot"]["id"],
         log_names=[entry["id"] for entry in spec["logs"]],
         log_gravity=spec.get("log_gravity"),
+        select=spec.get("select", SELECT_NONE),  # jobs queued before select: as they were
     )
     progress = spec.get("progress_path")
     if client is None:

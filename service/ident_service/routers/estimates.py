@@ -9,6 +9,7 @@ from fastapi import APIRouter, File, Path, Query, Request, Response, UploadFile,
 from fastapi.responses import FileResponse
 from sqlalchemy import func, select
 
+from ident.identification.words import DEFAULT_SELECT
 from ident_service import jsonsafe
 from ident_service.deps import (
     ApiKeyDep,
@@ -130,6 +131,7 @@ def job_spec(
         "max_gap": request.get("max_gap"),
         "static_threshold": request.get("static_threshold"),
         "log_gravity": request.get("log_gravity"),
+        "select": request.get("select", DEFAULT_SELECT),
         "options": request.get("options") or {},
         "report": request.get("report", True),
         "figures_dir": str(storage.job_dir(job_id)),

@@ -1,0 +1,511 @@
+"""Model selection by cross-validation over contiguous time blocks of the training logs.
+
+The joint side of a real robot (the friction's shape, the armature) and the row filter's
+corner are choices the data can make better than a fixed default: the best ones differ from
+robot to robot. With ``select="cv"`` (the torque and combined models' default), the options
+left at their defaults are chosen among :func:`candidates` by K-fold cross-validation in which
+each fold holds out one contiguous time block of every log (never random rows: neighbouring
+samples of a filtered log are not independent, and a random split would reward a model that
+fits the noise).
+
+One pass over the logs per candidate corner computes the rows of *every* friction candidate at
+once (:class:`~ident.identification.jointside.ManySides`: one column per Coulomb shape), and
+accumulates them per time block (:class:`~ident.estimation.accumulate.Accumulation`); each
+candidate's fold fit is then a least-squares solve on a subset of the accumulated columns, with
+no further pass. Every candidate is judged in the same band, the rows filtered at the highest
+candidate corner (:data:`JUDGE_FACTOR` times the default's), by its held-out NRMSE per row
+group (RMS error over the standard deviation of the held-out filtered measurement). The
+criterion is the mean NRMSE over the groups; the default candidate is kept unless another is
+better by more than :data:`MARGIN`.
+
+Examples
+--------
+>>> from ident.identification.rowspec import RowSpec
+>>> pool = candidates(RowSpec.parse(model="torque"))
+>>> len(pool), pool[0].label
+(84, 'butter:4:5 viscous,coulomb:dahl:0.002,offset +armature')
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.errors import InputError
+from ident.estimation.accumulate import Accumulation, accumulate, empty
+from ident.identification.jointside import JointSide, ManySides, identifiable_armature
+from ident.identification.problem import Problem
+from ident.identification.rows import iter_rows
+from ident.identification.rowspec import RowSpec
+from ident.identification.summary import pairwise_tree
+from ident.identification.words import (
+    DEFAULT_ARMATURE,
+    DEFAULT_FILTER,
+    DEFAULT_FRICTION,
+    SELECT_CV,
+    SELECT_NONE,
+    SELECTIONS,
+    TORQUE_MODELS,
+)
+from ident.robot import Robot
+
+Array = NDArray[np.float64]
+
+FOLDS = 5
+"""Contiguous time blocks per log; fold ``b`` holds out block ``b`` of every log."""
+CORNER_FACTORS: tuple[float, ...] = (1.0, 0.6, 2.0)
+"""Candidate corners of the default Butterworth filter, as multiples of its corner (5 Hz:
+5, 3 and 10 Hz); the default's first."""
+JUDGE_FACTOR = max(CORNER_FACTORS)
+"""The band every candidate is judged in: rows filtered at this multiple of the default
+corner (10 Hz): the widest candidate band, where a model must hold for its predictions."""
+COULOMB_SHAPES: tuple[tuple[str, float], ...] = (
+    ("dahl", 0.002), ("dahl", 0.001), ("dahl", 0.005), ("dahl", 0.01),
+    ("tanh", 0.002), ("tanh", 0.01), ("tanh", 0.05),
+)  # fmt: skip
+"""Candidate Coulomb shapes (Dahl's ``xc`` in rad, ``tanh``'s ``eps`` in rad/s); the
+default's first."""
+MARGIN = 0.01
+"""The default candidate is kept unless another's mean held-out NRMSE is lower by more than
+this fraction of it (and by more than :data:`FLOOR`): a choice that wins by less is not worth
+a less common model."""
+FLOOR = 1e-6
+"""NRMSE differences below this (1e-4 %) are the round-off of exact fits, not a better model."""
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One model among which cross-validation chooses.
+
+    Attributes
+    ----------
+    filter : str
+        Row filter text (``butter:4:5``).
+    friction : str or None
+        ``--friction`` words (None: no friction).
+    armature : bool
+    """
+
+    filter: str
+    friction: str | None
+    armature: bool
+
+    @property
+    def label(self) -> str:
+        """``butter:4:5 viscous,coulomb:dahl:0.002,offset +armature``."""
+        armature = " +armature" if self.armature else ""
+        return f"{self.filter} {self.friction or 'no friction'}{armature}"
+
+    def spec(self, spec: RowSpec) -> RowSpec:
+        """``spec`` with this candidate's filter, friction and armature."""
+        return replace(spec, filter=self.filter, friction=self.friction, armature=self.armature)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"filter": self.filter, "friction": self.friction, "armature": self.armature}
+
+
+@dataclass(frozen=True)
+class Scored:
+    """A candidate's held-out error.
+
+    Attributes
+    ----------
+    candidate : Candidate
+    nrmse : tuple of float
+        Held-out NRMSE per row group (fraction, not %), in the judging band.
+    """
+
+    candidate: Candidate
+    nrmse: tuple[float, ...]
+
+    @property
+    def mean(self) -> float:
+        """The criterion: the mean NRMSE over the row groups."""
+        return float(np.mean(self.nrmse))
+
+
+@dataclass(frozen=True)
+class Selection:
+    """What cross-validation chose, and why.
+
+    Attributes
+    ----------
+    scored : tuple of Scored
+        Every candidate, the default first.
+    chosen : int
+        Index of the chosen candidate in ``scored``.
+    groups : tuple of str
+        Names of the row groups of ``Scored.nrmse``.
+    folds : int
+    judged_by : str
+        The filter of the judging band.
+    """
+
+    scored: tuple[Scored, ...]
+    chosen: int
+    groups: tuple[str, ...]
+    folds: int
+    judged_by: str
+
+    @property
+    def choice(self) -> Candidate:
+        return self.scored[self.chosen].candidate
+
+    def ranked(self) -> list[int]:
+        """Indices of ``scored``, best first."""
+        return sorted(range(len(self.scored)), key=lambda i: self.scored[i].mean)
+
+    def record(self) -> dict[str, Any]:
+        """The estimate's record (JSON): the choice, the criterion, every candidate's scores."""
+        return {
+            "method": SELECT_CV,
+            "folds": self.folds,
+            "blocks": "contiguous time blocks of every log",
+            "judged_by": self.judged_by,
+            "criterion": "mean held-out NRMSE over the row groups",
+            "groups": list(self.groups),
+            "chosen": self.chosen,
+            "candidates": [
+                {**s.candidate.as_dict(), "nrmse_percent": [round(100 * v, 4) for v in s.nrmse],
+                 "mean_percent": round(100 * s.mean, 4)}
+                for s in self.scored
+            ],
+        }  # fmt: skip
+
+
+def selects(select: str, spec: RowSpec) -> bool:
+    """Whether ``select`` asks for cross-validation that has something to choose for ``spec``.
+
+    Raises
+    ------
+    InputError
+        On an unknown ``select`` word.
+    """
+    if select not in SELECTIONS:
+        raise InputError(f"select must be one of {', '.join(SELECTIONS)}, got {select!r}")
+    return select == SELECT_CV and len(candidates(spec)) > 1
+
+
+def weighted(plan: Any) -> bool:
+    """Whether the fit of ``plan`` (a :class:`~ident.identification.plan.Plan`) weighs its row
+    groups as ``wls`` does: the cross-validation's fold fits do the same."""
+    name = plan.method.name
+    if name == "constrained":
+        name = plan.options.get("weighting", "wls" if plan.spec.model == "combined" else "ols")
+    return name == "wls"
+
+
+def candidates(spec: RowSpec) -> tuple[Candidate, ...]:
+    """The candidates for ``spec``: every option left at its default varies, the others stay.
+
+    The torque and combined models only (the base wrench sees no joint side), and only the
+    options that were not given (``spec.defaulted``, from
+    :meth:`~ident.identification.RowSpec.parse`): the filter's corner when the filter is the
+    default (:data:`CORNER_FACTORS`, filtered forms); the friction when it is
+    :data:`~ident.identification.words.DEFAULT_FRICTION` (the Coulomb shapes of
+    :data:`COULOMB_SHAPES`, with and without the offset); the armature. The first candidate
+    is ``spec``'s own.
+    """
+    own = Candidate(spec.filter, spec.friction, spec.armature)
+    if spec.model not in TORQUE_MODELS:
+        return (own,)
+    free = spec.defaulted
+    filters = [spec.filter]
+    if "filter" in free and spec.filtered and spec.filter == DEFAULT_FILTER:
+        order, corner = spec.spec.order, spec.spec.corner_hz()
+        filters = [f"butter:{order}:{factor * corner:g}" for factor in CORNER_FACTORS]
+    frictions = [spec.friction]
+    if "friction" in free and spec.friction == DEFAULT_FRICTION:
+        frictions = []
+        for offset in (True, False):
+            for shape, width in COULOMB_SHAPES:
+                words = ["viscous", f"coulomb:{shape}:{width:g}"] + (["offset"] if offset else [])
+                frictions.append(",".join(words))
+    armatures = [spec.armature]
+    if "armature" in free and spec.armature == DEFAULT_ARMATURE:
+        armatures = [DEFAULT_ARMATURE, not DEFAULT_ARMATURE]
+    return tuple(Candidate(f, fr, a) for f in filters for fr in frictions for a in armatures)
+
+
+def judging_filter(spec: RowSpec, pool: Sequence[Candidate]) -> str:
+    """The filter of the judging band: the candidates' widest (:data:`JUDGE_FACTOR`)."""
+    filters = {c.filter for c in pool}
+    if len(filters) == 1:
+        return next(iter(filters))
+    return f"butter:{spec.spec.order}:{JUDGE_FACTOR * spec.spec.corner_hz():g}"
+
+
+@dataclass(frozen=True)
+class BlockRows:
+    """The rows of one filter with every candidate's columns, accumulated per time block.
+
+    Attributes
+    ----------
+    acc : tuple of Accumulation
+        One per block (:data:`FOLDS`), the QR accumulation of its rows per group.
+    n, total, squares : ndarray, shape (K, g)
+        Rows, sum and sum of squares of the target, per block and group.
+    """
+
+    acc: tuple[Accumulation, ...]
+    n: Array
+    total: Array
+    squares: Array
+
+    def merged(self, other: BlockRows) -> BlockRows:
+        """The blocks of both (block ``b`` of one log with block ``b`` of the other)."""
+        acc = tuple(a.merge(b) for a, b in zip(self.acc, other.acc, strict=True))
+        return BlockRows(acc, self.n + other.n, self.total + other.total,
+                         self.squares + other.squares)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SelectionRows:
+    """What the cross-validation needs of the logs: the :class:`BlockRows` of every filter.
+
+    A few ``K g (c + 1)^2`` floats per filter whatever the logs' length: one log's is made
+    where the log is read (:func:`selection_rows`, a cluster's worker), and they merge
+    (:meth:`merged`) like the fit's accumulations.
+    """
+
+    by_filter: dict[str, BlockRows]
+
+    def merged(self, other: SelectionRows) -> SelectionRows:
+        return SelectionRows({k: v.merged(other.by_filter[k]) for k, v in self.by_filter.items()})
+
+
+def select(
+    logs: Sequence[Any],
+    robots: Sequence[Robot],
+    problem: Problem,
+    spec: RowSpec,
+    *,
+    weighted: bool,
+    progress: Callable[[int, int], None] | None = None,
+) -> Selection | None:
+    """Cross-validate the :func:`candidates` of ``spec`` on ``logs``.
+
+    Parameters
+    ----------
+    logs : sequence of Log
+        In the robot's order (:func:`~ident.identification.rows.check_log`).
+    robots : sequence of Robot
+        The robot of each log (its gravity).
+    problem : Problem
+        The parameterization (base columns, known values) of ``spec``.
+    spec : RowSpec
+    weighted : bool
+        Fit as the two-step weighted least squares (``wls``) does, else ordinary.
+    progress : callable, optional
+        ``progress(passes_done, passes_total)``: one pass per log and candidate filter.
+    """
+    per_log = len(selection_filters(spec))
+    parts = []
+    for i, (log, robot) in enumerate(zip(logs, robots, strict=True)):
+        parts.append(
+            selection_rows(
+                robot, log, problem, spec, _offset(progress, i * per_log, len(logs) * per_log)
+            )
+        )
+    return choose(pairwise_tree(parts, SelectionRows.merged), problem, spec, weighted=weighted)
+
+
+def _offset(
+    progress: Callable[[int, int], None] | None, before: int, total: int
+) -> Callable[[int, int], None] | None:
+    """One log's ``progress(done, passes)`` as the run's (``before`` passes done already)."""
+    if progress is None:
+        return None
+    return lambda done, _passes: progress(before + done, total)
+
+
+def selection_filters(spec: RowSpec) -> list[str]:
+    """The filters whose rows the cross-validation needs: the candidates' and the judge's."""
+    pool = candidates(spec)
+    return list(dict.fromkeys([c.filter for c in pool] + [judging_filter(spec, pool)]))
+
+
+def selection_rows(
+    robot: Robot,
+    log: Any,
+    problem: Problem,
+    spec: RowSpec,
+    progress: Callable[[int, int], None] | None = None,
+) -> SelectionRows:
+    """One log's rows for the cross-validation: one pass per :func:`selection_filters`.
+
+    The log is cut into :data:`FOLDS` blocks of equal time; a row belongs to the block of
+    its time stamp. ``robot`` is the log's (its gravity); ``progress(done, passes)``.
+    """
+    many = _many(candidates(spec))
+    filters = selection_filters(spec)
+    out = {}
+    for i, text in enumerate(filters):
+        out[text] = _block_rows(robot, log, problem, replace(spec, filter=text), many)
+        if progress is not None:
+            progress(i + 1, len(filters))
+    return SelectionRows(out)
+
+
+def choose(
+    rows: SelectionRows, problem: Problem, spec: RowSpec, *, weighted: bool
+) -> Selection | None:
+    """Score every candidate of ``spec`` on the logs' ``rows`` and choose.
+
+    The default is kept unless another candidate's mean held-out NRMSE is lower by more than
+    :data:`MARGIN`. None when fewer than two blocks hold rows (nothing to hold out: the fit
+    then runs with the options as they are, and says why it has no rows if it has none).
+    """
+    pool = candidates(spec)
+    if np.count_nonzero(rows.by_filter[judging_filter(spec, pool)].n.sum(axis=1)) < 2:
+        return None
+    robot = problem.robot
+    many, keep = _many(pool), identifiable_armature(robot)
+    judged_by = judging_filter(spec, pool)
+    n_fixed = problem.base.n_base + problem.n_bias
+    grams = {f: np.stack([_gram(a) for a in b.acc]) for f, b in rows.by_filter.items()}
+    scored = []
+    for candidate in pool:
+        side = JointSide.parse(candidate.friction, candidate.armature)
+        joint = [] if side.empty else [n_fixed + i for i in many.indices(robot, side, keep)]
+        columns = np.array(list(range(n_fixed)) + joint, dtype=np.intp)
+        fit = rows.by_filter[candidate.filter]
+        nrmse = _held_out(fit, grams[candidate.filter], rows.by_filter[judged_by], columns,
+                          problem.known_base, weighted)  # fmt: skip
+        scored.append(Scored(candidate, tuple(float(v) for v in nrmse)))
+    best = min(range(len(scored)), key=lambda i: scored[i].mean)
+    gain = scored[0].mean - scored[best].mean
+    chosen = best if gain > MARGIN * scored[0].mean and gain > FLOOR else 0
+    return Selection(tuple(scored), chosen, tuple(spec.group_names(robot)), FOLDS, judged_by)
+
+
+def with_selection(estimate: Any, selection: Selection | None) -> Any:
+    """The :class:`~ident.estimation.estimate.Estimate` with the cross-validation's record
+    (``diagnostics["selection"]``; unchanged without a selection)."""
+    if selection is None:
+        return estimate
+    return replace(estimate, diagnostics={**estimate.diagnostics, "selection": selection.record()})
+
+
+def _many(pool: Sequence[Candidate]) -> ManySides:
+    """The joint-side columns of every candidate of ``pool`` at once."""
+    shapes = []
+    for c in pool:
+        side = JointSide.parse(c.friction, c.armature)
+        if "coulomb" in side.terms:
+            shapes.append((side.coulomb_shape, side.width))
+    return ManySides(tuple(dict.fromkeys(shapes)))
+
+
+def _block_rows(
+    robot: Robot, log: Any, problem: Problem, spec: RowSpec, many: ManySides
+) -> BlockRows:
+    """The rows of ``spec`` with every column of ``many``, accumulated per time block."""
+    n_groups = len(spec.group_names(problem.robot))
+    width = problem.base.n_base + problem.n_bias + len(many.layout(problem.robot))
+    acc = [empty(width, n_groups) for _ in range(FOLDS)]
+    n, total, squares = (np.zeros((FOLDS, n_groups)) for _ in range(3))
+    t0, span = float(log.t[0]), float(log.t[-1] - log.t[0])
+    for rows in iter_rows(robot, log, spec, problem.reduce, side=many):
+        block = np.clip((FOLDS * (rows.t - t0) / max(span, 1e-300)).astype(np.intp), 0, FOLDS - 1)
+        for b in np.unique(block):
+            mask = block == b
+            a, y = rows.a[mask], rows.y[mask]
+            acc[b] = accumulate(acc[b], a, y)
+            n[b] += a.shape[0]
+            total[b] += y.sum(axis=0)
+            squares[b] += (y**2).sum(axis=0)
+    return BlockRows(tuple(acc), n, total, squares)
+
+
+def _held_out(
+    fit: BlockRows,
+    fit_gram: Array,
+    judge: BlockRows,
+    columns: Array,
+    known_base: dict[int, float],
+    weighted: bool,
+) -> Array:
+    """Held-out NRMSE per group of the fold fits on ``columns`` of ``fit``, judged on ``judge``.
+
+    ``fit_gram`` (K, g, p+1, p+1): the Gram matrices of ``fit``'s blocks. Known base
+    parameters (``known_base``, indices among ``columns``) are moved to the target.
+    """
+    free = np.array([c for c in columns if c not in known_base], dtype=np.intp)
+    p = fit.acc[0].n_params
+    transform = np.zeros((p + 1, free.size + 1))  # [A | y] -> [A_free | y - A_known v]
+    transform[free, np.arange(free.size)] = 1.0
+    transform[p, -1] = 1.0
+    for c in columns:
+        if c in known_base:
+            transform[c, -1] = -known_base[c]
+    if len(free) == len(columns):  # a selection of columns: a slice of the Gram matrices
+        keep = np.append(free, p)
+        train = fit_gram[:, :, keep[:, None], keep[None, :]]  # (K, g, s+1, s+1)
+    else:
+        train = np.einsum("ia,kgij,jb->kgab", transform, fit_gram, transform)
+    total = train.sum(axis=0)
+    rows = fit.n.sum(axis=0)
+    sse = np.zeros(judge.n.shape[1])
+    for b in range(FOLDS):
+        if not judge.n[b].any():
+            continue
+        gram = total - train[b]
+        x = _solve(gram.sum(axis=0))
+        if weighted:
+            v = np.append(x, -1.0)
+            rss = np.maximum(np.einsum("i,gij,j->g", v, gram, v), 0.0)
+            variance = rss / np.maximum(rows - fit.n[b], 1.0)
+            weights = 1.0 / np.maximum(variance, variance.max() * 1e-12 + 1e-300)
+            x = _solve(np.einsum("g,gij->ij", weights, gram))
+        held = judge.acc[b].blocks @ (transform @ np.append(x, -1.0))  # (g, p+1)
+        sse += np.sum(held**2, axis=1)
+    n = judge.n.sum(axis=0)
+    mean = judge.total.sum(axis=0) / np.maximum(n, 1.0)
+    variance = judge.squares.sum(axis=0) / np.maximum(n, 1.0) - mean**2
+    return np.sqrt(sse / np.maximum(n, 1.0)) / np.sqrt(np.maximum(variance, 1e-300))
+
+
+def _gram(acc: Accumulation) -> Array:
+    """Per group, the Gram matrix of ``[A | y]``, shape (g, p+1, p+1)."""
+    return np.einsum("gki,gkj->gij", acc.blocks, acc.blocks)
+
+
+def _solve(gram: Array) -> Array:
+    """The least-squares solution from the augmented Gram ``[A | y]^T [A | y]``: columns
+    scaled to unit norm, then Cholesky (a least-norm solve where that fails)."""
+    a, b = gram[:-1, :-1], gram[:-1, -1]
+    scale = np.sqrt(np.maximum(np.diag(a), 1e-300))
+    scaled, rhs = a / np.outer(scale, scale), b / scale
+    try:
+        lower = np.linalg.cholesky(scaled)
+        x = np.linalg.solve(lower.T, np.linalg.solve(lower, rhs))
+    except np.linalg.LinAlgError:
+        x, *_ = np.linalg.lstsq(scaled, rhs, rcond=1e-12)
+    return x / scale
+
+
+__all__ = [
+    "CORNER_FACTORS",
+    "COULOMB_SHAPES",
+    "FOLDS",
+    "MARGIN",
+    "SELECT_NONE",
+    "BlockRows",
+    "Candidate",
+    "Scored",
+    "Selection",
+    "SelectionRows",
+    "candidates",
+    "choose",
+    "select",
+    "selection_filters",
+    "selection_rows",
+    "selects",
+    "weighted",
+    "with_selection",
+]
