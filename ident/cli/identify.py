@@ -73,7 +73,7 @@ def identify(
     logs: list[str] = table_argument("logs"),
     robot: str = table_option("robot"),
     method: str = table_option("method"),
-    filter: str = table_option("filter"),
+    filter: str | None = table_option("filter"),
     zero_phase: bool = table_option("zero_phase"),
     model: str = table_option("model"),
     static_threshold: float = table_option("static_threshold"),

@@ -13,6 +13,10 @@ The joint torques of a real robot carry more than the rigid-body dynamics. Per j
   (XC in rad, default :data:`DAHL_XC`): the friction builds up over XC of travel after each
   reversal. It needs only q, carries ``s`` and the last q between chunks, and is the better
   shape on real joints (no velocity threshold, insensitive to stale samples).
+- ``stribeck`` (``fs<j>``, N·m): the extra friction at low speed, the shape
+  ``tanh(dq_j / EPS) exp(-(dq_j / VS)^2)`` (``stribeck:VS``, VS in rad/s, default
+  :data:`STRIBECK_SPEED`; EPS of ``tanh``, :data:`TANH_EPS`): with ``coulomb``, the Stribeck
+  curve ``(fc + fs exp(-(dq/VS)^2)) sgn(dq)`` of the breakaway torque ``fc + fs``.
 - ``offset`` (``fo<j>``, N·m): 1.
 - armature (``Ia<j>``, kg·m²): rotor inertia; ``Ia_j dq_j`` joins the momentum ``P``
   (``Ia_j ddq_j`` in the acceleration form).
@@ -29,13 +33,19 @@ from numpy.typing import NDArray
 
 from ident._kernels.aot import kernel
 from ident.errors import InputError
-from ident.identification.words import DAHL_XC, FRICTION_TERMS, NO_FRICTION, TANH_EPS
+from ident.identification.words import (
+    DAHL_XC,
+    FRICTION_TERMS,
+    NO_FRICTION,
+    STRIBECK_SPEED,
+    TANH_EPS,
+)
 from ident.regressors import joint_torque
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
 
-_PREFIX = {"viscous": "fv", "coulomb": "fc", "offset": "fo"}
+_PREFIX = {"viscous": "fv", "coulomb": "fc", "stribeck": "fs", "offset": "fo"}
 
 
 @dataclass(frozen=True)
@@ -50,12 +60,15 @@ class JointSide:
     width : float
         ``eps`` (rad/s) of ``tanh`` or ``xc`` (rad) of ``dahl``.
     armature : bool
+    stribeck_speed : float
+        ``vs`` of ``stribeck``, rad/s.
     """
 
     terms: tuple[str, ...] = ()
     coulomb_shape: str = "tanh"
     width: float = TANH_EPS
     armature: bool = False
+    stribeck_speed: float = STRIBECK_SPEED
 
     @classmethod
     def parse(cls, friction: str | None, armature: bool = False) -> JointSide:
@@ -67,7 +80,7 @@ class JointSide:
         InputError
             On an unknown term, shape or a width that is not a positive number.
         """
-        terms, shape, width = [], "tanh", TANH_EPS
+        terms, shape, width, speed = [], "tanh", TANH_EPS, STRIBECK_SPEED
         if friction is not None and friction.strip().lower() == NO_FRICTION:
             friction = None
         for word in (friction or "").split(","):
@@ -75,12 +88,16 @@ class JointSide:
             if not word:
                 continue
             name, *rest = word.split(":")
-            if name not in FRICTION_TERMS or (rest and name != "coulomb"):
+            if name not in FRICTION_TERMS or (rest and name not in ("coulomb", "stribeck")):
                 raise InputError(
                     f"friction terms are {', '.join(FRICTION_TERMS)} (coulomb:tanh:EPS or "
-                    f"coulomb:dahl:XC for the shape), got {word!r}"
+                    f"coulomb:dahl:XC for the shape, stribeck:VS for the speed), got {word!r}"
                 )
-            if rest:
+            if name == "stribeck" and rest:
+                speed = _positive_number(rest[0]) if len(rest) == 1 else float("nan")
+                if not np.isfinite(speed):
+                    raise InputError(f"stribeck speed must be a positive number, got {word!r}")
+            elif rest:
                 shape = rest[0]
                 if shape not in ("tanh", "dahl") or len(rest) > 2:
                     raise InputError(f"coulomb shape must be tanh[:EPS] or dahl[:XC], got {word!r}")
@@ -95,7 +112,7 @@ class JointSide:
             if name not in terms:
                 terms.append(name)
         ordered = tuple(t for t in FRICTION_TERMS if t in terms)
-        return cls(ordered, shape, width, bool(armature))
+        return cls(ordered, shape, width, bool(armature), speed)
 
     @property
     def empty(self) -> bool:
@@ -137,19 +154,22 @@ class JointSide:
         """The columns of a chunk in ``layout`` (:meth:`layout`): :func:`joint_side_columns`."""
         return joint_side_columns(self, layout, q, dq, ddq, state)
 
-    def coulomb_key(self) -> str | None:
-        """``fc:SHAPE:WIDTH`` of the Coulomb column (its key in :class:`ManySides`), or None."""
-        if "coulomb" not in self.terms:
-            return None
-        return f"fc:{self.coulomb_shape}:{self.width:g}"
+    def key(self, prefix: str) -> str:
+        """The key in :class:`ManySides` of this side's column ``prefix``: ``fc:SHAPE:WIDTH``
+        for the Coulomb column, ``fs:VS`` for the Stribeck one, the prefix for the others."""
+        if prefix == "fc":
+            return f"fc:{self.coulomb_shape}:{self.width:g}"
+        if prefix == "fs":
+            return f"fs:{self.stribeck_speed:g}"
+        return prefix
 
     def text(self) -> str | None:
         """The friction words back (for the Estimate's options)."""
         if not self.terms:
             return None
-        words = [t if t != "coulomb" else f"coulomb:{self.coulomb_shape}:{self.width:g}"
-                 for t in self.terms]  # fmt: skip
-        return ",".join(words)
+        words = {"coulomb": f"coulomb:{self.coulomb_shape}:{self.width:g}",
+                 "stribeck": f"stribeck:{self.stribeck_speed:g}"}  # fmt: skip
+        return ",".join(words.get(t, t) for t in self.terms)
 
 
 @dataclass(frozen=True)
@@ -172,6 +192,20 @@ def dahl_shape(q: Array, dq: Array, xc: float, state: DahlState | None) -> tuple
     steps = np.diff(np.concatenate([prev_q[None, :], q]), axis=0)
     kernel("dahl_kernel")(np.ascontiguousarray(steps, dtype=np.float64), float(xc), s, out)
     return out, DahlState(q[-1].copy(), s)
+
+
+def stribeck_shape(dq: Array, speed: float) -> Array:
+    """The Stribeck column's shape ``tanh(dq / TANH_EPS) exp(-(dq / speed)^2)``, (N, n)."""
+    return np.tanh(dq / TANH_EPS) * np.exp(-((dq / speed) ** 2))
+
+
+def _positive_number(text: str) -> float:
+    """``text`` as a finite number > 0, else NaN."""
+    try:
+        value = float(text)
+    except ValueError:
+        return float("nan")
+    return value if value > 0 and np.isfinite(value) else float("nan")
 
 
 def identifiable_armature(robot: Robot, n_samples: int = 40) -> tuple[int, ...]:
@@ -224,11 +258,15 @@ def joint_side_columns(
             shape, state = dahl_shape(q, dq, side.width, state)
         else:
             shape = np.tanh(dq / side.width)
+    if "stribeck" in side.terms:
+        low = stribeck_shape(dq, side.stribeck_speed)
     for col, (j, prefix) in enumerate(layout):
         if prefix == "fv":
             b[:, j, col] = dq[:, j]
         elif prefix == "fc":
             b[:, j, col] = shape[:, j]
+        elif prefix == "fs":
+            b[:, j, col] = low[:, j]
         elif prefix == "fo":
             b[:, j, col] = 1.0
         else:
@@ -241,23 +279,28 @@ class ManySides:
     """The joint-side columns of several friction models at once, for model selection.
 
     Per joint: ``fv`` (viscous), ``fo`` (offset), one Coulomb column per shape of ``shapes``
-    (key ``fc:tanh:EPS`` or ``fc:dahl:XC``) and ``Ia`` (armature, where identifiable). Every
-    :class:`JointSide` whose Coulomb shape is one of ``shapes`` is a subset of these columns
+    (key ``fc:tanh:EPS`` or ``fc:dahl:XC``), one Stribeck column per speed of ``speeds``
+    (``fs:VS``) and ``Ia`` (armature, where identifiable). Every :class:`JointSide` whose
+    Coulomb shape and Stribeck speed are among these is a subset of the columns
     (:meth:`indices`), so the rows of one pass hold them all.
 
     Parameters
     ----------
     shapes : tuple of (str, float)
         Coulomb shapes: ``("tanh", eps)`` rad/s or ``("dahl", xc)`` rad.
+    speeds : tuple of float
+        Stribeck speeds, rad/s.
     """
 
     shapes: tuple[tuple[str, float], ...]
+    speeds: tuple[float, ...] = ()
 
     empty = False
 
     def keys(self) -> tuple[str, ...]:
         """One joint's column keys, in order."""
-        return ("fv", "fo", *(f"fc:{s}:{w:g}" for s, w in self.shapes), "Ia")
+        coulomb = (f"fc:{s}:{w:g}" for s, w in self.shapes)
+        return ("fv", "fo", *coulomb, *(f"fs:{v:g}" for v in self.speeds), "Ia")
 
     def layout(
         self, robot: Robot, armature_joints: tuple[int, ...] | None = None
@@ -274,8 +317,7 @@ class ManySides:
         """Where the columns of ``side`` (in its own order) are in :meth:`layout`."""
         keep = identifiable_armature(robot) if armature_joints is None else armature_joints
         where = {entry: i for i, entry in enumerate(self.layout(robot, keep))}
-        coulomb = side.coulomb_key()
-        return tuple(where[(j, coulomb if p == "fc" else p)] for j, p in side.layout(robot, keep))
+        return tuple(where[(j, side.key(p))] for j, p in side.layout(robot, keep))
 
     def columns(
         self,
@@ -297,6 +339,8 @@ class ManySides:
                 shape[key], state[width] = dahl_shape(q, dq, width, state.get(width))
             else:
                 shape[key] = np.tanh(dq / width)
+        for speed in self.speeds:
+            shape[f"fs:{speed:g}"] = stribeck_shape(dq, speed)
         for col, (j, key) in enumerate(layout):
             if key == "fv":
                 b[:, j, col] = dq[:, j]

@@ -206,9 +206,11 @@ _TABLE: tuple[Option, ...] = (
            why="the Python API takes the prior's values (IdentifyConfig.prior, e.g. "
            "robot.nominal; None: none)"),
     # -- the rows -------------------------------------------------------------------------------
-    Option("filter", "str", DEFAULT_FILTER, "Row form: a filter (butter:ORDER:HZ, "
-           f"first:LAMBDA) for acceleration-free rows, or {ACCEL!r} (or 'none') to use the "
-           "log's accelerations.", cli="--filter", http=True, ws=True, python="RowSpec.parse"),
+    Option("filter", "str", None, "Row form: a filter (butter:ORDER:HZ, first:LAMBDA) for "
+           f"acceleration-free rows, or {ACCEL!r} (or 'none') to use the log's accelerations. "
+           f"Default: {DEFAULT_FILTER} (its corner chosen among 3, 5 and 10 Hz by --select cv "
+           "for the torque and combined models).", cli="--filter", http=True, ws=True,
+           python="RowSpec.parse"),
     Option("zero_phase", "bool", False, "Filter forward and backward (no phase lag, one "
            "segment in memory at a time).", cli="--zero-phase", http=True,
            python="RowSpec.parse", why="a stream filters causally"),

@@ -22,7 +22,8 @@ from ident.robot import Robot
 
 Array = NDArray[np.float64]
 _BETA = re.compile(r"^beta([1-9][0-9]*)$")
-_JOINT_WORDS = {"fv": "viscous friction", "fc": "Coulomb friction", "fo": "torque offset",
+_JOINT_WORDS = {"fv": "viscous friction", "fc": "Coulomb friction",
+                "fs": "Stribeck friction", "fo": "torque offset",
                 "Ia": "armature (rotor inertia)"}  # fmt: skip
 
 

@@ -15,8 +15,8 @@ candidate's fold fit is then a least-squares solve on a subset of the accumulate
 no further pass. Every candidate is judged in the same band, the rows filtered at the highest
 candidate corner (:data:`JUDGE_FACTOR` times the default's), by its held-out NRMSE per row
 group (RMS error over the standard deviation of the held-out filtered measurement). The
-criterion is the mean NRMSE over the groups; the default candidate is kept unless another is
-better by more than :data:`MARGIN`.
+criterion is the mean NRMSE over the groups; the default candidate is kept unless another
+beats it fold by fold by more than the folds disagree (and by more than :data:`MARGIN`).
 
 Examples
 --------
@@ -69,6 +69,9 @@ COULOMB_SHAPES: tuple[tuple[str, float], ...] = (
 )  # fmt: skip
 """Candidate Coulomb shapes (Dahl's ``xc`` in rad, ``tanh``'s ``eps`` in rad/s); the
 default's first."""
+STRIBECK_SPEEDS: tuple[float, ...] = (0.02, 0.1)
+"""Candidate Stribeck speeds, rad/s: each Coulomb shape with the offset is also tried with a
+Stribeck column at each speed."""
 MARGIN = 0.01
 """The default candidate is kept unless another's mean held-out NRMSE is lower by more than
 this fraction of it (and by more than :data:`FLOOR`): a choice that wins by less is not worth
@@ -116,11 +119,15 @@ class Scored:
     ----------
     candidate : Candidate
     nrmse : tuple of float
-        Held-out NRMSE per row group (fraction, not %), in the judging band.
+        Held-out NRMSE per row group (fraction, not %), in the judging band, over all folds.
+    folds : tuple of float
+        The criterion of each fold (mean over the groups of the fold's NRMSE; NaN for a
+        fold without rows): what :func:`choose` pairs against the default's.
     """
 
     candidate: Candidate
     nrmse: tuple[float, ...]
+    folds: tuple[float, ...] = ()
 
     @property
     def mean(self) -> float:
@@ -166,15 +173,22 @@ class Selection:
             "folds": self.folds,
             "blocks": "contiguous time blocks of every log",
             "judged_by": self.judged_by,
-            "criterion": "mean held-out NRMSE over the row groups",
+            "criterion": "mean held-out NRMSE over the row groups; another candidate than the "
+            "default only when it beats it fold by fold by more than one standard error",
             "groups": list(self.groups),
             "chosen": self.chosen,
             "candidates": [
                 {**s.candidate.as_dict(), "nrmse_percent": [round(100 * v, 4) for v in s.nrmse],
-                 "mean_percent": round(100 * s.mean, 4)}
+                 "mean_percent": round(100 * s.mean, 4),
+                 "folds_percent": [_percent(v) for v in s.folds]}
                 for s in self.scored
             ],
         }  # fmt: skip
+
+
+def _percent(value: float) -> float | None:
+    """``value`` in %, rounded; None for NaN (a fold without rows), so the record is JSON."""
+    return round(100 * value, 4) if np.isfinite(value) else None
 
 
 def selects(select: str, spec: RowSpec) -> bool:
@@ -221,10 +235,10 @@ def candidates(spec: RowSpec) -> tuple[Candidate, ...]:
     frictions = [spec.friction]
     if "friction" in free and spec.friction == DEFAULT_FRICTION:
         frictions = []
-        for offset in (True, False):
+        for low in ((), *((f"stribeck:{v:g}",) for v in STRIBECK_SPEEDS), None):
             for shape, width in COULOMB_SHAPES:
-                words = ["viscous", f"coulomb:{shape}:{width:g}"] + (["offset"] if offset else [])
-                frictions.append(",".join(words))
+                words = ["viscous", f"coulomb:{shape}:{width:g}", *(low or ()), "offset"]
+                frictions.append(",".join(words if low is not None else words[:-1]))
     armatures = [spec.armature]
     if "armature" in free and spec.armature == DEFAULT_ARMATURE:
         armatures = [DEFAULT_ARMATURE, not DEFAULT_ARMATURE]
@@ -356,8 +370,8 @@ def choose(
 ) -> Selection | None:
     """Score every candidate of ``spec`` on the logs' ``rows`` and choose.
 
-    The default is kept unless another candidate's mean held-out NRMSE is lower by more than
-    :data:`MARGIN`. None when fewer than two blocks hold rows (nothing to hold out: the fit
+    The default is kept unless another candidate beats it significantly (:func:`_choice`).
+    None when fewer than two blocks hold rows (nothing to hold out: the fit
     then runs with the options as they are, and says why it has no rows if it has none).
     """
     pool = candidates(spec)
@@ -374,13 +388,34 @@ def choose(
         joint = [] if side.empty else [n_fixed + i for i in many.indices(robot, side, keep)]
         columns = np.array(list(range(n_fixed)) + joint, dtype=np.intp)
         fit = rows.by_filter[candidate.filter]
-        nrmse = _held_out(fit, grams[candidate.filter], rows.by_filter[judged_by], columns,
-                          problem.known_base, weighted)  # fmt: skip
-        scored.append(Scored(candidate, tuple(float(v) for v in nrmse)))
-    best = min(range(len(scored)), key=lambda i: scored[i].mean)
-    gain = scored[0].mean - scored[best].mean
-    chosen = best if gain > MARGIN * scored[0].mean and gain > FLOOR else 0
+        nrmse, folds = _held_out(fit, grams[candidate.filter], rows.by_filter[judged_by],
+                                 columns, problem.known_base, weighted)  # fmt: skip
+        scored.append(Scored(candidate, tuple(map(float, nrmse)), tuple(map(float, folds))))
+    chosen = _choice(scored)
     return Selection(tuple(scored), chosen, tuple(spec.group_names(robot)), FOLDS, judged_by)
+
+
+def _choice(scored: Sequence[Scored]) -> int:
+    """The index of the chosen candidate: the lowest mean NRMSE among those that beat the
+    default (index 0) significantly, else the default.
+
+    Beating it means: the fold-by-fold improvement ``d_b`` (the default's criterion minus
+    the candidate's, fold ``b``) has a mean above its standard error
+    ``std(d) / sqrt(folds)``, above :data:`MARGIN` of the default's criterion and above
+    :data:`FLOOR`. A candidate that wins on average by less than the folds disagree is noise.
+    """
+    default = scored[0]
+    base = np.asarray(default.folds)
+    best, best_mean = 0, default.mean
+    for i, s in enumerate(scored[1:], 1):
+        d = base - np.asarray(s.folds)
+        d = d[np.isfinite(d)]
+        if d.size < 2:
+            continue
+        gain, error = float(d.mean()), float(d.std(ddof=1) / np.sqrt(d.size))
+        if gain > max(error, MARGIN * default.mean, FLOOR) and s.mean < best_mean:
+            best, best_mean = i, s.mean
+    return best
 
 
 def with_selection(estimate: Any, selection: Selection | None) -> Any:
@@ -393,12 +428,14 @@ def with_selection(estimate: Any, selection: Selection | None) -> Any:
 
 def _many(pool: Sequence[Candidate]) -> ManySides:
     """The joint-side columns of every candidate of ``pool`` at once."""
-    shapes = []
+    shapes, speeds = [], []
     for c in pool:
         side = JointSide.parse(c.friction, c.armature)
         if "coulomb" in side.terms:
             shapes.append((side.coulomb_shape, side.width))
-    return ManySides(tuple(dict.fromkeys(shapes)))
+        if "stribeck" in side.terms:
+            speeds.append(side.stribeck_speed)
+    return ManySides(tuple(dict.fromkeys(shapes)), tuple(dict.fromkeys(speeds)))
 
 
 def _block_rows(
@@ -430,7 +467,8 @@ def _held_out(
     known_base: dict[int, float],
     weighted: bool,
 ) -> Array:
-    """Held-out NRMSE per group of the fold fits on ``columns`` of ``fit``, judged on ``judge``.
+    """Held-out NRMSE of the fold fits on ``columns`` of ``fit``, judged on ``judge``: per
+    group over all folds (g,), and the mean over the groups per fold (K,).
 
     ``fit_gram`` (K, g, p+1, p+1): the Gram matrices of ``fit``'s blocks. Known base
     parameters (``known_base``, indices among ``columns``) are moved to the target.
@@ -450,7 +488,7 @@ def _held_out(
         train = np.einsum("ia,kgij,jb->kgab", transform, fit_gram, transform)
     total = train.sum(axis=0)
     rows = fit.n.sum(axis=0)
-    sse = np.zeros(judge.n.shape[1])
+    sse = np.zeros((FOLDS, judge.n.shape[1]))
     for b in range(FOLDS):
         if not judge.n[b].any():
             continue
@@ -463,11 +501,14 @@ def _held_out(
             weights = 1.0 / np.maximum(variance, variance.max() * 1e-12 + 1e-300)
             x = _solve(np.einsum("g,gij->ij", weights, gram))
         held = judge.acc[b].blocks @ (transform @ np.append(x, -1.0))  # (g, p+1)
-        sse += np.sum(held**2, axis=1)
+        sse[b] = np.sum(held**2, axis=1)
     n = judge.n.sum(axis=0)
     mean = judge.total.sum(axis=0) / np.maximum(n, 1.0)
-    variance = judge.squares.sum(axis=0) / np.maximum(n, 1.0) - mean**2
-    return np.sqrt(sse / np.maximum(n, 1.0)) / np.sqrt(np.maximum(variance, 1e-300))
+    std = np.sqrt(np.maximum(judge.squares.sum(axis=0) / np.maximum(n, 1.0) - mean**2, 1e-300))
+    pooled = np.sqrt(sse.sum(axis=0) / np.maximum(n, 1.0)) / std
+    with np.errstate(invalid="ignore", divide="ignore"):
+        per_fold = np.sqrt(sse / judge.n) / std  # NaN where a fold has no rows
+    return pooled, per_fold.mean(axis=1)
 
 
 def _gram(acc: Accumulation) -> Array:

@@ -35,8 +35,11 @@ DEFAULT_STATIC_THRESHOLD = 0.01
 """Speed below which a sample is static (``--static-threshold``): every ``|dq_j|`` under it,
 rad/s (m/s for prismatic joints)."""
 
-FRICTION_TERMS: tuple[str, ...] = ("viscous", "coulomb", "offset")
+FRICTION_TERMS: tuple[str, ...] = ("viscous", "coulomb", "stribeck", "offset")
 """Words of ``--friction`` (comma-separated, any subset)."""
+STRIBECK_SPEED = 0.05
+"""Default Stribeck speed ``vs`` of ``stribeck`` (``stribeck:VS``), rad/s: the extra
+friction at low speed ``fs tanh(dq / eps) exp(-(dq / vs)^2)`` has fallen to 1/e at it."""
 TANH_EPS = 0.01
 """Default velocity scale of the smooth Coulomb shape ``tanh(dq / eps)``, rad/s."""
 DAHL_XC = 0.002

@@ -17,9 +17,10 @@ import pytest
 from typer.testing import CliRunner
 
 from ident.cli import app
+from ident.errors import InputError
 from ident.estimation.estimate import Estimate
 from ident.identification import IdentifyConfig, RowSpec, check_log, identify, iter_rows, make_plan
-from ident.identification.jointside import dahl_shape, identifiable_armature
+from ident.identification.jointside import JointSide, dahl_shape, identifiable_armature
 from ident.identification.selection import (
     FOLDS,
     MARGIN,
@@ -28,7 +29,7 @@ from ident.identification.selection import (
     select,
     selects,
 )
-from ident.identification.words import DEFAULT_FRICTION
+from ident.identification.words import DEFAULT_FRICTION, STRIBECK_SPEED
 from ident.ingest import write_log
 from ident.robot import load_robot
 
@@ -36,9 +37,12 @@ TORQUE = RowSpec.parse(model="torque")
 """The torque model with every default (the Python API's RowSpec() is the wrench model's)."""
 
 
-def _friction_log(synth, robot, shape: str, width: float, *, noise: float, seed: int = 0):
+def _friction_log(
+    synth, robot, shape: str, width: float, *, noise: float, seed: int = 0, stribeck=None
+):
     """A torque log of ``robot`` with viscous, Coulomb (``shape``) and offset friction, and
-    armature on the joints where it is identifiable, plus white torque noise (N·m)."""
+    armature on the joints where it is identifiable, plus white torque noise (N·m); with
+    ``stribeck`` (rad/s) a Stribeck term too."""
     log = synth.make_log(robot, duration=24.0, seed=seed)
     n = robot.n_joints
     rng = np.random.default_rng(seed + 7)
@@ -51,6 +55,8 @@ def _friction_log(synth, robot, shape: str, width: float, *, noise: float, seed:
     else:
         s = np.tanh(log.dq / width)
     tau = log.tau + fv * log.dq + fc * s + fo + ia * log.ddq
+    if stribeck is not None:
+        tau = tau + 2 * fc * np.tanh(log.dq / 0.01) * np.exp(-((log.dq / stribeck) ** 2))
     tau = tau + noise * rng.normal(size=tau.shape)
     return log.replace(tau=tau, ddq=None, wrench=None, axes=())
 
@@ -95,10 +101,11 @@ def test_the_fast_folds_equal_a_brute_force_cross_validation(synth, weighted):
     log = check_log(robot, log, spec)
     selection = select([log], [robot], plan.problem, spec, weighted=weighted)
     pool = candidates(spec)
-    assert len(selection.scored) == len(pool) == 3 * 14 * 2
+    # 3 corners x (7 Coulomb shapes x (no offset, offset, 2 Stribeck speeds)) x armature
+    assert len(selection.scored) == len(pool) == 3 * 28 * 2
     judge = judging_filter(spec, pool)
     assert judge == "butter:4:10"
-    picked = {0, 5, 17, 30, len(pool) - 1}  # default, tanh shapes, no offset, other corners
+    picked = {0, 9, 17, 30, 41, 60, len(pool) - 1}  # tanh, Stribeck, no offset, other corners
     for i in sorted(picked):
         expected = _brute_force(robot, log, spec, pool[i], judge, weighted)
         # measured: agreement to 2e-12 relative (the Gram solve against lstsq on the rows)
@@ -108,18 +115,19 @@ def test_the_fast_folds_equal_a_brute_force_cross_validation(synth, weighted):
 
 
 @pytest.mark.parametrize(
-    ("shape", "width", "expected"),
+    ("shape", "width", "stribeck", "expected"),
     [
-        ("dahl", 0.005, "viscous,coulomb:dahl:0.005,offset"),
-        ("tanh", 0.05, "viscous,coulomb:tanh:0.05,offset"),
-        ("dahl", 0.002, DEFAULT_FRICTION),
+        ("dahl", 0.005, None, "viscous,coulomb:dahl:0.005,offset"),
+        ("tanh", 0.05, None, "viscous,coulomb:tanh:0.05,offset"),
+        ("dahl", 0.002, None, DEFAULT_FRICTION),
+        ("tanh", 0.01, 0.1, "viscous,coulomb:tanh:0.01,stribeck:0.1,offset"),
     ],
 )
 def test_cross_validation_finds_the_friction_model_that_made_the_data(
-    synth, shape, width, expected
+    synth, shape, width, stribeck, expected
 ):
     robot = load_robot("planar3")
-    log = _friction_log(synth, robot, shape, width, noise=0.02, seed=4)
+    log = _friction_log(synth, robot, shape, width, noise=0.02, seed=4, stribeck=stribeck)
     est = identify([log], robot, spec=TORQUE)
     record = est.diagnostics["selection"]
     chosen = record["candidates"][record["chosen"]]
@@ -193,3 +201,28 @@ def test_the_cli_prints_the_cross_validation_table(synth, tmp_path):
     result = CliRunner().invoke(app, ["identify", str(path), "--robot", "planar3", "--model",
                                       "torque", "--select", "cvv", "--out", str(out)])  # fmt: skip
     assert result.exit_code != 0 and "cv" in result.output
+
+
+def test_the_stribeck_term_is_parsed_named_and_recovered(synth):
+    side = JointSide.parse("viscous,coulomb,stribeck:0.08,offset")
+    assert side.terms == ("viscous", "coulomb", "stribeck", "offset")
+    assert side.stribeck_speed == 0.08 and side.text() == (
+        "viscous,coulomb:tanh:0.01,stribeck:0.08,offset"
+    )
+    assert JointSide.parse("stribeck").stribeck_speed == STRIBECK_SPEED
+    robot = load_robot("planar3")
+    assert side.names(robot)[:4] == ("fv1", "fc1", "fs1", "fo1")
+    for bad in ("stribeck:0", "stribeck:-1", "stribeck:x", "stribeck:1:2", "offset:3"):
+        with pytest.raises(InputError, match=r"stribeck|friction terms"):
+            JointSide.parse(bad)
+    # noise-free data with a Stribeck term: its coefficient comes back exactly
+    log = _friction_log(synth, robot, "tanh", 0.01, noise=0.0, stribeck=0.08)
+    spec = RowSpec.parse(model="torque", friction="viscous,coulomb,stribeck:0.08,offset",
+                         armature=True, filter="butter:4:5")  # fmt: skip
+    est = identify([log], robot, method="ols", spec=spec)
+    values = dict(zip(est.names, est.values, strict=True))
+    rng = np.random.default_rng(7)
+    _, fc, _ = rng.uniform(0.2, 0.6, (3, robot.n_joints))  # as _friction_log draws them
+    for j in range(robot.n_joints):
+        assert values[f"fs{j + 1}"] == pytest.approx(2 * fc[j], rel=1e-6)
+        assert values[f"fc{j + 1}"] == pytest.approx(fc[j], rel=1e-6)
