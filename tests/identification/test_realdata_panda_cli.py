@@ -50,7 +50,13 @@ def test_the_defaults_alone_beat_the_anchor_and_the_tuned_recipe(held):
     assert np.all(nrmse <= 1.05 * TUNED_NRMSE), (nrmse, TUNED_NRMSE)
     estimate = json.loads((held.work / "run.json").read_text())
     options, data = estimate["options"], estimate["data"]
-    assert options["friction"] == DEFAULT_FRICTION and options["armature"] is True
+    # the joint side and the corner are the cross-validation's choice, recorded with it
+    record = estimate["diagnostics"]["selection"]
+    chosen = record["candidates"][record["chosen"]]
+    assert record["candidates"][0]["friction"] == DEFAULT_FRICTION
+    assert (options["friction"], options["armature"]) == (chosen["friction"], chosen["armature"])
+    assert options["filter"] == chosen["filter"] and record["judged_by"] == "butter:4:10"
+    assert options["select"] == "cv" and len(record["candidates"]) == 168
     assert options["resample"] == "auto" and data["n_resampled_segments"] == 1
     assert data["n_segments"] == 1  # the 8.8 ms dropped ticks are interpolated over
     assert "Ia3" in estimate["names"] and "fc7" in estimate["names"]
