@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from ident.errors import InputError, PoorExcitationWarning
 from ident.estimation.estimate import Estimate
-from ident.identification import sanity
+from ident.identification import sanity, uncertainty
 from ident.identification.fitting import Fitting
 from ident.identification.methods import Fit
 from ident.identification.plan import (
@@ -112,9 +112,13 @@ def identify(
         if selection is not None:
             config = replace(config, spec=selection.choice.spec(plan.spec))
             plan = make_plan(robot, config)
+    jackknife = None
+    if selects(config.select, plan.spec) and uncertainty.applies(plan):
+        jackknife = uncertainty.block_jackknife(logs, robots, plan.problem, plan.spec,
+                                                weighted=weighted(plan))  # fmt: skip
     if plan.method.recursive:
         estimate = _identify_recursive(logs, robots, config, plan, started)
-        return _warned(with_selection(estimate, selection), found)
+        return _warned(_honest(estimate, selection, jackknife), found)
     total, done = sum(log.n_samples for log in logs), 0
     summaries = []
     for log, under in zip(logs, robots, strict=True):
@@ -127,7 +131,12 @@ def identify(
             config.progress(done, total)
     summary = pairwise_tree(summaries, merge_summaries)
     estimate = solve_summary(robot, config, plan, summary, started)
-    return _warned(with_selection(estimate, selection), found)
+    return _warned(_honest(estimate, selection, jackknife), found)
+
+
+def _honest(estimate: Estimate, selection: Any, jackknife: Any) -> Estimate:
+    """The estimate with the selection's record and the std the data support."""
+    return uncertainty.with_uncertainty(with_selection(estimate, selection), jackknife)
 
 
 def _select_progress(

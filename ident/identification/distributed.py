@@ -37,7 +37,9 @@ from typing import Any, NamedTuple
 
 from ident.errors import ClusterError, InputError, LogError, RobotError
 from ident.estimation.estimate import Estimate
+from ident.identification import uncertainty
 from ident.identification.batch import solve_summary
+from ident.identification.blocks import BlockRows
 from ident.identification.methods import method_named
 from ident.identification.plan import IdentifyConfig, Plan, make_plan
 from ident.identification.rows import check_log
@@ -248,9 +250,15 @@ def identify_on_cluster(
         if selection is not None:
             config = replace(config, spec=selection.choice.spec(plan.spec))
             plan = make_plan(robot, config)
+    jackknife = None
+    if selects(config.select, plan.spec) and uncertainty.applies(plan):
+        blocks = _map_reduce(client, _jackknife_rows, BlockRows.merged, sources, maps,
+                             _Context(robot, plan), "ident-blocks", progress, retries)  # fmt: skip
+        jackknife = uncertainty.covariance(blocks, plan.problem, weighted=weighted(plan))
     summary = _map_reduce(client, _summarize, merge_summaries, sources, maps,
                           _Context(robot, plan), "ident", progress, retries)  # fmt: skip
-    return with_selection(solve_summary(robot, config, plan, summary, started), selection)
+    estimate = with_selection(solve_summary(robot, config, plan, summary, started), selection)
+    return uncertainty.with_uncertainty(estimate, jackknife)
 
 
 def _map_reduce(
@@ -380,6 +388,17 @@ def _selection_rows(source: str, context: _Context, mapping: Any = None) -> Sele
     try:
         log = check_log(context.robot, log, plan.spec)
         return selection_rows(context.robot, log, plan.problem, plan.spec)
+    except (LogError, RobotError, InputError) as exc:
+        raise type(exc)(f"{source}: {exc}") from None
+
+
+def _jackknife_rows(source: str, context: _Context, mapping: Any = None) -> BlockRows:
+    """A worker's task: read one log and accumulate its rows per jackknife block."""
+    log = _read(source, context.robot, mapping)
+    plan = context.plan
+    try:
+        log = check_log(context.robot, log, plan.spec)
+        return uncertainty.jackknife_rows(context.robot, log, plan.problem, plan.spec)
     except (LogError, RobotError, InputError) as exc:
         raise type(exc)(f"{source}: {exc}") from None
 

@@ -36,10 +36,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import InputError
-from ident.estimation.accumulate import Accumulation, accumulate, empty
+from ident.identification.blocks import BlockRows, block_rows, fit_grams, subset_grams
 from ident.identification.jointside import JointSide, ManySides, identifiable_armature
 from ident.identification.problem import Problem
-from ident.identification.rows import iter_rows
 from ident.identification.rowspec import RowSpec
 from ident.identification.summary import pairwise_tree
 from ident.identification.words import (
@@ -56,7 +55,10 @@ from ident.robot import Robot
 Array = NDArray[np.float64]
 
 FOLDS = 5
-"""Contiguous time blocks per log; fold ``b`` holds out block ``b`` of every log."""
+"""Folds of the cross-validation: fold ``b`` holds out the ``b``-th fifth of every log's time
+(one of :data:`BLOCKS`)."""
+BLOCKS = FOLDS
+"""Contiguous time blocks of equal length per log, accumulated apart."""
 CORNER_FACTORS: tuple[float, ...] = (1.0, 0.6, 2.0)
 """Candidate corners of the default Butterworth filter, as multiples of its corner (5 Hz:
 5, 3 and 10 Hz); the default's first."""
@@ -192,7 +194,10 @@ def _percent(value: float) -> float | None:
 
 
 def selects(select: str, spec: RowSpec) -> bool:
-    """Whether ``select`` asks for cross-validation that has something to choose for ``spec``.
+    """Whether ``select`` asks for the cross-validation pass for ``spec``: ``cv`` and the
+    torque or combined model. With every option given there is one candidate and nothing to
+    choose, but the pass still gives the block jackknife of the fit's uncertainty
+    (:func:`with_selection`).
 
     Raises
     ------
@@ -201,7 +206,7 @@ def selects(select: str, spec: RowSpec) -> bool:
     """
     if select not in SELECTIONS:
         raise InputError(f"select must be one of {', '.join(SELECTIONS)}, got {select!r}")
-    return select == SELECT_CV and len(candidates(spec)) > 1
+    return select == SELECT_CV and spec.model in TORQUE_MODELS
 
 
 def weighted(plan: Any) -> bool:
@@ -251,30 +256,6 @@ def judging_filter(spec: RowSpec, pool: Sequence[Candidate]) -> str:
     if len(filters) == 1:
         return next(iter(filters))
     return f"butter:{spec.spec.order}:{JUDGE_FACTOR * spec.spec.corner_hz():g}"
-
-
-@dataclass(frozen=True)
-class BlockRows:
-    """The rows of one filter with every candidate's columns, accumulated per time block.
-
-    Attributes
-    ----------
-    acc : tuple of Accumulation
-        One per block (:data:`FOLDS`), the QR accumulation of its rows per group.
-    n, total, squares : ndarray, shape (K, g)
-        Rows, sum and sum of squares of the target, per block and group.
-    """
-
-    acc: tuple[Accumulation, ...]
-    n: Array
-    total: Array
-    squares: Array
-
-    def merged(self, other: BlockRows) -> BlockRows:
-        """The blocks of both (block ``b`` of one log with block ``b`` of the other)."""
-        acc = tuple(a.merge(b) for a, b in zip(self.acc, other.acc, strict=True))
-        return BlockRows(acc, self.n + other.n, self.total + other.total,
-                         self.squares + other.squares)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -352,14 +333,14 @@ def selection_rows(
 ) -> SelectionRows:
     """One log's rows for the cross-validation: one pass per :func:`selection_filters`.
 
-    The log is cut into :data:`FOLDS` blocks of equal time; a row belongs to the block of
+    The log is cut into :data:`BLOCKS` blocks of equal time; a row belongs to the block of
     its time stamp. ``robot`` is the log's (its gravity); ``progress(done, passes)``.
     """
     many = _many(candidates(spec))
     filters = selection_filters(spec)
     out = {}
     for i, text in enumerate(filters):
-        out[text] = _block_rows(robot, log, problem, replace(spec, filter=text), many)
+        out[text] = block_rows(robot, log, problem, replace(spec, filter=text), BLOCKS, many)
         if progress is not None:
             progress(i + 1, len(filters))
     return SelectionRows(out)
@@ -381,7 +362,7 @@ def choose(
     many, keep = _many(pool), identifiable_armature(robot)
     judged_by = judging_filter(spec, pool)
     n_fixed = problem.base.n_base + problem.n_bias
-    grams = {f: np.stack([_gram(a) for a in b.acc]) for f, b in rows.by_filter.items()}
+    grams = {f: b.grams() for f, b in rows.by_filter.items()}
     scored = []
     for candidate in pool:
         side = JointSide.parse(candidate.friction, candidate.armature)
@@ -438,27 +419,6 @@ def _many(pool: Sequence[Candidate]) -> ManySides:
     return ManySides(tuple(dict.fromkeys(shapes)), tuple(dict.fromkeys(speeds)))
 
 
-def _block_rows(
-    robot: Robot, log: Any, problem: Problem, spec: RowSpec, many: ManySides
-) -> BlockRows:
-    """The rows of ``spec`` with every column of ``many``, accumulated per time block."""
-    n_groups = len(spec.group_names(problem.robot))
-    width = problem.base.n_base + problem.n_bias + len(many.layout(problem.robot))
-    acc = [empty(width, n_groups) for _ in range(FOLDS)]
-    n, total, squares = (np.zeros((FOLDS, n_groups)) for _ in range(3))
-    t0, span = float(log.t[0]), float(log.t[-1] - log.t[0])
-    for rows in iter_rows(robot, log, spec, problem.reduce, side=many):
-        block = np.clip((FOLDS * (rows.t - t0) / max(span, 1e-300)).astype(np.intp), 0, FOLDS - 1)
-        for b in np.unique(block):
-            mask = block == b
-            a, y = rows.a[mask], rows.y[mask]
-            acc[b] = accumulate(acc[b], a, y)
-            n[b] += a.shape[0]
-            total[b] += y.sum(axis=0)
-            squares[b] += (y**2).sum(axis=0)
-    return BlockRows(tuple(acc), n, total, squares)
-
-
 def _held_out(
     fit: BlockRows,
     fit_gram: Array,
@@ -473,70 +433,40 @@ def _held_out(
     ``fit_gram`` (K, g, p+1, p+1): the Gram matrices of ``fit``'s blocks. Known base
     parameters (``known_base``, indices among ``columns``) are moved to the target.
     """
-    free = np.array([c for c in columns if c not in known_base], dtype=np.intp)
-    p = fit.acc[0].n_params
-    transform = np.zeros((p + 1, free.size + 1))  # [A | y] -> [A_free | y - A_known v]
-    transform[free, np.arange(free.size)] = 1.0
-    transform[p, -1] = 1.0
-    for c in columns:
-        if c in known_base:
-            transform[c, -1] = -known_base[c]
-    if len(free) == len(columns):  # a selection of columns: a slice of the Gram matrices
-        keep = np.append(free, p)
-        train = fit_gram[:, :, keep[:, None], keep[None, :]]  # (K, g, s+1, s+1)
-    else:
-        train = np.einsum("ia,kgij,jb->kgab", transform, fit_gram, transform)
-    total = train.sum(axis=0)
-    rows = fit.n.sum(axis=0)
+    transform, train = subset_grams(fit_gram, columns, known_base)
+    total, rows = train.sum(axis=0), fit.n.sum(axis=0)
     sse = np.zeros((FOLDS, judge.n.shape[1]))
+    held_n = np.zeros((FOLDS, judge.n.shape[1]))
     for b in range(FOLDS):
-        if not judge.n[b].any():
+        held = _fold(b)
+        held_n[b] = judge.n[held].sum(axis=0)
+        if not held_n[b].any():
             continue
-        gram = total - train[b]
-        x = _solve(gram.sum(axis=0))
-        if weighted:
-            v = np.append(x, -1.0)
-            rss = np.maximum(np.einsum("i,gij,j->g", v, gram, v), 0.0)
-            variance = rss / np.maximum(rows - fit.n[b], 1.0)
-            weights = 1.0 / np.maximum(variance, variance.max() * 1e-12 + 1e-300)
-            x = _solve(np.einsum("g,gij->ij", weights, gram))
-        held = judge.acc[b].blocks @ (transform @ np.append(x, -1.0))  # (g, p+1)
-        sse[b] = np.sum(held**2, axis=1)
+        x = fit_grams(total - train[held].sum(axis=0), rows - fit.n[held].sum(axis=0), weighted)
+        v = transform @ np.append(x, -1.0)
+        sse[b] = sum(np.maximum(np.einsum("i,gij,j->g", v, judge.acc[k].blocks, v), 0.0)
+                     for k in held)  # fmt: skip
     n = judge.n.sum(axis=0)
     mean = judge.total.sum(axis=0) / np.maximum(n, 1.0)
     std = np.sqrt(np.maximum(judge.squares.sum(axis=0) / np.maximum(n, 1.0) - mean**2, 1e-300))
     pooled = np.sqrt(sse.sum(axis=0) / np.maximum(n, 1.0)) / std
     with np.errstate(invalid="ignore", divide="ignore"):
-        per_fold = np.sqrt(sse / judge.n) / std  # NaN where a fold has no rows
+        per_fold = np.sqrt(sse / held_n) / std  # NaN where a fold has no rows
     return pooled, per_fold.mean(axis=1)
 
 
-def _gram(acc: Accumulation) -> Array:
-    """Per group, the Gram matrix of ``[A | y]``, shape (g, p+1, p+1)."""
-    return np.einsum("gki,gkj->gij", acc.blocks, acc.blocks)
-
-
-def _solve(gram: Array) -> Array:
-    """The least-squares solution from the augmented Gram ``[A | y]^T [A | y]``: columns
-    scaled to unit norm, then Cholesky (a least-norm solve where that fails)."""
-    a, b = gram[:-1, :-1], gram[:-1, -1]
-    scale = np.sqrt(np.maximum(np.diag(a), 1e-300))
-    scaled, rhs = a / np.outer(scale, scale), b / scale
-    try:
-        lower = np.linalg.cholesky(scaled)
-        x = np.linalg.solve(lower.T, np.linalg.solve(lower, rhs))
-    except np.linalg.LinAlgError:
-        x, *_ = np.linalg.lstsq(scaled, rhs, rcond=1e-12)
-    return x / scale
+def _fold(b: int) -> list[int]:
+    """The blocks fold ``b`` holds out: the ``b``-th of :data:`FOLDS` runs of blocks."""
+    return list(range(b * BLOCKS // FOLDS, (b + 1) * BLOCKS // FOLDS))
 
 
 __all__ = [
+    "BLOCKS",
     "CORNER_FACTORS",
     "COULOMB_SHAPES",
     "FOLDS",
     "MARGIN",
     "SELECT_NONE",
-    "BlockRows",
     "Candidate",
     "Scored",
     "Selection",

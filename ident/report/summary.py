@@ -59,14 +59,35 @@ SELECTION_SHOWN = 5
 """Candidates of the cross-validation shown in the summary (the best, and the default)."""
 
 
-def selection_lines(record: dict | None, shown: int = SELECTION_SHOWN) -> list[str]:
-    """The cross-validation's choice and its best candidates (``diagnostics["selection"]``).
+def selection_lines(
+    record: dict | None, uncertainty: dict | None = None, shown: int = SELECTION_SHOWN
+) -> list[str]:
+    """The cross-validation's choice and its best candidates (``diagnostics["selection"]``),
+    and where the std comes from (``diagnostics["uncertainty"]``).
 
     Every candidate's scores are in the estimate; the summary shows the ``shown`` best and the
     default (the first candidate), with their held-out NRMSE per row group.
     """
-    if not record:
-        return []
+    lines = []
+    if record and len(record["candidates"]) > 1:
+        lines.extend(_selection_table(record, shown))
+    if uncertainty:
+        ratio = uncertainty["variance_ratio_median"]
+        if uncertainty["residuals_correlated"]:
+            lines.append(
+                f"std: block jackknife over {uncertainty['blocks']} time blocks (the residuals "
+                f"are correlated in time: its variances are {ratio:.3g}x the textbook ones, "
+                f"median; threshold {uncertainty['threshold']:.3g})"
+            )
+        else:
+            lines.append(
+                f"std: textbook (the block jackknife's variances are {ratio:.3g}x its own, "
+                f"median, below {uncertainty['threshold']:.3g}: no correlation in time shown)"
+            )
+    return lines
+
+
+def _selection_table(record: dict, shown: int) -> list[str]:
     candidates = record["candidates"]
     chosen = record["chosen"]
     label = _candidate_label(candidates[chosen])
@@ -106,7 +127,7 @@ def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
     ]
     if "n_read" in data:
         lines.append(f"samples: {samples_text(data)}")
-    lines.extend(selection_lines(d.get("selection")))
+    lines.extend(selection_lines(d.get("selection"), d.get("uncertainty")))
     if "rank" in d:
         lines.append(
             f"rank {d['rank']} of {len(estimate.names)} unknown(s); condition number "

@@ -54,7 +54,7 @@ CASES: dict[str, tuple[tuple[str, ...], str, tuple[str, ...]]] = {
 
 
 #: the options every case states, so that a change of a default does not move "before"
-PINNED = {"--method": "wls", "--filter": "butter:4:5", "--model": "wrench"}
+PINNED = {"--method": "wls", "--filter": "butter:4:5", "--model": "wrench", "--select": "none"}
 
 
 def args_of(name: str, out: Path) -> list[str]:

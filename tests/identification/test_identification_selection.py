@@ -29,8 +29,10 @@ from ident.identification.selection import (
     select,
     selects,
 )
+from ident.identification.uncertainty import CORRELATED_RATIO
 from ident.identification.words import DEFAULT_FRICTION, STRIBECK_SPEED
 from ident.ingest import write_log
+from ident.report.summary import summary_text
 from ident.robot import load_robot
 
 TORQUE = RowSpec.parse(model="torque")
@@ -158,13 +160,13 @@ def test_options_given_away_from_their_defaults_are_kept(synth):
     assert {c.filter for c in pool} == {"butter:4:8"}
     assert [c.armature for c in pool] == [True, False]
     only = RowSpec.parse(model="torque", friction="viscous", armature=False, filter="first:30")
-    assert not selects("cv", only)
+    assert len(candidates(only)) == 1 and selects("cv", only)  # the pass: the jackknife
     # given at the default's value is given: kept too
     given = RowSpec.parse(model="torque", friction=DEFAULT_FRICTION, armature=True,
                           filter="butter:4:5")  # fmt: skip
-    assert not selects("cv", given) and len(candidates(given)) == 1
+    assert len(candidates(given)) == 1
     # a spec built field by field is taken as it is
-    assert not selects("cv", RowSpec(model="torque", friction=DEFAULT_FRICTION, armature=True))
+    assert len(candidates(RowSpec(model="torque", friction=DEFAULT_FRICTION, armature=True))) == 1
     assert not selects("cv", RowSpec.parse(model="wrench"))
     with pytest.raises(Exception, match="select must be one of cv, none"):
         selects("crossval", spec)
@@ -226,3 +228,70 @@ def test_the_stribeck_term_is_parsed_named_and_recovered(synth):
     for j in range(robot.n_joints):
         assert values[f"fs{j + 1}"] == pytest.approx(2 * fc[j], rel=1e-6)
         assert values[f"fc{j + 1}"] == pytest.approx(fc[j], rel=1e-6)
+
+
+def _colored(rng, shape, dt: float, corner_hz: float) -> np.ndarray:
+    """White noise low-passed by a first-order filter at ``corner_hz``, unit variance."""
+    white = rng.normal(size=shape)
+    alpha = 1.0 - np.exp(-2 * np.pi * corner_hz * dt)
+    out = np.empty(shape)
+    state = np.zeros(shape[1])
+    for k in range(shape[0]):
+        state = state + alpha * (white[k] - state)
+        out[k] = state
+    return out / out.std(axis=0)
+
+
+def _spread_and_std(synth, robot, noise, seeds):
+    """Estimates, reported std and textbook std (``select="none"``) of one torque fit over
+    logs with fresh noise ``noise(rng, shape)``."""
+    spec = RowSpec.parse(model="torque", friction="viscous,offset", armature=False,
+                         filter="butter:4:5")  # fmt: skip
+    values, stds, books, kinds = [], [], [], set()
+    for seed in seeds:
+        log = synth.make_log(robot, duration=24.0, seed=0)
+        rng = np.random.default_rng(100 + seed)
+        log = log.replace(tau=log.tau + noise(rng, log.tau.shape), ddq=None, wrench=None, axes=())
+        est = identify([log], robot, method="ols", spec=spec)
+        values.append(est.values)
+        stds.append(est.std)
+        books.append(identify([log], robot, method="ols", spec=spec, select="none").std)
+        kinds.add(est.diagnostics["uncertainty"]["method"])
+    return np.array(values), np.array(stds), np.array(books), kinds
+
+
+def test_white_noise_keeps_the_textbook_std_and_correlated_noise_gets_the_jackknife(synth):
+    robot = load_robot("planar3")
+    spec = RowSpec.parse(model="torque", friction="viscous,offset", armature=False,
+                         filter="butter:4:5")  # fmt: skip
+    log = synth.make_log(robot, duration=24.0, seed=0)
+    rng = np.random.default_rng(5)
+    white = log.replace(tau=log.tau + 0.05 * rng.normal(size=log.tau.shape), ddq=None,
+                        wrench=None, axes=())  # fmt: skip
+    est = identify([white], robot, method="ols", spec=spec)
+    found = est.diagnostics["uncertainty"]
+    assert found["method"] == "textbook" and not found["residuals_correlated"]
+    assert 0.3 < found["variance_ratio_median"] < CORRELATED_RATIO  # measured 0.95
+    assert est.diagnostics["selection"]["candidates"][0]["friction"] == "viscous,offset"
+    slow = log.replace(tau=log.tau + 0.05 * _colored(rng, log.tau.shape, 1e-3, 0.5), ddq=None,
+                       wrench=None, axes=())  # fmt: skip
+    est = identify([slow], robot, method="ols", spec=spec)
+    found = est.diagnostics["uncertainty"]
+    assert found["method"] == "block jackknife"
+    assert found["variance_ratio_median"] > CORRELATED_RATIO
+    assert "std: block jackknife over 40 time blocks" in summary_text(est)
+
+
+def test_the_jackknife_std_matches_the_spread_of_estimates_under_correlated_noise(synth):
+    """Monte Carlo: the spread of the estimates over fresh correlated noise against the std
+    each fit reports; the textbook std of the same fits is far too small."""
+    robot = load_robot("planar3")
+    values, stds, books, kinds = _spread_and_std(
+        synth, robot, lambda rng, shape: 0.05 * _colored(rng, shape, 1e-3, 0.5), range(24)
+    )
+    assert kinds == {"block jackknife"}
+    spread = values.std(axis=0, ddof=1)
+    honest = np.median(spread / np.sqrt(np.mean(stds**2, axis=0)))
+    textbook = np.median(spread / np.sqrt(np.mean(books**2, axis=0)))
+    assert 0.7 < honest < 1.25, honest  # measured 0.94
+    assert textbook > 1.5, textbook  # measured 1.83: the textbook std is too small
