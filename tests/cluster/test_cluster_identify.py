@@ -181,3 +181,24 @@ def test_logs_by_url_on_a_cluster_and_in_the_cli(planar_logs, tmp_path):
         assert np.array_equal(Estimate.from_json(out.read_text()).values, local.values)
     finally:
         fsspec.filesystem("memory").rm(root.removeprefix("memory://"), recursive=True)
+
+
+def test_the_torque_models_selection_and_jackknife_run_on_the_cluster(dask_client, planar_logs):
+    """The cross-validation and the block jackknife are map-reduce rounds of their own; the
+    estimate, its choice and its std are the single-process ones."""
+    from ident.identification import RowSpec
+
+    start = time.time()
+    robot = planar3()
+    spec = RowSpec.parse(model="torque")
+    cluster = identify_on_cluster(planar_logs, robot, client=dask_client, spec=spec)
+    local = identify([read_log(p, robot=robot) for p in planar_logs], robot, spec=spec)
+    assert cluster.diagnostics["selection"] == local.diagnostics["selection"]
+    assert cluster.diagnostics["uncertainty"] == local.diagnostics["uncertainty"]
+    assert cluster.options["friction"] == local.options["friction"]
+    np.testing.assert_array_equal(cluster.values, local.values)
+    np.testing.assert_array_equal(cluster.std, local.std)
+    for prefix in ("ident-select-log-", "ident-blocks-log-", "ident-log-"):
+        tasks = ran(dask_client, start, prefix)
+        assert len(tasks) == len(planar_logs), prefix  # one task per log in each round
+        assert {r["worker"] for r in tasks} <= _workers(dask_client)
