@@ -164,7 +164,9 @@ def write_report(
         title = f"{shown_on}: measured vs predicted"
         form = (validation_summary or {}).get("form", estimate.options.get("form"))
         if form != ACCEL:
-            title += " (filtered wrench)"
+            measured = {"wrench": "wrench", "gravity": "wrench", "torque": "joint torques"}
+            what = measured.get(estimate.model, "wrench and joint torques")
+            title += f" (filtered {what}, {estimate.options.get('filter') or 'rows'})"
         files.append(plot_validation(t, meas, pred, groups, out / "validation.png", title=title))
         files.append(plot_residuals(t, meas, pred, groups, out / "residuals.png"))
     rec = plot_recursive(estimate, out / "recursive.png")

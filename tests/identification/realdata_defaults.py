@@ -40,6 +40,7 @@ TUNED_NRMSE = np.array([5.96, 1.52, 2.20, 3.31, 3.85, 5.40, 8.72])
 CANDIDATES: tuple[tuple[str, list[str], list[str]], ...] = (
     ("tuned recipe of the docs until now", TUNED, ["--filter", "butter:4:10"]),
     ("**defaults only**", [], []),
+    ("`--select none` (the fixed defaults, no cross-validation)", ["--select", "none"], []),
     ("previous defaults (no friction, no armature, --resample median needed)",
      ["--friction", "none", "--no-armature", "--resample", "median", "--max-gap", "0.005"],
      ["--derivative-window", "0.05"]),
