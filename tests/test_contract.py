@@ -111,7 +111,7 @@ def test_the_table_names_every_front_end_and_its_own_words():
         if option.choices and not option.required and option.default_in("cli") is not None:
             assert option.default_in("cli") in option.choices, option.name
     assert tuple(METHODS) == METHOD_NAMES  # the light copy of the names is the method table's
-    assert STREAM_METHODS == tuple(m for m in METHOD_NAMES if m != "constrained")
+    assert STREAM_METHODS == tuple(m for m in METHOD_NAMES if m not in ("constrained", "irls"))
     from ident.baseparams import ALL_MODELS
 
     assert MODEL_NAMES == ALL_MODELS

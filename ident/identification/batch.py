@@ -45,6 +45,7 @@ from ident.identification.plan import (
     solve_options,
 )
 from ident.identification.provenance import provenance_record
+from ident.identification.robust import identify_irls
 from ident.identification.rows import check_log, iter_rows
 from ident.identification.rowspec import RowSpec
 from ident.identification.segments import SegmentCounts, nothing_usable
@@ -118,6 +119,9 @@ def identify(
                                                 weighted=weighted(plan))  # fmt: skip
     if plan.method.recursive:
         estimate = _identify_recursive(logs, robots, config, plan, started)
+        return _warned(_honest(estimate, selection, jackknife), found)
+    if plan.method.passes:
+        estimate = _identify_passes(logs, robots, config, plan, started)
         return _warned(_honest(estimate, selection, jackknife), found)
     total, done = sum(log.n_samples for log in logs), 0
     summaries = []
@@ -236,6 +240,23 @@ def _identify_recursive(
     return _estimate(robot, config, plan, data, fit, fitting.path)
 
 
+def _identify_passes(
+    logs: list, robots: list[Robot], config: IdentifyConfig, plan: Plan, started: float
+) -> Estimate:
+    """A method of several passes over the rows (``irls``), in one process."""
+    total = sum(log.n_samples for log in logs)
+    data = _data(plan, len(logs), total, [log.duration for log in logs], [log.dt for log in logs])
+    found = _collect(partial(identify_irls, logs, robots, plan, data.options, data.dt,
+                             data.inflation), lambda r: None if r is None else r.fit)  # fmt: skip
+    if found is None:
+        _no_rows(plan, data.dt, None)
+    found.fit.diagnostics["wall_time_s"] = time.perf_counter() - started
+    if config.progress is not None:
+        config.progress(total, total)
+    data = data._replace(n_rows=found.n_rows, segments=found.counts)
+    return _estimate(plan.problem.robot, config, plan, data, found.fit, None)
+
+
 def _data(
     plan: Plan, n_logs: int, n_samples: int, durations: Sequence[float], dts: Sequence[float]
 ) -> _Data:
@@ -251,16 +272,20 @@ def _no_rows(plan: Plan, dt: float, counts: SegmentCounts | None) -> None:
     raise nothing_usable(plan.spec, counts or SegmentCounts(), dt, plan.problem.n_columns)
 
 
-def _collect(fit: Callable[[], Fit]) -> Fit:
-    """The fit, with the poor-excitation warnings also kept in its diagnostics."""
+def _collect(fit: Callable[[], Any], fit_of: Callable[[Any], Fit | None] = lambda r: r) -> Any:
+    """The result of ``fit()``, with the poor-excitation warnings also kept in the diagnostics
+    of its :class:`Fit` (``fit_of(result)``); a warning repeated (by the passes of ``irls``)
+    is issued and kept once."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PoorExcitationWarning)
         result = fit()
-    weak = [str(w.message) for w in caught if issubclass(w.category, PoorExcitationWarning)]
-    for w in caught:
+    unique = list({(str(w.message), w.category): w for w in caught}.values())
+    weak = [str(w.message) for w in unique if issubclass(w.category, PoorExcitationWarning)]
+    for w in unique:
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    if weak:
-        result.diagnostics["warnings"] = weak
+    target = fit_of(result)
+    if weak and target is not None:
+        target.diagnostics["warnings"] = weak
     return result
 
 

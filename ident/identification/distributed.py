@@ -129,6 +129,11 @@ def check_batch(config: IdentifyConfig) -> None:
             "order, which does not split over a cluster; use a batch method (ols, wls, "
             "constrained) or run without a cluster"
         )
+    if method.passes:
+        raise InputError(
+            f"method {method.name!r} makes several passes over the logs, each reweighting the "
+            "rows by the last fit: it runs in one process; run without a cluster"
+        )
     if config.log_gravity:
         raise InputError(
             "a gravity vector per log (log_gravity) runs in one process only: run without a cluster"

@@ -72,6 +72,9 @@ class Method:
     start : callable, optional
         ``start(estimator, rows, options)`` before the first rows (the gradient law's default
         gain).
+    passes : bool
+        Several passes over the rows, each reweighting them by the last fit's residuals
+        (:mod:`~ident.identification.robust`); batch, one process.
     """
 
     name: str
@@ -81,6 +84,7 @@ class Method:
     recursive: bool
     fixed: frozenset[str] = field(default=frozenset({"known"}))
     start: Callable[[Estimator, Array, Options], None] | None = None
+    passes: bool = False
 
     @property
     def options(self) -> tuple[str, ...]:
@@ -207,6 +211,8 @@ _TABLE = (
            fixed=_LEAST_SQUARES_FIXED),
     Method("constrained", ConstrainedLeastSquares, _constrained, _collect_constrained,
            recursive=False, fixed=_CONSTRAINED_FIXED),
+    Method("irls", LeastSquares, _least_squares("wls"), _collect_batch, recursive=False,
+           fixed=_LEAST_SQUARES_FIXED, passes=True),
     Method("gradient", GradientLaw, _gradient, _collect_recursive, recursive=True,
            start=_default_gain),
     Method("rls", RecursiveLeastSquares, _recursive(RecursiveLeastSquares), _collect_recursive,
@@ -215,8 +221,8 @@ _TABLE = (
            recursive=True),
 )  # fmt: skip
 METHODS: Mapping[str, Method] = MappingProxyType({m.name: m for m in _TABLE})
-"""Every estimation method by name: ``ols``, ``wls``, ``constrained``, ``gradient``, ``rls``,
-``kalman``."""
+"""Every estimation method by name: ``ols``, ``wls``, ``constrained``, ``irls`` (Huber,
+iteratively reweighted), ``gradient``, ``rls``, ``kalman``."""
 
 
 def method_named(name: str) -> Method:

@@ -213,6 +213,8 @@ def weighted(plan: Any) -> bool:
     """Whether the fit of ``plan`` (a :class:`~ident.identification.plan.Plan`) weighs its row
     groups as ``wls`` does: the cross-validation's fold fits do the same."""
     name = plan.method.name
+    if name == "irls":
+        name = "wls"  # its passes weigh the groups as wls does
     if name == "constrained":
         name = plan.options.get("weighting", "wls" if plan.spec.model == "combined" else "ols")
     return name == "wls"

@@ -66,12 +66,14 @@ DEFAULT_RESAMPLE = RESAMPLE_AUTO
 """``--resample`` when not given: irregular stamps of filtered rows resampled (and said so in
 the estimate's data summary); ``--resample none`` refuses them."""
 
-METHOD_NAMES: tuple[str, ...] = ("ols", "wls", "constrained", "gradient", "rls", "kalman")
+METHOD_NAMES: tuple[str, ...] = ("ols", "wls", "constrained", "irls", "gradient", "rls", "kalman")
 """Names of the estimation methods, in the order of
 :data:`~ident.identification.methods.METHODS` (a test keeps the two equal); here so that the
 CLI's and the service's choices need not import the estimators."""
-STREAM_METHODS: tuple[str, ...] = tuple(m for m in METHOD_NAMES if m != "constrained")
-"""The methods of the websocket (a cvxpy solve per report is batch only)."""
+BATCH_ONLY: tuple[str, ...] = ("constrained", "irls")
+"""Methods a stream cannot run: a cvxpy solve per report, passes over all the rows."""
+STREAM_METHODS: tuple[str, ...] = tuple(m for m in METHOD_NAMES if m not in BATCH_ONLY)
+"""The methods of the websocket."""
 DEFAULT_METHOD = "wls"
 """The method when none is given, in every front end: two-step weighted least squares. Each
 row group (measured axis, joint torque) is weighted by its own residual variance, so a noisy

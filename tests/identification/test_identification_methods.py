@@ -33,6 +33,7 @@ CLASSES = {
     "ols": LeastSquares,
     "wls": LeastSquares,
     "constrained": ConstrainedLeastSquares,
+    "irls": LeastSquares,  # fed the rows reweighted pass by pass (ident.identification.robust)
     "gradient": GradientLaw,
     "rls": RecursiveLeastSquares,
     "kalman": KalmanFilter,
@@ -46,11 +47,12 @@ def log():
     return make_log(planar3(), duration=6.0)
 
 
-def test_the_table_holds_the_six_methods_with_their_estimators():
-    assert tuple(METHODS) == ("ols", "wls", "constrained", "gradient", "rls", "kalman")
+def test_the_table_holds_the_seven_methods_with_their_estimators():
+    assert tuple(METHODS) == ("ols", "wls", "constrained", "irls", "gradient", "rls", "kalman")
     for name, method in METHODS.items():
         assert method.name == name and method.estimator is CLASSES[name]
         assert method.recursive == (name in ("gradient", "rls", "kalman"))
+        assert method.passes == (name == "irls")
         assert method_named(name) is method
         assert "known" not in method.options and set(method.options) < set(
             method.estimator.param_names()
@@ -72,8 +74,8 @@ def test_every_method_builds_its_estimator_with_the_problems_known_values(name):
     for option, value in options.items():  # passed on where taken, ignored elsewhere
         if option in METHODS[name].options:
             assert params[option] == value
-    if name in ("ols", "wls"):
-        assert params["weighting"] == name
+    if name in ("ols", "wls", "irls"):
+        assert params["weighting"] == {"irls": "wls"}.get(name, name)
         assert params["feature_names"][0].startswith("beta1 (")
     if name == "gradient":
         assert params["dt"] == 2e-3
@@ -85,7 +87,9 @@ def _direct(name, a, y, dt):
         first = a[:4096]
         power = np.einsum("ngp,ngp->p", first, first) / first.shape[0]
         return GradientLaw(gain=10.0 / power, dt=dt).fit(a, y)
-    params = {"ols": {"weighting": "ols"}, "wls": {"weighting": "wls"}}.get(name, {})
+    params = {"ols": {"weighting": "ols"}, "wls": {"weighting": "wls"},
+              "irls": {"weighting": "wls"}}.get(name, {})  # fmt: skip
+    # irls on noise-free rows: no residual to down-weight, the wls fit
     return CLASSES[name](**params).fit(a, y)
 
 
@@ -162,4 +166,5 @@ def test_the_service_offers_the_tables_methods():
     http = typing.get_args(EstimateRequest.model_fields["method"].annotation)
     ws = typing.get_args(StreamConfig.model_fields["method"].annotation)
     assert set(http) == set(METHODS)
-    assert set(ws) == set(METHODS) - {"constrained"}  # a cvxpy solve per report: batch only
+    # a cvxpy solve per report, passes over all the rows: batch only
+    assert set(ws) == set(METHODS) - {"constrained", "irls"}
