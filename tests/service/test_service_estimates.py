@@ -603,3 +603,30 @@ def test_every_non_finite_number_of_a_body_is_422_naming_where(env, path, body, 
     r = client.post(path, content=text, headers={"content-type": "application/json"})
     assert r.status_code == 422, r.text
     assert "finite number" in r.text and where in r.text, r.text
+
+
+def test_the_torque_models_cross_validation_through_the_http_api(env):
+    """``select`` as `ident identify --select`: the default chooses and records, ``none`` keeps
+    the options, another word is a 422 naming the choices."""
+    client, ids = env
+    base = {"log_ids": [ids["torques"]], "robot": "planar3", "model": "torque", "report": False}
+    r = client.post("/estimates", json=base)
+    assert r.status_code == 202, r.text
+    job = wait(client, r.json()["id"])
+    assert job["status"] == "done", job["error"]
+    est = job["estimate"]
+    record = est["diagnostics"]["selection"]
+    assert est["options"]["select"] == "cv" and len(record["candidates"]) == 168
+    chosen = record["candidates"][record["chosen"]]
+    assert (est["options"]["friction"], est["options"]["filter"]) == (
+        chosen["friction"],
+        chosen["filter"],
+    )
+    assert est["diagnostics"]["uncertainty"]["blocks"] == 40
+    r = client.post("/estimates", json={**base, "select": "none"})
+    job = wait(client, r.json()["id"])
+    assert job["status"] == "done", job["error"]
+    assert "selection" not in job["estimate"]["diagnostics"]
+    assert job["estimate"]["options"]["select"] == "none"
+    bad = client.post("/estimates", json={**base, "select": "crossval"})
+    assert bad.status_code == 422 and "cv" in bad.text and "none" in bad.text
