@@ -388,23 +388,32 @@ def _summarize(source: str, context: _Context, mapping: Any = None) -> LogSummar
 
 def _selection_rows(source: str, context: _Context, mapping: Any = None) -> SelectionRows:
     """A worker's task: read one log and accumulate its rows for the model selection."""
-    log = _read(source, context.robot, mapping)
-    plan = context.plan
-    try:
-        log = check_log(context.robot, log, plan.spec)
-        return selection_rows(context.robot, log, plan.problem, plan.spec)
-    except (LogError, RobotError, InputError) as exc:
-        raise type(exc)(f"{source}: {exc}") from None
+    return _per_log(
+        source,
+        context,
+        mapping,
+        lambda robot, log, plan: selection_rows(robot, log, plan.problem, plan.spec),
+    )
 
 
 def _jackknife_rows(source: str, context: _Context, mapping: Any = None) -> BlockRows:
     """A worker's task: read one log and accumulate its rows per jackknife block."""
+    return _per_log(
+        source,
+        context,
+        mapping,
+        lambda robot, log, plan: uncertainty.jackknife_rows(robot, log, plan.problem, plan.spec),
+    )
+
+
+def _per_log(source: str, context: _Context, mapping: Any, accumulate: Callable) -> Any:
+    """Read one log, check it for the plan's rows, ``accumulate(robot, log, plan)``; errors
+    name the log."""
     log = _read(source, context.robot, mapping)
-    plan = context.plan
     try:
-        log = check_log(context.robot, log, plan.spec)
-        return uncertainty.jackknife_rows(context.robot, log, plan.problem, plan.spec)
-    except (LogError, RobotError, InputError) as exc:
+        log = check_log(context.robot, log, context.plan.spec)
+        return accumulate(context.robot, log, context.plan)
+    except (LogError, RobotError, InputError) as exc:  # say which of the fleet's logs
         raise type(exc)(f"{source}: {exc}") from None
 
 
