@@ -44,6 +44,8 @@ from ident.regressors import joint_torque
 from ident.robot import Robot
 
 Array = NDArray[np.float64]
+Layout = tuple[tuple[int, str], ...]
+"""The joint-side columns as ``(joint index, prefix or key)``, in order."""
 
 _PREFIX = {"viscous": "fv", "coulomb": "fc", "stribeck": "fs", "offset": "fo"}
 
@@ -144,12 +146,7 @@ class JointSide:
         return tuple(f"{p}{j + 1}" for j, p in self.layout(robot))
 
     def columns(
-        self,
-        layout: tuple[tuple[int, str], ...],
-        q: Array,
-        dq: Array,
-        ddq: Array | None,
-        state: DahlState | None,
+        self, layout: Layout, q: Array, dq: Array, ddq: Array | None, state: DahlState | None
     ) -> tuple[Array, Array, DahlState | None]:
         """The columns of a chunk in ``layout`` (:meth:`layout`): :func:`joint_side_columns`."""
         return joint_side_columns(self, layout, q, dq, ddq, state)
@@ -274,6 +271,10 @@ def joint_side_columns(
     return p, b, state
 
 
+DahlStates = dict[float, DahlState]
+"""Dahl shape states by ``xc`` (:class:`ManySides`)."""
+
+
 @dataclass(frozen=True)
 class ManySides:
     """The joint-side columns of several friction models at once, for model selection.
@@ -320,13 +321,8 @@ class ManySides:
         return tuple(where[(j, side.key(p))] for j, p in side.layout(robot, keep))
 
     def columns(
-        self,
-        layout: tuple[tuple[int, str], ...],
-        q: Array,
-        dq: Array,
-        ddq: Array | None,
-        state: dict[float, DahlState] | None,
-    ) -> tuple[Array, Array, dict[float, DahlState]]:
+        self, layout: Layout, q: Array, dq: Array, ddq: Array | None, state: DahlStates | None
+    ) -> tuple[Array, Array, DahlStates]:
         """The columns of a chunk in ``layout``; ``state``: the Dahl states by ``xc``."""
         n, nj = q.shape
         p = np.zeros((n, nj, len(layout)))
