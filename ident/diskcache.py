@@ -24,7 +24,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from ident import __version__
+from ident._version import __version__
 
 ENV_DIR = "IDENT_CACHE_DIR"
 ENV_OFF = "IDENT_NO_CACHE"

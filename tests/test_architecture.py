@@ -45,6 +45,7 @@ class Import:
     name: str | None  # the symbol taken from it, None for ``import module``
     line: int
     function: str | None  # the enclosing function of a lazy import
+    plugin: bool = False  # loaded by name at call time from a table (DYNAMIC_TABLES)
 
     @property
     def where(self) -> str:
@@ -78,9 +79,14 @@ def package_of(name: str) -> str:
     return name if is_package(name) else name.rpartition(".")[0]
 
 
-@cache
+_TREES: dict[str, ast.Module] = {}
+"""Parsed modules by name (the self-check plants violations here)."""
+
+
 def tree(name: str) -> ast.Module:
-    return ast.parse(modules()[name].read_text(), filename=str(modules()[name]))
+    if name not in _TREES:
+        _TREES[name] = ast.parse(modules()[name].read_text(), filename=str(modules()[name]))
+    return _TREES[name]
 
 
 def _absolute(importer: str, node: ast.ImportFrom) -> str:
@@ -108,10 +114,79 @@ def imports(name: str) -> tuple[Import, ...]:
                 source = _absolute(name, child)
                 for alias in child.names:
                     found.append(Import(name, source, alias.name, child.lineno, function))
+            elif isinstance(child, ast.Call) and _imports_by_name(child):
+                for module in dynamic_targets(name, child):
+                    found.append(Import(name, module, None, child.lineno, function or "<module>",
+                                        plugin=name in DYNAMIC_TABLES))  # fmt: skip
             visit(child, function)
 
     visit(tree(name), None)
     return tuple(found)
+
+
+#: modules whose computed ``import_module`` names come from a table in another module: the
+#: string constants of that module that name a checked module are what they may import. These
+#: are plug-in loads (the compiled kernels' modules, loaded by name when a kernel is first
+#: called, after every module is imported): checked like any import, but not edges of the
+#: import-cycle graph (the kernels' modules import the numba set-up, which reads the loader's
+#: cache folder)
+DYNAMIC_TABLES = {
+    "ident._kernels.aot": "ident._kernels.exports",  # the compiled kernels' modules
+    "ident._kernels.build": "ident._kernels.exports",
+}
+
+
+def _imports_by_name(call: ast.Call) -> bool:
+    """``import_module(...)``, ``importlib.import_module(...)`` or ``__import__(...)``."""
+    func = call.func
+    if isinstance(func, ast.Name):
+        return func.id in ("import_module", "__import__")
+    return isinstance(func, ast.Attribute) and func.attr == "import_module"
+
+
+def dynamic_targets(name: str, call: ast.Call, source: ast.Module | None = None) -> list[str]:
+    """The modules a dynamic import of module ``name`` may load.
+
+    A literal name is itself; a computed one (``import_module(module)``,
+    ``import_module(f"{__name__}.{module}")``) is resolved from the string values of the
+    module's own tables (a dict or tuple at module level, e.g. a lazy loader's ``_HOME``),
+    prefixed with the module's name for an f-string that starts with ``{__name__}.``, or from
+    :data:`DYNAMIC_TABLES`. An import that resolves to nothing is an error: the checker
+    cannot see where it goes.
+    """
+    if not call.args:
+        raise AssertionError(f"{module_file(name)}:{call.lineno}: import_module without a name")
+    arg = call.args[0]
+    if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+        return [arg.value]
+    prefix = ""
+    if isinstance(arg, ast.JoinedStr) and _starts_with_own_name(arg):
+        prefix = f"{name}."
+    table = tree(DYNAMIC_TABLES[name]) if name in DYNAMIC_TABLES else (source or tree(name))
+    strings = {
+        node.value
+        for top in table.body
+        if isinstance(top, ast.Assign | ast.AnnAssign)
+        for node in ast.walk(top)
+        if isinstance(node, ast.Constant) and isinstance(node.value, str)
+    }
+    found = sorted(f"{prefix}{s}" for s in strings if f"{prefix}{s}" in modules())
+    if not found:
+        raise AssertionError(
+            f"{module_file(name)}:{call.lineno}: a dynamic import whose module the architecture "
+            "checks cannot resolve (a literal name, a module-level table of names, or "
+            "DYNAMIC_TABLES)"
+        )
+    return found
+
+
+def _starts_with_own_name(arg: ast.JoinedStr) -> bool:
+    first = arg.values[0] if arg.values else None
+    return (
+        isinstance(first, ast.FormattedValue)
+        and isinstance(first.value, ast.Name)
+        and first.value.id == "__name__"
+    )
 
 
 def target(imp: Import) -> str | None:
@@ -130,7 +205,7 @@ def import_graph() -> dict[str, dict[str, Import]]:
     for name in modules():
         for imp in imports(name):
             other = target(imp)
-            if other is not None and other != name:
+            if other is not None and other != name and not imp.plugin:
                 graph[name].setdefault(other, imp)
     return graph
 
@@ -252,6 +327,8 @@ def test_no_private_name_is_imported_from_another_package():
         for imp in imports(name):
             if target(imp) is None:
                 continue  # a third-party private name is the library's business
+            if imp.plugin:
+                continue  # the kernel registry loads the private kernel modules it lists
             why = private_violation(imp)
             if why is not None:
                 bad.append(f"{imp.where}: {name} imports {why}")
@@ -323,3 +400,42 @@ def test_the_formatter_is_clean():
     assert result.returncode == 0, (
         "ruff format would change files:\n" + result.stdout + (result.stderr)
     )
+
+
+PLANTED = {
+    "cycle": (
+        "ident.diskcache",
+        "from importlib import import_module\nimport_module('ident.api')\n",
+    ),
+    "framework": ("ident.limits", "import importlib\nimportlib.import_module('fastapi')\n"),
+    "private": ("ident.limits", "__import__('ident.filtering._sos')\n"),
+    "unresolved": ("ident.limits", "import importlib\nimportlib.import_module(NAME + 'x')\n"),
+}
+"""Planted violations, one per check: dynamic imports the checks must see."""
+
+
+@pytest.mark.parametrize("kind", list(PLANTED))
+def test_the_checks_see_planted_dynamic_imports(kind, monkeypatch):
+    """The checker on a module with one planted violation finds it (or refuses to guess)."""
+    name, source = PLANTED[kind]
+    planted = ast.parse(tree(name).body and ast.unparse(tree(name)) + "\n" + source)
+    monkeypatch.setitem(_TREES, name, planted)
+    imports.cache_clear()
+    try:
+        if kind == "unresolved":
+            with pytest.raises(AssertionError, match="cannot resolve"):
+                imports(name)
+            return
+        found = [i for i in imports(name) if i.function == "<module>"]
+        assert found, kind
+        if kind == "cycle":
+            graph = import_graph()
+            assert any(name in c for c in strongly_connected(graph) if len(c) > 1)
+        elif kind == "framework":
+            with pytest.raises(AssertionError, match="must not depend"):
+                test_ident_does_not_import_the_service_or_web_frameworks()
+        else:
+            with pytest.raises(AssertionError, match="private names"):
+                test_no_private_name_is_imported_from_another_package()
+    finally:
+        imports.cache_clear()

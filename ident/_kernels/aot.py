@@ -47,9 +47,10 @@ from typing import Any
 
 import numpy as np
 
-from ident import __version__, diskcache
+from ident import diskcache
 from ident._kernels.exports import BY_NAME, TREE, ArraySpec, Export, parse
 from ident._kernels.tree import KinematicTree
+from ident._version import __version__
 
 ENV_OFF = "IDENT_NO_AOT"
 EXTENSION = "ident_aot_kernels"  # the extension's module name (its PyInit_ symbol)
