@@ -177,15 +177,24 @@ class JointColumns(NamedTuple):
 def _torque_columns(robot, q, dq, reduce, joint):
     """``P`` and ``B`` on the kept columns (known part last), then the joint-side columns."""
     mom = momentum_torque(robot, q, dq)
-    p, b = mom.p, mom.b
-    if reduce is not None:
-        columns, known, values = reduce
-        p = np.concatenate([p[:, :, columns], (p[:, :, known] @ values)[:, :, None]], axis=2)
-        b = np.concatenate([b[:, :, columns], (b[:, :, known] @ values)[:, :, None]], axis=2)
-    if joint is not None:
-        p = np.concatenate([p, joint.p], axis=2)
-        b = np.concatenate([b, joint.b], axis=2)
-    return p, b
+    if reduce is None:
+        if joint is None:
+            return mom.p, mom.b
+        return (np.concatenate([mom.p, joint.p], axis=2),
+                np.concatenate([mom.b, joint.b], axis=2))  # fmt: skip
+    columns, known, values = reduce
+    extra = 0 if joint is None else joint.p.shape[2]
+    out = []
+    for whole, side in ((mom.p, None if joint is None else joint.p),
+                        (mom.b, None if joint is None else joint.b)):  # fmt: skip
+        k = len(columns)
+        rows = np.empty((*whole.shape[:2], k + 1 + extra))  # one copy: kept, known, joint side
+        rows[:, :, :k] = whole[:, :, columns]
+        rows[:, :, k] = whole[:, :, known] @ values
+        if side is not None:
+            rows[:, :, k + 1 :] = side
+        out.append(rows)
+    return out[0], out[1]
 
 
 def central_torque_rows(

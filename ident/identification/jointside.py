@@ -27,6 +27,7 @@ The base wrench does not see any of them (they are internal to the joints).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -205,11 +206,13 @@ def _positive_number(text: str) -> float:
     return value if value > 0 and np.isfinite(value) else float("nan")
 
 
+@lru_cache(maxsize=16)
 def identifiable_armature(robot: Robot, n_samples: int = 40) -> tuple[int, ...]:
     """Joints whose armature column is not in the span of the rigid-body torque columns.
 
     Checked on random states (fixed seed): the relative least-squares residual of the column
-    ``ddq_j`` on row j against the standard torque regressor must exceed 1e-6.
+    ``ddq_j`` on row j against the standard torque regressor must exceed 1e-6. Kept per robot
+    (robots are immutable and compared by identity): a run asks once per pass and segment.
     """
     rng = np.random.default_rng(0)
     n = robot.n_joints
