@@ -115,28 +115,42 @@ def subset_grams(grams: Array, columns: Array, known_base: dict[int, float]) -> 
 
 
 def fit_grams(gram: Array, rows: Array, weighted: bool) -> Array:
-    """The fit of per-group Gram matrices ``gram`` (g, s+1, s+1) of ``rows`` (g,) rows:
-    ordinary least squares, or the two-step weighted one (each group by its residual
-    variance at the first step), as ``ols`` and ``wls`` fit."""
-    x = solve_gram(gram.sum(axis=0))
+    """The fits of per-group Gram matrices ``gram`` (..., g, s+1, s+1) of ``rows`` (..., g)
+    rows, shape (..., s): ordinary least squares, or the two-step weighted one (each group by
+    its residual variance at the first step), as ``ols`` and ``wls`` fit. Leading axes are a
+    batch of independent fits (the folds, the jackknife's blocks)."""
+    x = solve_gram(gram.sum(axis=-3))
     if not weighted:
         return x
-    v = np.append(x, -1.0)
-    rss = np.maximum(np.einsum("i,gij,j->g", v, gram, v), 0.0)
+    v = np.concatenate([x, -np.ones((*x.shape[:-1], 1))], axis=-1)
+    rss = np.maximum(np.einsum("...i,...gij,...j->...g", v, gram, v), 0.0)
     variance = rss / np.maximum(rows, 1.0)
-    weights = 1.0 / np.maximum(variance, variance.max() * 1e-12 + 1e-300)
-    return solve_gram(np.einsum("g,gij->ij", weights, gram))
+    floor = variance.max(axis=-1, keepdims=True) * 1e-12 + 1e-300
+    weights = 1.0 / np.maximum(variance, floor)
+    return solve_gram(np.einsum("...g,...gij->...ij", weights, gram))
 
 
 def solve_gram(gram: Array) -> Array:
-    """The least-squares solution from the augmented Gram ``[A | y]^T [A | y]``: columns
-    scaled to unit norm, then Cholesky (a least-norm solve where that fails)."""
-    a, b = gram[:-1, :-1], gram[:-1, -1]
-    scale = np.sqrt(np.maximum(np.diag(a), 1e-300))
-    scaled, rhs = a / np.outer(scale, scale), b / scale
+    """The least-squares solutions from augmented Gram matrices ``[A | y]^T [A | y]``
+    (..., s+1, s+1), shape (..., s): columns scaled to unit norm, then Cholesky (a least-norm
+    solve where that fails)."""
+    a, b = gram[..., :-1, :-1], gram[..., :-1, -1]
+    scale = np.sqrt(np.maximum(np.diagonal(a, axis1=-2, axis2=-1), 1e-300))
+    scaled = a / (scale[..., :, None] * scale[..., None, :])
+    rhs = (b / scale)[..., None]
     try:
         lower = np.linalg.cholesky(scaled)
-        x = np.linalg.solve(lower.T, np.linalg.solve(lower, rhs))
-    except np.linalg.LinAlgError:
-        x, *_ = np.linalg.lstsq(scaled, rhs, rcond=1e-12)
+        x = np.linalg.solve(np.swapaxes(lower, -1, -2), np.linalg.solve(lower, rhs))[..., 0]
+    except np.linalg.LinAlgError:  # one singular fit of the batch: each on its own
+        flat_a, flat_b = scaled.reshape(-1, *scaled.shape[-2:]), rhs.reshape(-1, rhs.shape[-2])
+        x = np.stack([_one(m, r) for m, r in zip(flat_a, flat_b, strict=True)])
+        x = x.reshape(rhs.shape[:-1])
     return x / scale
+
+
+def _one(scaled: Array, rhs: Array) -> Array:
+    try:
+        lower = np.linalg.cholesky(scaled)
+        return np.linalg.solve(lower.T, np.linalg.solve(lower, rhs))
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(scaled, rhs, rcond=1e-12)[0]

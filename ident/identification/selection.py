@@ -55,10 +55,8 @@ from ident.robot import Robot
 Array = NDArray[np.float64]
 
 FOLDS = 5
-"""Folds of the cross-validation: fold ``b`` holds out the ``b``-th fifth of every log's time
-(one of :data:`BLOCKS`)."""
-BLOCKS = FOLDS
-"""Contiguous time blocks of equal length per log, accumulated apart."""
+"""Folds of the cross-validation: fold ``b`` holds out the ``b``-th of as many contiguous
+time blocks of equal length of every log."""
 CORNER_FACTORS: tuple[float, ...] = (1.0, 0.6, 2.0)
 """Candidate corners of the default Butterworth filter, as multiples of its corner (5 Hz:
 5, 3 and 10 Hz); the default's first."""
@@ -335,14 +333,14 @@ def selection_rows(
 ) -> SelectionRows:
     """One log's rows for the cross-validation: one pass per :func:`selection_filters`.
 
-    The log is cut into :data:`BLOCKS` blocks of equal time; a row belongs to the block of
+    The log is cut into :data:`FOLDS` blocks of equal time; a row belongs to the block of
     its time stamp. ``robot`` is the log's (its gravity); ``progress(done, passes)``.
     """
     many = _many(candidates(spec))
     filters = selection_filters(spec)
     out = {}
     for i, text in enumerate(filters):
-        out[text] = block_rows(robot, log, problem, replace(spec, filter=text), BLOCKS, many)
+        out[text] = block_rows(robot, log, problem, replace(spec, filter=text), FOLDS, many)
         if progress is not None:
             progress(i + 1, len(filters))
     return SelectionRows(out)
@@ -372,7 +370,8 @@ def choose(
         columns = np.array(list(range(n_fixed)) + joint, dtype=np.intp)
         fit = rows.by_filter[candidate.filter]
         nrmse, folds = _held_out(fit, grams[candidate.filter], rows.by_filter[judged_by],
-                                 columns, problem.known_base, weighted)  # fmt: skip
+                                 grams[judged_by], columns, problem.known_base,
+                                 weighted)  # fmt: skip
         scored.append(Scored(candidate, tuple(map(float, nrmse)), tuple(map(float, folds))))
     chosen = _choice(scored)
     return Selection(tuple(scored), chosen, tuple(spec.group_names(robot)), FOLDS, judged_by)
@@ -425,6 +424,7 @@ def _held_out(
     fit: BlockRows,
     fit_gram: Array,
     judge: BlockRows,
+    judge_gram: Array,
     columns: Array,
     known_base: dict[int, float],
     weighted: bool,
@@ -432,22 +432,15 @@ def _held_out(
     """Held-out NRMSE of the fold fits on ``columns`` of ``fit``, judged on ``judge``: per
     group over all folds (g,), and the mean over the groups per fold (K,).
 
-    ``fit_gram`` (K, g, p+1, p+1): the Gram matrices of ``fit``'s blocks. Known base
+    ``fit_gram``, ``judge_gram`` (B, g, p+1, p+1): the Gram matrices of their blocks. Known base
     parameters (``known_base``, indices among ``columns``) are moved to the target.
     """
-    transform, train = subset_grams(fit_gram, columns, known_base)
-    total, rows = train.sum(axis=0), fit.n.sum(axis=0)
-    sse = np.zeros((FOLDS, judge.n.shape[1]))
-    held_n = np.zeros((FOLDS, judge.n.shape[1]))
-    for b in range(FOLDS):
-        held = _fold(b)
-        held_n[b] = judge.n[held].sum(axis=0)
-        if not held_n[b].any():
-            continue
-        x = fit_grams(total - train[held].sum(axis=0), rows - fit.n[held].sum(axis=0), weighted)
-        v = transform @ np.append(x, -1.0)
-        sse[b] = sum(np.maximum(np.einsum("i,gij,j->g", v, judge.acc[k].blocks, v), 0.0)
-                     for k in held)  # fmt: skip
+    transform, train = subset_grams(fit_gram, columns, known_base)  # fold k holds block k out
+    x = fit_grams(train.sum(axis=0) - train, fit.n.sum(axis=0) - fit.n, weighted)  # (K, s)
+    v = np.concatenate([x, -np.ones((FOLDS, 1))], axis=1) @ transform.T  # (K, p+1)
+    held_n = judge.n
+    sse = np.maximum(np.einsum("ki,kgij,kj->kg", v, judge_gram, v), 0.0)
+    sse[~held_n.any(axis=1)] = 0.0
     n = judge.n.sum(axis=0)
     mean = judge.total.sum(axis=0) / np.maximum(n, 1.0)
     std = np.sqrt(np.maximum(judge.squares.sum(axis=0) / np.maximum(n, 1.0) - mean**2, 1e-300))
@@ -457,13 +450,7 @@ def _held_out(
     return pooled, per_fold.mean(axis=1)
 
 
-def _fold(b: int) -> list[int]:
-    """The blocks fold ``b`` holds out: the ``b``-th of :data:`FOLDS` runs of blocks."""
-    return list(range(b * BLOCKS // FOLDS, (b + 1) * BLOCKS // FOLDS))
-
-
 __all__ = [
-    "BLOCKS",
     "CORNER_FACTORS",
     "COULOMB_SHAPES",
     "FOLDS",

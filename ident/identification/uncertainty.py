@@ -79,7 +79,7 @@ def covariance(rows: BlockRows, problem: Problem, *, weighted: bool) -> Array | 
     columns = np.arange(problem.n_columns)
     _, train = subset_grams(rows.grams(), columns, problem.known_base)
     total, n = train.sum(axis=0), rows.n.sum(axis=0)
-    fits = np.array([fit_grams(total - train[k], n - rows.n[k], weighted) for k in used])
+    fits = fit_grams(total[None] - train[used], n[None] - rows.n[used], weighted)  # (B, s)
     deviation = fits - fits.mean(axis=0)
     free = [c for c in columns if c not in problem.known_base]
     out = np.zeros((problem.n_columns, problem.n_columns))
