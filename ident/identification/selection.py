@@ -123,11 +123,14 @@ class Scored:
     folds : tuple of float
         The criterion of each fold (mean over the groups of the fold's NRMSE; NaN for a
         fold without rows): what :func:`choose` pairs against the default's.
+    n_columns : int
+        The candidate's columns (parameters): the one-standard-error rule's simplicity.
     """
 
     candidate: Candidate
     nrmse: tuple[float, ...]
     folds: tuple[float, ...] = ()
+    n_columns: int = 0
 
     @property
     def mean(self) -> float:
@@ -174,13 +177,15 @@ class Selection:
             "blocks": "contiguous time blocks of every log",
             "judged_by": self.judged_by,
             "criterion": "mean held-out NRMSE over the row groups; another candidate than the "
-            "default only when it beats it fold by fold by more than one standard error",
+            "default only when it beats it fold by fold by more than one standard error, "
+            "then the fewest columns within one standard error of the best",
             "groups": list(self.groups),
             "chosen": self.chosen,
             "candidates": [
                 {**s.candidate.as_dict(), "nrmse_percent": [round(100 * v, 4) for v in s.nrmse],
                  "mean_percent": round(100 * s.mean, 4),
-                 "folds_percent": [_percent(v) for v in s.folds]}
+                 "folds_percent": [_percent(v) for v in s.folds],
+                 "n_columns": s.n_columns}
                 for s in self.scored
             ],
         }  # fmt: skip
@@ -372,32 +377,43 @@ def choose(
         nrmse, folds = _held_out(fit, grams[candidate.filter], rows.by_filter[judged_by],
                                  grams[judged_by], columns, problem.known_base,
                                  weighted)  # fmt: skip
-        scored.append(Scored(candidate, tuple(map(float, nrmse)), tuple(map(float, folds))))
+        scored.append(Scored(candidate, tuple(map(float, nrmse)), tuple(map(float, folds)),
+                             len(columns)))  # fmt: skip
     chosen = _choice(scored)
     return Selection(tuple(scored), chosen, tuple(spec.group_names(robot)), FOLDS, judged_by)
 
 
 def _choice(scored: Sequence[Scored]) -> int:
-    """The index of the chosen candidate: the lowest mean NRMSE among those that beat the
-    default (index 0) significantly, else the default.
+    """The index of the chosen candidate (the default is index 0).
 
-    Beating it means: the fold-by-fold improvement ``d_b`` (the default's criterion minus
-    the candidate's, fold ``b``) has a mean above its standard error
-    ``std(d) / sqrt(folds)``, above :data:`MARGIN` of the default's criterion and above
-    :data:`FLOOR`. A candidate that wins on average by less than the folds disagree is noise.
+    1. The candidates that **beat the default**: their fold-by-fold improvement ``d_b``
+       (the default's criterion minus theirs, fold ``b``) has a mean above its standard error
+       ``std(d) / sqrt(folds)``, above :data:`MARGIN` of the default's criterion and above
+       :data:`FLOOR`. None: the default (a win smaller than the folds' disagreement is noise).
+    2. Among those, the best (lowest mean NRMSE), and every one **not worse than the best**
+       by more than the standard error of their fold-by-fold difference.
+    3. Of these, the one with the fewest columns (then the lower mean): the one-standard-error
+       rule, a simpler model where the data cannot tell the difference.
     """
-    default = scored[0]
-    base = np.asarray(default.folds)
-    best, best_mean = 0, default.mean
-    for i, s in enumerate(scored[1:], 1):
-        d = base - np.asarray(s.folds)
-        d = d[np.isfinite(d)]
-        if d.size < 2:
-            continue
-        gain, error = float(d.mean()), float(d.std(ddof=1) / np.sqrt(d.size))
-        if gain > max(error, MARGIN * default.mean, FLOOR) and s.mean < best_mean:
-            best, best_mean = i, s.mean
-    return best
+    beats = [i for i in range(1, len(scored)) if _better(scored[0], scored[i], margin=True)]
+    if not beats:
+        return 0
+    best = min(beats, key=lambda i: scored[i].mean)
+    near = [i for i in beats if i == best or not _better(scored[i], scored[best])]
+    return min(near, key=lambda i: (scored[i].n_columns, scored[i].mean))
+
+
+def _better(than: Scored, candidate: Scored, *, margin: bool = False) -> bool:
+    """Whether ``candidate`` beats ``than`` fold by fold by more than the standard error of
+    the difference (and, with ``margin``, by more than :data:`MARGIN` and :data:`FLOOR`)."""
+    d = np.asarray(than.folds) - np.asarray(candidate.folds)
+    d = d[np.isfinite(d)]
+    if d.size < 2:
+        return False
+    gain, error = float(d.mean()), float(d.std(ddof=1) / np.sqrt(d.size))
+    if margin:
+        return gain > max(error, MARGIN * than.mean, FLOOR)
+    return gain > error
 
 
 def with_selection(estimate: Any, selection: Selection | None) -> Any:

@@ -295,3 +295,21 @@ def test_the_jackknife_std_matches_the_spread_of_estimates_under_correlated_nois
     textbook = np.median(spread / np.sqrt(np.mean(books**2, axis=0)))
     assert 0.7 < honest < 1.25, honest  # measured 0.94
     assert textbook > 1.5, textbook  # measured 1.83: the textbook std is too small
+
+
+def test_the_choice_takes_the_simplest_candidate_the_folds_cannot_tell_from_the_best():
+    from ident.identification.selection import Candidate, Scored, _choice
+
+    def scored(folds, columns):
+        c = Candidate("butter:4:5", None, False)
+        return Scored(c, (float(np.mean(folds)),), tuple(folds), columns)
+
+    default = scored([1.0, 1.1, 0.9, 1.0, 1.05], 20)
+    simple = scored([0.50, 0.52, 0.47, 0.55, 0.49], 10)
+    noisy_best = scored([0.47, 0.54, 0.44, 0.56, 0.48], 12)  # lower mean, within its noise
+    assert _choice([default, simple, noisy_best]) == 1
+    clearly = scored([0.40, 0.42, 0.37, 0.45, 0.39], 14)  # 0.1 better on every fold
+    assert _choice([default, simple, noisy_best, clearly]) == 3
+    # nothing beats the default by more than the folds disagree: the default
+    close = scored([0.95, 1.12, 0.80, 1.02, 1.10], 5)
+    assert _choice([default, close]) == 0
