@@ -238,7 +238,8 @@ def joint_side_columns(
     ddq: Array | None,
     state: DahlState | None,
 ) -> tuple[Array, Array, DahlState | None]:
-    """The joint-side columns of a chunk.
+    """The joint-side columns of a chunk: those of :class:`ManySides` of ``side``'s one
+    Coulomb shape and Stribeck speed, in ``side``'s layout.
 
     Returns
     -------
@@ -249,29 +250,13 @@ def joint_side_columns(
         Their other part (friction).
     state : DahlState or None
     """
-    n, nj = q.shape
-    p = np.zeros((n, nj, len(layout)))
-    b = np.zeros((n, nj, len(layout)))
-    shape = None
-    if "coulomb" in side.terms:
-        if side.coulomb_shape == "dahl":
-            shape, state = dahl_shape(q, dq, side.width, state)
-        else:
-            shape = np.tanh(dq / side.width)
-    if "stribeck" in side.terms:
-        low = stribeck_shape(dq, side.stribeck_speed)
-    for col, (j, prefix) in enumerate(layout):
-        if prefix == "fv":
-            b[:, j, col] = dq[:, j]
-        elif prefix == "fc":
-            b[:, j, col] = shape[:, j]
-        elif prefix == "fs":
-            b[:, j, col] = low[:, j]
-        elif prefix == "fo":
-            b[:, j, col] = 1.0
-        else:
-            p[:, j, col] = dq[:, j] if ddq is None else ddq[:, j]
-    return p, b, state
+    shapes = ((side.coulomb_shape, side.width),) if "coulomb" in side.terms else ()
+    speeds = (side.stribeck_speed,) if "stribeck" in side.terms else ()
+    keyed = tuple((j, side.key(prefix)) for j, prefix in layout)
+    dahl = shapes and side.coulomb_shape == "dahl"
+    states = {side.width: state} if dahl and state is not None else None
+    p, b, states = ManySides(shapes, speeds).columns(keyed, q, dq, ddq, states)
+    return p, b, states[side.width] if dahl else state
 
 
 DahlStates = dict[float, DahlState]

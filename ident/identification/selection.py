@@ -199,8 +199,8 @@ def _percent(value: float) -> float | None:
 def selects(select: str, spec: RowSpec) -> bool:
     """Whether ``select`` asks for the cross-validation pass for ``spec``: ``cv`` and the
     torque or combined model. With every option given there is one candidate and nothing to
-    choose, but the pass still gives the block jackknife of the fit's uncertainty
-    (:func:`with_selection`).
+    choose, and the run still gets the block jackknife of its uncertainty
+    (:mod:`~ident.identification.uncertainty`).
 
     Raises
     ------
@@ -214,13 +214,10 @@ def selects(select: str, spec: RowSpec) -> bool:
 
 def weighted(plan: Any) -> bool:
     """Whether the fit of ``plan`` (a :class:`~ident.identification.plan.Plan`) weighs its row
-    groups as ``wls`` does: the cross-validation's fold fits do the same."""
-    name = plan.method.name
-    if name == "irls":
-        name = "wls"  # its passes weigh the groups as wls does
-    if name == "constrained":
-        name = plan.options.get("weighting", "wls" if plan.spec.model == "combined" else "ols")
-    return name == "wls"
+    groups as ``wls`` does (its estimator's ``weighting``; the recursive ones have none): the
+    cross-validation's fold fits and the jackknife's do the same."""
+    estimator = plan.method.build(plan.problem, plan.options, None)
+    return estimator.get_params().get("weighting") == "wls"
 
 
 def candidates(spec: RowSpec) -> tuple[Candidate, ...]:
@@ -231,8 +228,8 @@ def candidates(spec: RowSpec) -> tuple[Candidate, ...]:
     :meth:`~ident.identification.RowSpec.parse`): the filter's corner when the filter is the
     default (:data:`CORNER_FACTORS`, filtered forms); the friction when it is
     :data:`~ident.identification.words.DEFAULT_FRICTION` (the Coulomb shapes of
-    :data:`COULOMB_SHAPES`, with and without the offset); the armature. The first candidate
-    is ``spec``'s own.
+    :data:`COULOMB_SHAPES` with the offset, without it, and with a Stribeck term at each of
+    :data:`STRIBECK_SPEEDS`); the armature. The first candidate is ``spec``'s own.
     """
     own = Candidate(spec.filter, spec.friction, spec.armature)
     if spec.model not in TORQUE_MODELS:
@@ -361,11 +358,11 @@ def choose(
     then runs with the options as they are, and says why it has no rows if it has none).
     """
     pool = candidates(spec)
-    if np.count_nonzero(rows.by_filter[judging_filter(spec, pool)].n.sum(axis=1)) < 2:
+    judged_by = judging_filter(spec, pool)
+    if np.count_nonzero(rows.by_filter[judged_by].n.sum(axis=1)) < 2:
         return None
     robot = problem.robot
     many, keep = _many(pool), identifiable_armature(robot)
-    judged_by = judging_filter(spec, pool)
     n_fixed = problem.base.n_base + problem.n_bias
     grams = {f: b.grams() for f, b in rows.by_filter.items()}
     scored = []
