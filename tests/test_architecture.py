@@ -144,7 +144,7 @@ def _imports_by_name(call: ast.Call) -> bool:
     return isinstance(func, ast.Attribute) and func.attr == "import_module"
 
 
-def dynamic_targets(name: str, call: ast.Call, source: ast.Module | None = None) -> list[str]:
+def dynamic_targets(name: str, call: ast.Call) -> list[str]:
     """The modules a dynamic import of module ``name`` may load.
 
     A literal name is itself; a computed one (``import_module(module)``,
@@ -162,7 +162,7 @@ def dynamic_targets(name: str, call: ast.Call, source: ast.Module | None = None)
     prefix = ""
     if isinstance(arg, ast.JoinedStr) and _starts_with_own_name(arg):
         prefix = f"{name}."
-    table = tree(DYNAMIC_TABLES[name]) if name in DYNAMIC_TABLES else (source or tree(name))
+    table = tree(DYNAMIC_TABLES.get(name, name))
     strings = {
         node.value
         for top in table.body

@@ -108,7 +108,8 @@ class Candidate:
         return replace(spec, filter=self.filter, friction=self.friction, armature=self.armature)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"filter": self.filter, "friction": self.friction, "armature": self.armature}
+        return {"filter": self.filter, "friction": self.friction, "armature": self.armature,
+                "label": self.label}  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -90,7 +90,7 @@ def selection_lines(
 def _selection_table(record: dict, shown: int) -> list[str]:
     candidates = record["candidates"]
     chosen = record["chosen"]
-    label = _candidate_label(candidates[chosen])
+    label = candidates[chosen]["label"]
     why = "the default" if chosen == 0 else "over the default"
     lines = [
         f"model selected by {record['folds']}-fold cross-validation over contiguous time blocks "
@@ -105,13 +105,8 @@ def _selection_table(record: dict, shown: int) -> list[str]:
         per = " ".join(f"{v:7.3g}" for v in c["nrmse_percent"])
         mark = "*" if i == chosen else " "
         tag = " (default)" if i == 0 else ""
-        lines.append(f"{mark} {c['mean_percent']:7.3g}  {per}  {_candidate_label(c)}{tag}")
+        lines.append(f"{mark} {c['mean_percent']:7.3g}  {per}  {c['label']}{tag}")
     return lines
-
-
-def _candidate_label(candidate: dict) -> str:
-    armature = " +armature" if candidate["armature"] else ""
-    return f"{candidate['filter']} {candidate['friction'] or 'no friction'}{armature}"
 
 
 def summary_text(estimate: Estimate, validation: dict | None = None) -> str:
