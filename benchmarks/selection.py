@@ -2,9 +2,9 @@
 model selection, against ``--select none`` and the plain least-squares script, in one run.
 
 1. Simulates two 20 s, 1 kHz logs of the bundled Panda (the training and the held-out one,
-   different excitations) with viscous, ``tanh`` Coulomb (0.05 rad/s) and offset friction per
-   joint and white torque noise (0.05 N·m), no accelerations, as CSV files with the columns
-   ``t, q_<joint>, dq_<joint>, tau_<joint>``.
+   two seeds of ``ident.trajectory.fourier_excitation``) with viscous, ``tanh`` Coulomb
+   (0.05 rad/s) and offset friction per joint and white torque noise (0.05 N·m), no
+   accelerations, as CSV files with the columns ``t, q_<joint>, dq_<joint>, tau_<joint>``.
 2. Times whole processes, alternated, medians of ``--repeats``: ``ident identify train.csv
    --robot panda --model torque`` (the defaults: cross-validation over 168 candidates and the
    block jackknife), the same with ``--select none``, and the plain least-squares script with
@@ -38,6 +38,7 @@ import pandas as pd
 
 from ident.dynamics import inverse_dynamics
 from ident.robot import load_robot
+from ident.trajectory import fourier_excitation
 
 README = Path(__file__).resolve().parent / "README.md"
 REPO = Path(__file__).resolve().parents[1]
@@ -53,13 +54,10 @@ def write_log(robot, path: Path, seed: int, duration: float = 20.0) -> None:
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, duration, 1e-3)
     n = robot.n_joints
-    harmonics = 4
-    a, b = rng.normal(size=(2, harmonics, n)) * 0.8 / harmonics
-    w = (2 * np.pi * 0.2 * np.arange(1, harmonics + 1))[:, None, None]
-    phase = w * t[None, :, None]
-    q = (a[:, None] * np.sin(phase) + b[:, None] * np.cos(phase)).sum(0)
-    dq = (a[:, None] * w * np.cos(phase) - b[:, None] * w * np.sin(phase)).sum(0)
-    ddq = (-a[:, None] * w**2 * np.sin(phase) - b[:, None] * w**2 * np.cos(phase)).sum(0)
+    excitation = fourier_excitation(n, period=5.0, duration=duration, seed=seed,
+                                    position_limits=robot.position_limits,
+                                    velocity_limits=robot.velocity_limits)  # fmt: skip
+    q, dq, ddq = excitation.evaluate(t)
     tau = inverse_dynamics(robot, robot.nominal, q, dq, ddq)
     friction = np.random.default_rng(7).uniform(0.1, 0.5, (3, n))
     tau = tau + friction[0] * dq + friction[1] * np.tanh(dq / 0.05) + friction[2]
