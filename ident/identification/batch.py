@@ -106,15 +106,15 @@ def identify(
     sanity.emit(found)
     robots = _log_robots(robot, config, len(logs))
     started = time.perf_counter()
-    selection = None
-    if selects(config.select, plan.spec):
+    selection, cv = None, selects(config.select, plan.spec)
+    if cv:
         selection = select(logs, robots, plan.problem, plan.spec, weighted=weighted(plan),
                            progress=_select_progress(config, logs))  # fmt: skip
         if selection is not None:
             config = replace(config, spec=selection.choice.spec(plan.spec))
             plan = make_plan(robot, config)
     jackknife = None
-    if selects(config.select, plan.spec) and uncertainty.applies(plan):
+    if cv and uncertainty.applies(plan):
         jackknife = uncertainty.block_jackknife(logs, robots, plan.problem, plan.spec,
                                                 weighted=weighted(plan))  # fmt: skip
     if plan.method.recursive:
